@@ -1,0 +1,26 @@
+// File helpers. Every write that a run directory depends on is atomic: the
+// content goes to a temporary file in the same folder, is flushed, and is
+// renamed over the target, so a kill -9 leaves either the old or the new file.
+#ifndef ARO_CORE_COMMON_FS_H_
+#define ARO_CORE_COMMON_FS_H_
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/result.h"
+
+namespace aro {
+
+Result<std::string> ReadFile(const std::string& path);
+Status WriteFileAtomic(const std::string& path, const std::string& content);
+Status WriteJsonAtomic(const std::string& path, const nlohmann::json& value);
+Result<nlohmann::json> ReadJson(const std::string& path);
+// Appends one line (a '\n' is added) with O_APPEND, then fsyncs.
+Status AppendLine(const std::string& path, const std::string& line);
+Status MakeDirs(const std::string& path);
+bool FileExists(const std::string& path);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_COMMON_FS_H_

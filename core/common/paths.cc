@@ -1,0 +1,24 @@
+#include "core/common/paths.h"
+
+#include <unistd.h>
+
+#include <cstdlib>
+
+namespace aro {
+
+std::string AssetDir() {
+  if (const char* env = std::getenv("ARO_ASSETS"); env && *env) return env;
+  return ARO_ASSET_DIR;
+}
+
+std::string AssetPath(const std::string& relative) { return AssetDir() + "/" + relative; }
+
+std::string SelfExecutable() {
+  char buf[4096];
+  ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
+  if (n <= 0) return "aro";
+  buf[n] = 0;
+  return buf;
+}
+
+}  // namespace aro

@@ -1,0 +1,76 @@
+// Result<T>: the return type of operations that can fail for reasons the
+// user can act on (bad input, a missing file, a rejected reply). Programmer
+// errors are checks that abort instead.
+#ifndef ARO_CORE_COMMON_RESULT_H_
+#define ARO_CORE_COMMON_RESULT_H_
+
+#include <cstdlib>
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <utility>
+
+namespace aro {
+
+struct Error {
+  std::string message;
+};
+
+inline Error MakeError(std::string message) { return Error{std::move(message)}; }
+
+template <typename T>
+class [[nodiscard]] Result {
+ public:
+  Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(Error error) : error_(std::move(error.message)) {}  // NOLINT
+
+  bool ok() const { return value_.has_value(); }
+  explicit operator bool() const { return ok(); }
+  const std::string& error() const { return error_; }
+
+  T& value() & {
+    Check();
+    return *value_;
+  }
+  const T& value() const& {
+    Check();
+    return *value_;
+  }
+  T&& value() && {
+    Check();
+    return std::move(*value_);
+  }
+  T* operator->() { return &value(); }
+  const T* operator->() const { return &value(); }
+  T& operator*() { return value(); }
+  const T& operator*() const { return value(); }
+
+ private:
+  void Check() const {
+    if (!value_) {
+      std::fprintf(stderr, "aro: Result::value() on an error: %s\n", error_.c_str());
+      std::abort();
+    }
+  }
+  std::optional<T> value_;
+  std::string error_;
+};
+
+// Status: a Result without a value.
+class [[nodiscard]] Status {
+ public:
+  Status() = default;
+  Status(Error error) : error_(std::move(error.message)), ok_(false) {}  // NOLINT
+  static Status Ok() { return Status(); }
+  bool ok() const { return ok_; }
+  explicit operator bool() const { return ok_; }
+  const std::string& error() const { return error_; }
+
+ private:
+  std::string error_;
+  bool ok_ = true;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_COMMON_RESULT_H_

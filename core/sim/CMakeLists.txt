@@ -1,0 +1,10 @@
+add_library(aro_sim STATIC
+  robots.cc
+  env.cc
+  step_data_builder.cc
+  episode.cc
+  describe.cc
+)
+target_include_directories(aro_sim PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(aro_sim PUBLIC aro_common mujoco::mujoco PRIVATE Eigen3::Eigen)
+target_compile_options(aro_sim PRIVATE -Wall -Wextra)

@@ -1,0 +1,96 @@
+// Env: one robot as an RL environment with Gymnasium v4 semantics.
+//
+// Step sequence (exactly Gymnasium's): write the action into ctrl unclipped,
+// mj_step frame_skip times, mj_rnePostConstraint once, then read observation
+// and reward with no extra mj_forward. Reset: mj_resetData, add the robot's
+// noise to qpos0/0, mj_forward.
+//
+// Threading: an Env and its mjData belong to one thread.
+#ifndef ARO_CORE_SIM_ENV_H_
+#define ARO_CORE_SIM_ENV_H_
+
+#include <mujoco/mujoco.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "assets/api/aro_api.h"
+#include "core/common/result.h"
+#include "core/sim/robot.h"
+#include "core/sim/step_data_builder.h"
+
+namespace aro {
+
+struct StepOutcome {
+  double reward = 0;
+  bool terminated = false;  // unhealthy (or the custom termination fired)
+  bool truncated = false;   // time limit reached
+};
+
+class Env {
+ public:
+  static Result<std::unique_ptr<Env>> Create(const RobotSpec& spec);
+  // by registry name or MJCF path
+  static Result<std::unique_ptr<Env>> Create(const std::string& robot);
+  ~Env();
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+
+  const RobotSpec& spec() const { return spec_; }
+  const mjModel* model() const { return model_; }
+  const mjData* data() const { return data_; }
+  mjData* mutable_data() { return data_; }
+
+  int obs_dim() const { return spec_.obs_dim; }
+  int act_dim() const { return model_->nu; }
+  const std::vector<double>& action_low() const { return action_low_; }
+  const std::vector<double>& action_high() const { return action_high_; }
+  double dt() const { return model_->opt.timestep * spec_.frame_skip; }
+  int max_episode_steps() const { return spec_.max_episode_steps; }
+
+  // Reseeds the reset-noise generator.
+  void Seed(uint64_t seed);
+  // Starts an episode; returns the observation (valid until the next call).
+  const double* Reset();
+  // Advances one env step with `action` (act_dim values, env units).
+  StepOutcome Step(const double* action);
+
+  const double* observation() const { return obs_.data(); }
+  int episode_step() const { return episode_step_; }
+
+  // Reward used by Step (default: the robot's standard reward; empty for
+  // generic robots, which then give 0).
+  void SetReward(RewardFunction reward) { reward_ = std::move(reward); }
+  // Replaces the robot's termination rule; null restores it.
+  void SetTermination(TerminationFunction termination) { termination_ = std::move(termination); }
+
+  // Named terms of the last step's reward.
+  const RewardTerms& last_terms() const { return terms_; }
+  // The view of the last transition (valid until the next Step or Reset).
+  const StepView& view() const { return view_; }
+
+  // Sets qpos/qvel directly and runs mj_forward (used by replay and tests).
+  void SetState(const double* qpos, const double* qvel);
+
+ private:
+  Env(RobotSpec spec, mjModel* model);
+  void Observe();
+
+  RobotSpec spec_;
+  mjModel* model_ = nullptr;
+  mjData* data_ = nullptr;
+  Rng rng_;
+  std::vector<double> obs_, action_low_, action_high_;
+  RewardFunction reward_;
+  TerminationFunction termination_;
+  RewardTerms terms_;
+  StepDataBuilder builder_;
+  StepView view_;
+  int episode_step_ = 0;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_SIM_ENV_H_

@@ -1,0 +1,110 @@
+#include "core/sim/step_data_builder.h"
+
+#include <cstring>
+#include <limits>
+
+namespace aro {
+
+int NameLookup::Find(int kind, const char* name) {
+  if (name == nullptr) return -1;
+  // pointer hit first: literals in generated code have stable addresses
+  for (const Entry& e : cache_)
+    if (e.ptr == name && e.kind == kind) return e.id;
+  int type = kind == 0 ? mjOBJ_BODY : (kind == 1 ? mjOBJ_JOINT : mjOBJ_GEOM);
+  int id = mj_name2id(model_, type, name);
+  if (id < 0) {
+    bool seen = false;
+    for (const auto& u : unknown_) seen = seen || u == name;
+    if (!seen && unknown_.size() < 32) unknown_.push_back(name);
+  }
+  // cap the cache: a caller building names at run time must not grow it forever
+  if (cache_.size() < 256) cache_.push_back(Entry{name, kind, id});
+  return id;
+}
+
+int NameLookup::Trampoline(void* ctx, int kind, const char* name) {
+  return static_cast<NameLookup*>(ctx)->Find(kind, name);
+}
+
+int FindFloorGeom(const mjModel* m) {
+  int named = mj_name2id(m, mjOBJ_GEOM, "floor");
+  if (named >= 0) return named;
+  for (int g = 0; g < m->ngeom; ++g)
+    if (m->geom_type[g] == mjGEOM_PLANE && m->geom_bodyid[g] == 0) return g;
+  return -1;
+}
+
+void StepDataBuilder::Init(const mjModel* m, double dt) {
+  model_ = m;
+  dt_ = dt;
+  lookup_ = std::make_unique<NameLookup>(m);
+  qpos_prev_.assign(m->nq, 0);
+  qvel_prev_.assign(m->nv, 0);
+  xipos_prev_.assign(3 * m->nbody, 0);
+  action_.assign(m->nu, 0);
+  low_.resize(m->nu);
+  high_.resize(m->nu);
+  for (int i = 0; i < m->nu; ++i) {
+    bool limited = m->actuator_ctrllimited[i];
+    low_[i] = limited ? m->actuator_ctrlrange[2 * i] : -std::numeric_limits<double>::infinity();
+    high_[i] = limited ? m->actuator_ctrlrange[2 * i + 1] : std::numeric_limits<double>::infinity();
+  }
+  double total = 0;
+  for (int b = 0; b < m->nbody; ++b) total += m->body_mass[b];
+
+  sd_ = StepData{};
+  sd_.api_version = kApiVersion;
+  sd_.dt = dt;
+  sd_.nq = m->nq;
+  sd_.nv = m->nv;
+  sd_.nu = m->nu;
+  sd_.nbody = m->nbody;
+  sd_.njnt = m->njnt;
+  sd_.ngeom = m->ngeom;
+  sd_.qpos_prev = qpos_prev_.data();
+  sd_.qvel_prev = qvel_prev_.data();
+  sd_.xipos_prev = xipos_prev_.data();
+  sd_.action = action_.data();
+  sd_.ctrl_low = low_.data();
+  sd_.ctrl_high = high_.data();
+  sd_.body_mass = m->body_mass;
+  sd_.body_rootid = m->body_rootid;
+  sd_.jnt_qposadr = m->jnt_qposadr;
+  sd_.jnt_dofadr = m->jnt_dofadr;
+  sd_.geom_bodyid = m->geom_bodyid;
+  sd_.floor_geom = FindFloorGeom(m);
+  sd_.total_mass = total;
+  sd_.mj_model = m;
+  sd_.lookup_ctx = lookup_.get();
+  sd_.lookup = &NameLookup::Trampoline;
+}
+
+void StepDataBuilder::CaptureBefore(const mjData* d) {
+  std::memcpy(qpos_prev_.data(), d->qpos, sizeof(double) * model_->nq);
+  std::memcpy(qvel_prev_.data(), d->qvel, sizeof(double) * model_->nv);
+  std::memcpy(xipos_prev_.data(), d->xipos, sizeof(double) * 3 * model_->nbody);
+}
+
+void StepDataBuilder::Fill(const mjData* d, const double* action, int step) {
+  if (action != nullptr && model_->nu > 0)
+    std::memcpy(action_.data(), action, sizeof(double) * model_->nu);
+  contacts_.resize(2 * static_cast<size_t>(d->ncon));
+  for (int i = 0; i < d->ncon; ++i) {
+    contacts_[2 * i] = d->contact[i].geom1;
+    contacts_[2 * i + 1] = d->contact[i].geom2;
+  }
+  sd_.step = step;
+  sd_.time = d->time;
+  sd_.ncontact = d->ncon;
+  sd_.contact_geoms = contacts_.data();
+  sd_.qpos = d->qpos;
+  sd_.qvel = d->qvel;
+  sd_.xpos = d->xpos;
+  sd_.xquat = d->xquat;
+  sd_.xipos = d->xipos;
+  sd_.cvel = d->cvel;
+  sd_.subtree_com = d->subtree_com;
+  sd_.mj_data = d;
+}
+
+}  // namespace aro

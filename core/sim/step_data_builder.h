@@ -1,0 +1,65 @@
+// StepDataBuilder fills the plain aro::StepData that reward and evaluation
+// code read, straight from a live mjData (pointers, no copies, except the
+// "before" state and the contact list). Names are resolved through a small
+// cache keyed by the string literal's address, so each call site in the
+// generated code costs one pointer comparison after its first call.
+#ifndef ARO_CORE_SIM_STEP_DATA_BUILDER_H_
+#define ARO_CORE_SIM_STEP_DATA_BUILDER_H_
+
+#include <mujoco/mujoco.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "assets/api/aro_api.h"
+
+namespace aro {
+
+// Resolves body/joint/geom names for one model; counts unknown names.
+class NameLookup {
+ public:
+  explicit NameLookup(const mjModel* model) : model_(model) {}
+  int Find(int kind, const char* name);
+  static int Trampoline(void* ctx, int kind, const char* name);
+  // names asked for that do not exist in the model, for error messages
+  const std::vector<std::string>& unknown_names() const { return unknown_; }
+
+ private:
+  struct Entry {
+    const char* ptr;
+    int kind;
+    int id;
+  };
+  const mjModel* model_;
+  std::vector<Entry> cache_;
+  std::vector<std::string> unknown_;
+};
+
+class StepDataBuilder {
+ public:
+  StepDataBuilder() = default;
+  void Init(const mjModel* model, double dt);
+  // call before stepping: remembers qpos, qvel and xipos as "before"
+  void CaptureBefore(const mjData* data);
+  // call after stepping: points the StepData at the live data
+  void Fill(const mjData* data, const double* action, int step);
+  const StepData& data() const { return sd_; }
+  StepData* mutable_data() { return &sd_; }
+  NameLookup* lookup() { return lookup_.get(); }
+
+ private:
+  const mjModel* model_ = nullptr;
+  StepData sd_{};
+  std::unique_ptr<NameLookup> lookup_;
+  std::vector<double> qpos_prev_, qvel_prev_, xipos_prev_, action_, low_, high_;
+  std::vector<int> contacts_;
+  double dt_ = 0;
+};
+
+// Geom id of the ground plane: the first plane geom on the world body, or -1.
+int FindFloorGeom(const mjModel* model);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_SIM_STEP_DATA_BUILDER_H_

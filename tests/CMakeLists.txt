@@ -1,0 +1,15 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# support library: models from strings, a MuJoCo error guard
+add_library(aro_test_support STATIC support/test_support.cc)
+target_include_directories(aro_test_support PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(aro_test_support PUBLIC aro_core GTest::gtest)
+target_compile_definitions(aro_test_support PRIVATE ARO_EXE_PATH="${CMAKE_BINARY_DIR}/aro")
+
+# one gtest executable per area, mirroring core/
+foreach(area common sim codegen rl llm video render loop ui app)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
