@@ -4,7 +4,8 @@ include(GoogleTest)
 # support library: models from strings, a MuJoCo error guard
 add_library(aro_test_support STATIC support/test_support.cc)
 target_include_directories(aro_test_support PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_test_support PUBLIC aro_core GTest::gtest)
+# only the light parts: a test binary that links LibTorch pays ~1-3 s per start
+target_link_libraries(aro_test_support PUBLIC aro_common aro_sim GTest::gtest)
 target_compile_definitions(aro_test_support PRIVATE ARO_EXE_PATH="${CMAKE_BINARY_DIR}/aro")
 
 # one gtest executable per area, mirroring core/

@@ -1,0 +1,99 @@
+#include "core/llm/modules.h"
+
+#include <fmt/format.h>
+
+namespace aro {
+namespace {
+
+ChatOptions Options(const ModuleCall& call, const std::string& module, int turn) {
+  ChatOptions o;
+  o.tag = call.tag;
+  o.tag.module = module;
+  o.tag.turn = turn;
+  o.on_delta = call.on_delta;
+  o.cancel = call.cancel;
+  o.temperature = call.temperature;
+  o.max_tokens = call.max_tokens;
+  return o;
+}
+
+// chat, parse, and on failure one follow-up naming the problem
+template <typename T, typename Parse, typename FollowUp>
+Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& module,
+                                     std::vector<ChatMessage> messages, Parse parse,
+                                     FollowUp follow_up, std::string* reply_text) {
+  if (call.provider == nullptr) return MakeError("no LLM provider configured");
+  auto reply = call.provider->Chat(messages, Options(call, module, 0));
+  if (!reply.ok()) return MakeError(fmt::format("{}: {}", module, reply.error()));
+  Result<T> parsed = parse(reply->text);
+  if (parsed.ok()) {
+    *reply_text = reply->text;
+    return std::make_pair(std::move(parsed.value()), 1);
+  }
+  std::string problem = parsed.error();
+  messages.push_back({"assistant", reply->text, {}});
+  messages.push_back({"user", follow_up(problem), {}});
+  auto second = call.provider->Chat(messages, Options(call, module, 1));
+  if (!second.ok()) return MakeError(fmt::format("{} (follow-up): {}", module, second.error()));
+  Result<T> again = parse(second->text);
+  if (!again.ok())
+    return MakeError(fmt::format("{}: the reply could not be used ({}), nor the reply to "
+                                 "the follow-up ({})", module, problem, again.error()));
+  *reply_text = second->text;
+  return std::make_pair(std::move(again.value()), 2);
+}
+
+Result<CodeResult> RunCode(const ModuleCall& call, const std::string& module,
+                           Result<std::vector<ChatMessage>> messages,
+                           const std::string& function) {
+  if (!messages.ok()) return MakeError(messages.error());
+  std::string reply;
+  auto result = ChatParsed<ExtractedCode>(
+      call, module, std::move(messages.value()),
+      [&](const std::string& text) { return ExtractCode(text, function); },
+      [&](const std::string& problem) { return CodeFollowUp(problem, function); }, &reply);
+  if (!result.ok()) return MakeError(result.error());
+  CodeResult out;
+  out.code = result->first.code;
+  out.notes = result->first.notes;
+  out.turns = result->second;
+  out.reply = reply;
+  return out;
+}
+
+}  // namespace
+
+Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
+  auto messages = BuildEeMessages(*call.prompts, inputs);
+  if (!messages.ok()) return MakeError(messages.error());
+  std::string reply;
+  auto result = ChatParsed<std::string>(
+      call, "ee", std::move(messages.value()), ParseDescription,
+      [](const std::string& problem) {
+        return "Your previous reply could not be used: " + problem +
+               ". Reply with the environment description as plain text.";
+      },
+      &reply);
+  if (!result.ok()) return MakeError(result.error());
+  return result->first;
+}
+
+Result<CodeResult> RunRfg(const ModuleCall& call, const RfgInputs& inputs) {
+  return RunCode(call, "rfg", BuildRfgMessages(*call.prompts, inputs), kRewardFunction);
+}
+
+Result<CodeResult> RunEfg(const ModuleCall& call, const EfgInputs& inputs) {
+  return RunCode(call, "efg", BuildEfgMessages(*call.prompts, inputs), kEvaluateFunction);
+}
+
+Result<Verdict> RunPe(const ModuleCall& call, const PeInputs& inputs) {
+  auto messages = BuildPeMessages(*call.prompts, inputs);
+  if (!messages.ok()) return MakeError(messages.error());
+  std::string reply;
+  auto result = ChatParsed<Verdict>(call, "pe", std::move(messages.value()), ParseVerdict,
+                                    VerdictFollowUp, &reply);
+  if (!result.ok()) return MakeError(result.error());
+  return result->first;
+}
+
+}  // namespace aro

@@ -1,0 +1,45 @@
+// OpenAiProvider: any OpenAI-compatible /v1/chat/completions endpoint
+// (OpenAI, Ollama, vLLM, llama.cpp's server, LM Studio), chosen by base URL.
+// libcurl is hidden behind a pimpl. The API key is read from the environment
+// variable named in the settings and never written anywhere: not in logs,
+// transcripts or error messages (server messages are scrubbed of it).
+//
+// Threads: Chat() may be called from several threads at once (each call uses
+// its own curl handle).
+#ifndef ARO_CORE_LLM_OPENAI_PROVIDER_H_
+#define ARO_CORE_LLM_OPENAI_PROVIDER_H_
+
+#include <memory>
+#include <string>
+
+#include "core/llm/provider.h"
+#include "core/llm/settings.h"
+
+namespace aro {
+
+class OpenAiProvider : public LlmProvider {
+ public:
+  explicit OpenAiProvider(const LlmSettings& settings);
+  ~OpenAiProvider() override;
+  std::string name() const override { return "openai"; }
+  std::string model() const override;
+  Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
+                         const ChatOptions& options) override;
+  // the full endpoint URL, e.g. http://127.0.0.1:11434/v1/chat/completions
+  std::string endpoint() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Replaces every occurrence of `secret` (and anything shaped like an OpenAI
+// key, "sk-...") in `text` by "[redacted]".
+std::string RedactSecret(const std::string& text, const std::string& secret);
+
+// Standard base64 (for PNG data URLs).
+std::string Base64Encode(const std::string& bytes);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LLM_OPENAI_PROVIDER_H_

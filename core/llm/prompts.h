@@ -1,0 +1,111 @@
+// Prompt templates and the module inputs they carry.
+//
+// Templates are Markdown files with {{name}} placeholders in assets/prompts/
+// (system.md, ee.md, rfg.md, rfg_repair.md, efg.md, efg_repair.md, pe.md);
+// a user folder (--prompts DIR / ARO_PROMPTS) overrides any of them file by
+// file. Rendering fails, naming the file and the placeholders, when a
+// template asks for a value that was not given.
+//
+// Every shipped template starts with machine-readable header lines
+// ("Module: RFG", "Robot: hopper", "Task: ...") and fences its structured
+// inputs between "----- BEGIN X -----" / "----- END X -----" markers
+// (DESCRIPTION, SUGGESTIONS, PERFORMANCE); the offline rules provider reads
+// exactly these, so a user template that drops them works with LLMs only.
+#ifndef ARO_CORE_LLM_PROMPTS_H_
+#define ARO_CORE_LLM_PROMPTS_H_
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/result.h"
+#include "core/llm/provider.h"
+
+namespace aro {
+
+class PromptLibrary {
+ public:
+  // user_dir may be empty (shipped prompts only)
+  explicit PromptLibrary(std::string user_dir = "") : user_dir_(std::move(user_dir)) {}
+  // the path a template is read from (user folder first)
+  std::string PathOf(const std::string& name) const;
+  Result<std::string> Load(const std::string& name) const;
+  // loads and renders; errors name the file and every missing placeholder
+  Result<std::string> Render(const std::string& name,
+                             const std::map<std::string, std::string>& values) const;
+
+ private:
+  std::string user_dir_;
+};
+
+// Replaces {{name}} (letters, digits, '_') with values[name]; every missing
+// name is an error ("prompt 'rfg.md' needs {{a}}, {{b}}").
+Result<std::string> RenderTemplate(const std::string& text,
+                                   const std::map<std::string, std::string>& values,
+                                   const std::string& label = "template");
+
+// Inputs per module, as the method defines them.
+struct EeInputs {
+  std::string robot, task;
+  std::string environment_code;          // MJCF and spec text
+  std::string programmatic_description;  // what the spec says in words
+  std::vector<std::string> suggestions;
+};
+
+struct RfgInputs {
+  std::string robot, task;
+  std::string environment_description;
+  std::string example_code;
+  std::vector<std::string> suggestions;
+  std::string reward_reflection;  // per-term statistics of the last training
+  // repair (rfg_repair.md) when last_code is not empty
+  std::string last_code, errors;
+};
+
+struct EfgInputs {
+  std::string robot, task;
+  std::string environment_description;
+  std::string example_code;
+  std::vector<std::string> suggestions;
+  std::string last_code, errors;  // repair when last_code is not empty
+};
+
+// Performance data, by convention (docs/llm.md):
+//   {"episodes": R,
+//    "metrics": {"task_score": {"mean": .., "std": .., "min": .., "max": ..}, ...},
+//    "reward_terms": {"forward": {"mean": [per checkpoint ...]}, ...},
+//    "training": {"steps": N, ...}}
+struct PeInputs {
+  std::string robot, task;
+  std::string environment_description;
+  std::string example_code;
+  std::string reward_code, evaluation_code;
+  nlohmann::json performance = nlohmann::json::object();
+  std::vector<std::string> keyframes_png;  // optional rollout images
+};
+
+// system + user messages for each module (the API header text is added)
+Result<std::vector<ChatMessage>> BuildEeMessages(const PromptLibrary& prompts,
+                                                 const EeInputs& in);
+Result<std::vector<ChatMessage>> BuildRfgMessages(const PromptLibrary& prompts,
+                                                  const RfgInputs& in);
+Result<std::vector<ChatMessage>> BuildEfgMessages(const PromptLibrary& prompts,
+                                                  const EfgInputs& in);
+Result<std::vector<ChatMessage>> BuildPeMessages(const PromptLibrary& prompts,
+                                                 const PeInputs& in);
+
+// "- a\n- b", or "(none)" for an empty list
+std::string FormatSuggestions(const std::vector<std::string>& suggestions);
+
+// The text between "----- BEGIN <name> -----" and "----- END <name> -----"
+// (trimmed), or nothing if the markers are absent.
+std::optional<std::string> PromptSection(const std::string& prompt, const std::string& name);
+// The value of a header line "<key>: value" (first match), or nothing.
+std::optional<std::string> PromptHeader(const std::string& prompt, const std::string& key);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LLM_PROMPTS_H_

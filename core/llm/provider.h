@@ -1,0 +1,86 @@
+// The LLM provider interface: one chat call in, one reply out. Everything the
+// ARO modules (EE, RFG, EFG, PE) send goes through this seam, so the offline
+// rules provider, an OpenAI-compatible endpoint and the replay of a recorded
+// transcript are interchangeable. This header includes neither libcurl nor
+// LibTorch.
+//
+// Threads: a provider may be called from one thread at a time per instance
+// unless its header says otherwise; CancelToken::Cancel() may be called from
+// any thread while a call is in flight.
+#ifndef ARO_CORE_LLM_PROVIDER_H_
+#define ARO_CORE_LLM_PROVIDER_H_
+
+#include <atomic>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/common/result.h"
+
+namespace aro {
+
+struct ChatMessage {
+  std::string role;  // "system", "user" or "assistant"
+  std::string text;
+  // PNG files (raw bytes), sent as base64 data URLs (OpenAI image_url parts)
+  std::vector<std::string> png_images;
+};
+
+// Which exchange of a run a request belongs to. The transcript records it and
+// the replay provider matches on (module, iteration, candidate, attempt,
+// turn). `turn` is 0 for the first request and 1 for the follow-up that asks
+// again after a reply could not be parsed.
+struct RequestTag {
+  std::string module;  // "ee", "rfg", "efg", "pe" or "ping"
+  int iteration = 0;
+  int candidate = 0;
+  int attempt = 0;
+  int turn = 0;
+};
+
+// Set from any thread; a call in flight notices within about 100 ms and
+// returns an error "cancelled".
+class CancelToken {
+ public:
+  void Cancel() { cancelled_.store(true); }
+  void Reset() { cancelled_.store(false); }
+  bool cancelled() const { return cancelled_.load(); }
+
+ private:
+  std::atomic<bool> cancelled_{false};
+};
+
+struct ChatOptions {
+  RequestTag tag;
+  // unset: the provider's configured value
+  std::optional<double> temperature;
+  std::optional<int> max_tokens;
+  // called with each piece of text as it streams in (on the calling thread);
+  // when set, the OpenAI provider requests a server-sent-event stream
+  std::function<void(const std::string& delta)> on_delta;
+  const CancelToken* cancel = nullptr;
+};
+
+struct ChatReply {
+  std::string text;
+  int prompt_tokens = 0;
+  int completion_tokens = 0;
+  double latency_s = 0;
+  std::string model;
+};
+
+class LlmProvider {
+ public:
+  virtual ~LlmProvider() = default;
+  // "rules", "openai" or "replay"
+  virtual std::string name() const = 0;
+  // the model that answers ("rules-v1" for the offline provider)
+  virtual std::string model() const = 0;
+  virtual Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
+                                 const ChatOptions& options) = 0;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LLM_PROVIDER_H_

@@ -1,0 +1,78 @@
+// The offline `rules` provider: deterministic, no language model. It reads
+// the same rendered prompts an LLM gets (the "Module:", "Robot:" and "Task:"
+// header lines and the BEGIN/END sections, see prompts.h) and answers in the
+// same format (code in a ```cpp fence, verdict JSON in a ```json fence), so
+// the parsers and the loop cannot tell it from a model.
+//
+//  EE   returns the programmatic description it was given.
+//  RFG  composes a reward from a small library of terms for hopper,
+//       half_cheetah, humanoid (and generic robots, via the root body); the
+//       weights are named constants (kForwardWeight, ...), and suggestions of
+//       the form "... kXWeight from A to B ..." in the prompt set them to B.
+//       Candidate k > 0 scales the main weight by 1.5, 0.75, 2, 0.5 (cycling),
+//       a deterministic stand-in for sampling.
+//  EFG  composes evaluation code: task_score and the quantities behind it.
+//  PE   reads the PERFORMANCE JSON, compares the metrics with targets from
+//       the sentence (TaskTargets) and says satisfied or suggests changes.
+// A sentence it cannot interpret is an error naming what it understood.
+//
+// Threads: Chat() may be called from several threads at once.
+#ifndef ARO_CORE_LLM_RULES_PROVIDER_H_
+#define ARO_CORE_LLM_RULES_PROVIDER_H_
+
+#include <map>
+#include <optional>
+#include <string>
+
+#include "core/common/result.h"
+#include "core/llm/provider.h"
+
+namespace aro {
+
+enum class Skill { kStand, kForward, kBackward, kJump, kHeight };
+
+struct TaskSpec {
+  Skill skill = Skill::kStand;
+  std::optional<double> target_speed;   // m/s (magnitude) for "at 2 m/s"
+  bool fast = false;                    // "as fast as possible"
+  std::optional<double> target_height;  // m, for "at a height of 1.2 m"
+  std::string understood;               // e.g. "move forward at 2 m/s"
+};
+
+// What the sentence asks for, or an error naming what was understood and
+// what was not, suggesting --llm openai.
+Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& robot);
+
+// The thresholds PE uses (also written into the evaluation code).
+struct TaskTargets {
+  double speed = 0;        // forward/backward: mean velocity along the direction
+  double speed_tolerance = 0;  // speed targets: allowed |v - target|
+  double max_drift = 0;    // stand: |displacement| over an episode (m)
+  double height_gain = 0;  // jump: highest rise of the root (m)
+  double height = 0, height_tolerance = 0;
+  bool must_not_fall = true;
+};
+TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot);
+
+// weight overrides by constant name ("kForwardWeight" -> 1.5)
+using WeightMap = std::map<std::string, double>;
+std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
+                            const WeightMap& overrides, int candidate);
+std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot);
+
+// "kForwardWeight ... to 1.5" lines in suggestion text
+WeightMap WeightChangesFromSuggestions(const std::string& suggestions);
+// constexpr double kXWeight = v; in code
+WeightMap WeightsInCode(const std::string& code);
+
+class RulesProvider : public LlmProvider {
+ public:
+  std::string name() const override { return "rules"; }
+  std::string model() const override { return "rules-v1"; }
+  Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
+                         const ChatOptions& options) override;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LLM_RULES_PROVIDER_H_

@@ -1,0 +1,368 @@
+#include "core/llm/openai_provider.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/fs.h"
+#include "core/llm/modules.h"
+#include "core/llm/transcript.h"
+#include "core/llm/usage_meter.h"
+#include "tests/llm/fake_server.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+using nlohmann::json;
+using testing::Completion;
+using testing::FakeServer;
+
+constexpr char kKeyVar[] = "ARO_TEST_LLM_KEY";
+constexpr char kKey[] = "sk-test-Zq8SECRETkey4411";
+
+LlmSettings Settings(const FakeServer& server) {
+  LlmSettings s;
+  s.provider = "openai";
+  s.base_url = server.base_url();
+  s.model = "test-model";
+  s.api_key_env = kKeyVar;
+  s.temperature = 0.25;
+  s.max_tokens = 321;
+  s.timeout_s = 1.0;
+  s.max_retries = 2;
+  s.initial_backoff_s = 0.01;
+  s.max_backoff_s = 5;
+  return s;
+}
+
+std::vector<ChatMessage> Hello() { return {{"system", "be brief", {}}, {"user", "hello", {}}}; }
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+class OpenAiTest : public ::testing::Test {
+ protected:
+  void SetUp() override { setenv(kKeyVar, kKey, 1); }
+  void TearDown() override { unsetenv(kKeyVar); }
+};
+
+TEST_F(OpenAiTest, SendsModelMessagesTemperatureAndBearerKey) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_content(Completion("hi there"), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_TRUE(reply.ok()) << reply.error();
+  EXPECT_EQ(reply->text, "hi there");
+  EXPECT_EQ(reply->model, "fake-model");
+  EXPECT_EQ(reply->prompt_tokens, 11);
+  EXPECT_EQ(reply->completion_tokens, 7);
+  EXPECT_GT(reply->latency_s, 0);
+  ASSERT_EQ(server.calls(), 1);
+  json body = json::parse(server.seen(0).body);
+  EXPECT_EQ(body["model"], "test-model");
+  EXPECT_DOUBLE_EQ(body["temperature"].get<double>(), 0.25);
+  EXPECT_EQ(body["max_tokens"], 321);
+  EXPECT_EQ(body["stream"], false);
+  ASSERT_EQ(body["messages"].size(), 2u);
+  EXPECT_EQ(body["messages"][0]["role"], "system");
+  EXPECT_EQ(body["messages"][1]["content"], "hello");
+  EXPECT_EQ(server.seen(0).authorization, std::string("Bearer ") + kKey);
+}
+
+TEST_F(OpenAiTest, NoKeyMeansNoAuthorizationHeader) {
+  unsetenv(kKeyVar);
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_content(Completion("local"), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_TRUE(reply.ok()) << reply.error();
+  EXPECT_EQ(server.seen(0).authorization, "");
+}
+
+TEST_F(OpenAiTest, ImagesBecomeDataUrls) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_content(Completion("seen"), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  std::vector<ChatMessage> messages = {{"user", "look", {std::string("\x89PNG\r\n", 6)}}};
+  ASSERT_TRUE(provider.Chat(messages, {}).ok());
+  json content = json::parse(server.seen(0).body)["messages"][0]["content"];
+  ASSERT_TRUE(content.is_array());
+  EXPECT_EQ(content[0]["type"], "text");
+  EXPECT_EQ(content[1]["type"], "image_url");
+  EXPECT_EQ(content[1]["image_url"]["url"], "data:image/png;base64,iVBORw0K");
+}
+
+TEST_F(OpenAiTest, StreamsDeltasAndUsage) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_chunked_content_provider("text/event-stream", [](size_t, httplib::DataSink& sink) {
+      auto event = [&](const std::string& s) {
+        std::string line = "data: " + s + "\n\n";
+        sink.write(line.data(), line.size());
+      };
+      event(R"({"model":"streamer","choices":[{"delta":{"role":"assistant"}}]})");
+      event(R"({"choices":[{"delta":{"content":"Hel"}}]})");
+      std::string comment = ": keep-alive\n\n";
+      sink.write(comment.data(), comment.size());
+      event(R"({"choices":[{"delta":{"content":"lo!"},"finish_reason":"stop"}]})");
+      event(R"({"choices":[],"usage":{"prompt_tokens":5,"completion_tokens":2}})");
+      event("[DONE]");
+      sink.done();
+      return true;
+    });
+  });
+  OpenAiProvider provider(Settings(server));
+  std::vector<std::string> deltas;
+  ChatOptions options;
+  options.on_delta = [&](const std::string& d) { deltas.push_back(d); };
+  auto reply = provider.Chat(Hello(), options);
+  ASSERT_TRUE(reply.ok()) << reply.error();
+  EXPECT_EQ(reply->text, "Hello!");
+  EXPECT_EQ(deltas, (std::vector<std::string>{"Hel", "lo!"}));
+  EXPECT_EQ(reply->model, "streamer");
+  EXPECT_EQ(reply->prompt_tokens, 5);
+  EXPECT_EQ(reply->completion_tokens, 2);
+  json body = json::parse(server.seen(0).body);
+  EXPECT_EQ(body["stream"], true);
+  EXPECT_EQ(body["stream_options"]["include_usage"], true);
+}
+
+TEST_F(OpenAiTest, RetriesAfter429HonouringRetryAfter) {
+  FakeServer server([](int call, const httplib::Request&, httplib::Response& res) {
+    if (call == 0) {
+      res.status = 429;
+      res.set_header("Retry-After", "1");
+      res.set_content(R"({"error":{"message":"slow down"}})", "application/json");
+      return;
+    }
+    res.set_content(Completion("after wait"), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto t0 = std::chrono::steady_clock::now();
+  auto reply = provider.Chat(Hello(), {});
+  double elapsed = Seconds(t0);
+  ASSERT_TRUE(reply.ok()) << reply.error();
+  EXPECT_EQ(reply->text, "after wait");
+  EXPECT_EQ(server.calls(), 2);
+  EXPECT_GE(elapsed, 0.95);  // Retry-After: 1, not the 10 ms backoff
+}
+
+TEST_F(OpenAiTest, ServerErrorsUntilRetriesAreExhausted) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.status = 500;
+    res.set_content(R"({"error":{"message":"boom"}})", "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_FALSE(reply.ok());
+  EXPECT_EQ(server.calls(), 3);  // 1 + max_retries
+  EXPECT_NE(reply.error().find("500"), std::string::npos) << reply.error();
+  EXPECT_NE(reply.error().find("boom"), std::string::npos) << reply.error();
+  EXPECT_NE(reply.error().find("3 attempts"), std::string::npos) << reply.error();
+}
+
+TEST_F(OpenAiTest, UnauthorizedFailsAtOnceWithoutLeakingTheKey) {
+  FakeServer server([](int, const httplib::Request& req, httplib::Response& res) {
+    res.status = 401;
+    // OpenAI echoes part of the key; a careless server echoes all of it
+    res.set_content(json{{"error", {{"message", "Incorrect API key provided: " +
+                                                    req.get_header_value("Authorization")}}}}
+                        .dump(),
+                    "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_FALSE(reply.ok());
+  EXPECT_EQ(server.calls(), 1);
+  EXPECT_NE(reply.error().find(std::string("API key rejected (401): check ") + kKeyVar),
+            std::string::npos)
+      << reply.error();
+  EXPECT_EQ(reply.error().find(kKey), std::string::npos) << reply.error();
+  EXPECT_EQ(reply.error().find("SECRET"), std::string::npos) << reply.error();
+}
+
+TEST_F(OpenAiTest, NotFoundAndBadRequestAreNotRetried) {
+  for (int status : {400, 403, 404}) {
+    FakeServer server([status](int, const httplib::Request&, httplib::Response& res) {
+      res.status = status;
+      res.set_content(R"({"error":{"message":"nope"}})", "application/json");
+    });
+    OpenAiProvider provider(Settings(server));
+    auto reply = provider.Chat(Hello(), {});
+    ASSERT_FALSE(reply.ok());
+    EXPECT_EQ(server.calls(), 1) << status;
+    EXPECT_NE(reply.error().find(std::to_string(status)), std::string::npos) << reply.error();
+  }
+}
+
+TEST_F(OpenAiTest, SlowServerHitsTheTimeout) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    res.set_content(Completion("too late"), "application/json");
+  });
+  LlmSettings s = Settings(server);
+  s.timeout_s = 0.4;
+  s.max_retries = 1;
+  OpenAiProvider provider(s);
+  auto t0 = std::chrono::steady_clock::now();
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("timed out after 0.4 s"), std::string::npos) << reply.error();
+  EXPECT_LT(Seconds(t0), 1.4);
+  EXPECT_EQ(server.calls(), 2);
+}
+
+TEST_F(OpenAiTest, MalformedJsonIsAClearError) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_content("{\"choices\": [ oops", "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("malformed JSON"), std::string::npos) << reply.error();
+  EXPECT_EQ(server.calls(), 1);
+}
+
+TEST_F(OpenAiTest, StreamCutInTheMiddleIsAClearError) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    res.set_chunked_content_provider("text/event-stream", [](size_t, httplib::DataSink& sink) {
+      std::string line = "data: {\"choices\":[{\"delta\":{\"content\":\"half a rep\"}}]}\n\n";
+      sink.write(line.data(), line.size());
+      return false;  // drop the connection
+    });
+  });
+  LlmSettings s = Settings(server);
+  s.max_retries = 1;
+  OpenAiProvider provider(s);
+  ChatOptions options;
+  options.on_delta = [](const std::string&) {};
+  auto reply = provider.Chat(Hello(), options);
+  ASSERT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("ended before completion"), std::string::npos) << reply.error();
+  EXPECT_EQ(server.calls(), 2);
+}
+
+TEST_F(OpenAiTest, ConnectionRefusedIsRetriedThenNamed) {
+  int port;
+  {
+    FakeServer server([](int, const httplib::Request&, httplib::Response&) {});
+    port = std::stoi(server.base_url().substr(17));
+  }
+  LlmSettings s;
+  s.base_url = "http://127.0.0.1:" + std::to_string(port) + "/v1";
+  s.timeout_s = 1;
+  s.max_retries = 1;
+  s.initial_backoff_s = 0.01;
+  OpenAiProvider provider(s);
+  auto reply = provider.Chat(Hello(), {});
+  ASSERT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("could not reach"), std::string::npos) << reply.error();
+  EXPECT_NE(reply.error().find("2 attempts"), std::string::npos) << reply.error();
+}
+
+TEST_F(OpenAiTest, CancelFromAnotherThread) {
+  FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+    res.set_content(Completion("late"), "application/json");
+  });
+  LlmSettings s = Settings(server);
+  s.timeout_s = 5;
+  OpenAiProvider provider(s);
+  CancelToken cancel;
+  ChatOptions options;
+  options.cancel = &cancel;
+  std::thread canceller([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    cancel.Cancel();
+  });
+  auto t0 = std::chrono::steady_clock::now();
+  auto reply = provider.Chat(Hello(), options);
+  canceller.join();
+  ASSERT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("cancelled"), std::string::npos);
+  EXPECT_LT(Seconds(t0), 1.0);
+}
+
+TEST_F(OpenAiTest, KeyIsAbsentFromEveryFileTheRunWrote) {
+  // a whole RFG exchange with a follow-up, recorded, including a failed call
+  FakeServer server([](int call, const httplib::Request&, httplib::Response& res) {
+    if (call == 0) {
+      res.set_content(Completion("Here is my idea, in words only."), "application/json");
+    } else if (call == 1) {
+      res.set_content(Completion("```cpp\n#include \"aro_api.h\"\nextern \"C\" void "
+                                 "aro_reward(const aro::StepView& s, aro::RewardTerms& r) "
+                                 "{ r.add(\"x\", s.qvel(0)); }\n```"),
+                      "application/json");
+    } else {
+      res.status = 401;
+      res.set_content(std::string("{\"error\":\"bad key ") + kKey + "\"}", "application/json");
+    }
+  });
+  std::string dir = testing::MakeTempDir("aro_llm_key");
+  TranscriptWriter transcript(dir + "/transcript.jsonl");
+  UsageMeter meter(2.5, 10.0);
+  OpenAiProvider openai(Settings(server));
+  RecordingProvider provider(&openai, &transcript, &meter);
+  PromptLibrary prompts;
+  ModuleCall call;
+  call.provider = &provider;
+  call.prompts = &prompts;
+  call.tag.iteration = 1;
+  RfgInputs in;
+  in.robot = "hopper";
+  in.task = "Move forward";
+  auto code = RunRfg(call, in);
+  ASSERT_TRUE(code.ok()) << code.error();
+  EXPECT_EQ(code->turns, 2);
+  EXPECT_NE(code->code.find("aro_reward"), std::string::npos);
+  // the follow-up says what was missing
+  json second = json::parse(server.seen(1).body);
+  std::string follow_up = second["messages"].back()["content"];
+  EXPECT_NE(follow_up.find("no code block"), std::string::npos) << follow_up;
+  auto failed = provider.Chat(Hello(), {});
+  ASSERT_FALSE(failed.ok());
+  EXPECT_EQ(meter.Total().calls, 2);
+  EXPECT_NEAR(meter.Total().cost_usd, 2 * (11 * 2.5 + 7 * 10.0) / 1e6, 1e-12);
+  int files = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+    if (!entry.is_regular_file()) continue;
+    ++files;
+    auto text = ReadFile(entry.path().string());
+    ASSERT_TRUE(text.ok());
+    EXPECT_EQ(text->find(kKey), std::string::npos) << entry.path();
+    EXPECT_EQ(text->find("SECRETkey"), std::string::npos) << entry.path();
+  }
+  EXPECT_EQ(files, 1);
+  auto entries = ReadTranscript(dir + "/transcript.jsonl");
+  ASSERT_TRUE(entries.ok()) << entries.error();
+  ASSERT_EQ(entries->size(), 3u);
+  EXPECT_EQ((*entries)[1].tag.turn, 1);
+  EXPECT_FALSE((*entries)[2].error.empty());
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Redact, RemovesTheKeyAndKeyShapedTokens) {
+  EXPECT_EQ(RedactSecret("key abc12345 here", "abc12345"), "key [redacted] here");
+  EXPECT_EQ(RedactSecret("Incorrect API key provided: sk-proj-abc***wxyz.", ""),
+            "Incorrect API key provided: [redacted].");
+}
+
+TEST(Base64, MatchesKnownVectors) {
+  EXPECT_EQ(Base64Encode(""), "");
+  EXPECT_EQ(Base64Encode("f"), "Zg==");
+  EXPECT_EQ(Base64Encode("fo"), "Zm8=");
+  EXPECT_EQ(Base64Encode("foo"), "Zm9v");
+  EXPECT_EQ(Base64Encode("foobar"), "Zm9vYmFy");
+}
+
+}  // namespace
+}  // namespace aro

@@ -1,0 +1,237 @@
+#include "core/llm/rules_provider.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/common/fs.h"
+#include "core/llm/modules.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+struct TaskRow {
+  std::string robot, task, kind;
+};
+
+std::vector<TaskRow> ReadTasks(const std::string& file) {
+  std::vector<TaskRow> rows;
+  std::ifstream in(std::string(ARO_SOURCE_DIR) + "/assets/tasks/" + file);
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::istringstream fields(line);
+    TaskRow row;
+    std::getline(fields, row.robot, '\t');
+    std::getline(fields, row.task, '\t');
+    std::getline(fields, row.kind, '\t');
+    if (!row.robot.empty()) rows.push_back(row);
+  }
+  return rows;
+}
+
+class RulesTest : public ::testing::Test {
+ protected:
+  RulesTest() {
+    call_.provider = &rules_;
+    call_.prompts = &prompts_;
+  }
+  RulesProvider rules_;
+  PromptLibrary prompts_;
+  ModuleCall call_;
+};
+
+TEST_F(RulesTest, EveryTaskYieldsCodeThatCompiles) {
+  std::vector<TaskRow> rows = ReadTasks("basic.tsv");
+  ASSERT_EQ(rows.size(), 9u);
+  for (const TaskRow& r : ReadTasks("extra.tsv"))
+    if (r.kind != "unsupported") rows.push_back(r);
+  std::string dir = testing::MakeTempDir("aro_rules_code");
+  std::string files;
+  int n = 0;
+  for (const TaskRow& row : rows) {
+    for (int candidate : {0, 1}) {
+      RfgInputs rfg;
+      rfg.robot = row.robot;
+      rfg.task = row.task;
+      call_.tag.candidate = candidate;
+      auto reward = RunRfg(call_, rfg);
+      ASSERT_TRUE(reward.ok()) << row.task << ": " << reward.error();
+      EXPECT_EQ(reward->turns, 1);
+      EXPECT_TRUE(reward->notes.empty()) << row.task;
+      EXPECT_NE(reward->code.find("extern \"C\" void aro_reward("), std::string::npos);
+      if (candidate == 1) {
+        // candidates differ in weights only; the compile of candidate 0 covers them
+        EXPECT_NE(reward->code.find("// candidate 1:"), std::string::npos);
+        continue;
+      }
+      std::string path = dir + "/reward" + std::to_string(n++) + ".cc";
+      ASSERT_TRUE(WriteFileAtomic(path, reward->code).ok());
+      files += " " + path;
+    }
+    EfgInputs efg;
+    efg.robot = row.robot;
+    efg.task = row.task;
+    auto eval = RunEfg(call_, efg);
+    ASSERT_TRUE(eval.ok()) << row.task << ": " << eval.error();
+    EXPECT_NE(eval->code.find("extern \"C\" void aro_evaluate("), std::string::npos);
+    EXPECT_NE(eval->code.find("\"task_score\""), std::string::npos);
+    std::string path = dir + "/eval" + std::to_string(n++) + ".cc";
+    ASSERT_TRUE(WriteFileAtomic(path, eval->code).ok());
+    files += " " + path;
+  }
+  // a real compile of every file against the shipped API header
+  std::string cmd = "c++ -std=c++17 -fsyntax-only -Wall -Wextra -Werror -I " +
+                    std::string(ARO_SOURCE_DIR) + "/assets/api" + files + " > " + dir +
+                    "/log.txt 2>&1";
+  int rc = std::system(cmd.c_str());
+  auto log = ReadFile(dir + "/log.txt");
+  EXPECT_EQ(rc, 0) << (log.ok() ? log.value() : std::string());
+  std::filesystem::remove_all(dir);
+}
+
+TEST_F(RulesTest, UnsupportedSentencesGetTheClearMessage) {
+  int count = 0;
+  for (const TaskRow& row : ReadTasks("extra.tsv")) {
+    if (row.kind != "unsupported") continue;
+    ++count;
+    RfgInputs rfg;
+    rfg.robot = row.robot;
+    rfg.task = row.task;
+    auto reward = RunRfg(call_, rfg);
+    ASSERT_FALSE(reward.ok()) << row.task;
+    EXPECT_NE(reward.error().find("cannot interpret"), std::string::npos) << reward.error();
+    EXPECT_NE(reward.error().find("Understood:"), std::string::npos) << reward.error();
+    EXPECT_NE(reward.error().find("--llm openai"), std::string::npos) << reward.error();
+  }
+  EXPECT_GE(count, 3);
+  auto partly = InterpretTask("Walk forward while turning left", "humanoid");
+  ASSERT_FALSE(partly.ok());
+  EXPECT_NE(partly.error().find("Understood: forward"), std::string::npos) << partly.error();
+  EXPECT_NE(partly.error().find("'turning', 'left'"), std::string::npos) << partly.error();
+  EXPECT_FALSE(InterpretTask("Stand still and run forward", "hopper").ok());
+  EXPECT_FALSE(InterpretTask("Move forward and backward", "hopper").ok());
+}
+
+TEST(InterpretTask, ReadsSkillsAndTargets) {
+  auto stand = InterpretTask("Stand still and keep balance without falling", "hopper");
+  ASSERT_TRUE(stand.ok()) << stand.error();
+  EXPECT_EQ(stand->skill, Skill::kStand);
+  auto back = InterpretTask("Walk backward", "humanoid");
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->skill, Skill::kBackward);
+  auto speed = InterpretTask("Run forward at 2.5 m/s", "half_cheetah");
+  ASSERT_TRUE(speed.ok());
+  EXPECT_EQ(speed->skill, Skill::kForward);
+  EXPECT_DOUBLE_EQ(speed->target_speed.value_or(0), 2.5);
+  auto fast = InterpretTask("Run forward as fast as possible!", "half_cheetah");
+  ASSERT_TRUE(fast.ok());
+  EXPECT_TRUE(fast->fast);
+  EXPECT_DOUBLE_EQ(TargetsFor(fast.value(), "half_cheetah").speed, 3.0);
+  auto jump = InterpretTask("Hop high", "hopper");
+  ASSERT_TRUE(jump.ok()) << jump.error();
+  EXPECT_EQ(jump->skill, Skill::kJump);
+  auto hop = InterpretTask("Hop forward", "hopper");
+  ASSERT_TRUE(hop.ok());
+  EXPECT_EQ(hop->skill, Skill::kForward);
+  auto height = InterpretTask("Stay upright at a height of 130 cm", "humanoid");
+  ASSERT_TRUE(height.ok()) << height.error();
+  EXPECT_EQ(height->skill, Skill::kHeight);
+  EXPECT_NEAR(height->target_height.value_or(0), 1.3, 1e-9);
+  EXPECT_DOUBLE_EQ(TargetsFor(InterpretTask("Move forward", "hopper").value(), "hopper").speed, 0.5);
+}
+
+TEST_F(RulesTest, EeReturnsTheProgrammaticDescription) {
+  EeInputs in{"hopper", "Move forward", "<mujoco/>", "Hopper: torso, thigh, leg, foot.", {}};
+  auto d = RunEe(call_, in);
+  ASSERT_TRUE(d.ok()) << d.error();
+  EXPECT_EQ(d.value(), "Hopper: torso, thigh, leg, foot.");
+}
+
+nlohmann::json Perf(std::map<std::string, double> means) {
+  nlohmann::json metrics = nlohmann::json::object();
+  for (auto& [k, v] : means) metrics[k] = {{"mean", v}, {"std", 0}, {"min", v}, {"max", v}};
+  return {{"episodes", 5}, {"metrics", metrics}};
+}
+
+TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
+  RfgInputs rfg;
+  rfg.robot = "hopper";
+  rfg.task = "Move forward";
+  auto reward = RunRfg(call_, rfg);
+  ASSERT_TRUE(reward.ok());
+  EXPECT_NE(reward->code.find("constexpr double kForwardWeight = 1;"), std::string::npos)
+      << reward->code;
+  PeInputs pe;
+  pe.robot = "hopper";
+  pe.task = "Move forward";
+  pe.reward_code = reward->code;
+  pe.evaluation_code = "(rules)";
+
+  pe.performance = Perf({{"forward_velocity", 0.8}, {"fell", 0}, {"task_score", 1}});
+  auto good = RunPe(call_, pe);
+  ASSERT_TRUE(good.ok()) << good.error();
+  EXPECT_TRUE(good->satisfied) << good->analysis;
+  EXPECT_TRUE(good->suggestions.empty());
+
+  pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 0.4}, {"task_score", 0.3}});
+  auto bad = RunPe(call_, pe);
+  ASSERT_TRUE(bad.ok()) << bad.error();
+  EXPECT_FALSE(bad->satisfied);
+  EXPECT_NE(bad->analysis.find("0.200"), std::string::npos) << bad->analysis;
+  std::string all;
+  for (const std::string& s : bad->suggestions) all += s + "\n";
+  EXPECT_NE(all.find("increase kForwardWeight from 1 to 1.5"), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kHealthyWeight from 1 to 1.5"), std::string::npos) << all;
+
+  rfg.suggestions = bad->suggestions;
+  auto next = RunRfg(call_, rfg);
+  ASSERT_TRUE(next.ok());
+  EXPECT_NE(next->code.find("constexpr double kForwardWeight = 1.5;"), std::string::npos)
+      << next->code;
+  EXPECT_NE(next->code.find("constexpr double kHealthyWeight = 1.5;"), std::string::npos);
+  EXPECT_NE(next->code.find("constexpr double kCtrlWeight = 0.0005;"), std::string::npos);
+}
+
+TEST_F(RulesTest, PeForStandAndSpeedTargets) {
+  PeInputs pe;
+  pe.robot = "humanoid";
+  pe.task = "Stand still and keep balance without falling";
+  pe.reward_code = RulesRewardCode(InterpretTask(pe.task, "humanoid").value(), "humanoid", {}, 0);
+  pe.performance = Perf({{"drift", 1.2}, {"fell", 0}, {"task_score", 0.1}});
+  auto drift = RunPe(call_, pe);
+  ASSERT_TRUE(drift.ok()) << drift.error();
+  EXPECT_FALSE(drift->satisfied);
+  ASSERT_FALSE(drift->suggestions.empty());
+  EXPECT_NE(drift->suggestions[0].find("kStillWeight"), std::string::npos);
+
+  pe.robot = "half_cheetah";
+  pe.task = "Run forward at 2 m/s";
+  pe.reward_code = "";
+  pe.performance = Perf({{"forward_velocity", 2.2}, {"task_score", 0.8}});
+  auto speed = RunPe(call_, pe);
+  ASSERT_TRUE(speed.ok()) << speed.error();
+  EXPECT_TRUE(speed->satisfied) << speed->analysis;
+
+  // someone else's evaluation code: task_score alone decides
+  pe.performance = Perf({{"my_metric", 3}, {"task_score", 0.5}});
+  auto other = RunPe(call_, pe);
+  ASSERT_TRUE(other.ok()) << other.error();
+  EXPECT_FALSE(other->satisfied);
+}
+
+TEST(WeightChanges, ParsesLlmStyleSuggestions) {
+  WeightMap w = WeightChangesFromSuggestions(
+      "- increase kForwardWeight from 1.0 to 2.5 because it is slow\n"
+      "- Set kCtrlWeight to 1e-4.\n- make the robot happier\n");
+  EXPECT_DOUBLE_EQ(w["kForwardWeight"], 2.5);
+  EXPECT_DOUBLE_EQ(w["kCtrlWeight"], 1e-4);
+  EXPECT_EQ(w.size(), 2u);
+}
+
+}  // namespace
+}  // namespace aro
