@@ -1,0 +1,106 @@
+#include "core/rl/replay_buffer.h"
+
+#include <algorithm>
+#include <cstring>
+#include <istream>
+#include <ostream>
+
+namespace aro {
+namespace {
+
+constexpr uint32_t kMagic = 0x41524231;  // "ARB1"
+
+template <typename T>
+void Put(std::ostream& out, const T& v) {
+  out.write(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <typename T>
+bool Get(std::istream& in, T* v) {
+  return static_cast<bool>(in.read(reinterpret_cast<char*>(v), sizeof(T)));
+}
+
+}  // namespace
+
+ReplayBuffer::ReplayBuffer(int64_t capacity, int obs_dim, int act_dim)
+    : capacity_(std::max<int64_t>(capacity, 1)),
+      obs_dim_(obs_dim),
+      act_dim_(act_dim),
+      obs_(capacity_ * obs_dim),
+      next_obs_(capacity_ * obs_dim),
+      act_(capacity_ * act_dim),
+      rew_(capacity_),
+      done_(capacity_) {}
+
+void ReplayBuffer::Add(const double* obs, const double* next_obs, const float* action,
+                       double reward, bool done) {
+  float* o = &obs_[pos_ * obs_dim_];
+  float* n = &next_obs_[pos_ * obs_dim_];
+  for (int i = 0; i < obs_dim_; ++i) {
+    o[i] = static_cast<float>(obs[i]);
+    n[i] = static_cast<float>(next_obs[i]);
+  }
+  std::memcpy(&act_[pos_ * act_dim_], action, sizeof(float) * act_dim_);
+  rew_[pos_] = static_cast<float>(reward);
+  done_[pos_] = done ? 1.0f : 0.0f;
+  if (++pos_ == capacity_) {
+    full_ = true;
+    pos_ = 0;
+  }
+}
+
+void ReplayBuffer::Sample(std::mt19937_64& rng, int batch, float* obs, float* next_obs,
+                          float* action, float* reward, float* done) const {
+  std::uniform_int_distribution<int64_t> pick(0, size() - 1);
+  const size_t ob = sizeof(float) * obs_dim_, ab = sizeof(float) * act_dim_;
+  for (int b = 0; b < batch; ++b) {
+    int64_t i = pick(rng);
+    std::memcpy(obs + b * obs_dim_, &obs_[i * obs_dim_], ob);
+    std::memcpy(next_obs + b * obs_dim_, &next_obs_[i * obs_dim_], ob);
+    std::memcpy(action + b * act_dim_, &act_[i * act_dim_], ab);
+    reward[b] = rew_[i];
+    done[b] = done_[i];
+  }
+}
+
+void ReplayBuffer::Save(std::ostream& out) const {
+  Put(out, kMagic);
+  Put(out, capacity_);
+  Put(out, static_cast<int32_t>(obs_dim_));
+  Put(out, static_cast<int32_t>(act_dim_));
+  Put(out, pos_);
+  Put(out, static_cast<uint8_t>(full_));
+  int64_t n = size();
+  out.write(reinterpret_cast<const char*>(obs_.data()), sizeof(float) * n * obs_dim_);
+  out.write(reinterpret_cast<const char*>(next_obs_.data()), sizeof(float) * n * obs_dim_);
+  out.write(reinterpret_cast<const char*>(act_.data()), sizeof(float) * n * act_dim_);
+  out.write(reinterpret_cast<const char*>(rew_.data()), sizeof(float) * n);
+  out.write(reinterpret_cast<const char*>(done_.data()), sizeof(float) * n);
+}
+
+Result<ReplayBuffer> ReplayBuffer::Load(std::istream& in, int64_t min_capacity) {
+  uint32_t magic = 0;
+  int64_t capacity = 0, pos = 0;
+  int32_t od = 0, ad = 0;
+  uint8_t full = 0;
+  if (!Get(in, &magic) || magic != kMagic || !Get(in, &capacity) || !Get(in, &od) ||
+      !Get(in, &ad) || !Get(in, &pos) || !Get(in, &full) || capacity <= 0 || od <= 0 ||
+      ad <= 0 || pos < 0 || pos > capacity)
+    return MakeError("replay buffer data is malformed");
+  // a buffer filled exactly to capacity has not wrapped: it may still grow
+  if (full && pos == 0 && min_capacity > capacity) full = 0, pos = capacity;
+  int64_t cap = full ? capacity : std::max(capacity, min_capacity);
+  ReplayBuffer rb(cap, od, ad);
+  int64_t n = full ? capacity : pos;
+  in.read(reinterpret_cast<char*>(rb.obs_.data()), sizeof(float) * n * od);
+  in.read(reinterpret_cast<char*>(rb.next_obs_.data()), sizeof(float) * n * od);
+  in.read(reinterpret_cast<char*>(rb.act_.data()), sizeof(float) * n * ad);
+  in.read(reinterpret_cast<char*>(rb.rew_.data()), sizeof(float) * n);
+  in.read(reinterpret_cast<char*>(rb.done_.data()), sizeof(float) * n);
+  if (!in) return MakeError("replay buffer data is truncated");
+  rb.full_ = full != 0;
+  rb.pos_ = pos;
+  if (!rb.full_ && rb.pos_ == rb.capacity_) rb.full_ = true, rb.pos_ = 0;
+  return rb;
+}
+
+}  // namespace aro

@@ -1,0 +1,674 @@
+// The one LibTorch translation unit of the SAC update. Only ATen's
+// per-operator headers are included (not <torch/torch.h>), which keeps this
+// file's compile time down.
+#include "core/rl/sac_agent.h"
+
+#include <ATen/Parallel.h>
+#include <ATen/core/Tensor.h>
+#include <ATen/ops/addmm.h>
+#include <ATen/ops/baddbmm.h>
+#include <ATen/ops/bmm.h>
+#include <ATen/ops/empty.h>
+#include <ATen/ops/from_blob.h>
+#include <ATen/ops/mm.h>
+#include <ATen/ops/rand.h>
+#include <ATen/ops/relu.h>
+#include <ATen/ops/sum.h>
+#include <ATen/ops/threshold_backward.h>
+#include <c10/core/InferenceMode.h>
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <istream>
+#include <ostream>
+#include <sstream>
+#include <string>
+
+namespace aro {
+namespace {
+
+using at::Tensor;
+
+constexpr uint32_t kAgentMagic = 0x41534131;  // "ASA1"
+constexpr float kSquashEps = 1e-6f;           // SB3's epsilon in log(1 - a^2 + eps)
+
+const std::vector<int64_t> kDim0{0}, kDim1{1};
+
+Tensor Wrap(float* p, at::IntArrayRef sizes) {
+  return at::from_blob(p, sizes, at::TensorOptions().dtype(at::kFloat));
+}
+Tensor Empty(at::IntArrayRef sizes) {
+  return at::empty(sizes, at::TensorOptions().dtype(at::kFloat));
+}
+
+struct AdamState {
+  std::vector<float> m, v;
+  int64_t step = 0;
+  void Resize(size_t n) { m.assign(n, 0.f), v.assign(n, 0.f); }
+};
+
+// torch.optim.Adam (amsgrad off, no weight decay), single-tensor variant,
+// fused into one pass; the avx2 clone is picked at load time where available
+__attribute__((target_clones("avx2", "default"))) void AdamKernel(
+    float* __restrict p, const float* __restrict g, float* __restrict m, float* __restrict v,
+    size_t n, float b1, float b2, float neg_step_size, float bc2_sqrt, float eps) {
+  const float c1 = 1.0f - b1, c2 = 1.0f - b2;
+  for (size_t i = 0; i < n; ++i) {
+    float mi = m[i] * b1 + g[i] * c1;
+    float vi = v[i] * b2 + c2 * (g[i] * g[i]);
+    m[i] = mi;
+    v[i] = vi;
+    float denom = std::sqrt(vi) / bc2_sqrt + eps;
+    p[i] = p[i] + neg_step_size * (mi / denom);
+  }
+}
+
+void AdamStep(AdamState& s, float* p, const float* g, size_t n, const SacConfig& c) {
+  ++s.step;
+  double bc1 = 1.0 - std::pow(c.adam_beta1, static_cast<double>(s.step));
+  double bc2 = 1.0 - std::pow(c.adam_beta2, static_cast<double>(s.step));
+  AdamKernel(p, g, s.m.data(), s.v.data(), n, static_cast<float>(c.adam_beta1),
+             static_cast<float>(c.adam_beta2), static_cast<float>(-c.learning_rate / bc1),
+             static_cast<float>(std::sqrt(bc2)), static_cast<float>(c.adam_eps));
+}
+
+// SB3's polyak_update: target = target * (1 - tau) + tau * online
+__attribute__((target_clones("avx2", "default"))) void PolyakKernel(
+    float* __restrict t, const float* __restrict p, size_t n, float tau) {
+  const float keep = 1.0f - tau;
+  for (size_t i = 0; i < n; ++i) t[i] = t[i] * keep + p[i] * tau;
+}
+
+void InitUniform(std::mt19937_64& rng, float* p, size_t n, int fan_in) {
+  float bound = 1.0f / std::sqrt(static_cast<float>(fan_in));
+  std::uniform_real_distribution<float> u(-bound, bound);
+  for (size_t i = 0; i < n; ++i) p[i] = u(rng);
+}
+
+struct ActorViews {
+  Tensor w1, b1, w2, b2, wh, bh;
+  ActorViews() = default;
+  ActorViews(float* base, const ActorLayout& l) {
+    int O = l.obs_dim, A = l.act_dim, H = l.hidden;
+    w1 = Wrap(base + l.w1, {H, O});
+    b1 = Wrap(base + l.b1, {H});
+    w2 = Wrap(base + l.w2, {H, H});
+    b2 = Wrap(base + l.b2, {H});
+    wh = Wrap(base + l.wh, {2 * A, H});
+    bh = Wrap(base + l.bh, {2 * A});
+  }
+};
+
+// biases shaped for broadcasting in baddbmm ([2,1,H]); grads flat ([2,H])
+struct CriticViews {
+  Tensor w1, b1, w2, b2, w3, b3;
+  CriticViews() = default;
+  CriticViews(float* base, const CriticLayout& l, bool as_grad) {
+    int In = l.in, H = l.hidden;
+    w1 = Wrap(base + l.w1, {2, H, In});
+    w2 = Wrap(base + l.w2, {2, H, H});
+    w3 = Wrap(base + l.w3, {2, 1, H});
+    if (as_grad) {
+      b1 = Wrap(base + l.b1, {2, H});
+      b2 = Wrap(base + l.b2, {2, H});
+      b3 = Wrap(base + l.b3, {2, 1});
+    } else {
+      b1 = Wrap(base + l.b1, {2, 1, H});
+      b2 = Wrap(base + l.b2, {2, 1, H});
+      b3 = Wrap(base + l.b3, {2, 1, 1});
+    }
+  }
+};
+
+void ActorForward(const ActorViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& head) {
+  at::addmm_out(h1, p.b1, x, p.w1.t());
+  at::relu_(h1);
+  at::addmm_out(h2, p.b2, h1, p.w2.t());
+  at::relu_(h2);
+  at::addmm_out(head, p.bh, h2, p.wh.t());
+}
+
+// both critics at once on the same input x [B, In]
+void CriticForward(const CriticViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& q) {
+  Tensor x2 = x.unsqueeze(0).expand({2, x.size(0), x.size(1)});
+  at::baddbmm_out(h1, p.b1, x2, p.w1.transpose(1, 2));
+  at::relu_(h1);
+  at::baddbmm_out(h2, p.b2, h1, p.w2.transpose(1, 2));
+  at::relu_(h2);
+  at::baddbmm_out(q, p.b3, h2, p.w3.transpose(1, 2));
+}
+
+template <typename T>
+void Put(std::ostream& out, const T& v) {
+  out.write(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <typename T>
+bool Get(std::istream& in, T* v) {
+  return static_cast<bool>(in.read(reinterpret_cast<char*>(v), sizeof(T)));
+}
+void PutVec(std::ostream& out, const std::vector<float>& v) {
+  Put(out, static_cast<uint64_t>(v.size()));
+  out.write(reinterpret_cast<const char*>(v.data()), sizeof(float) * v.size());
+}
+bool GetVec(std::istream& in, std::vector<float>* v) {
+  uint64_t n = 0;
+  if (!Get(in, &n) || n != v->size()) return false;
+  return static_cast<bool>(in.read(reinterpret_cast<char*>(v->data()), sizeof(float) * n));
+}
+void PutString(std::ostream& out, const std::string& s) {
+  Put(out, static_cast<uint64_t>(s.size()));
+  out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+bool GetString(std::istream& in, std::string* s) {
+  uint64_t n = 0;
+  if (!Get(in, &n) || n > (1u << 20)) return false;
+  s->resize(n);
+  return static_cast<bool>(in.read(s->data(), static_cast<std::streamsize>(n)));
+}
+
+}  // namespace
+
+ActorLayout::ActorLayout(int o, int a, int h) : obs_dim(o), act_dim(a), hidden(h) {
+  size_t n = 0;
+  w1 = n, n += static_cast<size_t>(h) * o;
+  b1 = n, n += h;
+  w2 = n, n += static_cast<size_t>(h) * h;
+  b2 = n, n += h;
+  wh = n, n += static_cast<size_t>(2 * a) * h;
+  bh = n, n += 2 * a;
+  size = n;
+}
+
+CriticLayout::CriticLayout(int o, int a, int h) : in(o + a), hidden(h) {
+  size_t n = 0;
+  w1 = n, n += 2ull * h * in;
+  b1 = n, n += 2ull * h;
+  w2 = n, n += 2ull * h * h;
+  b2 = n, n += 2ull * h;
+  w3 = n, n += 2ull * h;
+  b3 = n, n += 2;
+  size = n;
+}
+
+void SetTorchThreads(int threads) {
+  threads = std::max(1, threads);
+  at::set_num_threads(threads);
+  // LibTorch does not size OpenBLAS's own pool; it is loaded with LibTorch,
+  // so look it up at run time instead of linking it
+  using SetThreads = void (*)(int);
+  if (auto fn = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")))
+    fn(threads);
+}
+
+// ---------------------------------------------------------------------------
+// ActorRunner
+
+struct ActorRunner::Impl {
+  int O, A;
+  float ls_min, ls_max;
+  ActorViews p;
+  Tensor x, h1, h2, head;
+};
+
+ActorRunner::ActorRunner(int obs_dim, int act_dim, int hidden, const float* params,
+                         double log_std_min, double log_std_max)
+    : impl_(std::make_unique<Impl>()) {
+  c10::InferenceMode guard;
+  ActorLayout l(obs_dim, act_dim, hidden);
+  impl_->O = obs_dim;
+  impl_->A = act_dim;
+  impl_->ls_min = static_cast<float>(log_std_min);
+  impl_->ls_max = static_cast<float>(log_std_max);
+  impl_->p = ActorViews(const_cast<float*>(params), l);
+  impl_->x = Empty({1, obs_dim});
+  impl_->h1 = Empty({1, hidden});
+  impl_->h2 = Empty({1, hidden});
+  impl_->head = Empty({1, 2 * act_dim});
+}
+
+ActorRunner::~ActorRunner() = default;
+
+void ActorRunner::Act(const double* obs, bool deterministic, std::mt19937_64* rng,
+                      float* action) {
+  c10::InferenceMode guard;
+  Impl& m = *impl_;
+  float* x = m.x.data_ptr<float>();
+  for (int i = 0; i < m.O; ++i) x[i] = static_cast<float>(obs[i]);
+  ActorForward(m.p, m.x, m.h1, m.h2, m.head);
+  const float* hd = m.head.data_ptr<float>();
+  if (deterministic) {
+    for (int j = 0; j < m.A; ++j) action[j] = std::tanh(hd[j]);
+    return;
+  }
+  std::normal_distribution<float> normal(0.f, 1.f);
+  for (int j = 0; j < m.A; ++j) {
+    float ls = std::clamp(hd[m.A + j], m.ls_min, m.ls_max);
+    action[j] = std::tanh(hd[j] + std::exp(ls) * normal(*rng));
+  }
+}
+
+// ---------------------------------------------------------------------------
+// SacAgent
+
+struct SacAgent::Impl {
+  SacConfig cfg;
+  int O, A, H, B, In;
+  ActorLayout al;
+  CriticLayout cl;
+  std::vector<float> actor, critic, target, actor_g, critic_g;
+  AdamState actor_opt, critic_opt, alpha_opt;
+  std::vector<float> log_alpha{0.f}, log_alpha_g{0.f};
+  float target_entropy;
+  std::mt19937_64 rng;
+  int64_t updates = 0;
+
+  ActorViews ap, ag;
+  CriticViews cp, tp, cg;
+  // batch: s rows then s' rows, so one actor pass serves both
+  Tensor s2, act, rew, done, eps;
+  // actor pass on 2B rows; squashed actions, log-probs, std
+  Tensor ah1, ah2, ahead;
+  std::vector<float> api, logp, stdv;
+  // critic passes (shared by the target, online and actor-step passes)
+  Tensor x, h1, h2, q, tq, dq, dh2, dh1, dxa;
+  std::vector<float> y;
+  // actor backward
+  Tensor dhead, dah2, dah1;
+  std::unique_ptr<ActorRunner> runner;
+
+  Impl(const SacConfig& c, int o, int a)
+      : cfg(c), O(o), A(a), H(c.hidden_size), B(c.batch_size), In(o + a), al(o, a, H),
+        cl(o, a, H) {}
+
+  void Build() {
+    c10::InferenceMode guard;
+    actor.assign(al.size, 0.f);
+    actor_g.assign(al.size, 0.f);
+    critic.assign(cl.size, 0.f);
+    critic_g.assign(cl.size, 0.f);
+    target.assign(cl.size, 0.f);
+    actor_opt.Resize(al.size);
+    critic_opt.Resize(cl.size);
+    alpha_opt.Resize(1);
+    ap = ActorViews(actor.data(), al);
+    ag = ActorViews(actor_g.data(), al);
+    cp = CriticViews(critic.data(), cl, false);
+    tp = CriticViews(target.data(), cl, false);
+    cg = CriticViews(critic_g.data(), cl, true);
+    s2 = Empty({2 * B, O});
+    act = Empty({B, A});
+    rew = Empty({B});
+    done = Empty({B});
+    eps = Empty({2 * B, A});
+    ah1 = Empty({2 * B, H});
+    ah2 = Empty({2 * B, H});
+    ahead = Empty({2 * B, 2 * A});
+    api.assign(2 * B * A, 0.f);
+    logp.assign(2 * B, 0.f);
+    stdv.assign(2 * B * A, 0.f);
+    x = Empty({B, In});
+    h1 = Empty({2, B, H});
+    h2 = Empty({2, B, H});
+    q = Empty({2, B, 1});
+    tq = Empty({2, B, 1});
+    dq = Empty({2, B, 1});
+    dh2 = Empty({2, B, H});
+    dh1 = Empty({2, B, H});
+    dxa = Empty({2, B, A});
+    y.assign(B, 0.f);
+    dhead = Empty({B, 2 * A});
+    dah2 = Empty({B, H});
+    dah1 = Empty({B, H});
+    runner = std::make_unique<ActorRunner>(O, A, H, actor.data(), cfg.log_std_min,
+                                           cfg.log_std_max);
+  }
+
+  void Init() {
+    rng.seed(cfg.seed);
+    // PyTorch's nn.Linear default: U(+-1/sqrt(fan_in)) for weights and biases
+    InitUniform(rng, &actor[al.w1], al.b1 - al.w1, O);
+    InitUniform(rng, &actor[al.b1], H, O);
+    InitUniform(rng, &actor[al.w2], al.b2 - al.w2, H);
+    InitUniform(rng, &actor[al.b2], H, H);
+    InitUniform(rng, &actor[al.wh], al.bh - al.wh, H);
+    InitUniform(rng, &actor[al.bh], 2 * A, H);
+    for (int i = 0; i < 2; ++i) {
+      InitUniform(rng, &critic[cl.w1 + i * H * In], H * In, In);
+      InitUniform(rng, &critic[cl.b1 + i * H], H, In);
+      InitUniform(rng, &critic[cl.w2 + i * H * H], H * H, H);
+      InitUniform(rng, &critic[cl.b2 + i * H], H, H);
+      InitUniform(rng, &critic[cl.w3 + i * H], H, H);
+      InitUniform(rng, &critic[cl.b3 + i], 1, H);
+    }
+    target = critic;
+    log_alpha[0] = static_cast<float>(std::log(cfg.init_ent_coef));
+    target_entropy = static_cast<float>(cfg.EffectiveTargetEntropy(A));
+  }
+
+  // fills x with [obs rows of s2 starting at `row`, actions]
+  void FillCriticInput(int row, const float* actions) {
+    float* xp = x.data_ptr<float>();
+    const float* sp = s2.data_ptr<float>() + static_cast<size_t>(row) * O;
+    for (int b = 0; b < B; ++b) {
+      std::memcpy(xp + b * In, sp + b * O, sizeof(float) * O);
+      std::memcpy(xp + b * In + O, actions + b * A, sizeof(float) * A);
+    }
+  }
+
+  void CriticBackwardFull() {
+    Tensor x2 = x.unsqueeze(0).expand({2, B, In});
+    at::bmm_out(cg.w3, dq.transpose(1, 2), h2);
+    at::sum_out(cg.b3, dq, kDim1);
+    at::bmm_out(dh2, dq, cp.w3);
+    at::threshold_backward_out(dh2, dh2, h2, 0);
+    at::bmm_out(cg.w2, dh2.transpose(1, 2), h1);
+    at::sum_out(cg.b2, dh2, kDim1);
+    at::bmm_out(dh1, dh2, cp.w2);
+    at::threshold_backward_out(dh1, dh1, h1, 0);
+    at::bmm_out(cg.w1, dh1.transpose(1, 2), x2);
+    at::sum_out(cg.b1, dh1, kDim1);
+  }
+
+  // d(sum_b dq_b * Q)/d(action) only: no weight gradients
+  void CriticBackwardToAction() {
+    at::bmm_out(dh2, dq, cp.w3);
+    at::threshold_backward_out(dh2, dh2, h2, 0);
+    at::bmm_out(dh1, dh2, cp.w2);
+    at::threshold_backward_out(dh1, dh1, h1, 0);
+    at::bmm_out(dxa, dh1, cp.w1.narrow(2, O, A));
+  }
+
+  void ActorBackward() {
+    Tensor h2s = ah2.narrow(0, 0, B), h1s = ah1.narrow(0, 0, B), ss = s2.narrow(0, 0, B);
+    at::mm_out(ag.wh, dhead.t(), h2s);
+    at::sum_out(ag.bh, dhead, kDim0);
+    at::mm_out(dah2, dhead, ap.wh);
+    at::threshold_backward_out(dah2, dah2, h2s, 0);
+    at::mm_out(ag.w2, dah2.t(), h1s);
+    at::sum_out(ag.b2, dah2, kDim0);
+    at::mm_out(dah1, dah2, ap.w2);
+    at::threshold_backward_out(dah1, dah1, h1s, 0);
+    at::mm_out(ag.w1, dah1.t(), ss);
+    at::sum_out(ag.b1, dah1, kDim0);
+  }
+
+  SacUpdateStats Update() {
+    c10::InferenceMode guard;
+    SacUpdateStats st;
+    const int B2 = 2 * B;
+    const float ls_min = static_cast<float>(cfg.log_std_min);
+    const float ls_max = static_cast<float>(cfg.log_std_max);
+    const float inv_b = 1.0f / static_cast<float>(B);
+    float* e = eps.data_ptr<float>();
+    {
+      std::normal_distribution<float> normal(0.f, 1.f);
+      for (int i = 0; i < B2 * A; ++i) e[i] = normal(rng);
+    }
+
+    // 1. actor on s and s' in one pass: a = tanh(mu + std * eps), log pi
+    ActorForward(ap, s2, ah1, ah2, ahead);
+    const float* hd = ahead.data_ptr<float>();
+    for (int r = 0; r < B2; ++r) {
+      float lp = 0;
+      for (int j = 0; j < A; ++j) {
+        float ls = std::clamp(hd[r * 2 * A + A + j], ls_min, ls_max);
+        lp += SquashedGaussianSample(hd[r * 2 * A + j], ls, e[r * A + j], &api[r * A + j],
+                                     &stdv[r * A + j]);
+      }
+      logp[r] = lp;
+    }
+    double mean_logp = 0;
+    for (int b = 0; b < B; ++b) mean_logp += logp[b];
+    mean_logp /= B;
+    st.entropy = -mean_logp;
+
+    // 2. entropy coefficient: alpha for this step is taken before its update
+    const float alpha = std::exp(log_alpha[0]);
+    st.ent_coef = alpha;
+    if (cfg.auto_ent_coef) {
+      float g = -static_cast<float>(mean_logp + target_entropy);
+      st.ent_coef_loss = log_alpha[0] * g;
+      log_alpha_g[0] = g;
+      AdamStep(alpha_opt, log_alpha.data(), log_alpha_g.data(), 1, cfg);
+    }
+
+    // 3. target: y = r + (1 - done) * gamma * (min_i Q'_i(s', a') - alpha * log pi')
+    FillCriticInput(B, api.data() + B * A);
+    CriticForward(tp, x, h1, h2, tq);
+    const float* tqp = tq.data_ptr<float>();
+    const float* rp = rew.data_ptr<float>();
+    const float* dp = done.data_ptr<float>();
+    const float gamma = static_cast<float>(cfg.gamma);
+    for (int b = 0; b < B; ++b) {
+      float next_q = std::min(tqp[b], tqp[B + b]) - alpha * logp[B + b];
+      y[b] = rp[b] + (1.0f - dp[b]) * gamma * next_q;
+    }
+
+    // 4. critics: 0.5 * sum_i mean_b (Q_i - y)^2
+    FillCriticInput(0, act.data_ptr<float>());
+    CriticForward(cp, x, h1, h2, q);
+    const float* qp = q.data_ptr<float>();
+    float* dqp = dq.data_ptr<float>();
+    double closs = 0;
+    for (int i = 0; i < 2; ++i)
+      for (int b = 0; b < B; ++b) {
+        float d = qp[i * B + b] - y[b];
+        closs += static_cast<double>(d) * d;
+        dqp[i * B + b] = d * inv_b;
+      }
+    st.critic_loss = 0.5 * closs / B;
+    CriticBackwardFull();
+    AdamStep(critic_opt, critic.data(), critic_g.data(), critic.size(), cfg);
+
+    // 5. actor: mean(alpha * log pi - min_i Q_i(s, a_pi)) with the new critics
+    {
+      float* xp = x.data_ptr<float>();
+      for (int b = 0; b < B; ++b)
+        std::memcpy(xp + b * In + O, api.data() + b * A, sizeof(float) * A);
+    }
+    CriticForward(cp, x, h1, h2, q);
+    double aloss = 0;
+    for (int b = 0; b < B; ++b) {
+      float q0 = qp[b], q1 = qp[B + b];
+      bool second = q1 < q0;
+      aloss += alpha * logp[b] - (second ? q1 : q0);
+      dqp[b] = second ? 0.f : -inv_b;
+      dqp[B + b] = second ? -inv_b : 0.f;
+    }
+    st.actor_loss = aloss / B;
+    CriticBackwardToAction();
+    const float* dxp = dxa.data_ptr<float>();
+    const float* raw = ahead.data_ptr<float>();
+    float* dh = dhead.data_ptr<float>();
+    const float alpha_b = alpha * inv_b;
+    for (int b = 0; b < B; ++b)
+      for (int j = 0; j < A; ++j) {
+        float a = api[b * A + j];
+        float one_m_a2 = 1.0f - a * a;
+        float da = alpha_b * 2.0f * a / (one_m_a2 + kSquashEps) + dxp[b * A + j] +
+                   dxp[B * A + b * A + j];
+        float du = da * one_m_a2;
+        // the Gaussian term's gradient is -1 per log std (the (u - mu)^2 part
+        // cancels under the reparameterization)
+        float dls = du * e[b * A + j] * stdv[b * A + j] - alpha_b;
+        float lr = raw[b * 2 * A + A + j];
+        dh[b * 2 * A + j] = du;
+        dh[b * 2 * A + A + j] = (lr >= ls_min && lr <= ls_max) ? dls : 0.f;
+      }
+    ActorBackward();
+    AdamStep(actor_opt, actor.data(), actor_g.data(), actor.size(), cfg);
+
+    // 6. targets
+    if (updates % cfg.target_update_interval == 0)
+      PolyakKernel(target.data(), critic.data(), target.size(), static_cast<float>(cfg.tau));
+    ++updates;
+    return st;
+  }
+};
+
+SacAgent::SacAgent(const SacConfig& config, int obs_dim, int act_dim)
+    : impl_(std::make_unique<Impl>(config, obs_dim, act_dim)) {
+  SetTorchThreads(config.threads);
+  impl_->Build();
+  impl_->Init();
+}
+
+SacAgent::~SacAgent() = default;
+
+int SacAgent::obs_dim() const { return impl_->O; }
+int SacAgent::act_dim() const { return impl_->A; }
+int SacAgent::batch_size() const { return impl_->B; }
+float* SacAgent::batch_obs() { return impl_->s2.data_ptr<float>(); }
+float* SacAgent::batch_next_obs() {
+  return impl_->s2.data_ptr<float>() + static_cast<size_t>(impl_->B) * impl_->O;
+}
+float* SacAgent::batch_action() { return impl_->act.data_ptr<float>(); }
+float* SacAgent::batch_reward() { return impl_->rew.data_ptr<float>(); }
+float* SacAgent::batch_done() { return impl_->done.data_ptr<float>(); }
+SacUpdateStats SacAgent::Update() { return impl_->Update(); }
+void SacAgent::Act(const double* obs, bool deterministic, float* action) {
+  impl_->runner->Act(obs, deterministic, &impl_->rng, action);
+}
+double SacAgent::log_ent_coef() const { return impl_->log_alpha[0]; }
+int64_t SacAgent::num_updates() const { return impl_->updates; }
+const SacConfig& SacAgent::config() const { return impl_->cfg; }
+float* SacAgent::actor_params() { return impl_->actor.data(); }
+float* SacAgent::critic_params() { return impl_->critic.data(); }
+float* SacAgent::target_params() { return impl_->target.data(); }
+const float* SacAgent::actor_grad() const { return impl_->actor_g.data(); }
+const float* SacAgent::critic_grad() const { return impl_->critic_g.data(); }
+double SacAgent::log_ent_coef_grad() const { return impl_->log_alpha_g[0]; }
+const float* SacAgent::last_noise() const { return impl_->eps.data_ptr<float>(); }
+const ActorLayout& SacAgent::actor_layout() const { return impl_->al; }
+const CriticLayout& SacAgent::critic_layout() const { return impl_->cl; }
+
+void SacAgent::Save(std::ostream& out) const {
+  const Impl& m = *impl_;
+  Put(out, kAgentMagic);
+  Put(out, static_cast<int32_t>(m.O));
+  Put(out, static_cast<int32_t>(m.A));
+  Put(out, static_cast<int32_t>(m.H));
+  PutVec(out, m.actor);
+  PutVec(out, m.critic);
+  PutVec(out, m.target);
+  for (const AdamState* s : {&m.actor_opt, &m.critic_opt, &m.alpha_opt}) {
+    PutVec(out, s->m);
+    PutVec(out, s->v);
+    Put(out, s->step);
+  }
+  PutVec(out, m.log_alpha);
+  Put(out, m.updates);
+  std::ostringstream rng;
+  rng << m.rng;
+  PutString(out, rng.str());
+}
+
+Status SacAgent::Load(std::istream& in) {
+  Impl& m = *impl_;
+  uint32_t magic = 0;
+  int32_t o = 0, a = 0, h = 0;
+  if (!Get(in, &magic) || magic != kAgentMagic) return MakeError("not an aro SAC agent file");
+  if (!Get(in, &o) || !Get(in, &a) || !Get(in, &h)) return MakeError("agent file is truncated");
+  if (o != m.O || a != m.A || h != m.H)
+    return MakeError("agent file is for obs " + std::to_string(o) + ", act " +
+                     std::to_string(a) + ", hidden " + std::to_string(h) +
+                     "; this agent has " + std::to_string(m.O) + ", " + std::to_string(m.A) +
+                     ", " + std::to_string(m.H));
+  bool ok = GetVec(in, &m.actor) && GetVec(in, &m.critic) && GetVec(in, &m.target);
+  for (AdamState* s : {&m.actor_opt, &m.critic_opt, &m.alpha_opt})
+    ok = ok && GetVec(in, &s->m) && GetVec(in, &s->v) && Get(in, &s->step);
+  ok = ok && GetVec(in, &m.log_alpha) && Get(in, &m.updates);
+  std::string rng;
+  ok = ok && GetString(in, &rng);
+  if (!ok) return MakeError("agent file is truncated or malformed");
+  std::istringstream rs(rng);
+  rs >> m.rng;
+  if (!rs) return MakeError("agent file has a malformed generator state");
+  return Status::Ok();
+}
+
+double GemmBoundUpdatesPerSecond(const SacConfig& config, int obs_dim, int act_dim,
+                                 double seconds) {
+  SetTorchThreads(config.threads);
+  c10::InferenceMode guard;
+  const int64_t B = config.batch_size, H = config.hidden_size, O = obs_dim, A = act_dim;
+  const int64_t In = O + A;
+  auto R = [](at::IntArrayRef s) { return at::rand(s, at::TensorOptions().dtype(at::kFloat)); };
+  // actor
+  Tensor s2 = R({2 * B, O}), aw1 = R({H, O}), aw2 = R({H, H}), awh = R({2 * A, H});
+  Tensor ah1 = R({2 * B, H}), ah2 = R({2 * B, H}), ahead = R({2 * B, 2 * A});
+  Tensor dhead = R({B, 2 * A}), dah = R({B, H}), gw1 = R({H, O}), gw2 = R({H, H}),
+         gwh = R({2 * A, H}), dah1 = R({B, H});
+  // critics
+  Tensor x2 = R({2, B, In}), cw1 = R({2, H, In}), cw2 = R({2, H, H}), cw3 = R({2, 1, H});
+  Tensor h1 = R({2, B, H}), h2 = R({2, B, H}), q = R({2, B, 1}), dq = R({2, B, 1});
+  Tensor dh = R({2, B, H}), gcw1 = R({2, H, In}), gcw2 = R({2, H, H}), gcw3 = R({2, 1, H}),
+         dxa = R({2, B, A});
+  auto one = [&] {
+    at::mm_out(ah1, s2, aw1.t());
+    at::mm_out(ah2, ah1, aw2.t());
+    at::mm_out(ahead, ah2, awh.t());
+    for (int pass = 0; pass < 3; ++pass) {  // target, online, actor-step forwards
+      at::bmm_out(h1, x2, cw1.transpose(1, 2));
+      at::bmm_out(h2, h1, cw2.transpose(1, 2));
+      at::bmm_out(q, h2, cw3.transpose(1, 2));
+    }
+    at::bmm_out(gcw3, dq.transpose(1, 2), h2);  // critic backward
+    at::bmm_out(dh, dq, cw3);
+    at::bmm_out(gcw2, dh.transpose(1, 2), h1);
+    at::bmm_out(h1, dh, cw2);
+    at::bmm_out(gcw1, h1.transpose(1, 2), x2);
+    at::bmm_out(dh, dq, cw3);  // actor step, to the action only
+    at::bmm_out(h1, dh, cw2);
+    at::bmm_out(dxa, h1, cw1.narrow(2, O, A));
+    Tensor h2s = ah2.narrow(0, 0, B), h1s = ah1.narrow(0, 0, B);  // actor backward
+    at::mm_out(gwh, dhead.t(), h2s);
+    at::mm_out(dah, dhead, awh);
+    at::mm_out(gw2, dah.t(), h1s);
+    at::mm_out(dah1, dah, aw2);
+    at::mm_out(gw1, dah1.t(), s2.narrow(0, 0, B));
+  };
+  for (int i = 0; i < 5; ++i) one();
+  auto t0 = std::chrono::steady_clock::now();
+  int64_t n = 0;
+  double elapsed = 0;
+  do {
+    for (int i = 0; i < 10; ++i) one();
+    n += 10;
+    elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  } while (elapsed < seconds);
+  return n / elapsed;
+}
+
+double FlopsPerUpdate(const SacConfig& config, int obs_dim, int act_dim) {
+  const double B = config.batch_size, H = config.hidden_size, O = obs_dim, A = act_dim;
+  const double In = O + A;
+  double actor_fwd = 2 * B * (O * H + H * H + H * 2 * A);         // on s and s'
+  double critic_fwd = 2 * B * (In * H + H * H + H);                // both critics
+  double critic_bwd = 2 * B * (H + H + H * H + H * H + H * In);    // both critics
+  double to_action = 2 * B * (H + H * H + H * A);                  // both critics
+  double actor_bwd = B * (2 * A * H * 2 + H * H * 2 + H * O);
+  return 2 * (actor_fwd + 3 * critic_fwd + critic_bwd + to_action + actor_bwd);
+}
+
+double MatmulGflops(int n, double seconds) {
+  c10::InferenceMode guard;
+  auto opts = at::TensorOptions().dtype(at::kFloat);
+  Tensor a = at::rand({n, n}, opts), b = at::rand({n, n}, opts), c = at::empty({n, n}, opts);
+  for (int i = 0; i < 5; ++i) at::mm_out(c, a, b);
+  auto t0 = std::chrono::steady_clock::now();
+  int64_t k = 0;
+  double elapsed = 0;
+  do {
+    for (int i = 0; i < 20; ++i) at::mm_out(c, a, b);
+    k += 20;
+    elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  } while (elapsed < seconds);
+  return 2.0 * n * n * n * k / elapsed / 1e9;
+}
+
+}  // namespace aro

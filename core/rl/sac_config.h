@@ -1,0 +1,65 @@
+// SacConfig: every hyperparameter of SAC and of the training run, with
+// Stable-Baselines3's defaults (learning_starts from rl-baselines3-zoo's
+// MuJoCo block). Settable from "key=value" strings (`--config k=v`) and
+// saved with every run as JSON.
+#ifndef ARO_CORE_RL_SAC_CONFIG_H_
+#define ARO_CORE_RL_SAC_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/result.h"
+
+namespace aro {
+
+struct SacConfig {
+  // algorithm (SB3 SAC defaults)
+  double learning_rate = 3e-4;  // Adam, actor, critics and log alpha
+  double adam_beta1 = 0.9;
+  double adam_beta2 = 0.999;
+  double adam_eps = 1e-8;
+  int64_t buffer_size = 1000000;
+  int64_t learning_starts = 10000;  // uniform random actions before it
+  int batch_size = 256;
+  double tau = 0.005;
+  double gamma = 0.99;
+  int train_freq = 1;        // env steps between training calls
+  int gradient_steps = 1;    // gradient steps per training call
+  int target_update_interval = 1;
+  double init_ent_coef = 1.0;       // "auto_1.0"
+  bool auto_ent_coef = true;        // false: alpha fixed at init_ent_coef
+  double target_entropy = 0;        // 0 means "auto" = -act_dim
+  int hidden_size = 256;            // net_arch [h, h] for actor and critics
+  double log_std_min = -20, log_std_max = 2;
+
+  // run
+  int64_t total_steps = 1000000;
+  uint64_t seed = 0;
+  int threads = 1;                  // intra-op threads (at::set_num_threads)
+  int64_t eval_interval = 10000;    // env steps; 0 disables evaluation
+  int eval_episodes = 5;
+  int64_t log_interval = 1000;      // env steps between log records
+  int64_t checkpoint_interval = 10000;  // 0: only at the end
+
+  // Sets one field from "key=value"; unknown keys and bad values fail.
+  Status Set(const std::string& key_value);
+  Status SetAll(const std::vector<std::string>& key_values);
+  nlohmann::json ToJson() const;
+  // Missing keys keep their defaults; unknown keys fail.
+  static Result<SacConfig> FromJson(const nlohmann::json& json);
+  // Checks ranges (batch > 0, 0 < tau <= 1, ...).
+  Status Validate() const;
+  double EffectiveTargetEntropy(int act_dim) const {
+    return target_entropy != 0 ? target_entropy : -static_cast<double>(act_dim);
+  }
+};
+
+// Names of all settable keys, in declaration order.
+std::vector<std::string> SacConfigKeys();
+
+}  // namespace aro
+
+#endif  // ARO_CORE_RL_SAC_CONFIG_H_

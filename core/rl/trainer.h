@@ -1,0 +1,77 @@
+// Train: SAC on one Env, with Stable-Baselines3's loop semantics (uniform
+// random actions while step < learning_starts, one gradient step after each
+// env step once step > learning_starts, time-limit truncation bootstraps,
+// termination does not, next_obs of a final step is the true final
+// observation).
+//
+// Run directory (when TrainOptions::out_dir is set):
+//   config.json  the SacConfig plus robot, obs_dim, act_dim
+//   train.jsonl  records (core/rl/records.h), appended as they happen
+//   policy.bin   actor for rollouts (core/rl/policy.h), at checkpoints and end
+//   agent.ckpt   everything needed to resume (networks, Adam, log alpha,
+//                replay buffer and position, generators, counters)
+//
+// Reproducibility: the same config (seed, threads) gives the same records.
+// The env is reseeded at every episode start from (seed, episode index), so
+// a checkpoint taken at an episode boundary (periodic checkpoints are) lets a
+// resumed run continue the same curve exactly. The final checkpoint and the
+// one written on cancellation may be mid-episode: resuming from them starts
+// a fresh episode.
+//
+// Threading: Train runs on the calling thread; `listener` and `pause_hook`
+// are called on it. `cancel` may be set from any thread.
+#ifndef ARO_CORE_RL_TRAINER_H_
+#define ARO_CORE_RL_TRAINER_H_
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "core/common/result.h"
+#include "core/rl/records.h"
+#include "core/rl/sac_config.h"
+#include "core/sim/env.h"
+
+namespace aro {
+
+struct TrainOptions {
+  std::string out_dir;  // empty: no files
+  // resume from out_dir/agent.ckpt when it exists (records after the
+  // checkpoint's step are dropped from train.jsonl); otherwise start fresh
+  bool resume = false;
+  std::function<void(const Record&)> listener;
+  const std::atomic<bool>* cancel = nullptr;  // polled between env steps
+  std::function<void()> pause_hook;           // called between env steps; may block
+  // when set, replace the reward / termination of the training env and of
+  // the evaluation env (otherwise the env's own reward is used for training
+  // and the robot's standard reward for evaluation)
+  RewardFunction reward;
+  TerminationFunction termination;
+};
+
+struct TrainResult {
+  int64_t steps = 0;
+  int64_t episodes = 0;
+  int64_t updates = 0;
+  bool cancelled = false;
+  double wall_s = 0;
+  double last_eval_return = 0;  // NaN when no evaluation ran
+};
+
+Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& options);
+
+// Runs `episodes` deterministic episodes of the policy file at `policy_path`
+// on `env`, seeding episode k with (seed, k). Returns the episode returns.
+Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, Env& env,
+                                               int episodes, uint64_t seed);
+
+// File names inside a run directory.
+inline constexpr char kConfigFile[] = "config.json";
+inline constexpr char kRecordsFile[] = "train.jsonl";
+inline constexpr char kPolicyFile[] = "policy.bin";
+inline constexpr char kAgentFile[] = "agent.ckpt";
+
+}  // namespace aro
+
+#endif  // ARO_CORE_RL_TRAINER_H_

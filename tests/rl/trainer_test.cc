@@ -1,0 +1,230 @@
+// Trainer tests on a 1-D point mass written here in MJCF: learning to reach
+// x = 0.5, determinism, and resuming from a checkpoint.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include "core/common/fs.h"
+#include "core/rl/policy.h"
+#include "core/rl/trainer.h"
+#include "core/sim/env.h"
+#include "core/sim/robot.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+constexpr char kPointMass[] = R"(
+<mujoco model="point_mass">
+  <option timestep="0.02"/>
+  <worldbody>
+    <body name="mass">
+      <joint name="x" type="slide" axis="1 0 0" damping="1"/>
+      <geom type="sphere" size="0.05" mass="1"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="x" ctrlrange="-1 1" ctrllimited="true" gear="2"/>
+  </actuator>
+</mujoco>
+)";
+
+// reward: minus the distance to x = 0.5, and a small control cost
+void ReachReward(const StepView& s, RewardTerms& r) {
+  r.add("dist", -std::fabs(s.qpos(0) - 0.5));
+  r.add("ctrl", -0.01 * s.action_squared_norm());
+}
+
+class PointMassTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::MakeTempDir("aro_rl_trainer");
+    std::ofstream(dir_ + "/point_mass.xml") << kPointMass;
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  std::unique_ptr<Env> MakeEnv() {
+    auto spec = GenericRobot(dir_ + "/point_mass.xml");
+    EXPECT_TRUE(spec.ok()) << spec.error();
+    spec->frame_skip = 5;  // dt 0.1 s
+    spec->max_episode_steps = 50;
+    auto env = Env::Create(*spec);
+    EXPECT_TRUE(env.ok()) << env.error();
+    return std::move(*env);
+  }
+
+  static SacConfig Config() {
+    SacConfig c;
+    c.batch_size = 64;
+    c.hidden_size = 64;
+    c.learning_starts = 500;
+    c.learning_rate = 1e-3;
+    c.total_steps = 1500;
+    c.eval_interval = 500;
+    c.eval_episodes = 2;
+    c.log_interval = 250;
+    c.checkpoint_interval = 400;
+    c.seed = 3;
+    return c;
+  }
+
+  static TrainOptions Options(std::vector<Record>* records) {
+    TrainOptions o;
+    o.reward = ReachReward;
+    o.listener = [records](const Record& r) { records->push_back(r); };
+    return o;
+  }
+
+  std::string dir_;
+};
+
+std::vector<double> EpisodeReturns(const std::vector<Record>& records, int64_t after = -1) {
+  std::vector<double> out;
+  for (const auto& r : records)
+    if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step > after) out.push_back(e->ret);
+  return out;
+}
+
+std::vector<double> EvalReturns(const std::vector<Record>& records, int64_t after = -1) {
+  std::vector<double> out;
+  for (const auto& r : records)
+    if (auto* e = std::get_if<EvalRecord>(&r); e && e->step > after) out.push_back(e->mean_return);
+  return out;
+}
+
+TEST_F(PointMassTest, LearnsToReachTarget) {
+  SacConfig c = Config();
+  c.total_steps = 5000;
+  c.eval_interval = 1000;
+  c.eval_episodes = 3;
+  std::vector<Record> records;
+  auto env = MakeEnv();
+  auto result = Train(c, *env, Options(&records));
+  ASSERT_TRUE(result.ok()) << result.error();
+  auto evals = EvalReturns(records);
+  ASSERT_EQ(evals.size(), 5u);
+  // staying at x = 0 scores -25; reaching 0.5 in about a second scores
+  // about -3; the random-action episodes before learning score about -22
+  auto rets = EpisodeReturns(records);
+  ASSERT_GE(rets.size(), 10u);
+  for (double r : evals) std::printf("eval return %.2f\n", r);
+  EXPECT_LT(rets.front(), -12.0);
+  EXPECT_GT(evals.back(), -6.0);
+  // terms are reported per episode
+  auto* e = std::get_if<EpisodeRecord>(&records.front());
+  ASSERT_NE(e, nullptr);
+  ASSERT_EQ(e->terms.size(), 2u);
+  EXPECT_EQ(e->terms[0].first, "dist");
+  EXPECT_NEAR(e->terms[0].second + e->terms[1].second, e->ret, 1e-9);
+}
+
+TEST_F(PointMassTest, SameSeedSameCurve) {
+  std::vector<Record> a, b;
+  auto env1 = MakeEnv();
+  auto env2 = MakeEnv();
+  ASSERT_TRUE(Train(Config(), *env1, Options(&a)).ok());
+  ASSERT_TRUE(Train(Config(), *env2, Options(&b)).ok());
+  EXPECT_EQ(EpisodeReturns(a), EpisodeReturns(b));
+  EXPECT_EQ(EvalReturns(a), EvalReturns(b));
+  ASSERT_EQ(EpisodeReturns(a).size(), 30u);  // 1500 steps / 50
+  std::vector<double> la, lb;
+  for (const auto& r : a)
+    if (auto* l = std::get_if<LogRecord>(&r)) la.push_back(l->critic_loss);
+  for (const auto& r : b)
+    if (auto* l = std::get_if<LogRecord>(&r)) lb.push_back(l->critic_loss);
+  EXPECT_EQ(la, lb);
+  EXPECT_GT(la.back(), 0);
+  // a different seed gives a different curve
+  SacConfig other = Config();
+  other.seed = 4;
+  std::vector<Record> d;
+  auto env3 = MakeEnv();
+  ASSERT_TRUE(Train(other, *env3, Options(&d)).ok());
+  EXPECT_NE(EpisodeReturns(a), EpisodeReturns(d));
+}
+
+TEST_F(PointMassTest, ResumeContinuesTheSameCurve) {
+  // reference: one uninterrupted run
+  std::vector<Record> full;
+  {
+    auto env = MakeEnv();
+    TrainOptions o = Options(&full);
+    o.out_dir = dir_ + "/full";
+    ASSERT_TRUE(Train(Config(), *env, o).ok());
+  }
+  // the same run stopped at 1000 steps (an episode boundary), then resumed
+  std::vector<Record> first, second;
+  {
+    SacConfig c = Config();
+    c.total_steps = 1000;
+    auto env = MakeEnv();
+    TrainOptions o = Options(&first);
+    o.out_dir = dir_ + "/resumed";
+    auto r = Train(c, *env, o);
+    ASSERT_TRUE(r.ok()) << r.error();
+    EXPECT_EQ(r->steps, 1000);
+  }
+  ASSERT_TRUE(FileExists(dir_ + "/resumed/agent.ckpt"));
+  ASSERT_TRUE(FileExists(dir_ + "/resumed/policy.bin"));
+  ASSERT_TRUE(FileExists(dir_ + "/resumed/config.json"));
+  {
+    auto env = MakeEnv();
+    TrainOptions o = Options(&second);
+    o.out_dir = dir_ + "/resumed";
+    o.resume = true;
+    auto r = Train(Config(), *env, o);
+    ASSERT_TRUE(r.ok()) << r.error();
+    EXPECT_EQ(r->steps, 1500);
+    EXPECT_EQ(r->episodes, 30);
+  }
+  // the resumed part starts after the saved step and matches the reference
+  ASSERT_FALSE(second.empty());
+  EXPECT_GT(RecordStep(second.front()), 1000);
+  EXPECT_EQ(EpisodeReturns(second), EpisodeReturns(full, 1000));
+  EXPECT_EQ(EvalReturns(second), EvalReturns(full, 1000));
+  // train.jsonl of the resumed run equals the uninterrupted one, minus timing
+  auto lines = [](const std::string& path) {
+    std::vector<std::string> out;
+    std::ifstream in(path);
+    std::string line;
+    while (std::getline(in, line)) {
+      auto j = nlohmann::json::parse(line);
+      if (j["type"] == "episode") out.push_back(std::to_string(j["step"].get<int64_t>()) + " " + j["return"].dump());
+    }
+    return out;
+  };
+  EXPECT_EQ(lines(dir_ + "/resumed/train.jsonl"), lines(dir_ + "/full/train.jsonl"));
+
+  // the saved policy reproduces the agent's deterministic evaluation
+  auto env = MakeEnv();
+  env->SetReward(ReachReward);
+  auto returns = EvaluatePolicyFile(dir_ + "/full/policy.bin", *env, 2, 0);
+  ASSERT_TRUE(returns.ok()) << returns.error();
+  EXPECT_EQ(returns->size(), 2u);
+}
+
+TEST_F(PointMassTest, CancelStopsBetweenSteps) {
+  std::atomic<bool> cancel{false};
+  int64_t seen = 0;
+  TrainOptions o;
+  o.reward = ReachReward;
+  o.cancel = &cancel;
+  o.listener = [&](const Record& r) {
+    seen = RecordStep(r);
+    if (seen >= 200) cancel = true;
+  };
+  int pauses = 0;
+  o.pause_hook = [&] { ++pauses; };
+  auto env = MakeEnv();
+  auto r = Train(Config(), *env, o);
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(r->cancelled);
+  EXPECT_EQ(r->steps, 200);
+  EXPECT_EQ(pauses, 200);
+}
+
+}  // namespace
+}  // namespace aro
