@@ -1,0 +1,241 @@
+// `aro codegen check FILE.cpp --robot ROBOT --kind reward|eval`, `aro bench
+// codegen`, and the hidden worker entries `aro worker smoke REQUEST` and
+// `aro worker ping` that the sandboxed child processes run.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "app/command.h"
+#include "core/codegen/compiler.h"
+#include "core/codegen/loader.h"
+#include "core/codegen/sandbox.h"
+#include "core/codegen/smoke.h"
+#include "core/codegen/worker.h"
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+#include "core/sim/env.h"
+#include "core/sim/robot.h"
+#include "core/sim/step_data_builder.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string TempDir(const std::string& prefix) {
+  std::string tmpl = (fs::temp_directory_path() / (prefix + "_XXXXXX")).string();
+  char* made = mkdtemp(tmpl.data());
+  return made ? std::string(made) : std::string();
+}
+
+struct CheckArgs {
+  std::string file, robot = "hopper", kind = "reward", dir, cache;
+  int steps = 0, max_errors = 5;
+  bool fork_only = false, pretty = true;
+};
+
+void SetUpCheck(CLI::App& root, CommandContext& context) {
+  auto* group = GetOrAddGroup(root, "codegen", "Generated reward/evaluation code: check and compile");
+  auto* cmd = group->add_subcommand(
+      "check", "Screen, compile and smoke-test FILE.cpp in the sandbox; prints the structured result");
+  auto* a = new CheckArgs();
+  cmd->add_option("file", a->file, "Reward or evaluation source (C++ against aro_api.h)")->required();
+  cmd->add_option("--robot", a->robot, "Robot name or MJCF path")->capture_default_str();
+  cmd->add_option("--kind", a->kind, "reward or eval")->check(CLI::IsMember({"reward", "eval"}))->capture_default_str();
+  cmd->add_option("--dir", a->dir, "Candidate folder for the .cpp/.so (default: a new temp folder)");
+  cmd->add_option("--cache", a->cache, "Compile cache folder, or 'none'");
+  cmd->add_option("--steps", a->steps, "Smoke-test steps (default 300 reward, 200 per eval episode)");
+  cmd->add_option("--max-errors", a->max_errors, "Compiler errors shown")->capture_default_str();
+  cmd->add_flag("--fork", a->fork_only, "Fork the worker without exec (faster start)");
+  cmd->callback([&context, a] {
+    auto source = ReadFile(a->file);
+    if (!source) {
+      std::fprintf(stderr, "aro codegen check: %s\n", source.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    CodeKind kind;
+    ParseCodeKind(a->kind, &kind);
+    std::string dir = a->dir.empty() ? TempDir("aro_candidate") : a->dir;
+    CheckOptions o;
+    o.compile.max_errors = a->max_errors;
+    o.compile.cache_dir = a->cache;
+    o.smoke.fork_only = a->fork_only;
+    o.smoke.steps = a->steps > 0 ? a->steps : (kind == CodeKind::kReward ? 300 : 200);
+    CheckResult r = CheckCandidate(*source, kind, a->robot, dir, o);
+    nlohmann::json j = r.ToJson();
+    j["candidate_dir"] = dir;
+    std::printf("%s\n", j.dump(2).c_str());
+    std::fprintf(stderr, "%s\n", r.Summary().c_str());
+    context.exit_code = r.ok ? 0 : 1;
+  });
+}
+
+// hidden: the child side of sandboxed workers
+void SetUpWorker(CLI::App& root, CommandContext& context) {
+  auto* group = GetOrAddGroup(root, "worker", "Internal: child processes of ARO (not for direct use)");
+  group->group("");  // hidden from --help
+  auto* smoke = group->add_subcommand("smoke", "Smoke-test a compiled candidate (JSON request)");
+  auto* request = new std::string();
+  smoke->add_option("request", *request, "JSON request")->required();
+  smoke->callback([&context, request] {
+    std::string a0 = "aro", a1 = "worker", a2 = "smoke";
+    char* argv[] = {a0.data(), a1.data(), a2.data(), request->data(), nullptr};
+    context.exit_code = SmokeWorkerMain(4, argv);
+  });
+  auto* ping = group->add_subcommand("ping", "Enter the sandbox and answer (start-up probe)");
+  ping->callback([&context] {
+    std::string a0 = "aro", a1 = "worker", a2 = "ping";
+    char* argv[] = {a0.data(), a1.data(), a2.data(), nullptr};
+    context.exit_code = SmokeWorkerMain(3, argv);
+  });
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// measures one worker start: spawn to first message
+double WorkerStartMs(bool fork_only, const std::string& dir, const std::string& program = "") {
+  WorkerSpec spec;
+  spec.sandbox = true;
+  spec.sandbox_options.writable_dir = dir;
+  spec.timeout_s = 20;
+  if (fork_only) {
+    spec.entry = [](ChildChannel& ch) {
+      ch.Send({{"type", "ready"}});
+      return 0;
+    };
+  } else {
+    spec.program = program;
+    spec.args = {"worker", "ping"};
+  }
+  double t0 = MonotonicSeconds(), ready = -1;
+  auto w = Worker::Start(std::move(spec), [&](const nlohmann::json&) {
+    if (ready < 0) ready = MonotonicSeconds();
+  });
+  if (!w) return -1;
+  (*w)->Wait();
+  return ready < 0 ? -1 : 1e3 * (ready - t0);
+}
+
+void SetUpBench(CLI::App& root, CommandContext& context) {
+  auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
+  auto* cmd = bench->add_subcommand(
+      "codegen", "Compile and load time of the examples, reward call overhead, worker start-up");
+  auto* calls = new int(2000000);
+  cmd->add_option("--calls", *calls, "Reward calls for the overhead measurement")->check(CLI::PositiveNumber);
+  cmd->callback([&context, calls] {
+    std::string dir = TempDir("aro_bench_codegen");
+    CompileOptions co;
+    co.cache_dir = "none";
+    // warm-up: the compiler version probe and the page cache
+    (void)CompileCandidate("#include \"aro_api.h\"\n", dir, "warmup", co);
+
+    std::printf("%-28s %10s %10s\n", "example", "compile_s", "load_ms");
+    double compile_max = 0, compile_sum = 0, load_max = 0;
+    int n = 0;
+    for (const auto& robot : RobotNames()) {
+      for (const char* kind : {"reward", "eval"}) {
+        std::string name = robot + "_" + kind;
+        auto source = ReadFile(AssetPath("examples/" + name + ".cpp"));
+        if (!source) {
+          std::fprintf(stderr, "aro bench codegen: %s\n", source.error().c_str());
+          continue;
+        }
+        CompileResult c = CompileCandidate(*source, dir, name, co);
+        if (!c.ok) {
+          std::fprintf(stderr, "aro bench codegen: %s does not compile:\n%s", name.c_str(), c.condensed.c_str());
+          context.exit_code = 1;
+          continue;
+        }
+        CodeKind k;
+        ParseCodeKind(kind, &k);
+        double t0 = MonotonicSeconds();
+        auto code = GeneratedCode::Load(c.library_path, k, /*trusted=*/true);
+        double load_ms = 1e3 * (MonotonicSeconds() - t0);
+        std::printf("%-28s %10.3f %10.3f\n", name.c_str(), c.seconds, load_ms);
+        compile_max = std::max(compile_max, c.seconds);
+        compile_sum += c.seconds;
+        load_max = std::max(load_max, load_ms);
+        ++n;
+      }
+    }
+
+    // overhead: view construction (before-capture, fill) + the call into an
+    // empty reward in a .so, per step, on hopper's live data
+    double overhead_us = -1, example_us = -1;
+    auto empty = CompileCandidate(
+        "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView&, aro::RewardTerms&) {}\n",
+        dir, "empty_reward", co);
+    auto env = Env::Create("hopper");
+    auto hopper = ReadFile(AssetPath("examples/hopper_reward.cpp"));
+    if (empty.ok && env && hopper) {
+      auto code = GeneratedCode::Load(empty.library_path, CodeKind::kReward, true);
+      auto ex = CompileCandidate(*hopper, dir, "hopper_reward", co);
+      auto excode = GeneratedCode::Load(ex.library_path, CodeKind::kReward, true);
+      const mjModel* m = (*env)->model();
+      const mjData* d = (*env)->data();
+      StepDataBuilder builder;
+      builder.Init(m, (*env)->dt());
+      StepView view(&builder.data());
+      RewardTerms terms;
+      std::vector<double> action(m->nu, 0.1);
+      auto measure = [&](RewardEntry fn) {
+        double best = 1e30;
+        for (int rep = 0; rep < 3; ++rep) {
+          double t0 = MonotonicSeconds();
+          for (int i = 0; i < *calls; ++i) {
+            builder.CaptureBefore(d);
+            builder.Fill(d, action.data(), i);
+            terms.clear();
+            fn(view, terms);
+          }
+          best = std::min(best, (MonotonicSeconds() - t0) / *calls);
+        }
+        return 1e6 * best;
+      };
+      if (code) overhead_us = measure((*code)->reward());
+      if (excode) example_us = measure((*excode)->reward());
+    }
+    std::printf("reward step (view + empty .so call): %.4f us; with hopper's example reward: %.4f us\n",
+                overhead_us, example_us);
+
+    // the smoke-test child (lean when built), the aro executable, a bare fork
+    std::vector<double> exec_ms, aro_ms, fork_ms;
+    for (int i = 0; i < 5; ++i) exec_ms.push_back(WorkerStartMs(false, dir, DefaultSmokeWorkerProgram()));
+    for (int i = 0; i < 3; ++i) aro_ms.push_back(WorkerStartMs(false, dir, SelfExecutable()));
+    for (int i = 0; i < 5; ++i) fork_ms.push_back(WorkerStartMs(true, dir));
+    std::printf("sandbox support: %s\n", DescribeSandboxSupport().c_str());
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+
+    std::printf("compile_s=%.3f\n", compile_max);
+    std::printf("compile_mean_s=%.3f\n", n ? compile_sum / n : 0.0);
+    std::printf("load_ms=%.3f\n", load_max);
+    std::printf("reward_call_overhead_us=%.4f\n", overhead_us);
+    std::printf("example_reward_step_us=%.4f\n", example_us);
+    std::printf("worker_start_ms=%.2f\n", Median(exec_ms));
+    std::printf("worker_aro_start_ms=%.2f\n", Median(aro_ms));
+    std::printf("worker_fork_start_ms=%.2f\n", Median(fork_ms));
+    std::printf("landlock_abi=%d\n", LandlockAbi());
+  });
+}
+
+void SetUpCodegen(CLI::App& root, CommandContext& context) {
+  SetUpCheck(root, context);
+  SetUpWorker(root, context);
+  SetUpBench(root, context);
+}
+
+}  // namespace
+
+ARO_REGISTER_COMMAND(40, SetUpCodegen);
+
+}  // namespace aro

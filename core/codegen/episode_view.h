@@ -1,0 +1,57 @@
+// EpisodeView turns a RecordedEpisode (qpos/qvel per state, the actions)
+// into the aro::Episode that evaluation code reads: one StepData per step,
+// each with its own buffers, filled by setting the state and running
+// mj_forward and mj_rnePostConstraint. Step i is the transition from state
+// i to state i+1 under action i.
+//
+// Note: a live Env step reads xpos/xipos as left by mj_step (computed before
+// the last integration); here they are recomputed at the state itself, so
+// body positions can differ from the live view by one physics substep.
+//
+// Threading: one thread; the view owns its buffers and is not copyable.
+#ifndef ARO_CORE_CODEGEN_EPISODE_VIEW_H_
+#define ARO_CORE_CODEGEN_EPISODE_VIEW_H_
+
+#include <mujoco/mujoco.h>
+
+#include <memory>
+#include <vector>
+
+#include "assets/api/aro_api.h"
+#include "core/common/result.h"
+#include "core/sim/episode.h"
+#include "core/sim/step_data_builder.h"
+
+namespace aro {
+
+class EpisodeView {
+ public:
+  // `model` must outlive the view; dt <= 0 takes episode.dt.
+  static Result<std::unique_ptr<EpisodeView>> Create(const mjModel* model,
+                                                     const RecordedEpisode& episode,
+                                                     double dt = 0);
+  EpisodeView(const EpisodeView&) = delete;
+  EpisodeView& operator=(const EpisodeView&) = delete;
+
+  const Episode& episode() const { return episode_; }
+  int length() const { return static_cast<int>(steps_.size()); }
+  const StepData& step(int i) const { return steps_[i]; }
+  // names asked for by the evaluation code that the model lacks
+  NameLookup* lookup() { return lookup_.get(); }
+
+ private:
+  EpisodeView() : episode_(nullptr, 0) {}
+
+  std::unique_ptr<NameLookup> lookup_;
+  // per state (T+1), flattened
+  std::vector<double> qpos_, qvel_, xpos_, xquat_, xipos_, cvel_, subtree_com_;
+  std::vector<double> action_, low_, high_;
+  std::vector<int> contacts_;
+  std::vector<size_t> contact_begin_;  // per state, into contacts_
+  std::vector<StepData> steps_;
+  Episode episode_;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_CODEGEN_EPISODE_VIEW_H_

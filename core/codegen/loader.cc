@@ -1,0 +1,53 @@
+#include "core/codegen/loader.h"
+
+#include <dlfcn.h>
+
+#include "core/codegen/sandbox.h"
+
+namespace aro {
+
+Result<std::unique_ptr<GeneratedCode>> GeneratedCode::Load(const std::string& library,
+                                                           CodeKind kind, bool trusted) {
+  if (!trusted && !ActiveSandbox().seccomp)
+    return MakeError("refusing to load generated code outside the sandbox (" + library + ")");
+  std::unique_ptr<GeneratedCode> code(new GeneratedCode());
+  dlerror();
+  code->handle_ = dlopen(library.c_str(), RTLD_NOW | RTLD_LOCAL);
+  if (code->handle_ == nullptr) {
+    const char* e = dlerror();
+    return MakeError(std::string("cannot load the library: ") + (e ? e : "unknown error"));
+  }
+  if (kind == CodeKind::kReward) {
+    code->reward_ = reinterpret_cast<RewardEntry>(dlsym(code->handle_, "aro_reward"));
+    code->terminate_ = reinterpret_cast<TerminateEntry>(dlsym(code->handle_, "aro_terminate"));
+    if (code->reward_ == nullptr)
+      return MakeError(
+          "the library does not export aro_reward: define it exactly as extern \"C\" void "
+          "aro_reward(const aro::StepView& s, aro::RewardTerms& r) (extern \"C\" is required)");
+  } else {
+    code->evaluate_ = reinterpret_cast<EvaluateEntry>(dlsym(code->handle_, "aro_evaluate"));
+    if (code->evaluate_ == nullptr)
+      return MakeError(
+          "the library does not export aro_evaluate: define it exactly as extern \"C\" void "
+          "aro_evaluate(const aro::Episode& ep, aro::Metrics& m) (extern \"C\" is required)");
+  }
+  return code;
+}
+
+GeneratedCode::~GeneratedCode() {
+  if (handle_ != nullptr) dlclose(handle_);
+}
+
+RewardFunction GeneratedCode::AsRewardFunction() const {
+  if (reward_ == nullptr) return {};
+  RewardEntry fn = reward_;
+  return [fn](const StepView& s, RewardTerms& r) { fn(s, r); };
+}
+
+TerminationFunction GeneratedCode::AsTerminationFunction() const {
+  if (terminate_ == nullptr) return {};
+  TerminateEntry fn = terminate_;
+  return [fn](const StepView& s) { return fn(s); };
+}
+
+}  // namespace aro

@@ -1,0 +1,519 @@
+#include "core/codegen/smoke.h"
+
+#include <signal.h>
+#include <sys/time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <random>
+
+#include "core/codegen/episode_view.h"
+#include "core/codegen/loader.h"
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+#include "core/sim/env.h"
+#include "core/sim/episode.h"
+#include "core/sim/robot.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr int kExitCallTimeout = 71;
+
+// ---------------------------------------------------------------------------
+// child side: per-call CPU-time bound
+
+volatile sig_atomic_t g_call_step = 0;
+const char* g_call_what = "reward";
+double g_call_ms = 0;
+int g_msg_fd = -1;
+
+void Put(char* buf, size_t* n, size_t cap, const char* s) {
+  while (*s && *n + 1 < cap) buf[(*n)++] = *s++;
+  buf[*n] = 0;
+}
+void PutInt(char* buf, size_t* n, size_t cap, long v) {
+  char tmp[24];
+  int k = 23;
+  tmp[k] = 0;
+  bool neg = v < 0;
+  unsigned long u = neg ? static_cast<unsigned long>(-v) : static_cast<unsigned long>(v);
+  do {
+    tmp[--k] = static_cast<char>('0' + u % 10);
+    u /= 10;
+  } while (u && k > 1);
+  if (neg) tmp[--k] = '-';
+  Put(buf, n, cap, tmp + k);
+}
+
+void OnCallTimeout(int) {
+  char msg[300];
+  size_t n = 0;
+  msg[0] = 0;
+  Put(msg, &n, sizeof(msg), "the ");
+  Put(msg, &n, sizeof(msg), g_call_what);
+  Put(msg, &n, sizeof(msg), " function did not return within ");
+  PutInt(msg, &n, sizeof(msg), static_cast<long>(g_call_ms));
+  Put(msg, &n, sizeof(msg), " ms of CPU time (call at step ");
+  PutInt(msg, &n, sizeof(msg), g_call_step);
+  Put(msg, &n, sizeof(msg), "): an endless loop? Every loop must be bounded and cheap.");
+  char line[500];
+  size_t m = 0;
+  line[0] = 0;
+  Put(line, &m, sizeof(line), "{\"type\":\"result\",\"ok\":false,\"stage\":\"run\",\"message\":\"");
+  Put(line, &m, sizeof(line), msg);
+  Put(line, &m, sizeof(line), "\"}\n");
+  if (g_msg_fd >= 0) (void)!write(g_msg_fd, line, m);
+  (void)!write(2, "aro smoke: ", 11);
+  (void)!write(2, msg, n);
+  (void)!write(2, "\n", 1);
+  _exit(kExitCallTimeout);
+}
+
+void InstallCallTimer() {
+  struct sigaction sa {};
+  sa.sa_handler = &OnCallTimeout;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGPROF, &sa, nullptr);
+}
+
+// arms the CPU-time bound around one call
+class CallBound {
+ public:
+  CallBound(const char* what, double ms, int step) {
+    g_call_what = what;
+    g_call_ms = ms;
+    g_call_step = step;
+    long us = static_cast<long>(ms * 1000);
+    itimerval t{};
+    t.it_value.tv_sec = us / 1000000;
+    t.it_value.tv_usec = us % 1000000;
+    setitimer(ITIMER_PROF, &t, nullptr);
+  }
+  ~CallBound() {
+    itimerval zero{};
+    setitimer(ITIMER_PROF, &zero, nullptr);
+  }
+};
+
+std::string Names(const mjModel* m, int type, int count) {
+  std::string s;
+  int shown = 0;
+  for (int i = 0; i < count && shown < 40; ++i) {
+    const char* n = mj_id2name(m, type, i);
+    if (n == nullptr || *n == 0) continue;
+    s += (shown++ ? ", " : "") + std::string(n);
+  }
+  return s.empty() ? "(none named)" : s;
+}
+
+std::string UnknownNamesMessage(const mjModel* m, const std::vector<std::string>& unknown) {
+  std::string s = "unknown name";
+  s += unknown.size() > 1 ? "s " : " ";
+  for (size_t i = 0; i < unknown.size(); ++i) s += (i ? ", \"" : "\"") + unknown[i] + "\"";
+  s += ": the robot has bodies " + Names(m, mjOBJ_BODY, m->nbody) + "; joints " +
+       Names(m, mjOBJ_JOINT, m->njnt) + "; geoms " + Names(m, mjOBJ_GEOM, m->ngeom) +
+       ". Use one of these names exactly.";
+  return s;
+}
+
+bool ValidName(const char* name, std::string* why) {
+  if (name == nullptr || *name == 0) return *why = "an empty name", false;
+  size_t len = strnlen(name, 64);
+  if (len >= static_cast<size_t>(RewardTerms::kMaxName))
+    return *why = "a name longer than 31 characters", false;
+  for (size_t i = 0; i < len; ++i)
+    if (static_cast<unsigned char>(name[i]) < 32 || static_cast<unsigned char>(name[i]) > 126)
+      return *why = "a name with non-printable characters (use string literals)", false;
+  return true;
+}
+
+struct Stat {
+  double sum = 0, min = std::numeric_limits<double>::infinity(),
+         max = -std::numeric_limits<double>::infinity();
+  int n = 0;
+  void Add(double v) {
+    sum += v;
+    min = std::min(min, v);
+    max = std::max(max, v);
+    ++n;
+  }
+  json ToJson() const { return {{"mean", n ? sum / n : 0.0}, {"min", min}, {"max", max}, {"n", n}}; }
+};
+
+json Fail(const std::string& stage, const std::string& message) {
+  return {{"type", "result"}, {"ok", false}, {"stage", stage}, {"message", message}};
+}
+
+double Now() { return MonotonicSeconds(); }
+
+json RunReward(const json& req, const GeneratedCode& code, Env& env) {
+  const int steps = req.value("steps", 300);
+  const double call_ms = req.value("reward_call_ms", 100.0);
+  std::mt19937_64 rng(req.value("seed", uint64_t{1}));
+  const mjModel* m = env.model();
+  RewardEntry reward = code.reward();
+  TerminateEntry terminate = code.terminate();
+  auto* lookup = static_cast<NameLookup*>(env.view().raw().lookup_ctx);
+
+  // the env calls our wrappers; checks happen between steps
+  int step_index = 0;
+  double call_s = 0, call_max_s = 0;
+  env.SetReward([&](const StepView& s, RewardTerms& r) {
+    CallBound bound("reward", call_ms, step_index);
+    double t0 = Now();
+    reward(s, r);
+    double dt = Now() - t0;
+    call_s += dt;
+    call_max_s = std::max(call_max_s, dt);
+  });
+  if (terminate) {
+    env.SetTermination([&](const StepView& s) {
+      CallBound bound("termination", call_ms, step_index);
+      return terminate(s);
+    });
+  }
+  env.Seed(req.value("seed", uint64_t{1}));
+  env.Reset();
+  std::map<std::string, Stat> stats;
+  Stat total;
+  int episodes = 1, terminations = 0;
+  std::vector<double> action(env.act_dim());
+  for (step_index = 0; step_index < steps; ++step_index) {
+    for (int i = 0; i < env.act_dim(); ++i) {
+      std::uniform_real_distribution<double> u(env.action_low()[i], env.action_high()[i]);
+      action[i] = u(rng);
+    }
+    StepOutcome out = env.Step(action.data());
+    const RewardTerms& t = env.last_terms();
+    if (!lookup->unknown_names().empty()) return Fail("run", UnknownNamesMessage(m, lookup->unknown_names()));
+    if (t.overflow())
+      return Fail("run", "the reward adds more than " + std::to_string(RewardTerms::kMaxTerms) +
+                             " distinct terms; merge terms so there are at most 16");
+    if (t.count() == 0)
+      return Fail("run", "the reward added no terms at step " + std::to_string(step_index) +
+                             "; call r.add(\"name\", value) for each term on every step");
+    for (int i = 0; i < t.count(); ++i) {
+      std::string why;
+      if (!ValidName(t.name(i), &why))
+        return Fail("run", "reward term " + std::to_string(i) + " has " + why +
+                               "; use short string literals such as r.add(\"forward\", v)");
+      double v = t.value(i);
+      if (!std::isfinite(v))
+        return Fail("run", std::string("reward term \"") + t.name(i) + "\" is " +
+                               (std::isnan(v) ? "NaN" : "infinite") + " at step " +
+                               std::to_string(step_index) + " (episode step " +
+                               std::to_string(env.episode_step() - 1) +
+                               "); guard divisions and the arguments of sqrt, log, acos and pow");
+      stats[t.name(i)].Add(v);
+    }
+    total.Add(out.reward);
+    if (out.terminated || out.truncated) {
+      terminations += out.terminated;
+      if (step_index + 1 < steps) {
+        env.Reset();
+        ++episodes;
+      }
+    }
+  }
+  json terms = json::object();
+  for (const auto& [name, s] : stats) terms[name] = s.ToJson();
+  return {{"type", "result"},
+          {"ok", true},
+          {"stage", "ok"},
+          {"message", "the reward ran " + std::to_string(steps) + " steps, all values finite"},
+          {"steps", steps},
+          {"episodes", episodes},
+          {"terminations", terminations},
+          {"has_terminate", terminate != nullptr},
+          {"terms", terms},
+          {"reward", total.ToJson()},
+          {"call_us_mean", steps > 0 ? 1e6 * call_s / steps : 0.0},
+          {"call_us_max", 1e6 * call_max_s}};
+}
+
+RecordedEpisode RecordRandomEpisode(Env& env, int max_steps, std::mt19937_64& rng) {
+  RecordedEpisode ep;
+  ep.robot = env.spec().name;
+  ep.dt = env.dt();
+  const mjModel* m = env.model();
+  ep.nq = m->nq;
+  ep.nv = m->nv;
+  ep.nu = m->nu;
+  env.Reset();
+  auto state = [&] {
+    const mjData* d = env.data();
+    ep.qpos.emplace_back(d->qpos, d->qpos + m->nq);
+    ep.qvel.emplace_back(d->qvel, d->qvel + m->nv);
+  };
+  state();
+  std::vector<double> a(env.act_dim());
+  for (int t = 0; t < max_steps; ++t) {
+    for (int i = 0; i < env.act_dim(); ++i) {
+      std::uniform_real_distribution<double> u(env.action_low()[i], env.action_high()[i]);
+      a[i] = u(rng);
+    }
+    StepOutcome out = env.Step(a.data());
+    ep.action.push_back(a);
+    ep.reward.push_back(out.reward);
+    state();
+    if (out.terminated || out.truncated) {
+      ep.terminated = out.terminated;
+      break;
+    }
+  }
+  return ep;
+}
+
+json RunEval(const json& req, const GeneratedCode& code, Env& env) {
+  const int steps = std::max(1, req.value("steps", 200));
+  const int episodes = std::max(1, req.value("episodes", 2));
+  const double call_ms = req.value("eval_call_ms", 2000.0);
+  std::mt19937_64 rng(req.value("seed", uint64_t{1}));
+  env.Seed(req.value("seed", uint64_t{1}));
+  std::vector<RecordedEpisode> recorded;
+  for (const auto& f : req.value("episode_files", std::vector<std::string>{})) {
+    auto ep = LoadEpisode(f);
+    if (!ep) return Fail("run", "cannot read the recorded episode " + f + ": " + ep.error());
+    recorded.push_back(std::move(*ep));
+  }
+  for (int e = 0; e < episodes; ++e) recorded.push_back(RecordRandomEpisode(env, steps, rng));
+
+  std::map<std::string, Stat> stats;
+  double call_max_s = 0;
+  int index = 0;
+  for (const RecordedEpisode& ep : recorded) {
+    if (ep.length() == 0) continue;
+    auto view = EpisodeView::Create(env.model(), ep, env.dt());
+    if (!view) return Fail("run", view.error());
+    Metrics metrics;
+    double t0 = Now();
+    {
+      CallBound bound("evaluation", call_ms, index);
+      code.evaluate()((*view)->episode(), metrics);
+    }
+    call_max_s = std::max(call_max_s, Now() - t0);
+    const auto& unknown = (*view)->lookup()->unknown_names();
+    if (!unknown.empty()) return Fail("run", UnknownNamesMessage(env.model(), unknown));
+    bool has_score = false;
+    for (int i = 0; i < metrics.count(); ++i) {
+      std::string why;
+      if (!ValidName(metrics.name(i), &why))
+        return Fail("run", "metric " + std::to_string(i) + " has " + why +
+                               "; use short string literals such as m.set(\"distance\", d)");
+      double v = metrics.value(i);
+      std::string name = metrics.name(i);
+      if (!std::isfinite(v))
+        return Fail("run", "metric \"" + name + "\" is " + (std::isnan(v) ? "NaN" : "infinite") +
+                               " on episode " + std::to_string(index) + " (" +
+                               std::to_string(ep.length()) +
+                               " steps); guard divisions and the arguments of sqrt, log, acos and pow");
+      if (name == "task_score") {
+        has_score = true;
+        if (v < 0 || v > 1)
+          return Fail("run", "task_score is " + std::to_string(v) + " on episode " +
+                                 std::to_string(index) +
+                                 "; it must lie in [0, 1]: wrap it in aro::clamp01(...)");
+      }
+      stats[name].Add(v);
+    }
+    if (!has_score)
+      return Fail("run", "the evaluation did not set \"task_score\" on episode " +
+                             std::to_string(index) + "; call m.set(\"task_score\", aro::clamp01(...)) on every path");
+    ++index;
+  }
+  json metrics = json::object();
+  for (const auto& [name, s] : stats) metrics[name] = s.ToJson();
+  return {{"type", "result"},
+          {"ok", true},
+          {"stage", "ok"},
+          {"message", "the evaluation ran on " + std::to_string(index) + " episodes, all metrics finite"},
+          {"episodes", index},
+          {"metrics", metrics},
+          {"call_us_max", 1e6 * call_max_s}};
+}
+
+std::string StageOfCrash(const std::vector<json>& messages) {
+  for (const auto& m : messages)
+    if (m.value("type", "") == "loaded") return "run";
+  return "load";
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// child
+
+int RunSmokeWorker(const json& req, ChildChannel& channel) {
+  if (!ActiveSandbox().seccomp) {
+    Status s = EnterSandboxFromEnvironment();
+    if (!s.ok()) {
+      channel.Send(Fail("load", "the sandbox could not be set up: " + s.error()));
+      return 3;
+    }
+  }
+  g_msg_fd = channel.out_fd();
+  InstallCallTimer();
+  channel.Send({{"type", "sandbox"}, {"layers", ActiveSandbox().ToJson()}});
+  CodeKind kind;
+  if (!ParseCodeKind(req.value("kind", ""), &kind)) {
+    channel.Send(Fail("load", "bad smoke request: kind must be reward or eval"));
+    return 2;
+  }
+  auto env = Env::Create(req.value("robot", ""));
+  if (!env) {
+    channel.Send(Fail("run", "cannot create the robot: " + env.error()));
+    return 2;
+  }
+  // trusted only when no sandbox was asked for (the caller's explicit choice)
+  bool trusted = req.value("unsandboxed", false);
+  auto code = GeneratedCode::Load(req.value("library", ""), kind, trusted);
+  if (!code) {
+    channel.Send(Fail("load", code.error()));
+    return 1;
+  }
+  channel.Send({{"type", "loaded"}});
+  json result = kind == CodeKind::kReward ? RunReward(req, **code, **env) : RunEval(req, **code, **env);
+  channel.Send(result);
+  return result.value("ok", false) ? 0 : 1;
+}
+
+int SmokeWorkerMain(int argc, char** argv) {
+  if (argc < 3 || std::strcmp(argv[1], "worker") != 0) return -1;
+  ChildChannel channel = ChildChannel::FromEnvironment();
+  if (std::strcmp(argv[2], "ping") == 0) {
+    // start-up probe: enter the sandbox and answer
+    Status s = EnterSandboxFromEnvironment();
+    channel.Send({{"type", "ready"}, {"ok", s.ok()}, {"layers", ActiveSandbox().ToJson()}});
+    return s.ok() ? 0 : 3;
+  }
+  if (std::strcmp(argv[2], "smoke") != 0 || argc < 4) return -1;
+  json req = json::parse(argv[3], nullptr, /*allow_exceptions=*/false);
+  if (req.is_discarded()) {
+    channel.Send(Fail("load", "bad smoke request (not JSON)"));
+    return 2;
+  }
+  return RunSmokeWorker(req, channel);
+}
+
+// ---------------------------------------------------------------------------
+// parent
+
+std::string DefaultSmokeWorkerProgram() {
+  std::string self = SelfExecutable();
+  std::string lean = (fs::path(self).parent_path() / "aro_smoke_worker").string();
+  std::error_code ec;
+  return fs::exists(lean, ec) ? lean : self;
+}
+
+json CheckResult::ToJson() const {
+  json issues = json::array();
+  for (const auto& i : screen.issues)
+    issues.push_back({{"line", i.line}, {"what", i.what}, {"message", i.message}});
+  json j = {{"ok", ok}, {"stage", stage}, {"message", message}, {"screen", issues}};
+  if (!compile.key.empty() || !compile.condensed.empty()) j["compile"] = compile.ToJson();
+  if (!run.is_null()) j["run"] = run;
+  if (worker.exited || worker.signal || worker.timed_out) j["worker"] = worker.ToJson();
+  return j;
+}
+
+std::string CheckResult::Summary() const {
+  if (ok) return "OK: " + message;
+  return "FAILED at " + stage + ": " + message;
+}
+
+CheckResult SmokeTest(const std::string& library, CodeKind kind, const std::string& robot,
+                      const std::string& candidate_dir, const SmokeOptions& o) {
+  CheckResult r;
+  std::error_code ec;
+  std::string dir = fs::absolute(candidate_dir, ec).string();
+  std::string lib = fs::absolute(library, ec).string();
+  json req = {{"kind", CodeKindName(kind)}, {"robot", robot},   {"library", lib},
+              {"steps", o.steps},           {"episodes", o.episodes}, {"seed", o.seed},
+              {"reward_call_ms", o.reward_call_ms}, {"eval_call_ms", o.eval_call_ms},
+              {"episode_files", o.episode_files}};
+  WorkerSpec spec;
+  spec.sandbox = true;
+  spec.sandbox_options = o.sandbox;
+  spec.sandbox_options.writable_dir = dir;
+  spec.timeout_s = o.timeout_s;
+  spec.stderr_lines = 30;
+  if (o.fork_only) {
+    spec.entry = [req](ChildChannel& channel) { return RunSmokeWorker(req, channel); };
+  } else {
+    spec.program = o.worker_program.empty() ? DefaultSmokeWorkerProgram() : o.worker_program;
+    spec.args = {"worker", "smoke", req.dump()};
+  }
+  auto worker = Worker::Start(std::move(spec));
+  if (!worker) {
+    r.stage = "load";
+    r.message = "cannot start the smoke-test worker: " + worker.error();
+    return r;
+  }
+  r.worker = (*worker)->Wait();
+  const auto& messages = (*worker)->messages();
+  for (const auto& m : messages)
+    if (m.value("type", "") == "result") r.run = m;
+  if (!r.run.is_null()) {
+    r.ok = r.run.value("ok", false) && r.worker.ok();
+    r.stage = r.run.value("stage", "run");
+    r.message = r.run.value("message", "");
+    if (r.ok) r.stage = "ok";
+    for (const auto& m : messages)
+      if (m.value("type", "") == "sandbox") r.run["sandbox"] = m["layers"];
+    if (!r.ok && r.run.value("ok", false)) {
+      r.stage = "run";
+      r.message = "the worker " + r.worker.Describe();
+    }
+    return r;
+  }
+  // no result: the child died (crash, sandbox kill, timeout)
+  r.stage = StageOfCrash(messages);
+  std::string when = r.stage == "load" ? "while loading the library" : "while running the code";
+  r.message = "the " + std::string(kind == CodeKind::kReward ? "reward" : "evaluation") +
+              " code " + r.worker.Describe() + " (" + when + ")";
+  // the last stderr lines often say what happened (assertions, bad_alloc)
+  std::string tail;
+  int shown = 0;
+  for (auto it = r.worker.stderr_tail.rbegin(); it != r.worker.stderr_tail.rend() && shown < 5; ++it, ++shown)
+    tail = *it + (tail.empty() ? "" : "\n") + tail;
+  if (!tail.empty() && r.worker.violation.empty()) r.message += "; last stderr lines:\n" + tail;
+  return r;
+}
+
+CheckResult CheckCandidate(const std::string& source, CodeKind kind, const std::string& robot,
+                           const std::string& candidate_dir, const CheckOptions& o) {
+  CheckResult r;
+  auto spec = FindRobot(robot);
+  if (!spec) {
+    r.stage = "run";
+    r.message = spec.error();
+    return r;
+  }
+  r.screen = ScreenSource(source, kind);
+  if (!r.screen.ok()) {
+    r.stage = "screen";
+    r.message = "the code was rejected before compiling:\n" + r.screen.Summary();
+    return r;
+  }
+  r.compile = CompileCandidate(source, candidate_dir, CodeKindName(kind), o.compile);
+  if (!r.compile.ok) {
+    r.stage = "compile";
+    r.message = "the code does not compile:\n" + r.compile.condensed;
+    return r;
+  }
+  CheckResult smoke = SmokeTest(r.compile.library_path, kind, robot, candidate_dir, o.smoke);
+  smoke.screen = r.screen;
+  smoke.compile = r.compile;
+  return smoke;
+}
+
+}  // namespace aro
