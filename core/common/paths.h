@@ -10,7 +10,8 @@ namespace aro {
 std::string AssetDir();
 std::string AssetPath(const std::string& relative);
 
-// Absolute path of the running executable (/proc/self/exe).
+// The aro executable that worker processes run: $ARO_EXE if set (tests
+// set it to the built aro), else the running executable (/proc/self/exe).
 std::string SelfExecutable();
 
 }  // namespace aro

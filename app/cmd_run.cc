@@ -1,0 +1,621 @@
+// `aro run`, `aro resume`, `aro report`, `aro bench tasks`, `aro bench basic`
+// and the loop's hidden worker entries (`aro worker train|evaluate`).
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cctype>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "app/command.h"
+#include "app/llm_options.h"
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+#include "core/loop/loop.h"
+#include "core/loop/workers.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::atomic<AroLoop*> g_running_loop{nullptr};
+
+void OnInterrupt(int) {
+  // async-signal-safe: an atomic store; the loop stops at its next safe point
+  if (AroLoop* loop = g_running_loop.load()) loop->RequestStop();
+}
+
+std::string DefaultRunDir(const std::string& robot, const std::string& task) {
+  std::time_t t = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&t));
+  std::string words;
+  int count = 0;
+  std::string word;
+  auto flush = [&] {
+    if (!word.empty() && count < 5) {
+      words += (words.empty() ? "" : "-") + word;
+      ++count;
+    }
+    word.clear();
+  };
+  for (char ch : task) {
+    if (std::isalnum(static_cast<unsigned char>(ch))) word += static_cast<char>(std::tolower(ch));
+    else flush();
+  }
+  flush();
+  std::string name = fs::path(robot).stem().string();
+  return fmt::format("runs/{}-{}-{}", stamp, name, words.empty() ? "task" : words);
+}
+
+// One live status line per stage; a progress bar with ETA during training.
+class StatusPrinter {
+ public:
+  explicit StatusPrinter(long long total_steps) : total_(total_steps), tty_(isatty(2)) {}
+
+  void OnEvent(const Event& e) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    switch (e.type) {
+      case EventType::kStageStarted:
+        Line(fmt::format("iter {} {}{}", e.iteration, Stage(e.stage),
+                         e.candidate >= 0 ? fmt::format(" (candidate {})", e.candidate) : ""));
+        if (e.stage == "train") train_start_ = e.time;
+        break;
+      case EventType::kCodeChecked: {
+        bool ok = e.data.value("ok", false);
+        Line(fmt::format("iter {} {} candidate {} attempt {}: {}", e.iteration,
+                         e.data.value("kind", "") == "reward" ? "reward" : "evaluation",
+                         std::max(e.candidate, 0), e.data.value("attempt", 0),
+                         ok ? "compiled and smoke-tested" : "failed at " + e.data.value("stage", "") + ": " + FirstLine(e.text)));
+        break;
+      }
+      case EventType::kTrainingProgress: {
+        progress_[e.candidate] = e.data.value("step", 0LL);
+        long long done = 0;
+        for (auto& [c, s] : progress_) done += s;
+        long long total = total_ * static_cast<long long>(std::max<size_t>(1, progress_.size()));
+        double elapsed = e.time - train_start_;
+        double rate = elapsed > 0 ? done / elapsed : 0;
+        double eta = rate > 0 ? (total - done) / rate : 0;
+        if (tty_ && e.time - last_bar_ > 0.25) {
+          last_bar_ = e.time;
+          int width = 30;
+          int filled = total > 0 ? static_cast<int>(width * done / total) : 0;
+          std::fprintf(stderr, "\r  training [%s%s] %lld/%lld steps  %.0f steps/s  ETA %s   ",
+                       std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
+                       total, rate, Duration(eta).c_str());
+          bar_ = true;
+        } else if (!tty_ && e.time - last_bar_ > 30) {
+          last_bar_ = e.time;
+          Line(fmt::format("  training {}/{} steps, {:.0f} steps/s, ETA {}", done, total, rate, Duration(eta)));
+        }
+        break;
+      }
+      case EventType::kTrainingRecord:
+        if (e.data.value("type", "") == "eval")
+          Line(fmt::format("  candidate {} eval at {} steps: return {:.1f}", e.candidate,
+                           e.data.value("step", 0), e.data.value("mean_return", 0.0)));
+        break;
+      case EventType::kCandidateStatus: {
+        std::string status = e.data.value("status", "");
+        if (status == "failed")
+          Line(fmt::format("iter {} candidate {} FAILED: {}", e.iteration, e.candidate, FirstLine(e.text)));
+        else if (status == "evaluated")
+          Line(fmt::format("iter {} candidate {} task_score {:.3f}", e.iteration, e.candidate,
+                           e.data.value("task_score", 0.0)));
+        else if (status == "trained")
+          Line(fmt::format("iter {} candidate {} trained", e.iteration, e.candidate));
+        break;
+      }
+      case EventType::kVerdict:
+        Line(fmt::format("iter {} verdict: {} ({})", e.iteration,
+                         e.data.value("satisfied", false) ? "SATISFIED" : "not satisfied", FirstLine(e.text)));
+        break;
+      case EventType::kError:
+        Line(fmt::format("error: {}", e.text));
+        break;
+      case EventType::kPaused:
+        Line("paused");
+        break;
+      case EventType::kResumed:
+        Line("resumed");
+        break;
+      default:
+        break;
+    }
+  }
+
+ private:
+  static std::string Stage(const std::string& s) {
+    static const std::map<std::string, std::string> names = {
+        {"ee", "EE: environment description"}, {"rfg", "RFG: reward candidates"},
+        {"train", "training"}, {"efg", "EFG: evaluation function"}, {"evaluate", "evaluation"},
+        {"render", "rendering video"}, {"pe", "PE: judging"}, {"rfg_check", "checking reward"},
+        {"efg_check", "checking evaluation"}};
+    auto it = names.find(s);
+    return it == names.end() ? s : it->second;
+  }
+  static std::string FirstLine(const std::string& s) {
+    std::string line = s.substr(0, s.find('\n'));
+    return line.size() > 160 ? line.substr(0, 157) + "..." : line;
+  }
+  static std::string Duration(double s) {
+    int t = static_cast<int>(s);
+    return t >= 3600 ? fmt::format("{}h{:02d}m", t / 3600, (t / 60) % 60) : fmt::format("{}m{:02d}s", t / 60, t % 60);
+  }
+  void Line(const std::string& text) {
+    if (bar_) std::fprintf(stderr, "\n");
+    bar_ = false;
+    std::fprintf(stderr, "%s\n", text.c_str());
+  }
+
+  std::mutex mutex_;
+  long long total_;
+  bool tty_;
+  bool bar_ = false;
+  double train_start_ = 0, last_bar_ = -1e9;
+  std::map<int, long long> progress_;
+};
+
+std::string ScoreText(double score) { return score < 0 ? "-" : fmt::format("{:.3f}", score); }
+
+void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
+  std::printf("\n%-5s %-40s %-10s %-14s\n", "iter", "candidates (status:score)", "best", "verdict");
+  for (const auto& it : s.iterations) {
+    std::string cands;
+    for (const auto& c : it.candidates)
+      cands += fmt::format("{}{}:{}", cands.empty() ? "" : " ", c.status == "evaluated" ? "ok" : c.status,
+                           ScoreText(c.task_score));
+    std::printf("%-5d %-40s %-10s %-14s\n", it.iteration, cands.c_str(), ScoreText(it.best_score).c_str(),
+                it.satisfied ? "satisfied" : "not satisfied");
+  }
+  std::printf("\nstatus:      %s\n", RunStatusName(s.status));
+  if (s.best_iteration >= 0) {
+    std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
+                s.best_candidate, s.best_score);
+    std::printf("best policy: %s/train/policy.bin\n", s.best_dir.c_str());
+    if (FileExists(s.best_dir + "/video.mp4")) std::printf("best video:  %s/video.mp4\n", s.best_dir.c_str());
+    auto metrics = ReadJson(s.best_dir + "/metrics.json");
+    if (metrics && (*metrics)["metrics"].is_object()) {
+      std::printf("\nbest metrics over %zu evaluation episodes:\n", (*metrics)["episodes"].size());
+      std::printf("  %-24s %10s %10s %10s %10s\n", "metric", "mean", "std", "min", "max");
+      for (auto& [name, a] : (*metrics)["metrics"].items())
+        std::printf("  %-24s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), a.value("mean", 0.0),
+                    a.value("std", 0.0), a.value("min", 0.0), a.value("max", 0.0));
+      std::printf("\n");
+    }
+  }
+  std::printf("run:         %s\n", run_dir.c_str());
+  std::printf("wall time:   %.1f s\n", s.wall_s);
+  std::printf("LLM tokens:  %d prompt + %d completion", s.prompt_tokens, s.completion_tokens);
+  if (s.cost_usd > 0) std::printf(" (%.4f USD)", s.cost_usd);
+  std::printf("\n");
+  if (!s.message.empty()) std::printf("message:     %s\n", s.message.c_str());
+}
+
+nlohmann::json SummaryToJson(const RunSummary& s, const std::string& run_dir) {
+  nlohmann::json its = nlohmann::json::array();
+  for (const auto& it : s.iterations) {
+    nlohmann::json cands = nlohmann::json::array();
+    for (const auto& c : it.candidates)
+      cands.push_back({{"candidate", c.candidate}, {"status", c.status}, {"reason", c.reason},
+                       {"task_score", c.task_score}});
+    its.push_back({{"iteration", it.iteration}, {"candidates", cands}, {"best_candidate", it.best_candidate},
+                   {"best_score", it.best_score}, {"satisfied", it.satisfied}, {"analysis", it.analysis},
+                   {"suggestions", it.suggestions}, {"wall_s", it.wall_s}});
+  }
+  return {{"run", run_dir},
+          {"status", RunStatusName(s.status)},
+          {"iterations", its},
+          {"best", {{"iteration", s.best_iteration}, {"candidate", s.best_candidate},
+                    {"task_score", s.best_score}, {"dir", s.best_dir}}},
+          {"wall_s", s.wall_s},
+          {"tokens", {{"prompt", s.prompt_tokens}, {"completion", s.completion_tokens}}},
+          {"message", s.message}};
+}
+
+int ExitCodeFor(const RunSummary& s) {
+  switch (s.status) {
+    case RunStatus::kSatisfied: return 0;
+    case RunStatus::kFailed: return 3;
+    default: return 1;  // not satisfied, or stopped (resumable)
+  }
+}
+
+// Runs a loop in this thread with the batch status printer and Ctrl-C.
+RunSummary RunLoopInBatch(AroLoop& loop, bool quiet) {
+  StatusPrinter printer(loop.config().steps);
+  if (!quiet) loop.events().Subscribe([&printer](const Event& e) { printer.OnEvent(e); });
+  g_running_loop.store(&loop);
+  struct sigaction sa {};
+  sa.sa_handler = OnInterrupt;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction old_int {}, old_term {};
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  RunSummary summary = loop.Run();
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
+  g_running_loop.store(nullptr);
+  if (summary.status == RunStatus::kCancelled)
+    std::fprintf(stderr, "stopped; continue with: aro resume %s\n", loop.run_dir().c_str());
+  return summary;
+}
+
+struct RunOptions {
+  RunConfig config;
+  std::string out;
+  bool no_gui = false;
+  bool quiet = false;
+  bool no_render = false;
+  LlmOverrides llm;
+};
+
+void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
+  cmd->add_option("--iterations", c->iterations, "Most ARO iterations")->check(CLI::Range(1, 100));
+  cmd->add_option("--steps", c->steps, "SAC env steps per reward candidate")->check(CLI::Range(100LL, 100000000LL));
+  cmd->add_option("--candidates", c->candidates, "Reward candidates per iteration (K)")->check(CLI::Range(1, 64));
+  cmd->add_option("--jobs", c->jobs, "Training workers at once (J; default: the number of cores)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_option("--eval-episodes", c->eval_episodes, "Deterministic evaluation episodes per candidate (R)")
+      ->check(CLI::Range(1, 100));
+  cmd->add_option("--repair-attempts", c->repair_attempts, "Attempts per generated function (N)")
+      ->check(CLI::Range(1, 20));
+  cmd->add_option("--seed", c->seed, "Seed of training and evaluation");
+  cmd->add_option("--sac", c->sac_overrides, "SAC setting key=value (repeatable), e.g. --sac learning_starts=5000");
+  cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)");
+}
+
+void SetUpRun(CLI::App& root, CommandContext& context) {
+  auto* cmd = root.add_subcommand("run", "Run the ARO loop: from a task sentence to a trained, judged policy");
+  auto* o = new RunOptions();
+  o->config.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  cmd->add_option("--robot", o->config.robot, "Registered robot or MJCF file")->required();
+  cmd->add_option("--task", o->config.task, "The task, in one sentence")->required();
+  cmd->add_option("--out", o->out, "Run directory (default runs/<time>-<robot>-<task words>)");
+  cmd->add_flag("--no-gui", o->no_gui, "Batch mode: status lines on stderr, summary on stdout");
+  cmd->add_flag("--quiet", o->quiet, "No status lines");
+  cmd->add_flag("--no-render", o->no_render, "Skip videos and keyframes");
+  AddBudgetOptions(cmd, &o->config);
+  AddLlmOptions(cmd, &o->llm);
+  cmd->footer(
+      "Exit code: 0 satisfied, 1 not satisfied (or stopped: resumable with `aro resume`), "
+      "2 usage or input error, 3 the run failed (for example the LLM could not be reached).");
+  cmd->callback([&context, o] {
+    auto llm = ResolveLlmOptions(o->llm);
+    if (!llm) {
+      std::fprintf(stderr, "aro run: %s\n", llm.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    o->config.render = !o->no_render;
+    std::string dir = o->out.empty() ? DefaultRunDir(o->config.robot, o->config.task) : o->out;
+    auto loop = AroLoop::Create(dir, o->config, *llm);
+    if (!loop) {
+      std::fprintf(stderr, "aro run: %s\n", loop.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    std::fprintf(stderr, "run directory: %s\n", dir.c_str());
+    RunSummary s = RunLoopInBatch(**loop, o->quiet);
+    PrintSummaryTable(s, dir);
+    context.exit_code = ExitCodeFor(s);
+  });
+}
+
+void SetUpResume(CLI::App& root, CommandContext& context) {
+  auto* cmd = root.add_subcommand("resume", "Continue a stopped or killed run without redoing finished stages");
+  auto* dir = new std::string();
+  auto* quiet = new bool(false);
+  auto* llm = new LlmOverrides();
+  cmd->add_option("run", *dir, "Run directory")->required();
+  cmd->add_flag("--quiet", *quiet, "No status lines");
+  AddLlmOptions(cmd, llm);
+  cmd->callback([&context, dir, quiet, llm, cmd] {
+    std::unique_ptr<LlmSettings> override_settings;
+    // LLM flags given on the command line replace the recorded ones
+    bool any_flag = false;
+    for (const auto* opt : cmd->get_options())
+      if (opt->count() > 0 && opt->get_name() != "run" && opt->get_name() != "--quiet") any_flag = true;
+    if (any_flag) {
+      auto resolved = ResolveLlmOptions(*llm);
+      if (!resolved) {
+        std::fprintf(stderr, "aro resume: %s\n", resolved.error().c_str());
+        context.exit_code = 2;
+        return;
+      }
+      override_settings = std::make_unique<LlmSettings>(*resolved);
+    }
+    auto loop = AroLoop::Open(*dir, override_settings.get());
+    if (!loop) {
+      std::fprintf(stderr, "aro resume: %s\n", loop.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    RunSummary s = RunLoopInBatch(**loop, *quiet);
+    PrintSummaryTable(s, *dir);
+    context.exit_code = ExitCodeFor(s);
+  });
+}
+
+void SetUpReport(CLI::App& root, CommandContext& context) {
+  auto* cmd = root.add_subcommand("report", "Print the per-iteration table of a run");
+  auto* dir = new std::string();
+  auto* json = new bool(false);
+  cmd->add_option("run", *dir, "Run directory")->required();
+  cmd->add_flag("--json", *json, "JSON instead of a table");
+  cmd->callback([&context, dir, json] {
+    auto s = ReadRunSummary(*dir);
+    if (!s) {
+      std::fprintf(stderr, "aro report: %s\n", s.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    if (*json) std::printf("%s\n", SummaryToJson(*s, *dir).dump(2).c_str());
+    else PrintSummaryTable(*s, *dir);
+  });
+}
+
+//-----------------------------------------------------------------------------
+// benchmark tables
+//-----------------------------------------------------------------------------
+
+struct TaskRow {
+  std::string robot, task;
+};
+
+Result<std::vector<TaskRow>> ReadTaskTable(const std::string& path) {
+  auto text = ReadFile(path);
+  if (!text) return MakeError(text.error());
+  std::vector<TaskRow> rows;
+  std::istringstream in(*text);
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    auto tab = line.find('\t');
+    if (tab == std::string::npos) return MakeError("not a robot<TAB>task table: " + path);
+    std::string robot = line.substr(0, tab);
+    std::string rest = line.substr(tab + 1);
+    std::string task = rest.substr(0, rest.find('\t'));
+    if (header && robot == "robot") {
+      header = false;
+      continue;
+    }
+    header = false;
+    rows.push_back({robot, task});
+  }
+  return rows;
+}
+
+struct BenchOptions {
+  std::string table;
+  std::string out = "bench-results/tasks";
+  RunConfig budget;
+  std::map<std::string, long long> steps_per_robot;  // bench basic
+  int humanoid_iterations = 0;
+  LlmOverrides llm;
+  bool quiet = false;
+};
+
+std::string Slug(const std::string& s) {
+  std::string out;
+  for (char ch : s) {
+    if (std::isalnum(static_cast<unsigned char>(ch))) out += static_cast<char>(std::tolower(ch));
+    else if (!out.empty() && out.back() != '-') out += '-';
+  }
+  while (!out.empty() && out.back() == '-') out.pop_back();
+  return out.substr(0, 48);
+}
+
+// Runs (or resumes, or just reads) every task's run; returns the report JSON.
+nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions& o,
+                            const LlmSettings& llm) {
+  nlohmann::json results = nlohmann::json::array();
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const TaskRow& row = rows[i];
+    std::string dir = fmt::format("{}/{:02d}-{}-{}", o.out, i, row.robot, Slug(row.task));
+    RunConfig config = o.budget;
+    config.robot = row.robot;
+    config.task = row.task;
+    if (auto it = o.steps_per_robot.find(row.robot); it != o.steps_per_robot.end()) config.steps = it->second;
+    if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
+    std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(), row.task.c_str());
+    RunSummary s;
+    auto existing = ReadRunSummary(dir);
+    if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
+      s = *existing;  // finished earlier: the table is resumable
+    } else {
+      auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
+      if (!loop) {
+        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
+        continue;
+      }
+      s = RunLoopInBatch(**loop, o.quiet);
+      if (s.status == RunStatus::kCancelled) {
+        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", "stopped"}});
+        break;
+      }
+      s.wall_s = ReadRunSummary(dir) ? ReadRunSummary(dir)->wall_s : s.wall_s;
+    }
+    nlohmann::json first = nullptr;
+    if (!s.iterations.empty()) {
+      const auto& it0 = s.iterations.front();
+      first = {{"task_score", it0.best_score}, {"satisfied", it0.satisfied}};
+    }
+    results.push_back({{"robot", row.robot},
+                       {"task", row.task},
+                       {"run", dir},
+                       {"status", RunStatusName(s.status)},
+                       {"success", s.status == RunStatus::kSatisfied},
+                       {"first_iteration", first},
+                       {"final", {{"task_score", s.best_score}, {"iteration", s.best_iteration}}},
+                       {"iterations", s.iterations.size()},
+                       {"wall_s", s.wall_s},
+                       {"tokens", s.prompt_tokens + s.completion_tokens},
+                       {"message", s.message}});
+  }
+  return results;
+}
+
+std::string Cell(const nlohmann::json& r, bool first) {
+  if (r.contains("error")) return "error";
+  if (first) {
+    const auto& f = r["first_iteration"];
+    if (f.is_null()) return "-";
+    return fmt::format("{} ({:.2f})", f.value("satisfied", false) ? "yes" : "no", f.value("task_score", -1.0));
+  }
+  return fmt::format("{} ({:.2f})", r.value("success", false) ? "yes" : "FAILED",
+                     r["final"].value("task_score", -1.0));
+}
+
+std::string TaskMarkdown(const nlohmann::json& results) {
+  std::string md =
+      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | wall time | tokens |\n"
+      "|---|---|---|---|---|---|---|\n";
+  double total = 0;
+  int ok = 0;
+  for (const auto& r : results) {
+    total += r.value("wall_s", 0.0);
+    ok += r.value("success", false) ? 1 : 0;
+    md += fmt::format("| {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""), r.value("task", ""),
+                      Cell(r, true), Cell(r, false), r.value("iterations", 0), r.value("wall_s", 0.0),
+                      r.value("tokens", 0));
+  }
+  md += fmt::format("\n{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min).\n", ok, results.size(),
+                    total, total / 60);
+  return md;
+}
+
+// the layout of the method's basic-results table
+std::string BasicTableMarkdown(const nlohmann::json& results) {
+  auto find = [&](const std::string& robot, const std::string& kind) -> std::string {
+    for (const auto& r : results) {
+      if (r.value("robot", "") != robot) continue;
+      std::string task = r.value("task", "");
+      std::string lower;
+      for (char ch : task) lower += static_cast<char>(std::tolower(ch));
+      bool match = (kind == "stand" && lower.find("still") != std::string::npos) ||
+                   (kind == "forward" && lower.find("forward") != std::string::npos) ||
+                   (kind == "backward" && lower.find("backward") != std::string::npos);
+      if (match) return Cell(r, false);
+    }
+    return "-";
+  };
+  std::string md = "| skill | Humanoid | Hopper | HalfCheetah |\n|---|---|---|---|\n";
+  for (auto [label, kind] : std::vector<std::pair<std::string, std::string>>{
+           {"Stand still", "stand"}, {"Move forward", "forward"}, {"Move backward", "backward"}})
+    md += fmt::format("| {} | {} | {} | {} |\n", label, find("humanoid", kind), find("hopper", kind),
+                      find("half_cheetah", kind));
+  return md;
+}
+
+void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basic, CommandContext& context) {
+  std::string md = TaskMarkdown(results);
+  if (basic) md = "## Basic tasks (method layout)\n\n" + BasicTableMarkdown(results) + "\n## Per task\n\n" + md;
+  (void)WriteFileAtomic(o.out + "/report.md", md);
+  (void)WriteJsonAtomic(o.out + "/report.json", results);
+  std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), o.out.c_str(), o.out.c_str());
+  int ok = 0;
+  for (const auto& r : results) ok += r.value("success", false) ? 1 : 0;
+  std::printf("bench_tasks_succeeded=%d\nbench_tasks_total=%zu\n", ok, results.size());
+  context.exit_code = ok == static_cast<int>(results.size()) ? 0 : 1;
+}
+
+void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
+  auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
+  auto* tasks = bench->add_subcommand("tasks", "Run every task of a robot<TAB>task table; Markdown and JSON report");
+  auto* o = new BenchOptions();
+  o->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  tasks->add_option("table", o->table, "TSV file: robot<TAB>task[<TAB>...], optional header")->required();
+  tasks->add_option("--out", o->out, "Folder for the runs and the report (finished runs are reused)");
+  tasks->add_flag("--quiet", o->quiet, "No status lines");
+  AddBudgetOptions(tasks, &o->budget);
+  AddLlmOptions(tasks, &o->llm);
+  tasks->callback([&context, o] {
+    auto rows = ReadTaskTable(o->table);
+    auto llm = ResolveLlmOptions(o->llm);
+    if (!rows || !llm) {
+      std::fprintf(stderr, "aro bench tasks: %s\n", (!rows ? rows.error() : llm.error()).c_str());
+      context.exit_code = 2;
+      return;
+    }
+    FinishBench(RunTaskTable(*rows, *o, *llm), *o, false, context);
+  });
+
+  auto* basic = bench->add_subcommand(
+      "basic", "The nine basic tasks (assets/tasks/basic.tsv) with documented budgets; the method's table");
+  auto* b = new BenchOptions();
+  b->out = "bench-results/basic";
+  b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  b->budget.iterations = 3;
+  b->budget.candidates = 2;
+  b->budget.steps = 30000;
+  b->steps_per_robot = {{"hopper", 30000}, {"half_cheetah", 30000}, {"humanoid", 100000}};
+  auto* humanoid_steps = new long long(100000);
+  basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
+  basic->add_option("--steps", b->budget.steps, "SAC steps per candidate for hopper and half_cheetah");
+  basic->add_option("--humanoid-steps", *humanoid_steps, "SAC steps per candidate for humanoid");
+  basic->add_option("--iterations", b->budget.iterations, "Most ARO iterations per task");
+  basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration");
+  basic->add_option("--jobs", b->budget.jobs, "Training workers at once");
+  basic->add_flag("--quiet", b->quiet, "No status lines");
+  AddLlmOptions(basic, &b->llm);
+  basic->callback([&context, b, humanoid_steps] {
+    b->steps_per_robot = {{"hopper", b->budget.steps}, {"half_cheetah", b->budget.steps},
+                          {"humanoid", *humanoid_steps}};
+    auto rows = ReadTaskTable(AssetPath("tasks/basic.tsv"));
+    auto llm = ResolveLlmOptions(b->llm);
+    if (!rows || !llm) {
+      std::fprintf(stderr, "aro bench basic: %s\n", (!rows ? rows.error() : llm.error()).c_str());
+      context.exit_code = 2;
+      return;
+    }
+    FinishBench(RunTaskTable(*rows, *b, *llm), *b, true, context);
+  });
+}
+
+void SetUpLoopWorkers(CLI::App& root, CommandContext& context) {
+  auto* group = GetOrAddGroup(root, "worker", "Internal: child processes of ARO (not for direct use)");
+  group->group("");
+  auto* train = group->add_subcommand("train", "Train one reward candidate (reads DIR/job.json)");
+  auto* dir = new std::string();
+  train->add_option("--dir", *dir, "Candidate folder")->required();
+  train->callback([&context, dir] {
+    ChildChannel channel = ChildChannel::FromEnvironment();
+    context.exit_code = RunTrainWorker(*dir, channel);
+  });
+  auto* evaluate = group->add_subcommand("evaluate", "Run an evaluation library over recorded episodes");
+  auto* request = new std::string();
+  evaluate->add_option("request", *request, "JSON request")->required();
+  evaluate->callback([&context, request] {
+    ChildChannel channel = ChildChannel::FromEnvironment();
+    auto j = nlohmann::json::parse(*request, nullptr, false);
+    if (j.is_discarded()) {
+      channel.Send({{"type", "error"}, {"message", "bad evaluate request (not JSON)"}});
+      context.exit_code = 2;
+      return;
+    }
+    context.exit_code = RunEvaluateWorker(j, channel);
+  });
+}
+
+ARO_REGISTER_COMMAND(20, SetUpRun);
+ARO_REGISTER_COMMAND(21, SetUpResume);
+ARO_REGISTER_COMMAND(22, SetUpReport);
+ARO_REGISTER_COMMAND(95, SetUpBenchTasks);
+ARO_REGISTER_COMMAND(99, SetUpLoopWorkers);
+
+}  // namespace
+}  // namespace aro

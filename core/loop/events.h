@@ -1,0 +1,121 @@
+// Events out of the loop and commands into it.
+//
+// The loop publishes typed events (stage started/finished, streamed LLM text,
+// training records, metrics, verdicts, errors) to an EventBus. Listeners are
+// called on the publishing thread and must be quick; the batch status line is
+// one listener, the GUI's append-only EventLog another (it copies from a
+// cursor each frame, never blocking the loop for long).
+//
+// Commands (pause, resume, cancel, user-edited reward, task or suggestions,
+// verdict override) go into a CommandQueue from any thread; the loop drains
+// it at safe points: between stages, between LLM calls, and while it waits
+// on training workers.
+#ifndef ARO_CORE_LOOP_EVENTS_H_
+#define ARO_CORE_LOOP_EVENTS_H_
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace aro {
+
+enum class EventType {
+  kRunStarted,
+  kStageStarted,    // stage: ee, rfg, train, efg, evaluate, render, pe
+  kStageFinished,   // data: {"ok": bool, ...}
+  kLlmDelta,        // text: streamed piece of a reply
+  kLlmExchange,     // data: {"module", "attempt", "ok"}
+  kCodeChecked,     // data: {"kind": "reward"|"eval", "ok", "stage", "message"}
+  kTrainingRecord,  // data: one training record (episode, log or eval)
+  kTrainingProgress,// data: {"step", "total", "steps_per_s"}
+  kCandidateStatus, // data: {"status", "reason", "score"}
+  kMetrics,         // data: aggregated metrics of a candidate
+  kVerdict,         // data: {"satisfied", "analysis", "suggestions"}
+  kPaused,
+  kResumed,
+  kError,           // text: message
+  kRunFinished,     // data: {"status", "best"}
+};
+
+const char* EventTypeName(EventType type);
+
+struct Event {
+  uint64_t seq = 0;
+  EventType type = EventType::kError;
+  int iteration = -1;
+  int candidate = -1;
+  std::string stage;
+  std::string text;
+  nlohmann::json data;
+  double time = 0;  // seconds since the run started
+  nlohmann::json ToJson() const;
+};
+
+class EventBus {
+ public:
+  using Listener = std::function<void(const Event&)>;
+  // any thread; returns an id for Unsubscribe
+  int Subscribe(Listener listener);
+  void Unsubscribe(int id);
+  // any thread; stamps seq and time
+  void Publish(Event event);
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::pair<int, Listener>> listeners_;
+  int next_id_ = 1;
+  uint64_t seq_ = 0;
+  double start_ = -1;
+};
+
+// Append-only copy of events for a GUI: Since(cursor) returns what is new.
+class EventLog {
+ public:
+  explicit EventLog(size_t capacity = 200000) : capacity_(capacity) {}
+  void Append(const Event& e);
+  std::vector<Event> Since(uint64_t seq) const;
+  uint64_t last_seq() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::deque<Event> events_;
+  size_t capacity_;
+};
+
+enum class CommandType {
+  kPause,
+  kResume,
+  kCancel,
+  kReplaceReward,     // text: reward code for the next training
+  kEditTask,          // text: the new task sentence
+  kEditSuggestions,   // lines: suggestions for the next iteration
+  kOverrideVerdict,   // flag: accept (true) or reject (false) the last verdict
+};
+
+struct Command {
+  CommandType type;
+  std::string text;
+  std::vector<std::string> lines;
+  bool flag = false;
+};
+
+class CommandQueue {
+ public:
+  void Push(Command command);
+  std::optional<Command> TryPop();
+  bool empty() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::deque<Command> queue_;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LOOP_EVENTS_H_

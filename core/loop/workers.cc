@@ -1,0 +1,202 @@
+#include "core/loop/workers.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "core/codegen/episode_view.h"
+#include "core/codegen/loader.h"
+#include "core/codegen/sandbox.h"
+#include "core/common/fs.h"
+#include "core/rl/policy.h"
+#include "core/rl/trainer.h"
+#include "core/sim/env.h"
+#include "core/sim/episode.h"
+
+namespace aro {
+namespace {
+
+int Fail(ChildChannel& channel, int code, const std::string& message, bool nan = false) {
+  channel.Send({{"type", "error"}, {"message", message}, {"nan", nan}});
+  return code;
+}
+
+// Records `episodes` deterministic episodes of the policy under the
+// candidate's reward into eval_dir/episode_EEE.json.
+Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
+                      const std::string& eval_dir) {
+  if (auto s = MakeDirs(eval_dir); !s) return s;
+  std::vector<double> action(env.act_dim());
+  for (int e = 0; e < episodes; ++e) {
+    env.Seed(seed + 7919ull * e);
+    const double* obs = env.Reset();
+    RecordedEpisode ep;
+    ep.robot = env.spec().generic ? env.spec().mjcf_path : env.spec().name;
+    ep.dt = env.dt();
+    ep.nq = env.model()->nq;
+    ep.nv = env.model()->nv;
+    ep.nu = env.model()->nu;
+    auto push_state = [&] {
+      ep.qpos.emplace_back(env.data()->qpos, env.data()->qpos + ep.nq);
+      ep.qvel.emplace_back(env.data()->qvel, env.data()->qvel + ep.nv);
+    };
+    push_state();
+    while (true) {
+      policy.Act(obs, /*deterministic=*/true, action.data());
+      StepOutcome out = env.Step(action.data());
+      ep.action.push_back(action);
+      ep.reward.push_back(out.reward);
+      const RewardTerms& t = env.last_terms();
+      for (int i = 0; i < t.count(); ++i) {
+        auto& series = ep.terms[t.name(i)];
+        series.resize(ep.reward.size() - 1, 0.0);
+        series.push_back(t.value(i));
+      }
+      push_state();
+      obs = env.observation();
+      if (out.terminated || out.truncated) {
+        ep.terminated = out.terminated;
+        break;
+      }
+    }
+    for (auto& [name, series] : ep.terms) series.resize(ep.reward.size(), 0.0);
+    if (auto s = SaveEpisode(fmt::format("{}/episode_{:03d}.json", eval_dir, e), ep); !s) return s;
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
+  if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
+  auto job = ReadJson(dir + "/job.json");
+  if (!job) return Fail(channel, 2, job.error());
+  std::string robot = job->value("robot", "");
+  auto env = Env::Create(robot);
+  if (!env) return Fail(channel, 2, env.error());
+  auto code = GeneratedCode::Load(job->value("reward_library", ""), CodeKind::kReward);
+  if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
+
+  SacConfig config;
+  long long steps = job->value("steps", 30000LL);
+  config.total_steps = steps;
+  config.seed = job->value("seed", 0ULL);
+  config.threads = job->value("threads", 1);
+  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
+  // larger than the run, evaluation checkpoints at tenths of the run
+  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
+  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
+  config.eval_interval = std::max<int64_t>(1000, steps / 10);
+  config.eval_episodes = 2;
+  config.checkpoint_interval = std::max<int64_t>(2000, steps / 10);
+  auto overrides = job->value("sac_overrides", std::vector<std::string>{});
+  if (auto s = config.SetAll(overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
+
+  // a non-finite reward ends the candidate with a reason the LLM can use
+  RewardFunction generated = (*code)->AsRewardFunction();
+  TrainOptions options;
+  options.reward = [&channel, generated](const StepView& s, RewardTerms& r) {
+    generated(s, r);
+    double total = r.total();
+    if (!std::isfinite(total)) {
+      std::string terms;
+      for (int i = 0; i < r.count(); ++i)
+        terms += fmt::format("{}{}={}", i ? ", " : "", r.name(i), r.value(i));
+      Fail(channel, 4, fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms),
+           true);
+      _exit(4);
+    }
+  };
+  options.termination = (*code)->AsTerminationFunction();
+  options.out_dir = dir + "/train";
+  options.resume = FileExists(options.out_dir + "/" + kAgentFile);
+  int64_t last_progress = -1;
+  options.listener = [&](const Record& record) {
+    channel.Send(RecordToJson(record));
+    int64_t step = RecordStep(record);
+    if (step != last_progress) {
+      last_progress = step;
+      channel.Send({{"type", "progress"}, {"step", step}, {"total", steps}});
+    }
+  };
+  (*env)->SetReward(options.reward);
+  if (options.termination) (*env)->SetTermination(options.termination);
+  auto trained = Train(config, **env, options);
+  if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
+
+  auto policy = Policy::Load(options.out_dir + "/" + kPolicyFile);
+  if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
+  int episodes = job->value("eval_episodes", 3);
+  if (Status s = RecordEpisodes(**env, *policy, episodes, config.seed + 100003, dir + "/eval"); !s)
+    return Fail(channel, 3, "recording evaluation episodes: " + s.error());
+  channel.Send({{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}});
+  return 0;
+}
+
+nlohmann::json AggregateMetrics(const nlohmann::json& per_episode) {
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& ep : per_episode)
+    for (auto& [name, v] : ep.items())
+      if (v.is_number()) values[name].push_back(v.get<double>());
+  nlohmann::json out = nlohmann::json::object();
+  for (auto& [name, xs] : values) {
+    double mean = 0, lo = xs[0], hi = xs[0];
+    for (double x : xs) {
+      mean += x;
+      lo = std::min(lo, x);
+      hi = std::max(hi, x);
+    }
+    mean /= xs.size();
+    double var = 0;
+    for (double x : xs) var += (x - mean) * (x - mean);
+    out[name] = {{"mean", mean}, {"std", std::sqrt(var / xs.size())}, {"min", lo}, {"max", hi}, {"n", xs.size()}};
+  }
+  return out;
+}
+
+int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
+  if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
+  auto spec = FindRobot(request.value("robot", ""));
+  if (!spec) return Fail(channel, 2, spec.error());
+  auto model = LoadModel(spec->mjcf_path);
+  if (!model) return Fail(channel, 2, model.error());
+  auto code = GeneratedCode::Load(request.value("library", ""), CodeKind::kEval);
+  if (!code) return Fail(channel, 2, "cannot load the evaluation library: " + code.error());
+  nlohmann::json per_episode = nlohmann::json::array();
+  for (const auto& file : request.value("episodes", std::vector<std::string>{})) {
+    auto ep = LoadEpisode(file);
+    if (!ep) return Fail(channel, 2, ep.error());
+    auto view = EpisodeView::Create(*model, *ep);
+    if (!view) return Fail(channel, 2, view.error());
+    Metrics m;
+    (*code)->evaluate()((*view)->episode(), m);
+    if (!(*view)->lookup()->unknown_names().empty())
+      return Fail(channel, 5, "the evaluation function asked for names the model lacks: " +
+                                  fmt::format("{}", fmt::join((*view)->lookup()->unknown_names(), ", ")));
+    nlohmann::json row = nlohmann::json::object();
+    bool has_score = false;
+    for (int i = 0; i < m.count(); ++i) {
+      double v = m.value(i);
+      if (!std::isfinite(v))
+        return Fail(channel, 5, fmt::format("metric '{}' is not finite on {}", m.name(i), file));
+      row[m.name(i)] = v;
+      has_score = has_score || std::strcmp(m.name(i), "task_score") == 0;
+    }
+    if (!has_score) return Fail(channel, 5, "the evaluation function did not set task_score");
+    double score = row["task_score"].get<double>();
+    if (score < 0 || score > 1) row["task_score"] = std::clamp(score, 0.0, 1.0);
+    row["return"] = ep->total_return();
+    row["length"] = ep->length();
+    per_episode.push_back(row);
+  }
+  mj_deleteModel(*model);
+  channel.Send({{"type", "result"}, {"episodes", per_episode}, {"metrics", AggregateMetrics(per_episode)}});
+  return 0;
+}
+
+}  // namespace aro

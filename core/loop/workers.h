@@ -1,0 +1,25 @@
+// The child-process side of the loop: `aro worker train --dir CAND` trains
+// one reward candidate and records its evaluation episodes; `aro worker
+// evaluate REQUEST` runs an evaluation library over recorded episodes. Both
+// enter the sandbox before they load generated code and report over the
+// worker channel (core/codegen/worker.h).
+#ifndef ARO_CORE_LOOP_WORKERS_H_
+#define ARO_CORE_LOOP_WORKERS_H_
+
+#include <nlohmann/json.hpp>
+
+#include "core/codegen/worker.h"
+
+namespace aro {
+
+// Exit codes: 0 ok, 2 bad job, 4 the reward produced a non-finite value,
+// 5 the evaluation function failed, 3 anything else.
+int RunTrainWorker(const std::string& candidate_dir, ChildChannel& channel);
+int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel);
+
+// Mean, std, min and max of each metric over episodes.
+nlohmann::json AggregateMetrics(const nlohmann::json& per_episode);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LOOP_WORKERS_H_

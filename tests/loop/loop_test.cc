@@ -1,0 +1,283 @@
+// The ARO loop end to end: real compile, sandboxed training workers,
+// evaluation and PE, with the offline rules provider and with an
+// OpenAI-compatible server on loopback. Budgets are tiny: these tests check
+// the plumbing, not learning quality (that is `aro bench basic`).
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+#include "core/llm/transcript.h"
+#include "core/loop/loop.h"
+#include "core/loop/run_store.h"
+#include "core/loop/workers.h"
+#include "tests/llm/fake_server.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+RunConfig TinyConfig(const std::string& robot, const std::string& task) {
+  RunConfig c;
+  c.robot = robot;
+  c.task = task;
+  c.iterations = 1;
+  c.steps = 1500;
+  c.candidates = 1;
+  c.jobs = 1;
+  c.eval_episodes = 1;
+  c.render = false;
+  c.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
+  return c;
+}
+
+LlmSettings Rules() {
+  LlmSettings s;
+  s.provider = "rules";
+  return s;
+}
+
+std::string Exe() { return testing::AroExecutable(); }
+
+int RunCommand(const std::string& cmd) {
+  int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(BestIterationTest, HigherScoreWinsTiesGoToSatisfiedThenEarlier) {
+  auto make = [](int it, double score, bool satisfied) {
+    IterationSummary s;
+    s.iteration = it;
+    s.best_candidate = score >= 0 ? 0 : -1;
+    s.best_score = score;
+    s.satisfied = satisfied;
+    return s;
+  };
+  EXPECT_EQ(PickBestIteration({}), -1);
+  EXPECT_EQ(PickBestIteration({make(0, -1, false)}), -1);
+  // a worse later iteration never replaces the best
+  EXPECT_EQ(PickBestIteration({make(0, 0.8, false), make(1, 0.5, false)}), 0);
+  EXPECT_EQ(PickBestIteration({make(0, 0.5, false), make(1, 0.8, false)}), 1);
+  EXPECT_EQ(PickBestIteration({make(0, 0.7, false), make(1, 0.7, true)}), 1);
+  EXPECT_EQ(PickBestIteration({make(0, 0.7, true), make(1, 0.7, true)}), 0);
+  EXPECT_EQ(PickBestIteration({make(0, -1, false), make(1, 0.1, false), make(2, -1, false)}), 1);
+}
+
+TEST(AggregateTest, MeanStdMinMax) {
+  nlohmann::json eps = nlohmann::json::array({{{"a", 1.0}}, {{"a", 3.0}}});
+  auto agg = AggregateMetrics(eps);
+  EXPECT_DOUBLE_EQ(agg["a"]["mean"].get<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(agg["a"]["std"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(agg["a"]["min"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(agg["a"]["max"].get<double>(), 3.0);
+}
+
+TEST(LoopTest, BadInputGivesClearErrors) {
+  std::string dir = testing::MakeTempDir("aro_run");
+  auto empty = AroLoop::Create(dir + "/a", TinyConfig("hopper", "   "), Rules());
+  ASSERT_FALSE(empty.ok());
+  EXPECT_NE(empty.error().find("task is empty"), std::string::npos);
+  auto robot = AroLoop::Create(dir + "/b", TinyConfig("walker9", "Move forward"), Rules());
+  ASSERT_FALSE(robot.ok());
+  EXPECT_NE(robot.error().find("unknown robot"), std::string::npos);
+  EXPECT_FALSE(FileExists(dir + "/b/run.json"));
+}
+
+// the whole loop on a tiny budget with the rules provider
+TEST(LoopTest, RulesProviderEndToEnd) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still and keep balance without falling"), Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  int verdicts = 0, stages = 0;
+  (*loop)->events().Subscribe([&](const Event& e) {
+    verdicts += e.type == EventType::kVerdict;
+    stages += e.type == EventType::kStageStarted;
+  });
+  RunSummary s = (*loop)->Run();
+  ASSERT_TRUE(s.status == RunStatus::kSatisfied || s.status == RunStatus::kNotSatisfied)
+      << RunStatusName(s.status) << ": " << s.message;
+  EXPECT_EQ(verdicts, 1);
+  EXPECT_GE(stages, 5);
+  RunPaths p(dir);
+  for (const std::string& f :
+       {p.run_json(), p.transcript(), p.events(), p.env_description(0), p.reward(0, 0),
+        p.train_dir(0, 0) + "/train.jsonl", p.train_dir(0, 0) + "/policy.bin", p.episode(0, 0, 0),
+        p.metrics(0, 0), p.eval_code(0), p.verdict(0), p.best()})
+    EXPECT_TRUE(FileExists(f)) << f;
+  auto status = ReadJson(p.status(0, 0));
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ((*status)["status"], "evaluated") << status->dump();
+  auto metrics = ReadJson(p.metrics(0, 0));
+  ASSERT_TRUE(metrics.ok());
+  double score = (*metrics)["metrics"]["task_score"]["mean"];
+  EXPECT_GE(score, 0.0);
+  EXPECT_LE(score, 1.0);
+  EXPECT_EQ(s.best_iteration, 0);
+  auto transcript = ReadTranscript(p.transcript());
+  ASSERT_TRUE(transcript.ok());
+  EXPECT_GE(transcript->size(), 4u);  // EE, RFG, EFG, PE
+  // the report reads the same run back
+  auto back = ReadRunSummary(dir);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->iterations.size(), 1u);
+  EXPECT_EQ(back->status, s.status);
+}
+
+// An OpenAI-compatible server on loopback: the first reward does not
+// compile, the repair does; a second candidate's reward crashes in training.
+class ScriptedLlm {
+ public:
+  ScriptedLlm()
+      : server_([this](int, const httplib::Request& req, httplib::Response& res) {
+          Handle(req, res);
+        }) {}
+  std::string base_url() const { return server_.base_url(); }
+  int rfg_calls = 0;
+
+ private:
+  static std::string Fence(const std::string& code) { return "Here is the code.\n```cpp\n" + code + "\n```\n"; }
+  void Handle(const httplib::Request& req, httplib::Response& res) {
+    auto body = nlohmann::json::parse(req.body);
+    std::string prompt;
+    for (auto& m : body["messages"]) prompt += m["content"].is_string() ? m["content"].get<std::string>() : m["content"].dump();
+    std::string reply;
+    if (prompt.find("Module: EE") != std::string::npos) {
+      reply = "The hopper is a planar one-legged robot; x is forward; qpos[1] is the torso height.";
+    } else if (prompt.find("Module: RFG") != std::string::npos) {
+      // the loop asks candidate by candidate: 0 (attempt 0), 0 (repair), 1
+      int call = rfg_calls++;
+      bool candidate1 = call >= 2;
+      if (call == 0) {
+        reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0)\n}");
+      } else if (candidate1) {
+        // passes the short smoke test, then crashes the training worker
+        reply = Fence("#include \"aro_api.h\"\nstatic int calls = 0;\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  if (++calls > 1200) { volatile int* p = nullptr; *p = 1; }\n  r.add(\"healthy\", 1.0);\n}");
+      } else {
+        reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0);\n  r.add(\"ctrl\", -1e-3 * s.action_squared_norm());\n}");
+      }
+    } else if (prompt.find("Module: EFG") != std::string::npos) {
+      reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n  m.set(\"length\", ep.length());\n  m.set(\"task_score\", aro::clamp01(ep.length() / 1000.0));\n}");
+    } else if (prompt.find("Module: PE") != std::string::npos) {
+      reply = "```json\n{\"satisfied\": true, \"analysis\": \"it stands\", \"suggestions\": []}\n```";
+    } else {
+      reply = "hello";
+    }
+    res.set_content(testing::Completion(reply), "application/json");
+  }
+  testing::FakeServer server_;
+};
+
+TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
+  ScriptedLlm llm;
+  LlmSettings s;
+  s.provider = "openai";
+  s.base_url = llm.base_url();
+  s.model = "scripted";
+  s.api_key_env = "ARO_TEST_NO_SUCH_KEY";
+  s.max_retries = 0;
+  s.stream = false;
+  s.timeout_s = 30;
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still");
+  config.candidates = 2;
+  config.jobs = 2;
+  auto loop = AroLoop::Create(dir, config, s);
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary summary = (*loop)->Run();
+  EXPECT_EQ(summary.status, RunStatus::kSatisfied) << summary.message;
+  RunPaths p(dir);
+  // the repair path: attempt 0 failed to compile, attempt 1 passed
+  auto a0 = ReadJson(p.rfg_attempt(0, 0, 0) + "/check.json");
+  auto a1 = ReadJson(p.rfg_attempt(0, 0, 1) + "/check.json");
+  ASSERT_TRUE(a0.ok() && a1.ok());
+  EXPECT_EQ((*a0)["stage"], "compile") << a0->dump();
+  EXPECT_EQ((*a1)["ok"], true) << a1->dump();
+  auto transcript = ReadTranscript(p.transcript());
+  ASSERT_TRUE(transcript.ok());
+  int rfg_attempt1 = 0;
+  for (const auto& e : *transcript)
+    if (e.tag.module == "rfg" && e.tag.candidate == 0 && e.tag.attempt == 1) {
+      ++rfg_attempt1;
+      EXPECT_NE(e.messages.dump().find("expected"), std::string::npos);  // the compiler error went back
+    }
+  EXPECT_EQ(rfg_attempt1, 1);
+  // the crashing candidate failed with a reason; the other one was evaluated
+  auto st0 = ReadJson(p.status(0, 0));
+  auto st1 = ReadJson(p.status(0, 1));
+  ASSERT_TRUE(st0.ok() && st1.ok());
+  EXPECT_EQ((*st0)["status"], "evaluated") << st0->dump();
+  EXPECT_EQ((*st1)["status"], "failed") << st1->dump();
+  EXPECT_NE((*st1)["reason"].get<std::string>().find("SIGSEGV"), std::string::npos) << st1->dump();
+  EXPECT_EQ(summary.best_candidate, 0);
+}
+
+// kill -9 during training, then resume without redoing finished stages
+TEST(LoopTest, KillDuringTrainingThenResume) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  std::string cmd = Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
+                    " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps 6000 "
+                    "--sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32 "
+                    "--sac checkpoint_interval=1500 > " + dir + ".log 2>&1";
+  pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    setpgid(0, 0);
+    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), (char*)nullptr);
+    _exit(127);
+  }
+  RunPaths p(dir);
+  // wait for a training checkpoint
+  bool checkpointed = false;
+  for (int i = 0; i < 1200 && !checkpointed; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    checkpointed = FileExists(p.train_dir(0, 0) + "/agent.ckpt");
+  }
+  ASSERT_TRUE(checkpointed) << ReadFile(dir + ".log").value();
+  ::kill(pid, SIGKILL);  // the parent only: its worker must not outlive it
+  int wstatus = 0;
+  waitpid(pid, &wstatus, 0);
+  auto reward_before = ReadFile(p.reward(0, 0));
+  ASSERT_TRUE(reward_before.ok());
+  auto transcript_before = ReadTranscript(p.transcript());
+  ASSERT_TRUE(transcript_before.ok());
+  size_t rfg_before = 0;
+  for (const auto& e : *transcript_before) rfg_before += e.tag.module == "rfg";
+
+  int rc = RunCommand(Exe() + " resume --quiet " + dir + " > " + dir + ".resume.log 2>&1");
+  EXPECT_TRUE(rc == 0 || rc == 1) << rc << ReadFile(dir + ".resume.log").value();
+  EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), *reward_before);
+  auto transcript_after = ReadTranscript(p.transcript());
+  size_t rfg_after = 0;
+  for (const auto& e : *transcript_after) rfg_after += e.tag.module == "rfg";
+  EXPECT_EQ(rfg_after, rfg_before);  // RFG was not asked again
+  EXPECT_TRUE(FileExists(p.verdict(0)));
+  // training continued from the checkpoint rather than from step 0
+  auto train = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
+  ASSERT_TRUE(train.ok());
+  EXPECT_NE(train->find("\"type\":\"eval\""), std::string::npos);
+}
+
+TEST(CliTest, ExitCodes) {
+  EXPECT_EQ(RunCommand(Exe() + " run --robot hopper >/dev/null 2>&1"), 2);  // --task missing
+  EXPECT_EQ(RunCommand(Exe() + " run --robot walker9 --task 'Move forward' --no-gui --out " +
+                       testing::MakeTempDir("aro_run") + "/x >/dev/null 2>&1"),
+            2);
+  EXPECT_EQ(RunCommand(Exe() + " run --robot hopper --task '' --no-gui --out " + testing::MakeTempDir("aro_run") +
+                       "/y >/dev/null 2>&1"),
+            2);
+  EXPECT_EQ(RunCommand(Exe() + " report /nonexistent/run >/dev/null 2>&1"), 2);
+  EXPECT_EQ(RunCommand(Exe() + " env rollout walker9 >/dev/null 2>&1"), 2);
+}
+
+}  // namespace
+}  // namespace aro
