@@ -1,0 +1,202 @@
+// Renders a robot with each GL backend; on this machine (no GPU) EGL runs on
+// Mesa's llvmpipe through the device platform's software device or the
+// surfaceless platform.
+//
+// MuJoCo binds its GL functions once per process; ctest runs each test in
+// its own process. Run directly, the OSMesa tests come first, since Mesa EGL
+// still works after an OSMesa binding (the reverse does not).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "core/common/paths.h"
+#include "core/render/renderer.h"
+#include "core/video/image.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+constexpr int kWidth = 160;
+constexpr int kHeight = 120;
+
+// hopper with its body geoms recoloured pure red (the floor and sky are
+// blue-grey), so robot pixels can be told from the background
+mjModel* RedHopper(bool hide_robot) {
+  char error[1000] = "";
+  mjModel* m = mj_loadXML(AssetPath("robots/hopper.xml").c_str(), nullptr, error, sizeof(error));
+  if (m == nullptr) {
+    ADD_FAILURE() << "hopper.xml: " << error;
+    return nullptr;
+  }
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (m->geom_bodyid[g] == 0) continue;  // world geoms: the floor
+    m->geom_matid[g] = -1;
+    m->geom_rgba[4 * g + 0] = 1;
+    m->geom_rgba[4 * g + 1] = 0;
+    m->geom_rgba[4 * g + 2] = 0;
+    m->geom_rgba[4 * g + 3] = hide_robot ? 0 : 1;
+  }
+  return m;
+}
+
+struct ImageStats {
+  double variance = 0;
+  double red_fraction = 0;
+};
+
+ImageStats Stats(const std::vector<uint8_t>& rgb) {
+  ImageStats s;
+  double sum = 0, sum2 = 0;
+  size_t red = 0, pixels = rgb.size() / 3;
+  for (size_t i = 0; i < pixels; ++i) {
+    int r = rgb[3 * i], g = rgb[3 * i + 1], b = rgb[3 * i + 2];
+    double lum = (r + g + b) / 3.0;
+    sum += lum;
+    sum2 += lum * lum;
+    if (r > 60 && r > 2 * g && r > 2 * b) ++red;
+  }
+  s.variance = sum2 / pixels - (sum / pixels) * (sum / pixels);
+  s.red_fraction = static_cast<double>(red) / pixels;
+  return s;
+}
+
+// Renders the hopper's initial pose; skips with the reason when the backend
+// (or EGL platform) is missing on this machine.
+void RenderHopper(GlBackend gl, RenderQuality quality) {
+  if (gl == GlBackend::kOsmesa && MujocoGlBinding() == GlBackend::kEgl) {
+    GTEST_SKIP() << "MuJoCo is bound to EGL in this process; ctest runs this test alone";
+  }
+  std::vector<uint8_t> images[2];
+  std::string platform;
+  for (int hide = 0; hide < 2; ++hide) {
+    mjModel* m = RedHopper(hide == 1);
+    ASSERT_NE(m, nullptr);
+    mjData* d = mj_makeData(m);
+    mj_forward(m, d);
+    RenderOptions options;
+    options.width = kWidth;
+    options.height = kHeight;
+    options.gl = gl;
+    options.quality = quality;
+    options.overlay = false;
+    auto renderer = Renderer::Create(m, options);
+    if (!renderer.ok()) {
+      mj_deleteData(d);
+      mj_deleteModel(m);
+      const std::string& e = renderer.error();
+      if (e.find("not found") != std::string::npos || e.find("not supported") != std::string::npos ||
+          e.find("no EGL devices") != std::string::npos) {
+        GTEST_SKIP() << "platform missing: " << e;
+      }
+      FAIL() << e;
+    }
+    platform = (*renderer)->context().platform();
+    EXPECT_NE((*renderer)->context().gl_version().find("Compatibility"), std::string::npos)
+        << (*renderer)->context().gl_version();
+    ASSERT_TRUE((*renderer)->Render(d, nullptr, &images[hide]).ok());
+    ASSERT_EQ(images[hide].size(), static_cast<size_t>(kWidth * kHeight * 3));
+    renderer->reset();
+    mj_deleteData(d);
+    mj_deleteModel(m);
+  }
+  if (const char* dump = std::getenv("ARO_TEST_DUMP")) {
+    (void)WritePng(std::string(dump) + "/with.png", MakeImage(images[0].data(), kWidth, kHeight, true));
+    (void)WritePng(std::string(dump) + "/without.png", MakeImage(images[1].data(), kWidth, kHeight, true));
+  }
+  ImageStats with = Stats(images[0]), without = Stats(images[1]);
+  // not blank: sky gradient, checker floor, robot
+  EXPECT_GT(with.variance, 50) << platform;
+  EXPECT_GT(without.variance, 20) << platform;
+  // the robot covers a visible share of the frame, and those red pixels are
+  // the robot's: with it hidden there are none
+  EXPECT_GT(with.red_fraction, 0.01) << platform;
+  EXPECT_LT(without.red_fraction, 0.001) << platform;
+  // the tracking camera centres the root: the middle column holds red
+  int red_in_middle = 0;
+  for (int y = 0; y < kHeight; ++y) {
+    const uint8_t* p = &images[0][(static_cast<size_t>(y) * kWidth + kWidth / 2) * 3];
+    red_in_middle += p[0] > 60 && p[0] > 2 * p[1] && p[0] > 2 * p[2];
+  }
+  EXPECT_GT(red_in_middle, kHeight / 10) << platform;
+}
+
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    had_ = old != nullptr;
+    if (had_) old_ = old;
+    setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (had_) setenv(name_, old_.c_str(), 1);
+    else unsetenv(name_);
+  }
+
+ private:
+  const char* name_;
+  bool had_ = false;
+  std::string old_;
+};
+
+TEST(RendererTest, OsmesaFast) { RenderHopper(GlBackend::kOsmesa, RenderQuality::kFast); }
+
+TEST(RendererTest, OsmesaFull) { RenderHopper(GlBackend::kOsmesa, RenderQuality::kFull); }
+
+TEST(RendererTest, EglSurfaceless) {
+  ScopedEnv only("ARO_EGL_PLATFORM", "surfaceless");
+  RenderHopper(GlBackend::kEgl, RenderQuality::kFast);
+}
+
+TEST(RendererTest, EglDevice) {
+  ScopedEnv only("ARO_EGL_PLATFORM", "device");
+  RenderHopper(GlBackend::kEgl, RenderQuality::kFast);
+}
+
+TEST(RendererTest, AutoPicksAWorkingBackend) {
+  auto context = GlContext::Create(GlBackend::kAuto, 64, 64);
+  ASSERT_TRUE(context.ok()) << context.error();
+  EXPECT_NE((*context)->backend(), GlBackend::kAuto);
+  EXPECT_FALSE((*context)->gl_version().empty());
+  EXPECT_NE((*context)->Describe().find((*context)->platform()), std::string::npos);
+}
+
+TEST(RendererTest, OverlayChangesPixels) {
+  if (MujocoGlBinding() == GlBackend::kEgl) GTEST_SKIP() << "MuJoCo is bound to EGL in this process";
+  mjModel* m = RedHopper(false);
+  ASSERT_NE(m, nullptr);
+  mjData* d = mj_makeData(m);
+  mj_forward(m, d);
+  RenderOptions options;
+  options.width = kWidth;
+  options.height = kHeight;
+  options.gl = GlBackend::kOsmesa;
+  options.task = "hop forward";
+  auto renderer = Renderer::Create(m, options);
+  ASSERT_TRUE(renderer.ok()) << renderer.error();
+  std::vector<uint8_t> plain, text;
+  ASSERT_TRUE((*renderer)->Render(d, nullptr, &plain).ok());
+  OverlayInfo overlay;
+  overlay.step = 12;
+  overlay.has_reward = true;
+  overlay.reward = 1.5;
+  ASSERT_TRUE((*renderer)->Render(d, &overlay, &text).ok());
+  EXPECT_NE(plain, text);
+  renderer->reset();
+  mj_deleteData(d);
+  mj_deleteModel(m);
+}
+
+TEST(RendererTest, ParsesNames) {
+  EXPECT_EQ(*ParseGlBackend("egl"), GlBackend::kEgl);
+  EXPECT_EQ(*ParseGlBackend("osmesa"), GlBackend::kOsmesa);
+  EXPECT_EQ(*ParseGlBackend("auto"), GlBackend::kAuto);
+  EXPECT_FALSE(ParseGlBackend("glx").ok());
+  EXPECT_EQ(*ParseRenderQuality("full"), RenderQuality::kFull);
+  EXPECT_FALSE(ParseRenderQuality("best").ok());
+}
+
+}  // namespace
+}  // namespace aro
