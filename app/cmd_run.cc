@@ -561,9 +561,8 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   b->budget.iterations = 3;
   b->budget.candidates = 2;
-  b->budget.steps = 30000;
-  b->steps_per_robot = {{"hopper", 30000}, {"half_cheetah", 30000}, {"humanoid", 100000}};
-  auto* humanoid_steps = new long long(100000);
+  b->budget.steps = 20000;
+  auto* humanoid_steps = new long long(80000);
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
   basic->add_option("--steps", b->budget.steps, "SAC steps per candidate for hopper and half_cheetah");
   basic->add_option("--humanoid-steps", *humanoid_steps, "SAC steps per candidate for humanoid");

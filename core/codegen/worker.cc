@@ -1,6 +1,7 @@
 #include "core/codegen/worker.h"
 
 #include <fcntl.h>
+#include <sys/prctl.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/syscall.h>
@@ -214,6 +215,7 @@ Result<std::unique_ptr<Worker>> Worker::Start(WorkerSpec spec, MessageCallback o
   }
 
   w->start_ = MonotonicSeconds();
+  pid_t parent = getpid();
   pid_t pid = fork();
   if (pid < 0) {
     for (int fd : {in_pipe[0], in_pipe[1], msg_pipe[0], msg_pipe[1], err_pipe[0], err_pipe[1]})
@@ -223,6 +225,10 @@ Result<std::unique_ptr<Worker>> Worker::Start(WorkerSpec spec, MessageCallback o
   if (pid == 0) {
     // child: own process group, so Kill reaches compilers' children too
     setpgid(0, 0);
+    // a worker never outlives its parent (kill -9 of a batch run): resume
+    // must not find an orphan still writing the candidate's files
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() != parent) _exit(kSetupFailedExit);
     // default signal dispositions and an empty mask, as a fresh process
     sigset_t none;
     sigemptyset(&none);

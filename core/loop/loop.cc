@@ -475,6 +475,10 @@ struct AroLoop::Impl {
         spec.args = {"worker", "train", "--dir", fs::absolute(paths.cand(it, c)).string()};
         spec.sandbox = true;
         spec.sandbox_options.writable_dir = fs::absolute(paths.cand(it, c)).string();
+        // one intra-op thread: CPU time stays below wall time; LibTorch
+        // reserves a lot of address space, which RLIMIT_AS counts
+        spec.sandbox_options.cpu_seconds = TrainTimeout();
+        spec.sandbox_options.memory_mb = 8192;
         spec.timeout_s = TrainTimeout();
         spec.env = {{"OMP_NUM_THREADS", "1"}, {"OPENBLAS_NUM_THREADS", "1"}, {"OMP_WAIT_POLICY", "PASSIVE"}};
         Running* raw = r.get();

@@ -27,6 +27,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// workers must run the real aro executable, not this test binary
+struct UseBuiltAro {
+  UseBuiltAro() { setenv("ARO_EXE", testing::AroExecutable().c_str(), /*overwrite=*/0); }
+} g_use_built_aro;
+
 RunConfig TinyConfig(const std::string& robot, const std::string& task) {
   RunConfig c;
   c.robot = robot;

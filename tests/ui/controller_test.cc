@@ -1,0 +1,118 @@
+// A pause command from the GUI reaches a real loop at its next safe point:
+// a tiny run (hopper, rules provider, 2000 steps, 1 candidate, 1 iteration)
+// started through the Workbench as the New run panel's Start does; Pause is
+// the toolbar's action; the loop publishes kPaused, stops its workers and
+// waits; Resume and Cancel then end it cleanly.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "core/common/fs.h"
+#include "tests/support/test_support.h"
+#include "ui/workbench.h"
+
+namespace aro {
+namespace {
+
+bool Saw(const EventLog& log, EventType type, uint64_t after = 0) {
+  for (const Event& e : log.Since(after))
+    if (e.type == type) return true;
+  return false;
+}
+
+// ticks the workbench until `done` or the timeout (seconds)
+template <typename F>
+bool TickUntil(Workbench& bench, F done, double timeout) {
+  auto start = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() <
+         timeout) {
+    bench.Tick(
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count());
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+TEST(LoopControllerTest, PauseFromTheGuiReachesTheLoopAtItsNextSafePoint) {
+  std::string dir = testing::MakeTempDir("aro_ui_pause");
+  WorkbenchOptions options;
+  options.aro_program = testing::AroExecutable();
+  options.scratch_dir = dir + "/scratch";
+  Workbench bench(options);
+  UiAction start{ActionType::kStartRun};
+  start.config.robot = "hopper";
+  start.config.task = "Stand still and keep balance without falling.";
+  start.config.iterations = 1;
+  start.config.candidates = 1;
+  start.config.jobs = 1;
+  start.config.steps = 2000;
+  start.config.eval_episodes = 1;
+  start.config.render = false;
+  start.llm.provider = "rules";
+  start.path = dir + "/run";
+  bench.state().Push(start);
+  bench.Tick(0);
+  LoopController& controller = bench.controller();
+  ASSERT_TRUE(controller.has_loop()) << bench.state().notice;
+  ASSERT_NE(controller.log(), nullptr);
+  const EventLog& log = *controller.log();
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return bench.state().loop_running || !controller.running(); }, 10));
+
+  // the toolbar's Pause: a kPause command into the loop's queue
+  uint64_t before = log.last_seq();
+  bench.state().Push({ActionType::kPause});
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return Saw(log, EventType::kPaused, before); }, 60))
+      << "no kPaused; run status " << bench.state().run.status;
+  EXPECT_TRUE(controller.paused());
+  EXPECT_TRUE(controller.running()) << "the loop waits at the safe point, it does not end";
+  EXPECT_TRUE(TickUntil(
+      bench, [&] { return bench.state().run.paused; }, 5));
+  // paused: no stage starts while it waits
+  uint64_t paused_at = log.last_seq();
+  TickUntil(
+      bench, [] { return false; }, 0.5);
+  for (const Event& e : log.Since(paused_at)) EXPECT_NE(e.type, EventType::kStageStarted);
+
+  bench.state().Push({ActionType::kResume});
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return Saw(log, EventType::kResumed, paused_at); }, 30));
+  EXPECT_FALSE(controller.paused());
+  bench.state().Push({ActionType::kCancel});
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return !controller.running(); }, 60));
+  auto summary = controller.summary();
+  ASSERT_TRUE(summary.has_value());
+  // cancelled, or finished if the tiny run beat the cancel to the end
+  EXPECT_NE(summary->status, RunStatus::kRunning);
+  EXPECT_NE(summary->status, RunStatus::kFailed) << summary->message;
+  EXPECT_TRUE(Saw(log, EventType::kRunFinished));
+  auto run = ReadJson(dir + "/run/run.json");
+  ASSERT_TRUE(run.ok());
+  EXPECT_NE(run->value("status", ""), "running");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LoopControllerTest, ControlsWithoutALoopAreRefusedWithANotice) {
+  Workbench bench;
+  bench.state().Push({ActionType::kPause});
+  bench.Tick(0);
+  EXPECT_NE(bench.state().notice.find("no loop"), std::string::npos);
+  EXPECT_FALSE(bench.controller().has_loop());
+  UiAction bad{ActionType::kStartRun};
+  bad.config.robot = "no-such-robot";
+  bad.config.task = "x";
+  std::string dir = testing::MakeTempDir("aro_ui_bad");
+  bad.path = dir + "/run";
+  bench.state().Push(bad);
+  bench.Tick(0.1);
+  EXPECT_NE(bench.state().notice.find("cannot start"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace aro

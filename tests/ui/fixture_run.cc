@@ -1,0 +1,293 @@
+#include "tests/ui/fixture_run.h"
+
+#include <cmath>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "core/common/fs.h"
+#include "core/llm/transcript.h"
+#include "core/loop/events.h"
+#include "core/loop/loop.h"
+#include "core/loop/run_store.h"
+#include "core/rl/records.h"
+#include "core/sim/env.h"
+#include "core/sim/episode.h"
+#include "core/video/image.h"
+
+namespace aro::testing {
+
+const char* const kFixtureRewardA = R"(#include "aro_api.h"
+// forward progress with a healthy bonus
+extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
+  r.add("forward", s.root_velocity_x());
+  r.add("healthy", 1.0);
+  r.add("ctrl", -0.001 * s.action_norm2());
+}
+)";
+
+const char* const kFixtureRewardB = R"(#include "aro_api.h"
+// forward progress with a healthy bonus
+extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
+  r.add("forward", 1.5 * s.root_velocity_x());
+  r.add("healthy", 0.5);
+  r.add("ctrl", -0.001 * s.action_norm2());
+  r.add("upright", -0.1 * s.root_pitch() * s.root_pitch());
+}
+)";
+
+namespace {
+
+const char* const kBrokenReward = R"(#include "aro_api.h"
+extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
+  double v = s.root_velocity_x();
+  r.add("forward", v);
+  r.add("healthy", 1.0)
+}
+)";
+
+Status Check(Status s) { return s; }
+
+Status WriteTranscript(const RunPaths& paths) {
+  auto entry = [](const std::string& module, int it, int cand, int attempt, const std::string& user,
+                  const std::string& reply, const std::string& error) {
+    TranscriptEntry e;
+    e.time = "2024-05-01T12:00:00Z";
+    e.tag = RequestTag{module, it, cand, attempt, 0};
+    e.provider = "rules";
+    e.model = "rules-v1";
+    e.messages = nlohmann::json::array(
+        {{{"role", "system"}, {"content", "You write reward functions in C++."}},
+         {{"role", "user"}, {"content", user}}});
+    e.reply = reply;
+    e.prompt_tokens = 800 + 10 * attempt;
+    e.completion_tokens = error.empty() ? 200 : 0;
+    e.latency_s = 1.25;
+    e.error = error;
+    return EntryToJson(e).dump();
+  };
+  std::string lines[] = {
+      entry("ee", 0, 0, 0, "Describe the hopper for the task: hop forward.",
+            "The hopper has 3 actuated joints...", ""),
+      entry("rfg", 0, 0, 0, "Write a reward for: hop forward.",
+            std::string("```cpp\n") + kFixtureRewardA + "```", ""),
+      entry("rfg", 0, 1, 0, "Write a reward for: hop forward.",
+            std::string("```cpp\n") + kBrokenReward + "```", ""),
+      entry("rfg", 0, 1, 1, "Your code failed to compile: ...", "", "provider error: timeout"),
+      entry("pe", 0, 0, 0, "Judge this policy.",
+            "Not yet: it falls after 50 steps. Suggest a posture term.", ""),
+      entry("rfg", 1, 0, 0, "Write a reward, with suggestions.",
+            std::string("```cpp\n") + kFixtureRewardB + "```", ""),
+  };
+  for (const auto& l : lines)
+    if (Status s = AppendLine(paths.transcript(), l); !s.ok()) return s;
+  return Status::Ok();
+}
+
+Status WriteTraining(const std::string& train_dir, int episodes, bool with_eval) {
+  if (Status s = MakeDirs(train_dir); !s.ok()) return s;
+  std::string path = train_dir + "/train.jsonl";
+  for (int k = 0; k < episodes; ++k) {
+    EpisodeRecord e;
+    e.step = 200 * (k + 1);
+    e.episode = k;
+    e.ret = 10.0 + 5.0 * k + 3.0 * std::sin(k);
+    e.length = 40 + 3 * k;
+    e.terms = {{"forward", 0.5 * k}, {"healthy", 1.0 * e.length}, {"ctrl", -0.01 * k}};
+    e.wall_s = 0.1 * k;
+    if (Status s = AppendLine(path, RecordToJson(e).dump()); !s.ok()) return s;
+    if (k % 4 == 3) {
+      LogRecord l;
+      l.step = e.step;
+      l.updates = e.step - 100;
+      l.critic_loss = 5.0 / (k + 1);
+      l.actor_loss = -1.0 - 0.2 * k;
+      l.ent_coef = 0.2 * std::exp(-0.1 * k);
+      l.entropy = 2.0 - 0.05 * k;
+      l.env_steps_per_s = 150 + k;
+      l.recent_return = e.ret;
+      if (Status s = AppendLine(path, RecordToJson(l).dump()); !s.ok()) return s;
+    }
+    if (with_eval && k % 10 == 9) {
+      EvalRecord ev;
+      ev.step = e.step;
+      ev.returns = {e.ret, e.ret + 1};
+      ev.lengths = {e.length, e.length};
+      ev.mean_return = e.ret + 0.5;
+      ev.std_return = 0.5;
+      ev.mean_length = e.length;
+      ev.terms = {{"forward", 0.5 * k}};
+      if (Status s = AppendLine(path, RecordToJson(ev).dump()); !s.ok()) return s;
+    }
+  }
+  return Status::Ok();
+}
+
+Result<RecordedEpisode> ZeroActionEpisode(int steps) {
+  auto env = Env::Create("hopper");
+  if (!env.ok()) return MakeError(env.error());
+  Env& e = **env;
+  e.Seed(7);
+  e.Reset();
+  RecordedEpisode ep;
+  ep.robot = "hopper";
+  ep.dt = e.dt();
+  ep.nq = e.model()->nq;
+  ep.nv = e.model()->nv;
+  ep.nu = e.model()->nu;
+  auto state = [&] {
+    ep.qpos.emplace_back(e.data()->qpos, e.data()->qpos + ep.nq);
+    ep.qvel.emplace_back(e.data()->qvel, e.data()->qvel + ep.nv);
+  };
+  state();
+  std::vector<double> zero(ep.nu, 0.0);
+  for (int t = 0; t < steps; ++t) {
+    StepOutcome out = e.Step(zero.data());
+    ep.action.push_back(zero);
+    ep.reward.push_back(out.reward);
+    const RewardTerms& terms = e.last_terms();
+    for (int i = 0; i < terms.count(); ++i) ep.terms[terms.name(i)].push_back(terms.value(i));
+    state();
+    if (out.terminated) {
+      ep.terminated = true;
+      break;
+    }
+  }
+  return ep;
+}
+
+Image Keyframes() {
+  // six 80x60 tiles of different colours, so the strip is not blank
+  Image img;
+  img.width = 480;
+  img.height = 60;
+  img.rgb.resize(static_cast<size_t>(img.width) * img.height * 3);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      int tile = x / 80;
+      uint8_t* p = &img.rgb[(static_cast<size_t>(y) * img.width + x) * 3];
+      p[0] = static_cast<uint8_t>(40 * tile + y);
+      p[1] = static_cast<uint8_t>(200 - 30 * tile);
+      p[2] = static_cast<uint8_t>((x % 80) * 3);
+    }
+  return img;
+}
+
+}  // namespace
+
+Status WriteFixtureRun(const std::string& run_dir) {
+  RunPaths paths(run_dir);
+  if (Status s = MakeDirs(run_dir); !s.ok()) return s;
+  RunConfig config;
+  config.robot = "hopper";
+  config.task = "Hop forward as fast as possible without falling.";
+  config.iterations = 2;
+  config.candidates = 2;
+  config.steps = 4000;
+  config.eval_episodes = 1;
+  nlohmann::json run{{"config", config.ToJson()},
+                     {"format", 1},
+                     {"status", "running"},
+                     {"robot", "hopper"},
+                     {"task", config.task},
+                     {"tokens", {{"prompt", 4810}, {"completion", 1000}}},
+                     {"llm", {{"provider", "rules"}}},
+                     {"created", "2024-05-01T12:00:00Z"}};
+  if (Status s = WriteJsonAtomic(paths.run_json(), run); !s.ok()) return s;
+  if (Status s = WriteTranscript(paths); !s.ok()) return s;
+
+  // events a batch process would have written
+  std::vector<Event> events(3);
+  events[0].type = EventType::kRunStarted;
+  events[0].text = config.task;
+  events[1].type = EventType::kStageStarted;
+  events[1].iteration = 1;
+  events[1].stage = "train";
+  events[2].type = EventType::kCandidateStatus;
+  events[2].iteration = 1;
+  events[2].candidate = 0;
+  events[2].data = {{"status", "training"}, {"reason", ""}};
+  for (size_t i = 0; i < events.size(); ++i) {
+    events[i].seq = i + 1;
+    events[i].time = 1.5 * i;
+    if (Status s = AppendLine(paths.events(), events[i].ToJson().dump()); !s.ok()) return s;
+  }
+
+  // iteration 0: evaluated candidate 0, failed candidate 1, a verdict
+  if (Status s = MakeDirs(paths.efg_attempt(0, 0)); !s.ok()) return s;
+  std::string eval_code =
+      "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& e, aro::Metrics& "
+      "m) {\n  m.set(\"task_score\", e.length() / 1000.0);\n}\n";
+  Status s = Check(WriteFileAtomic(paths.env_description(0),
+                                   "# Hopper\nA one-legged robot with 3 actuators.\n"));
+  if (s.ok()) s = WriteFileAtomic(paths.eval_code(0), eval_code);
+  if (s.ok()) s = WriteFileAtomic(paths.efg_attempt(0, 0) + "/eval.cpp", eval_code);
+  if (s.ok())
+    s = WriteJsonAtomic(paths.efg_attempt(0, 0) + "/check.json",
+                        {{"ok", true}, {"stage", "ok"}, {"message", "ok"}});
+  if (s.ok()) s = MakeDirs(paths.rfg_attempt(0, 0, 0));
+  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(0, 0, 0) + "/reward.cpp", kFixtureRewardA);
+  if (s.ok())
+    s = WriteJsonAtomic(paths.rfg_attempt(0, 0, 0) + "/check.json",
+                        {{"ok", true}, {"stage", "ok"}, {"message", "ok"}});
+  if (s.ok()) s = WriteFileAtomic(paths.reward(0, 0), kFixtureRewardA);
+  if (s.ok())
+    s = WriteJsonAtomic(paths.status(0, 0),
+                        {{"status", "evaluated"}, {"reason", ""}, {"task_score", 0.42}});
+  if (s.ok())
+    s = WriteJsonAtomic(
+        paths.metrics(0, 0),
+        {{"episodes", nlohmann::json::array({{{"task_score", 0.42}}})},
+         {"metrics",
+          {{"task_score", {{"mean", 0.42}, {"std", 0.05}, {"min", 0.37}, {"max", 0.47}}},
+           {"forward_velocity", {{"mean", 0.8}, {"std", 0.1}, {"min", 0.7}, {"max", 0.9}}},
+           {"episode_length", {{"mean", 48}, {"std", 0}, {"min", 48}, {"max", 48}}}}},
+         {"reward_terms", {{"checkpoints", {2000, 4000}}, {"terms", {{"forward", {1.0, 2.0}}}}}}});
+  if (!s.ok()) return s;
+  if (Status t = WriteTraining(paths.train_dir(0, 0), 20, /*with_eval=*/true); !t.ok()) return t;
+  auto episode = ZeroActionEpisode(50);
+  if (!episode.ok()) return Status(MakeError(episode.error()));
+  if (Status t = MakeDirs(paths.eval_dir(0, 0)); !t.ok()) return t;
+  if (Status t = SaveEpisode(paths.episode(0, 0, 0), *episode); !t.ok()) return t;
+  if (Status t = WritePng(paths.keyframes(0, 0), Keyframes()); !t.ok()) return t;
+
+  nlohmann::json check{{"ok", false},
+                       {"stage", "compile"},
+                       {"message", "reward.cpp:5:24: error: expected ';' before '}' token"},
+                       {"screen", nlohmann::json::array()},
+                       {"compile",
+                        {{"ok", false},
+                         {"diagnostics",
+                          {{{"file", "reward.cpp"},
+                            {"line", kFixtureErrorLine},
+                            {"column", 24},
+                            {"severity", "error"},
+                            {"message", "expected ';' before '}' token"},
+                            {"source_line", "  r.add(\"healthy\", 1.0)"}}}}}}};
+  s = MakeDirs(paths.rfg_attempt(0, 1, 0));
+  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(0, 1, 0) + "/reward.cpp", kBrokenReward);
+  if (s.ok()) s = WriteJsonAtomic(paths.rfg_attempt(0, 1, 0) + "/check.json", check);
+  if (s.ok())
+    s = WriteJsonAtomic(paths.status(0, 1),
+                        {{"status", "failed"}, {"reason", "rfg failed after 1 attempt: compile"}});
+  if (s.ok())
+    s = WriteJsonAtomic(paths.verdict(0),
+                        {{"satisfied", false},
+                         {"analysis", "The hopper stands, then falls forward after 50 steps."},
+                         {"suggestions", {"Reward an upright torso.", "Lower the healthy bonus."}},
+                         {"best_candidate", 0},
+                         {"task_score", 0.42},
+                         {"wall_s", 12.5}});
+  if (!s.ok()) return s;
+
+  // iteration 1: candidate 0 training, candidate 1 pending
+  s = WriteFileAtomic(paths.env_description(1), "# Hopper\nA one-legged robot with 3 actuators.\n");
+  if (s.ok()) s = MakeDirs(paths.rfg_attempt(1, 0, 0));
+  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(1, 0, 0) + "/reward.cpp", kFixtureRewardB);
+  if (s.ok()) s = WriteFileAtomic(paths.reward(1, 0), kFixtureRewardB);
+  if (s.ok()) s = WriteJsonAtomic(paths.status(1, 0), {{"status", "training"}, {"reason", ""}});
+  if (s.ok()) s = MakeDirs(paths.cand(1, 1));
+  if (!s.ok()) return s;
+  return WriteTraining(paths.train_dir(1, 0), 5, /*with_eval=*/false);
+}
+
+}  // namespace aro::testing

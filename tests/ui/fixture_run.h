@@ -1,0 +1,25 @@
+// A small run directory in the run format (docs/run-format.md), written by
+// the test itself so the GUI tests never depend on a real run: two
+// iterations, an evaluated candidate with training records, a recorded
+// hopper episode (50 zero-action steps) and keyframes, a candidate whose
+// reward failed to compile, and an iteration still training.
+#ifndef ARO_TESTS_UI_FIXTURE_RUN_H_
+#define ARO_TESTS_UI_FIXTURE_RUN_H_
+
+#include <string>
+
+#include "core/common/result.h"
+
+namespace aro::testing {
+
+// the two rewards: iteration 1's differs from iteration 0's in two lines
+extern const char* const kFixtureRewardA;
+extern const char* const kFixtureRewardB;
+// line of the compile error in candidate 1's reward
+constexpr int kFixtureErrorLine = 5;
+
+Status WriteFixtureRun(const std::string& run_dir);
+
+}  // namespace aro::testing
+
+#endif  // ARO_TESTS_UI_FIXTURE_RUN_H_

@@ -1,0 +1,228 @@
+// Every panel drawn in a headless ImGui frame (no display, no GL) from the
+// fixture run.
+//
+// How an ImGui assertion fails the test: Debian's libimgui.a is compiled
+// with assertions on (it calls __assert_fail), and this test is compiled
+// with -UNDEBUG so the IM_ASSERTs inlined from imgui.h stay on too. A
+// mismatched Begin/End, a bad ID stack or a broken table aborts the
+// process, which gtest reports as a failure. After each frame the test also
+// checks that the window and ID stacks are back to empty.
+#include <gtest/gtest.h>
+#include <imgui.h>
+#include <imgui_internal.h>
+
+#include <filesystem>
+#include <set>
+
+#include "tests/support/test_support.h"
+#include "tests/ui/fixture_run.h"
+#include "ui/workbench.h"
+
+namespace aro {
+namespace {
+
+class HeadlessFrameTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ImGui::CreateContext();
+    ImGuiIO& io = ImGui::GetIO();
+    io.DisplaySize = ImVec2(1280, 800);
+    io.IniFilename = nullptr;
+    io.DeltaTime = 1.0f / 60.0f;
+    unsigned char* pixels = nullptr;
+    int w = 0, h = 0;
+    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+    io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
+    dir_ = testing::MakeTempDir("aro_ui_panels");
+    run_ = dir_ + "/run";
+    Status s = testing::WriteFixtureRun(run_);
+    ASSERT_TRUE(s.ok()) << s.error();
+  }
+  void TearDown() override {
+    ImGui::DestroyContext();
+    std::filesystem::remove_all(dir_);
+  }
+
+  // one frame: tick, draw everything, render; returns the vertex count
+  int Frame(Workbench& bench, double t) {
+    bench.Tick(t);
+    ImGui::NewFrame();
+    ShowWorkbench(bench.state());
+    ImGui::Render();
+    ImGuiContext& g = *ImGui::GetCurrentContext();
+    EXPECT_EQ(g.CurrentWindowStack.Size, 0);
+    EXPECT_EQ(g.BeginPopupStack.Size, 0);
+    ImDrawData* data = ImGui::GetDrawData();
+    EXPECT_TRUE(data != nullptr && data->Valid);
+    return data != nullptr ? data->TotalVtxCount : 0;
+  }
+
+  std::string dir_, run_;
+};
+
+TEST_F(HeadlessFrameTest, DrawsEveryPanelFromTheFixtureRun) {
+  WorkbenchOptions options;
+  options.scratch_dir = dir_ + "/scratch";
+  Workbench bench(options);
+  bench.Open(run_);
+  WorkbenchState& s = bench.state();
+  ASSERT_TRUE(s.run.loaded) << s.run.error;
+  // the newest iteration is selected first
+  double t = 0;
+  Frame(bench, t);
+  EXPECT_EQ(s.sel_iteration, 1);
+  // then the evaluated candidate with an episode
+  s.follow_latest = false;
+  s.sel_iteration = 0;
+  s.sel_candidate = 0;
+  std::set<int> sizes;
+  for (int i = 0; i < kPanelCount; ++i) {
+    Panel p = static_cast<Panel>(i);
+    s.request_tab = p;
+    int vertices = 0;
+    for (int f = 0; f < 3; ++f) vertices = Frame(bench, t += 0.016);
+    EXPECT_EQ(s.tab, p) << PanelTitle(p);
+    EXPECT_GT(vertices, 1000) << PanelTitle(p);
+    sizes.insert(vertices);
+  }
+  // every panel drew something of its own
+  EXPECT_EQ(sizes.size(), static_cast<size_t>(kPanelCount));
+  EXPECT_TRUE(s.rollout.loaded) << s.rollout.error;
+  EXPECT_EQ(s.rollout.episode.length(), 50);
+  EXPECT_EQ(s.rollout.keyframes_image.width, 480);
+  EXPECT_GT(s.rollout.cursor, 0);  // playing
+}
+
+TEST_F(HeadlessFrameTest, DrawsVariantsPopOutsAndHelp) {
+  Workbench bench;
+  bench.Open(run_);
+  WorkbenchState& s = bench.state();
+  double t = 0;
+  Frame(bench, t);
+  s.follow_latest = false;
+  // the failed candidate: diagnostics under their lines
+  s.sel_iteration = 0;
+  s.sel_candidate = 1;
+  s.request_tab = Panel::kCode;
+  for (int f = 0; f < 2; ++f) Frame(bench, t += 0.016);
+  // diff of iteration 1's reward against iteration 0's
+  s.sel_iteration = 1;
+  s.sel_candidate = 0;
+  s.code.show_diff = true;
+  for (int f = 0; f < 2; ++f) Frame(bench, t += 0.016);
+  EXPECT_FALSE(s.code.diff.empty());
+  // the editor with check notes, a streaming reply, a fake rendered frame
+  s.code.editing = true;
+  s.code.text = testing::kFixtureRewardB;
+  s.code.check_notes = {{3, "error", "expected ';'"}, {0, "screen", "whole file"}};
+  s.code.check_summary = "FAILED at compile";
+  s.run.streams.push_back({"pe", 1, 0, "The hopper", false});
+  s.rollout.frame.id = reinterpret_cast<ImTextureID>(2);
+  s.rollout.keyframes.id = reinterpret_cast<ImTextureID>(3);
+  s.rollout.keyframes.width = 480;
+  s.rollout.keyframes.height = 60;
+  for (bool& open : s.pop_out) open = true;
+  s.show_help = true;
+  s.close_requested = true;
+  for (int i = 0; i < kPanelCount; ++i) {
+    s.request_tab = static_cast<Panel>(i);
+    for (int f = 0; f < 2; ++f) Frame(bench, t += 0.016);
+  }
+  // the live controls, drawn without a Tick (which would reset loop_running)
+  s.close_requested = false;
+  for (int i = 0; i < kPanelCount; ++i) {
+    s.request_tab = static_cast<Panel>(i);
+    for (int f = 0; f < 2; ++f) {
+      s.loop_running = true;
+      s.run.paused = f == 1;
+      bool open = true;
+      ImGui::NewFrame();
+      ShowWorkbench(s);
+      ShowIterationsWindow(s, &open);
+      ImGui::Render();
+      EXPECT_EQ(ImGui::GetCurrentContext()->CurrentWindowStack.Size, 0);
+    }
+  }
+  // the actions were only queued; applied without a loop they are refused
+  s.Push({ActionType::kPause});
+  bench.Tick(t += 0.016);
+  EXPECT_NE(s.notice.find("no loop"), std::string::npos);
+}
+
+TEST_F(HeadlessFrameTest, DrawsWithNoRunOpen) {
+  Workbench bench;
+  WorkbenchState& s = bench.state();
+  double t = 0;
+  for (int i = 0; i < kPanelCount; ++i) {
+    s.request_tab = static_cast<Panel>(i);
+    for (int f = 0; f < 2; ++f) EXPECT_GT(Frame(bench, t += 0.016), 100);
+  }
+  // an unreadable folder is a notice, not a crash
+  bench.Open(dir_ + "/missing");
+  Frame(bench, t += 0.016);
+  EXPECT_FALSE(s.run.loaded);
+  EXPECT_FALSE(s.notice.empty());
+}
+
+// the tool bar's Pause button, clicked with simulated mouse input, queues
+// the kPause action that LoopControllerTest follows into the loop
+TEST_F(HeadlessFrameTest, PauseButtonQueuesThePauseAction) {
+  WorkbenchState s;
+  s.run.loaded = true;
+  s.loop_running = true;
+  ImGuiIO& io = ImGui::GetIO();
+  auto frame = [&](bool down) {
+    io.MousePos = ImVec2(20, 15);  // the first button of the bar
+    io.MouseDown[0] = down;
+    ImGui::NewFrame();
+    ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::SetNextWindowSize(ImVec2(1280, 60));
+    ImGui::Begin("bar", nullptr, ImGuiWindowFlags_NoDecoration);
+    DrawToolbar(s);
+    ImGui::End();
+    ImGui::Render();
+  };
+  frame(false);
+  frame(true);
+  EXPECT_TRUE(s.actions.empty());
+  frame(false);  // released over the button: clicked
+  ASSERT_EQ(s.actions.size(), 1u);
+  EXPECT_EQ(s.actions[0].type, ActionType::kPause);
+  // paused: the same place is Resume
+  s.actions.clear();
+  s.run.paused = true;
+  frame(false);
+  frame(true);
+  frame(false);
+  ASSERT_EQ(s.actions.size(), 1u);
+  EXPECT_EQ(s.actions[0].type, ActionType::kResume);
+}
+
+TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
+  ImGui::CreateContext();
+  ImGuiIO& io = ImGui::GetIO();
+  io.DisplaySize = ImVec2(800, 600);
+  io.IniFilename = nullptr;
+  unsigned char* pixels = nullptr;
+  int w = 0, h = 0;
+  io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+  Series empty, one, flat;
+  one.Add(10, 1);
+  for (int i = 0; i < 5000; ++i) flat.Add(i, 3.0);
+  io.MousePos = ImVec2(100, 60);  // hover: the tooltip path
+  for (int f = 0; f < 2; ++f) {
+    ImGui::NewFrame();
+    ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::Begin("plots");
+    PlotCurves("empty", {{&empty, "e", IM_COL32_WHITE}}, ImVec2(300, 100));
+    PlotCurves("one", {{&one, "o", IM_COL32_WHITE}, {nullptr, "none", IM_COL32_WHITE}},
+               ImVec2(300, 100));
+    PlotCurves("flat", {{&flat, "f", IM_COL32_WHITE}}, ImVec2(300, 100));
+    ImGui::End();
+    ImGui::Render();
+  }
+  ImGui::DestroyContext();
+}
+
+}  // namespace
+}  // namespace aro

@@ -1,0 +1,1387 @@
+// The workbench's panels: drawing functions over WorkbenchState.
+//
+// [SECTION] helpers
+// [SECTION] plots
+// [SECTION] main window, tool bar, close dialog
+// [SECTION] New run
+// [SECTION] Iterations
+// [SECTION] Prompts
+// [SECTION] Code
+// [SECTION] Training
+// [SECTION] Rollout
+// [SECTION] Verdict
+// [SECTION] Log
+// [SECTION] windows and help
+#include <fmt/format.h>
+#include <imgui.h>
+#include <imgui_stdlib.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+
+#include "ui/workbench.h"
+
+namespace aro {
+
+namespace {
+
+//-----------------------------------------------------------------------------
+// [SECTION] helpers
+//-----------------------------------------------------------------------------
+
+const ImVec4 kGood(0.35f, 0.80f, 0.40f, 1.0f);
+const ImVec4 kBad(0.95f, 0.40f, 0.35f, 1.0f);
+const ImVec4 kWarn(0.95f, 0.80f, 0.30f, 1.0f);
+const ImVec4 kBusy(0.40f, 0.70f, 1.00f, 1.0f);
+const ImVec4 kDim(0.60f, 0.60f, 0.60f, 1.0f);
+
+ImVec4 StatusColor(const std::string& status) {
+  if (status == "evaluated" || status == "trained" || status == "satisfied") return kGood;
+  if (status == "failed" || status == "cancelled") return kBad;
+  if (status == "training" || status == "running") return kBusy;
+  if (status == "interrupted" || status == "not_satisfied") return kWarn;
+  return kDim;
+}
+
+// long text, wrapped at the window edge (no format-buffer limit)
+void WrappedText(const std::string& text) {
+  ImGui::PushTextWrapPos(0.0f);
+  ImGui::TextUnformatted(text.data(), text.data() + text.size());
+  ImGui::PopTextWrapPos();
+}
+
+void HelpMarker(const char* text) {
+  ImGui::SameLine();
+  ImGui::TextDisabled("(?)");
+  if (ImGui::IsItemHovered()) {
+    ImGui::BeginTooltip();
+    ImGui::PushTextWrapPos(ImGui::GetFontSize() * 30.0f);
+    ImGui::TextUnformatted(text);
+    ImGui::PopTextWrapPos();
+    ImGui::EndTooltip();
+  }
+}
+
+void PushMono(const WorkbenchState& s) {
+  if (s.mono != nullptr) ImGui::PushFont(s.mono);
+}
+void PopMono(const WorkbenchState& s) {
+  if (s.mono != nullptr) ImGui::PopFont();
+}
+
+std::string RunName(const WorkbenchState& s) {
+  return s.run.dir.empty() ? "" : std::filesystem::path(s.run.dir).filename().string();
+}
+
+bool NoRun(const WorkbenchState& s) {
+  if (s.run.loaded) return false;
+  ImGui::TextDisabled(
+      "No run is open. Start one in New run, or open a run folder there (File > Open).");
+  if (!s.run.error.empty()) ImGui::TextColored(kBad, "%s", s.run.error.c_str());
+  return true;
+}
+
+const CandidateView* NoCandidate(const WorkbenchState& s) {
+  const CandidateView* c = s.selected_candidate();
+  if (c == nullptr) ImGui::TextDisabled("Select a candidate in Iterations.");
+  return c;
+}
+
+// the candidate of the previous iteration to diff against: its best, else the same index
+const CandidateView* PreviousCandidate(const WorkbenchState& s, const CandidateView& c) {
+  const IterationView* prev = s.run.iteration(c.iteration - 1);
+  if (prev == nullptr) return nullptr;
+  int best = prev->has_verdict ? prev->verdict.value("best_candidate", -1) : -1;
+  if (const CandidateView* b = s.run.candidate(prev->index, best);
+      b != nullptr && !b->reward_code.empty())
+    return b;
+  const CandidateView* same = s.run.candidate(prev->index, c.candidate);
+  return same != nullptr && !same->reward_code.empty() ? same : nullptr;
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] plots
+//-----------------------------------------------------------------------------
+
+}  // namespace
+
+void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size) {
+  ImGui::PushID(title);
+  ImGui::TextUnformatted(title);
+  ImVec2 pos = ImGui::GetCursorScreenPos();
+  if (size.x <= 0) size.x = ImGui::GetContentRegionAvail().x;
+  if (size.x < 50) size.x = 50;
+  if (size.y < 40) size.y = 40;
+  ImGui::InvisibleButton("plot", size);
+  bool hovered = ImGui::IsItemHovered();
+  ImDrawList* draw = ImGui::GetWindowDrawList();
+  ImVec2 end(pos.x + size.x, pos.y + size.y);
+  draw->AddRectFilled(pos, end, ImGui::GetColorU32(ImGuiCol_FrameBg));
+
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const auto& l : lines) {
+    if (l.series == nullptr) continue;
+    for (size_t i = 0; i < l.series->x.size(); ++i) {
+      x0 = std::min(x0, l.series->x[i]);
+      x1 = std::max(x1, l.series->x[i]);
+      y0 = std::min(y0, l.series->y[i]);
+      y1 = std::max(y1, l.series->y[i]);
+    }
+  }
+  if (x0 > x1) {
+    draw->AddText(ImVec2(pos.x + 6, pos.y + 6), ImGui::GetColorU32(ImGuiCol_TextDisabled),
+                  "no data yet");
+    ImGui::PopID();
+    return;
+  }
+  if (x1 - x0 < 1e-12) x1 = x0 + 1;
+  if (y1 - y0 < 1e-12) {
+    y0 -= 0.5;
+    y1 += 0.5;
+  }
+  double pad = (y1 - y0) * 0.05;
+  y0 -= pad;
+  y1 += pad;
+  const float left = 4, bottom = ImGui::GetFontSize() + 2;
+  ImVec2 a(pos.x + left, pos.y + 2), b(end.x - 4, end.y - bottom);
+  auto to_screen = [&](double x, double y) {
+    return ImVec2(static_cast<float>(a.x + (x - x0) / (x1 - x0) * (b.x - a.x)),
+                  static_cast<float>(b.y - (y - y0) / (y1 - y0) * (b.y - a.y)));
+  };
+  // zero line when in range
+  if (y0 < 0 && y1 > 0) {
+    ImVec2 z0 = to_screen(x0, 0), z1 = to_screen(x1, 0);
+    draw->AddLine(z0, z1, ImGui::GetColorU32(ImGuiCol_Border));
+  }
+  std::vector<ImVec2> pts;
+  for (const auto& l : lines) {
+    if (l.series == nullptr || l.series->empty()) continue;
+    const Series& s = *l.series;
+    // at most about one point per pixel column
+    size_t n = s.x.size();
+    size_t stride = std::max<size_t>(1, n / static_cast<size_t>(std::max(1.0f, b.x - a.x)));
+    pts.clear();
+    for (size_t i = 0; i < n; i += stride) pts.push_back(to_screen(s.x[i], s.y[i]));
+    if (pts.size() == 1)
+      draw->AddCircleFilled(pts[0], 2.5f, l.color);
+    else
+      draw->AddPolyline(pts.data(), static_cast<int>(pts.size()), l.color, ImDrawFlags_None, 1.5f);
+  }
+  char label[96];
+  std::snprintf(label, sizeof(label), "%.4g .. %.4g", y0 + pad, y1 - pad);
+  draw->AddText(ImVec2(a.x + 2, a.y), ImGui::GetColorU32(ImGuiCol_TextDisabled), label);
+  std::snprintf(label, sizeof(label), "env steps %.0f .. %.0f", x0, x1);
+  draw->AddText(ImVec2(a.x + 2, b.y + 1), ImGui::GetColorU32(ImGuiCol_TextDisabled), label);
+
+  if (hovered) {
+    double mx = x0 + (ImGui::GetIO().MousePos.x - a.x) / (b.x - a.x) * (x1 - x0);
+    draw->AddLine(ImVec2(ImGui::GetIO().MousePos.x, a.y), ImVec2(ImGui::GetIO().MousePos.x, b.y),
+                  ImGui::GetColorU32(ImGuiCol_TextDisabled));
+    ImGui::BeginTooltip();
+    for (const auto& l : lines) {
+      if (l.series == nullptr || l.series->empty()) continue;
+      const Series& s = *l.series;
+      auto it = std::lower_bound(s.x.begin(), s.x.end(), mx);
+      size_t i = it == s.x.end() ? s.x.size() - 1 : static_cast<size_t>(it - s.x.begin());
+      if (i > 0 && std::fabs(s.x[i - 1] - mx) < std::fabs(s.x[i] - mx)) --i;
+      ImGui::TextColored(ImGui::ColorConvertU32ToFloat4(l.color), "%s: %.5g at step %.0f", l.label,
+                         s.y[i], s.x[i]);
+      draw->AddCircleFilled(to_screen(s.x[i], s.y[i]), 3.5f, l.color);
+    }
+    ImGui::EndTooltip();
+  }
+  ImGui::PopID();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] main window, tool bar, close dialog
+//-----------------------------------------------------------------------------
+
+namespace {
+
+void DrawMenuBar(WorkbenchState& s) {
+  if (!ImGui::BeginMenuBar()) return;
+  if (ImGui::BeginMenu("File")) {
+    if (ImGui::MenuItem("New run...")) s.request_tab = Panel::kNewRun;
+    if (ImGui::MenuItem("Open run folder...")) s.request_tab = Panel::kNewRun;
+    ImGui::Separator();
+    if (ImGui::MenuItem("Quit")) {
+      if (s.loop_running)
+        s.close_requested = true;
+      else
+        s.quit = true;
+    }
+    ImGui::EndMenu();
+  }
+  if (ImGui::BeginMenu("Run")) {
+    bool live = s.loop_running;
+    if (ImGui::MenuItem("Pause", "Space", false, live && !s.run.paused))
+      s.Push({ActionType::kPause});
+    if (ImGui::MenuItem("Resume", "Space", false, live && s.run.paused))
+      s.Push({ActionType::kResume});
+    if (ImGui::MenuItem("Cancel run", nullptr, false, live)) s.Push({ActionType::kCancel});
+    ImGui::Separator();
+    const CandidateView* c = s.selected_candidate();
+    if (ImGui::MenuItem("Export video of selected candidate", "Ctrl+E", false,
+                        c != nullptr && !c->episodes.empty())) {
+      UiAction a{ActionType::kExportVideo};
+      a.iteration = c->iteration;
+      a.candidate = c->candidate;
+      a.path = s.rollout.export_path;
+      s.Push(a);
+    }
+    ImGui::EndMenu();
+  }
+  if (ImGui::BeginMenu("View")) {
+    for (int i = 0; i < kPanelCount; ++i) {
+      Panel p = static_cast<Panel>(i);
+      if (ImGui::MenuItem(PanelTitle(p), fmt::format("Ctrl+{}", i + 1).c_str())) s.request_tab = p;
+    }
+    ImGui::Separator();
+    if (ImGui::BeginMenu("Pop out as window")) {
+      for (int i = 0; i < kPanelCount; ++i)
+        ImGui::MenuItem(PanelTitle(static_cast<Panel>(i)), nullptr, &s.pop_out[i]);
+      ImGui::EndMenu();
+    }
+    ImGui::EndMenu();
+  }
+  if (ImGui::BeginMenu("Help")) {
+    ImGui::MenuItem("Shortcuts and panels", "F1", &s.show_help);
+    ImGui::EndMenu();
+  }
+  ImGui::EndMenuBar();
+}
+
+void DrawCloseDialog(WorkbenchState& s) {
+  const char* kTitle = "A run is in progress";
+  if (s.close_requested && !ImGui::IsPopupOpen(kTitle)) ImGui::OpenPopup(kTitle);
+  ImGui::SetNextWindowPos(ImGui::GetMainViewport()->GetCenter(), ImGuiCond_Appearing,
+                          ImVec2(0.5f, 0.5f));
+  if (ImGui::BeginPopupModal(kTitle, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    if (!s.close_requested && !s.stopping) {
+      ImGui::CloseCurrentPopup();
+    } else if (s.stopping) {
+      ImGui::Text("Stopping at the next safe point (training workers are killed)...");
+      ImGui::TextDisabled("The run stays resumable: aro resume %s", s.run.dir.c_str());
+    } else {
+      ImGui::Text("The loop is still working on %s.", RunName(s).c_str());
+      ImGui::TextWrapped(
+          "Stop it now and keep it resumable (`aro resume RUN` continues it later), "
+          "or go back to the workbench.");
+      ImGui::Spacing();
+      if (ImGui::Button("Stop and keep resumable")) {
+        s.Push({ActionType::kStopAndQuit});
+      }
+      ImGui::SameLine();
+      if (ImGui::Button("Cancel") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+        s.close_requested = false;
+        ImGui::CloseCurrentPopup();
+      }
+    }
+    ImGui::EndPopup();
+  }
+}
+
+}  // namespace
+
+void DrawToolbar(WorkbenchState& s) {
+  if (s.loop_running) {
+    if (s.run.paused) {
+      if (ImGui::Button("Resume")) s.Push({ActionType::kResume});
+    } else {
+      ImGui::BeginDisabled(s.pause_requested);
+      if (ImGui::Button(s.pause_requested ? "Pausing..." : "Pause")) s.Push({ActionType::kPause});
+      ImGui::EndDisabled();
+    }
+    if (ImGui::IsItemHovered())
+      ImGui::SetTooltip("Space. The loop pauses at its next safe point; workers are stopped.");
+    ImGui::SameLine();
+    if (ImGui::Button("Cancel run")) s.Push({ActionType::kCancel});
+    ImGui::SameLine();
+  } else if (s.run.loaded) {
+    ImGui::TextDisabled(s.live ? "finished" : "read-only");
+    if (ImGui::IsItemHovered())
+      ImGui::SetTooltip(
+          "This window shows the run folder; a batch process writing it is followed live.\n"
+          "Pause, edits and overrides need a run started (or continued) from this window.");
+    ImGui::SameLine();
+  }
+  const CandidateView* c = s.selected_candidate();
+  ImGui::BeginDisabled(c == nullptr || c->episodes.empty() ||
+                       s.rollout.export_state == JobState::kRunning);
+  if (ImGui::Button("Export video")) {
+    UiAction a{ActionType::kExportVideo};
+    a.iteration = c->iteration;
+    a.candidate = c->candidate;
+    a.path = s.rollout.export_path;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  ImGui::SameLine();
+  if (ImGui::Button("Help")) s.show_help = !s.show_help;
+  ImGui::SameLine();
+  ImGui::TextDisabled("|");
+  ImGui::SameLine();
+  if (s.run.loaded) {
+    ImGui::Text("%s", RunName(s).c_str());
+    ImGui::SameLine();
+    ImGui::TextColored(StatusColor(s.run.status), "%s", s.run.status.c_str());
+    if (!s.run.stage.empty()) {
+      ImGui::SameLine();
+      ImGui::TextColored(kBusy, "iteration %d: %s", s.run.stage_iteration, s.run.stage.c_str());
+    }
+    if (s.run.paused) {
+      ImGui::SameLine();
+      ImGui::TextColored(kWarn, "PAUSED");
+    }
+    // training progress of the selected candidate
+    if (c != nullptr && c->progress_total > 0 && c->status == "training") {
+      ImGui::SameLine();
+      float f = static_cast<float>(c->progress_step) / static_cast<float>(c->progress_total);
+      std::string overlay =
+          fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
+      ImGui::ProgressBar(std::clamp(f, 0.0f, 1.0f), ImVec2(ImGui::GetFontSize() * 16, 0),
+                         overlay.c_str());
+    }
+  } else {
+    ImGui::TextDisabled("no run open");
+  }
+  if (!s.notice.empty()) {
+    ImGui::SameLine();
+    ImGui::TextColored(kWarn, "%s", s.notice.c_str());
+  }
+}
+
+void DrawPanel(Panel panel, WorkbenchState& s) {
+  switch (panel) {
+    case Panel::kNewRun:
+      DrawNewRunPanel(s);
+      break;
+    case Panel::kPrompts:
+      DrawPromptsPanel(s);
+      break;
+    case Panel::kCode:
+      DrawCodePanel(s);
+      break;
+    case Panel::kTraining:
+      DrawTrainingPanel(s);
+      break;
+    case Panel::kRollout:
+      DrawRolloutPanel(s);
+      break;
+    case Panel::kVerdict:
+      DrawVerdictPanel(s);
+      break;
+    case Panel::kLog:
+      DrawLogPanel(s);
+      break;
+    case Panel::kCount:
+      break;
+  }
+}
+
+void ShowWorkbench(WorkbenchState& s) {
+  const ImGuiViewport* vp = ImGui::GetMainViewport();
+  ImGui::SetNextWindowPos(vp->WorkPos);
+  ImGui::SetNextWindowSize(vp->WorkSize);
+  ImGuiWindowFlags flags = ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove |
+                           ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_MenuBar |
+                           ImGuiWindowFlags_NoBringToFrontOnFocus;
+  ImGui::PushStyleVar(ImGuiStyleVar_WindowRounding, 0.0f);
+  ImGui::Begin("ARO Workbench", nullptr, flags);
+  ImGui::PopStyleVar();
+  DrawMenuBar(s);
+  DrawToolbar(s);
+  ImGui::Separator();
+
+  // Iterations on the left, a splitter, the tabs on the right
+  float avail = ImGui::GetContentRegionAvail().x;
+  if (s.left_width <= 0) s.left_width = std::max(ImGui::GetFontSize() * 19.0f, avail * 0.24f);
+  s.left_width = std::clamp(s.left_width, 120.0f, std::max(120.0f, avail - 300.0f));
+  ImGui::BeginChild("iterations_pane", ImVec2(s.left_width, 0), true);
+  DrawIterationsPanel(s);
+  ImGui::EndChild();
+  ImGui::SameLine(0, 0);
+  ImGui::InvisibleButton("splitter",
+                         ImVec2(6.0f, std::max(1.0f, ImGui::GetContentRegionAvail().y)));
+  if (ImGui::IsItemHovered() || ImGui::IsItemActive())
+    ImGui::SetMouseCursor(ImGuiMouseCursor_ResizeEW);
+  if (ImGui::IsItemActive()) s.left_width += ImGui::GetIO().MouseDelta.x;
+  ImGui::SameLine(0, 0);
+  ImGui::BeginChild("panels_pane", ImVec2(0, 0), false);
+  if (ImGui::BeginTabBar("panels")) {
+    for (int i = 0; i < kPanelCount; ++i) {
+      Panel p = static_cast<Panel>(i);
+      ImGuiTabItemFlags tf = s.request_tab == p ? ImGuiTabItemFlags_SetSelected : 0;
+      if (ImGui::BeginTabItem(PanelTitle(p), nullptr, tf)) {
+        s.tab = p;
+        ImGui::BeginChild("panel_body", ImVec2(0, 0), false);
+        DrawPanel(p, s);
+        ImGui::EndChild();
+        ImGui::EndTabItem();
+      }
+    }
+    ImGui::EndTabBar();
+  }
+  if (s.request_tab == s.tab) s.request_tab = Panel::kCount;
+  ImGui::EndChild();
+  DrawCloseDialog(s);
+  ImGui::End();
+
+  // while the quit dialog is up no other window may appear: ImGui 1.86
+  // asserts when a window is created behind a modal opened elsewhere
+  if (s.close_requested) return;
+  for (int i = 0; i < kPanelCount; ++i)
+    if (s.pop_out[i]) ShowPanelWindow(static_cast<Panel>(i), s, &s.pop_out[i]);
+  if (s.show_help) ShowHelpWindow(s, &s.show_help);
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] New run
+//-----------------------------------------------------------------------------
+
+void DrawNewRunPanel(WorkbenchState& s) {
+  NewRunForm& f = s.new_run;
+  ImGui::TextDisabled(
+      "Start a run in this window: the loop runs in a background job and every panel follows it.");
+  ImGui::Separator();
+  const float label_w = ImGui::GetFontSize() * 14;
+  ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
+
+  ImGui::TextUnformatted("Robot");
+  if (ImGui::RadioButton("registry", !f.use_file)) f.use_file = false;
+  ImGui::SameLine();
+  if (ImGui::RadioButton("MJCF file", f.use_file)) f.use_file = true;
+  if (!f.use_file) {
+    const char* preview =
+        f.robots.empty() ? "(no robots)"
+                         : f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)].c_str();
+    if (ImGui::BeginCombo("robot", preview)) {
+      for (int i = 0; i < static_cast<int>(f.robots.size()); ++i)
+        if (ImGui::Selectable(f.robots[i].c_str(), i == f.robot_index)) f.robot_index = i;
+      ImGui::EndCombo();
+    }
+  } else {
+    ImGui::InputTextWithHint("MJCF path", "/path/to/robot.xml", &f.mjcf_path);
+  }
+  ImGui::Spacing();
+  ImGui::TextUnformatted("Task");
+  ImGui::InputTextMultiline("##task", &f.task, ImVec2(0, ImGui::GetTextLineHeight() * 3.5f));
+
+  if (ImGui::CollapsingHeader("LLM provider", ImGuiTreeNodeFlags_DefaultOpen)) {
+    const char* providers[] = {"rules", "openai", "replay"};
+    int current = 0;
+    for (int i = 0; i < 3; ++i)
+      if (f.llm.provider == providers[i]) current = i;
+    if (ImGui::Combo("provider", &current, providers, 3)) f.llm.provider = providers[current];
+    HelpMarker(
+        "rules: offline, deterministic templates (no network). openai: any OpenAI-compatible "
+        "endpoint. replay: serve the replies of a recorded transcript.jsonl again.");
+    if (f.llm.provider == "openai") {
+      ImGui::InputText("base URL", &f.llm.base_url);
+      ImGui::InputText("model", &f.llm.model);
+      ImGui::InputText("API key variable", &f.llm.api_key_env);
+      HelpMarker(
+          "The name of the environment variable that holds the key; the key itself is never "
+          "stored.");
+      float t = static_cast<float>(f.llm.temperature);
+      if (ImGui::SliderFloat("temperature", &t, 0.0f, 2.0f, "%.2f")) f.llm.temperature = t;
+      ImGui::InputInt("max tokens", &f.llm.max_tokens);
+    } else if (f.llm.provider == "replay") {
+      ImGui::InputTextWithHint("transcript", "RUN/transcript.jsonl", &f.llm.transcript);
+    }
+  }
+  if (ImGui::CollapsingHeader("Budgets", ImGuiTreeNodeFlags_DefaultOpen)) {
+    ImGui::InputInt("iterations", &f.iterations);
+    ImGui::InputInt("env steps per candidate", &f.steps, 1000, 10000);
+    ImGui::InputInt("candidates per iteration", &f.candidates);
+    ImGui::InputInt("training jobs at once", &f.jobs);
+    ImGui::InputInt("evaluation episodes", &f.eval_episodes);
+    f.iterations = std::clamp(f.iterations, 1, 50);
+    f.steps = std::clamp(f.steps, 100, 100000000);
+    f.candidates = std::clamp(f.candidates, 1, 16);
+    f.jobs = std::clamp(f.jobs, 1, 16);
+    f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
+  }
+  ImGui::InputText("run folder", &f.run_dir);
+  ImGui::PopItemWidth();
+
+  bool robot_ok = f.use_file ? !f.mjcf_path.empty() : !f.robots.empty();
+  ImGui::BeginDisabled(s.loop_running || !robot_ok || f.task.empty() || f.run_dir.empty());
+  if (ImGui::Button("Start run")) {
+    UiAction a{ActionType::kStartRun};
+    a.config.robot =
+        f.use_file ? f.mjcf_path : f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)];
+    a.config.task = f.task;
+    a.config.iterations = f.iterations;
+    a.config.steps = f.steps;
+    a.config.candidates = f.candidates;
+    a.config.jobs = f.jobs;
+    a.config.eval_episodes = f.eval_episodes;
+    a.llm = f.llm;
+    a.path = f.run_dir;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  if (s.loop_running) {
+    ImGui::SameLine();
+    ImGui::TextDisabled("a run is in progress in this window");
+  }
+
+  ImGui::Spacing();
+  ImGui::Separator();
+  ImGui::TextUnformatted("Open a run folder");
+  ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
+  ImGui::InputTextWithHint("##open", "RUN folder (holds run.json)", &f.open_dir);
+  ImGui::PopItemWidth();
+  ImGui::BeginDisabled(f.open_dir.empty());
+  if (ImGui::Button("Open")) {
+    UiAction a{ActionType::kOpenRun};
+    a.path = f.open_dir;
+    s.Push(a);
+  }
+  ImGui::SameLine();
+  ImGui::BeginDisabled(s.loop_running);
+  if (ImGui::Button("Continue here")) {
+    UiAction a{ActionType::kContinueRun};
+    a.path = f.open_dir;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  ImGui::EndDisabled();
+  HelpMarker(
+      "Open: shows the folder (a finished run read-only; a run a batch process is writing is "
+      "followed "
+      "live). Continue here: resumes a stopped run in this window, with pause, edits and "
+      "overrides.");
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Iterations
+//-----------------------------------------------------------------------------
+
+void DrawIterationsPanel(WorkbenchState& s) {
+  ImGui::TextUnformatted("Iterations");
+  ImGui::Separator();
+  if (NoRun(s)) return;
+  const RunView& run = s.run;
+  ImGui::TextColored(kDim, "%s", RunName(s).c_str());
+  WrappedText(run.task);
+  ImGui::Text("%s", run.config.robot.c_str());
+  ImGui::SameLine();
+  ImGui::TextColored(StatusColor(run.status), "%s", run.status.c_str());
+  ImGui::TextDisabled("%d iter x %d cand x %lld steps", run.config.iterations,
+                      run.config.candidates, run.config.steps);
+  ImGui::TextDisabled("tokens %d in / %d out", run.prompt_tokens, run.completion_tokens);
+  if (!run.message.empty()) {
+    ImGui::PushStyleColor(ImGuiCol_Text, kBad);
+    WrappedText(run.message.size() > 400 ? run.message.substr(0, 400) + "..." : run.message);
+    ImGui::PopStyleColor();
+  }
+  ImGui::Checkbox("Follow latest", &s.follow_latest);
+  ImGui::Separator();
+  if (run.iterations.empty()) ImGui::TextDisabled("no iteration yet");
+  for (const IterationView& it : run.iterations) {
+    ImGui::PushID(it.index);
+    std::string verdict = "pending";
+    ImVec4 color = kDim;
+    if (it.has_verdict) {
+      bool sat = it.verdict.value("satisfied", false);
+      verdict = sat ? "satisfied" : "not satisfied";
+      if (it.verdict.value("overridden", false)) verdict += " (overridden)";
+      color = sat ? kGood : kWarn;
+    } else if (!it.stage.empty()) {
+      verdict = it.stage;
+      color = kBusy;
+    }
+    ImGui::SetNextItemOpen(true, ImGuiCond_Once);
+    bool open = ImGui::TreeNode("iter", "Iteration %d", it.index);
+    ImGui::SameLine();
+    ImGui::TextColored(color, "%s", verdict.c_str());
+    if (open) {
+      if (ImGui::BeginTable("cands", 3,
+                            ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
+        for (const CandidateView& c : it.candidates) {
+          ImGui::TableNextRow();
+          ImGui::TableNextColumn();
+          bool selected = s.sel_iteration == it.index && s.sel_candidate == c.candidate;
+          std::string label = fmt::format("cand {}##{}", c.candidate, c.candidate);
+          if (ImGui::Selectable(label.c_str(), selected, ImGuiSelectableFlags_SpanAllColumns)) {
+            s.sel_iteration = it.index;
+            s.sel_candidate = c.candidate;
+            s.follow_latest = false;
+          }
+          if (ImGui::IsItemHovered() && !c.reason.empty()) {
+            ImGui::BeginTooltip();
+            ImGui::PushTextWrapPos(ImGui::GetFontSize() * 35);
+            ImGui::TextUnformatted(c.reason.c_str());
+            ImGui::PopTextWrapPos();
+            ImGui::EndTooltip();
+          }
+          ImGui::TableNextColumn();
+          ImGui::TextColored(StatusColor(c.status), "%s", c.status.c_str());
+          ImGui::TableNextColumn();
+          if (c.score >= 0)
+            ImGui::Text("%.3f", c.score);
+          else if (c.status == "training" && c.progress_total > 0)
+            ImGui::Text("%lld%%", 100 * c.progress_step / std::max(1LL, c.progress_total));
+          else
+            ImGui::TextDisabled("-");
+        }
+        ImGui::EndTable();
+      }
+      ImGui::TreePop();
+    }
+    ImGui::PopID();
+  }
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Prompts
+//-----------------------------------------------------------------------------
+
+void DrawPromptsPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const RunView& run = s.run;
+  std::vector<int> entries;
+  for (int i = 0; i < static_cast<int>(run.transcript.size()); ++i)
+    if (run.transcript[i].tag.iteration == s.sel_iteration) entries.push_back(i);
+  std::vector<int> streams;
+  for (int i = 0; i < static_cast<int>(run.streams.size()); ++i)
+    if (run.streams[i].iteration == s.sel_iteration || run.streams[i].iteration < 0)
+      streams.push_back(i);
+  int prompt_tokens = 0, completion_tokens = 0;
+  for (int i : entries) {
+    prompt_tokens += run.transcript[i].prompt_tokens;
+    completion_tokens += run.transcript[i].completion_tokens;
+  }
+  ImGui::Text("Iteration %d: %d exchanges, %d prompt + %d completion tokens", s.sel_iteration,
+              static_cast<int>(entries.size()), prompt_tokens, completion_tokens);
+  // -1: the latest (a stream if one is in flight)
+  int selected = s.prompt_index;
+  bool selected_valid = std::find(entries.begin(), entries.end(), selected) != entries.end() ||
+                        (selected <= -2 && -selected - 2 < static_cast<int>(run.streams.size()));
+  if (!selected_valid)
+    selected = !streams.empty() ? -2 - streams.back() : (entries.empty() ? -1 : entries.back());
+
+  ImGui::BeginChild("prompt_list", ImVec2(ImGui::GetFontSize() * 15, 0), true);
+  for (int k : streams) {
+    const LiveStream& st = run.streams[k];
+    std::string label = fmt::format("{} c{} (streaming)##s{}", st.module, st.candidate, k);
+    ImGui::PushStyleColor(ImGuiCol_Text, kBusy);
+    if (ImGui::Selectable(label.c_str(), selected == -2 - k)) s.prompt_index = -2 - k;
+    ImGui::PopStyleColor();
+  }
+  for (int i : entries) {
+    const TranscriptEntry& e = run.transcript[i];
+    std::string label = fmt::format("{} c{} a{} t{}##e{}", e.tag.module, e.tag.candidate,
+                                    e.tag.attempt, e.tag.turn, i);
+    if (!e.error.empty()) ImGui::PushStyleColor(ImGuiCol_Text, kBad);
+    if (ImGui::Selectable(label.c_str(), selected == i)) s.prompt_index = i;
+    if (!e.error.empty()) ImGui::PopStyleColor();
+    ImGui::SameLine();
+    ImGui::TextDisabled("%d/%d", e.prompt_tokens, e.completion_tokens);
+  }
+  if (entries.empty() && streams.empty()) ImGui::TextDisabled("no LLM exchange yet");
+  ImGui::EndChild();
+  ImGui::SameLine();
+  ImGui::BeginChild("prompt_body", ImVec2(0, 0), true);
+  if (selected <= -2) {
+    const LiveStream& st = run.streams[-selected - 2];
+    ImGui::TextColored(kBusy, "%s, iteration %d candidate %d: the reply is streaming in",
+                       st.module.c_str(), st.iteration, st.candidate);
+    ImGui::Separator();
+    PushMono(s);
+    WrappedText(st.text + "_");
+    PopMono(s);
+    if (ImGui::GetScrollY() >= ImGui::GetScrollMaxY() - 20) ImGui::SetScrollHereY(1.0f);
+  } else if (selected >= 0 && selected < static_cast<int>(run.transcript.size())) {
+    const TranscriptEntry& e = run.transcript[selected];
+    ImGui::Text("%s  %s/%s  %.1f s  %d prompt + %d completion tokens", DescribeTag(e.tag).c_str(),
+                e.provider.c_str(), e.model.c_str(), e.latency_s, e.prompt_tokens,
+                e.completion_tokens);
+    if (!e.error.empty()) ImGui::TextColored(kBad, "error: %s", e.error.c_str());
+    ImGui::Separator();
+    int m = 0;
+    for (const auto& msg : e.messages) {
+      std::string role = msg.value("role", "?");
+      std::string content = msg.contains("content") && msg["content"].is_string()
+                                ? msg["content"].get<std::string>()
+                                : msg.dump(2);
+      std::string header = fmt::format("{} ({} chars)##m{}", role, content.size(), m++);
+      if (ImGui::CollapsingHeader(header.c_str(),
+                                  role == "system" ? 0 : ImGuiTreeNodeFlags_DefaultOpen)) {
+        PushMono(s);
+        WrappedText(content);
+        PopMono(s);
+        if (msg.contains("images"))
+          ImGui::TextDisabled("%d image(s) attached", static_cast<int>(msg["images"].size()));
+      }
+    }
+    if (ImGui::CollapsingHeader("reply##reply", ImGuiTreeNodeFlags_DefaultOpen)) {
+      PushMono(s);
+      WrappedText(e.reply.empty() ? std::string("(no reply)") : e.reply);
+      PopMono(s);
+    }
+  }
+  ImGui::EndChild();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Code
+//-----------------------------------------------------------------------------
+
+namespace {
+
+// code with line numbers and the notes under their lines
+void CodeView(const WorkbenchState& s, const std::string& code,
+              const std::vector<CodeNote>& notes) {
+  PushMono(s);
+  std::vector<std::string> lines = SplitLines(code);
+  std::map<int, std::vector<const CodeNote*>> by_line;
+  for (const auto& n : notes) by_line[n.line].push_back(&n);
+  for (const CodeNote* n : by_line[0])
+    ImGui::TextColored(n->severity == "warning" ? kWarn : kBad, "%s: %s", n->severity.c_str(),
+                       n->message.c_str());
+  for (int i = 0; i < static_cast<int>(lines.size()); ++i) {
+    auto found = by_line.find(i + 1);
+    bool marked = found != by_line.end();
+    ImGui::TextColored(marked ? kBad : kDim, "%4d", i + 1);
+    ImGui::SameLine();
+    ImGui::TextUnformatted(lines[i].c_str());
+    if (marked)
+      for (const CodeNote* n : found->second)
+        ImGui::TextColored(n->severity == "warning" ? kWarn : kBad, "     ^ %s: %s",
+                           n->severity.c_str(), n->message.c_str());
+  }
+  // notes past the end (e.g. the compiler's view of an edited file)
+  for (auto& [line, ns] : by_line)
+    if (line > static_cast<int>(lines.size()))
+      for (const CodeNote* n : ns)
+        ImGui::TextColored(kBad, "line %d: %s", line, n->message.c_str());
+  PopMono(s);
+}
+
+void DiffView(const WorkbenchState& s, const std::vector<DiffLine>& diff) {
+  PushMono(s);
+  for (const DiffLine& d : diff) {
+    char old_no[16] = "    ", new_no[16] = "    ";
+    if (d.old_line > 0) std::snprintf(old_no, sizeof(old_no), "%4d", d.old_line);
+    if (d.new_line > 0) std::snprintf(new_no, sizeof(new_no), "%4d", d.new_line);
+    ImVec4 color = d.kind == DiffLine::kAdded     ? kGood
+                   : d.kind == DiffLine::kRemoved ? kBad
+                                                  : ImGui::GetStyleColorVec4(ImGuiCol_Text);
+    const char* sign = d.kind == DiffLine::kAdded ? "+" : d.kind == DiffLine::kRemoved ? "-" : " ";
+    ImGui::TextColored(kDim, "%s %s", old_no, new_no);
+    ImGui::SameLine();
+    ImGui::TextColored(color, "%s %s", sign, d.text.c_str());
+  }
+  PopMono(s);
+}
+
+}  // namespace
+
+void DrawCodePanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const CandidateView* c = NoCandidate(s);
+  if (c == nullptr) return;
+  const IterationView* it = s.selected_iteration();
+  CodeEditorState& code = s.code;
+  ImGui::Text("Iteration %d, candidate %d", c->iteration, c->candidate);
+  ImGui::SameLine();
+  ImGui::TextColored(StatusColor(c->status), "%s", c->status.c_str());
+  ImGui::SameLine();
+  ImGui::TextDisabled("%d RFG attempt(s)", c->attempts);
+  const char* tabs[] = {"Reward", "Evaluation", "Environment description"};
+  for (int i = 0; i < 3; ++i) {
+    if (i > 0) ImGui::SameLine();
+    if (ImGui::RadioButton(tabs[i], code.tab == i)) code.tab = i;
+  }
+  ImGui::Separator();
+
+  if (code.tab == 1) {
+    ImGui::BeginChild("eval_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
+    if (it == nullptr || it->eval_code.empty())
+      ImGui::TextDisabled("no evaluation code for this iteration yet");
+    else
+      CodeView(s, it->eval_code, it->eval_notes);
+    ImGui::EndChild();
+    return;
+  }
+  if (code.tab == 2) {
+    ImGui::BeginChild("env_description", ImVec2(0, 0), true);
+    if (it == nullptr || it->env_description.empty())
+      ImGui::TextDisabled("no environment description yet");
+    else
+      WrappedText(it->env_description);
+    ImGui::EndChild();
+    return;
+  }
+
+  // reward: view, diff or edit
+  const CandidateView* prev = PreviousCandidate(s, *c);
+  if (!code.editing) {
+    ImGui::BeginDisabled(prev == nullptr);
+    ImGui::Checkbox("Diff against the previous iteration", &code.show_diff);
+    ImGui::EndDisabled();
+    if (prev == nullptr && ImGui::IsItemHovered())
+      ImGui::SetTooltip("no earlier iteration with reward code");
+    ImGui::SameLine();
+    ImGui::BeginDisabled(c->reward_code.empty());
+    if (ImGui::Button("Edit")) {
+      code.editing = true;
+      code.text = c->reward_code;
+      code.origin_iteration = c->iteration;
+      code.origin_candidate = c->candidate;
+      code.notice.clear();
+    }
+    ImGui::EndDisabled();
+    ImGui::SameLine();
+    ImGui::TextDisabled("%s", c->reward_origin.c_str());
+    if (!c->check_message.empty() && !c->check_ok) {
+      ImGui::PushStyleColor(ImGuiCol_Text, kBad);
+      WrappedText(c->check_message.size() > 600 ? c->check_message.substr(0, 600) + "..."
+                                                : c->check_message);
+      ImGui::PopStyleColor();
+    }
+    ImGui::BeginChild("reward_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
+    if (c->reward_code.empty()) {
+      ImGui::TextDisabled("no reward code yet");
+    } else if (code.show_diff && prev != nullptr) {
+      std::string key = fmt::format(
+          "{}:{}|{}:{}|{}|{}", prev->iteration, prev->candidate, c->iteration, c->candidate,
+          std::hash<std::string>()(prev->reward_code), std::hash<std::string>()(c->reward_code));
+      if (key != code.diff_key) {
+        code.diff_key = key;
+        code.diff = LineDiff(prev->reward_code, c->reward_code);
+      }
+      ImGui::TextDisabled("- iteration %d candidate %d    + iteration %d candidate %d",
+                          prev->iteration, prev->candidate, c->iteration, c->candidate);
+      DiffView(s, code.diff);
+    } else {
+      CodeView(s, c->reward_code, c->notes);
+    }
+    ImGui::EndChild();
+    return;
+  }
+
+  // editing
+  bool checking = code.check_state == JobState::kRunning;
+  ImGui::BeginDisabled(checking);
+  if (ImGui::Button("Check (Ctrl+R)")) {
+    UiAction a{ActionType::kCheckReward};
+    a.text = code.text;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  ImGui::SameLine();
+  ImGui::BeginDisabled(!s.loop_running);
+  if (ImGui::Button("Train as next candidate")) {
+    UiAction a{ActionType::kTrainReward};
+    a.text = code.text;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  if (!s.loop_running && ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
+    ImGui::SetTooltip("needs a run started or continued in this window");
+  ImGui::SameLine();
+  if (ImGui::Button("Revert")) code.text = c->reward_code;
+  ImGui::SameLine();
+  if (ImGui::Button("Close editor")) code.editing = false;
+  ImGui::SameLine();
+  ImGui::TextDisabled("editing iteration %d candidate %d", code.origin_iteration,
+                      code.origin_candidate);
+  if (!code.check_summary.empty()) {
+    ImVec4 color = code.check_state == JobState::kDone      ? kGood
+                   : code.check_state == JobState::kRunning ? kBusy
+                                                            : kBad;
+    ImGui::PushStyleColor(ImGuiCol_Text, color);
+    WrappedText(code.check_summary.size() > 600 ? code.check_summary.substr(0, 600) + "..."
+                                                : code.check_summary);
+    ImGui::PopStyleColor();
+  }
+  if (!code.notice.empty()) ImGui::TextColored(kWarn, "%s", code.notice.c_str());
+  float notes_h = code.check_notes.empty()
+                      ? 0.0f
+                      : std::min(8.0f, static_cast<float>(code.check_notes.size()) + 1.0f) *
+                            ImGui::GetTextLineHeightWithSpacing();
+  PushMono(s);
+  ImGui::InputTextMultiline(
+      "##reward_editor", &code.text,
+      ImVec2(-1, std::max(100.0f, ImGui::GetContentRegionAvail().y - notes_h)),
+      ImGuiInputTextFlags_AllowTabInput);
+  PopMono(s);
+  if (!code.check_notes.empty()) {
+    ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
+    std::vector<std::string> lines = SplitLines(code.text);
+    for (const CodeNote& n : code.check_notes) {
+      ImGui::TextColored(n.severity == "warning" ? kWarn : kBad, "line %d %s: %s", n.line,
+                         n.severity.c_str(), n.message.c_str());
+      if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
+        PushMono(s);
+        ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
+        PopMono(s);
+      }
+    }
+    ImGui::EndChild();
+  }
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Training
+//-----------------------------------------------------------------------------
+
+void DrawTrainingPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const CandidateView* c = NoCandidate(s);
+  if (c == nullptr) return;
+  const TrainingCurves& t = c->curves;
+  ImGui::Text("Iteration %d, candidate %d: %d records, last step %lld of %lld", c->iteration,
+              c->candidate, t.records, t.last_step, s.run.config.steps);
+  if (c->progress_total > 0 && c->status == "training") {
+    ImGui::SameLine();
+    ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
+  }
+  if (t.bad_lines > 0) {
+    ImGui::SameLine();
+    ImGui::TextColored(kWarn, "(%d unreadable lines)", t.bad_lines);
+  }
+  ImGui::Separator();
+  ImGui::BeginChild("plots", ImVec2(0, 0), false);
+  const ImU32 palette[] = {IM_COL32(90, 170, 255, 255),  IM_COL32(255, 160, 60, 255),
+                           IM_COL32(110, 210, 110, 255), IM_COL32(230, 90, 90, 255),
+                           IM_COL32(190, 130, 255, 255), IM_COL32(240, 220, 80, 255)};
+  float w = (ImGui::GetContentRegionAvail().x - ImGui::GetStyle().ItemSpacing.x) * 0.5f;
+  float h = std::max(90.0f, ImGui::GetFontSize() * 7.5f);
+  struct Plot {
+    std::string title;
+    std::vector<PlotLine> lines;
+  };
+  std::vector<Plot> plots;
+  plots.push_back({"episode return (blue) and evaluation mean return (orange)",
+                   {{&t.episode_return, "episode return", palette[0]},
+                    {&t.eval_return, "eval return", palette[1]}}});
+  plots.push_back({"episode length", {{&t.episode_length, "length", palette[2]}}});
+  int k = 0;
+  for (const auto& [name, series] : t.terms)
+    plots.push_back({"reward term: " + name + " (sum per episode)",
+                     {{&series, name.c_str(), palette[k++ % 6]}}});
+  const std::pair<const char*, const char*> scalars[] = {
+      {"critic_loss", "critic loss"},
+      {"actor_loss", "actor loss"},
+      {"ent_coef", "alpha (entropy coefficient)"},
+      {"entropy", "policy entropy"},
+      {"env_steps_per_s", "env steps per second"}};
+  for (const auto& [key, title] : scalars) {
+    auto found = t.scalars.find(key);
+    plots.push_back(
+        {title, {{found == t.scalars.end() ? nullptr : &found->second, title, palette[k++ % 6]}}});
+  }
+  for (size_t i = 0; i < plots.size(); ++i) {
+    if (i % 2 == 1) ImGui::SameLine();
+    ImGui::BeginGroup();
+    PlotCurves(plots[i].title.c_str(), plots[i].lines, ImVec2(w, h));
+    ImGui::EndGroup();
+  }
+  ImGui::EndChild();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Rollout
+//-----------------------------------------------------------------------------
+
+void DrawRolloutPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const CandidateView* c = NoCandidate(s);
+  if (c == nullptr) return;
+  RolloutState& r = s.rollout;
+  if (c->episodes.empty()) {
+    ImGui::TextDisabled("Iteration %d candidate %d has no recorded evaluation episode yet.",
+                        c->iteration, c->candidate);
+  } else {
+    ImGui::SetNextItemWidth(ImGui::GetFontSize() * 12);
+    std::string preview =
+        std::filesystem::path(
+            c->episodes[std::clamp(r.episode_index, 0, (int)c->episodes.size() - 1)])
+            .filename()
+            .string();
+    if (ImGui::BeginCombo("episode", preview.c_str())) {
+      for (int i = 0; i < static_cast<int>(c->episodes.size()); ++i)
+        if (ImGui::Selectable(std::filesystem::path(c->episodes[i]).filename().string().c_str(),
+                              i == r.episode_index))
+          r.episode_index = i;
+      ImGui::EndCombo();
+    }
+  }
+  if (!r.error.empty()) ImGui::TextColored(kBad, "%s", r.error.c_str());
+  if (r.loaded) {
+    int states = static_cast<int>(r.episode.qpos.size());
+    ImGui::SameLine();
+    if (ImGui::Button(r.playing ? "Pause##play" : "Play##play")) r.playing = !r.playing;
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(ImGui::GetFontSize() * 5);
+    const char* speeds[] = {"0.25x", "0.5x", "1x", "2x", "4x"};
+    ImGui::Combo("speed", &r.speed_index, speeds, 5);
+    ImGui::SameLine();
+    if (ImGui::Button("Reset camera")) {
+      r.azimuth = 90;
+      r.elevation = -15;
+      r.zoom = 1;
+      r.camera_changed = true;
+    }
+    // advance: real time at the episode's control rate
+    if (r.playing && r.episode.dt > 0) {
+      r.cursor +=
+          ImGui::GetIO().DeltaTime * kRolloutSpeeds[std::clamp(r.speed_index, 0, 4)] / r.episode.dt;
+      if (r.cursor > states - 1) r.cursor = 0;
+    }
+    int step = std::clamp(static_cast<int>(r.cursor), 0, states - 1);
+    ImGui::SetNextItemWidth(-1);
+    if (ImGui::SliderInt("##scrub", &step, 0, states - 1, "state %d")) {
+      r.cursor = step;
+      r.playing = false;
+    }
+    double ret = 0;
+    for (int i = 0; i < step && i < static_cast<int>(r.episode.reward.size()); ++i)
+      ret += r.episode.reward[i];
+    ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", step * r.episode.dt,
+                step, r.episode.length(),
+                step > 0 && step <= (int)r.episode.reward.size() ? r.episode.reward[step - 1] : 0.0,
+                ret, r.episode.terminated ? "(terminated)" : "");
+  }
+  // the rendered frame, with orbit (drag) and zoom (wheel)
+  float keyframe_h =
+      r.keyframes.id != nullptr || !r.keyframes_image.empty() ? ImGui::GetFontSize() * 7 : 0;
+  float export_h = ImGui::GetFrameHeightWithSpacing() * 2;
+  ImVec2 avail = ImGui::GetContentRegionAvail();
+  float view_h = std::max(120.0f, avail.y - keyframe_h - export_h);
+  float view_w = std::min(avail.x, view_h * 4.0f / 3.0f);
+  view_h = view_w * 0.75f;
+  r.view_width = std::max(64, static_cast<int>(view_w) / 2 * 2);
+  r.view_height = std::max(48, static_cast<int>(view_h) / 2 * 2);
+  ImVec2 p = ImGui::GetCursorScreenPos();
+  if (r.frame.id != nullptr) {
+    // GL rows are bottom first: flip v
+    ImGui::Image(r.frame.id, ImVec2(view_w, view_h), ImVec2(0, 1), ImVec2(1, 0));
+  } else {
+    ImGui::InvisibleButton("no_frame", ImVec2(view_w, view_h));
+    ImDrawList* draw = ImGui::GetWindowDrawList();
+    draw->AddRectFilled(p, ImVec2(p.x + view_w, p.y + view_h), IM_COL32(30, 34, 40, 255));
+    std::string text =
+        r.loaded ? (r.renderer_status.empty() ? "rendering..." : r.renderer_status) : "no episode";
+    draw->AddText(ImVec2(p.x + 10, p.y + 10), IM_COL32(200, 200, 200, 255), text.c_str());
+  }
+  if (ImGui::IsItemHovered()) {
+    ImGuiIO& io = ImGui::GetIO();
+    if (ImGui::IsMouseDragging(ImGuiMouseButton_Left)) {
+      r.azimuth -= io.MouseDelta.x * 0.4f;
+      r.elevation = std::clamp(r.elevation - io.MouseDelta.y * 0.3f, -89.0f, 89.0f);
+      r.camera_changed = true;
+    }
+    if (io.MouseWheel != 0) {
+      r.zoom = std::clamp(r.zoom * (io.MouseWheel > 0 ? 0.9f : 1.1f), 0.2f, 5.0f);
+      r.camera_changed = true;
+    }
+    ImGui::SetTooltip("drag: orbit   wheel: zoom");
+  }
+  if (!r.renderer_status.empty() && r.frame.id != nullptr)
+    ImGui::TextDisabled("%s", r.renderer_status.c_str());
+  // keyframe strip
+  if (keyframe_h > 0) {
+    ImGui::TextDisabled("keyframes");
+    if (r.keyframes.id != nullptr && r.keyframes.height > 0) {
+      float kh = keyframe_h - ImGui::GetTextLineHeightWithSpacing() * 1.5f;
+      float kw = kh * r.keyframes.width / r.keyframes.height;
+      if (kw > avail.x) {
+        kh *= avail.x / kw;
+        kw = avail.x;
+      }
+      ImGui::Image(r.keyframes.id, ImVec2(kw, kh));
+    } else {
+      ImGui::TextDisabled("%dx%d strip (%s)", r.keyframes_image.width, r.keyframes_image.height,
+                          r.keyframes_path.c_str());
+    }
+  }
+  // export
+  ImGui::SetNextItemWidth(
+      std::max(100.0f, ImGui::GetContentRegionAvail().x - ImGui::GetFontSize() * 12));
+  ImGui::InputText("##export_path", &r.export_path);
+  ImGui::SameLine();
+  ImGui::BeginDisabled(c->episodes.empty() || r.export_state == JobState::kRunning ||
+                       r.export_path.empty());
+  if (ImGui::Button("Export video (Ctrl+E)")) {
+    UiAction a{ActionType::kExportVideo};
+    a.iteration = c->iteration;
+    a.candidate = c->candidate;
+    a.path = r.export_path;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+  if (!r.export_message.empty()) {
+    ImVec4 color = r.export_state == JobState::kDone      ? kGood
+                   : r.export_state == JobState::kRunning ? kBusy
+                                                          : kBad;
+    ImGui::TextColored(color, "%s", r.export_message.substr(0, 300).c_str());
+  }
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Verdict
+//-----------------------------------------------------------------------------
+
+namespace {
+
+void MetricsTable(const char* id, const nlohmann::json& metrics) {
+  if (!metrics.is_object() || metrics.empty()) {
+    ImGui::TextDisabled("none");
+    return;
+  }
+  if (!ImGui::BeginTable(
+          id, 5,
+          ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp))
+    return;
+  ImGui::TableSetupColumn("metric");
+  for (const char* h : {"mean", "std", "min", "max"}) ImGui::TableSetupColumn(h);
+  ImGui::TableHeadersRow();
+  for (auto& [name, agg] : metrics.items()) {
+    ImGui::TableNextRow();
+    ImGui::TableNextColumn();
+    ImGui::TextUnformatted(name.c_str());
+    for (const char* key : {"mean", "std", "min", "max"}) {
+      ImGui::TableNextColumn();
+      if (agg.is_object() && agg.contains(key) && agg[key].is_number())
+        ImGui::Text("%.4g", agg[key].get<double>());
+      else if (agg.is_number() && std::string(key) == "mean")
+        ImGui::Text("%.4g", agg.get<double>());
+      else
+        ImGui::TextDisabled("-");
+    }
+  }
+  ImGui::EndTable();
+}
+
+}  // namespace
+
+void DrawVerdictPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const IterationView* it = s.selected_iteration();
+  if (it == nullptr) {
+    ImGui::TextDisabled("Select an iteration.");
+    return;
+  }
+  if (it->has_verdict) {
+    const nlohmann::json& v = it->verdict;
+    bool sat = v.value("satisfied", false);
+    ImGui::Text("Iteration %d:", it->index);
+    ImGui::SameLine();
+    ImGui::TextColored(sat ? kGood : kWarn, "%s", sat ? "satisfied" : "not satisfied");
+    if (v.value("overridden", false)) {
+      ImGui::SameLine();
+      ImGui::TextColored(kWarn, "(overridden by the user; PE said %s)",
+                         v.value("pe_satisfied", false) ? "satisfied" : "not satisfied");
+    }
+    ImGui::SameLine();
+    ImGui::TextDisabled("best candidate %d, task score %.4g", v.value("best_candidate", -1),
+                        v.value("task_score", -1.0));
+    ImGui::Separator();
+    ImGui::TextUnformatted("Analysis");
+    WrappedText(v.value("analysis", std::string("(none)")));
+    ImGui::Spacing();
+    ImGui::TextUnformatted("Suggestions");
+    if (v.contains("suggestions") && v["suggestions"].is_array() && !v["suggestions"].empty()) {
+      for (auto& sug : v["suggestions"]) {
+        ImGui::Bullet();
+        WrappedText(sug.is_string() ? sug.get<std::string>() : sug.dump());
+      }
+    } else {
+      ImGui::TextDisabled("none");
+    }
+  } else {
+    ImGui::Text("Iteration %d: no verdict yet", it->index);
+    if (!it->stage.empty()) {
+      ImGui::SameLine();
+      ImGui::TextColored(kBusy, "(%s)", it->stage.c_str());
+    }
+  }
+  ImGui::Separator();
+  const CandidateView* c = s.selected_candidate();
+  if (c != nullptr) {
+    ImGui::Text("Metrics of candidate %d over evaluation episodes", c->candidate);
+    nlohmann::json metrics =
+        c->metrics.is_object() ? c->metrics.value("metrics", nlohmann::json()) : nlohmann::json();
+    MetricsTable("metrics", metrics);
+    if (c->metrics.is_object() && c->metrics.contains("reward_terms") &&
+        ImGui::TreeNode("reward terms during training")) {
+      const auto& rt = c->metrics["reward_terms"];
+      ImGui::TextDisabled("checkpoints: %s",
+                          rt.value("checkpoints", nlohmann::json::array()).dump().c_str());
+      if (rt.contains("terms") && rt["terms"].is_object())
+        for (auto& [name, values] : rt["terms"].items())
+          ImGui::BulletText("%s: %s", name.c_str(), values.dump().c_str());
+      ImGui::TreePop();
+    }
+  }
+
+  // steering the next iteration (live runs)
+  ImGui::Separator();
+  ImGui::TextUnformatted("Steer the next iteration");
+  if (!s.loop_running) {
+    ImGui::SameLine();
+    ImGui::TextDisabled("(needs a run started or continued in this window)");
+  }
+  VerdictEdits& e = s.edits;
+  if (e.loaded_for != it->index) {
+    e.loaded_for = it->index;
+    e.task = s.run.task;
+    e.suggestions.clear();
+    if (it->has_verdict && it->verdict.contains("suggestions"))
+      for (auto& sug : it->verdict["suggestions"])
+        if (sug.is_string()) e.suggestions += sug.get<std::string>() + "\n";
+  }
+  ImGui::BeginDisabled(!s.loop_running);
+  if (ImGui::Button("Accept next verdict")) {
+    UiAction a{ActionType::kOverrideVerdict};
+    a.flag = true;
+    s.Push(a);
+  }
+  ImGui::SameLine();
+  if (ImGui::Button("Reject next verdict")) {
+    UiAction a{ActionType::kOverrideVerdict};
+    a.flag = false;
+    s.Push(a);
+  }
+  ImGui::SameLine();
+  HelpMarker(
+      "Overrides the PE's verdict of the iteration in progress: accept ends the run as satisfied, "
+      "reject makes the loop go on to the next iteration.");
+  ImGui::SetNextItemWidth(-ImGui::GetFontSize() * 8);
+  ImGui::InputText("##task_edit", &e.task);
+  ImGui::SameLine();
+  if (ImGui::Button("Set task")) {
+    UiAction a{ActionType::kEditTask};
+    a.text = e.task;
+    s.Push(a);
+  }
+  ImGui::InputTextMultiline("##suggestions_edit", &e.suggestions,
+                            ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
+  ImGui::SameLine();
+  if (ImGui::Button("Set suggestions")) {
+    UiAction a{ActionType::kEditSuggestions};
+    a.text = e.suggestions;
+    s.Push(a);
+  }
+  ImGui::EndDisabled();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] Log
+//-----------------------------------------------------------------------------
+
+void DrawLogPanel(WorkbenchState& s) {
+  LogPanelState& log = s.log;
+  if (ImGui::Button("Clear")) log.lines.clear();
+  ImGui::SameLine();
+  bool copy = ImGui::Button("Copy");
+  ImGui::SameLine();
+  ImGui::Checkbox("Auto-scroll", &log.auto_scroll);
+  ImGui::SameLine();
+  ImGui::Checkbox("Loop events", &log.show_events);
+  ImGui::SameLine();
+  log.filter.Draw("Filter (inc,-exc)", -ImGui::GetFontSize() * 9);
+  ImGui::Separator();
+  ImGui::BeginChild("log_lines", ImVec2(0, 0), false, ImGuiWindowFlags_HorizontalScrollbar);
+  if (copy) ImGui::LogToClipboard();
+  PushMono(s);
+  auto color = [](int level) {
+    if (level < 0) return kBusy;
+    if (level >= spdlog::level::err) return kBad;
+    if (level == spdlog::level::warn) return kWarn;
+    if (level <= spdlog::level::debug) return kDim;
+    return ImGui::GetStyleColorVec4(ImGuiCol_Text);
+  };
+  if (log.filter.IsActive() || !log.show_events) {
+    for (const auto& line : log.lines) {
+      if (line.level < 0 && !log.show_events) continue;
+      if (!log.filter.PassFilter(line.text.c_str())) continue;
+      ImGui::TextColored(color(line.level), "%s", line.text.c_str());
+    }
+  } else {
+    ImGuiListClipper clipper;
+    clipper.Begin(static_cast<int>(log.lines.size()));
+    while (clipper.Step())
+      for (int i = clipper.DisplayStart; i < clipper.DisplayEnd; ++i)
+        ImGui::TextColored(color(log.lines[i].level), "%s", log.lines[i].text.c_str());
+    clipper.End();
+  }
+  PopMono(s);
+  if (copy) ImGui::LogFinish();
+  if (log.auto_scroll && ImGui::GetScrollY() >= ImGui::GetScrollMaxY()) ImGui::SetScrollHereY(1.0f);
+  ImGui::EndChild();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] windows and help
+//-----------------------------------------------------------------------------
+
+void ShowIterationsWindow(WorkbenchState& s, bool* p_open) {
+  ImGui::SetNextWindowSize(ImVec2(360, 500), ImGuiCond_FirstUseEver);
+  if (ImGui::Begin("Iterations##window", p_open)) DrawIterationsPanel(s);
+  ImGui::End();
+}
+
+void ShowPanelWindow(Panel panel, WorkbenchState& s, bool* p_open) {
+  ImGui::SetNextWindowSize(ImVec2(720, 520), ImGuiCond_FirstUseEver);
+  std::string title = std::string(PanelTitle(panel)) + "##window";
+  if (ImGui::Begin(title.c_str(), p_open)) {
+    // a second copy of a panel must not share widget ids with the tab
+    ImGui::PushID("window");
+    DrawPanel(panel, s);
+    ImGui::PopID();
+  }
+  ImGui::End();
+}
+
+void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
+  (void)s;
+  ImGui::SetNextWindowSize(ImVec2(560, 440), ImGuiCond_FirstUseEver);
+  if (!ImGui::Begin("Help", p_open)) {
+    ImGui::End();
+    return;
+  }
+  ImGui::TextUnformatted("Shortcuts");
+  if (ImGui::BeginTable("keys", 2, ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
+    const char* keys[][2] = {{"Space", "pause / resume the loop (when no text field has focus)"},
+                             {"Ctrl+R", "check the edited reward (screen, compile, smoke test)"},
+                             {"Ctrl+E", "export the selected candidate's video"},
+                             {"Ctrl+1 .. Ctrl+7", "switch panel"},
+                             {"F1", "this help"},
+                             {"Esc", "close this help / the dialog"},
+                             {"drag / wheel", "orbit / zoom the rollout camera"}};
+    for (auto& k : keys) {
+      ImGui::TableNextRow();
+      ImGui::TableNextColumn();
+      ImGui::TextUnformatted(k[0]);
+      ImGui::TableNextColumn();
+      ImGui::TextUnformatted(k[1]);
+    }
+    ImGui::EndTable();
+  }
+  ImGui::Separator();
+  WrappedText(
+      "Iterations (left) selects the iteration and candidate every other panel shows. Prompts: "
+      "each module's messages and reply, streaming while the LLM writes. Code: the reward "
+      "(diff against the previous iteration, compile diagnostics under their lines; Edit, Check, "
+      "Train as next candidate), the evaluation code and the environment description. Training: "
+      "curves over env steps (hover for values). Rollout: the recorded evaluation episode rendered "
+      "with MuJoCo, keyframes, video export. Verdict: metrics over episodes, the PE's analysis and "
+      "suggestions, and overrides for the next iteration. Log: everything the core logs, "
+      "filterable.");
+  if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) *p_open = false;
+  ImGui::End();
+}
+
+}  // namespace aro

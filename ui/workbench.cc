@@ -1,0 +1,402 @@
+// [SECTION] names
+// [SECTION] construction and opening
+// [SECTION] the frame tick
+// [SECTION] actions
+#include "ui/workbench.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+
+#include "core/common/fs.h"
+#include "core/common/log.h"
+#include "core/sim/robot.h"
+
+namespace aro {
+
+namespace fs = std::filesystem;
+
+//-----------------------------------------------------------------------------
+// [SECTION] names
+//-----------------------------------------------------------------------------
+
+const char* PanelTitle(Panel panel) {
+  switch (panel) {
+    case Panel::kNewRun:
+      return "New run";
+    case Panel::kPrompts:
+      return "Prompts";
+    case Panel::kCode:
+      return "Code";
+    case Panel::kTraining:
+      return "Training";
+    case Panel::kRollout:
+      return "Rollout";
+    case Panel::kVerdict:
+      return "Verdict";
+    case Panel::kLog:
+      return "Log";
+    case Panel::kCount:
+      break;
+  }
+  return "?";
+}
+
+const char* PanelSlug(Panel panel) {
+  switch (panel) {
+    case Panel::kNewRun:
+      return "new_run";
+    case Panel::kPrompts:
+      return "prompts";
+    case Panel::kCode:
+      return "code";
+    case Panel::kTraining:
+      return "training";
+    case Panel::kRollout:
+      return "rollout";
+    case Panel::kVerdict:
+      return "verdict";
+    case Panel::kLog:
+      return "log";
+    case Panel::kCount:
+      break;
+  }
+  return "unknown";
+}
+
+namespace {
+
+std::string Timestamp() {
+  std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y%m%d-%H%M%S", std::localtime(&t));
+  return buf;
+}
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> out;
+  for (auto& line : SplitLines(text))
+    if (line.find_first_not_of(" \t-*") != std::string::npos) out.push_back(line);
+  return out;
+}
+
+}  // namespace
+
+//-----------------------------------------------------------------------------
+// [SECTION] construction and opening
+//-----------------------------------------------------------------------------
+
+Workbench::Workbench(WorkbenchOptions options)
+    : options_(std::move(options)), model_(options_.poll_s) {
+  state_.new_run.robots = RobotNames();
+  auto llm = ResolveLlmSettings(LlmOverrides{});
+  if (llm.ok())
+    state_.new_run.llm = *llm;
+  else
+    spdlog::warn("LLM settings: {} (using defaults)", llm.error());
+  state_.new_run.run_dir = (fs::current_path() / "runs" / ("gui-" + Timestamp())).string();
+}
+
+Workbench::~Workbench() = default;
+
+void Workbench::Open(const std::string& run_dir) {
+  model_.Open(run_dir, &state_.run);
+  attached_live_ = false;
+  state_.sel_iteration = state_.sel_candidate = -1;
+  state_.follow_latest = true;
+  state_.prompt_index = -1;
+  state_.code = CodeEditorState();
+  state_.edits = VerdictEdits();
+  state_.rollout.loaded_path.clear();
+  state_.rollout.loaded = false;
+  state_.rollout.episode_index = 0;
+  state_.new_run.open_dir = run_dir;
+  if (!state_.run.loaded)
+    state_.notice = state_.run.error;
+  else if (state_.tab == Panel::kNewRun)
+    state_.request_tab = Panel::kTraining;
+  FollowSelection();
+}
+
+std::string Workbench::ScratchDir() {
+  if (!options_.scratch_dir.empty()) return options_.scratch_dir;
+  const char* tmp = std::getenv("TMPDIR");
+  return fmt::format("{}/aro-gui-{}", tmp != nullptr && *tmp ? tmp : "/tmp", ::getpid());
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] the frame tick
+//-----------------------------------------------------------------------------
+
+void Workbench::Tick(double now_s) {
+  state_.now = now_s;
+  bool same_run = controller_.has_loop() && !model_.dir().empty() &&
+                  fs::weakly_canonical(controller_.run_dir()) == fs::weakly_canonical(model_.dir());
+  if (same_run && !attached_live_) {
+    model_.SetLiveLog(controller_.log());
+    attached_live_ = true;
+  }
+  model_.Update(&state_.run, now_s);
+  state_.live = same_run;
+  state_.loop_running = same_run && controller_.running();
+  if (state_.run.paused || !state_.loop_running) state_.pause_requested = false;
+  if (state_.stopping && !controller_.running()) {
+    controller_.Join();
+    state_.quit = true;
+  }
+
+  // actions of the last frame, then what they changed
+  std::vector<UiAction> actions;
+  actions.swap(state_.actions);
+  for (const UiAction& a : actions) Apply(a);
+
+  UpdateJobs();
+  FollowSelection();
+  UpdateLog();
+  UpdateRollout();
+}
+
+void Workbench::FollowSelection() {
+  const RunView& run = state_.run;
+  if (run.iterations.empty()) return;
+  if (state_.follow_latest || state_.run.iteration(state_.sel_iteration) == nullptr) {
+    const IterationView& last = run.iterations.back();
+    state_.sel_iteration = last.index;
+    int pick = -1;
+    if (last.has_verdict) pick = last.verdict.value("best_candidate", -1);
+    if (pick < 0) {
+      // the candidate furthest along: most training records
+      int most = -1;
+      for (const auto& c : last.candidates)
+        if (c.curves.records > most) {
+          most = c.curves.records;
+          pick = c.candidate;
+        }
+    }
+    if (state_.follow_latest || run.candidate(last.index, state_.sel_candidate) == nullptr)
+      state_.sel_candidate = std::max(pick, 0);
+  }
+  if (state_.run.candidate(state_.sel_iteration, state_.sel_candidate) == nullptr) {
+    const IterationView* it = state_.run.iteration(state_.sel_iteration);
+    state_.sel_candidate =
+        it != nullptr && !it->candidates.empty() ? it->candidates.front().candidate : -1;
+  }
+}
+
+void Workbench::UpdateLog() {
+  LogPanelState& log = state_.log;
+  for (auto& line : RecentLogLines(log.log_cursor)) {
+    log.log_cursor = line.seq;
+    log.lines.push_back({line.level, line.text});
+  }
+  const auto& events = state_.run.events;
+  if (log.events_seen > events.size()) log.events_seen = 0;
+  for (; log.events_seen < events.size(); ++log.events_seen) {
+    const Event& e = events[log.events_seen];
+    std::string where;
+    if (e.iteration >= 0) where += fmt::format(" it {}", e.iteration);
+    if (e.candidate >= 0) where += fmt::format(" cand {}", e.candidate);
+    if (!e.stage.empty()) where += " " + e.stage;
+    std::string text = e.text.size() > 300 ? e.text.substr(0, 300) + "..." : e.text;
+    log.lines.push_back(
+        {-1, fmt::format("[{:8.1f}s] {}{} {}", e.time, EventTypeName(e.type), where, text)});
+  }
+  constexpr size_t kMaxLines = 20000;
+  if (log.lines.size() > kMaxLines)
+    log.lines.erase(log.lines.begin(), log.lines.begin() + kMaxLines / 10);
+}
+
+void Workbench::UpdateRollout() {
+  RolloutState& r = state_.rollout;
+  const CandidateView* c = state_.selected_candidate();
+  std::string path;
+  if (c != nullptr && !c->episodes.empty()) {
+    r.episode_index = std::clamp(r.episode_index, 0, static_cast<int>(c->episodes.size()) - 1);
+    path = c->episodes[r.episode_index];
+  }
+  if (path != r.loaded_path) {
+    r.loaded_path = path;
+    r.loaded = false;
+    r.error.clear();
+    r.cursor = 0;
+    r.frame_state = -1;
+    if (!path.empty()) {
+      auto episode = LoadEpisode(path);
+      if (episode.ok()) {
+        r.episode = std::move(episode).value();
+        r.loaded = !r.episode.qpos.empty();
+        if (!r.loaded) r.error = path + ": no states";
+      } else {
+        r.error = episode.error();
+      }
+    }
+  }
+  std::string keyframes = c != nullptr ? c->keyframes : "";
+  if (keyframes != r.keyframes_path) {
+    r.keyframes_path = keyframes;
+    r.keyframes_image = Image();
+    if (!keyframes.empty()) {
+      auto image = ReadPng(keyframes);
+      if (image.ok()) r.keyframes_image = std::move(image).value();
+    }
+    r.keyframes_dirty = true;
+  }
+  if (c != nullptr && r.export_path.empty()) {
+    std::string run_name = fs::path(state_.run.dir).filename().string();
+    r.export_path = (fs::current_path() / fmt::format("{}_iter{:02d}_cand{:02d}.mp4", run_name,
+                                                      c->iteration, c->candidate))
+                        .string();
+  }
+}
+
+void Workbench::UpdateJobs() {
+  CodeEditorState& code = state_.code;
+  JobState check = check_job_.state();
+  if (check != code.check_state) {
+    code.check_state = check;
+    if (check == JobState::kDone || check == JobState::kFailed) {
+      nlohmann::json result = check_job_.result();
+      code.check_summary = result.value("summary", result.value("message", std::string("?")));
+      code.check_notes = NotesFromCheck(result);
+      if (check == JobState::kDone)
+        code.check_notes.erase(
+            std::remove_if(code.check_notes.begin(), code.check_notes.end(),
+                           [](const CodeNote& n) { return n.severity != "warning"; }),
+            code.check_notes.end());
+    } else if (check == JobState::kRunning) {
+      code.check_summary = "checking: screen, compile, smoke test...";
+      code.check_notes.clear();
+    }
+  }
+  RolloutState& r = state_.rollout;
+  JobState exp = export_job_.state();
+  if (exp != r.export_state) {
+    r.export_state = exp;
+    if (exp == JobState::kRunning)
+      r.export_message = "rendering the video...";
+    else if (exp != JobState::kIdle)
+      r.export_message = export_job_.result().value("message", "");
+  }
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] actions
+//-----------------------------------------------------------------------------
+
+void Workbench::Apply(const UiAction& a) {
+  auto control = [this](const char* what) {
+    if (state_.loop_running) return true;
+    state_.notice = std::string(what) + ": no loop runs in this window (open runs are read-only)";
+    return false;
+  };
+  switch (a.type) {
+    case ActionType::kStartRun: {
+      std::string dir = a.path.empty() ? state_.new_run.run_dir : a.path;
+      Status s = controller_.Start(dir, a.config, a.llm);
+      if (!s.ok()) {
+        state_.notice = "cannot start: " + s.error();
+        return;
+      }
+      Open(dir);
+      model_.SetLiveLog(controller_.log());
+      attached_live_ = true;
+      state_.notice = "started " + dir;
+      state_.request_tab = Panel::kPrompts;
+      // a fresh default for the next run
+      state_.new_run.run_dir =
+          (fs::path(dir).parent_path() / ("gui-" + Timestamp() + "-2")).string();
+      return;
+    }
+    case ActionType::kOpenRun:
+      Open(a.path);
+      return;
+    case ActionType::kContinueRun: {
+      Status s = controller_.Continue(a.path);
+      if (!s.ok()) {
+        state_.notice = "cannot continue: " + s.error();
+        return;
+      }
+      Open(a.path);
+      model_.SetLiveLog(controller_.log());
+      attached_live_ = true;
+      return;
+    }
+    case ActionType::kPause:
+      if (!control("pause")) return;
+      controller_.Pause();
+      state_.pause_requested = true;
+      return;
+    case ActionType::kResume:
+      if (control("resume")) controller_.Resume();
+      return;
+    case ActionType::kCancel:
+      if (control("cancel")) controller_.Cancel();
+      return;
+    case ActionType::kStopAndQuit:
+      if (controller_.running()) {
+        controller_.RequestStop();
+        state_.stopping = true;
+      } else {
+        state_.quit = true;
+      }
+      return;
+    case ActionType::kCheckReward: {
+      std::string robot = state_.run.config.robot;
+      if (robot.empty()) {
+        state_.notice = "check: open a run first (the check needs its robot)";
+        return;
+      }
+      std::string dir = fmt::format("{}/check-{}", ScratchDir(), Timestamp());
+      std::string program = options_.aro_program;
+      std::string source = a.text;
+      if (!check_job_.Start("check reward",
+                            [source, robot, dir, program](const std::atomic<bool>&) {
+                              return CheckRewardWork(source, robot, dir, program);
+                            })) {
+        state_.notice = "a check is already running";
+      }
+      return;
+    }
+    case ActionType::kTrainReward:
+      if (!control("train edited reward")) return;
+      controller_.ReplaceReward(a.text);
+      state_.code.notice = "queued: the loop trains it as candidate 0 of the next iteration";
+      return;
+    case ActionType::kEditTask:
+      if (!control("edit task")) return;
+      controller_.EditTask(a.text);
+      state_.notice = "task change queued for the next iteration";
+      return;
+    case ActionType::kEditSuggestions:
+      if (!control("edit suggestions")) return;
+      controller_.EditSuggestions(a.lines.empty() ? Lines(a.text) : a.lines);
+      state_.notice = "suggestions queued for the next iteration";
+      return;
+    case ActionType::kOverrideVerdict:
+      if (!control("override verdict")) return;
+      controller_.OverrideVerdict(a.flag);
+      state_.notice = a.flag ? "the next PE verdict will be overridden: accept"
+                             : "the next PE verdict will be overridden: reject";
+      return;
+    case ActionType::kExportVideo: {
+      const CandidateView* c = state_.run.candidate(a.iteration, a.candidate);
+      if (c == nullptr || c->episodes.empty()) {
+        state_.notice = "export: this candidate has no recorded episode";
+        return;
+      }
+      std::string program = options_.aro_program, dir = c->dir, out = a.path;
+      if (!export_job_.Start("export video", [program, dir, out](const std::atomic<bool>& stop) {
+            return ExportVideoWork(program, dir, out, stop);
+          })) {
+        state_.notice = "an export is already running";
+      }
+      return;
+    }
+  }
+}
+
+}  // namespace aro

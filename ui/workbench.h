@@ -1,0 +1,265 @@
+// The workbench: its state, its panels, and the logic between them.
+//
+// Immediate mode, as Dear ImGui wants it: WorkbenchState holds everything
+// the panels show and edit; each panel is a drawing function over it
+// (DrawXxxPanel into the current window, ShowXxxWindow(state, p_open) as a
+// window of its own). Panels never call the loop: buttons append UiActions
+// to state.actions, which Workbench::Tick applies on the next frame, as
+// MuJoCo's simulate applies pending GUI actions before it updates the scene.
+// Panels need no GL: textures are ids the app fills in (0 draws a
+// placeholder), so tests draw every panel in a headless ImGui frame.
+//
+// Frame order (GUI thread): Workbench::Tick (new events and files, job
+// results, actions), ShowWorkbench(state), render. Nothing here blocks: the
+// loop, the reward check and the video export run in jobs.
+#ifndef ARO_UI_WORKBENCH_H_
+#define ARO_UI_WORKBENCH_H_
+
+#include <imgui.h>
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/llm/settings.h"
+#include "core/loop/loop.h"
+#include "core/sim/episode.h"
+#include "core/video/image.h"
+#include "ui/jobs.h"
+#include "ui/loop_controller.h"
+#include "ui/run_model.h"
+#include "ui/text_diff.h"
+
+namespace aro {
+
+//-----------------------------------------------------------------------------
+// state
+//-----------------------------------------------------------------------------
+
+enum class Panel { kNewRun, kPrompts, kCode, kTraining, kRollout, kVerdict, kLog, kCount };
+constexpr int kPanelCount = static_cast<int>(Panel::kCount);
+const char* PanelTitle(Panel panel);  // "New run"
+const char* PanelSlug(Panel panel);   // "new_run" (screenshot file names)
+
+enum class ActionType {
+  kStartRun,     // config, llm, path
+  kOpenRun,      // path
+  kContinueRun,  // path: resume a stopped run in this process
+  kPause,
+  kResume,
+  kCancel,
+  kStopAndQuit,      // RequestStop, leave resumable, then close the window
+  kCheckReward,      // text: the edited reward
+  kTrainReward,      // text: the edited reward, as the next candidate
+  kEditTask,         // text
+  kEditSuggestions,  // lines
+  kOverrideVerdict,  // flag: accept
+  kExportVideo,      // iteration, candidate, path
+};
+
+struct UiAction {
+  ActionType type = ActionType::kPause;
+  std::string text;
+  std::vector<std::string> lines;
+  bool flag = false;
+  int iteration = -1, candidate = -1;
+  std::string path;
+  RunConfig config;
+  LlmSettings llm;
+};
+
+struct TextureRef {
+  ImTextureID id = nullptr;  // null: nothing uploaded (headless)
+  int width = 0, height = 0;
+};
+
+struct NewRunForm {
+  std::vector<std::string> robots;  // RobotNames()
+  int robot_index = 0;
+  bool use_file = false;
+  std::string mjcf_path;
+  std::string task = "Hop forward as fast as possible without falling.";
+  LlmSettings llm;
+  int iterations = 3;
+  int steps = 30000;
+  int candidates = 2;
+  int jobs = 2;
+  int eval_episodes = 3;
+  std::string run_dir;   // where Start creates the run
+  std::string open_dir;  // Open / Continue
+};
+
+struct CodeEditorState {
+  int tab = 0;  // 0 reward, 1 evaluation, 2 environment description
+  bool show_diff = false;
+  bool editing = false;
+  std::string text;  // the edited reward
+  int origin_iteration = -1, origin_candidate = -1;
+  JobState check_state = JobState::kIdle;
+  std::string check_summary;
+  std::vector<CodeNote> check_notes;
+  std::string notice;  // e.g. "queued for the next training"
+  // diff cache: recomputed when the key changes
+  std::string diff_key;
+  std::vector<DiffLine> diff;
+  int diff_against_iteration = -1, diff_against_candidate = -1;
+};
+
+struct RolloutState {
+  int episode_index = 0;
+  std::string loaded_path;  // the episode in `episode`
+  RecordedEpisode episode;
+  bool loaded = false;
+  std::string error;
+  bool playing = true;
+  double cursor = 0;    // state index (fractional while playing)
+  int speed_index = 2;  // into kRolloutSpeeds
+  float azimuth = 90, elevation = -15, zoom = 1;
+  bool camera_changed = true;
+  int view_width = 640, view_height = 480;  // what the panel has room for
+  TextureRef frame;                         // the rendered state (app)
+  int frame_state = -1;                     // the state index shown in `frame`
+  std::string renderer_status;
+  std::string keyframes_path;  // loaded into keyframes_image
+  Image keyframes_image;
+  bool keyframes_dirty = false;  // the app uploads, then clears it
+  TextureRef keyframes;
+  std::string export_path;
+  JobState export_state = JobState::kIdle;
+  std::string export_message;
+};
+
+constexpr float kRolloutSpeeds[] = {0.25f, 0.5f, 1.0f, 2.0f, 4.0f};
+
+struct LogPanelState {
+  ImGuiTextFilter filter;
+  bool auto_scroll = true;
+  bool show_events = true;
+  struct Line {
+    int level;  // spdlog level; -1 for loop events
+    std::string text;
+  };
+  std::vector<Line> lines;
+  uint64_t log_cursor = 0;
+  size_t events_seen = 0;
+  uint64_t events_generation = 0;
+};
+
+struct VerdictEdits {
+  std::string task;
+  std::string suggestions;  // one per line
+  int loaded_for = -2;      // iteration the fields were filled from
+};
+
+struct WorkbenchState {
+  RunView run;
+  int sel_iteration = -1, sel_candidate = -1;
+  bool follow_latest = true;
+  int prompt_index = -1;  // selected transcript entry (-1: latest)
+  Panel tab = Panel::kNewRun;
+  Panel request_tab = Panel::kCount;  // select this tab next frame
+  bool pop_out[kPanelCount] = {};
+  bool show_help = false;
+  float left_width = 0;  // Iterations column (0: default), dragged by the splitter
+  NewRunForm new_run;
+  CodeEditorState code;
+  RolloutState rollout;
+  LogPanelState log;
+  VerdictEdits edits;
+  bool live = false;  // an in-process loop owns this run
+  bool loop_running = false;
+  bool pause_requested = false;
+  bool stopping = false;         // Stop and keep resumable: waiting for the loop
+  bool close_requested = false;  // the window asked to close while running
+  bool quit = false;             // the app should close now
+  std::string notice;            // last error or hint, shown in the status bar
+  std::vector<UiAction> actions;
+  ImFont* mono = nullptr;  // code font (null: ImGui's default)
+  double now = 0;
+
+  const IterationView* selected_iteration() const { return run.iteration(sel_iteration); }
+  const CandidateView* selected_candidate() const {
+    return run.candidate(sel_iteration, sel_candidate);
+  }
+  void Push(UiAction action) { actions.push_back(std::move(action)); }
+};
+
+//-----------------------------------------------------------------------------
+// panels (drawing functions over the state; GUI thread, inside a frame)
+//-----------------------------------------------------------------------------
+
+// the whole workbench in one window filling the display: menu, tool bar,
+// Iterations on the left, the other panels as tabs on the right
+void ShowWorkbench(WorkbenchState& state);
+
+void DrawToolbar(WorkbenchState& state);
+void DrawNewRunPanel(WorkbenchState& state);
+void DrawIterationsPanel(WorkbenchState& state);
+void DrawPromptsPanel(WorkbenchState& state);
+void DrawCodePanel(WorkbenchState& state);
+void DrawTrainingPanel(WorkbenchState& state);
+void DrawRolloutPanel(WorkbenchState& state);
+void DrawVerdictPanel(WorkbenchState& state);
+void DrawLogPanel(WorkbenchState& state);
+void DrawPanel(Panel panel, WorkbenchState& state);
+
+// each panel as a window of its own (View menu: pop out)
+void ShowIterationsWindow(WorkbenchState& state, bool* p_open);
+void ShowPanelWindow(Panel panel, WorkbenchState& state, bool* p_open);
+void ShowHelpWindow(WorkbenchState& state, bool* p_open);
+
+// line plot of curves over env steps, with hover values
+struct PlotLine {
+  const Series* series;
+  const char* label;
+  ImU32 color;
+};
+void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size);
+
+//-----------------------------------------------------------------------------
+// the logic between state, model, loop and jobs
+//-----------------------------------------------------------------------------
+
+struct WorkbenchOptions {
+  // program for smoke tests and video export (empty: this executable)
+  std::string aro_program;
+  // where the reward check writes its files (empty: $TMPDIR/aro-gui-<pid>)
+  std::string scratch_dir;
+  double poll_s = 0.5;
+};
+
+class Workbench {
+ public:
+  explicit Workbench(WorkbenchOptions options = {});
+  ~Workbench();
+
+  // Opens a run directory: read-only if finished, followed if a batch
+  // process is still writing it.
+  void Open(const std::string& run_dir);
+  // GUI thread, once per frame before drawing.
+  void Tick(double now_s);
+
+  WorkbenchState& state() { return state_; }
+  LoopController& controller() { return controller_; }
+
+ private:
+  void Apply(const UiAction& action);
+  void FollowSelection();
+  void UpdateLog();
+  void UpdateRollout();
+  void UpdateJobs();
+  std::string ScratchDir();
+
+  WorkbenchOptions options_;
+  WorkbenchState state_;
+  RunModel model_;
+  LoopController controller_;
+  BackgroundJob check_job_;
+  BackgroundJob export_job_;
+  bool attached_live_ = false;
+};
+
+}  // namespace aro
+
+#endif  // ARO_UI_WORKBENCH_H_
