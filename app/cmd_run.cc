@@ -7,6 +7,7 @@
 #include <cctype>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -23,6 +24,9 @@
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
 #include "core/loop/workers.h"
+#ifdef ARO_HAVE_GUI
+#include "ui/app.h"
+#endif
 
 namespace aro {
 namespace {
@@ -284,7 +288,7 @@ void SetUpRun(CLI::App& root, CommandContext& context) {
   cmd->add_option("--robot", o->config.robot, "Registered robot or MJCF file")->required();
   cmd->add_option("--task", o->config.task, "The task, in one sentence")->required();
   cmd->add_option("--out", o->out, "Run directory (default runs/<time>-<robot>-<task words>)");
-  cmd->add_flag("--no-gui", o->no_gui, "Batch mode: status lines on stderr, summary on stdout");
+  cmd->add_flag("--no-gui", o->no_gui, "Batch mode: status lines on stderr, summary on stdout (the default when there is no display)");
   cmd->add_flag("--quiet", o->quiet, "No status lines");
   cmd->add_flag("--no-render", o->no_render, "Skip videos and keyframes");
   AddBudgetOptions(cmd, &o->config);
@@ -308,6 +312,26 @@ void SetUpRun(CLI::App& root, CommandContext& context) {
       return;
     }
     std::fprintf(stderr, "run directory: %s\n", dir.c_str());
+#ifdef ARO_HAVE_GUI
+    // without --no-gui, and with a display, the workbench runs the loop live
+    const char* display = std::getenv("DISPLAY");
+    const char* wayland = std::getenv("WAYLAND_DISPLAY");
+    if (!o->no_gui && ((display && *display) || (wayland && *wayland))) {
+      loop->reset();  // the workbench continues the run from its directory
+      GuiOptions gui;
+      gui.run_dir = dir;
+      gui.run_loop = true;
+      int rc = RunGui(gui);
+      if (rc != 0) {
+        context.exit_code = rc;
+        return;
+      }
+      auto s = ReadRunSummary(dir);
+      if (s) PrintSummaryTable(*s, dir);
+      context.exit_code = s ? ExitCodeFor(*s) : 3;
+      return;
+    }
+#endif
     RunSummary s = RunLoopInBatch(**loop, o->quiet);
     PrintSummaryTable(s, dir);
     context.exit_code = ExitCodeFor(s);

@@ -280,7 +280,16 @@ int RunGui(const GuiOptions& options) {
     s.left_width = saved.value("left_width", 0.0f);
     int tab = saved.value("tab", 0);
     if (tab > 0 && tab < kPanelCount) s.request_tab = static_cast<Panel>(tab);
-    if (!options.run_dir.empty()) bench.Open(options.run_dir);
+    if (!options.run_dir.empty()) {
+      if (options.run_loop) {
+        UiAction go;
+        go.type = ActionType::kContinueRun;
+        go.path = options.run_dir;
+        s.Push(go);
+      } else {
+        bench.Open(options.run_dir);
+      }
+    }
     auto renderer = std::make_unique<RolloutRenderer>();
     RolloutAsked asked;
 

@@ -13,6 +13,7 @@ namespace aro {
 
 struct GuiOptions {
   std::string run_dir;  // open this run at start (may be empty)
+  bool run_loop = false;  // continue the run's loop in this window (aro run without --no-gui)
   // test mode: render `frames` frames, then one PNG per panel into this
   // folder (glReadPixels), then exit; the user's imgui.ini is not touched
   std::string screenshot_dir;
