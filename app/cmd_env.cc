@@ -63,7 +63,7 @@ void SetUpEnv(CLI::App& root, CommandContext& context) {
   auto* opt = new RolloutOptions();
   rollout->add_option("robot", opt->robot, "Registered robot name or MJCF file")->required();
   rollout->add_option("--policy", opt->policy, "random or zero")->check(CLI::IsMember({"random", "zero"}));
-  rollout->add_option("--episodes", opt->episodes, "Number of episodes")->check(CLI::PositiveNumber);
+  rollout->add_option("--episodes", opt->episodes, "Number of episodes")->check(CLI::Range(1, 1000000));
   rollout->add_option("--seed", opt->seed, "Seed for reset noise and random actions");
   rollout->callback([&context, opt] {
     auto env = Env::Create(opt->robot);
@@ -105,7 +105,7 @@ void SetUpBenchEnv(CLI::App& root, CommandContext& context) {
   auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
   auto* cmd = bench->add_subcommand("env", "Env steps per second against a raw mj_step loop, per robot");
   auto* steps = new int(20000);
-  cmd->add_option("--steps", *steps, "Env steps per measurement")->check(CLI::PositiveNumber);
+  cmd->add_option("--steps", *steps, "Env steps per measurement")->check(CLI::Range(100, 100000000));
   cmd->callback([&context, steps] {
     std::vector<std::string> lines;
     std::printf("%-13s %14s %14s %8s\n", "robot", "env steps/s", "raw steps/s", "env/raw");

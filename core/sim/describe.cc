@@ -2,7 +2,12 @@
 
 #include <cmath>
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
 #include <fmt/format.h>
+
+#include "core/sim/step_data_builder.h"
 
 namespace aro {
 namespace {
@@ -19,6 +24,44 @@ const char* JointType(int t) {
 std::string Name(const mjModel* m, int type, int id, const char* fallback) {
   const char* n = mj_id2name(m, type, id);
   return n ? n : fmt::format("{}{}", fallback, id);
+}
+
+// Whole-robot centre of mass and the world-aligned box around every non-floor
+// geom at the initial state (geom extents rotated by their orientation).
+struct InitialGeometry {
+  Eigen::Vector3d com = Eigen::Vector3d::Zero();
+  Eigen::Vector3d low = Eigen::Vector3d::Constant(1e30), high = Eigen::Vector3d::Constant(-1e30);
+};
+
+InitialGeometry MeasureInitialGeometry(const mjModel* m, const mjData* d, int floor_geom) {
+  InitialGeometry g;
+  double mass = 0;
+  for (int b = 1; b < m->nbody; ++b) {
+    g.com += m->body_mass[b] * Eigen::Map<const Eigen::Vector3d>(d->xipos + 3 * b);
+    mass += m->body_mass[b];
+  }
+  if (mass > 0) g.com /= mass;
+  for (int i = 0; i < m->ngeom; ++i) {
+    if (i == floor_geom || m->geom_bodyid[i] == 0) continue;
+    Eigen::Map<const Eigen::Vector3d> center(d->geom_xpos + 3 * i);
+    Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> rot(d->geom_xmat + 9 * i);
+    // half extents in the geom frame: capsules and cylinders along z,
+    // spheres round; the box of a rotated box is |R| * half-extents
+    const mjtNum* size = m->geom_size + 3 * i;
+    Eigen::Vector3d half;
+    switch (m->geom_type[i]) {
+      case mjGEOM_SPHERE: half = Eigen::Vector3d::Constant(size[0]); break;
+      case mjGEOM_CAPSULE: half = Eigen::Vector3d(size[0], size[0], size[1] + size[0]); break;
+      case mjGEOM_CYLINDER: half = Eigen::Vector3d(size[0], size[0], size[1]); break;
+      case mjGEOM_BOX:
+      case mjGEOM_ELLIPSOID: half = Eigen::Vector3d(size[0], size[1], size[2]); break;
+      default: half = Eigen::Vector3d::Constant(m->geom_rbound[i]); break;
+    }
+    Eigen::Vector3d world_half = rot.cwiseAbs() * half;
+    g.low = g.low.cwiseMin(center - world_half);
+    g.high = g.high.cwiseMax(center + world_half);
+  }
+  return g;
 }
 
 }  // namespace
@@ -44,6 +87,12 @@ std::string DescribeEnvironment(const RobotSpec& s, const mjModel* m) {
     add(fmt::format("- `{}` (parent `{}`), mass {:.4f}, pos ({:.3f}, {:.3f}, {:.3f})",
                     Name(m, mjOBJ_BODY, b, "body"), Name(m, mjOBJ_BODY, m->body_parentid[b], "body"),
                     m->body_mass[b], d->xpos[3 * b], d->xpos[3 * b + 1], d->xpos[3 * b + 2]));
+  InitialGeometry geo = MeasureInitialGeometry(m, d, FindFloorGeom(m));
+  add("");
+  add(fmt::format("Initial whole-body centre of mass: ({:.3f}, {:.3f}, {:.3f}); the robot spans "
+                  "x [{:.3f}, {:.3f}], y [{:.3f}, {:.3f}], z [{:.3f}, {:.3f}] (z up, x forward).",
+                  geo.com.x(), geo.com.y(), geo.com.z(), geo.low.x(), geo.high.x(), geo.low.y(),
+                  geo.high.y(), geo.low.z(), geo.high.z()));
   mj_deleteData(d);
   add("");
   add("## Joints (qpos/qvel address, type, axis, range)");

@@ -351,6 +351,9 @@ TEST(GenericRobotTest, ModelWrittenInTheTest) {
   EXPECT_GT(e.observation()[1], 0.0);  // pushed forward
   std::string md = DescribeEnvironment(e.spec(), e.model());
   EXPECT_NE(md.find("`slide`"), std::string::npos);
+  // the box of half-size 0.1 centred at z 0.1: extent and centre of mass
+  EXPECT_NE(md.find("z [0.000, 0.200]"), std::string::npos) << md;
+  EXPECT_NE(md.find("centre of mass: (0.000, 0.000, 0.100)"), std::string::npos) << md;
 }
 
 TEST(GenericRobotTest, DebianSampleHumanoid) {
