@@ -431,6 +431,7 @@ struct BenchOptions {
   int humanoid_iterations = 0;
   LlmOverrides llm;
   bool quiet = false;
+  bool report_only = false;  // read the runs that exist, start none
 };
 
 std::string Slug(const std::string& s) {
@@ -460,6 +461,16 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     auto existing = ReadRunSummary(dir);
     if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
       s = *existing;  // finished earlier: the table is resumable
+    } else if (o.report_only) {
+      nlohmann::json partial{{"robot", row.robot}, {"task", row.task}, {"run", dir},
+                             {"error", existing ? "unfinished (resumable)" : "not run"}};
+      if (existing) {
+        partial["iterations"] = existing->iterations.size();
+        partial["wall_s"] = existing->wall_s;
+        partial["final"] = {{"task_score", existing->best_score}};
+      }
+      results.push_back(partial);
+      continue;
     } else {
       auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
       if (!loop) {
@@ -494,7 +505,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
 }
 
 std::string Cell(const nlohmann::json& r, bool first) {
-  if (r.contains("error")) return "error";
+  if (r.contains("error")) return r["error"].get<std::string>();
   if (first) {
     const auto& f = r["first_iteration"];
     if (f.is_null()) return "-";
@@ -565,6 +576,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   tasks->add_option("table", o->table, "TSV file: robot<TAB>task[<TAB>...], optional header")->required();
   tasks->add_option("--out", o->out, "Folder for the runs and the report (finished runs are reused)");
   tasks->add_flag("--quiet", o->quiet, "No status lines");
+  tasks->add_flag("--report-only", o->report_only, "Report the runs in --out without starting any");
   AddBudgetOptions(tasks, &o->budget);
   AddLlmOptions(tasks, &o->llm);
   tasks->callback([&context, o] {
@@ -594,6 +606,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration");
   basic->add_option("--jobs", b->budget.jobs, "Training workers at once");
   basic->add_flag("--quiet", b->quiet, "No status lines");
+  basic->add_flag("--report-only", b->report_only, "Report the runs in --out without starting any");
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, humanoid_steps] {
     b->steps_per_robot = {{"hopper", b->budget.steps}, {"half_cheetah", b->budget.steps},
