@@ -349,8 +349,15 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
         double w = task.skill == Skill::kForward ? p.forward_weight : p.forward_weight;
         if (task.fast) w *= 1.5;
         std::string constant = task.skill == Skill::kForward ? "kForwardWeight" : "kBackwardWeight";
-        terms.push_back({constant, w, "per m/s of " + dir + " velocity", dir,
-                         "W * " + sign + "vx"});
+        // a robot that can fall gains nothing from sprinting past the task's
+        // need: the velocity term saturates at kSpeedCap (not for "as fast as
+        // possible", and not for robots that never terminate)
+        if (!task.fast && alive_bonus)
+          terms.push_back({constant, w, "per m/s of " + dir + " velocity, up to kSpeedCap", dir,
+                           "W * std::min(" + sign + "vx, kSpeedCap)"});
+        else
+          terms.push_back({constant, w, "per m/s of " + dir + " velocity", dir,
+                           "W * " + sign + "vx"});
       }
       if (alive_bonus)
         terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
@@ -409,6 +416,14 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
     out += fmt::format("constexpr double {} = {:g};  // {}\n", t.constant, t.weight, t.comment);
   }
   if (task.target_speed) out += fmt::format("constexpr double kTargetSpeed = {:g};  // m/s\n", *task.target_speed);
+  for (const Term& t : terms)
+    if (t.expr.find("kSpeedCap") != std::string::npos) {
+      double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
+      auto cap = overrides.find("kSpeedCap");
+      out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
+                         cap != overrides.end() ? cap->second : 3.0 * target);
+      break;
+    }
   if (task.skill == Skill::kJump && p.stand_height > 0)
     out += fmt::format("constexpr double kStandHeight = {:g};  // m, root com when standing\n",
                        p.stand_height);
@@ -609,6 +624,10 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
     else if (weights.count("kUprightWeight"))
       suggestions.push_back(Change(weights, "kUprightWeight", 0.5, 1.5,
                                    "staying upright must pay more"));
+    // fast enough but falling: lower the speed at which the reward saturates
+    if (weights.count("kSpeedCap"))
+      suggestions.push_back(Change(weights, "kSpeedCap", weights.at("kSpeedCap"), 0.7,
+                                   "a steadier gait at a lower speed still meets the task"));
   }
   bool checked = false;
   std::string primary = PrimaryConstant(task);
