@@ -13,6 +13,7 @@
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/common/text.h"
 
 namespace aro {
 namespace {
@@ -104,17 +105,6 @@ std::string CompilerVersion(const std::string& cxx) {
   return v;
 }
 
-std::vector<std::string> SplitLines(const std::string& text) {
-  std::vector<std::string> lines;
-  size_t start = 0;
-  for (;;) {
-    size_t end = text.find('\n', start);
-    lines.push_back(text.substr(start, end == std::string::npos ? std::string::npos : end - start));
-    if (end == std::string::npos) break;
-    start = end + 1;
-  }
-  return lines;
-}
 
 }  // namespace
 

@@ -1,5 +1,7 @@
 #include "core/codegen/screen.h"
 
+#include "core/common/text.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cstring>
@@ -154,17 +156,6 @@ std::string StripComments(const std::string& src, bool blank_strings) {
   return out;
 }
 
-std::vector<std::string> SplitLines(const std::string& text) {
-  std::vector<std::string> lines;
-  size_t start = 0;
-  for (;;) {
-    size_t end = text.find('\n', start);
-    lines.push_back(text.substr(start, end == std::string::npos ? std::string::npos : end - start));
-    if (end == std::string::npos) break;
-    start = end + 1;
-  }
-  return lines;
-}
 
 std::string Trim(const std::string& s) {
   size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");

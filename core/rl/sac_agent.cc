@@ -18,6 +18,7 @@
 #include <c10/core/InferenceMode.h>
 
 #include <dlfcn.h>
+#include <immintrin.h>
 
 #include <algorithm>
 #include <chrono>
@@ -52,35 +53,106 @@ struct AdamState {
 };
 
 // torch.optim.Adam (amsgrad off, no weight decay), single-tensor variant,
-// fused into one pass; the avx2 clone is picked at load time where available
-__attribute__((target_clones("avx2", "default"))) void AdamKernel(
-    float* __restrict p, const float* __restrict g, float* __restrict m, float* __restrict v,
-    size_t n, float b1, float b2, float neg_step_size, float bc2_sqrt, float eps) {
-  const float c1 = 1.0f - b1, c2 = 1.0f - b2;
-  for (size_t i = 0; i < n; ++i) {
-    float mi = m[i] * b1 + g[i] * c1;
-    float vi = v[i] * b2 + c2 * (g[i] * g[i]);
+// fused into one pass. With `target` set, SB3's polyak_update (target =
+// target * (1 - tau) + tau * p) follows in the same pass on the freshly
+// updated p, which is what a Polyak step after the actor step would see (the
+// actor step leaves the critics alone). The AVX2 body is written with
+// intrinsics because sqrt does not auto-vectorize under -fmath-errno; it does
+// the same IEEE operations in the same order as the scalar one (no FMA), so
+// both give the same bits.
+struct AdamArgs {
+  float b1, b2, c1, c2, neg_step_size, bc2_sqrt, eps, keep, tau;
+};
+
+inline void AdamScalar(float* __restrict p, const float* __restrict g, float* __restrict m,
+                       float* __restrict v, size_t i, size_t n, const AdamArgs& a,
+                       float* __restrict target) {
+  for (; i < n; ++i) {
+    float mi = m[i] * a.b1 + g[i] * a.c1;
+    float vi = v[i] * a.b2 + a.c2 * (g[i] * g[i]);
     m[i] = mi;
     v[i] = vi;
-    float denom = std::sqrt(vi) / bc2_sqrt + eps;
-    p[i] = p[i] + neg_step_size * (mi / denom);
+    float denom = std::sqrt(vi) / a.bc2_sqrt + a.eps;
+    float pi = p[i] + a.neg_step_size * (mi / denom);
+    p[i] = pi;
+    if (target != nullptr) target[i] = target[i] * a.keep + pi * a.tau;
   }
 }
 
-void AdamStep(AdamState& s, float* p, const float* g, size_t n, const SacConfig& c) {
+__attribute__((target("avx2"))) void AdamAvx2(float* __restrict p, const float* __restrict g,
+                                              float* __restrict m, float* __restrict v,
+                                              size_t n, const AdamArgs& a,
+                                              float* __restrict target) {
+  const __m256 b1 = _mm256_set1_ps(a.b1), b2 = _mm256_set1_ps(a.b2);
+  const __m256 c1 = _mm256_set1_ps(a.c1), c2 = _mm256_set1_ps(a.c2);
+  const __m256 nss = _mm256_set1_ps(a.neg_step_size), bc2s = _mm256_set1_ps(a.bc2_sqrt);
+  const __m256 eps = _mm256_set1_ps(a.eps);
+  const __m256 keep = _mm256_set1_ps(a.keep), tau = _mm256_set1_ps(a.tau);
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    __m256 gi = _mm256_loadu_ps(g + i);
+    __m256 mi = _mm256_add_ps(_mm256_mul_ps(_mm256_loadu_ps(m + i), b1), _mm256_mul_ps(gi, c1));
+    __m256 vi = _mm256_add_ps(_mm256_mul_ps(_mm256_loadu_ps(v + i), b2),
+                              _mm256_mul_ps(c2, _mm256_mul_ps(gi, gi)));
+    _mm256_storeu_ps(m + i, mi);
+    _mm256_storeu_ps(v + i, vi);
+    __m256 denom = _mm256_add_ps(_mm256_div_ps(_mm256_sqrt_ps(vi), bc2s), eps);
+    __m256 pi = _mm256_add_ps(_mm256_loadu_ps(p + i), _mm256_mul_ps(nss, _mm256_div_ps(mi, denom)));
+    _mm256_storeu_ps(p + i, pi);
+    if (target != nullptr)
+      _mm256_storeu_ps(target + i, _mm256_add_ps(_mm256_mul_ps(_mm256_loadu_ps(target + i), keep),
+                                                 _mm256_mul_ps(pi, tau)));
+  }
+  AdamScalar(p, g, m, v, i, n, a, target);
+}
+
+void AdamKernel(float* p, const float* g, float* m, float* v, size_t n, const AdamArgs& a,
+                float* target) {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2)
+    AdamAvx2(p, g, m, v, n, a, target);
+  else
+    AdamScalar(p, g, m, v, 0, n, a, target);
+}
+
+// bias corrections are computed once per step, in double as torch does
+void AdamStep(AdamState& s, float* p, const float* g, size_t n, const SacConfig& c,
+              float* target = nullptr, float tau = 0) {
   ++s.step;
   double bc1 = 1.0 - std::pow(c.adam_beta1, static_cast<double>(s.step));
   double bc2 = 1.0 - std::pow(c.adam_beta2, static_cast<double>(s.step));
-  AdamKernel(p, g, s.m.data(), s.v.data(), n, static_cast<float>(c.adam_beta1),
-             static_cast<float>(c.adam_beta2), static_cast<float>(-c.learning_rate / bc1),
-             static_cast<float>(std::sqrt(bc2)), static_cast<float>(c.adam_eps));
+  AdamArgs a;
+  a.b1 = static_cast<float>(c.adam_beta1);
+  a.b2 = static_cast<float>(c.adam_beta2);
+  a.c1 = 1.0f - a.b1;
+  a.c2 = 1.0f - a.b2;
+  a.neg_step_size = static_cast<float>(-c.learning_rate / bc1);
+  a.bc2_sqrt = static_cast<float>(std::sqrt(bc2));
+  a.eps = static_cast<float>(c.adam_eps);
+  a.keep = 1.0f - tau;
+  a.tau = tau;
+  AdamKernel(p, g, s.m.data(), s.v.data(), n, a, target);
 }
 
-// SB3's polyak_update: target = target * (1 - tau) + tau * online
-__attribute__((target_clones("avx2", "default"))) void PolyakKernel(
-    float* __restrict t, const float* __restrict p, size_t n, float tau) {
-  const float keep = 1.0f - tau;
-  for (size_t i = 0; i < n; ++i) t[i] = t[i] * keep + p[i] * tau;
+// ReLU backward and the bias gradient in one pass over a [rows, cols] block:
+// d <- d where h > 0 else 0 (threshold_backward), bias_g[c] = sum_r d[r, c]
+// (skipped when bias_g is null)
+void ReluBackward(float* __restrict d, const float* __restrict h, int64_t rows, int64_t cols,
+                  float* __restrict bias_g) {
+  if (bias_g != nullptr) std::fill(bias_g, bias_g + cols, 0.f);
+  for (int64_t r = 0; r < rows; ++r) {
+    float* dr = d + r * cols;
+    const float* hr = h + r * cols;
+    if (bias_g != nullptr) {
+      for (int64_t c = 0; c < cols; ++c) {
+        float x = hr[c] > 0.f ? dr[c] : 0.f;
+        dr[c] = x;
+        bias_g[c] += x;
+      }
+    } else {
+      for (int64_t c = 0; c < cols; ++c) dr[c] = hr[c] > 0.f ? dr[c] : 0.f;
+    }
+  }
 }
 
 void InitUniform(std::mt19937_64& rng, float* p, size_t n, int fan_in) {
@@ -275,6 +347,8 @@ struct SacAgent::Impl {
   std::vector<float> api, logp, stdv;
   // critic passes (shared by the target, online and actor-step passes)
   Tensor x, h1, h2, q, tq, dq, dh2, dh1, dxa;
+  std::vector<float> dx_sel;
+  std::vector<int> sel_rows;
   std::vector<float> y;
   // actor backward
   Tensor dhead, dah2, dah1;
@@ -319,6 +393,8 @@ struct SacAgent::Impl {
     dh2 = Empty({2, B, H});
     dh1 = Empty({2, B, H});
     dxa = Empty({2, B, A});
+    dx_sel.assign(static_cast<size_t>(B) * A, 0.f);
+    sel_rows.assign(B, 0);
     y.assign(B, 0.f);
     dhead = Empty({B, 2 * A});
     dah2 = Empty({B, H});
@@ -359,27 +435,69 @@ struct SacAgent::Impl {
     }
   }
 
+  // per critic: d [2, B, H] against h, bias gradient into bias_g [2, H]
+  void ReluBackwardBoth(Tensor& d, const Tensor& h, Tensor& bias_g) {
+    const int64_t n = static_cast<int64_t>(B) * H;
+    for (int i = 0; i < 2; ++i)
+      ReluBackward(d.data_ptr<float>() + i * n, h.data_ptr<float>() + i * n, B, H,
+                   bias_g.data_ptr<float>() + i * H);
+  }
+
   void CriticBackwardFull() {
     Tensor x2 = x.unsqueeze(0).expand({2, B, In});
     at::bmm_out(cg.w3, dq.transpose(1, 2), h2);
     at::sum_out(cg.b3, dq, kDim1);
     at::bmm_out(dh2, dq, cp.w3);
-    at::threshold_backward_out(dh2, dh2, h2, 0);
+    ReluBackwardBoth(dh2, h2, cg.b2);
     at::bmm_out(cg.w2, dh2.transpose(1, 2), h1);
-    at::sum_out(cg.b2, dh2, kDim1);
     at::bmm_out(dh1, dh2, cp.w2);
-    at::threshold_backward_out(dh1, dh1, h1, 0);
+    ReluBackwardBoth(dh1, h1, cg.b1);
     at::bmm_out(cg.w1, dh1.transpose(1, 2), x2);
-    at::sum_out(cg.b1, dh1, kDim1);
   }
 
-  // d(sum_b dq_b * Q)/d(action) only: no weight gradients
-  void CriticBackwardToAction() {
-    at::bmm_out(dh2, dq, cp.w3);
-    at::threshold_backward_out(dh2, dh2, h2, 0);
-    at::bmm_out(dh1, dh2, cp.w2);
-    at::threshold_backward_out(dh1, dh1, h1, 0);
-    at::bmm_out(dxa, dh1, cp.w1.narrow(2, O, A));
+  // d(-mean_b min_i Q_i(s_b, a_b))/d(action) only, no weight gradients. The
+  // min passes the gradient to one critic per row (the first on ties, as
+  // torch.min's index does), so the other critic's rows are exactly zero:
+  // only the selected rows go through each critic (sel_rows: critic 0's
+  // rows, then critic 1's from n0 on), half the products of a dense pass.
+  // Writes d/da into dx_sel [B, A].
+  void CriticBackwardToAction(int n0, float scale) {
+    const float* h2p = h2.data_ptr<float>();
+    const float* h1p = h1.data_ptr<float>();
+    const float* w3 = critic.data() + cl.w3;
+    float* d2 = dh2.data_ptr<float>();
+    float* d1 = dh1.data_ptr<float>();
+    const int64_t Hs = H;
+    for (int r = 0; r < B; ++r) {
+      const int i = r < n0 ? 0 : 1;
+      const float* hr = h2p + (static_cast<int64_t>(i) * B + sel_rows[r]) * Hs;
+      const float* w = w3 + i * Hs;
+      float* dr = d2 + r * Hs;
+      for (int64_t k = 0; k < Hs; ++k) dr[k] = hr[k] > 0.f ? scale * w[k] : 0.f;
+    }
+    Tensor cd2 = dh2.view({2 * B, H}), cd1 = dh1.view({2 * B, H});
+    Tensor cdx = dxa.view({2 * B, A});
+    for (int i = 0; i < 2; ++i) {
+      const int off = i == 0 ? 0 : n0, n = i == 0 ? n0 : B - n0;
+      if (n == 0) continue;
+      Tensor out = cd1.narrow(0, off, n);
+      at::mm_out(out, cd2.narrow(0, off, n), cp.w2.select(0, i));
+    }
+    for (int r = 0; r < B; ++r) {
+      const int i = r < n0 ? 0 : 1;
+      const float* hr = h1p + (static_cast<int64_t>(i) * B + sel_rows[r]) * Hs;
+      float* dr = d1 + r * Hs;
+      for (int64_t k = 0; k < Hs; ++k) dr[k] = hr[k] > 0.f ? dr[k] : 0.f;
+    }
+    for (int i = 0; i < 2; ++i) {
+      const int off = i == 0 ? 0 : n0, n = i == 0 ? n0 : B - n0;
+      if (n == 0) continue;
+      Tensor out = cdx.narrow(0, off, n);
+      at::mm_out(out, cd1.narrow(0, off, n), cp.w1.select(0, i).narrow(1, O, A));
+    }
+    const float* dxp = dxa.data_ptr<float>();
+    for (int r = 0; r < B; ++r)
+      std::memcpy(&dx_sel[static_cast<size_t>(sel_rows[r]) * A], dxp + r * A, sizeof(float) * A);
   }
 
   void ActorBackward() {
@@ -387,13 +505,11 @@ struct SacAgent::Impl {
     at::mm_out(ag.wh, dhead.t(), h2s);
     at::sum_out(ag.bh, dhead, kDim0);
     at::mm_out(dah2, dhead, ap.wh);
-    at::threshold_backward_out(dah2, dah2, h2s, 0);
+    ReluBackward(dah2.data_ptr<float>(), h2s.data_ptr<float>(), B, H, ag.b2.data_ptr<float>());
     at::mm_out(ag.w2, dah2.t(), h1s);
-    at::sum_out(ag.b2, dah2, kDim0);
     at::mm_out(dah1, dah2, ap.w2);
-    at::threshold_backward_out(dah1, dah1, h1s, 0);
+    ReluBackward(dah1.data_ptr<float>(), h1s.data_ptr<float>(), B, H, ag.b1.data_ptr<float>());
     at::mm_out(ag.w1, dah1.t(), ss);
-    at::sum_out(ag.b1, dah1, kDim0);
   }
 
   SacUpdateStats Update() {
@@ -462,7 +578,10 @@ struct SacAgent::Impl {
       }
     st.critic_loss = 0.5 * closs / B;
     CriticBackwardFull();
-    AdamStep(critic_opt, critic.data(), critic_g.data(), critic.size(), cfg);
+    // 6. (fused) Polyak update of the targets from the just-updated critics
+    const bool polyak = updates % cfg.target_update_interval == 0;
+    AdamStep(critic_opt, critic.data(), critic_g.data(), critic.size(), cfg,
+             polyak ? target.data() : nullptr, static_cast<float>(cfg.tau));
 
     // 5. actor: mean(alpha * log pi - min_i Q_i(s, a_pi)) with the new critics
     {
@@ -472,16 +591,19 @@ struct SacAgent::Impl {
     }
     CriticForward(cp, x, h1, h2, q);
     double aloss = 0;
+    int n0 = 0, n1 = 0;
     for (int b = 0; b < B; ++b) {
       float q0 = qp[b], q1 = qp[B + b];
       bool second = q1 < q0;
       aloss += alpha * logp[b] - (second ? q1 : q0);
-      dqp[b] = second ? 0.f : -inv_b;
-      dqp[B + b] = second ? -inv_b : 0.f;
+      if (second)
+        sel_rows[B - 1 - n1++] = b;
+      else
+        sel_rows[n0++] = b;
     }
     st.actor_loss = aloss / B;
-    CriticBackwardToAction();
-    const float* dxp = dxa.data_ptr<float>();
+    CriticBackwardToAction(n0, -inv_b);
+    const float* dxp = dx_sel.data();
     const float* raw = ahead.data_ptr<float>();
     float* dh = dhead.data_ptr<float>();
     const float alpha_b = alpha * inv_b;
@@ -489,8 +611,7 @@ struct SacAgent::Impl {
       for (int j = 0; j < A; ++j) {
         float a = api[b * A + j];
         float one_m_a2 = 1.0f - a * a;
-        float da = alpha_b * 2.0f * a / (one_m_a2 + kSquashEps) + dxp[b * A + j] +
-                   dxp[B * A + b * A + j];
+        float da = alpha_b * 2.0f * a / (one_m_a2 + kSquashEps) + dxp[b * A + j];
         float du = da * one_m_a2;
         // the Gaussian term's gradient is -1 per log std (the (u - mu)^2 part
         // cancels under the reparameterization)
@@ -502,9 +623,6 @@ struct SacAgent::Impl {
     ActorBackward();
     AdamStep(actor_opt, actor.data(), actor_g.data(), actor.size(), cfg);
 
-    // 6. targets
-    if (updates % cfg.target_update_interval == 0)
-      PolyakKernel(target.data(), critic.data(), target.size(), static_cast<float>(cfg.tau));
     ++updates;
     return st;
   }
