@@ -69,7 +69,10 @@ TEST_P(DimensionsTest, ObservationActionAndTiming) {
 INSTANTIATE_TEST_SUITE_P(Robots, DimensionsTest,
                          ::testing::Values(DimCase{"hopper", 11, 3, 0.008, -1, 1},
                                            DimCase{"half_cheetah", 17, 6, 0.05, -1, 1},
-                                           DimCase{"humanoid", 376, 17, 0.015, -0.4, 0.4}));
+                                           DimCase{"humanoid", 376, 17, 0.015, -0.4, 0.4}),
+                         [](const ::testing::TestParamInfo<DimCase>& info) {
+                           return std::string(info.param.robot);
+                         });
 
 TEST(ObservationTest, HopperIndicesMeanWhatGymnasiumSays) {
   auto env = MakeEnv("hopper");
