@@ -138,6 +138,31 @@ TEST(LoopTest, RulesProviderEndToEnd) {
   EXPECT_EQ(back->status, s.status);
 }
 
+// the workbench's "train as next candidate": a person's reward replaces the
+// next RFG reply, checked like any other, and trains as candidate 0
+TEST(LoopTest, UserEditedRewardTrainsAsTheNextCandidate) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  const std::string edited =
+      "#include \"aro_api.h\"\n"
+      "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n"
+      "  r.add(\"edited_by_hand\", 1.0 - 0.01 * s.action_squared_norm());\n"
+      "}\n";
+  (*loop)->commands().Push(Command{CommandType::kReplaceReward, edited, {}, false});
+  (*loop)->commands().Push(Command{CommandType::kEditTask, "Stand still and keep balance", {}, false});
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  RunPaths p(dir);
+  EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), edited);
+  auto train = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
+  ASSERT_TRUE(train.ok());
+  EXPECT_NE(train->find("edited_by_hand"), std::string::npos);  // its term was recorded in training
+  auto run = ReadJson(p.run_json());
+  ASSERT_TRUE(run.ok());
+  EXPECT_EQ((*run)["task"], "Stand still and keep balance");
+}
+
 // An OpenAI-compatible server on loopback: the first reward does not
 // compile, the repair does; a second candidate's reward crashes in training.
 class ScriptedLlm {
