@@ -729,7 +729,7 @@ struct AroLoop::Impl {
         cands.push_back(c);
         continue;
       }
-      if (!StatusOf(it, c).empty() && StatusOf(it, c) == "failed") continue;
+      if (StatusOf(it, c) == "failed") continue;  // RFG gave up on it earlier
       Result<Generated> gen = MakeError("");
       if (c == 0 && !user_reward.empty()) {
         // the person's edited reward trains as candidate 0, checked like any other
