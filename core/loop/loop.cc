@@ -833,7 +833,8 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   loop->run_dir_ = run_dir;
   loop->config_ = RunConfig::FromJson((*run)["config"]);
   loop->llm_ = llm_override ? *llm_override : LlmFromJson(run->value("llm", nlohmann::json::object()));
-  auto impl = std::make_unique<Impl>(loop.get(), run_dir);
+  // absolute: workers run with the candidate folder as their working directory
+  auto impl = std::make_unique<Impl>(loop.get(), fs::absolute(run_dir).lexically_normal().string());
   auto robot = FindRobot(loop->config_.robot);
   if (!robot) return MakeError(robot.error());
   impl->robot = *robot;

@@ -100,7 +100,16 @@ TEST(LoopTest, BadInputGivesClearErrors) {
 
 // the whole loop on a tiny budget with the rules provider
 TEST(LoopTest, RulesProviderEndToEnd) {
-  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  // a relative run directory, as `aro run --out runs/x` gives: workers run
+  // elsewhere, so every path they get must still resolve
+  std::string parent = testing::MakeTempDir("aro_run");
+  std::string cwd = fs::current_path().string();
+  fs::current_path(parent);
+  struct Back {
+    std::string to;
+    ~Back() { fs::current_path(to); }
+  } restore_cwd{cwd};
+  std::string dir = "runs/run";
   auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still and keep balance without falling"), Rules());
   ASSERT_TRUE(loop.ok()) << loop.error();
   int verdicts = 0, stages = 0;
