@@ -16,6 +16,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "core/codegen/signal_safe.h"
+
 namespace aro {
 namespace {
 
@@ -125,19 +127,9 @@ const Denied kDenied[] = {
 constexpr int kNumDenied = sizeof(kDenied) / sizeof(kDenied[0]);
 int g_denied_nr[kNumDenied];
 
-void WriteAll(int fd, const char* s, size_t n) {
-  while (n > 0) {
-    ssize_t w = write(fd, s, n);
-    if (w <= 0) return;
-    s += w;
-    n -= static_cast<size_t>(w);
-  }
-}
-
-void Append(char* buf, size_t* len, size_t cap, const char* s) {
-  while (*s && *len + 1 < cap) buf[(*len)++] = *s++;
-  buf[*len] = 0;
-}
+using signal_safe::Append;
+using signal_safe::AppendInt;
+using signal_safe::WriteAll;
 
 // async-signal-safe: only write(2) and a static table
 void OnSigsys(int, siginfo_t* info, void*) {
@@ -150,14 +142,6 @@ void OnSigsys(int, siginfo_t* info, void*) {
       what = kDenied[i].what;
       break;
     }
-  char num[16];
-  int k = 15;
-  num[k] = 0;
-  unsigned v = nr < 0 ? 0u : static_cast<unsigned>(nr);
-  do {
-    num[--k] = static_cast<char>('0' + v % 10);
-    v /= 10;
-  } while (v && k > 0);
   char text[256];
   size_t n = 0;
   text[0] = 0;
@@ -166,7 +150,7 @@ void OnSigsys(int, siginfo_t* info, void*) {
   Append(text, &n, sizeof(text), " (system call ");
   Append(text, &n, sizeof(text), name);
   Append(text, &n, sizeof(text), ", number ");
-  Append(text, &n, sizeof(text), num + k);
+  AppendInt(text, &n, sizeof(text), nr < 0 ? 0 : nr);
   Append(text, &n, sizeof(text), ") and was stopped by the sandbox");
   char line[400];
   size_t m = 0;

@@ -14,6 +14,7 @@
 
 #include "core/codegen/episode_view.h"
 #include "core/codegen/loader.h"
+#include "core/codegen/signal_safe.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/sim/env.h"
@@ -36,41 +37,26 @@ const char* g_call_what = "reward";
 double g_call_ms = 0;
 int g_msg_fd = -1;
 
-void Put(char* buf, size_t* n, size_t cap, const char* s) {
-  while (*s && *n + 1 < cap) buf[(*n)++] = *s++;
-  buf[*n] = 0;
-}
-void PutInt(char* buf, size_t* n, size_t cap, long v) {
-  char tmp[24];
-  int k = 23;
-  tmp[k] = 0;
-  bool neg = v < 0;
-  unsigned long u = neg ? static_cast<unsigned long>(-v) : static_cast<unsigned long>(v);
-  do {
-    tmp[--k] = static_cast<char>('0' + u % 10);
-    u /= 10;
-  } while (u && k > 1);
-  if (neg) tmp[--k] = '-';
-  Put(buf, n, cap, tmp + k);
-}
+using signal_safe::Append;
+using signal_safe::AppendInt;
 
 void OnCallTimeout(int) {
   char msg[300];
   size_t n = 0;
   msg[0] = 0;
-  Put(msg, &n, sizeof(msg), "the ");
-  Put(msg, &n, sizeof(msg), g_call_what);
-  Put(msg, &n, sizeof(msg), " function did not return within ");
-  PutInt(msg, &n, sizeof(msg), static_cast<long>(g_call_ms));
-  Put(msg, &n, sizeof(msg), " ms of CPU time (call at step ");
-  PutInt(msg, &n, sizeof(msg), g_call_step);
-  Put(msg, &n, sizeof(msg), "): an endless loop? Every loop must be bounded and cheap.");
+  Append(msg, &n, sizeof(msg), "the ");
+  Append(msg, &n, sizeof(msg), g_call_what);
+  Append(msg, &n, sizeof(msg), " function did not return within ");
+  AppendInt(msg, &n, sizeof(msg), static_cast<long>(g_call_ms));
+  Append(msg, &n, sizeof(msg), " ms of CPU time (call at step ");
+  AppendInt(msg, &n, sizeof(msg), g_call_step);
+  Append(msg, &n, sizeof(msg), "): an endless loop? Every loop must be bounded and cheap.");
   char line[500];
   size_t m = 0;
   line[0] = 0;
-  Put(line, &m, sizeof(line), "{\"type\":\"result\",\"ok\":false,\"stage\":\"run\",\"message\":\"");
-  Put(line, &m, sizeof(line), msg);
-  Put(line, &m, sizeof(line), "\"}\n");
+  Append(line, &m, sizeof(line), "{\"type\":\"result\",\"ok\":false,\"stage\":\"run\",\"message\":\"");
+  Append(line, &m, sizeof(line), msg);
+  Append(line, &m, sizeof(line), "\"}\n");
   if (g_msg_fd >= 0) (void)!write(g_msg_fd, line, m);
   (void)!write(2, "aro smoke: ", 11);
   (void)!write(2, msg, n);
