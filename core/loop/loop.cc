@@ -25,6 +25,7 @@
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/common/text.h"
 #include "core/llm/modules.h"
 #include "core/llm/prompts.h"
 #include "core/llm/reply_parser.h"
@@ -554,12 +555,8 @@ struct AroLoop::Impl {
     nlohmann::json steps = nlohmann::json::array();
     auto text = ReadFile(paths.train_dir(it, c) + "/train.jsonl");
     if (!text) return {{"checkpoints", steps}, {"terms", terms}};
-    size_t pos = 0;
-    while (pos < text->size()) {
-      size_t end = text->find('\n', pos);
-      if (end == std::string::npos) end = text->size();
-      auto j = nlohmann::json::parse(text->substr(pos, end - pos), nullptr, false);
-      pos = end + 1;
+    for (const std::string& line : SplitLines(*text)) {
+      auto j = nlohmann::json::parse(line, nullptr, false);
       if (!j.is_object() || j.value("type", "") != "eval") continue;
       steps.push_back(j.value("step", 0));
       if (j.contains("terms") && j["terms"].is_object())
