@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cctype>
 #include <chrono>
@@ -23,6 +24,7 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
+#include "core/loop/run_store.h"
 #include "core/loop/workers.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
@@ -428,6 +430,7 @@ struct BenchOptions {
   std::string out = "bench-results/tasks";
   RunConfig budget;
   std::map<std::string, long long> steps_per_robot;  // bench basic
+  std::vector<std::string> only_robots;  // run these rows; report the others as they are
   int humanoid_iterations = 0;
   LlmOverrides llm;
   bool quiet = false;
@@ -456,13 +459,26 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     config.task = row.task;
     if (auto it = o.steps_per_robot.find(row.robot); it != o.steps_per_robot.end()) config.steps = it->second;
     if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
-    std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(), row.task.c_str());
+    const bool selected = o.only_robots.empty() || std::find(o.only_robots.begin(), o.only_robots.end(),
+                                                             row.robot) != o.only_robots.end();
+    if (selected && !o.report_only)
+      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(), row.task.c_str());
     RunSummary s;
     auto existing = ReadRunSummary(dir);
+    // the budget a run was made with (its run.json), which is what the report
+    // shows: finished runs are reused whatever budget is asked for now
+    nlohmann::json budget{{"steps", config.steps}, {"candidates", config.candidates},
+                          {"iterations", config.iterations}};
+    if (existing) {
+      if (auto run_json = ReadJson(RunPaths(dir).run_json()); run_json && run_json->contains("config")) {
+        RunConfig made = RunConfig::FromJson((*run_json)["config"]);
+        budget = {{"steps", made.steps}, {"candidates", made.candidates}, {"iterations", made.iterations}};
+      }
+    }
     if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
       s = *existing;  // finished earlier: the table is resumable
-    } else if (o.report_only) {
-      nlohmann::json partial{{"robot", row.robot}, {"task", row.task}, {"run", dir},
+    } else if (o.report_only || !selected) {
+      nlohmann::json partial{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
                              {"error", existing ? "unfinished (resumable)" : "not run"}};
       if (existing) {
         partial["iterations"] = existing->iterations.size();
@@ -492,6 +508,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     results.push_back({{"robot", row.robot},
                        {"task", row.task},
                        {"run", dir},
+                       {"budget", budget},
                        {"status", RunStatusName(s.status)},
                        {"success", s.status == RunStatus::kSatisfied},
                        {"first_iteration", first},
@@ -517,19 +534,28 @@ std::string Cell(const nlohmann::json& r, bool first) {
 
 std::string TaskMarkdown(const nlohmann::json& results) {
   std::string md =
-      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | wall time | tokens |\n"
-      "|---|---|---|---|---|---|---|\n";
+      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | budget | wall time | "
+      "tokens |\n"
+      "|---|---|---|---|---|---|---|---|\n";
   double total = 0;
   int ok = 0;
   for (const auto& r : results) {
     total += r.value("wall_s", 0.0);
     ok += r.value("success", false) ? 1 : 0;
-    md += fmt::format("| {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""), r.value("task", ""),
-                      Cell(r, true), Cell(r, false), r.value("iterations", 0), r.value("wall_s", 0.0),
+    std::string budget = "-";
+    if (r.contains("budget") && r["budget"].is_object()) {
+      const auto& b = r["budget"];
+      budget = fmt::format("{} x {} x {}k", b.value("iterations", 0), b.value("candidates", 0),
+                           b.value("steps", 0LL) / 1000);
+    }
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""), r.value("task", ""),
+                      Cell(r, true), Cell(r, false), r.value("iterations", 0), budget, r.value("wall_s", 0.0),
                       r.value("tokens", 0));
   }
-  md += fmt::format("\n{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min).\n", ok, results.size(),
-                    total, total / 60);
+  md += fmt::format(
+      "\nBudget: most iterations x reward candidates per iteration x SAC env steps per candidate.\n"
+      "{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min).\n",
+      ok, results.size(), total, total / 60);
   return md;
 }
 
@@ -597,8 +623,10 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   b->budget.iterations = 3;
   b->budget.candidates = 2;
-  b->budget.steps = 20000;
-  auto* humanoid_steps = new long long(80000);
+  // documented in docs/benchmarks.md: hopper needs about 60k steps before a
+  // policy hops without falling in every evaluation episode; humanoid far more
+  b->budget.steps = 60000;
+  auto* humanoid_steps = new long long(300000);
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
   basic->add_option("--steps", b->budget.steps, "SAC steps per candidate for hopper and half_cheetah");
   basic->add_option("--humanoid-steps", *humanoid_steps, "SAC steps per candidate for humanoid");
@@ -607,6 +635,9 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic->add_option("--jobs", b->budget.jobs, "Training workers at once");
   basic->add_flag("--quiet", b->quiet, "No status lines");
   basic->add_flag("--report-only", b->report_only, "Report the runs in --out without starting any");
+  basic->add_option("--robot", b->only_robots,
+                    "Run only this robot's tasks (repeatable); the others are reported as they are")
+      ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, humanoid_steps] {
     b->steps_per_robot = {{"hopper", b->budget.steps}, {"half_cheetah", b->budget.steps},

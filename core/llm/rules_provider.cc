@@ -283,7 +283,7 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
 WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
   WeightMap changes;
   static const std::regex re(
-      "\\b(k[A-Z][A-Za-z0-9]*Weight)\\b[^\\n]*?\\bto\\s+(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
+      "\\b(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\b[^\\n]*?\\bto\\s+(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
   for (auto it = std::sregex_iterator(suggestions.begin(), suggestions.end(), re);
        it != std::sregex_iterator(); ++it)
     changes[(*it)[1]] = std::stod((*it)[2]);
@@ -293,7 +293,7 @@ WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
 WeightMap WeightsInCode(const std::string& code) {
   WeightMap weights;
   static const std::regex re(
-      "constexpr\\s+double\\s+(k[A-Z][A-Za-z0-9]*Weight)\\s*=\\s*(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
+      "constexpr\\s+double\\s+(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\s*=\\s*(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
   for (auto it = std::sregex_iterator(code.begin(), code.end(), re);
        it != std::sregex_iterator(); ++it)
     weights[(*it)[1]] = std::stod((*it)[2]);
@@ -625,7 +625,8 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
       suggestions.push_back(Change(weights, "kUprightWeight", 0.5, 1.5,
                                    "staying upright must pay more"));
     // fast enough but falling: lower the speed at which the reward saturates
-    if (weights.count("kSpeedCap"))
+    Metric v = Get(perf, task.skill == Skill::kBackward ? "backward_velocity" : "forward_velocity");
+    if (weights.count("kSpeedCap") && v.present && v.mean >= t.speed)
       suggestions.push_back(Change(weights, "kSpeedCap", weights.at("kSpeedCap"), 0.7,
                                    "a steadier gait at a lower speed still meets the task"));
   }

@@ -60,9 +60,10 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                             const WeightMap& overrides, int candidate);
 std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot);
 
-// "kForwardWeight ... to 1.5" lines in suggestion text
+// "kForwardWeight ... to 1.5" lines in suggestion text (the tunable constants:
+// k...Weight and k...Cap)
 WeightMap WeightChangesFromSuggestions(const std::string& suggestions);
-// constexpr double kXWeight = v; in code
+// constexpr double kXWeight = v; (or kXCap) in code
 WeightMap WeightsInCode(const std::string& code);
 
 class RulesProvider : public LlmProvider {

@@ -224,13 +224,49 @@ TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   EXPECT_FALSE(other->satisfied);
 }
 
+TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
+  RfgInputs rfg;
+  rfg.robot = "hopper";
+  rfg.task = "Move forward";
+  auto reward = RunRfg(call_, rfg);
+  ASSERT_TRUE(reward.ok()) << reward.error();
+  ASSERT_NE(reward->code.find("constexpr double kSpeedCap = 1.5;"), std::string::npos)
+      << reward->code;
+  PeInputs pe;
+  pe.robot = rfg.robot;
+  pe.task = rfg.task;
+  pe.reward_code = reward->code;
+  pe.performance = Perf({{"forward_velocity", 1.4}, {"fell", 1.0}, {"task_score", 0.1}});
+  auto verdict = RunPe(call_, pe);
+  ASSERT_TRUE(verdict.ok()) << verdict.error();
+  EXPECT_FALSE(verdict->satisfied);
+  std::string all;
+  for (const std::string& s : verdict->suggestions) all += s + "\n";
+  EXPECT_NE(all.find("decrease kSpeedCap from 1.5 to 1.05"), std::string::npos) << all;
+
+  rfg.suggestions = verdict->suggestions;
+  auto next = RunRfg(call_, rfg);
+  ASSERT_TRUE(next.ok()) << next.error();
+  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;"), std::string::npos) << next->code;
+
+  // too slow and falling: the cap stays, the speed weight rises
+  pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 1.0}, {"task_score", 0.1}});
+  auto slow = RunPe(call_, pe);
+  ASSERT_TRUE(slow.ok()) << slow.error();
+  all.clear();
+  for (const std::string& s : slow->suggestions) all += s + "\n";
+  EXPECT_EQ(all.find("kSpeedCap"), std::string::npos) << all;
+}
+
 TEST(WeightChanges, ParsesLlmStyleSuggestions) {
   WeightMap w = WeightChangesFromSuggestions(
       "- increase kForwardWeight from 1.0 to 2.5 because it is slow\n"
-      "- Set kCtrlWeight to 1e-4.\n- make the robot happier\n");
+      "- Set kCtrlWeight to 1e-4.\n- make the robot happier\n"
+      "- decrease kSpeedCap from 1.5 to 1.05 (steadier)\n- keep kTargetSpeed to 2\n");
   EXPECT_DOUBLE_EQ(w["kForwardWeight"], 2.5);
   EXPECT_DOUBLE_EQ(w["kCtrlWeight"], 1e-4);
-  EXPECT_EQ(w.size(), 2u);
+  EXPECT_DOUBLE_EQ(w["kSpeedCap"], 1.05);
+  EXPECT_EQ(w.size(), 3u);
 }
 
 }  // namespace
