@@ -435,6 +435,7 @@ struct BenchOptions {
   LlmOverrides llm;
   bool quiet = false;
   bool report_only = false;  // read the runs that exist, start none
+  bool no_render = false;
 };
 
 std::string Slug(const std::string& s) {
@@ -457,6 +458,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     RunConfig config = o.budget;
     config.robot = row.robot;
     config.task = row.task;
+    if (o.no_render) config.render = false;
     if (auto it = o.steps_per_robot.find(row.robot); it != o.steps_per_robot.end()) config.steps = it->second;
     if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
     const bool selected = o.only_robots.empty() || std::find(o.only_robots.begin(), o.only_robots.end(),
@@ -603,6 +605,9 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   tasks->add_option("--out", o->out, "Folder for the runs and the report (finished runs are reused)");
   tasks->add_flag("--quiet", o->quiet, "No status lines");
   tasks->add_flag("--report-only", o->report_only, "Report the runs in --out without starting any");
+  tasks->add_option("--robot", o->only_robots,
+                    "Run only this robot's rows (repeatable); the others are reported as they are");
+  tasks->add_flag("--no-render", o->no_render, "Skip videos and keyframes");
   AddBudgetOptions(tasks, &o->budget);
   AddLlmOptions(tasks, &o->llm);
   tasks->callback([&context, o] {
@@ -638,6 +643,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic->add_option("--robot", b->only_robots,
                     "Run only this robot's tasks (repeatable); the others are reported as they are")
       ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
+  basic->add_flag("--no-render", b->no_render, "Skip videos and keyframes");
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, humanoid_steps] {
     b->steps_per_robot = {{"hopper", b->budget.steps}, {"half_cheetah", b->budget.steps},

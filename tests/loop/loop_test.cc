@@ -318,5 +318,45 @@ TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " env rollout walker9 >/dev/null 2>&1"), 2);
 }
 
+TEST(CliTest, BenchTasksRunsReportsAndResumes) {
+  std::string dir = testing::MakeTempDir("aro_bench");
+  std::string table = dir + "/table.tsv";
+  ASSERT_TRUE(WriteFileAtomic(table,
+                              "robot\ttask\n"
+                              "hopper\tStand still and keep balance without falling\n"
+                              "half_cheetah\tMove forward\n")
+                  .ok());
+  std::string out = dir + "/out";
+  std::string budget =
+      " --iterations 1 --candidates 1 --jobs 1 --steps 1500 --eval-episodes 1 --no-render --quiet"
+      " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32";
+  // only the hopper row runs; exit 1 because the table is not all satisfied
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --robot hopper" + budget +
+                       " >" + dir + "/stdout.txt 2>" + dir + "/stderr.txt"),
+            1);
+  auto report = ReadJson(out + "/report.json");
+  ASSERT_TRUE(report.ok()) << report.error();
+  ASSERT_EQ(report->size(), 2u) << report->dump();
+  const auto& hopper = (*report)[0];
+  EXPECT_TRUE(hopper.contains("status")) << hopper.dump();
+  EXPECT_EQ(hopper["budget"]["steps"], 1500);
+  EXPECT_EQ(hopper["iterations"], 1);
+  EXPECT_TRUE(hopper["first_iteration"].is_object()) << hopper.dump();
+  EXPECT_EQ((*report)[1]["error"], "not run");
+  auto md = ReadFile(out + "/report.md");
+  ASSERT_TRUE(md.ok());
+  EXPECT_NE(md->find("| hopper | Stand still and keep balance without falling |"), std::string::npos) << *md;
+  EXPECT_NE(md->find("| 1 x 1 x 1k |"), std::string::npos) << *md;
+
+  // a second call reuses the finished run (same result, nothing retrained)
+  const std::string run = hopper["run"];
+  auto mtime = fs::last_write_time(run + "/run.json");
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --report-only >/dev/null 2>&1"), 1);
+  auto again = ReadJson(out + "/report.json");
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ((*again)[0]["final"], hopper["final"]);
+  EXPECT_EQ(fs::last_write_time(run + "/run.json"), mtime);
+}
+
 }  // namespace
 }  // namespace aro
