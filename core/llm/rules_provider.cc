@@ -420,8 +420,12 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
     if (t.expr.find("kSpeedCap") != std::string::npos) {
       double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       auto cap = overrides.find("kSpeedCap");
-      out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
-                         cap != overrides.end() ? cap->second : 3.0 * target);
+      if (cap != overrides.end())
+        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, set from the last verdict\n",
+                           cap->second);
+      else
+        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
+                           3.0 * target);
       break;
     }
   if (task.skill == Skill::kJump && p.stand_height > 0)

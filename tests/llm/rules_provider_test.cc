@@ -247,7 +247,9 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   rfg.suggestions = verdict->suggestions;
   auto next = RunRfg(call_, rfg);
   ASSERT_TRUE(next.ok()) << next.error();
-  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;"), std::string::npos) << next->code;
+  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;  // m/s, set from the last verdict"),
+            std::string::npos)
+      << next->code;
 
   // too slow and falling: the cap stays, the speed weight rises
   pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 1.0}, {"task_score", 0.1}});
