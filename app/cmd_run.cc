@@ -190,7 +190,10 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
   if (s.best_iteration >= 0) {
     std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
                 s.best_candidate, s.best_score);
-    std::printf("best policy: %s/train/policy.bin\n", s.best_dir.c_str());
+    std::string policy = "train/policy.bin";
+    if (auto used = ReadJson(s.best_dir + "/eval/policy.json"); used && used->contains("policy"))
+      policy = (*used)["policy"].get<std::string>();
+    std::printf("best policy: %s/%s\n", s.best_dir.c_str(), policy.c_str());
     if (FileExists(s.best_dir + "/video.mp4")) std::printf("best video:  %s/video.mp4\n", s.best_dir.c_str());
     auto metrics = ReadJson(s.best_dir + "/metrics.json");
     if (metrics && (*metrics)["metrics"].is_object()) {
@@ -281,6 +284,8 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
   cmd->add_option("--seed", c->seed, "Seed of training and evaluation");
   cmd->add_option("--sac", c->sac_overrides, "SAC setting key=value (repeatable), e.g. --sac learning_starts=5000");
   cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)");
+  cmd->add_flag("!--last-policy", c->best_checkpoint,
+                "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");
 }
 
 void SetUpRun(CLI::App& root, CommandContext& context) {
@@ -452,6 +457,7 @@ std::string Slug(const std::string& s) {
 nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions& o,
                             const LlmSettings& llm) {
   nlohmann::json results = nlohmann::json::array();
+  bool stopped = false;  // after Ctrl-C the remaining rows are only reported
   for (size_t i = 0; i < rows.size(); ++i) {
     const TaskRow& row = rows[i];
     std::string dir = fmt::format("{}/{:02d}-{}-{}", o.out, i, row.robot, Slug(row.task));
@@ -463,7 +469,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
     const bool selected = o.only_robots.empty() || std::find(o.only_robots.begin(), o.only_robots.end(),
                                                              row.robot) != o.only_robots.end();
-    if (selected && !o.report_only)
+    if (selected && !o.report_only && !stopped)
       std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(), row.task.c_str());
     RunSummary s;
     auto existing = ReadRunSummary(dir);
@@ -479,7 +485,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     }
     if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
       s = *existing;  // finished earlier: the table is resumable
-    } else if (o.report_only || !selected) {
+    } else if (o.report_only || !selected || stopped) {
       nlohmann::json partial{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
                              {"error", existing ? "unfinished (resumable)" : "not run"}};
       if (existing) {
@@ -497,8 +503,10 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       }
       s = RunLoopInBatch(**loop, o.quiet);
       if (s.status == RunStatus::kCancelled) {
-        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", "stopped"}});
-        break;
+        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
+                           {"error", "stopped (resumable)"}});
+        stopped = true;
+        continue;
       }
       s.wall_s = ReadRunSummary(dir) ? ReadRunSummary(dir)->wall_s : s.wall_s;
     }

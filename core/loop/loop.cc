@@ -57,7 +57,8 @@ nlohmann::json RunConfig::ToJson() const {
           {"train_timeout_s", train_timeout_s},
           {"render", render},
           {"render_quality", render_quality},
-          {"keyframes_to_pe", keyframes_to_pe}};
+          {"keyframes_to_pe", keyframes_to_pe},
+          {"best_checkpoint", best_checkpoint}};
 }
 
 RunConfig RunConfig::FromJson(const nlohmann::json& j) {
@@ -76,6 +77,8 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   c.render = j.value("render", true);
   c.render_quality = j.value("render_quality", std::string("fast"));
   c.keyframes_to_pe = j.value("keyframes_to_pe", true);
+  // runs made before the option existed evaluated the last policy
+  c.best_checkpoint = j.value("best_checkpoint", false);
   return c;
 }
 
@@ -144,6 +147,12 @@ std::string ReadOr(const std::string& path, const std::string& fallback = "") {
 nlohmann::json ReadJsonOr(const std::string& path) {
   auto r = ReadJson(path);
   return r ? *r : nlohmann::json();
+}
+
+// the policy file a candidate's evaluation episodes came from, relative to
+// the candidate folder (eval/policy.json; older runs: the last policy)
+std::string EvaluatedPolicy(const std::string& cand_dir) {
+  return ReadJsonOr(cand_dir + "/eval/policy.json").value("policy", std::string("train/policy.bin"));
 }
 
 // RunRfg/RunEfg say "the reply could not be used" when even the follow-up
@@ -470,6 +479,7 @@ struct AroLoop::Impl {
                            {"seed", config().seed + 1000ull * it + c},
                            {"sac_overrides", config().sac_overrides},
                            {"eval_episodes", config().eval_episodes},
+                           {"policy", config().best_checkpoint ? "best" : "last"},
                            {"threads", 1}};
         (void)WriteJsonAtomic(paths.job(it, c), job);
         WorkerSpec spec;
@@ -698,7 +708,7 @@ struct AroLoop::Impl {
                         {"task_score", it.best_score},
                         {"satisfied", it.satisfied},
                         {"dir", fs::relative(dir, paths.root()).string()},
-                        {"policy", fs::relative(dir + "/train/policy.bin", paths.root()).string()}};
+                        {"policy", fs::relative(dir + "/" + EvaluatedPolicy(dir), paths.root()).string()}};
     (void)WriteJsonAtomic(paths.best(), best);
   }
 

@@ -39,6 +39,9 @@ struct RunConfig {
   bool render = true;            // videos and keyframes per evaluated candidate
   std::string render_quality = "fast";
   bool keyframes_to_pe = true;   // send keyframes to providers that take images
+  // evaluate each candidate's best periodic-evaluation policy (policy_best.bin)
+  // rather than its last one
+  bool best_checkpoint = true;
   nlohmann::json ToJson() const;
   static RunConfig FromJson(const nlohmann::json& j);
 };

@@ -129,11 +129,23 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   auto trained = Train(config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
 
-  auto policy = Policy::Load(options.out_dir + "/" + kPolicyFile);
+  // the evaluated policy: the best periodic evaluation's (under this
+  // candidate's own reward) unless the job asks for the last one
+  std::string policy_file = kPolicyFile;
+  if (job->value("policy", std::string("best")) == "best" && FileExists(options.out_dir + "/" + kBestPolicyFile))
+    policy_file = kBestPolicyFile;
+  auto policy = Policy::Load(options.out_dir + "/" + policy_file);
   if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
   int episodes = job->value("eval_episodes", 3);
   if (Status s = RecordEpisodes(**env, *policy, episodes, config.seed + 100003, dir + "/eval"); !s)
     return Fail(channel, 3, "recording evaluation episodes: " + s.error());
+  (void)WriteJsonAtomic(dir + "/eval/policy.json",
+                        {{"policy", "train/" + policy_file},
+                         {"best_eval_step", trained->best_eval_step},
+                         {"best_eval_return", std::isfinite(trained->best_eval_return)
+                                                  ? nlohmann::json(trained->best_eval_return)
+                                                  : nlohmann::json(nullptr)},
+                         {"steps", trained->steps}});
   channel.Send({{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}});
   return 0;
 }

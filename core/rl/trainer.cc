@@ -298,6 +298,21 @@ Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions&
 
   TrainResult result;
   result.last_eval_return = std::nan("");
+  result.best_eval_return = std::nan("");
+  const std::string best_policy_path = opt.out_dir + "/" + kBestPolicyFile;
+  const std::string best_eval_path = opt.out_dir + "/" + kBestEvalFile;
+  if (files && opt.resume) {
+    // the best so far survives a resume (it may come from after the
+    // checkpoint's step: it is still a policy that was evaluated)
+    if (auto best = ReadJson(best_eval_path); best.ok() && FileExists(best_policy_path)) {
+      result.best_eval_return = best->value("mean_return", std::nan(""));
+      result.best_eval_step = best->value("step", int64_t{-1});
+    }
+  } else if (files) {
+    std::error_code ec;
+    std::filesystem::remove(best_policy_path, ec);
+    std::filesystem::remove(best_eval_path, ec);
+  }
   reset();
   double ep_return = 0;
   int ep_len = 0;
@@ -395,6 +410,17 @@ Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions&
       auto t0 = Clock::now();
       EvalRecord rec = evaluate();
       result.last_eval_return = rec.mean_return;
+      if (std::isfinite(rec.mean_return) &&
+          (!std::isfinite(result.best_eval_return) || rec.mean_return > result.best_eval_return)) {
+        result.best_eval_return = rec.mean_return;
+        result.best_eval_step = rec.step;
+        if (files) {
+          Status s = Policy::Save(best_policy_path, MakePolicyInfo(config, env, st.step), agent.actor_params());
+          if (s.ok())
+            s = WriteJsonAtomic(best_eval_path, {{"step", rec.step}, {"mean_return", rec.mean_return}});
+          if (!s.ok()) return Error{s.error()};
+        }
+      }
       emit(rec);
       log_eval_s += std::chrono::duration<double>(Clock::now() - t0).count();
     }

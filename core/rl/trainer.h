@@ -8,6 +8,11 @@
 //   config.json  the SacConfig plus robot, obs_dim, act_dim
 //   train.jsonl  records (core/rl/records.h), appended as they happen
 //   policy.bin   actor for rollouts (core/rl/policy.h), at checkpoints and end
+//   policy_best.bin, best_eval.json
+//                the actor at the periodic evaluation with the highest mean
+//                return so far (as SB3's EvalCallback keeps best_model), and
+//                that evaluation's step and return: SAC's curves are noisy, so
+//                the last policy is often not the best one it had
 //   agent.ckpt   everything needed to resume (networks, Adam, log alpha,
 //                replay buffer and position, generators, counters)
 //
@@ -57,6 +62,8 @@ struct TrainResult {
   bool cancelled = false;
   double wall_s = 0;
   double last_eval_return = 0;  // NaN when no evaluation ran
+  double best_eval_return = 0;  // NaN when no evaluation ran
+  int64_t best_eval_step = -1;  // -1 when no evaluation ran
 };
 
 Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& options);
@@ -71,6 +78,8 @@ inline constexpr char kConfigFile[] = "config.json";
 inline constexpr char kRecordsFile[] = "train.jsonl";
 inline constexpr char kPolicyFile[] = "policy.bin";
 inline constexpr char kAgentFile[] = "agent.ckpt";
+inline constexpr char kBestPolicyFile[] = "policy_best.bin";
+inline constexpr char kBestEvalFile[] = "best_eval.json";
 
 }  // namespace aro
 

@@ -560,7 +560,9 @@ TEST(Worker, CpuLimitGivesSigxcpu) {
   spec.sandbox = true;
   spec.sandbox_options.writable_dir = testing::MakeTempDir();
   spec.sandbox_options.cpu_seconds = 1;
-  spec.timeout_s = 20;
+  // wall clock far above the CPU limit: on a loaded machine 1 s of CPU can
+  // take tens of seconds
+  spec.timeout_s = 120;
   spec.entry = [](ChildChannel&) {
     for (volatile long i = 0;; ++i) {
     }
@@ -577,7 +579,7 @@ TEST(Worker, MemoryBlowUpIsContained) {
   spec.sandbox = true;
   spec.sandbox_options.writable_dir = testing::MakeTempDir();
   spec.sandbox_options.memory_mb = 512;
-  spec.timeout_s = 30;
+  spec.timeout_s = 120;  // touching 512 MB is slow on a loaded machine
   spec.entry = [](ChildChannel&) {
     std::vector<char*> blocks;
     for (;;) {

@@ -131,6 +131,14 @@ TEST(LoopTest, RulesProviderEndToEnd) {
   auto status = ReadJson(p.status(0, 0));
   ASSERT_TRUE(status.ok());
   EXPECT_EQ((*status)["status"], "evaluated") << status->dump();
+  // the evaluation used the candidate's best periodic-evaluation policy, and
+  // best.json points at the file that was evaluated
+  auto used = ReadJson(p.cand(0, 0) + "/eval/policy.json");
+  ASSERT_TRUE(used.ok()) << used.error();
+  EXPECT_EQ((*used)["policy"], "train/policy_best.bin") << used->dump();
+  auto best = ReadJson(p.best());
+  ASSERT_TRUE(best.ok());
+  EXPECT_EQ((*best)["policy"], "iter_00/cand_00/train/policy_best.bin") << best->dump();
   auto metrics = ReadJson(p.metrics(0, 0));
   ASSERT_TRUE(metrics.ok());
   double score = (*metrics)["metrics"]["task_score"]["mean"];

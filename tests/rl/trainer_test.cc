@@ -2,6 +2,7 @@
 // x = 0.5, determinism, and resuming from a checkpoint.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -204,6 +205,19 @@ TEST_F(PointMassTest, ResumeContinuesTheSameCurve) {
   auto returns = EvaluatePolicyFile(dir_ + "/full/policy.bin", *env, 2, 0);
   ASSERT_TRUE(returns.ok()) << returns.error();
   EXPECT_EQ(returns->size(), 2u);
+
+  // the best periodic evaluation's policy is kept, in both runs alike
+  std::vector<double> evals = EvalReturns(full);
+  ASSERT_FALSE(evals.empty());
+  const double best = *std::max_element(evals.begin(), evals.end());
+  for (const std::string run : {"/full", "/resumed"}) {
+    auto best_eval = ReadJson(dir_ + run + "/" + kBestEvalFile);
+    ASSERT_TRUE(best_eval.ok()) << best_eval.error();
+    EXPECT_DOUBLE_EQ((*best_eval)["mean_return"].get<double>(), best) << run;
+    EXPECT_TRUE(FileExists(dir_ + run + "/" + kBestPolicyFile)) << run;
+  }
+  auto best_returns = EvaluatePolicyFile(dir_ + "/full/" + kBestPolicyFile, *env, 2, 0);
+  ASSERT_TRUE(best_returns.ok()) << best_returns.error();
 }
 
 TEST_F(PointMassTest, CancelStopsBetweenSteps) {
