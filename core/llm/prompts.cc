@@ -141,6 +141,7 @@ Result<std::vector<ChatMessage>> BuildRfgMessages(const PromptLibrary& prompts,
                 {"example_code", OrNone(in.example_code)},
                 {"suggestions", FormatSuggestions(in.suggestions)},
                 {"reward_reflection", OrNone(in.reward_reflection)},
+                {"previous_code", OrNone(in.previous_code)},
                 {"last_code", in.last_code},
                 {"errors", OrNone(in.errors)}});
 }

@@ -61,6 +61,8 @@ struct RfgInputs {
   std::string example_code;
   std::vector<std::string> suggestions;
   std::string reward_reflection;  // per-term statistics of the last training
+  // the reward the last iteration's PE judged (its suggestions refer to it)
+  std::string previous_code;
   // repair (rfg_repair.md) when last_code is not empty
   std::string last_code, errors;
 };

@@ -764,7 +764,11 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
       if (!task.ok()) return MakeError(task.error());
       if (module == "rfg") {
         WeightMap changes = WeightChangesFromSuggestions(PromptSection(text, "SUGGESTIONS").value_or(""));
-        std::string code = RulesRewardCode(task.value(), *robot, changes, options.tag.candidate);
+        // start from the judged reward's constants, so tuning accumulates over
+        // iterations instead of falling back to the defaults
+        WeightMap weights = WeightsInCode(PromptSection(text, "PREVIOUS REWARD").value_or(""));
+        for (const auto& [k, v] : changes) weights[k] = v;
+        std::string code = RulesRewardCode(task.value(), *robot, weights, options.tag.candidate);
         std::string applied;
         for (const auto& [k, v] : changes) applied += fmt::format(" {}={:g}", k, v);
         reply = fmt::format("Reward for \"{}\" (understood: {}).{}\n\n```cpp\n{}```\n", *sentence,

@@ -210,6 +210,7 @@ struct AroLoop::Impl {
   std::string task;
   std::vector<std::string> suggestions;
   std::string reward_reflection;
+  std::string previous_reward;           // the reward the last PE judged
   std::string user_reward;               // replaces the next training's reward
   std::optional<bool> verdict_override;  // applies to the next verdict
   std::vector<IterationSummary> done;
@@ -373,6 +374,7 @@ struct AroLoop::Impl {
           in.example_code = example;
           in.suggestions = suggestions;
           in.reward_reflection = reward_reflection;
+          in.previous_code = previous_reward;
           in.last_code = last_code;
           in.errors = errors;
           extracted = Exchanged(RunRfg(Call(module, it, cand, a), in), module, it, cand, a);
@@ -683,6 +685,7 @@ struct AroLoop::Impl {
                  {"task_score", s.best_score}};
       reward_reflection = FormatReflection(metrics.value("reward_terms", nlohmann::json::object()),
                                            metrics.value("metrics", nlohmann::json::object()));
+      previous_reward = ReadOr(paths.reward(it, c));
     }
     SafePoint();
     if (verdict_override) {
@@ -909,6 +912,8 @@ RunSummary AroLoop::Run() {
       m.done.push_back(s);
       m.suggestions = s.suggestions;
       m.reward_reflection = ReadJsonOr(m.paths.verdict(it)).value("reward_reflection", "");
+      if (int c = ReadJsonOr(m.paths.verdict(it)).value("best_candidate", -1); c >= 0)
+        m.previous_reward = ReadOr(m.paths.reward(it, c));
       if (s.satisfied) return finish(RunStatus::kSatisfied);
       continue;
     }

@@ -155,6 +155,41 @@ TEST(LoopTest, RulesProviderEndToEnd) {
   EXPECT_EQ(back->status, s.status);
 }
 
+// The second iteration's RFG prompt carries the reward the first PE judged,
+// and the rules provider builds on its constants.
+TEST(LoopTest, NextIterationStartsFromTheJudgedReward) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig c = TinyConfig("hopper", "Move forward");  // not met after 1500 steps
+  c.iterations = 2;
+  auto loop = AroLoop::Create(dir, c, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s = (*loop)->Run();
+  ASSERT_EQ(s.status, RunStatus::kNotSatisfied) << s.message;
+  ASSERT_EQ(s.iterations.size(), 2u);
+  RunPaths p(dir);
+  auto first = ReadFile(p.reward(0, 0));
+  ASSERT_TRUE(first.ok());
+  auto transcript = ReadTranscript(p.transcript());
+  ASSERT_TRUE(transcript.ok());
+  int checked = 0;
+  for (const auto& e : *transcript) {
+    if (e.tag.module != "rfg") continue;
+    std::string prompt = e.messages.dump();
+    bool carries = prompt.find("kForwardWeight") != std::string::npos &&
+                   prompt.find("BEGIN PREVIOUS REWARD -----\\n(none)") == std::string::npos;
+    EXPECT_EQ(carries, e.tag.iteration == 1) << "iteration " << e.tag.iteration;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 2);
+  // the verdict's suggestions were applied on top of the first reward
+  auto verdict = ReadJson(p.verdict(0));
+  ASSERT_TRUE(verdict.ok());
+  ASSERT_FALSE((*verdict)["suggestions"].empty()) << verdict->dump();
+  auto second = ReadFile(p.reward(1, 0));
+  ASSERT_TRUE(second.ok());
+  EXPECT_NE(*second, *first);
+}
+
 // the workbench's "train as next candidate": a person's reward replaces the
 // next RFG reply, checked like any other, and trains as candidate 0
 TEST(LoopTest, UserEditedRewardTrainsAsTheNextCandidate) {
