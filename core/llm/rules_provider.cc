@@ -421,7 +421,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
       double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       auto cap = overrides.find("kSpeedCap");
       if (cap != overrides.end())
-        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, set from the last verdict\n",
+        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, where the velocity reward stops growing\n",
                            cap->second);
       else
         out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",

@@ -247,7 +247,7 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   rfg.suggestions = verdict->suggestions;
   auto next = RunRfg(call_, rfg);
   ASSERT_TRUE(next.ok()) << next.error();
-  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;  // m/s, set from the last verdict"),
+  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;  // m/s, where the velocity reward stops growing"),
             std::string::npos)
       << next->code;
 
