@@ -1,5 +1,6 @@
 // `aro run`, `aro resume`, `aro report`, `aro bench tasks`, `aro bench basic`
 // and the loop's hidden worker entries (`aro worker train|evaluate`).
+#include <fmt/format.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -16,8 +17,6 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
-
-#include <fmt/format.h>
 
 #include "app/command.h"
 #include "app/llm_options.h"
@@ -285,7 +284,8 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
   cmd->add_option("--sac", c->sac_overrides, "SAC setting key=value (repeatable), e.g. --sac learning_starts=5000");
   cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)");
   cmd->add_flag("!--last-policy", c->best_checkpoint,
-                "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");
+                "Evaluate each candidate's last policy, not its best periodic-evaluation one "
+                "(policy_best.bin)");
 }
 
 void SetUpRun(CLI::App& root, CommandContext& context) {
@@ -467,26 +467,35 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     if (o.no_render) config.render = false;
     if (auto it = o.steps_per_robot.find(row.robot); it != o.steps_per_robot.end()) config.steps = it->second;
     if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
-    const bool selected = o.only_robots.empty() || std::find(o.only_robots.begin(), o.only_robots.end(),
-                                                             row.robot) != o.only_robots.end();
+    const bool selected =
+        o.only_robots.empty() ||
+        std::find(o.only_robots.begin(), o.only_robots.end(), row.robot) != o.only_robots.end();
     if (selected && !o.report_only && !stopped)
-      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(), row.task.c_str());
+      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(),
+                   row.task.c_str());
     RunSummary s;
     auto existing = ReadRunSummary(dir);
     // the budget a run was made with (its run.json), which is what the report
     // shows: finished runs are reused whatever budget is asked for now
-    nlohmann::json budget{{"steps", config.steps}, {"candidates", config.candidates},
+    nlohmann::json budget{{"steps", config.steps},
+                          {"candidates", config.candidates},
                           {"iterations", config.iterations}};
     if (existing) {
-      if (auto run_json = ReadJson(RunPaths(dir).run_json()); run_json && run_json->contains("config")) {
+      if (auto run_json = ReadJson(RunPaths(dir).run_json());
+          run_json && run_json->contains("config")) {
         RunConfig made = RunConfig::FromJson((*run_json)["config"]);
-        budget = {{"steps", made.steps}, {"candidates", made.candidates}, {"iterations", made.iterations}};
+        budget = {{"steps", made.steps},
+                  {"candidates", made.candidates},
+                  {"iterations", made.iterations}};
       }
     }
     if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
-      nlohmann::json partial{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
+      nlohmann::json partial{{"robot", row.robot},
+                             {"task", row.task},
+                             {"run", dir},
+                             {"budget", budget},
                              {"error", existing ? "unfinished (resumable)" : "not run"}};
       if (existing) {
         partial["iterations"] = existing->iterations.size();
@@ -503,7 +512,10 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       }
       s = RunLoopInBatch(**loop, o.quiet);
       if (s.status == RunStatus::kCancelled) {
-        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
+        results.push_back({{"robot", row.robot},
+                           {"task", row.task},
+                           {"run", dir},
+                           {"budget", budget},
                            {"error", "stopped (resumable)"}});
         stopped = true;
         continue;
@@ -544,7 +556,8 @@ std::string Cell(const nlohmann::json& r, bool first) {
 
 std::string TaskMarkdown(const nlohmann::json& results) {
   std::string md =
-      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | budget | wall time | "
+      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | budget "
+      "| wall time | "
       "tokens |\n"
       "|---|---|---|---|---|---|---|---|\n";
   double total = 0;
@@ -558,9 +571,9 @@ std::string TaskMarkdown(const nlohmann::json& results) {
       budget = fmt::format("{} x {} x {}k", b.value("iterations", 0), b.value("candidates", 0),
                            b.value("steps", 0LL) / 1000);
     }
-    md += fmt::format("| {} | {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""), r.value("task", ""),
-                      Cell(r, true), Cell(r, false), r.value("iterations", 0), budget, r.value("wall_s", 0.0),
-                      r.value("tokens", 0));
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""),
+                      r.value("task", ""), Cell(r, true), Cell(r, false), r.value("iterations", 0),
+                      budget, r.value("wall_s", 0.0), r.value("tokens", 0));
   }
   md += fmt::format(
       "\nBudget: most iterations x reward candidates per iteration x SAC env steps per candidate.\n"
@@ -648,8 +661,9 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic->add_option("--jobs", b->budget.jobs, "Training workers at once");
   basic->add_flag("--quiet", b->quiet, "No status lines");
   basic->add_flag("--report-only", b->report_only, "Report the runs in --out without starting any");
-  basic->add_option("--robot", b->only_robots,
-                    "Run only this robot's tasks (repeatable); the others are reported as they are")
+  basic
+      ->add_option("--robot", b->only_robots,
+                   "Run only this robot's tasks (repeatable); the others are reported as they are")
       ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
   basic->add_flag("--no-render", b->no_render, "Skip videos and keyframes");
   AddLlmOptions(basic, &b->llm);

@@ -283,7 +283,8 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
 WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
   WeightMap changes;
   static const std::regex re(
-      "\\b(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\b[^\\n]*?\\bto\\s+(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
+      "\\b(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\b[^\\n]*?\\bto\\s+(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-"
+      "9]+)?)");
   for (auto it = std::sregex_iterator(suggestions.begin(), suggestions.end(), re);
        it != std::sregex_iterator(); ++it)
     changes[(*it)[1]] = std::stod((*it)[2]);
@@ -293,7 +294,8 @@ WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
 WeightMap WeightsInCode(const std::string& code) {
   WeightMap weights;
   static const std::regex re(
-      "constexpr\\s+double\\s+(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\s*=\\s*(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
+      "constexpr\\s+double\\s+(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\s*=\\s*(-?[0-9]*\\.?[0-9]+(?:[eE]"
+      "[-+]?[0-9]+)?)");
   for (auto it = std::sregex_iterator(code.begin(), code.end(), re);
        it != std::sregex_iterator(); ++it)
     weights[(*it)[1]] = std::stod((*it)[2]);
@@ -421,11 +423,13 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
       double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       auto cap = overrides.find("kSpeedCap");
       if (cap != overrides.end())
-        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, where the velocity reward stops growing\n",
-                           cap->second);
+        out += fmt::format(
+            "constexpr double kSpeedCap = {:g};  // m/s, where the velocity reward stops growing\n",
+            cap->second);
       else
-        out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
-                           3.0 * target);
+        out +=
+            fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
+                        3.0 * target);
       break;
     }
   if (task.skill == Skill::kJump && p.stand_height > 0)

@@ -152,7 +152,8 @@ nlohmann::json ReadJsonOr(const std::string& path) {
 // the policy file a candidate's evaluation episodes came from, relative to
 // the candidate folder (eval/policy.json; older runs: the last policy)
 std::string EvaluatedPolicy(const std::string& cand_dir) {
-  return ReadJsonOr(cand_dir + "/eval/policy.json").value("policy", std::string("train/policy.bin"));
+  return ReadJsonOr(cand_dir + "/eval/policy.json")
+      .value("policy", std::string("train/policy.bin"));
 }
 
 // RunRfg/RunEfg say "the reply could not be used" when even the follow-up
@@ -475,14 +476,15 @@ struct AroLoop::Impl {
         int c = queue[next++];
         auto r = std::make_unique<Running>();
         r->cand = c;
-        nlohmann::json job{{"robot", robot.name},
-                           {"reward_library", ReadJsonOr(paths.cand(it, c) + "/reward.json").value("library", "")},
-                           {"steps", config().steps},
-                           {"seed", config().seed + 1000ull * it + c},
-                           {"sac_overrides", config().sac_overrides},
-                           {"eval_episodes", config().eval_episodes},
-                           {"policy", config().best_checkpoint ? "best" : "last"},
-                           {"threads", 1}};
+        nlohmann::json job{
+            {"robot", robot.name},
+            {"reward_library", ReadJsonOr(paths.cand(it, c) + "/reward.json").value("library", "")},
+            {"steps", config().steps},
+            {"seed", config().seed + 1000ull * it + c},
+            {"sac_overrides", config().sac_overrides},
+            {"eval_episodes", config().eval_episodes},
+            {"policy", config().best_checkpoint ? "best" : "last"},
+            {"threads", 1}};
         (void)WriteJsonAtomic(paths.job(it, c), job);
         WorkerSpec spec;
         spec.args = {"worker", "train", "--dir", fs::absolute(paths.cand(it, c)).string()};
@@ -706,12 +708,13 @@ struct AroLoop::Impl {
     if (b < 0) return;
     const auto& it = done[b];
     std::string dir = paths.cand(it.iteration, it.best_candidate);
-    nlohmann::json best{{"iteration", it.iteration},
-                        {"candidate", it.best_candidate},
-                        {"task_score", it.best_score},
-                        {"satisfied", it.satisfied},
-                        {"dir", fs::relative(dir, paths.root()).string()},
-                        {"policy", fs::relative(dir + "/" + EvaluatedPolicy(dir), paths.root()).string()}};
+    nlohmann::json best{
+        {"iteration", it.iteration},
+        {"candidate", it.best_candidate},
+        {"task_score", it.best_score},
+        {"satisfied", it.satisfied},
+        {"dir", fs::relative(dir, paths.root()).string()},
+        {"policy", fs::relative(dir + "/" + EvaluatedPolicy(dir), paths.root()).string()}};
     (void)WriteJsonAtomic(paths.best(), best);
   }
 

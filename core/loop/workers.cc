@@ -132,7 +132,8 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // the evaluated policy: the best periodic evaluation's (under this
   // candidate's own reward) unless the job asks for the last one
   std::string policy_file = kPolicyFile;
-  if (job->value("policy", std::string("best")) == "best" && FileExists(options.out_dir + "/" + kBestPolicyFile))
+  if (job->value("policy", std::string("best")) == "best" &&
+      FileExists(options.out_dir + "/" + kBestPolicyFile))
     policy_file = kBestPolicyFile;
   auto policy = Policy::Load(options.out_dir + "/" + policy_file);
   if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());

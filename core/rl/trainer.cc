@@ -415,9 +415,11 @@ Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions&
         result.best_eval_return = rec.mean_return;
         result.best_eval_step = rec.step;
         if (files) {
-          Status s = Policy::Save(best_policy_path, MakePolicyInfo(config, env, st.step), agent.actor_params());
+          Status s = Policy::Save(best_policy_path, MakePolicyInfo(config, env, st.step),
+                                  agent.actor_params());
           if (s.ok())
-            s = WriteJsonAtomic(best_eval_path, {{"step", rec.step}, {"mean_return", rec.mean_return}});
+            s = WriteJsonAtomic(best_eval_path,
+                                {{"step", rec.step}, {"mean_return", rec.mean_return}});
           if (!s.ok()) return Error{s.error()};
         }
       }

@@ -247,8 +247,10 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   rfg.suggestions = verdict->suggestions;
   auto next = RunRfg(call_, rfg);
   ASSERT_TRUE(next.ok()) << next.error();
-  EXPECT_NE(next->code.find("constexpr double kSpeedCap = 1.05;  // m/s, where the velocity reward stops growing"),
-            std::string::npos)
+  EXPECT_NE(
+      next->code.find(
+          "constexpr double kSpeedCap = 1.05;  // m/s, where the velocity reward stops growing"),
+      std::string::npos)
       << next->code;
 
   // the next iteration starts from the judged reward: a change asked for now
@@ -257,8 +259,10 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   rfg.suggestions = {"increase kHealthyWeight from 1 to 1.5 (stay healthy)"};
   auto third = RunRfg(call_, rfg);
   ASSERT_TRUE(third.ok()) << third.error();
-  EXPECT_NE(third->code.find("constexpr double kSpeedCap = 1.05;"), std::string::npos) << third->code;
-  EXPECT_NE(third->code.find("constexpr double kHealthyWeight = 1.5;"), std::string::npos) << third->code;
+  EXPECT_NE(third->code.find("constexpr double kSpeedCap = 1.05;"), std::string::npos)
+      << third->code;
+  EXPECT_NE(third->code.find("constexpr double kHealthyWeight = 1.5;"), std::string::npos)
+      << third->code;
 
   // too slow and falling: the cap stays, the speed weight rises
   pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 1.0}, {"task_score", 0.1}});

@@ -374,8 +374,8 @@ TEST(CliTest, BenchTasksRunsReportsAndResumes) {
       " --iterations 1 --candidates 1 --jobs 1 --steps 1500 --eval-episodes 1 --no-render --quiet"
       " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32";
   // only the hopper row runs; exit 1 because the table is not all satisfied
-  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --robot hopper" + budget +
-                       " >" + dir + "/stdout.txt 2>" + dir + "/stderr.txt"),
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --robot hopper" +
+                       budget + " >" + dir + "/stdout.txt 2>" + dir + "/stderr.txt"),
             1);
   auto report = ReadJson(out + "/report.json");
   ASSERT_TRUE(report.ok()) << report.error();
@@ -388,13 +388,17 @@ TEST(CliTest, BenchTasksRunsReportsAndResumes) {
   EXPECT_EQ((*report)[1]["error"], "not run");
   auto md = ReadFile(out + "/report.md");
   ASSERT_TRUE(md.ok());
-  EXPECT_NE(md->find("| hopper | Stand still and keep balance without falling |"), std::string::npos) << *md;
+  EXPECT_NE(md->find("| hopper | Stand still and keep balance without falling |"),
+            std::string::npos)
+      << *md;
   EXPECT_NE(md->find("| 1 x 1 x 1k |"), std::string::npos) << *md;
 
   // a second call reuses the finished run (same result, nothing retrained)
   const std::string run = hopper["run"];
   auto mtime = fs::last_write_time(run + "/run.json");
-  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --report-only >/dev/null 2>&1"), 1);
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out +
+                       " --report-only >/dev/null 2>&1"),
+            1);
   auto again = ReadJson(out + "/report.json");
   ASSERT_TRUE(again.ok());
   EXPECT_EQ((*again)[0]["final"], hopper["final"]);

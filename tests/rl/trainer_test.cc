@@ -1,5 +1,7 @@
 // Trainer tests on a 1-D point mass written here in MJCF: learning to reach
 // x = 0.5, determinism, and resuming from a checkpoint.
+#include "core/rl/trainer.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,7 +12,6 @@
 
 #include "core/common/fs.h"
 #include "core/rl/policy.h"
-#include "core/rl/trainer.h"
 #include "core/sim/env.h"
 #include "core/sim/robot.h"
 #include "tests/support/test_support.h"
