@@ -23,7 +23,6 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
-#include "core/loop/run_store.h"
 #include "core/loop/workers.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
@@ -189,10 +188,7 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
   if (s.best_iteration >= 0) {
     std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
                 s.best_candidate, s.best_score);
-    std::string policy = "train/policy.bin";
-    if (auto used = ReadJson(s.best_dir + "/eval/policy.json"); used && used->contains("policy"))
-      policy = (*used)["policy"].get<std::string>();
-    std::printf("best policy: %s/%s\n", s.best_dir.c_str(), policy.c_str());
+    std::printf("best policy: %s\n", s.best_policy.c_str());
     if (FileExists(s.best_dir + "/video.mp4")) std::printf("best video:  %s/video.mp4\n", s.best_dir.c_str());
     auto metrics = ReadJson(s.best_dir + "/metrics.json");
     if (metrics && (*metrics)["metrics"].is_object()) {
@@ -477,18 +473,9 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     auto existing = ReadRunSummary(dir);
     // the budget a run was made with (its run.json), which is what the report
     // shows: finished runs are reused whatever budget is asked for now
-    nlohmann::json budget{{"steps", config.steps},
-                          {"candidates", config.candidates},
-                          {"iterations", config.iterations}};
-    if (existing) {
-      if (auto run_json = ReadJson(RunPaths(dir).run_json());
-          run_json && run_json->contains("config")) {
-        RunConfig made = RunConfig::FromJson((*run_json)["config"]);
-        budget = {{"steps", made.steps},
-                  {"candidates", made.candidates},
-                  {"iterations", made.iterations}};
-      }
-    }
+    const RunConfig& made = existing ? existing->config : config;
+    const nlohmann::json budget{
+        {"steps", made.steps}, {"candidates", made.candidates}, {"iterations", made.iterations}};
     if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
@@ -520,7 +507,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
         stopped = true;
         continue;
       }
-      s.wall_s = ReadRunSummary(dir) ? ReadRunSummary(dir)->wall_s : s.wall_s;
+      if (auto recorded = ReadRunSummary(dir)) s.wall_s = recorded->wall_s;
     }
     nlohmann::json first = nullptr;
     if (!s.iterations.empty()) {

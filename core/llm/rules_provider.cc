@@ -280,11 +280,16 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
   return t;
 }
 
+// The tunable constants (one pattern for suggestions and code, so the two
+// cannot disagree on which constants exist) and their values.
+namespace {
+const std::string kTunableName = "(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))";
+const std::string kNumber = "(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-9]+)?)";
+}  // namespace
+
 WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
   WeightMap changes;
-  static const std::regex re(
-      "\\b(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\b[^\\n]*?\\bto\\s+(-?[0-9]*\\.?[0-9]+(?:[eE][-+]?[0-"
-      "9]+)?)");
+  static const std::regex re("\\b" + kTunableName + "\\b[^\\n]*?\\bto\\s+" + kNumber);
   for (auto it = std::sregex_iterator(suggestions.begin(), suggestions.end(), re);
        it != std::sregex_iterator(); ++it)
     changes[(*it)[1]] = std::stod((*it)[2]);
@@ -293,9 +298,7 @@ WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
 
 WeightMap WeightsInCode(const std::string& code) {
   WeightMap weights;
-  static const std::regex re(
-      "constexpr\\s+double\\s+(k[A-Z][A-Za-z0-9]*(?:Weight|Cap))\\s*=\\s*(-?[0-9]*\\.?[0-9]+(?:[eE]"
-      "[-+]?[0-9]+)?)");
+  static const std::regex re("constexpr\\s+double\\s+" + kTunableName + "\\s*=\\s*" + kNumber);
   for (auto it = std::sregex_iterator(code.begin(), code.end(), re);
        it != std::sregex_iterator(); ++it)
     weights[(*it)[1]] = std::stod((*it)[2]);
@@ -422,14 +425,10 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
     if (t.expr.find("kSpeedCap") != std::string::npos) {
       double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       auto cap = overrides.find("kSpeedCap");
-      if (cap != overrides.end())
-        out += fmt::format(
-            "constexpr double kSpeedCap = {:g};  // m/s, where the velocity reward stops growing\n",
-            cap->second);
-      else
-        out +=
-            fmt::format("constexpr double kSpeedCap = {:g};  // m/s, 3x the speed the task needs\n",
-                        3.0 * target);
+      const bool given = cap != overrides.end();
+      out += fmt::format(
+          "constexpr double kSpeedCap = {:g};  // m/s, {}\n", given ? cap->second : 3.0 * target,
+          given ? "where the velocity reward stops growing" : "3x the speed the task needs");
       break;
     }
   if (task.skill == Skill::kJump && p.stand_height > 0)

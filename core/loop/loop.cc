@@ -152,8 +152,20 @@ nlohmann::json ReadJsonOr(const std::string& path) {
 // the policy file a candidate's evaluation episodes came from, relative to
 // the candidate folder (eval/policy.json; older runs: the last policy)
 std::string EvaluatedPolicy(const std::string& cand_dir) {
-  return ReadJsonOr(cand_dir + "/eval/policy.json")
-      .value("policy", std::string("train/policy.bin"));
+  nlohmann::json used = ReadJsonOr(cand_dir + "/eval/policy.json");
+  return used.is_object() ? used.value("policy", std::string("train/policy.bin"))
+                          : std::string("train/policy.bin");
+}
+
+// Fills the best-candidate fields of `summary` from its iterations.
+void SetBest(const RunPaths& paths, RunSummary* summary) {
+  int b = PickBestIteration(summary->iterations);
+  if (b < 0) return;
+  summary->best_iteration = summary->iterations[b].iteration;
+  summary->best_candidate = summary->iterations[b].best_candidate;
+  summary->best_score = summary->iterations[b].best_score;
+  summary->best_dir = paths.cand(summary->best_iteration, summary->best_candidate);
+  summary->best_policy = summary->best_dir + "/" + EvaluatedPolicy(summary->best_dir);
 }
 
 // RunRfg/RunEfg say "the reply could not be used" when even the follow-up
@@ -885,14 +897,9 @@ RunSummary AroLoop::Run() {
     summary.prompt_tokens = static_cast<int>(usage.prompt_tokens);
     summary.completion_tokens = static_cast<int>(usage.completion_tokens);
     summary.cost_usd = usage.cost_usd;
+    summary.config = config_;
     summary.iterations = m.done;
-    int b = PickBestIteration(m.done);
-    if (b >= 0) {
-      summary.best_iteration = m.done[b].iteration;
-      summary.best_candidate = m.done[b].best_candidate;
-      summary.best_score = m.done[b].best_score;
-      summary.best_dir = m.paths.cand(summary.best_iteration, summary.best_candidate);
-    }
+    SetBest(m.paths, &summary);
     auto run = ReadJsonOr(m.paths.run_json());
     run["status"] = RunStatusName(status);
     run["task"] = m.task;
@@ -914,8 +921,9 @@ RunSummary AroLoop::Run() {
       IterationSummary s = m.Summarize(it);
       m.done.push_back(s);
       m.suggestions = s.suggestions;
-      m.reward_reflection = ReadJsonOr(m.paths.verdict(it)).value("reward_reflection", "");
-      if (int c = ReadJsonOr(m.paths.verdict(it)).value("best_candidate", -1); c >= 0)
+      const nlohmann::json verdict = ReadJsonOr(m.paths.verdict(it));
+      m.reward_reflection = verdict.value("reward_reflection", "");
+      if (int c = verdict.value("best_candidate", -1); c >= 0)
         m.previous_reward = ReadOr(m.paths.reward(it, c));
       if (s.satisfied) return finish(RunStatus::kSatisfied);
       continue;
@@ -943,6 +951,7 @@ Result<RunSummary> ReadRunSummary(const std::string& run_dir) {
   RunConfig config = RunConfig::FromJson((*run)["config"]);
   RunPaths paths(run_dir);
   RunSummary summary;
+  summary.config = config;
   std::string status = run->value("status", "running");
   for (RunStatus s : {RunStatus::kRunning, RunStatus::kSatisfied, RunStatus::kNotSatisfied,
                       RunStatus::kFailed, RunStatus::kCancelled})
@@ -954,13 +963,7 @@ Result<RunSummary> ReadRunSummary(const std::string& run_dir) {
   summary.completion_tokens = tokens.value("completion", 0);
   for (int it = 0; it < config.iterations && FileExists(paths.iter(it)); ++it)
     summary.iterations.push_back(ReadIteration(paths, it, config.candidates));
-  int b = PickBestIteration(summary.iterations);
-  if (b >= 0) {
-    summary.best_iteration = summary.iterations[b].iteration;
-    summary.best_candidate = summary.iterations[b].best_candidate;
-    summary.best_score = summary.iterations[b].best_score;
-    summary.best_dir = paths.cand(summary.best_iteration, summary.best_candidate);
-  }
+  SetBest(paths, &summary);
   return summary;
 }
 

@@ -69,11 +69,13 @@ struct IterationSummary {
 };
 
 struct RunSummary {
+  RunConfig config;  // as recorded in run.json
   RunStatus status = RunStatus::kRunning;
   std::vector<IterationSummary> iterations;
   int best_iteration = -1, best_candidate = -1;
   double best_score = -1;
   std::string best_dir;
+  std::string best_policy;  // the policy file the best candidate was evaluated with
   double wall_s = 0;
   int prompt_tokens = 0, completion_tokens = 0;
   double cost_usd = 0;

@@ -153,6 +153,14 @@ TEST(LoopTest, RulesProviderEndToEnd) {
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->iterations.size(), 1u);
   EXPECT_EQ(back->status, s.status);
+  EXPECT_EQ(back->config.steps, 1500);
+  EXPECT_EQ(back->best_policy, back->best_dir + "/train/policy_best.bin");
+  EXPECT_EQ(s.best_policy, s.best_dir + "/train/policy_best.bin");
+  // a run evaluated before eval/policy.json existed used the last policy
+  fs::remove(p.cand(0, 0) + "/eval/policy.json");
+  auto older = ReadRunSummary(dir);
+  ASSERT_TRUE(older.ok()) << older.error();
+  EXPECT_EQ(older->best_policy, older->best_dir + "/train/policy.bin");
 }
 
 // The second iteration's RFG prompt carries the reward the first PE judged,
