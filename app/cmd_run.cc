@@ -23,6 +23,7 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
+#include "core/loop/progress.h"
 #include "core/loop/workers.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
@@ -74,7 +75,11 @@ class StatusPrinter {
       case EventType::kStageStarted:
         Line(fmt::format("iter {} {}{}", e.iteration, Stage(e.stage),
                          e.candidate >= 0 ? fmt::format(" (candidate {})", e.candidate) : ""));
-        if (e.stage == "train") train_start_ = e.time;
+        if (e.stage == "train")
+          progress_.Start(total_, e.data.is_object() && e.data.contains("candidates") &&
+                                          e.data["candidates"].is_array()
+                                      ? static_cast<int>(e.data["candidates"].size())
+                                      : 0);
         break;
       case EventType::kCodeChecked: {
         bool ok = e.data.value("ok", false);
@@ -85,24 +90,23 @@ class StatusPrinter {
         break;
       }
       case EventType::kTrainingProgress: {
-        progress_[e.candidate] = e.data.value("step", 0LL);
-        long long done = 0;
-        for (auto& [c, s] : progress_) done += s;
-        long long total = total_ * static_cast<long long>(std::max<size_t>(1, progress_.size()));
-        double elapsed = e.time - train_start_;
-        double rate = elapsed > 0 ? done / elapsed : 0;
-        double eta = rate > 0 ? (total - done) / rate : 0;
+        progress_.Update(e);
+        long long done = progress_.done(), total = progress_.total();
+        double rate = progress_.steps_per_s();
+        auto eta_s = progress_.eta_s();
+        std::string eta = eta_s ? Duration(*eta_s) : std::string("-");
         if (tty_ && e.time - last_bar_ > 0.25) {
           last_bar_ = e.time;
           int width = 30;
           int filled = total > 0 ? static_cast<int>(width * done / total) : 0;
           std::fprintf(stderr, "\r  training [%s%s] %lld/%lld steps  %.0f steps/s  ETA %s   ",
-                       std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
-                       total, rate, Duration(eta).c_str());
+                       std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(),
+                       done, total, rate, eta.c_str());
           bar_ = true;
         } else if (!tty_ && e.time - last_bar_ > 30) {
           last_bar_ = e.time;
-          Line(fmt::format("  training {}/{} steps, {:.0f} steps/s, ETA {}", done, total, rate, Duration(eta)));
+          Line(fmt::format("  training {}/{} steps, {:.0f} steps/s, ETA {}", done, total, rate,
+                           eta));
         }
         break;
       }
@@ -168,8 +172,8 @@ class StatusPrinter {
   long long total_;
   bool tty_;
   bool bar_ = false;
-  double train_start_ = 0, last_bar_ = -1e9;
-  std::map<int, long long> progress_;
+  double last_bar_ = -1e9;
+  TrainingProgress progress_;
 };
 
 std::string ScoreText(double score) { return score < 0 ? "-" : fmt::format("{:.3f}", score); }
@@ -636,16 +640,26 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   b->budget.iterations = 3;
   b->budget.candidates = 2;
-  // documented in docs/benchmarks.md: hopper needs about 60k steps before a
-  // policy hops without falling in every evaluation episode; humanoid far more
-  b->budget.steps = 60000;
-  auto* humanoid_steps = new long long(300000);
+  // documented in docs/benchmarks.md: a hopper gait that does not fall in
+  // any evaluation episode takes about 100k steps (at 60k two of three
+  // hopper rows still fell); the cheetah cannot fall; humanoid needs far more
+  auto* steps = new std::map<std::string, long long>{
+      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 300000}};
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
-  basic->add_option("--steps", b->budget.steps, "SAC steps per candidate for hopper and half_cheetah");
-  basic->add_option("--humanoid-steps", *humanoid_steps, "SAC steps per candidate for humanoid");
-  basic->add_option("--iterations", b->budget.iterations, "Most ARO iterations per task");
-  basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration");
-  basic->add_option("--jobs", b->budget.jobs, "Training workers at once");
+  basic->add_option("--hopper-steps", (*steps)["hopper"], "SAC steps per candidate for hopper")
+      ->capture_default_str();
+  basic
+      ->add_option("--half-cheetah-steps", (*steps)["half_cheetah"],
+                   "SAC steps per candidate for half_cheetah")
+      ->capture_default_str();
+  basic
+      ->add_option("--humanoid-steps", (*steps)["humanoid"], "SAC steps per candidate for humanoid")
+      ->capture_default_str();
+  basic->add_option("--iterations", b->budget.iterations, "Most ARO iterations per task")
+      ->capture_default_str();
+  basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration")
+      ->capture_default_str();
+  basic->add_option("--jobs", b->budget.jobs, "Training workers at once")->capture_default_str();
   basic->add_flag("--quiet", b->quiet, "No status lines");
   basic->add_flag("--report-only", b->report_only, "Report the runs in --out without starting any");
   basic
@@ -654,9 +668,8 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
       ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
   basic->add_flag("--no-render", b->no_render, "Skip videos and keyframes");
   AddLlmOptions(basic, &b->llm);
-  basic->callback([&context, b, humanoid_steps] {
-    b->steps_per_robot = {{"hopper", b->budget.steps}, {"half_cheetah", b->budget.steps},
-                          {"humanoid", *humanoid_steps}};
+  basic->callback([&context, b, steps] {
+    b->steps_per_robot = *steps;
     auto rows = ReadTaskTable(AssetPath("tasks/basic.tsv"));
     auto llm = ResolveLlmOptions(b->llm);
     if (!rows || !llm) {

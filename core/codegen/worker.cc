@@ -422,6 +422,11 @@ const WorkerExit& Worker::Wait() {
   return exit_;
 }
 
+void Worker::Terminate() {
+  if (finished_ || pid_ < 0) return;
+  kill(pid_, SIGTERM);
+}
+
 void Worker::Kill() {
   if (finished_ || pid_ < 0) return;
   killed_ = true;

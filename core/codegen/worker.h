@@ -109,6 +109,8 @@ class Worker {
   const WorkerExit& Wait();
   // SIGKILL to the child's process group.
   void Kill();
+  // SIGTERM to the child alone: a request to stop that it may handle.
+  void Terminate();
   // Writes one line (a '\n' is added) to the child's stdin.
   Status SendLine(const std::string& line);
   Status Send(const nlohmann::json& message) { return SendLine(message.dump()); }

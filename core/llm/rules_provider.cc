@@ -621,7 +621,8 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
   std::vector<std::string> findings, suggestions;
   bool satisfied = true;
   Metric fell = Get(perf, "fell"), score = Get(perf, "task_score");
-  if (t.must_not_fall && fell.present && fell.mean > 0) {
+  const bool falling = t.must_not_fall && fell.present && fell.mean > 0;
+  if (falling) {
     satisfied = false;
     findings.push_back(fmt::format("the robot fell in {:.0f}% of the evaluation episodes",
                                    100 * fell.mean));
@@ -662,8 +663,12 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
       } else {
         findings.push_back(fmt::format("mean {} {:.3f} m/s against the target {:g} m/s", name,
                                        v.mean, t.speed));
-        if (v.mean < t.speed) {
-          satisfied = false;
+        if (v.mean < t.speed) satisfied = false;
+        // falling comes first: raising the speed weight as well as the alive
+        // bonus would only rescale the reward, and a faster gait falls more
+        if (v.mean < t.speed && falling) {
+          findings.push_back("speed is tuned once the robot stops falling");
+        } else if (v.mean < t.speed) {
           suggestions.push_back(Change(weights, primary, p.forward_weight, 1.5,
                                        "the robot is too slow"));
           if (weights.count("kCtrlWeight") && v.mean < 0.5 * t.speed)

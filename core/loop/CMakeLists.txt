@@ -2,6 +2,7 @@
 # and the worker entry points it starts as sandboxed child processes.
 add_library(aro_loop STATIC
   events.cc
+  progress.cc
   loop.cc
   backend.cc
   workers.cc

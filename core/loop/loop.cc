@@ -111,6 +111,9 @@ int PickBestIteration(const std::vector<IterationSummary>& iterations) {
 
 namespace {
 
+// how long stopped training workers get to write their checkpoint
+constexpr int kStopGraceSeconds = 120;
+
 std::string NowIso() {
   std::time_t t = std::time(nullptr);
   char buf[32];
@@ -479,6 +482,20 @@ struct AroLoop::Impl {
     while (next < queue.size() || !running.empty()) {
       SafePoint();
       if (Stopping()) {
+        // ask first: a worker that gets SIGTERM checkpoints before it exits,
+        // so the resumed run repeats no steps (a humanoid checkpoint interval
+        // is many minutes of training); kill whatever is still there after
+        // the grace period
+        for (auto& r : running) r->worker->Terminate();
+        auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(kStopGraceSeconds);
+        for (bool any = true; any && std::chrono::steady_clock::now() < deadline;) {
+          any = false;
+          for (auto& r : running)
+            if (r->worker->running()) {
+              r->worker->Poll(20);
+              any = true;
+            }
+        }
         for (auto& r : running) r->worker->Kill();
         for (auto& r : running) r->worker->Wait();
         live_workers.clear();

@@ -1,7 +1,11 @@
 #include "core/loop/workers.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -20,6 +24,10 @@
 
 namespace aro {
 namespace {
+
+// set by SIGTERM: the loop's graceful stop (Ctrl-C, GUI cancel)
+std::atomic<bool> g_stop_training{false};
+void OnStopSignal(int) { g_stop_training.store(true); }
 
 int Fail(ChildChannel& channel, int code, const std::string& message, bool nan = false) {
   channel.Send({{"type", "error"}, {"message", message}, {"nan", nan}});
@@ -73,6 +81,11 @@ Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
 }  // namespace
 
 int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
+  // before the sandbox, which need not allow rt_sigaction
+  struct sigaction stop {};
+  stop.sa_handler = OnStopSignal;
+  sigemptyset(&stop.sa_mask);
+  sigaction(SIGTERM, &stop, nullptr);
   if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
   auto job = ReadJson(dir + "/job.json");
   if (!job) return Fail(channel, 2, job.error());
@@ -88,12 +101,14 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   config.seed = job->value("seed", 0ULL);
   config.threads = job->value("threads", 1);
   // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
-  // larger than the run, evaluation checkpoints at tenths of the run
+  // larger than the run, evaluations at tenths of the run
   config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
   config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
   config.eval_interval = std::max<int64_t>(1000, steps / 10);
   config.eval_episodes = 2;
-  config.checkpoint_interval = std::max<int64_t>(2000, steps / 10);
+  // at most 10k steps apart: a killed run (the end of a batch session) then
+  // loses minutes of humanoid training, not a tenth of it
+  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
   auto overrides = job->value("sac_overrides", std::vector<std::string>{});
   if (auto s = config.SetAll(overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
 
@@ -116,18 +131,33 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   options.out_dir = dir + "/train";
   options.resume = FileExists(options.out_dir + "/" + kAgentFile);
   int64_t last_progress = -1;
+  // the rate counts this process's steps only: a resumed run starts at its
+  // checkpoint, and counting from 0 would claim thousands of steps per second
+  int64_t first_step = -1;
+  auto first_time = std::chrono::steady_clock::now();
   options.listener = [&](const Record& record) {
     channel.Send(RecordToJson(record));
     int64_t step = RecordStep(record);
-    if (step != last_progress) {
-      last_progress = step;
-      channel.Send({{"type", "progress"}, {"step", step}, {"total", steps}});
+    if (step == last_progress) return;
+    last_progress = step;
+    auto now = std::chrono::steady_clock::now();
+    if (first_step < 0) {
+      first_step = step;
+      first_time = now;
     }
+    double elapsed = std::chrono::duration<double>(now - first_time).count();
+    double rate = elapsed > 1.0 ? (step - first_step) / elapsed : 0.0;
+    channel.Send({{"type", "progress"}, {"step", step}, {"total", steps}, {"steps_per_s", rate}});
   };
   (*env)->SetReward(options.reward);
   if (options.termination) (*env)->SetTermination(options.termination);
+  options.cancel = &g_stop_training;
   auto trained = Train(config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
+  if (trained->cancelled) {
+    channel.Send({{"type", "stopped"}, {"steps", trained->steps}});
+    return kTrainStoppedExit;
+  }
 
   // the evaluated policy: the best periodic evaluation's (under this
   // candidate's own reward) unless the job asks for the last one

@@ -13,7 +13,10 @@
 namespace aro {
 
 // Exit codes: 0 ok, 2 bad job, 4 the reward produced a non-finite value,
-// 5 the evaluation function failed, 3 anything else.
+// 5 the evaluation function failed, 3 anything else, kTrainStoppedExit when
+// SIGTERM asked training to stop (it checkpoints first, so resume loses
+// nothing).
+constexpr int kTrainStoppedExit = 6;
 int RunTrainWorker(const std::string& candidate_dir, ChildChannel& channel);
 int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel);
 

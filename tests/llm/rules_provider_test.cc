@@ -178,22 +178,34 @@ TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   EXPECT_TRUE(good->satisfied) << good->analysis;
   EXPECT_TRUE(good->suggestions.empty());
 
+  // slow and falling: only the alive bonus rises (raising both would merely
+  // rescale the reward)
   pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 0.4}, {"task_score", 0.3}});
-  auto bad = RunPe(call_, pe);
-  ASSERT_TRUE(bad.ok()) << bad.error();
-  EXPECT_FALSE(bad->satisfied);
-  EXPECT_NE(bad->analysis.find("0.200"), std::string::npos) << bad->analysis;
+  auto falling = RunPe(call_, pe);
+  ASSERT_TRUE(falling.ok()) << falling.error();
+  EXPECT_FALSE(falling->satisfied);
+  EXPECT_NE(falling->analysis.find("0.200"), std::string::npos) << falling->analysis;
   std::string all;
-  for (const std::string& s : bad->suggestions) all += s + "\n";
-  EXPECT_NE(all.find("increase kForwardWeight from 1 to 1.5"), std::string::npos) << all;
+  for (const std::string& s : falling->suggestions) all += s + "\n";
   EXPECT_NE(all.find("increase kHealthyWeight from 1 to 1.5"), std::string::npos) << all;
+  EXPECT_EQ(all.find("kForwardWeight"), std::string::npos) << all;
 
-  rfg.suggestions = bad->suggestions;
+  // slow without falling: the speed weight rises, and actions get cheaper
+  pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 0}, {"task_score", 0.4}});
+  auto slow = RunPe(call_, pe);
+  ASSERT_TRUE(slow.ok()) << slow.error();
+  EXPECT_FALSE(slow->satisfied);
+  all.clear();
+  for (const std::string& s : slow->suggestions) all += s + "\n";
+  EXPECT_NE(all.find("increase kForwardWeight from 1 to 1.5"), std::string::npos) << all;
+  EXPECT_EQ(all.find("kHealthyWeight"), std::string::npos) << all;
+
+  rfg.suggestions = slow->suggestions;
   auto next = RunRfg(call_, rfg);
   ASSERT_TRUE(next.ok());
   EXPECT_NE(next->code.find("constexpr double kForwardWeight = 1.5;"), std::string::npos)
       << next->code;
-  EXPECT_NE(next->code.find("constexpr double kHealthyWeight = 1.5;"), std::string::npos);
+  EXPECT_NE(next->code.find("constexpr double kHealthyWeight = 1;"), std::string::npos);
   EXPECT_NE(next->code.find("constexpr double kCtrlWeight = 0.0005;"), std::string::npos);
 }
 
@@ -264,7 +276,7 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   EXPECT_NE(third->code.find("constexpr double kHealthyWeight = 1.5;"), std::string::npos)
       << third->code;
 
-  // too slow and falling: the cap stays, the speed weight rises
+  // too slow and falling: the cap stays
   pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 1.0}, {"task_score", 0.1}});
   auto slow = RunPe(call_, pe);
   ASSERT_TRUE(slow.ok()) << slow.error();

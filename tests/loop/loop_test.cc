@@ -2,6 +2,8 @@
 // evaluation and PE, with the offline rules provider and with an
 // OpenAI-compatible server on loopback. Budgets are tiny: these tests check
 // the plumbing, not learning quality (that is `aro bench basic`).
+#include "core/loop/loop.h"
+
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -16,7 +18,7 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/llm/transcript.h"
-#include "core/loop/loop.h"
+#include "core/loop/progress.h"
 #include "core/loop/run_store.h"
 #include "core/loop/workers.h"
 #include "tests/llm/fake_server.h"
@@ -53,6 +55,12 @@ LlmSettings Rules() {
 }
 
 std::string Exe() { return testing::AroExecutable(); }
+
+// a file's text, or "" (for failure messages)
+std::string TextOf(const std::string& path) {
+  auto text = ReadFile(path);
+  return text.ok() ? *text : std::string();
+}
 
 int RunCommand(const std::string& cmd) {
   int status = std::system(cmd.c_str());
@@ -343,8 +351,39 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
   size_t rfg_before = 0;
   for (const auto& e : *transcript_before) rfg_before += e.tag.module == "rfg";
 
-  int rc = RunCommand(Exe() + " resume --quiet " + dir + " > " + dir + ".resume.log 2>&1");
-  EXPECT_TRUE(rc == 0 || rc == 1) << rc << ReadFile(dir + ".resume.log").value();
+  // resumed in process (what `aro resume` does) to watch its progress events
+  auto resumed = AroLoop::Open(dir);
+  ASSERT_TRUE(resumed.ok()) << resumed.error();
+  struct Seen {
+    long long step;
+    double rate, time;
+  };
+  std::vector<Seen> progress;
+  (*resumed)->events().Subscribe([&](const Event& e) {
+    if (e.type == EventType::kTrainingProgress)
+      progress.push_back({e.data.value("step", 0LL), e.data.value("steps_per_s", -1.0), e.time});
+  });
+  RunSummary summary = (*resumed)->Run();
+  EXPECT_TRUE(summary.status == RunStatus::kSatisfied || summary.status == RunStatus::kNotSatisfied)
+      << summary.message;
+  ASSERT_FALSE(progress.empty());
+  EXPECT_GE(progress.front().step, 1500);  // from the checkpoint, not from 0
+  // the reported speed counts the resumed process's steps only
+  bool measured = false;
+  for (const Seen& seen : progress) {
+    double elapsed = seen.time - progress.front().time;
+    if (elapsed < 2) continue;
+    measured = measured || seen.rate > 0;
+    EXPECT_LE(seen.rate, 1.5 * (seen.step - progress.front().step) / elapsed + 100)
+        << "at step " << seen.step;
+  }
+  EXPECT_TRUE(measured);
+  // `aro resume` of a finished run redoes nothing and prints its summary
+  int rc = RunCommand(Exe() + " resume " + dir + " > " + dir + ".resume.log 2>&1");
+  EXPECT_EQ(rc, summary.status == RunStatus::kSatisfied ? 0 : 1)
+      << ReadFile(dir + ".resume.log").value();
+  EXPECT_NE(ReadFile(dir + ".resume.log").value().find("best policy"), std::string::npos)
+      << ReadFile(dir + ".resume.log").value();
   EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), *reward_before);
   auto transcript_after = ReadTranscript(p.transcript());
   size_t rfg_after = 0;
@@ -355,6 +394,83 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
   auto train = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
   ASSERT_TRUE(train.ok());
   EXPECT_NE(train->find("\"type\":\"eval\""), std::string::npos);
+}
+
+// Ctrl-C during training: the worker checkpoints before it exits (there is
+// no periodic checkpoint here), and resume continues from that step
+TEST(LoopTest, CtrlCCheckpointsTrainingThenResume) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  std::string cmd =
+      Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
+      " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps 8000 "
+      "--sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32 "
+      "--sac checkpoint_interval=0 > " +
+      dir + ".log 2>&1";
+  pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    setpgid(0, 0);
+    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), (char*)nullptr);
+    _exit(127);
+  }
+  RunPaths p(dir);
+  // wait until training is past its random prefill
+  bool learning = false;
+  for (int i = 0; i < 1200 && !learning; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    auto log = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
+    learning = log.ok() && log->find("\"step\":2") != std::string::npos;
+  }
+  ASSERT_TRUE(learning) << TextOf(dir + ".log");
+  ASSERT_FALSE(FileExists(p.train_dir(0, 0) + "/agent.ckpt"));
+  ::kill(pid, SIGINT);
+  int wstatus = 0;
+  waitpid(pid, &wstatus, 0);
+  ASSERT_TRUE(WIFEXITED(wstatus)) << TextOf(dir + ".log");
+  EXPECT_NE(TextOf(dir + ".log").find("aro resume"), std::string::npos);
+  auto run = ReadJson(p.run_json());
+  ASSERT_TRUE(run.ok());
+  EXPECT_EQ((*run)["status"], "cancelled");
+  ASSERT_TRUE(FileExists(p.train_dir(0, 0) + "/agent.ckpt"));
+  auto status = ReadJson(p.status(0, 0));
+  ASSERT_TRUE(status.ok());
+  EXPECT_NE((*status)["status"], "failed") << status->dump();
+
+  int rc = RunCommand(Exe() + " resume --quiet " + dir + " > " + dir + ".resume.log 2>&1");
+  EXPECT_TRUE(rc == 0 || rc == 1) << rc << TextOf(dir + ".resume.log");
+  auto done = ReadJson(p.status(0, 0));
+  ASSERT_TRUE(done.ok());
+  EXPECT_EQ((*done)["status"], "evaluated") << done->dump();
+}
+
+TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {
+  TrainingProgress p;
+  p.Start(1000, 2);
+  auto progress = [](int cand, long long step, double rate, double time) {
+    Event e;
+    e.type = EventType::kTrainingProgress;
+    e.candidate = cand;
+    e.time = time;
+    e.data = {{"step", step}, {"total", 1000}, {"steps_per_s", rate}};
+    return e;
+  };
+  EXPECT_EQ(p.total(), 2000);
+  EXPECT_FALSE(p.eta_s().has_value());
+  // a resumed candidate: 600 steps done before, 100 steps/s now
+  p.Update(progress(0, 600, 100, 10));
+  EXPECT_EQ(p.done(), 600);
+  EXPECT_DOUBLE_EQ(p.steps_per_s(), 100);
+  ASSERT_TRUE(p.eta_s().has_value());
+  EXPECT_DOUBLE_EQ(*p.eta_s(), (2000 - 600) / 100.0);
+  p.Update(progress(1, 200, 50, 11));
+  EXPECT_EQ(p.done(), 800);
+  EXPECT_DOUBLE_EQ(p.steps_per_s(), 150);
+  // a finished candidate and one silent for a minute add no speed
+  p.Update(progress(0, 1000, 100, 20));
+  EXPECT_DOUBLE_EQ(p.steps_per_s(), 50);
+  p.Update(progress(0, 1000, 100, 80));
+  EXPECT_DOUBLE_EQ(p.steps_per_s(), 0);
+  EXPECT_FALSE(p.eta_s().has_value());
 }
 
 TEST(CliTest, ExitCodes) {

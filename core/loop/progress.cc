@@ -1,0 +1,48 @@
+#include "core/loop/progress.h"
+
+#include <algorithm>
+
+namespace aro {
+
+void TrainingProgress::Start(long long steps_per_candidate, int candidates) {
+  steps_per_candidate_ = steps_per_candidate;
+  candidates_ = candidates;
+  by_candidate_.clear();
+}
+
+void TrainingProgress::Update(const Event& e) {
+  Candidate& c = by_candidate_[e.candidate];
+  c.step = e.data.value("step", 0LL);
+  c.rate = e.data.value("steps_per_s", 0.0);
+  c.time = e.time;
+  now_ = std::max(now_, e.time);
+  if (long long total = e.data.value("total", 0LL); total > 0) steps_per_candidate_ = total;
+}
+
+long long TrainingProgress::done() const {
+  long long sum = 0;
+  for (const auto& [id, c] : by_candidate_) sum += std::min(c.step, steps_per_candidate_);
+  return sum;
+}
+
+long long TrainingProgress::total() const {
+  size_t count =
+      std::max<size_t>(by_candidate_.size(), static_cast<size_t>(std::max(candidates_, 1)));
+  return steps_per_candidate_ * static_cast<long long>(count);
+}
+
+double TrainingProgress::steps_per_s() const {
+  double rate = 0;
+  // a finished or silent worker no longer adds speed
+  for (const auto& [id, c] : by_candidate_)
+    if (c.step < steps_per_candidate_ && now_ - c.time < 60) rate += c.rate;
+  return rate;
+}
+
+std::optional<double> TrainingProgress::eta_s() const {
+  double rate = steps_per_s();
+  if (rate <= 0) return std::nullopt;
+  return (total() - done()) / rate;
+}
+
+}  // namespace aro
