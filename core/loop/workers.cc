@@ -105,7 +105,10 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
   config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
   config.eval_interval = std::max<int64_t>(1000, steps / 10);
-  config.eval_episodes = 2;
+  // five episodes, as SB3's EvalCallback: the best of these evaluations is
+  // the policy the candidate is judged by, and two episodes let a lucky
+  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
+  config.eval_episodes = 5;
   // at most 10k steps apart: a killed run (the end of a batch session) then
   // loses minutes of humanoid training, not a tenth of it
   config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
