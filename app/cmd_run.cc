@@ -350,15 +350,21 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
   auto* dir = new std::string();
   auto* quiet = new bool(false);
   auto* llm = new LlmOverrides();
+  auto* iterations = new int(0);
   cmd->add_option("run", *dir, "Run directory")->required();
   cmd->add_flag("--quiet", *quiet, "No status lines");
+  cmd->add_option("--iterations", *iterations,
+                  "Raise the most iterations: a run that ended not satisfied goes on")
+      ->check(CLI::Range(1, 1000));
   AddLlmOptions(cmd, llm);
-  cmd->callback([&context, dir, quiet, llm, cmd] {
+  cmd->callback([&context, dir, quiet, llm, cmd, iterations] {
     std::unique_ptr<LlmSettings> override_settings;
     // LLM flags given on the command line replace the recorded ones
     bool any_flag = false;
     for (const auto* opt : cmd->get_options())
-      if (opt->count() > 0 && opt->get_name() != "run" && opt->get_name() != "--quiet") any_flag = true;
+      if (opt->count() > 0 && opt->get_name() != "run" && opt->get_name() != "--quiet" &&
+          opt->get_name() != "--iterations")
+        any_flag = true;
     if (any_flag) {
       auto resolved = ResolveLlmOptions(*llm);
       if (!resolved) {
@@ -371,6 +377,11 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
     auto loop = AroLoop::Open(*dir, override_settings.get());
     if (!loop) {
       std::fprintf(stderr, "aro resume: %s\n", loop.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
+    if (Status extended = (*loop)->ExtendIterations(*iterations); !extended) {
+      std::fprintf(stderr, "aro resume: %s\n", extended.error().c_str());
       context.exit_code = 2;
       return;
     }
@@ -480,7 +491,13 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     const RunConfig& made = existing ? existing->config : config;
     const nlohmann::json budget{
         {"steps", made.steps}, {"candidates", made.candidates}, {"iterations", made.iterations}};
-    if (existing && existing->status != RunStatus::kRunning && existing->status != RunStatus::kCancelled) {
+    // a run that ended not satisfied goes on when more iterations are asked
+    // for now than it was made with; any other finished run is reused
+    const bool extend = existing && existing->status == RunStatus::kNotSatisfied &&
+                        existing->config.iterations < config.iterations;
+    if (existing && existing->status != RunStatus::kRunning &&
+        existing->status != RunStatus::kCancelled &&
+        !(extend && selected && !o.report_only && !stopped)) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
       nlohmann::json partial{{"robot", row.robot},
@@ -497,6 +514,10 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       continue;
     } else {
       auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
+      if (loop && extend) {
+        if (Status extended = (*loop)->ExtendIterations(config.iterations); !extended)
+          loop = Error{extended.error()};
+      }
       if (!loop) {
         results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
         continue;
@@ -521,7 +542,10 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
     results.push_back({{"robot", row.robot},
                        {"task", row.task},
                        {"run", dir},
-                       {"budget", budget},
+                       {"budget",
+                        {{"steps", s.config.steps},
+                         {"candidates", s.config.candidates},
+                         {"iterations", s.config.iterations}}},
                        {"status", RunStatusName(s.status)},
                        {"success", s.status == RunStatus::kSatisfied},
                        {"first_iteration", first},

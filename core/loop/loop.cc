@@ -114,6 +114,20 @@ namespace {
 // how long stopped training workers get to write their checkpoint
 constexpr int kStopGraceSeconds = 120;
 
+}  // namespace
+
+int64_t TrainingFileLimitMb(int obs_dim, int64_t steps) {
+  // a stored transition: obs and next obs, the action (at most obs_dim
+  // values for our robots), reward and done, as floats; the buffer never
+  // holds more transitions than steps were taken
+  const double transition_bytes = (3.0 * std::max(obs_dim, 1) + 2) * sizeof(float);
+  const double buffer_mb = std::max<int64_t>(steps, 0) * transition_bytes / (1 << 20);
+  // twice that, plus the networks and optimiser state, with room to spare
+  return std::max<int64_t>(512, static_cast<int64_t>(2 * buffer_mb) + 256);
+}
+
+namespace {
+
 std::string NowIso() {
   std::time_t t = std::time(nullptr);
   char buf[32];
@@ -523,6 +537,9 @@ struct AroLoop::Impl {
         // reserves a lot of address space, which RLIMIT_AS counts
         spec.sandbox_options.cpu_seconds = TrainTimeout();
         spec.sandbox_options.memory_mb = 8192;
+        // the checkpoint holds the replay buffer, which the default 512 MB
+        // file limit cannot: a humanoid checkpoint passes it at ~170k steps
+        spec.sandbox_options.file_size_mb = TrainingFileLimitMb(robot.obs_dim, config().steps);
         spec.timeout_s = TrainTimeout();
         spec.env = {{"OMP_NUM_THREADS", "1"}, {"OPENBLAS_NUM_THREADS", "1"}, {"OMP_WAIT_POLICY", "PASSIVE"}};
         Running* raw = r.get();
@@ -895,6 +912,15 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   impl->prompts = std::make_unique<PromptLibrary>(loop->llm_.prompt_dir);
   loop->impl_ = std::move(impl);
   return loop;
+}
+
+Status AroLoop::ExtendIterations(int iterations) {
+  if (iterations <= config_.iterations) return Status::Ok();
+  auto run = ReadJson(impl_->paths.run_json());
+  if (!run) return MakeError(run.error());
+  config_.iterations = iterations;
+  (*run)["config"] = config_.ToJson();
+  return WriteJsonAtomic(impl_->paths.run_json(), *run);
 }
 
 RunSummary AroLoop::Run() {

@@ -87,6 +87,10 @@ struct RunSummary {
 // Returns the index into `iterations`, or -1 if none has a scored candidate.
 int PickBestIteration(const std::vector<IterationSummary>& iterations);
 
+// RLIMIT_FSIZE for a training worker (MB): its largest file is the
+// checkpoint, which holds the replay buffer.
+int64_t TrainingFileLimitMb(int obs_dim, int64_t steps);
+
 class AroLoop {
  public:
   // Creates RUN (which must not hold another run) and writes run.json.
@@ -97,14 +101,19 @@ class AroLoop {
                                                const LlmSettings* llm_override = nullptr);
   ~AroLoop();
 
+  // Raises the most iterations of an opened run (run.json records it), so a
+  // run that ended not satisfied goes on with its next iteration, from the
+  // last verdict's suggestions. Never lowers it: finished iterations stay.
+  Status ExtendIterations(int iterations);
+
   // Runs (or continues) until satisfied, out of iterations, cancelled or
   // failed. Finished stages found on disk are not redone.
   RunSummary Run();
 
   EventBus& events() { return events_; }
   CommandQueue& commands() { return commands_; }
-  // async-signal-safe: asks the loop to stop at the next safe point, killing
-  // workers and leaving the run resumable (Ctrl-C)
+  // async-signal-safe: asks the loop to stop at the next safe point, stopping
+  // workers (they checkpoint first) and leaving the run resumable (Ctrl-C)
   void RequestStop() { stop_requested_.store(true); }
   bool paused() const { return paused_.load(); }
   const RunConfig& config() const { return config_; }

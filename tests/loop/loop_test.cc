@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "core/common/fs.h"
@@ -21,6 +22,7 @@
 #include "core/loop/progress.h"
 #include "core/loop/run_store.h"
 #include "core/loop/workers.h"
+#include "core/rl/replay_buffer.h"
 #include "tests/llm/fake_server.h"
 #include "tests/support/test_support.h"
 
@@ -443,6 +445,25 @@ TEST(LoopTest, CtrlCCheckpointsTrainingThenResume) {
   EXPECT_EQ((*done)["status"], "evaluated") << done->dump();
 }
 
+// The file limit of a training worker must fit its checkpoint, whose bulk is
+// the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
+TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {
+  const int obs = 376, act = 17;  // Humanoid-v4
+  const int64_t n = 2000;
+  ReplayBuffer buffer(n, obs, act);
+  std::vector<double> o(obs, 0.5);
+  std::vector<float> a(act, 0.1f);
+  for (int64_t i = 0; i < n; ++i) buffer.Add(o.data(), o.data(), a.data(), 1.0, false);
+  std::ostringstream saved;
+  buffer.Save(saved);
+  const double bytes_per_transition = static_cast<double>(saved.str().size()) / n;
+  for (int64_t steps : {100000LL, 300000LL, 1000000LL, 3000000LL}) {
+    const double buffer_mb = steps * bytes_per_transition / (1 << 20);
+    EXPECT_GT(TrainingFileLimitMb(obs, steps), buffer_mb * 1.5) << steps;
+  }
+  EXPECT_GE(TrainingFileLimitMb(11, 1000), 512);  // never below the sandbox default
+}
+
 TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {
   TrainingProgress p;
   p.Start(1000, 2);
@@ -527,6 +548,55 @@ TEST(CliTest, BenchTasksRunsReportsAndResumes) {
   ASSERT_TRUE(again.ok());
   EXPECT_EQ((*again)[0]["final"], hopper["final"]);
   EXPECT_EQ(fs::last_write_time(run + "/run.json"), mtime);
+}
+
+// More iterations for a run that ended not satisfied: `aro bench tasks
+// --iterations` and `aro resume --iterations` go on from its last verdict
+// and keep what was done
+TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
+  std::string dir = testing::MakeTempDir("aro_bench");
+  std::string table = dir + "/table.tsv";
+  ASSERT_TRUE(WriteFileAtomic(table, "hopper\tMove forward\n").ok());  // not met in 1500 steps
+  std::string out = dir + "/out";
+  std::string budget =
+      " --candidates 1 --jobs 1 --steps 1500 --eval-episodes 1 --no-render --quiet"
+      " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32";
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --iterations 1" +
+                       budget + " >/dev/null 2>" + dir + "/stderr.txt"),
+            1)
+      << TextOf(dir + "/stderr.txt");
+  auto report = ReadJson(out + "/report.json");
+  ASSERT_TRUE(report.ok()) << report.error();
+  ASSERT_EQ((*report)[0]["status"], "not_satisfied") << report->dump();
+  const std::string run = (*report)[0]["run"];
+  RunPaths p(run);
+  auto first_reward = ReadFile(p.reward(0, 0));
+  ASSERT_TRUE(first_reward.ok());
+
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --iterations 2" +
+                       budget + " >/dev/null 2>" + dir + "/stderr.txt"),
+            1)
+      << TextOf(dir + "/stderr.txt");
+  auto extended = ReadJson(out + "/report.json");
+  ASSERT_TRUE(extended.ok());
+  EXPECT_EQ((*extended)[0]["iterations"], 2) << extended->dump();
+  EXPECT_EQ((*extended)[0]["budget"]["iterations"], 2) << extended->dump();
+  EXPECT_TRUE(FileExists(p.verdict(1)));
+  EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), *first_reward);  // iteration 1 was kept
+  // the second RFG built on the first verdict's suggestions
+  auto verdict = ReadJson(p.verdict(0));
+  ASSERT_TRUE(verdict.ok());
+  EXPECT_FALSE((*verdict)["suggestions"].empty()) << verdict->dump();
+
+  EXPECT_EQ(RunCommand(Exe() + " resume --quiet " + run + " --iterations 3 >/dev/null 2>&1"), 1);
+  auto run_json = ReadJson(p.run_json());
+  ASSERT_TRUE(run_json.ok());
+  EXPECT_EQ((*run_json)["config"]["iterations"], 3);
+  EXPECT_EQ((*run_json)["status"], "not_satisfied");
+  EXPECT_TRUE(FileExists(p.verdict(2)));
+  // asking for fewer iterations than were run changes nothing
+  EXPECT_EQ(RunCommand(Exe() + " resume --quiet " + run + " --iterations 1 >/dev/null 2>&1"), 1);
+  EXPECT_EQ(ReadJson(p.run_json()).value()["config"]["iterations"], 3);
 }
 
 }  // namespace
