@@ -36,8 +36,19 @@ namespace fs = std::filesystem;
 
 std::atomic<AroLoop*> g_running_loop{nullptr};
 
+std::atomic<int> g_interrupts{0};
+
 void OnInterrupt(int) {
-  // async-signal-safe: an atomic store; the loop stops at its next safe point
+  // async-signal-safe: an atomic store and write(2); the loop stops at its
+  // next safe point, after the training workers wrote their checkpoints
+  if (g_interrupts.fetch_add(1) > 0) {
+    // a second Ctrl-C: quit now, as kill -9 would (workers die with us;
+    // resume repeats the steps since their last periodic checkpoint)
+    _exit(130);
+  }
+  static const char kMessage[] =
+      "\nstopping: training workers save a checkpoint first (Ctrl-C again to quit at once)\n";
+  (void)!write(2, kMessage, sizeof(kMessage) - 1);
   if (AroLoop* loop = g_running_loop.load()) loop->RequestStop();
 }
 
@@ -246,6 +257,7 @@ RunSummary RunLoopInBatch(AroLoop& loop, bool quiet) {
   StatusPrinter printer(loop.config().steps);
   if (!quiet) loop.events().Subscribe([&printer](const Event& e) { printer.OnEvent(e); });
   g_running_loop.store(&loop);
+  g_interrupts.store(0);
   struct sigaction sa {};
   sa.sa_handler = OnInterrupt;
   sigemptyset(&sa.sa_mask);
