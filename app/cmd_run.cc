@@ -363,19 +363,23 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
   auto* quiet = new bool(false);
   auto* llm = new LlmOverrides();
   auto* iterations = new int(0);
+  auto* steps = new long long(0);
   cmd->add_option("run", *dir, "Run directory")->required();
   cmd->add_flag("--quiet", *quiet, "No status lines");
   cmd->add_option("--iterations", *iterations,
                   "Raise the most iterations: a run that ended not satisfied goes on")
       ->check(CLI::Range(1, 1000));
+  cmd->add_option("--steps", *steps,
+                  "Raise the SAC steps per candidate: candidates still training continue to it")
+      ->check(CLI::Range(100LL, 100000000LL));
   AddLlmOptions(cmd, llm);
-  cmd->callback([&context, dir, quiet, llm, cmd, iterations] {
+  cmd->callback([&context, dir, quiet, llm, cmd, iterations, steps] {
     std::unique_ptr<LlmSettings> override_settings;
     // LLM flags given on the command line replace the recorded ones
     bool any_flag = false;
     for (const auto* opt : cmd->get_options())
       if (opt->count() > 0 && opt->get_name() != "run" && opt->get_name() != "--quiet" &&
-          opt->get_name() != "--iterations")
+          opt->get_name() != "--iterations" && opt->get_name() != "--steps")
         any_flag = true;
     if (any_flag) {
       auto resolved = ResolveLlmOptions(*llm);
@@ -392,7 +396,9 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
       context.exit_code = 2;
       return;
     }
-    if (Status extended = (*loop)->ExtendIterations(*iterations); !extended) {
+    Status extended = (*loop)->ExtendIterations(*iterations);
+    if (extended) extended = (*loop)->ExtendSteps(*steps);
+    if (!extended) {
       std::fprintf(stderr, "aro resume: %s\n", extended.error().c_str());
       context.exit_code = 2;
       return;
@@ -529,6 +535,11 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       if (loop && extend) {
         if (Status extended = (*loop)->ExtendIterations(config.iterations); !extended)
           loop = Error{extended.error()};
+      }
+      // an unfinished run goes on with the steps asked for now, if more
+      if (loop && existing && existing->status != RunStatus::kNotSatisfied) {
+        if (Status raised = (*loop)->ExtendSteps(config.steps); !raised)
+          loop = Error{raised.error()};
       }
       if (!loop) {
         results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
@@ -678,9 +689,10 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.candidates = 2;
   // documented in docs/benchmarks.md: a hopper gait that does not fall in
   // any evaluation episode takes about 100k steps (at 60k two of three
-  // hopper rows still fell); the cheetah cannot fall; humanoid needs far more
+  // hopper rows still fell); the cheetah cannot fall; a humanoid stood about
+  // 200 of 1000 steps after 180k, and SAC needs about 1M for full episodes
   auto* steps = new std::map<std::string, long long>{
-      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 300000}};
+      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 1000000}};
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
   basic->add_option("--hopper-steps", (*steps)["hopper"], "SAC steps per candidate for hopper")
       ->capture_default_str();

@@ -50,6 +50,37 @@ Status WriteFileAtomic(const std::string& path, const std::string& content) {
   return Status::Ok();
 }
 
+Status WriteStreamAtomic(const std::string& path, const std::function<void(std::ostream&)>& write) {
+  std::filesystem::path target(path);
+  if (target.has_parent_path()) {
+    std::error_code ec;
+    std::filesystem::create_directories(target.parent_path(), ec);
+  }
+  std::string tmp = path + ".tmp." + std::to_string(getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return MakeError("cannot write " + tmp + ": " + std::strerror(errno));
+    write(out);
+    out.flush();
+    if (!out) {
+      ::unlink(tmp.c_str());
+      return MakeError("cannot write " + tmp);
+    }
+  }
+  // fsync through a second descriptor: std::ofstream does not expose its own
+  int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::string err = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return MakeError("cannot rename " + tmp + " to " + path + ": " + err);
+  }
+  return Status::Ok();
+}
+
 Status WriteJsonAtomic(const std::string& path, const nlohmann::json& value) {
   return WriteFileAtomic(path, value.dump(2) + "\n");
 }

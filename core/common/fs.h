@@ -4,9 +4,10 @@
 #ifndef ARO_CORE_COMMON_FS_H_
 #define ARO_CORE_COMMON_FS_H_
 
-#include <string>
-
+#include <functional>
 #include <nlohmann/json.hpp>
+#include <ostream>
+#include <string>
 
 #include "core/common/result.h"
 
@@ -14,6 +15,9 @@ namespace aro {
 
 Result<std::string> ReadFile(const std::string& path);
 Status WriteFileAtomic(const std::string& path, const std::string& content);
+// The same for content too large to build in memory first (a checkpoint with
+// its replay buffer): `write` streams it into the temporary file.
+Status WriteStreamAtomic(const std::string& path, const std::function<void(std::ostream&)>& write);
 Status WriteJsonAtomic(const std::string& path, const nlohmann::json& value);
 Result<nlohmann::json> ReadJson(const std::string& path);
 // Appends one line (a '\n' is added) with O_APPEND, then fsyncs.

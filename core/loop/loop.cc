@@ -114,16 +114,25 @@ namespace {
 // how long stopped training workers get to write their checkpoint
 constexpr int kStopGraceSeconds = 120;
 
+// the replay buffer of a whole run, in MB: a stored transition holds obs and
+// next obs, the action (at most obs_dim values for our robots), reward and
+// done as floats, and the buffer never holds more transitions than steps
+double ReplayBufferMb(int obs_dim, int64_t steps) {
+  const double transition_bytes = (3.0 * std::max(obs_dim, 1) + 2) * sizeof(float);
+  return std::max<int64_t>(steps, 0) * transition_bytes / (1 << 20);
+}
+
 }  // namespace
 
 int64_t TrainingFileLimitMb(int obs_dim, int64_t steps) {
-  // a stored transition: obs and next obs, the action (at most obs_dim
-  // values for our robots), reward and done, as floats; the buffer never
-  // holds more transitions than steps were taken
-  const double transition_bytes = (3.0 * std::max(obs_dim, 1) + 2) * sizeof(float);
-  const double buffer_mb = std::max<int64_t>(steps, 0) * transition_bytes / (1 << 20);
-  // twice that, plus the networks and optimiser state, with room to spare
-  return std::max<int64_t>(512, static_cast<int64_t>(2 * buffer_mb) + 256);
+  // twice the buffer, plus the networks and optimiser state, with room to spare
+  return std::max<int64_t>(512, static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps)) + 256);
+}
+
+int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps) {
+  // LibTorch reserves a lot of address space, which RLIMIT_AS counts; a
+  // resume holds the buffer twice while it loads the checkpoint
+  return 8192 + static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps));
 }
 
 namespace {
@@ -536,7 +545,7 @@ struct AroLoop::Impl {
         // one intra-op thread: CPU time stays below wall time; LibTorch
         // reserves a lot of address space, which RLIMIT_AS counts
         spec.sandbox_options.cpu_seconds = TrainTimeout();
-        spec.sandbox_options.memory_mb = 8192;
+        spec.sandbox_options.memory_mb = TrainingMemoryLimitMb(robot.obs_dim, config().steps);
         // the checkpoint holds the replay buffer, which the default 512 MB
         // file limit cannot: a humanoid checkpoint passes it at ~170k steps
         spec.sandbox_options.file_size_mb = TrainingFileLimitMb(robot.obs_dim, config().steps);
@@ -916,11 +925,25 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
 
 Status AroLoop::ExtendIterations(int iterations) {
   if (iterations <= config_.iterations) return Status::Ok();
+  RunConfig raised = config_;
+  raised.iterations = iterations;
+  return RecordConfig(raised);
+}
+
+Status AroLoop::ExtendSteps(int64_t steps) {
+  if (steps <= config_.steps) return Status::Ok();
+  RunConfig raised = config_;
+  raised.steps = steps;
+  return RecordConfig(raised);
+}
+
+Status AroLoop::RecordConfig(const RunConfig& config) {
   auto run = ReadJson(impl_->paths.run_json());
   if (!run) return MakeError(run.error());
-  config_.iterations = iterations;
-  (*run)["config"] = config_.ToJson();
-  return WriteJsonAtomic(impl_->paths.run_json(), *run);
+  (*run)["config"] = config.ToJson();
+  if (Status s = WriteJsonAtomic(impl_->paths.run_json(), *run); !s) return s;
+  config_ = config;
+  return Status::Ok();
 }
 
 RunSummary AroLoop::Run() {

@@ -90,6 +90,8 @@ int PickBestIteration(const std::vector<IterationSummary>& iterations);
 // RLIMIT_FSIZE for a training worker (MB): its largest file is the
 // checkpoint, which holds the replay buffer.
 int64_t TrainingFileLimitMb(int obs_dim, int64_t steps);
+// RLIMIT_AS for a training worker (MB): LibTorch's reserve plus the buffer.
+int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps);
 
 class AroLoop {
  public:
@@ -105,6 +107,10 @@ class AroLoop {
   // run that ended not satisfied goes on with its next iteration, from the
   // last verdict's suggestions. Never lowers it: finished iterations stay.
   Status ExtendIterations(int iterations);
+  // Raises the SAC steps per candidate (run.json records it): candidates
+  // still training continue from their checkpoint to the new total, later
+  // iterations use it; trained candidates keep what they had.
+  Status ExtendSteps(int64_t steps);
 
   // Runs (or continues) until satisfied, out of iterations, cancelled or
   // failed. Finished stages found on disk are not redone.
@@ -121,6 +127,7 @@ class AroLoop {
 
  private:
   AroLoop() = default;
+  Status RecordConfig(const RunConfig& config);  // run.json first, then config_
   struct Impl;
   friend struct Impl;
   std::unique_ptr<Impl> impl_;

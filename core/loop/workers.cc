@@ -104,7 +104,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // larger than the run, evaluations at tenths of the run
   config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
   config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
-  config.eval_interval = std::max<int64_t>(1000, steps / 10);
+  // at least every 20k steps: the best of these evaluations is the judged
+  // policy, and a million-step humanoid run should not pick among ten
+  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
   // five episodes, as SB3's EvalCallback: the best of these evaluations is
   // the policy the candidate is judged by, and two episodes let a lucky
   // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)

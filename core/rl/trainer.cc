@@ -66,8 +66,8 @@ struct LoopState {
   double wall_offset = 0;     // wall time of the run before this process
 };
 
-std::string SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng,
-                           const SacAgent& agent, const ReplayBuffer& buffer) {
+void SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng, const SacAgent& agent,
+                    const ReplayBuffer& buffer, std::ostream& out) {
   std::ostringstream rs;
   rs << rng;
   nlohmann::json h = {{"step", st.step},
@@ -77,14 +77,12 @@ std::string SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng,
                       {"wall_s", st.wall_offset},
                       {"rng", rs.str()}};
   std::string header = h.dump();
-  std::ostringstream out;
   out.write(kCheckpointMagic, 4);
   uint32_t len = static_cast<uint32_t>(header.size());
   out.write(reinterpret_cast<const char*>(&len), 4);
   out << header;
   agent.Save(out);
   buffer.Save(out);
-  return out.str();
 }
 
 Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
@@ -226,7 +224,9 @@ Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions&
     if (!files) return Status::Ok();
     st.wall_offset = wall();
     t_start = Clock::now();  // the offset now holds the time so far
-    Status s = WriteFileAtomic(agent_path, SaveCheckpoint(st, rng, agent, *buffer));
+    // streamed: a humanoid buffer of a million steps is about 3 GB
+    Status s = WriteStreamAtomic(
+        agent_path, [&](std::ostream& out) { SaveCheckpoint(st, rng, agent, *buffer, out); });
     if (!s.ok()) return s;
     return Policy::Save(policy_path, MakePolicyInfo(config, env, st.step), agent.actor_params());
   };

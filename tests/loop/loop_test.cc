@@ -438,11 +438,17 @@ TEST(LoopTest, CtrlCCheckpointsTrainingThenResume) {
   ASSERT_TRUE(status.ok());
   EXPECT_NE((*status)["status"], "failed") << status->dump();
 
-  int rc = RunCommand(Exe() + " resume --quiet " + dir + " > " + dir + ".resume.log 2>&1");
+  // more steps for the candidate that is still training
+  int rc =
+      RunCommand(Exe() + " resume --quiet --steps 9000 " + dir + " > " + dir + ".resume.log 2>&1");
   EXPECT_TRUE(rc == 0 || rc == 1) << rc << TextOf(dir + ".resume.log");
   auto done = ReadJson(p.status(0, 0));
   ASSERT_TRUE(done.ok());
   EXPECT_EQ((*done)["status"], "evaluated") << done->dump();
+  EXPECT_EQ(ReadJson(p.run_json()).value()["config"]["steps"], 9000);
+  auto used = ReadJson(p.cand(0, 0) + "/eval/policy.json");
+  ASSERT_TRUE(used.ok());
+  EXPECT_EQ((*used)["steps"], 9000) << used->dump();
 }
 
 // The file limit of a training worker must fit its checkpoint, whose bulk is
