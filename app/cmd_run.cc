@@ -689,10 +689,10 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.candidates = 2;
   // documented in docs/benchmarks.md: a hopper gait that does not fall in
   // any evaluation episode takes about 100k steps (at 60k two of three
-  // hopper rows still fell); the cheetah cannot fall; a humanoid stood about
-  // 200 of 1000 steps after 180k, and SAC needs about 1M for full episodes
+  // hopper rows still fell); the cheetah cannot fall; a standing humanoid
+  // first lasted all five 1000-step evaluation episodes at 210k steps
   auto* steps = new std::map<std::string, long long>{
-      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 1000000}};
+      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 300000}};
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
   basic->add_option("--hopper-steps", (*steps)["hopper"], "SAC steps per candidate for hopper")
       ->capture_default_str();
