@@ -594,6 +594,11 @@ std::string Change(const WeightMap& weights, const std::string& constant, double
                      constant, from, to, why);
 }
 
+// How much a weight grows when the metric misses by `miss` (its ratio to the
+// target): a near miss by half, a far one by up to 4x, so a humanoid that
+// drifts five times too far is not tuned over four iterations of an hour.
+double StepFor(double miss) { return std::clamp(miss, 1.5, 4.0); }
+
 Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
                                  const std::string& prompt) {
   auto section = PromptSection(prompt, "PERFORMANCE");
@@ -669,7 +674,8 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
         if (v.mean < t.speed && falling) {
           findings.push_back("speed is tuned once the robot stops falling");
         } else if (v.mean < t.speed) {
-          suggestions.push_back(Change(weights, primary, p.forward_weight, 1.5,
+          suggestions.push_back(Change(weights, primary, p.forward_weight,
+                                       StepFor(t.speed / std::max(v.mean, 1e-3)),
                                        "the robot is too slow"));
           if (weights.count("kCtrlWeight") && v.mean < 0.5 * t.speed)
             suggestions.push_back(Change(weights, "kCtrlWeight", p.ctrl_weight, 0.5,
@@ -686,8 +692,9 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
                                      t.max_drift));
       if (drift.mean > t.max_drift) {
         satisfied = false;
-        suggestions.push_back(Change(weights, "kStillWeight", 1.0, 1.5, "the robot drifts"));
-        suggestions.push_back(Change(weights, "kDriftWeight", 0.2, 1.5, "the robot drifts"));
+        const double step = StepFor(drift.mean / t.max_drift);
+        suggestions.push_back(Change(weights, "kStillWeight", 1.0, step, "the robot drifts"));
+        suggestions.push_back(Change(weights, "kDriftWeight", 0.2, step, "the robot drifts"));
       }
       break;
     }

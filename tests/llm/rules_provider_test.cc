@@ -197,13 +197,14 @@ TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   EXPECT_FALSE(slow->satisfied);
   all.clear();
   for (const std::string& s : slow->suggestions) all += s + "\n";
-  EXPECT_NE(all.find("increase kForwardWeight from 1 to 1.5"), std::string::npos) << all;
+  // 0.2 m/s against 0.5: the weight grows with the miss (x2.5)
+  EXPECT_NE(all.find("increase kForwardWeight from 1 to 2.5"), std::string::npos) << all;
   EXPECT_EQ(all.find("kHealthyWeight"), std::string::npos) << all;
 
   rfg.suggestions = slow->suggestions;
   auto next = RunRfg(call_, rfg);
   ASSERT_TRUE(next.ok());
-  EXPECT_NE(next->code.find("constexpr double kForwardWeight = 1.5;"), std::string::npos)
+  EXPECT_NE(next->code.find("constexpr double kForwardWeight = 2.5;"), std::string::npos)
       << next->code;
   EXPECT_NE(next->code.find("constexpr double kHealthyWeight = 1;"), std::string::npos);
   EXPECT_NE(next->code.find("constexpr double kCtrlWeight = 0.0005;"), std::string::npos);
@@ -220,6 +221,14 @@ TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   EXPECT_FALSE(drift->satisfied);
   ASSERT_FALSE(drift->suggestions.empty());
   EXPECT_NE(drift->suggestions[0].find("kStillWeight"), std::string::npos);
+  // 1.2 m against at most 0.5 m: x2.4; a near miss still moves by half
+  EXPECT_NE(drift->suggestions[0].find("from 1 to 2.4"), std::string::npos)
+      << drift->suggestions[0];
+  pe.performance = Perf({{"drift", 0.6}, {"fell", 0}, {"task_score", 0.3}});
+  auto near = RunPe(call_, pe);
+  ASSERT_TRUE(near.ok()) << near.error();
+  ASSERT_FALSE(near->suggestions.empty());
+  EXPECT_NE(near->suggestions[0].find("from 1 to 1.5"), std::string::npos) << near->suggestions[0];
 
   pe.robot = "half_cheetah";
   pe.task = "Run forward at 2 m/s";
