@@ -1,6 +1,5 @@
 // `aro run`, `aro resume`, `aro report`, `aro bench tasks`, `aro bench basic`
 // and the loop's hidden worker entries (`aro worker train|evaluate`).
-#include <fmt/format.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -17,6 +16,8 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+
+#include <fmt/format.h>
 
 #include "app/command.h"
 #include "app/llm_options.h"

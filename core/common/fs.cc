@@ -19,37 +19,6 @@ Result<std::string> ReadFile(const std::string& path) {
   return ss.str();
 }
 
-Status WriteFileAtomic(const std::string& path, const std::string& content) {
-  std::filesystem::path target(path);
-  if (target.has_parent_path()) {
-    std::error_code ec;
-    std::filesystem::create_directories(target.parent_path(), ec);
-  }
-  std::string tmp = path + ".tmp." + std::to_string(getpid());
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return MakeError("cannot write " + tmp + ": " + std::strerror(errno));
-  size_t done = 0;
-  while (done < content.size()) {
-    ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      std::string err = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return MakeError("cannot write " + tmp + ": " + err);
-    }
-    done += static_cast<size_t>(n);
-  }
-  ::fsync(fd);
-  ::close(fd);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::string err = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return MakeError("cannot rename " + tmp + " to " + path + ": " + err);
-  }
-  return Status::Ok();
-}
-
 Status WriteStreamAtomic(const std::string& path, const std::function<void(std::ostream&)>& write) {
   std::filesystem::path target(path);
   if (target.has_parent_path()) {
@@ -63,8 +32,9 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
     write(out);
     out.flush();
     if (!out) {
+      std::string err = std::strerror(errno);
       ::unlink(tmp.c_str());
-      return MakeError("cannot write " + tmp);
+      return MakeError("cannot write " + tmp + ": " + err);
     }
   }
   // fsync through a second descriptor: std::ofstream does not expose its own
@@ -79,6 +49,11 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
     return MakeError("cannot rename " + tmp + " to " + path + ": " + err);
   }
   return Status::Ok();
+}
+
+Status WriteFileAtomic(const std::string& path, const std::string& content) {
+  return WriteStreamAtomic(path,
+                           [&](std::ostream& out) { out.write(content.data(), content.size()); });
 }
 
 Status WriteJsonAtomic(const std::string& path, const nlohmann::json& value) {

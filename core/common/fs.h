@@ -5,9 +5,10 @@
 #define ARO_CORE_COMMON_FS_H_
 
 #include <functional>
-#include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
+
+#include <nlohmann/json.hpp>
 
 #include "core/common/result.h"
 

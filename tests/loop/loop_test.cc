@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <thread>
 
@@ -321,27 +322,41 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   EXPECT_EQ(summary.best_candidate, 0);
 }
 
-// kill -9 during training, then resume without redoing finished stages
-TEST(LoopTest, KillDuringTrainingThenResume) {
-  std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  std::string cmd = Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
-                    " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps 6000 "
-                    "--sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32 "
-                    "--sac checkpoint_interval=1500 > " + dir + ".log 2>&1";
+// Starts `aro run` (hopper standing, a tiny network) as its own process
+// group in the background, output in DIR.log; returns its pid or -1.
+pid_t StartTinyStandRun(const std::string& dir, int steps, int checkpoint_interval) {
+  std::string cmd =
+      Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
+      " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps " + std::to_string(steps) +
+      " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32"
+      " --sac checkpoint_interval=" +
+      std::to_string(checkpoint_interval) + " > " + dir + ".log 2>&1";
   pid_t pid = fork();
-  ASSERT_GE(pid, 0);
   if (pid == 0) {
     setpgid(0, 0);
     execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), (char*)nullptr);
     _exit(127);
   }
+  return pid;
+}
+
+// polls `done` every 100 ms for up to two minutes
+bool WaitUntil(const std::function<bool()>& done) {
+  for (int i = 0; i < 1200; ++i) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return done();
+}
+
+// kill -9 during training, then resume without redoing finished stages
+TEST(LoopTest, KillDuringTrainingThenResume) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  pid_t pid = StartTinyStandRun(dir, 6000, 1500);
+  ASSERT_GE(pid, 0);
   RunPaths p(dir);
   // wait for a training checkpoint
-  bool checkpointed = false;
-  for (int i = 0; i < 1200 && !checkpointed; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    checkpointed = FileExists(p.train_dir(0, 0) + "/agent.ckpt");
-  }
+  bool checkpointed = WaitUntil([&] { return FileExists(p.train_dir(0, 0) + "/agent.ckpt"); });
   ASSERT_TRUE(checkpointed) << ReadFile(dir + ".log").value();
   ::kill(pid, SIGKILL);  // the parent only: its worker must not outlive it
   int wstatus = 0;
@@ -402,27 +417,14 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
 // no periodic checkpoint here), and resume continues from that step
 TEST(LoopTest, CtrlCCheckpointsTrainingThenResume) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  std::string cmd =
-      Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
-      " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps 8000 "
-      "--sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32 "
-      "--sac checkpoint_interval=0 > " +
-      dir + ".log 2>&1";
-  pid_t pid = fork();
+  pid_t pid = StartTinyStandRun(dir, 8000, 0);
   ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    setpgid(0, 0);
-    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), (char*)nullptr);
-    _exit(127);
-  }
   RunPaths p(dir);
   // wait until training is past its random prefill
-  bool learning = false;
-  for (int i = 0; i < 1200 && !learning; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  bool learning = WaitUntil([&] {
     auto log = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
-    learning = log.ok() && log->find("\"step\":2") != std::string::npos;
-  }
+    return log.ok() && log->find("\"step\":2") != std::string::npos;
+  });
   ASSERT_TRUE(learning) << TextOf(dir + ".log");
   ASSERT_FALSE(FileExists(p.train_dir(0, 0) + "/agent.ckpt"));
   ::kill(pid, SIGINT);
