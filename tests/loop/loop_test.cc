@@ -352,7 +352,9 @@ bool WaitUntil(const std::function<bool()>& done) {
 // kill -9 during training, then resume without redoing finished stages
 TEST(LoopTest, KillDuringTrainingThenResume) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  pid_t pid = StartTinyStandRun(dir, 6000, 1500);
+  // long enough that the resumed worker trains for seconds, as its rate is
+  // reported only after one second of its own
+  pid_t pid = StartTinyStandRun(dir, 12000, 1500);
   ASSERT_GE(pid, 0);
   RunPaths p(dir);
   // wait for a training checkpoint
@@ -385,16 +387,22 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
       << summary.message;
   ASSERT_FALSE(progress.empty());
   EXPECT_GE(progress.front().step, 1500);  // from the checkpoint, not from 0
-  // the reported speed counts the resumed process's steps only
+  // the reported speed counts the resumed process's steps only: counting from
+  // step 0 would claim (checkpoint + made) / elapsed
   bool measured = false;
   for (const Seen& seen : progress) {
     double elapsed = seen.time - progress.front().time;
-    if (elapsed < 2) continue;
-    measured = measured || seen.rate > 0;
-    EXPECT_LE(seen.rate, 1.5 * (seen.step - progress.front().step) / elapsed + 100)
-        << "at step " << seen.step;
+    if (elapsed < 1.2 || seen.rate <= 0) continue;
+    measured = true;
+    double made_per_s = (seen.step - progress.front().step) / elapsed;
+    EXPECT_LE(seen.rate, 1.2 * made_per_s + 50) << "at step " << seen.step;
+    EXPECT_GE(seen.rate, 0.8 * made_per_s - 50) << "at step " << seen.step;
   }
-  EXPECT_TRUE(measured);
+  std::string seen_text;
+  for (const Seen& seen : progress)
+    seen_text += fmt::format("step {} rate {:.0f} at {:.2f} s\n", seen.step, seen.rate,
+                             seen.time - progress.front().time);
+  EXPECT_TRUE(measured) << seen_text;
   // `aro resume` of a finished run redoes nothing and prints its summary
   int rc = RunCommand(Exe() + " resume " + dir + " > " + dir + ".resume.log 2>&1");
   EXPECT_EQ(rc, summary.status == RunStatus::kSatisfied ? 0 : 1)
