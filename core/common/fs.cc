@@ -3,8 +3,10 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
+#include <ext/stdio_filebuf.h>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -25,23 +27,31 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
     std::error_code ec;
     std::filesystem::create_directories(target.parent_path(), ec);
   }
-  std::string tmp = path + ".tmp." + std::to_string(getpid());
+  // unique per process and call, so two threads writing one path never share
+  // a temporary file
+  static std::atomic<uint64_t> counter{0};
+  std::string tmp = path + ".tmp." + std::to_string(getpid()) + "." + std::to_string(counter++);
+  // O_CLOEXEC: a compiler or worker forked meanwhile must not inherit it
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return MakeError("cannot write " + tmp + ": " + std::strerror(errno));
+  bool written = false;
+  std::string err;
   {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return MakeError("cannot write " + tmp + ": " + std::strerror(errno));
+    // the buffer owns fd and closes it; fsync below goes through the same fd
+    __gnu_cxx::stdio_filebuf<char> buf(fd, std::ios::out | std::ios::binary, 1 << 16);
+    std::ostream out(&buf);
     write(out);
     out.flush();
-    if (!out) {
-      std::string err = std::strerror(errno);
-      ::unlink(tmp.c_str());
-      return MakeError("cannot write " + tmp + ": " + err);
+    written = static_cast<bool>(out);
+    if (!written) err = std::strerror(errno);
+    if (written && ::fsync(fd) != 0) {
+      written = false;
+      err = std::string("fsync: ") + std::strerror(errno);
     }
   }
-  // fsync through a second descriptor: std::ofstream does not expose its own
-  int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
+  if (!written) {
+    ::unlink(tmp.c_str());
+    return MakeError("cannot write " + tmp + ": " + err);
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     std::string err = std::strerror(errno);

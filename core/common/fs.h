@@ -21,7 +21,9 @@ Status WriteFileAtomic(const std::string& path, const std::string& content);
 Status WriteStreamAtomic(const std::string& path, const std::function<void(std::ostream&)>& write);
 Status WriteJsonAtomic(const std::string& path, const nlohmann::json& value);
 Result<nlohmann::json> ReadJson(const std::string& path);
-// Appends one line (a '\n' is added) with O_APPEND, then fsyncs.
+// Appends one line (a '\n' is added) in one O_APPEND write, so lines of
+// concurrent writers never interleave. Not fsynced: a kill -9 loses nothing
+// written, a power cut may lose the last lines.
 Status AppendLine(const std::string& path, const std::string& line);
 Status MakeDirs(const std::string& path);
 bool FileExists(const std::string& path);

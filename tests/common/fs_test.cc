@@ -1,0 +1,112 @@
+#include "core/common/fs.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+std::vector<std::string> FilesIn(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    names.push_back(e.path().filename().string());
+  return names;
+}
+
+// the descriptor of this process that has `path` open, or -1
+int OpenDescriptorOf(const std::string& path) {
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) {
+    std::error_code ec;
+    auto target = std::filesystem::read_symlink(e.path(), ec);
+    if (!ec && target == std::filesystem::path(path)) return std::stoi(e.path().filename());
+  }
+  return -1;
+}
+
+TEST(WriteAtomic, ReplacesTheFileAndLeavesNoTemporary) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  std::string path = dir + "/sub/run.json";  // the folder is created
+  ASSERT_TRUE(WriteFileAtomic(path, "first").ok());
+  ASSERT_TRUE(WriteFileAtomic(path, "second").ok());
+  EXPECT_EQ(ReadFile(path).value(), "second");
+  EXPECT_EQ(FilesIn(dir + "/sub"), std::vector<std::string>{"run.json"});
+}
+
+TEST(WriteAtomic, AFailedStreamKeepsTheOldFile) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  std::string path = dir + "/agent.ckpt";
+  ASSERT_TRUE(WriteFileAtomic(path, "old").ok());
+  Status s = WriteStreamAtomic(path, [](std::ostream& out) {
+    out << "half of a checkpoint";
+    out.setstate(std::ios::badbit);  // what a failed write leaves
+  });
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.error().find(path + ".tmp."), std::string::npos) << s.error();
+  EXPECT_EQ(ReadFile(path).value(), "old");
+  EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"agent.ckpt"});
+}
+
+TEST(WriteAtomic, UnwritableFolderIsAnErrorNamingThePath) {
+  Status s = WriteFileAtomic("/proc/aro-no-such-dir/x.json", "{}");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().find("/proc/aro-no-such-dir/x.json"), std::string::npos) << s.error();
+}
+
+// a worker or compiler forked while a checkpoint streams must not inherit
+// the temporary file, and no descriptor stays open afterwards
+TEST(WriteAtomic, TemporaryIsCloseOnExecAndClosed) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  std::string path = dir + "/policy.pt";
+  int flags = -1;
+  std::string tmp;
+  ASSERT_TRUE(WriteStreamAtomic(path, [&](std::ostream& out) {
+                out << "weights";
+                out.flush();
+                for (const std::string& name : FilesIn(dir))
+                  if (name.rfind("policy.pt.tmp.", 0) == 0) tmp = dir + "/" + name;
+                int fd = OpenDescriptorOf(tmp);
+                if (fd >= 0) flags = ::fcntl(fd, F_GETFD);
+              }).ok());
+  ASSERT_FALSE(tmp.empty());
+  ASSERT_GE(flags, 0) << "no descriptor open on " << tmp;
+  EXPECT_TRUE(flags & FD_CLOEXEC);
+  EXPECT_EQ(OpenDescriptorOf(tmp), -1);
+  EXPECT_EQ(OpenDescriptorOf(path), -1);
+  EXPECT_EQ(ReadFile(path).value(), "weights");
+}
+
+// threads writing the same file (status updates from two jobs) each leave a
+// whole content, never a mix, and no temporary files
+TEST(WriteAtomic, ConcurrentWritersOfOnePathNeverTearIt) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  std::string path = dir + "/status.json";
+  const std::string a(100000, 'a'), b(100000, 'b');
+  std::vector<std::thread> writers;
+  for (const std::string* content : {&a, &b})
+    writers.emplace_back([&, content] {
+      for (int i = 0; i < 50; ++i) EXPECT_TRUE(WriteFileAtomic(path, *content).ok());
+    });
+  for (auto& t : writers) t.join();
+  std::string last = ReadFile(path).value();
+  EXPECT_TRUE(last == a || last == b);
+  EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"status.json"});
+}
+
+TEST(AppendLine, AddsWholeLines) {
+  std::string path = testing::MakeTempDir("aro_fs") + "/train.jsonl";
+  ASSERT_TRUE(AppendLine(path, "{\"step\":1}").ok());
+  ASSERT_TRUE(AppendLine(path, "{\"step\":2}").ok());
+  EXPECT_EQ(ReadFile(path).value(), "{\"step\":1}\n{\"step\":2}\n");
+}
+
+}  // namespace
+}  // namespace aro
