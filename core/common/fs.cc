@@ -1,14 +1,17 @@
 #include "core/common/fs.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <ext/stdio_filebuf.h>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 namespace aro {
@@ -93,6 +96,26 @@ Status MakeDirs(const std::string& path) {
   std::filesystem::create_directories(path, ec);
   if (ec) return MakeError("cannot create " + path + ": " + ec.message());
   return Status::Ok();
+}
+
+int RemoveStaleTemporaries(const std::string& dir) {
+  static const std::regex kTemporary(R"(.+\.tmp\.(\d+)(\.\d+)?)");
+  int removed = 0;
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(
+           dir, std::filesystem::directory_options::skip_permission_denied, ec);
+       !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    std::smatch m;
+    const std::string name = it->path().filename().string();
+    if (!std::regex_match(name, m, kTemporary)) continue;
+    const long pid = std::strtol(m[1].str().c_str(), nullptr, 10);
+    // kill(pid, 0) fails with ESRCH only when no such process exists
+    if (pid <= 0 || ::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;
+    std::error_code rm;
+    if (std::filesystem::remove(it->path(), rm)) ++removed;
+  }
+  return removed;
 }
 
 bool FileExists(const std::string& path) {

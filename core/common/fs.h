@@ -26,6 +26,10 @@ Result<nlohmann::json> ReadJson(const std::string& path);
 // written, a power cut may lose the last lines.
 Status AppendLine(const std::string& path, const std::string& line);
 Status MakeDirs(const std::string& path);
+// Deletes, under `dir`, the temporary files that writes of processes no
+// longer alive left behind (NAME.tmp.PID[.N]); a checkpoint's can be
+// gigabytes. Files of live processes are kept. Returns how many went.
+int RemoveStaleTemporaries(const std::string& dir);
 bool FileExists(const std::string& path);
 
 }  // namespace aro

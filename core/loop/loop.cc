@@ -956,6 +956,9 @@ RunSummary AroLoop::Run() {
     (void)AppendLine(impl_->paths.events(), e.ToJson().dump());
   });
   m.Emit(EventType::kRunStarted, -1, -1, "", m.task, config_.ToJson());
+  // a killed run can leave half-written checkpoints of hundreds of MB
+  if (int stale = RemoveStaleTemporaries(run_dir_); stale > 0)
+    spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
   auto finish = [&](RunStatus status) {
     summary.status = status;
     summary.wall_s = MonotonicSeconds() - start;

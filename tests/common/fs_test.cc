@@ -1,14 +1,15 @@
 #include "core/common/fs.h"
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "tests/support/test_support.h"
 
@@ -99,6 +100,30 @@ TEST(WriteAtomic, ConcurrentWritersOfOnePathNeverTearIt) {
   std::string last = ReadFile(path).value();
   EXPECT_TRUE(last == a || last == b);
   EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"status.json"});
+}
+
+// what `aro resume` does first: a killed worker's half checkpoint goes, a
+// live process's temporary and ordinary files stay
+TEST(RemoveStaleTemporaries, RemovesOnlyThoseOfDeadProcesses) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  pid_t child = fork();
+  if (child == 0) _exit(0);
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(waitpid(child, nullptr, 0), child);  // reaped: no such process now
+  const std::string dead = std::to_string(child), live = std::to_string(getpid());
+  ASSERT_TRUE(
+      WriteFileAtomic(dir + "/iter_00/cand_00/train/agent.ckpt.tmp." + dead + ".7", "x").ok());
+  ASSERT_TRUE(WriteFileAtomic(dir + "/run.json.tmp." + dead, "x").ok());  // without the counter
+  ASSERT_TRUE(WriteFileAtomic(dir + "/status.json.tmp." + live + ".2", "x").ok());
+  ASSERT_TRUE(WriteFileAtomic(dir + "/notes.tmp.txt", "x").ok());
+  ASSERT_TRUE(WriteFileAtomic(dir + "/run.json", "{}").ok());
+  EXPECT_EQ(RemoveStaleTemporaries(dir), 2);
+  EXPECT_TRUE(FilesIn(dir + "/iter_00/cand_00/train").empty());
+  std::vector<std::string> left = FilesIn(dir);
+  std::sort(left.begin(), left.end());
+  EXPECT_EQ(left, (std::vector<std::string>{"iter_00", "notes.tmp.txt", "run.json",
+                                            "status.json.tmp." + live + ".2"}));
+  EXPECT_EQ(RemoveStaleTemporaries(dir + "/no-such-folder"), 0);
 }
 
 TEST(AppendLine, AddsWholeLines) {

@@ -363,6 +363,10 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
   ::kill(pid, SIGKILL);  // the parent only: its worker must not outlive it
   int wstatus = 0;
   waitpid(pid, &wstatus, 0);
+  // what a kill in the middle of writing a checkpoint leaves
+  const std::string half_checkpoint =
+      p.train_dir(0, 0) + "/agent.ckpt.tmp." + std::to_string(pid) + ".0";
+  ASSERT_TRUE(WriteFileAtomic(half_checkpoint, "half").ok());
   auto reward_before = ReadFile(p.reward(0, 0));
   ASSERT_TRUE(reward_before.ok());
   auto transcript_before = ReadTranscript(p.transcript());
@@ -386,6 +390,7 @@ TEST(LoopTest, KillDuringTrainingThenResume) {
   EXPECT_TRUE(summary.status == RunStatus::kSatisfied || summary.status == RunStatus::kNotSatisfied)
       << summary.message;
   ASSERT_FALSE(progress.empty());
+  EXPECT_FALSE(FileExists(half_checkpoint));
   EXPECT_GE(progress.front().step, 1500);  // from the checkpoint, not from 0
   // the reported speed counts the resumed process's steps only: counting from
   // step 0 would claim (checkpoint + made) / elapsed
