@@ -43,10 +43,16 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
     // the buffer owns fd and closes it; fsync below goes through the same fd
     __gnu_cxx::stdio_filebuf<char> buf(fd, std::ios::out | std::ios::binary, 1 << 16);
     std::ostream out(&buf);
-    write(out);
-    out.flush();
-    written = static_cast<bool>(out);
-    if (!written) err = std::strerror(errno);
+    errno = 0;
+    try {
+      write(out);
+      out.flush();
+      written = static_cast<bool>(out);
+      if (!written) err = errno != 0 ? std::strerror(errno) : "the stream failed";
+    } catch (const std::exception& e) {
+      // a serializer that throws must not leave its half file behind
+      err = e.what();
+    }
     if (written && ::fsync(fd) != 0) {
       written = false;
       err = std::string("fsync: ") + std::strerror(errno);

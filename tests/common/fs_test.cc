@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -54,6 +55,17 @@ TEST(WriteAtomic, AFailedStreamKeepsTheOldFile) {
   EXPECT_NE(s.error().find(path + ".tmp."), std::string::npos) << s.error();
   EXPECT_EQ(ReadFile(path).value(), "old");
   EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"agent.ckpt"});
+}
+
+TEST(WriteAtomic, AThrowingWriterIsAnErrorAndLeavesNoTemporary) {
+  std::string dir = testing::MakeTempDir("aro_fs");
+  Status s = WriteStreamAtomic(dir + "/policy.pt", [](std::ostream& out) {
+    out << "part";
+    throw std::runtime_error("serializer broke");
+  });
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().find("serializer broke"), std::string::npos) << s.error();
+  EXPECT_TRUE(FilesIn(dir).empty());
 }
 
 TEST(WriteAtomic, UnwritableFolderIsAnErrorNamingThePath) {
