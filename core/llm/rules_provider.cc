@@ -627,16 +627,20 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
   bool satisfied = true;
   Metric fell = Get(perf, "fell"), score = Get(perf, "task_score");
   const bool falling = t.must_not_fall && fell.present && fell.mean > 0;
+  // how much the alive bonus grows this iteration (1: not at all)
+  double alive_step = 1.0;
   if (falling) {
     satisfied = false;
     findings.push_back(fmt::format("the robot fell in {:.0f}% of the evaluation episodes",
                                    100 * fell.mean));
-    if (weights.count("kHealthyWeight"))
-      suggestions.push_back(Change(weights, "kHealthyWeight", p.healthy_weight, 1.5,
+    if (weights.count("kHealthyWeight")) {
+      alive_step = 1.5;
+      suggestions.push_back(Change(weights, "kHealthyWeight", p.healthy_weight, alive_step,
                                    "staying healthy must pay more than risky motion"));
-    else if (weights.count("kUprightWeight"))
+    } else if (weights.count("kUprightWeight")) {
       suggestions.push_back(Change(weights, "kUprightWeight", 0.5, 1.5,
                                    "staying upright must pay more"));
+    }
     // fast enough but falling: lower the speed at which the reward saturates
     Metric v = Get(perf, task.skill == Skill::kBackward ? "backward_velocity" : "forward_velocity");
     if (weights.count("kSpeedCap") && v.present && v.mean >= t.speed)
@@ -690,11 +694,18 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
       checked = true;
       findings.push_back(fmt::format("mean drift {:.3f} m against at most {:g} m", drift.mean,
                                      t.max_drift));
+      // A larger alive bonus alone dilutes the penalties on motion: a robot that
+      // stood still but fell would then stop falling and start drifting. The
+      // penalties grow with the bonus so that standing still pays as before.
       if (drift.mean > t.max_drift) {
         satisfied = false;
-        const double step = StepFor(drift.mean / t.max_drift);
+        const double step = StepFor(drift.mean / t.max_drift) * alive_step;
         suggestions.push_back(Change(weights, "kStillWeight", 1.0, step, "the robot drifts"));
         suggestions.push_back(Change(weights, "kDriftWeight", 0.2, step, "the robot drifts"));
+      } else if (alive_step > 1) {
+        const char* why = "in proportion to the larger alive bonus";
+        suggestions.push_back(Change(weights, "kStillWeight", 1.0, alive_step, why));
+        suggestions.push_back(Change(weights, "kDriftWeight", 0.2, alive_step, why));
       }
       break;
     }

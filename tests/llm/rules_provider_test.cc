@@ -245,6 +245,46 @@ TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   EXPECT_FALSE(other->satisfied);
 }
 
+// The Humanoid benchmark swung between falling and drifting when a larger
+// alive bonus diluted the penalties on motion; they now grow with it.
+TEST_F(RulesTest, StandPenaltiesGrowWithTheAliveBonus) {
+  PeInputs pe;
+  pe.robot = "humanoid";
+  pe.task = "Stand still and keep balance without falling";
+  pe.reward_code = RulesRewardCode(InterpretTask(pe.task, "humanoid").value(), "humanoid",
+                                   {{"kHealthyWeight", 5}, {"kStillWeight", 4},
+                                    {"kDriftWeight", 0.8}}, 0);
+  auto joined = [](const auto& v) {
+    std::string all;
+    for (const std::string& s : v.suggestions) all += s + "\n";
+    return all;
+  };
+  // stood in place but fell once in three
+  pe.performance = Perf({{"drift", 0.28}, {"fell", 0.33}, {"task_score", 0.33}});
+  auto fell = RunPe(call_, pe);
+  ASSERT_TRUE(fell.ok()) << fell.error();
+  EXPECT_FALSE(fell->satisfied);
+  std::string all = joined(*fell);
+  EXPECT_NE(all.find("increase kHealthyWeight from 5 to 7.5"), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kStillWeight from 4 to 6"), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kDriftWeight from 0.8 to 1.2"), std::string::npos) << all;
+
+  // fell and drifted 1 m (x2): the penalties grow by both factors
+  pe.performance = Perf({{"drift", 1.0}, {"fell", 0.33}, {"task_score", 0.1}});
+  auto both = RunPe(call_, pe);
+  ASSERT_TRUE(both.ok()) << both.error();
+  all = joined(*both);
+  EXPECT_NE(all.find("increase kStillWeight from 4 to 12"), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kDriftWeight from 0.8 to 2.4"), std::string::npos) << all;
+
+  // no fall and no drift: nothing to change
+  pe.performance = Perf({{"drift", 0.2}, {"fell", 0}, {"task_score", 0.67}});
+  auto good = RunPe(call_, pe);
+  ASSERT_TRUE(good.ok()) << good.error();
+  EXPECT_TRUE(good->satisfied) << good->analysis;
+  EXPECT_TRUE(good->suggestions.empty()) << joined(*good);
+}
+
 TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   RfgInputs rfg;
   rfg.robot = "hopper";
