@@ -63,7 +63,7 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
     return MakeError("cannot write " + tmp + ": " + err);
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::string err = std::strerror(errno);
+    err = std::strerror(errno);  // before unlink can change errno
     ::unlink(tmp.c_str());
     return MakeError("cannot rename " + tmp + " to " + path + ": " + err);
   }
