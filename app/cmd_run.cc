@@ -483,6 +483,26 @@ std::string Slug(const std::string& s) {
   return out.substr(0, 48);
 }
 
+// A row whose run has not finished: what it has judged so far, so a long
+// run that spans sessions shows its first iteration and its best score.
+nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
+                             const nlohmann::json& budget, const RunSummary* existing,
+                             const std::string& state) {
+  nlohmann::json r{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
+                   {"error", state}};
+  if (!existing) return r;
+  int judged = 0;  // the iteration in training has no verdict yet
+  for (const auto& it : existing->iterations) judged += it.judged ? 1 : 0;
+  r["iterations"] = judged;
+  r["wall_s"] = existing->wall_s;
+  r["final"] = {{"task_score", existing->best_score}};
+  if (!existing->iterations.empty() && existing->iterations.front().judged)
+    r["first_iteration"] = {{"task_score", existing->iterations.front().best_score},
+                            {"satisfied", existing->iterations.front().satisfied}};
+  if (judged > 0) r["error"] = fmt::format("{}; best so far {:.2f}", state, existing->best_score);
+  return r;
+}
+
 // Runs (or resumes, or just reads) every task's run; returns the report JSON.
 nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions& o,
                             const LlmSettings& llm) {
@@ -519,17 +539,8 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
         !(extend && selected && !o.report_only && !stopped)) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
-      nlohmann::json partial{{"robot", row.robot},
-                             {"task", row.task},
-                             {"run", dir},
-                             {"budget", budget},
-                             {"error", existing ? "unfinished (resumable)" : "not run"}};
-      if (existing) {
-        partial["iterations"] = existing->iterations.size();
-        partial["wall_s"] = existing->wall_s;
-        partial["final"] = {{"task_score", existing->best_score}};
-      }
-      results.push_back(partial);
+      results.push_back(UnfinishedRow(row, dir, budget, existing ? &*existing : nullptr,
+                                      existing ? "unfinished (resumable)" : "not run"));
       continue;
     } else {
       auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
@@ -548,11 +559,9 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       }
       s = RunLoopInBatch(**loop, o.quiet);
       if (s.status == RunStatus::kCancelled) {
-        results.push_back({{"robot", row.robot},
-                           {"task", row.task},
-                           {"run", dir},
-                           {"budget", budget},
-                           {"error", "stopped (resumable)"}});
+        auto recorded = ReadRunSummary(dir);
+        results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
+                                        "stopped (resumable)"));
         stopped = true;
         continue;
       }
@@ -583,7 +592,9 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
 }
 
 std::string Cell(const nlohmann::json& r, bool first) {
-  if (r.contains("error")) return r["error"].get<std::string>();
+  // an unfinished run has its first iteration's result once that is judged
+  const bool first_judged = r.contains("first_iteration") && !r["first_iteration"].is_null();
+  if (r.contains("error") && !(first && first_judged)) return r["error"].get<std::string>();
   if (first) {
     const auto& f = r["first_iteration"];
     if (f.is_null()) return "-";

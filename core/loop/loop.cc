@@ -221,6 +221,7 @@ IterationSummary ReadIteration(const RunPaths& paths, int it, int candidates) {
   }
   auto v = ReadJsonOr(paths.verdict(it));
   if (v.is_object()) {
+    s.judged = true;
     s.satisfied = v.value("satisfied", false);
     s.analysis = v.value("analysis", "");
     s.suggestions = v.value("suggestions", std::vector<std::string>{});
@@ -959,6 +960,21 @@ RunSummary AroLoop::Run() {
   // a killed run can leave half-written checkpoints of hundreds of MB
   if (int stale = RemoveStaleTemporaries(run_dir_); stale > 0)
     spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
+  // run.json's wall_s covers every session of the run; it is brought up to
+  // date after each iteration, so a report on a run that is still going (or
+  // was killed) counts its finished iterations
+  const nlohmann::json run_at_start = ReadJsonOr(m.paths.run_json());
+  const double earlier_wall_s =
+      run_at_start.is_object() ? run_at_start.value("wall_s", 0.0) : 0.0;
+  auto record_progress = [&] {
+    auto run = ReadJsonOr(m.paths.run_json());
+    if (!run.is_object()) return;
+    run["status"] = RunStatusName(RunStatus::kRunning);
+    run["updated"] = NowIso();
+    run["wall_s"] = earlier_wall_s + (MonotonicSeconds() - start);
+    (void)WriteJsonAtomic(m.paths.run_json(), run);
+  };
+  record_progress();
   auto finish = [&](RunStatus status) {
     summary.status = status;
     summary.wall_s = MonotonicSeconds() - start;
@@ -973,7 +989,7 @@ RunSummary AroLoop::Run() {
     run["status"] = RunStatusName(status);
     run["task"] = m.task;
     run["updated"] = NowIso();
-    run["wall_s"] = run.value("wall_s", 0.0) + summary.wall_s;
+    run["wall_s"] = earlier_wall_s + summary.wall_s;
     run["tokens"] = {{"prompt", run.value("tokens", nlohmann::json::object()).value("prompt", 0) + summary.prompt_tokens},
                      {"completion", run.value("tokens", nlohmann::json::object()).value("completion", 0) + summary.completion_tokens}};
     if (!summary.message.empty()) run["message"] = summary.message;
@@ -1009,6 +1025,7 @@ RunSummary AroLoop::Run() {
     m.done.push_back(s);
     m.UpdateBest();
     if (s.satisfied) return finish(RunStatus::kSatisfied);
+    record_progress();
     if (!s.suggestions.empty() || m.suggestions.empty()) m.suggestions = s.suggestions;
   }
   return finish(RunStatus::kNotSatisfied);

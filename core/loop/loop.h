@@ -62,6 +62,7 @@ struct IterationSummary {
   std::vector<CandidateSummary> candidates;
   int best_candidate = -1;
   double best_score = -1;
+  bool judged = false;  // the PE's verdict is recorded
   bool satisfied = false;
   std::string analysis;
   std::vector<std::string> suggestions;

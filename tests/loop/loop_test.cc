@@ -593,11 +593,21 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
   RunPaths p(run);
   auto first_reward = ReadFile(p.reward(0, 0));
   ASSERT_TRUE(first_reward.ok());
+  const double first_wall_s = ReadJson(p.run_json()).value().value("wall_s", 0.0);
+  EXPECT_GT(first_wall_s, 0);
 
+  const auto second_start = std::chrono::steady_clock::now();
   EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out + " --iterations 2" +
                        budget + " >/dev/null 2>" + dir + "/stderr.txt"),
             1)
       << TextOf(dir + "/stderr.txt");
+  const double second_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - second_start).count();
+  // run.json's wall time adds the second session once (it is also brought up
+  // to date after each iteration, which must not count twice)
+  const double both_wall_s = ReadJson(p.run_json()).value().value("wall_s", 0.0);
+  EXPECT_GT(both_wall_s, first_wall_s);
+  EXPECT_LE(both_wall_s, first_wall_s + second_s);
   auto extended = ReadJson(out + "/report.json");
   ASSERT_TRUE(extended.ok());
   EXPECT_EQ((*extended)[0]["iterations"], 2) << extended->dump();
@@ -618,6 +628,28 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
   // asking for fewer iterations than were run changes nothing
   EXPECT_EQ(RunCommand(Exe() + " resume --quiet " + run + " --iterations 1 >/dev/null 2>&1"), 1);
   EXPECT_EQ(ReadJson(p.run_json()).value()["config"]["iterations"], 3);
+
+  // a run stopped while its third iteration trains (no verdict yet) is
+  // reported with what it has judged: iteration 1's result and the best
+  // score so far
+  auto stopped = ReadJson(p.run_json()).value();
+  stopped["status"] = "cancelled";
+  ASSERT_TRUE(WriteJsonAtomic(p.run_json(), stopped).ok());
+  ASSERT_TRUE(fs::remove(p.verdict(2)));
+  EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out +
+                       " --report-only >/dev/null 2>&1"),
+            1);
+  auto partial = ReadJson(out + "/report.json");
+  ASSERT_TRUE(partial.ok());
+  const auto& row = (*partial)[0];
+  EXPECT_EQ(row["iterations"], 2) << row.dump();
+  ASSERT_TRUE(row["first_iteration"].is_object()) << row.dump();
+  EXPECT_EQ(row["first_iteration"]["satisfied"], false);
+  EXPECT_EQ(row["error"].get<std::string>().rfind("unfinished (resumable); best so far ", 0), 0u)
+      << row.dump();
+  auto md = ReadFile(out + "/report.md");
+  ASSERT_TRUE(md.ok());
+  EXPECT_NE(md->find("| hopper | Move forward | no ("), std::string::npos) << *md;
 }
 
 }  // namespace
