@@ -483,6 +483,11 @@ std::string Slug(const std::string& s) {
   return out.substr(0, 48);
 }
 
+// The "reward generation (iteration 1)" column's record of one iteration.
+nlohmann::json IterationResult(const IterationSummary& it) {
+  return {{"task_score", it.best_score}, {"satisfied", it.satisfied}};
+}
+
 // A row whose run has not finished: what it has judged so far, so a long
 // run that spans sessions shows its first iteration and its best score.
 nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
@@ -497,8 +502,7 @@ nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
   r["wall_s"] = existing->wall_s;
   r["final"] = {{"task_score", existing->best_score}};
   if (!existing->iterations.empty() && existing->iterations.front().judged)
-    r["first_iteration"] = {{"task_score", existing->iterations.front().best_score},
-                            {"satisfied", existing->iterations.front().satisfied}};
+    r["first_iteration"] = IterationResult(existing->iterations.front());
   if (judged > 0) r["error"] = fmt::format("{}; best so far {:.2f}", state, existing->best_score);
   return r;
 }
@@ -568,10 +572,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
       if (auto recorded = ReadRunSummary(dir)) s.wall_s = recorded->wall_s;
     }
     nlohmann::json first = nullptr;
-    if (!s.iterations.empty()) {
-      const auto& it0 = s.iterations.front();
-      first = {{"task_score", it0.best_score}, {"satisfied", it0.satisfied}};
-    }
+    if (!s.iterations.empty()) first = IterationResult(s.iterations.front());
     results.push_back({{"robot", row.robot},
                        {"task", row.task},
                        {"run", dir},
