@@ -562,14 +562,15 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions
         continue;
       }
       s = RunLoopInBatch(**loop, o.quiet);
+      // run.json holds the wall time of every session of the run
+      auto recorded = ReadRunSummary(dir);
       if (s.status == RunStatus::kCancelled) {
-        auto recorded = ReadRunSummary(dir);
         results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
                                         "stopped (resumable)"));
         stopped = true;
         continue;
       }
-      if (auto recorded = ReadRunSummary(dir)) s.wall_s = recorded->wall_s;
+      if (recorded) s.wall_s = recorded->wall_s;
     }
     nlohmann::json first = nullptr;
     if (!s.iterations.empty()) first = IterationResult(s.iterations.front());
