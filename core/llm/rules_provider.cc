@@ -337,6 +337,8 @@ std::string PrimaryConstant(const TaskSpec& task) {
 
 }  // namespace
 
+double SpeedCapFloor(double task_speed) { return kMinSpeedCapRatio * task_speed; }
+
 std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                             const WeightMap& overrides, int candidate) {
   Profile p = ProfileFor(robot);
@@ -426,9 +428,13 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
       double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       auto cap = overrides.find("kSpeedCap");
       const bool given = cap != overrides.end();
-      out += fmt::format(
-          "constexpr double kSpeedCap = {:g};  // m/s, {}\n", given ? cap->second : 3.0 * target,
-          given ? "where the velocity reward stops growing" : "3x the speed the task needs");
+      const bool floored = given && cap->second < SpeedCapFloor(target);
+      out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, {}\n",
+                         !given ? 3.0 * target : floored ? SpeedCapFloor(target) : cap->second,
+                         !given    ? "3x the speed the task needs"
+                         : floored ? fmt::format("the lowest cap for the task's {:g} m/s "
+                                                 "(asked: {:g})", target, cap->second)
+                                   : "where the velocity reward stops growing");
       break;
     }
   if (task.skill == Skill::kJump && p.stand_height > 0)
@@ -643,9 +649,14 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
     }
     // fast enough but falling: lower the speed at which the reward saturates
     Metric v = Get(perf, task.skill == Skill::kBackward ? "backward_velocity" : "forward_velocity");
-    if (weights.count("kSpeedCap") && v.present && v.mean >= t.speed)
-      suggestions.push_back(Change(weights, "kSpeedCap", weights.at("kSpeedCap"), 0.7,
-                                   "a steadier gait at a lower speed still meets the task"));
+    // ... but not below kMinSpeedCapRatio x the task's speed (see SpeedCapFloor)
+    if (weights.count("kSpeedCap") && v.present && v.mean >= t.speed) {
+      const double cap = weights.at("kSpeedCap");
+      const double lower = std::max(cap * 0.7, SpeedCapFloor(t.speed));
+      if (lower < cap * 0.999)
+        suggestions.push_back(Change(weights, "kSpeedCap", cap, lower / cap,
+                                     "a steadier gait at a lower speed still meets the task"));
+    }
   }
   bool checked = false;
   std::string primary = PrimaryConstant(task);

@@ -56,6 +56,14 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot);
 
 // weight overrides by constant name ("kForwardWeight" -> 1.5)
 using WeightMap = std::map<std::string, double>;
+// The velocity reward's cap (kSpeedCap) is never set below this ratio to the
+// task's speed: an episode's mean velocity includes the start from rest and
+// stride-to-stride variation, so a gait that meets the target on average must
+// be paid for running faster than it. At a cap near the target, the Humanoid's
+// next suggestion (0.31 m/s for a 0.3 m/s task) left no margin at all.
+inline constexpr double kMinSpeedCapRatio = 1.5;
+double SpeedCapFloor(double task_speed);
+
 std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                             const WeightMap& overrides, int candidate);
 std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot);

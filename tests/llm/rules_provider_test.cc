@@ -334,6 +334,60 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   EXPECT_EQ(all.find("kSpeedCap"), std::string::npos) << all;
 }
 
+// Walk forward on the Humanoid (0.3 m/s) fell while fast enough three times
+// in a row; each time the cap dropped by 0.7 until the next suggestion was
+// 0.31 m/s, a cap that pays nothing for the margin a mean velocity needs.
+TEST_F(RulesTest, TheSpeedCapStaysAboveTheTasksSpeed) {
+  const TaskSpec task = InterpretTask("Walk forward", "humanoid").value();
+  const double floor = SpeedCapFloor(0.3);
+  ASSERT_DOUBLE_EQ(floor, 0.45);
+  auto joined = [](const auto& v) {
+    std::string all;
+    for (const std::string& s : v.suggestions) all += s + "\n";
+    return all;
+  };
+  PeInputs pe;
+  pe.robot = "humanoid";
+  pe.task = "Walk forward";
+  // 0.63 x 0.7 = 0.441 would go below the floor: the suggestion stops at it
+  pe.reward_code = RulesRewardCode(task, "humanoid", {{"kSpeedCap", 0.63}}, 0);
+  pe.performance = Perf({{"forward_velocity", 0.39}, {"fell", 0.33}, {"task_score", 0.88}});
+  auto verdict = RunPe(call_, pe);
+  ASSERT_TRUE(verdict.ok()) << verdict.error();
+  EXPECT_FALSE(verdict->satisfied);
+  std::string all = joined(*verdict);
+  EXPECT_NE(all.find("decrease kSpeedCap from 0.63 to 0.45 "), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kHealthyWeight from 5 to 7.5"), std::string::npos) << all;
+
+  // at the floor: the alive bonus still grows, the cap is left alone
+  pe.reward_code = RulesRewardCode(task, "humanoid", {{"kSpeedCap", 0.45}}, 0);
+  verdict = RunPe(call_, pe);
+  ASSERT_TRUE(verdict.ok()) << verdict.error();
+  all = joined(*verdict);
+  EXPECT_EQ(all.find("kSpeedCap"), std::string::npos) << all;
+  EXPECT_NE(all.find("increase kHealthyWeight"), std::string::npos) << all;
+
+  // a cap asked for below the floor (by an earlier verdict or another PE) is
+  // raised to it, and the code says so
+  RfgInputs rfg;
+  rfg.robot = "humanoid";
+  rfg.task = "Walk forward";
+  rfg.previous_code = RulesRewardCode(task, "humanoid", {{"kSpeedCap", 0.441}}, 0);
+  rfg.suggestions = {"decrease kSpeedCap from 0.441 to 0.3087 (steadier)"};
+  auto reward = RunRfg(call_, rfg);
+  ASSERT_TRUE(reward.ok()) << reward.error();
+  EXPECT_NE(reward->code.find("constexpr double kSpeedCap = 0.45;  // m/s, the lowest cap for "
+                              "the task's 0.3 m/s (asked: 0.3087)"),
+            std::string::npos)
+      << reward->code;
+  // above the floor, the asked cap is kept
+  rfg.suggestions = {"decrease kSpeedCap from 0.63 to 0.5"};
+  reward = RunRfg(call_, rfg);
+  ASSERT_TRUE(reward.ok()) << reward.error();
+  EXPECT_NE(reward->code.find("constexpr double kSpeedCap = 0.5;"), std::string::npos)
+      << reward->code;
+}
+
 TEST(WeightChanges, ParsesLlmStyleSuggestions) {
   WeightMap w = WeightChangesFromSuggestions(
       "- increase kForwardWeight from 1.0 to 2.5 because it is slow\n"
