@@ -158,6 +158,13 @@ nlohmann::json Perf(std::map<std::string, double> means) {
   return {{"episodes", 5}, {"metrics", metrics}};
 }
 
+// a verdict's suggestions, one per line, to search and to print on failure
+std::string Suggestions(const Verdict& verdict) {
+  std::string all;
+  for (const std::string& s : verdict.suggestions) all += s + "\n";
+  return all;
+}
+
 TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   RfgInputs rfg;
   rfg.robot = "hopper";
@@ -185,8 +192,7 @@ TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   ASSERT_TRUE(falling.ok()) << falling.error();
   EXPECT_FALSE(falling->satisfied);
   EXPECT_NE(falling->analysis.find("0.200"), std::string::npos) << falling->analysis;
-  std::string all;
-  for (const std::string& s : falling->suggestions) all += s + "\n";
+  std::string all = Suggestions(*falling);
   EXPECT_NE(all.find("increase kHealthyWeight from 1 to 1.5"), std::string::npos) << all;
   EXPECT_EQ(all.find("kForwardWeight"), std::string::npos) << all;
 
@@ -195,8 +201,7 @@ TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   auto slow = RunPe(call_, pe);
   ASSERT_TRUE(slow.ok()) << slow.error();
   EXPECT_FALSE(slow->satisfied);
-  all.clear();
-  for (const std::string& s : slow->suggestions) all += s + "\n";
+  all = Suggestions(*slow);
   // 0.2 m/s against 0.5: the weight grows with the miss (x2.5)
   EXPECT_NE(all.find("increase kForwardWeight from 1 to 2.5"), std::string::npos) << all;
   EXPECT_EQ(all.find("kHealthyWeight"), std::string::npos) << all;
@@ -254,17 +259,12 @@ TEST_F(RulesTest, StandPenaltiesGrowWithTheAliveBonus) {
   pe.reward_code = RulesRewardCode(InterpretTask(pe.task, "humanoid").value(), "humanoid",
                                    {{"kHealthyWeight", 5}, {"kStillWeight", 4},
                                     {"kDriftWeight", 0.8}}, 0);
-  auto joined = [](const auto& v) {
-    std::string all;
-    for (const std::string& s : v.suggestions) all += s + "\n";
-    return all;
-  };
   // stood in place but fell once in three
   pe.performance = Perf({{"drift", 0.28}, {"fell", 0.33}, {"task_score", 0.33}});
   auto fell = RunPe(call_, pe);
   ASSERT_TRUE(fell.ok()) << fell.error();
   EXPECT_FALSE(fell->satisfied);
-  std::string all = joined(*fell);
+  std::string all = Suggestions(*fell);
   EXPECT_NE(all.find("increase kHealthyWeight from 5 to 7.5"), std::string::npos) << all;
   EXPECT_NE(all.find("increase kStillWeight from 4 to 6"), std::string::npos) << all;
   EXPECT_NE(all.find("increase kDriftWeight from 0.8 to 1.2"), std::string::npos) << all;
@@ -273,7 +273,7 @@ TEST_F(RulesTest, StandPenaltiesGrowWithTheAliveBonus) {
   pe.performance = Perf({{"drift", 1.0}, {"fell", 0.33}, {"task_score", 0.1}});
   auto both = RunPe(call_, pe);
   ASSERT_TRUE(both.ok()) << both.error();
-  all = joined(*both);
+  all = Suggestions(*both);
   EXPECT_NE(all.find("increase kStillWeight from 4 to 12"), std::string::npos) << all;
   EXPECT_NE(all.find("increase kDriftWeight from 0.8 to 2.4"), std::string::npos) << all;
 
@@ -282,7 +282,7 @@ TEST_F(RulesTest, StandPenaltiesGrowWithTheAliveBonus) {
   auto good = RunPe(call_, pe);
   ASSERT_TRUE(good.ok()) << good.error();
   EXPECT_TRUE(good->satisfied) << good->analysis;
-  EXPECT_TRUE(good->suggestions.empty()) << joined(*good);
+  EXPECT_TRUE(good->suggestions.empty()) << Suggestions(*good);
 }
 
 TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
@@ -301,8 +301,7 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   auto verdict = RunPe(call_, pe);
   ASSERT_TRUE(verdict.ok()) << verdict.error();
   EXPECT_FALSE(verdict->satisfied);
-  std::string all;
-  for (const std::string& s : verdict->suggestions) all += s + "\n";
+  std::string all = Suggestions(*verdict);
   EXPECT_NE(all.find("decrease kSpeedCap from 1.5 to 1.05"), std::string::npos) << all;
 
   rfg.suggestions = verdict->suggestions;
@@ -329,8 +328,7 @@ TEST_F(RulesTest, FastButFallingLowersTheSpeedCapOfTheNextReward) {
   pe.performance = Perf({{"forward_velocity", 0.2}, {"fell", 1.0}, {"task_score", 0.1}});
   auto slow = RunPe(call_, pe);
   ASSERT_TRUE(slow.ok()) << slow.error();
-  all.clear();
-  for (const std::string& s : slow->suggestions) all += s + "\n";
+  all = Suggestions(*slow);
   EXPECT_EQ(all.find("kSpeedCap"), std::string::npos) << all;
 }
 
@@ -341,11 +339,6 @@ TEST_F(RulesTest, TheSpeedCapStaysAboveTheTasksSpeed) {
   const TaskSpec task = InterpretTask("Walk forward", "humanoid").value();
   const double floor = SpeedCapFloor(0.3);
   ASSERT_DOUBLE_EQ(floor, 0.45);
-  auto joined = [](const auto& v) {
-    std::string all;
-    for (const std::string& s : v.suggestions) all += s + "\n";
-    return all;
-  };
   PeInputs pe;
   pe.robot = "humanoid";
   pe.task = "Walk forward";
@@ -355,7 +348,7 @@ TEST_F(RulesTest, TheSpeedCapStaysAboveTheTasksSpeed) {
   auto verdict = RunPe(call_, pe);
   ASSERT_TRUE(verdict.ok()) << verdict.error();
   EXPECT_FALSE(verdict->satisfied);
-  std::string all = joined(*verdict);
+  std::string all = Suggestions(*verdict);
   EXPECT_NE(all.find("decrease kSpeedCap from 0.63 to 0.45 "), std::string::npos) << all;
   EXPECT_NE(all.find("increase kHealthyWeight from 5 to 7.5"), std::string::npos) << all;
 
@@ -363,7 +356,7 @@ TEST_F(RulesTest, TheSpeedCapStaysAboveTheTasksSpeed) {
   pe.reward_code = RulesRewardCode(task, "humanoid", {{"kSpeedCap", 0.45}}, 0);
   verdict = RunPe(call_, pe);
   ASSERT_TRUE(verdict.ok()) << verdict.error();
-  all = joined(*verdict);
+  all = Suggestions(*verdict);
   EXPECT_EQ(all.find("kSpeedCap"), std::string::npos) << all;
   EXPECT_NE(all.find("increase kHealthyWeight"), std::string::npos) << all;
 
