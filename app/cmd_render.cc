@@ -111,17 +111,6 @@ Result<std::string> ResolveEpisodePath(const std::string& path, int episode) {
   return chosen->second;
 }
 
-// RecordedEpisode.robot: a registry name or an MJCF path (relative paths
-// also tried next to the episode file)
-Result<std::string> RobotMjcf(const RecordedEpisode& episode, const std::string& episode_path) {
-  auto spec = FindRobot(episode.robot);
-  if (spec.ok() && FileExists(spec->mjcf_path)) return spec->mjcf_path;
-  fs::path beside = fs::path(episode_path).parent_path() / episode.robot;
-  if (!episode.robot.empty() && fs::is_regular_file(beside)) return beside.string();
-  return MakeError("robot '" + episode.robot + "' of " + episode_path + ": " +
-                   (spec.ok() ? spec->mjcf_path + " not found" : spec.error()));
-}
-
 struct RenderCliOptions {
   std::string path;
   std::string out;
@@ -171,7 +160,7 @@ void SetUpRender(CLI::App& root, CommandContext& context) {
     if (!episode_path.ok()) return fail(2, episode_path.error());
     auto episode = LoadEpisode(*episode_path);
     if (!episode.ok()) return fail(2, episode.error());
-    auto mjcf = RobotMjcf(*episode, *episode_path);
+    auto mjcf = EpisodeMjcfPath(*episode, *episode_path);
     if (!mjcf.ok()) return fail(2, mjcf.error());
     auto out = RenderEpisodeVideo(*episode, *mjcf, opt->render, opt->out, opt->keyframes);
     if (!out.ok()) return fail(3, out.error());

@@ -1,5 +1,5 @@
-// `aro run`, `aro resume`, `aro report`, `aro bench tasks`, `aro bench basic`
-// and the loop's hidden worker entries (`aro worker train|evaluate`).
+// `aro run`, `aro resume`, `aro report`, `aro bench tasks` and `aro bench
+// basic`: the batch front end of the loop (status lines, Ctrl-C, tables).
 #include <signal.h>
 #include <unistd.h>
 
@@ -25,7 +25,7 @@
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
 #include "core/loop/progress.h"
-#include "core/loop/workers.h"
+#include "core/loop/task_table.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
 #endif
@@ -195,7 +195,8 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
   for (const auto& it : s.iterations) {
     std::string cands;
     for (const auto& c : it.candidates)
-      cands += fmt::format("{}{}:{}", cands.empty() ? "" : " ", c.status == "evaluated" ? "ok" : c.status,
+      cands += fmt::format("{}{}:{}", cands.empty() ? "" : " ",
+                           c.status == CandidateStatus::kEvaluated ? "ok" : CandidateStatusName(c.status),
                            ScoreText(c.task_score));
     std::printf("%-5d %-40s %-10s %-14s\n", it.iteration, cands.c_str(), ScoreText(it.best_score).c_str(),
                 it.satisfied ? "satisfied" : "not satisfied");
@@ -205,14 +206,14 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
     std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
                 s.best_candidate, s.best_score);
     std::printf("best policy: %s\n", s.best_policy.c_str());
-    if (FileExists(s.best_dir + "/video.mp4")) std::printf("best video:  %s/video.mp4\n", s.best_dir.c_str());
-    auto metrics = ReadJson(s.best_dir + "/metrics.json");
-    if (metrics && (*metrics)["metrics"].is_object()) {
-      std::printf("\nbest metrics over %zu evaluation episodes:\n", (*metrics)["episodes"].size());
+    const std::string video = RunStore(run_dir).paths().video(s.best_iteration, s.best_candidate);
+    if (FileExists(video)) std::printf("best video:  %s\n", video.c_str());
+    if (auto metrics = RunStore(run_dir).ReadMetrics(s.best_iteration, s.best_candidate)) {
+      std::printf("\nbest metrics over %zu evaluation episodes:\n", metrics->episodes.size());
       std::printf("  %-24s %10s %10s %10s %10s\n", "metric", "mean", "std", "min", "max");
-      for (auto& [name, a] : (*metrics)["metrics"].items())
-        std::printf("  %-24s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), a.value("mean", 0.0),
-                    a.value("std", 0.0), a.value("min", 0.0), a.value("max", 0.0));
+      for (const auto& [name, a] : metrics->metrics)
+        std::printf("  %-24s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), a.mean, a.std, a.min,
+                    a.max);
       std::printf("\n");
     }
   }
@@ -229,7 +230,7 @@ nlohmann::json SummaryToJson(const RunSummary& s, const std::string& run_dir) {
   for (const auto& it : s.iterations) {
     nlohmann::json cands = nlohmann::json::array();
     for (const auto& c : it.candidates)
-      cands.push_back({{"candidate", c.candidate}, {"status", c.status}, {"reason", c.reason},
+      cands.push_back({{"candidate", c.candidate}, {"status", CandidateStatusName(c.status)}, {"reason", c.reason},
                        {"task_score", c.task_score}});
     its.push_back({{"iteration", it.iteration}, {"candidates", cands}, {"best_candidate", it.best_candidate},
                    {"best_score", it.best_score}, {"satisfied", it.satisfied}, {"analysis", it.analysis},
@@ -432,237 +433,25 @@ void SetUpReport(CLI::App& root, CommandContext& context) {
 // benchmark tables
 //-----------------------------------------------------------------------------
 
-struct TaskRow {
-  std::string robot, task;
-};
-
-Result<std::vector<TaskRow>> ReadTaskTable(const std::string& path) {
-  auto text = ReadFile(path);
-  if (!text) return MakeError(text.error());
-  std::vector<TaskRow> rows;
-  std::istringstream in(*text);
-  std::string line;
-  bool header = true;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    auto tab = line.find('\t');
-    if (tab == std::string::npos) return MakeError("not a robot<TAB>task table: " + path);
-    std::string robot = line.substr(0, tab);
-    std::string rest = line.substr(tab + 1);
-    std::string task = rest.substr(0, rest.find('\t'));
-    if (header && robot == "robot") {
-      header = false;
-      continue;
-    }
-    header = false;
-    rows.push_back({robot, task});
-  }
-  return rows;
+// each row's loop in this thread, with the status lines and Ctrl-C
+RunRowFunction BatchRowRunner(bool quiet) {
+  return [quiet](AroLoop& loop) { return RunLoopInBatch(loop, quiet); };
 }
 
 struct BenchOptions {
   std::string table;
-  std::string out = "bench-results/tasks";
-  RunConfig budget;
-  std::map<std::string, long long> steps_per_robot;  // bench basic
-  std::vector<std::string> only_robots;  // run these rows; report the others as they are
-  int humanoid_iterations = 0;
+  TaskTableOptions run;
   LlmOverrides llm;
   bool quiet = false;
-  bool report_only = false;  // read the runs that exist, start none
-  bool no_render = false;
 };
-
-std::string Slug(const std::string& s) {
-  std::string out;
-  for (char ch : s) {
-    if (std::isalnum(static_cast<unsigned char>(ch))) out += static_cast<char>(std::tolower(ch));
-    else if (!out.empty() && out.back() != '-') out += '-';
-  }
-  while (!out.empty() && out.back() == '-') out.pop_back();
-  return out.substr(0, 48);
-}
-
-// The "reward generation (iteration 1)" column's record of one iteration.
-nlohmann::json IterationResult(const IterationSummary& it) {
-  return {{"task_score", it.best_score}, {"satisfied", it.satisfied}};
-}
-
-// A row whose run has not finished: what it has judged so far, so a long
-// run that spans sessions shows its first iteration and its best score.
-nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
-                             const nlohmann::json& budget, const RunSummary* existing,
-                             const std::string& state) {
-  nlohmann::json r{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
-                   {"error", state}};
-  if (!existing) return r;
-  int judged = 0;  // the iteration in training has no verdict yet
-  for (const auto& it : existing->iterations) judged += it.judged ? 1 : 0;
-  r["iterations"] = judged;
-  r["wall_s"] = existing->wall_s;
-  r["final"] = {{"task_score", existing->best_score}};
-  if (!existing->iterations.empty() && existing->iterations.front().judged)
-    r["first_iteration"] = IterationResult(existing->iterations.front());
-  if (judged > 0) r["error"] = fmt::format("{}; best so far {:.2f}", state, existing->best_score);
-  return r;
-}
-
-// Runs (or resumes, or just reads) every task's run; returns the report JSON.
-nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const BenchOptions& o,
-                            const LlmSettings& llm) {
-  nlohmann::json results = nlohmann::json::array();
-  bool stopped = false;  // after Ctrl-C the remaining rows are only reported
-  for (size_t i = 0; i < rows.size(); ++i) {
-    const TaskRow& row = rows[i];
-    std::string dir = fmt::format("{}/{:02d}-{}-{}", o.out, i, row.robot, Slug(row.task));
-    RunConfig config = o.budget;
-    config.robot = row.robot;
-    config.task = row.task;
-    if (o.no_render) config.render = false;
-    if (auto it = o.steps_per_robot.find(row.robot); it != o.steps_per_robot.end()) config.steps = it->second;
-    if (row.robot == "humanoid" && o.humanoid_iterations > 0) config.iterations = o.humanoid_iterations;
-    const bool selected =
-        o.only_robots.empty() ||
-        std::find(o.only_robots.begin(), o.only_robots.end(), row.robot) != o.only_robots.end();
-    if (selected && !o.report_only && !stopped)
-      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(),
-                   row.task.c_str());
-    RunSummary s;
-    auto existing = ReadRunSummary(dir);
-    // the budget a run was made with (its run.json), which is what the report
-    // shows: finished runs are reused whatever budget is asked for now
-    const RunConfig& made = existing ? existing->config : config;
-    const nlohmann::json budget{
-        {"steps", made.steps}, {"candidates", made.candidates}, {"iterations", made.iterations}};
-    // a run that ended not satisfied goes on when more iterations are asked
-    // for now than it was made with; any other finished run is reused
-    const bool extend = existing && existing->status == RunStatus::kNotSatisfied &&
-                        existing->config.iterations < config.iterations;
-    if (existing && existing->status != RunStatus::kRunning &&
-        existing->status != RunStatus::kCancelled &&
-        !(extend && selected && !o.report_only && !stopped)) {
-      s = *existing;  // finished earlier: the table is resumable
-    } else if (o.report_only || !selected || stopped) {
-      results.push_back(UnfinishedRow(row, dir, budget, existing ? &*existing : nullptr,
-                                      existing ? "unfinished (resumable)" : "not run"));
-      continue;
-    } else {
-      auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
-      if (loop && extend) {
-        if (Status extended = (*loop)->ExtendIterations(config.iterations); !extended)
-          loop = Error{extended.error()};
-      }
-      // an unfinished run goes on with the steps asked for now, if more
-      if (loop && existing && existing->status != RunStatus::kNotSatisfied) {
-        if (Status raised = (*loop)->ExtendSteps(config.steps); !raised)
-          loop = Error{raised.error()};
-      }
-      if (!loop) {
-        results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
-        continue;
-      }
-      s = RunLoopInBatch(**loop, o.quiet);
-      // run.json holds the wall time of every session of the run
-      auto recorded = ReadRunSummary(dir);
-      if (s.status == RunStatus::kCancelled) {
-        results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
-                                        "stopped (resumable)"));
-        stopped = true;
-        continue;
-      }
-      if (recorded) s.wall_s = recorded->wall_s;
-    }
-    nlohmann::json first = nullptr;
-    if (!s.iterations.empty()) first = IterationResult(s.iterations.front());
-    results.push_back({{"robot", row.robot},
-                       {"task", row.task},
-                       {"run", dir},
-                       {"budget",
-                        {{"steps", s.config.steps},
-                         {"candidates", s.config.candidates},
-                         {"iterations", s.config.iterations}}},
-                       {"status", RunStatusName(s.status)},
-                       {"success", s.status == RunStatus::kSatisfied},
-                       {"first_iteration", first},
-                       {"final", {{"task_score", s.best_score}, {"iteration", s.best_iteration}}},
-                       {"iterations", s.iterations.size()},
-                       {"wall_s", s.wall_s},
-                       {"tokens", s.prompt_tokens + s.completion_tokens},
-                       {"message", s.message}});
-  }
-  return results;
-}
-
-std::string Cell(const nlohmann::json& r, bool first) {
-  // an unfinished run has its first iteration's result once that is judged
-  const bool first_judged = r.contains("first_iteration") && !r["first_iteration"].is_null();
-  if (r.contains("error") && !(first && first_judged)) return r["error"].get<std::string>();
-  if (first) {
-    const auto& f = r["first_iteration"];
-    if (f.is_null()) return "-";
-    return fmt::format("{} ({:.2f})", f.value("satisfied", false) ? "yes" : "no", f.value("task_score", -1.0));
-  }
-  return fmt::format("{} ({:.2f})", r.value("success", false) ? "yes" : "FAILED",
-                     r["final"].value("task_score", -1.0));
-}
-
-std::string TaskMarkdown(const nlohmann::json& results) {
-  std::string md =
-      "| robot | task | reward generation (iteration 1) | ARO output (final) | iterations | budget "
-      "| wall time | "
-      "tokens |\n"
-      "|---|---|---|---|---|---|---|---|\n";
-  double total = 0;
-  int ok = 0;
-  for (const auto& r : results) {
-    total += r.value("wall_s", 0.0);
-    ok += r.value("success", false) ? 1 : 0;
-    std::string budget = "-";
-    if (r.contains("budget") && r["budget"].is_object()) {
-      const auto& b = r["budget"];
-      budget = fmt::format("{} x {} x {}k", b.value("iterations", 0), b.value("candidates", 0),
-                           b.value("steps", 0LL) / 1000);
-    }
-    md += fmt::format("| {} | {} | {} | {} | {} | {} | {:.0f} s | {} |\n", r.value("robot", ""),
-                      r.value("task", ""), Cell(r, true), Cell(r, false), r.value("iterations", 0),
-                      budget, r.value("wall_s", 0.0), r.value("tokens", 0));
-  }
-  md += fmt::format(
-      "\nBudget: most iterations x reward candidates per iteration x SAC env steps per candidate.\n"
-      "{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min).\n",
-      ok, results.size(), total, total / 60);
-  return md;
-}
-
-// the layout of the method's basic-results table
-std::string BasicTableMarkdown(const nlohmann::json& results) {
-  auto find = [&](const std::string& robot, const std::string& kind) -> std::string {
-    for (const auto& r : results) {
-      if (r.value("robot", "") != robot) continue;
-      std::string task = r.value("task", "");
-      std::string lower;
-      for (char ch : task) lower += static_cast<char>(std::tolower(ch));
-      bool match = (kind == "stand" && lower.find("still") != std::string::npos) ||
-                   (kind == "forward" && lower.find("forward") != std::string::npos) ||
-                   (kind == "backward" && lower.find("backward") != std::string::npos);
-      if (match) return Cell(r, false);
-    }
-    return "-";
-  };
-  std::string md = "| skill | Humanoid | Hopper | HalfCheetah |\n|---|---|---|---|\n";
-  for (auto [label, kind] : std::vector<std::pair<std::string, std::string>>{
-           {"Stand still", "stand"}, {"Move forward", "forward"}, {"Move backward", "backward"}})
-    md += fmt::format("| {} | {} | {} | {} |\n", label, find("humanoid", kind), find("hopper", kind),
-                      find("half_cheetah", kind));
-  return md;
-}
 
 void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basic, CommandContext& context) {
   std::string md = TaskMarkdown(results);
   if (basic) md = "## Basic tasks (method layout)\n\n" + BasicTableMarkdown(results) + "\n## Per task\n\n" + md;
-  (void)WriteFileAtomic(o.out + "/report.md", md);
-  (void)WriteJsonAtomic(o.out + "/report.json", results);
-  std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), o.out.c_str(), o.out.c_str());
+  const std::string& out = o.run.out;
+  (void)WriteFileAtomic(out + "/report.md", md);
+  (void)WriteJsonAtomic(out + "/report.json", results);
+  std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), out.c_str(), out.c_str());
   int ok = 0;
   for (const auto& r : results) ok += r.value("success", false) ? 1 : 0;
   std::printf("bench_tasks_succeeded=%d\nbench_tasks_total=%zu\n", ok, results.size());
@@ -673,15 +462,15 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
   auto* tasks = bench->add_subcommand("tasks", "Run every task of a robot<TAB>task table; Markdown and JSON report");
   auto* o = new BenchOptions();
-  o->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  o->run.budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tasks->add_option("table", o->table, "TSV file: robot<TAB>task[<TAB>...], optional header")->required();
-  tasks->add_option("--out", o->out, "Folder for the runs and the report (finished runs are reused)");
+  tasks->add_option("--out", o->run.out, "Folder for the runs and the report (finished runs are reused)");
   tasks->add_flag("--quiet", o->quiet, "No status lines");
-  tasks->add_flag("--report-only", o->report_only, "Report the runs in --out without starting any");
-  tasks->add_option("--robot", o->only_robots,
+  tasks->add_flag("--report-only", o->run.report_only, "Report the runs in --out without starting any");
+  tasks->add_option("--robot", o->run.only_robots,
                     "Run only this robot's rows (repeatable); the others are reported as they are");
-  tasks->add_flag("--no-render", o->no_render, "Skip videos and keyframes");
-  AddBudgetOptions(tasks, &o->budget);
+  tasks->add_flag("--no-render", o->run.no_render, "Skip videos and keyframes");
+  AddBudgetOptions(tasks, &o->run.budget);
   AddLlmOptions(tasks, &o->llm);
   tasks->callback([&context, o] {
     auto rows = ReadTaskTable(o->table);
@@ -691,23 +480,23 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
       context.exit_code = 2;
       return;
     }
-    FinishBench(RunTaskTable(*rows, *o, *llm), *o, false, context);
+    FinishBench(RunTaskTable(*rows, o->run, *llm, BatchRowRunner(o->quiet)), *o, false, context);
   });
 
   auto* basic = bench->add_subcommand(
       "basic", "The nine basic tasks (assets/tasks/basic.tsv) with documented budgets; the method's table");
   auto* b = new BenchOptions();
-  b->out = "bench-results/basic";
-  b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  b->budget.iterations = 3;
-  b->budget.candidates = 2;
+  b->run.out = "bench-results/basic";
+  b->run.budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  b->run.budget.iterations = 3;
+  b->run.budget.candidates = 2;
   // documented in docs/benchmarks.md: a hopper gait that does not fall in
   // any evaluation episode takes about 100k steps (at 60k two of three
   // hopper rows still fell); the cheetah cannot fall; a standing humanoid
   // first lasted all five 1000-step evaluation episodes at 210k steps
   auto* steps = new std::map<std::string, long long>{
       {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 300000}};
-  basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
+  basic->add_option("--out", b->run.out, "Folder for the runs and the report (finished runs are reused)");
   basic->add_option("--hopper-steps", (*steps)["hopper"], "SAC steps per candidate for hopper")
       ->capture_default_str();
   basic
@@ -717,21 +506,21 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic
       ->add_option("--humanoid-steps", (*steps)["humanoid"], "SAC steps per candidate for humanoid")
       ->capture_default_str();
-  basic->add_option("--iterations", b->budget.iterations, "Most ARO iterations per task")
+  basic->add_option("--iterations", b->run.budget.iterations, "Most ARO iterations per task")
       ->capture_default_str();
-  basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration")
+  basic->add_option("--candidates", b->run.budget.candidates, "Reward candidates per iteration")
       ->capture_default_str();
-  basic->add_option("--jobs", b->budget.jobs, "Training workers at once")->capture_default_str();
+  basic->add_option("--jobs", b->run.budget.jobs, "Training workers at once")->capture_default_str();
   basic->add_flag("--quiet", b->quiet, "No status lines");
-  basic->add_flag("--report-only", b->report_only, "Report the runs in --out without starting any");
+  basic->add_flag("--report-only", b->run.report_only, "Report the runs in --out without starting any");
   basic
-      ->add_option("--robot", b->only_robots,
+      ->add_option("--robot", b->run.only_robots,
                    "Run only this robot's tasks (repeatable); the others are reported as they are")
       ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
-  basic->add_flag("--no-render", b->no_render, "Skip videos and keyframes");
+  basic->add_flag("--no-render", b->run.no_render, "Skip videos and keyframes");
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, steps] {
-    b->steps_per_robot = *steps;
+    b->run.steps_per_robot = *steps;
     auto rows = ReadTaskTable(AssetPath("tasks/basic.tsv"));
     auto llm = ResolveLlmOptions(b->llm);
     if (!rows || !llm) {
@@ -739,32 +528,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
       context.exit_code = 2;
       return;
     }
-    FinishBench(RunTaskTable(*rows, *b, *llm), *b, true, context);
-  });
-}
-
-void SetUpLoopWorkers(CLI::App& root, CommandContext& context) {
-  auto* group = GetOrAddGroup(root, "worker", "Internal: child processes of ARO (not for direct use)");
-  group->group("");
-  auto* train = group->add_subcommand("train", "Train one reward candidate (reads DIR/job.json)");
-  auto* dir = new std::string();
-  train->add_option("--dir", *dir, "Candidate folder")->required();
-  train->callback([&context, dir] {
-    ChildChannel channel = ChildChannel::FromEnvironment();
-    context.exit_code = RunTrainWorker(*dir, channel);
-  });
-  auto* evaluate = group->add_subcommand("evaluate", "Run an evaluation library over recorded episodes");
-  auto* request = new std::string();
-  evaluate->add_option("request", *request, "JSON request")->required();
-  evaluate->callback([&context, request] {
-    ChildChannel channel = ChildChannel::FromEnvironment();
-    auto j = nlohmann::json::parse(*request, nullptr, false);
-    if (j.is_discarded()) {
-      channel.Send({{"type", "error"}, {"message", "bad evaluate request (not JSON)"}});
-      context.exit_code = 2;
-      return;
-    }
-    context.exit_code = RunEvaluateWorker(j, channel);
+    FinishBench(RunTaskTable(*rows, b->run, *llm, BatchRowRunner(b->quiet)), *b, true, context);
   });
 }
 
@@ -772,7 +536,6 @@ ARO_REGISTER_COMMAND(20, SetUpRun);
 ARO_REGISTER_COMMAND(21, SetUpResume);
 ARO_REGISTER_COMMAND(22, SetUpReport);
 ARO_REGISTER_COMMAND(95, SetUpBenchTasks);
-ARO_REGISTER_COMMAND(99, SetUpLoopWorkers);
 
 }  // namespace
 }  // namespace aro

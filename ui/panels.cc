@@ -95,7 +95,7 @@ const CandidateView* NoCandidate(const WorkbenchState& s) {
 const CandidateView* PreviousCandidate(const WorkbenchState& s, const CandidateView& c) {
   const IterationView* prev = s.run.iteration(c.iteration - 1);
   if (prev == nullptr) return nullptr;
-  int best = prev->has_verdict ? prev->verdict.value("best_candidate", -1) : -1;
+  int best = prev->verdict ? prev->verdict->best_candidate : -1;
   if (const CandidateView* b = s.run.candidate(prev->index, best);
       b != nullptr && !b->reward_code.empty())
     return b;
@@ -339,7 +339,7 @@ void DrawToolbar(WorkbenchState& s) {
       ImGui::TextColored(kWarn, "PAUSED");
     }
     // training progress of the selected candidate
-    if (c != nullptr && c->progress_total > 0 && c->status == "training") {
+    if (c != nullptr && c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
       ImGui::SameLine();
       float f = static_cast<float>(c->progress_step) / static_cast<float>(c->progress_total);
       std::string overlay =
@@ -589,10 +589,10 @@ void DrawIterationsPanel(WorkbenchState& s) {
     ImGui::PushID(it.index);
     std::string verdict = "pending";
     ImVec4 color = kDim;
-    if (it.has_verdict) {
-      bool sat = it.verdict.value("satisfied", false);
+    if (it.verdict) {
+      bool sat = it.verdict->satisfied;
       verdict = sat ? "satisfied" : "not satisfied";
-      if (it.verdict.value("overridden", false)) verdict += " (overridden)";
+      if (it.verdict->overridden) verdict += " (overridden)";
       color = sat ? kGood : kWarn;
     } else if (!it.stage.empty()) {
       verdict = it.stage;
@@ -623,11 +623,12 @@ void DrawIterationsPanel(WorkbenchState& s) {
             ImGui::EndTooltip();
           }
           ImGui::TableNextColumn();
-          ImGui::TextColored(StatusColor(c.status), "%s", c.status.c_str());
+          ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
+                             CandidateStatusName(c.status));
           ImGui::TableNextColumn();
           if (c.score >= 0)
             ImGui::Text("%.3f", c.score);
-          else if (c.status == "training" && c.progress_total > 0)
+          else if (c.status == CandidateStatus::kTraining && c.progress_total > 0)
             ImGui::Text("%lld%%", 100 * c.progress_step / std::max(1LL, c.progress_total));
           else
             ImGui::TextDisabled("-");
@@ -793,7 +794,8 @@ void DrawCodePanel(WorkbenchState& s) {
   CodeEditorState& code = s.code;
   ImGui::Text("Iteration %d, candidate %d", c->iteration, c->candidate);
   ImGui::SameLine();
-  ImGui::TextColored(StatusColor(c->status), "%s", c->status.c_str());
+  ImGui::TextColored(StatusColor(CandidateStatusName(c->status)), "%s",
+                     CandidateStatusName(c->status));
   ImGui::SameLine();
   ImGui::TextDisabled("%d RFG attempt(s)", c->attempts);
   const char* tabs[] = {"Reward", "Evaluation", "Environment description"};
@@ -942,7 +944,7 @@ void DrawTrainingPanel(WorkbenchState& s) {
   const TrainingCurves& t = c->curves;
   ImGui::Text("Iteration %d, candidate %d: %d records, last step %lld of %lld", c->iteration,
               c->candidate, t.records, t.last_step, s.run.config.steps);
-  if (c->progress_total > 0 && c->status == "training") {
+  if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
     ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
   }
@@ -1135,8 +1137,8 @@ void DrawRolloutPanel(WorkbenchState& s) {
 
 namespace {
 
-void MetricsTable(const char* id, const nlohmann::json& metrics) {
-  if (!metrics.is_object() || metrics.empty()) {
+void MetricsTable(const char* id, const std::map<std::string, MetricStats>& metrics) {
+  if (metrics.empty()) {
     ImGui::TextDisabled("none");
     return;
   }
@@ -1147,18 +1149,13 @@ void MetricsTable(const char* id, const nlohmann::json& metrics) {
   ImGui::TableSetupColumn("metric");
   for (const char* h : {"mean", "std", "min", "max"}) ImGui::TableSetupColumn(h);
   ImGui::TableHeadersRow();
-  for (auto& [name, agg] : metrics.items()) {
+  for (const auto& [name, agg] : metrics) {
     ImGui::TableNextRow();
     ImGui::TableNextColumn();
     ImGui::TextUnformatted(name.c_str());
-    for (const char* key : {"mean", "std", "min", "max"}) {
+    for (double v : {agg.mean, agg.std, agg.min, agg.max}) {
       ImGui::TableNextColumn();
-      if (agg.is_object() && agg.contains(key) && agg[key].is_number())
-        ImGui::Text("%.4g", agg[key].get<double>());
-      else if (agg.is_number() && std::string(key) == "mean")
-        ImGui::Text("%.4g", agg.get<double>());
-      else
-        ImGui::TextDisabled("-");
+      ImGui::Text("%.4g", v);
     }
   }
   ImGui::EndTable();
@@ -1173,29 +1170,28 @@ void DrawVerdictPanel(WorkbenchState& s) {
     ImGui::TextDisabled("Select an iteration.");
     return;
   }
-  if (it->has_verdict) {
-    const nlohmann::json& v = it->verdict;
-    bool sat = v.value("satisfied", false);
+  if (it->verdict) {
+    const VerdictRecord& v = *it->verdict;
+    bool sat = v.satisfied;
     ImGui::Text("Iteration %d:", it->index);
     ImGui::SameLine();
     ImGui::TextColored(sat ? kGood : kWarn, "%s", sat ? "satisfied" : "not satisfied");
-    if (v.value("overridden", false)) {
+    if (v.overridden) {
       ImGui::SameLine();
       ImGui::TextColored(kWarn, "(overridden by the user; PE said %s)",
-                         v.value("pe_satisfied", false) ? "satisfied" : "not satisfied");
+                         v.pe_satisfied.value_or(false) ? "satisfied" : "not satisfied");
     }
     ImGui::SameLine();
-    ImGui::TextDisabled("best candidate %d, task score %.4g", v.value("best_candidate", -1),
-                        v.value("task_score", -1.0));
+    ImGui::TextDisabled("best candidate %d, task score %.4g", v.best_candidate, v.task_score);
     ImGui::Separator();
     ImGui::TextUnformatted("Analysis");
-    WrappedText(v.value("analysis", std::string("(none)")));
+    WrappedText(v.analysis.empty() ? std::string("(none)") : v.analysis);
     ImGui::Spacing();
     ImGui::TextUnformatted("Suggestions");
-    if (v.contains("suggestions") && v["suggestions"].is_array() && !v["suggestions"].empty()) {
-      for (auto& sug : v["suggestions"]) {
+    if (!v.suggestions.empty()) {
+      for (const auto& sug : v.suggestions) {
         ImGui::Bullet();
-        WrappedText(sug.is_string() ? sug.get<std::string>() : sug.dump());
+        WrappedText(sug);
       }
     } else {
       ImGui::TextDisabled("none");
@@ -1211,17 +1207,12 @@ void DrawVerdictPanel(WorkbenchState& s) {
   const CandidateView* c = s.selected_candidate();
   if (c != nullptr) {
     ImGui::Text("Metrics of candidate %d over evaluation episodes", c->candidate);
-    nlohmann::json metrics =
-        c->metrics.is_object() ? c->metrics.value("metrics", nlohmann::json()) : nlohmann::json();
-    MetricsTable("metrics", metrics);
-    if (c->metrics.is_object() && c->metrics.contains("reward_terms") &&
-        ImGui::TreeNode("reward terms during training")) {
-      const auto& rt = c->metrics["reward_terms"];
-      ImGui::TextDisabled("checkpoints: %s",
-                          rt.value("checkpoints", nlohmann::json::array()).dump().c_str());
-      if (rt.contains("terms") && rt["terms"].is_object())
-        for (auto& [name, values] : rt["terms"].items())
-          ImGui::BulletText("%s: %s", name.c_str(), values.dump().c_str());
+    MetricsTable("metrics", c->metrics ? c->metrics->metrics : std::map<std::string, MetricStats>());
+    if (c->metrics && ImGui::TreeNode("reward terms during training")) {
+      const RewardTermHistory& rt = c->metrics->reward_terms;
+      ImGui::TextDisabled("checkpoints: %s", nlohmann::json(rt.checkpoints).dump().c_str());
+      for (const auto& [name, values] : rt.terms)
+        ImGui::BulletText("%s: %s", name.c_str(), nlohmann::json(values).dump().c_str());
       ImGui::TreePop();
     }
   }
@@ -1238,9 +1229,8 @@ void DrawVerdictPanel(WorkbenchState& s) {
     e.loaded_for = it->index;
     e.task = s.run.task;
     e.suggestions.clear();
-    if (it->has_verdict && it->verdict.contains("suggestions"))
-      for (auto& sug : it->verdict["suggestions"])
-        if (sug.is_string()) e.suggestions += sug.get<std::string>() + "\n";
+    if (it->verdict)
+      for (const auto& sug : it->verdict->suggestions) e.suggestions += sug + "\n";
   }
   ImGui::BeginDisabled(!s.loop_running);
   if (ImGui::Button("Accept next verdict")) {

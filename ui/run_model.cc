@@ -12,7 +12,6 @@
 #include <regex>
 
 #include "core/common/fs.h"
-#include "core/loop/run_store.h"
 
 namespace aro {
 
@@ -22,32 +21,6 @@ namespace {
 
 // notable events kept for the log panel and the timeline
 constexpr size_t kMaxEvents = 5000;
-
-std::string ReadOr(const std::string& path) {
-  auto r = ReadFile(path);
-  return r.ok() ? *r : std::string();
-}
-
-nlohmann::json ReadJsonOr(const std::string& path) {
-  if (!FileExists(path)) return nullptr;
-  auto r = ReadJson(path);
-  return r.ok() ? *r : nlohmann::json();
-}
-
-// NAME_NN folders under `dir` (e.g. attempt_00), highest number last
-std::vector<int> NumberedDirs(const std::string& dir, const std::string& prefix) {
-  std::vector<int> out;
-  std::error_code ec;
-  for (auto& e : fs::directory_iterator(dir, ec)) {
-    std::string name = e.path().filename().string();
-    if (!e.is_directory() || name.rfind(prefix, 0) != 0) continue;
-    std::string digits = name.substr(prefix.size());
-    if (digits.empty() || !std::all_of(digits.begin(), digits.end(), ::isdigit)) continue;
-    out.push_back(std::stoi(digits));
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
 
 }  // namespace
 
@@ -135,28 +108,6 @@ void AddTrainingRecord(const nlohmann::json& r, TrainingCurves* curves) {
   ++curves->records;
 }
 
-bool EventFromJson(const nlohmann::json& j, Event* e) {
-  if (!j.is_object() || !j.contains("type") || !j["type"].is_string()) return false;
-  std::string type = j["type"];
-  bool found = false;
-  for (int t = 0; t <= static_cast<int>(EventType::kRunFinished); ++t) {
-    if (type == EventTypeName(static_cast<EventType>(t))) {
-      e->type = static_cast<EventType>(t);
-      found = true;
-      break;
-    }
-  }
-  if (!found) return false;
-  e->seq = j.value("seq", 0ull);
-  e->iteration = j.value("iteration", -1);
-  e->candidate = j.value("candidate", -1);
-  e->stage = j.value("stage", "");
-  e->text = j.value("text", "");
-  e->data = j.contains("data") ? j["data"] : nlohmann::json();
-  e->time = j.value("time", 0.0);
-  return true;
-}
-
 std::vector<CodeNote> NotesFromCheck(const nlohmann::json& check) {
   std::vector<CodeNote> notes;
   if (!check.is_object()) return notes;
@@ -190,7 +141,7 @@ void RunModel::Open(const std::string& run_dir, RunView* view) {
   *view = RunView();
   dir_ = run_dir;
   view->dir = run_dir;
-  RunPaths paths(run_dir);
+  const RunPaths paths(run_dir);
   events_tail_ = JsonlTail(paths.events());
   transcript_tail_ = JsonlTail(paths.transcript());
   train_tails_.clear();
@@ -220,29 +171,26 @@ void RunModel::Update(RunView* view, double now_s, bool force) {
 
 void RunModel::Rescan(RunView* view) {
   if (dir_.empty()) return;
-  RunPaths paths(dir_);
+  const RunStore store(dir_);
   ++view->generation;
-  nlohmann::json run = ReadJsonOr(paths.run_json());
-  if (!run.is_object()) {
+  auto run = store.ReadRun();
+  if (!run) {
     view->loaded = false;
-    view->error =
-        fs::is_directory(dir_) ? "no readable run.json in " + dir_ : "no such folder: " + dir_;
+    view->error = fs::is_directory(dir_) ? run.error() : "no such folder: " + dir_;
     return;
   }
   view->loaded = true;
   view->error.clear();
-  view->run_json = run;
-  if (run.contains("config") && run["config"].is_object())
-    view->config = RunConfig::FromJson(run["config"]);
+  view->run = *run;
+  view->config = run->config;
   // a live loop's own events are fresher than the file
-  if (!view->live || view->status.empty()) view->status = run.value("status", "running");
-  view->task = run.value("task", view->config.task);
-  if (run.contains("message") && run["message"].is_string()) view->message = run["message"];
-  auto tokens = run.value("tokens", nlohmann::json::object());
-  view->prompt_tokens = tokens.value("prompt", 0);
-  view->completion_tokens = tokens.value("completion", 0);
+  if (!view->live || view->status.empty()) view->status = RunStatusName(run->status);
+  view->task = run->task;
+  if (!run->message.empty()) view->message = run->message;
+  view->prompt_tokens = static_cast<int>(run->prompt_tokens);
+  view->completion_tokens = static_cast<int>(run->completion_tokens);
 
-  for (int i = 0; fs::is_directory(paths.iter(i)); ++i) ReadIteration(i, view);
+  for (int i = 0; store.HasIteration(i); ++i) ReadIteration(i, view);
 
   for (const std::string& line : transcript_tail_.ReadNew()) {
     auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
@@ -253,75 +201,80 @@ void RunModel::Rescan(RunView* view) {
   if (live_ == nullptr) {
     for (const std::string& line : events_tail_.ReadNew()) {
       auto j = nlohmann::json::parse(line, nullptr, false);
-      Event e;
-      if (!j.is_discarded() && EventFromJson(j, &e)) ApplyEvent(e, view);
+      if (auto e = Event::FromJson(j)) ApplyEvent(*e, view);
     }
   }
 }
 
 void RunModel::ReadIteration(int index, RunView* view) {
-  RunPaths paths(dir_);
+  const RunStore store(dir_);
   if (static_cast<int>(view->iterations.size()) <= index) view->iterations.resize(index + 1);
   IterationView& it = view->iterations[index];
   it.index = index;
-  it.env_description = ReadOr(paths.env_description(index));
-  it.eval_code = ReadOr(paths.eval_code(index));
-  std::vector<int> efg = NumberedDirs(paths.iter(index) + "/efg", "attempt_");
+  it.env_description = store.ReadEnvDescription(index).value_or("");
+  auto eval = store.ReadAccepted(CodeKind::kEval, index, -1);
+  it.eval_code = eval ? eval->code : "";
+  std::vector<int> efg = store.AttemptNumbers(CodeKind::kEval, index, -1);
   it.eval_notes.clear();
   if (!efg.empty()) {
-    std::string attempt = paths.efg_attempt(index, efg.back());
-    if (it.eval_code.empty()) it.eval_code = ReadOr(attempt + "/eval.cpp");
-    it.eval_notes = NotesFromCheck(ReadJsonOr(attempt + "/check.json"));
+    CodeAttempt attempt =
+        store.ReadAttempt(store.AttemptDir(CodeKind::kEval, index, -1, efg.back()), CodeKind::kEval);
+    if (it.eval_code.empty()) it.eval_code = attempt.code;
+    it.eval_notes = NotesFromCheck(attempt.check_details);
   }
-  it.verdict = ReadJsonOr(paths.verdict(index));
-  it.has_verdict = it.verdict.is_object();
+  it.verdict = store.ReadVerdict(index);
 
-  std::vector<int> cands = NumberedDirs(paths.iter(index), "cand_");
+  std::vector<int> cands = store.CandidateNumbers(index);
   int count = std::max(view->config.candidates, cands.empty() ? 0 : cands.back() + 1);
   if (static_cast<int>(it.candidates.size()) < count) it.candidates.resize(count);
   for (int c = 0; c < static_cast<int>(it.candidates.size()); ++c) {
     CandidateView& cand = it.candidates[c];
     cand.iteration = index;
     cand.candidate = c;
-    cand.dir = paths.cand(index, c);
-    ReadCandidate(&cand);
+    cand.dir = store.paths().cand(index, c);
+    ReadCandidate(store, &cand);
   }
 }
 
-void RunModel::ReadCandidate(CandidateView* c) {
-  RunPaths paths(dir_);
-  int i = c->iteration, k = c->candidate;
-  nlohmann::json st = ReadJsonOr(paths.status(i, k));
-  if (st.is_object()) {
-    c->status = st.value("status", "pending");
-    c->reason = st.value("reason", "");
-    c->score = st.value("task_score", -1.0);
+void RunModel::ReadCandidate(const RunStore& store, CandidateView* c) {
+  const RunPaths& paths = store.paths();
+  const int i = c->iteration, k = c->candidate;
+  if (FileExists(paths.status(i, k))) {
+    CandidateState state = store.ReadCandidate(i, k);
+    c->status = state.status;
+    c->reason = state.reason;
+    c->score = state.task_score;
   }
-  std::vector<int> attempts = NumberedDirs(c->dir + "/rfg", "attempt_");
+  std::vector<int> attempts = store.AttemptNumbers(CodeKind::kReward, i, k);
   c->attempts = static_cast<int>(attempts.size());
   c->notes.clear();
   c->check_message.clear();
   c->check_ok = false;
-  std::string last_attempt = attempts.empty() ? "" : paths.rfg_attempt(i, k, attempts.back());
+  std::string last_attempt =
+      attempts.empty() ? "" : store.AttemptDir(CodeKind::kReward, i, k, attempts.back());
+  CodeAttempt attempt;
   if (!last_attempt.empty()) {
-    nlohmann::json check = ReadJsonOr(last_attempt + "/check.json");
-    c->notes = NotesFromCheck(check);
-    if (check.is_object()) {
-      c->check_ok = check.value("ok", false);
-      c->check_message = check.value("message", "");
+    attempt = store.ReadAttempt(last_attempt, CodeKind::kReward);
+    c->notes = NotesFromCheck(attempt.check_details);
+    if (attempt.check) {
+      c->check_ok = attempt.check->ok;
+      c->check_message = attempt.check->message;
     }
   }
-  if (FileExists(paths.reward(i, k))) {
+  // the reward that trains, else the latest attempt's
+  if (auto accepted = store.ReadAccepted(CodeKind::kReward, i, k)) {
     c->reward_origin = paths.reward(i, k);
-  } else if (!last_attempt.empty() && FileExists(last_attempt + "/reward.cpp")) {
-    c->reward_origin = last_attempt + "/reward.cpp";
+    c->reward_code = accepted->code;
+  } else if (!attempt.code.empty()) {
+    c->reward_origin = last_attempt + "/" + CodeFileName(CodeKind::kReward);
+    c->reward_code = attempt.code;
   } else {
     c->reward_origin.clear();
+    c->reward_code.clear();
   }
-  c->reward_code = c->reward_origin.empty() ? "" : ReadOr(c->reward_origin);
-  c->metrics = ReadJsonOr(paths.metrics(i, k));
+  c->metrics = store.ReadMetrics(i, k);
 
-  std::string train = paths.train_dir(i, k) + "/train.jsonl";
+  std::string train = paths.candidate(i, k).train_log();
   auto tail = train_tails_.find(train);
   if (tail == train_tails_.end()) tail = train_tails_.emplace(train, JsonlTail(train)).first;
   for (const std::string& line : tail->second.ReadNew()) {
@@ -333,14 +286,7 @@ void RunModel::ReadCandidate(CandidateView* c) {
     AddTrainingRecord(j, &c->curves);
   }
 
-  c->episodes.clear();
-  std::error_code ec;
-  for (auto& e : fs::directory_iterator(paths.eval_dir(i, k), ec)) {
-    std::string name = e.path().filename().string();
-    if (name.rfind("episode_", 0) == 0 && e.path().extension() == ".json")
-      c->episodes.push_back(e.path().string());
-  }
-  std::sort(c->episodes.begin(), c->episodes.end());
+  c->episodes = store.EpisodeFiles(i, k);
   c->keyframes = FileExists(paths.keyframes(i, k)) ? paths.keyframes(i, k) : "";
   c->video = FileExists(paths.video(i, k)) ? paths.video(i, k) : "";
 }
@@ -419,9 +365,10 @@ void RunModel::ApplyEvent(const Event& e, RunView* view) {
     case EventType::kCandidateStatus:
       if (CandidateView* c = candidate(e.iteration, e.candidate);
           c != nullptr && e.data.is_object()) {
-        c->status = e.data.value("status", c->status);
-        c->reason = e.data.value("reason", c->reason);
-        c->score = e.data.value("task_score", c->score);
+        CandidateState state = CandidateState::FromJson(e.data);
+        c->status = state.status;
+        c->reason = state.reason;
+        c->score = state.task_score;
       }
       rescan = true;
       break;

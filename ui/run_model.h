@@ -2,7 +2,8 @@
 // and the reader that keeps it current. No ImGui, no GL: tests fill and
 // check a RunView without a display.
 //
-// A RunModel reads the run directory (docs/run-format.md) and follows it:
+// A RunModel reads the run directory through the run store
+// (core/run/run_store.h) and follows it:
 // every Update applies the new events of a live EventLog (an in-process
 // loop), and at most every poll_s it rescans the files (run.json,
 // status.json, metrics.json, verdict.json, reward code) and reads what was
@@ -16,6 +17,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
@@ -24,6 +26,7 @@
 #include "core/llm/transcript.h"
 #include "core/loop/events.h"
 #include "core/loop/loop.h"
+#include "core/run/run_store.h"
 
 namespace aro {
 
@@ -58,16 +61,16 @@ struct CodeNote {
 struct CandidateView {
   int iteration = 0, candidate = 0;
   std::string dir;
-  std::string status = "pending";
+  CandidateStatus status = CandidateStatus::kPending;
   std::string reason;
-  double score = -1;
+  double score = -1;  // mean task_score once evaluated
   std::string reward_code;    // reward.cpp, else the latest RFG attempt's
   std::string reward_origin;  // the file it came from
   int attempts = 0;           // RFG attempts on disk
   bool check_ok = false;
   std::string check_message;
   std::vector<CodeNote> notes;
-  nlohmann::json metrics;  // metrics.json (null until evaluated)
+  std::optional<MetricsRecord> metrics;  // metrics.json (none until evaluated)
   TrainingCurves curves;
   std::vector<std::string> episodes;  // eval/episode_*.json, in order
   std::string keyframes;              // keyframes.png if present
@@ -83,8 +86,7 @@ struct IterationView {
   std::string env_description;
   std::string eval_code;
   std::vector<CodeNote> eval_notes;
-  bool has_verdict = false;
-  nlohmann::json verdict;
+  std::optional<VerdictRecord> verdict;
   std::vector<CandidateView> candidates;
 };
 
@@ -100,9 +102,9 @@ struct RunView {
   std::string dir;
   bool loaded = false;
   std::string error;  // why the directory could not be read
-  nlohmann::json run_json;
+  RunRecord run;  // run.json
   RunConfig config;
-  std::string status;  // run.json status, or the live one
+  std::string status;  // run.json status (RunStatusName), or the live one
   std::string task;
   std::string message;
   std::vector<IterationView> iterations;
@@ -140,9 +142,6 @@ class JsonlTail {
 // Adds one train.jsonl record (RecordToJson's format) to the curves.
 void AddTrainingRecord(const nlohmann::json& record, TrainingCurves* curves);
 
-// Event from Event::ToJson's format (events.jsonl); false if unreadable.
-bool EventFromJson(const nlohmann::json& j, Event* event);
-
 // Compile diagnostics and screen issues from a check.json, in either the
 // loop's form ({ok, stage, message}) or CheckResult::ToJson's.
 std::vector<CodeNote> NotesFromCheck(const nlohmann::json& check);
@@ -162,7 +161,7 @@ class RunModel {
  private:
   void Rescan(RunView* view);
   void ReadIteration(int index, RunView* view);
-  void ReadCandidate(CandidateView* c);
+  void ReadCandidate(const RunStore& store, CandidateView* c);
   void ApplyEvent(const Event& e, RunView* view);
 
   std::string dir_;

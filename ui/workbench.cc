@@ -167,7 +167,7 @@ void Workbench::FollowSelection() {
     const IterationView& last = run.iterations.back();
     state_.sel_iteration = last.index;
     int pick = -1;
-    if (last.has_verdict) pick = last.verdict.value("best_candidate", -1);
+    if (last.verdict) pick = last.verdict->best_candidate;
     if (pick < 0) {
       // the candidate furthest along: most training records
       int most = -1;

@@ -24,7 +24,7 @@ Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& 
                                      FollowUp follow_up, std::string* reply_text) {
   if (call.provider == nullptr) return MakeError("no LLM provider configured");
   auto reply = call.provider->Chat(messages, Options(call, module, 0));
-  if (!reply.ok()) return MakeError(fmt::format("{}: {}", module, reply.error()));
+  if (!reply.ok()) return MakeError(fmt::format("{}: {}", module, reply.error()), reply.code());
   Result<T> parsed = parse(reply->text);
   if (parsed.ok()) {
     *reply_text = reply->text;
@@ -34,11 +34,13 @@ Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& 
   messages.push_back({"assistant", reply->text, {}});
   messages.push_back({"user", follow_up(problem), {}});
   auto second = call.provider->Chat(messages, Options(call, module, 1));
-  if (!second.ok()) return MakeError(fmt::format("{} (follow-up): {}", module, second.error()));
+  if (!second.ok())
+    return MakeError(fmt::format("{} (follow-up): {}", module, second.error()), second.code());
   Result<T> again = parse(second->text);
   if (!again.ok())
     return MakeError(fmt::format("{}: the reply could not be used ({}), nor the reply to "
-                                 "the follow-up ({})", module, problem, again.error()));
+                                 "the follow-up ({})", module, problem, again.error()),
+                     ErrorCode::kUnusableReply);
   *reply_text = second->text;
   return std::make_pair(std::move(again.value()), 2);
 }
@@ -52,7 +54,7 @@ Result<CodeResult> RunCode(const ModuleCall& call, const std::string& module,
       call, module, std::move(messages.value()),
       [&](const std::string& text) { return ExtractCode(text, function); },
       [&](const std::string& problem) { return CodeFollowUp(problem, function); }, &reply);
-  if (!result.ok()) return MakeError(result.error());
+  if (!result.ok()) return MakeError(result.error(), result.code());
   CodeResult out;
   out.code = result->first.code;
   out.notes = result->first.notes;
@@ -74,7 +76,7 @@ Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
                ". Reply with the environment description as plain text.";
       },
       &reply);
-  if (!result.ok()) return MakeError(result.error());
+  if (!result.ok()) return MakeError(result.error(), result.code());
   return result->first;
 }
 
@@ -92,7 +94,7 @@ Result<Verdict> RunPe(const ModuleCall& call, const PeInputs& inputs) {
   std::string reply;
   auto result = ChatParsed<Verdict>(call, "pe", std::move(messages.value()), ParseVerdict,
                                     VerdictFollowUp, &reply);
-  if (!result.ok()) return MakeError(result.error());
+  if (!result.ok()) return MakeError(result.error(), result.code());
   return result->first;
 }
 

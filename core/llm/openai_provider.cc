@@ -364,9 +364,9 @@ Result<ChatReply> OpenAiProvider::Chat(const std::vector<ChatMessage>& messages,
 
   for (int i = 0; i < attempts; ++i) {
     if (options.cancel != nullptr && options.cancel->cancelled())
-      return MakeError("LLM request cancelled");
+      return MakeError("LLM request cancelled", ErrorCode::kCancelled);
     Attempt a = impl_->Perform(body, options, stream, key);
-    if (a.cancelled) return MakeError("LLM request cancelled");
+    if (a.cancelled) return MakeError("LLM request cancelled", ErrorCode::kCancelled);
 
     bool retry = false;
     double wait = -1;
@@ -477,7 +477,7 @@ Result<ChatReply> OpenAiProvider::Chat(const std::vector<ChatMessage>& messages,
     auto until = Clock::now() + std::chrono::duration<double>(delay);
     while (Clock::now() < until) {
       if (options.cancel != nullptr && options.cancel->cancelled())
-        return MakeError("LLM request cancelled");
+        return MakeError("LLM request cancelled", ErrorCode::kCancelled);
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   }

@@ -150,4 +150,47 @@ Result<std::unique_ptr<LlmProvider>> MakeProvider(const LlmSettings& settings) {
   return std::unique_ptr<LlmProvider>(std::move(replay.value()));
 }
 
+// one list of fields for both directions, so neither can forget one
+template <typename Json, typename Settings, typename Visit>
+void VisitLlmFields(Json& j, Settings& s, Visit visit) {
+  visit(j, "provider", s.provider);
+  visit(j, "base_url", s.base_url);
+  visit(j, "model", s.model);
+  visit(j, "api_key_env", s.api_key_env);
+  visit(j, "temperature", s.temperature);
+  visit(j, "max_tokens", s.max_tokens);
+  visit(j, "timeout_s", s.timeout_s);
+  visit(j, "max_retries", s.max_retries);
+  visit(j, "initial_backoff_s", s.initial_backoff_s);
+  visit(j, "max_backoff_s", s.max_backoff_s);
+  visit(j, "stream", s.stream);
+  visit(j, "stream_usage", s.stream_usage);
+  visit(j, "price_input_per_mtok", s.price_input_per_mtok);
+  visit(j, "price_output_per_mtok", s.price_output_per_mtok);
+  visit(j, "transcript", s.transcript);
+  visit(j, "prompt_dir", s.prompt_dir);
+}
+
+nlohmann::json LlmSettingsToJson(const LlmSettings& settings) {
+  nlohmann::json j = nlohmann::json::object();
+  VisitLlmFields(j, settings, [](nlohmann::json& out, const char* key, const auto& v) { out[key] = v; });
+  return j;
+}
+
+LlmSettings LlmSettingsFromJson(const nlohmann::json& j) {
+  LlmSettings s;
+  if (!j.is_object()) return s;
+  VisitLlmFields(j, s, [](const nlohmann::json& in, const char* key, auto& v) {
+    using T = std::decay_t<decltype(v)>;
+    auto it = in.find(key);
+    if (it == in.end() || it->is_null()) return;
+    // a value of the wrong type keeps the default rather than failing the run
+    try {
+      v = it->template get<T>();
+    } catch (const nlohmann::json::exception&) {
+    }
+  });
+  return s;
+}
+
 }  // namespace aro

@@ -13,6 +13,8 @@
 #include <optional>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "core/common/result.h"
 #include "core/llm/provider.h"
 
@@ -52,6 +54,12 @@ struct LlmOverrides {
 Result<LlmSettings> ResolveLlmSettings(
     const LlmOverrides& overrides,
     const std::map<std::string, std::string>* env = nullptr);
+
+// Every field of `settings` as JSON (run.json "llm"), and back; the key
+// itself is never a field, only the name of its variable. Missing keys keep
+// their defaults, so older run directories still open.
+nlohmann::json LlmSettingsToJson(const LlmSettings& settings);
+LlmSettings LlmSettingsFromJson(const nlohmann::json& j);
 
 // One line for logs: provider, model, base URL; never the key.
 std::string DescribeLlmSettings(const LlmSettings& settings);

@@ -11,37 +11,6 @@ double Now() {
 
 }  // namespace
 
-const char* EventTypeName(EventType type) {
-  switch (type) {
-    case EventType::kRunStarted: return "run_started";
-    case EventType::kStageStarted: return "stage_started";
-    case EventType::kStageFinished: return "stage_finished";
-    case EventType::kLlmDelta: return "llm_delta";
-    case EventType::kLlmExchange: return "llm_exchange";
-    case EventType::kCodeChecked: return "code_checked";
-    case EventType::kTrainingRecord: return "training_record";
-    case EventType::kTrainingProgress: return "training_progress";
-    case EventType::kCandidateStatus: return "candidate_status";
-    case EventType::kMetrics: return "metrics";
-    case EventType::kVerdict: return "verdict";
-    case EventType::kPaused: return "paused";
-    case EventType::kResumed: return "resumed";
-    case EventType::kError: return "error";
-    case EventType::kRunFinished: return "run_finished";
-  }
-  return "?";
-}
-
-nlohmann::json Event::ToJson() const {
-  nlohmann::json j{{"seq", seq}, {"type", EventTypeName(type)}, {"time", time}};
-  if (iteration >= 0) j["iteration"] = iteration;
-  if (candidate >= 0) j["candidate"] = candidate;
-  if (!stage.empty()) j["stage"] = stage;
-  if (!text.empty()) j["text"] = text;
-  if (!data.is_null()) j["data"] = data;
-  return j;
-}
-
 int EventBus::Subscribe(Listener listener) {
   std::lock_guard<std::mutex> lock(mutex_);
   listeners_.emplace_back(next_id_, std::move(listener));

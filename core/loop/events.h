@@ -23,39 +23,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/run/event.h"
+
 namespace aro {
-
-enum class EventType {
-  kRunStarted,
-  kStageStarted,    // stage: ee, rfg, train, efg, evaluate, render, pe
-  kStageFinished,   // data: {"ok": bool, ...}
-  kLlmDelta,        // text: streamed piece of a reply
-  kLlmExchange,     // data: {"module", "attempt", "ok"}
-  kCodeChecked,     // data: {"kind": "reward"|"eval", "ok", "stage", "message"}
-  kTrainingRecord,  // data: one training record (episode, log or eval)
-  kTrainingProgress,// data: {"step", "total", "steps_per_s"}
-  kCandidateStatus, // data: {"status", "reason", "score"}
-  kMetrics,         // data: aggregated metrics of a candidate
-  kVerdict,         // data: {"satisfied", "analysis", "suggestions"}
-  kPaused,
-  kResumed,
-  kError,           // text: message
-  kRunFinished,     // data: {"status", "best"}
-};
-
-const char* EventTypeName(EventType type);
-
-struct Event {
-  uint64_t seq = 0;
-  EventType type = EventType::kError;
-  int iteration = -1;
-  int candidate = -1;
-  std::string stage;
-  std::string text;
-  nlohmann::json data;
-  double time = 0;  // seconds since the run started
-  nlohmann::json ToJson() const;
-};
 
 class EventBus {
  public:

@@ -17,6 +17,8 @@
 #include "core/codegen/loader.h"
 #include "core/codegen/sandbox.h"
 #include "core/common/fs.h"
+#include "core/run/records.h"
+#include "core/run/run_paths.h"
 #include "core/rl/policy.h"
 #include "core/rl/trainer.h"
 #include "core/sim/env.h"
@@ -87,19 +89,20 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   sigemptyset(&stop.sa_mask);
   sigaction(SIGTERM, &stop, nullptr);
   if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
-  auto job = ReadJson(dir + "/job.json");
-  if (!job) return Fail(channel, 2, job.error());
-  std::string robot = job->value("robot", "");
-  auto env = Env::Create(robot);
+  const CandidatePaths paths(dir);
+  auto job_json = ReadJson(paths.job());
+  if (!job_json) return Fail(channel, 2, job_json.error());
+  const JobRecord job = JobRecord::FromJson(*job_json);
+  auto env = Env::Create(job.robot);
   if (!env) return Fail(channel, 2, env.error());
-  auto code = GeneratedCode::Load(job->value("reward_library", ""), CodeKind::kReward);
+  auto code = GeneratedCode::Load(job.reward_library, CodeKind::kReward);
   if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
 
   SacConfig config;
-  long long steps = job->value("steps", 30000LL);
+  const long long steps = job.steps;
   config.total_steps = steps;
-  config.seed = job->value("seed", 0ULL);
-  config.threads = job->value("threads", 1);
+  config.seed = job.seed;
+  config.threads = job.threads;
   // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
   // larger than the run, evaluations at tenths of the run
   config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
@@ -114,8 +117,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // at most 10k steps apart: a killed run (the end of a batch session) then
   // loses minutes of humanoid training, not a tenth of it
   config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
-  auto overrides = job->value("sac_overrides", std::vector<std::string>{});
-  if (auto s = config.SetAll(overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
+  if (auto s = config.SetAll(job.sac_overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
 
   // a non-finite reward ends the candidate with a reason the LLM can use
   RewardFunction generated = (*code)->AsRewardFunction();
@@ -133,7 +135,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
     }
   };
   options.termination = (*code)->AsTerminationFunction();
-  options.out_dir = dir + "/train";
+  options.out_dir = paths.train_dir();
   options.resume = FileExists(options.out_dir + "/" + kAgentFile);
   int64_t last_progress = -1;
   // the rate counts this process's steps only: a resumed run starts at its
@@ -167,44 +169,23 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // the evaluated policy: the best periodic evaluation's (under this
   // candidate's own reward) unless the job asks for the last one
   std::string policy_file = kPolicyFile;
-  if (job->value("policy", std::string("best")) == "best" &&
+  if (job.policy == "best" &&
       FileExists(options.out_dir + "/" + kBestPolicyFile))
     policy_file = kBestPolicyFile;
   auto policy = Policy::Load(options.out_dir + "/" + policy_file);
   if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
-  int episodes = job->value("eval_episodes", 3);
-  if (Status s = RecordEpisodes(**env, *policy, episodes, config.seed + 100003, dir + "/eval"); !s)
+  if (Status s = RecordEpisodes(**env, *policy, job.eval_episodes, config.seed + 100003,
+                                paths.eval_dir());
+      !s)
     return Fail(channel, 3, "recording evaluation episodes: " + s.error());
-  (void)WriteJsonAtomic(dir + "/eval/policy.json",
-                        {{"policy", "train/" + policy_file},
-                         {"best_eval_step", trained->best_eval_step},
-                         {"best_eval_return", std::isfinite(trained->best_eval_return)
-                                                  ? nlohmann::json(trained->best_eval_return)
-                                                  : nlohmann::json(nullptr)},
-                         {"steps", trained->steps}});
+  EvaluatedPolicyRecord used;
+  used.policy = "train/" + policy_file;
+  used.best_eval_step = trained->best_eval_step;
+  if (std::isfinite(trained->best_eval_return)) used.best_eval_return = trained->best_eval_return;
+  used.steps = trained->steps;
+  (void)WriteJsonAtomic(paths.evaluated_policy(), used.ToJson());
   channel.Send({{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}});
   return 0;
-}
-
-nlohmann::json AggregateMetrics(const nlohmann::json& per_episode) {
-  std::map<std::string, std::vector<double>> values;
-  for (const auto& ep : per_episode)
-    for (auto& [name, v] : ep.items())
-      if (v.is_number()) values[name].push_back(v.get<double>());
-  nlohmann::json out = nlohmann::json::object();
-  for (auto& [name, xs] : values) {
-    double mean = 0, lo = xs[0], hi = xs[0];
-    for (double x : xs) {
-      mean += x;
-      lo = std::min(lo, x);
-      hi = std::max(hi, x);
-    }
-    mean /= xs.size();
-    double var = 0;
-    for (double x : xs) var += (x - mean) * (x - mean);
-    out[name] = {{"mean", mean}, {"std", std::sqrt(var / xs.size())}, {"min", lo}, {"max", hi}, {"n", xs.size()}};
-  }
-  return out;
 }
 
 int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
@@ -215,7 +196,7 @@ int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
   if (!model) return Fail(channel, 2, model.error());
   auto code = GeneratedCode::Load(request.value("library", ""), CodeKind::kEval);
   if (!code) return Fail(channel, 2, "cannot load the evaluation library: " + code.error());
-  nlohmann::json per_episode = nlohmann::json::array();
+  MetricsRecord result;
   for (const auto& file : request.value("episodes", std::vector<std::string>{})) {
     auto ep = LoadEpisode(file);
     if (!ep) return Fail(channel, 2, ep.error());
@@ -226,24 +207,26 @@ int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
     if (!(*view)->lookup()->unknown_names().empty())
       return Fail(channel, 5, "the evaluation function asked for names the model lacks: " +
                                   fmt::format("{}", fmt::join((*view)->lookup()->unknown_names(), ", ")));
-    nlohmann::json row = nlohmann::json::object();
-    bool has_score = false;
+    std::map<std::string, double> row;
     for (int i = 0; i < m.count(); ++i) {
       double v = m.value(i);
       if (!std::isfinite(v))
         return Fail(channel, 5, fmt::format("metric '{}' is not finite on {}", m.name(i), file));
       row[m.name(i)] = v;
-      has_score = has_score || std::strcmp(m.name(i), "task_score") == 0;
     }
-    if (!has_score) return Fail(channel, 5, "the evaluation function did not set task_score");
-    double score = row["task_score"].get<double>();
-    if (score < 0 || score > 1) row["task_score"] = std::clamp(score, 0.0, 1.0);
+    auto score = row.find("task_score");
+    if (score == row.end()) return Fail(channel, 5, "the evaluation function did not set task_score");
+    score->second = std::clamp(score->second, 0.0, 1.0);
     row["return"] = ep->total_return();
     row["length"] = ep->length();
-    per_episode.push_back(row);
+    result.episodes.push_back(std::move(row));
   }
   mj_deleteModel(*model);
-  channel.Send({{"type", "result"}, {"episodes", per_episode}, {"metrics", AggregateMetrics(per_episode)}});
+  result.metrics = AggregateMetrics(result.episodes);
+  nlohmann::json message = result.ToJson();
+  message.erase("reward_terms");  // the loop adds them from train.jsonl
+  message["type"] = "result";
+  channel.Send(message);
   return 0;
 }
 

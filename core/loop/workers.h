@@ -1,8 +1,14 @@
-// The child-process side of the loop: `aro worker train --dir CAND` trains
-// one reward candidate and records its evaluation episodes; `aro worker
-// evaluate REQUEST` runs an evaluation library over recorded episodes. Both
-// enter the sandbox before they load generated code and report over the
-// worker channel (core/codegen/worker.h).
+// The child-process side of the loop (run by aro_worker, worker_entry.h):
+// `train --dir CAND` trains one reward candidate and records its evaluation
+// episodes; `evaluate REQUEST` runs an evaluation library over recorded
+// episodes. Both enter the sandbox before they load generated code and
+// report over the worker channel (core/codegen/worker.h) in JSON lines:
+//
+//   train:    training records (core/rl/records.h: episode, log, eval),
+//             {"type":"progress","step","total","steps_per_s"},
+//             {"type":"stopped","steps"} | {"type":"done","steps","wall_s"}
+//   evaluate: {"type":"result", MetricsRecord::ToJson's "episodes", "metrics"}
+//   both:     {"type":"error","message","nan"} before a failing exit
 #ifndef ARO_CORE_LOOP_WORKERS_H_
 #define ARO_CORE_LOOP_WORKERS_H_
 
@@ -19,9 +25,6 @@ namespace aro {
 constexpr int kTrainStoppedExit = 6;
 int RunTrainWorker(const std::string& candidate_dir, ChildChannel& channel);
 int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel);
-
-// Mean, std, min and max of each metric over episodes.
-nlohmann::json AggregateMetrics(const nlohmann::json& per_episode);
 
 }  // namespace aro
 

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 
+#include "core/common/fs.h"
 #include "core/common/log.h"
 #include "core/sim/robot.h"
 #include "core/video/image.h"
@@ -181,6 +183,16 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const m
                out.frames, out.fps, out.codec.empty() ? "keyframes only" : out.codec,
                out.render_s, out.encode_s);
   return out;
+}
+
+Result<std::string> EpisodeMjcfPath(const RecordedEpisode& episode, const std::string& episode_path) {
+  auto spec = FindRobot(episode.robot);
+  if (spec.ok() && FileExists(spec->mjcf_path)) return spec->mjcf_path;
+  namespace fs = std::filesystem;
+  fs::path beside = fs::path(episode_path).parent_path() / episode.robot;
+  if (!episode.robot.empty() && fs::is_regular_file(beside)) return beside.string();
+  return MakeError("robot '" + episode.robot + "' of " + episode_path + ": " +
+                   (spec.ok() ? spec->mjcf_path + " not found" : spec.error()));
 }
 
 }  // namespace aro

@@ -35,6 +35,11 @@ double VideoFps(double dt, const RenderOptions& options);
 // Episode state shown in video frame `frame` at `fps` (nearest state).
 int StateForFrame(int frame, double fps, double dt, int states);
 
+// The MJCF file of the robot an episode names (RecordedEpisode.robot: a
+// registry name or an MJCF path; a relative path is also tried next to the
+// episode file).
+Result<std::string> EpisodeMjcfPath(const RecordedEpisode& episode, const std::string& episode_path);
+
 // Renders `episode` with the robot in `mjcf_path`. Either output path may be
 // empty to skip it. The model must match the episode (nq, nv).
 Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode,

@@ -21,7 +21,8 @@
 #include "core/common/paths.h"
 #include "core/llm/transcript.h"
 #include "core/loop/progress.h"
-#include "core/loop/run_store.h"
+#include "core/loop/stages.h"
+#include "core/run/run_store.h"
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
 #include "tests/llm/fake_server.h"
@@ -90,12 +91,12 @@ TEST(BestIterationTest, HigherScoreWinsTiesGoToSatisfiedThenEarlier) {
 }
 
 TEST(AggregateTest, MeanStdMinMax) {
-  nlohmann::json eps = nlohmann::json::array({{{"a", 1.0}}, {{"a", 3.0}}});
-  auto agg = AggregateMetrics(eps);
-  EXPECT_DOUBLE_EQ(agg["a"]["mean"].get<double>(), 2.0);
-  EXPECT_DOUBLE_EQ(agg["a"]["std"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(agg["a"]["min"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(agg["a"]["max"].get<double>(), 3.0);
+  auto agg = AggregateMetrics({{{"a", 1.0}}, {{"a", 3.0}}});
+  EXPECT_DOUBLE_EQ(agg["a"].mean, 2.0);
+  EXPECT_DOUBLE_EQ(agg["a"].std, 1.0);
+  EXPECT_DOUBLE_EQ(agg["a"].min, 1.0);
+  EXPECT_DOUBLE_EQ(agg["a"].max, 3.0);
+  EXPECT_EQ(agg["a"].n, 2);
 }
 
 TEST(LoopTest, BadInputGivesClearErrors) {

@@ -14,6 +14,9 @@ add_executable(aro_ui_test
   screenshot_test.cc
 )
 target_link_libraries(aro_ui_test PRIVATE aro_ui aro_test_support GTest::gtest)
+# loops started by the controller tests run aro_worker; the fixture's code is
+# checked by the smoke worker
+add_dependencies(aro_ui_test aro_worker aro_smoke_worker)
 # IM_ASSERT (inlined from imgui.h) stays on in Release builds, as it is in
 # Debian's libimgui.a
 target_compile_options(aro_ui_test PRIVATE -UNDEBUG)

@@ -8,7 +8,7 @@
 #include "core/llm/transcript.h"
 #include "core/loop/events.h"
 #include "core/loop/loop.h"
-#include "core/loop/run_store.h"
+#include "core/run/run_store.h"
 #include "core/rl/records.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
@@ -19,33 +19,37 @@ namespace aro::testing {
 const char* const kFixtureRewardA = R"(#include "aro_api.h"
 // forward progress with a healthy bonus
 extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
-  r.add("forward", s.root_velocity_x());
+  r.add("forward", (s.qpos(0) - s.qpos_before(0)) / s.dt());
   r.add("healthy", 1.0);
-  r.add("ctrl", -0.001 * s.action_norm2());
+  r.add("ctrl", -0.001 * s.action_squared_norm());
 }
 )";
 
 const char* const kFixtureRewardB = R"(#include "aro_api.h"
 // forward progress with a healthy bonus
 extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
-  r.add("forward", 1.5 * s.root_velocity_x());
+  r.add("forward", 1.5 * (s.qpos(0) - s.qpos_before(0)) / s.dt());
   r.add("healthy", 0.5);
-  r.add("ctrl", -0.001 * s.action_norm2());
-  r.add("upright", -0.1 * s.root_pitch() * s.root_pitch());
+  r.add("ctrl", -0.001 * s.action_squared_norm());
+  r.add("upright", -0.1 * s.qpos(2) * s.qpos(2));
 }
 )";
 
-namespace {
-
-const char* const kBrokenReward = R"(#include "aro_api.h"
+const char* const kFixtureBrokenReward = R"(#include "aro_api.h"
 extern "C" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {
-  double v = s.root_velocity_x();
+  double v = (s.qpos(0) - s.qpos_before(0)) / s.dt();
   r.add("forward", v);
   r.add("healthy", 1.0)
 }
 )";
 
-Status Check(Status s) { return s; }
+const char* const kFixtureEvalCode = R"(#include "aro_api.h"
+extern "C" void aro_evaluate(const aro::Episode& e, aro::Metrics& m) {
+  m.set("task_score", e.length() / 1000.0);
+}
+)";
+
+namespace {
 
 Status WriteTranscript(const RunPaths& paths) {
   auto entry = [](const std::string& module, int it, int cand, int attempt, const std::string& user,
@@ -63,23 +67,24 @@ Status WriteTranscript(const RunPaths& paths) {
     e.completion_tokens = error.empty() ? 200 : 0;
     e.latency_s = 1.25;
     e.error = error;
-    return EntryToJson(e).dump();
+    return e;
   };
-  std::string lines[] = {
+  TranscriptEntry entries[] = {
       entry("ee", 0, 0, 0, "Describe the hopper for the task: hop forward.",
             "The hopper has 3 actuated joints...", ""),
       entry("rfg", 0, 0, 0, "Write a reward for: hop forward.",
             std::string("```cpp\n") + kFixtureRewardA + "```", ""),
       entry("rfg", 0, 1, 0, "Write a reward for: hop forward.",
-            std::string("```cpp\n") + kBrokenReward + "```", ""),
+            std::string("```cpp\n") + kFixtureBrokenReward + "```", ""),
       entry("rfg", 0, 1, 1, "Your code failed to compile: ...", "", "provider error: timeout"),
       entry("pe", 0, 0, 0, "Judge this policy.",
             "Not yet: it falls after 50 steps. Suggest a posture term.", ""),
       entry("rfg", 1, 0, 0, "Write a reward, with suggestions.",
             std::string("```cpp\n") + kFixtureRewardB + "```", ""),
   };
-  for (const auto& l : lines)
-    if (Status s = AppendLine(paths.transcript(), l); !s.ok()) return s;
+  TranscriptWriter writer(paths.transcript());
+  for (const auto& e : entries)
+    if (Status s = writer.Append(e); !s.ok()) return s;
   return Status::Ok();
 }
 
@@ -172,84 +177,80 @@ Image Keyframes() {
   return img;
 }
 
-}  // namespace
+// a candidate's status.json (through the store, as the loop writes it)
+Status SetStatus(const RunStore& store, int it, int c, CandidateStatus status,
+                 const std::string& reason = "", double score = -1) {
+  CandidateState state;
+  state.status = status;
+  state.reason = reason;
+  state.task_score = score;
+  state.time = "2024-05-01T12:00:00Z";
+  return store.WriteCandidate(it, c, state);
+}
 
-Status WriteFixtureRun(const std::string& run_dir) {
-  RunPaths paths(run_dir);
-  if (Status s = MakeDirs(run_dir); !s.ok()) return s;
-  RunConfig config;
-  config.robot = "hopper";
-  config.task = "Hop forward as fast as possible without falling.";
-  config.iterations = 2;
-  config.candidates = 2;
-  config.steps = 4000;
-  config.eval_episodes = 1;
-  nlohmann::json run{{"config", config.ToJson()},
-                     {"format", 1},
-                     {"status", "running"},
-                     {"robot", "hopper"},
-                     {"task", config.task},
-                     {"tokens", {{"prompt", 4810}, {"completion", 1000}}},
-                     {"llm", {{"provider", "rules"}}},
-                     {"created", "2024-05-01T12:00:00Z"}};
-  if (Status s = WriteJsonAtomic(paths.run_json(), run); !s.ok()) return s;
-  if (Status s = WriteTranscript(paths); !s.ok()) return s;
+// an attempt folder with its code and short-form check
+Status WriteAttempt(const RunStore& store, CodeKind kind, int it, int c, int a,
+                    const std::string& code, const CheckRecord& check) {
+  const std::string dir = store.AttemptDir(kind, it, c, a);
+  if (Status s = store.WriteAttemptCode(dir, kind, code); !s.ok()) return s;
+  return store.WriteAttemptCheck(dir, check);
+}
 
+Status WriteEvents(const RunStore& store, const std::string& task) {
   // events a batch process would have written
   std::vector<Event> events(3);
   events[0].type = EventType::kRunStarted;
-  events[0].text = config.task;
+  events[0].text = task;
   events[1].type = EventType::kStageStarted;
   events[1].iteration = 1;
   events[1].stage = "train";
   events[2].type = EventType::kCandidateStatus;
   events[2].iteration = 1;
   events[2].candidate = 0;
-  events[2].data = {{"status", "training"}, {"reason", ""}};
+  CandidateState training;
+  training.status = CandidateStatus::kTraining;
+  events[2].data = training.ToJson();
   for (size_t i = 0; i < events.size(); ++i) {
     events[i].seq = i + 1;
     events[i].time = 1.5 * i;
-    if (Status s = AppendLine(paths.events(), events[i].ToJson().dump()); !s.ok()) return s;
+    if (Status s = store.AppendEvent(events[i]); !s.ok()) return s;
   }
+  return Status::Ok();
+}
 
-  // iteration 0: evaluated candidate 0, failed candidate 1, a verdict
-  if (Status s = MakeDirs(paths.efg_attempt(0, 0)); !s.ok()) return s;
-  std::string eval_code =
-      "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& e, aro::Metrics& "
-      "m) {\n  m.set(\"task_score\", e.length() / 1000.0);\n}\n";
-  Status s = Check(WriteFileAtomic(paths.env_description(0),
-                                   "# Hopper\nA one-legged robot with 3 actuators.\n"));
-  if (s.ok()) s = WriteFileAtomic(paths.eval_code(0), eval_code);
-  if (s.ok()) s = WriteFileAtomic(paths.efg_attempt(0, 0) + "/eval.cpp", eval_code);
-  if (s.ok())
-    s = WriteJsonAtomic(paths.efg_attempt(0, 0) + "/check.json",
-                        {{"ok", true}, {"stage", "ok"}, {"message", "ok"}});
-  if (s.ok()) s = MakeDirs(paths.rfg_attempt(0, 0, 0));
-  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(0, 0, 0) + "/reward.cpp", kFixtureRewardA);
-  if (s.ok())
-    s = WriteJsonAtomic(paths.rfg_attempt(0, 0, 0) + "/check.json",
-                        {{"ok", true}, {"stage", "ok"}, {"message", "ok"}});
-  if (s.ok()) s = WriteFileAtomic(paths.reward(0, 0), kFixtureRewardA);
-  if (s.ok())
-    s = WriteJsonAtomic(paths.status(0, 0),
-                        {{"status", "evaluated"}, {"reason", ""}, {"task_score", 0.42}});
-  if (s.ok())
-    s = WriteJsonAtomic(
-        paths.metrics(0, 0),
-        {{"episodes", nlohmann::json::array({{{"task_score", 0.42}}})},
-         {"metrics",
-          {{"task_score", {{"mean", 0.42}, {"std", 0.05}, {"min", 0.37}, {"max", 0.47}}},
-           {"forward_velocity", {{"mean", 0.8}, {"std", 0.1}, {"min", 0.7}, {"max", 0.9}}},
-           {"episode_length", {{"mean", 48}, {"std", 0}, {"min", 48}, {"max", 48}}}}},
-         {"reward_terms", {{"checkpoints", {2000, 4000}}, {"terms", {{"forward", {1.0, 2.0}}}}}}});
+MetricsRecord FixtureMetrics() {
+  MetricsRecord m;
+  m.episodes = {{{"task_score", 0.42}}};
+  m.metrics["task_score"] = {0.42, 0.05, 0.37, 0.47, 1};
+  m.metrics["forward_velocity"] = {0.8, 0.1, 0.7, 0.9, 1};
+  m.metrics["episode_length"] = {48, 0, 48, 48, 1};
+  m.reward_terms.checkpoints = {2000, 4000};
+  m.reward_terms.terms["forward"] = {1.0, 2.0};
+  return m;
+}
+
+// iteration 0: evaluated candidate 0, failed candidate 1, a verdict
+Status WriteIteration0(const RunStore& store) {
+  const RunPaths& paths = store.paths();
+  CheckRecord ok{true, "ok", "OK", ""};
+  Status s = store.WriteEnvDescription(0, "# Hopper\nA one-legged robot with 3 actuators.\n");
+  if (s.ok()) s = WriteAttempt(store, CodeKind::kEval, 0, -1, 0, kFixtureEvalCode, ok);
+  if (s.ok()) s = store.WriteAccepted(CodeKind::kEval, 0, -1, {kFixtureEvalCode, ""});
+  if (s.ok()) s = WriteAttempt(store, CodeKind::kReward, 0, 0, 0, kFixtureRewardA, ok);
+  if (s.ok()) s = store.WriteAccepted(CodeKind::kReward, 0, 0, {kFixtureRewardA, ""});
+  if (s.ok()) s = SetStatus(store, 0, 0, CandidateStatus::kEvaluated, "", 0.42);
+  if (s.ok()) s = store.WriteMetrics(0, 0, FixtureMetrics());
+  if (s.ok()) s = WriteTraining(paths.train_dir(0, 0), 20, /*with_eval=*/true);
   if (!s.ok()) return s;
-  if (Status t = WriteTraining(paths.train_dir(0, 0), 20, /*with_eval=*/true); !t.ok()) return t;
   auto episode = ZeroActionEpisode(50);
   if (!episode.ok()) return Status(MakeError(episode.error()));
   if (Status t = MakeDirs(paths.eval_dir(0, 0)); !t.ok()) return t;
   if (Status t = SaveEpisode(paths.episode(0, 0, 0), *episode); !t.ok()) return t;
   if (Status t = WritePng(paths.keyframes(0, 0), Keyframes()); !t.ok()) return t;
 
+  // the failed compile, with the long-form check codegen writes
+  const std::string failed_dir = store.AttemptDir(CodeKind::kReward, 0, 1, 0);
+  s = store.WriteAttemptCode(failed_dir, CodeKind::kReward, kFixtureBrokenReward);
   nlohmann::json check{{"ok", false},
                        {"stage", "compile"},
                        {"message", "reward.cpp:5:24: error: expected ';' before '}' token"},
@@ -263,31 +264,53 @@ Status WriteFixtureRun(const std::string& run_dir) {
                             {"severity", "error"},
                             {"message", "expected ';' before '}' token"},
                             {"source_line", "  r.add(\"healthy\", 1.0)"}}}}}}};
-  s = MakeDirs(paths.rfg_attempt(0, 1, 0));
-  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(0, 1, 0) + "/reward.cpp", kBrokenReward);
-  if (s.ok()) s = WriteJsonAtomic(paths.rfg_attempt(0, 1, 0) + "/check.json", check);
+  if (s.ok()) s = WriteJsonAtomic(failed_dir + "/check.json", check);
   if (s.ok())
-    s = WriteJsonAtomic(paths.status(0, 1),
-                        {{"status", "failed"}, {"reason", "rfg failed after 1 attempt: compile"}});
-  if (s.ok())
-    s = WriteJsonAtomic(paths.verdict(0),
-                        {{"satisfied", false},
-                         {"analysis", "The hopper stands, then falls forward after 50 steps."},
-                         {"suggestions", {"Reward an upright torso.", "Lower the healthy bonus."}},
-                         {"best_candidate", 0},
-                         {"task_score", 0.42},
-                         {"wall_s", 12.5}});
-  if (!s.ok()) return s;
+    s = SetStatus(store, 0, 1, CandidateStatus::kFailed, "rfg failed after 1 attempt: compile");
+  VerdictRecord verdict;
+  verdict.analysis = "The hopper stands, then falls forward after 50 steps.";
+  verdict.suggestions = {"Reward an upright torso.", "Lower the healthy bonus."};
+  verdict.best_candidate = 0;
+  verdict.task_score = 0.42;
+  verdict.wall_s = 12.5;
+  if (s.ok()) s = store.WriteVerdict(0, verdict);
+  return s;
+}
 
-  // iteration 1: candidate 0 training, candidate 1 pending
-  s = WriteFileAtomic(paths.env_description(1), "# Hopper\nA one-legged robot with 3 actuators.\n");
-  if (s.ok()) s = MakeDirs(paths.rfg_attempt(1, 0, 0));
-  if (s.ok()) s = WriteFileAtomic(paths.rfg_attempt(1, 0, 0) + "/reward.cpp", kFixtureRewardB);
-  if (s.ok()) s = WriteFileAtomic(paths.reward(1, 0), kFixtureRewardB);
-  if (s.ok()) s = WriteJsonAtomic(paths.status(1, 0), {{"status", "training"}, {"reason", ""}});
+// iteration 1: candidate 0 training, candidate 1 pending
+Status WriteIteration1(const RunStore& store) {
+  const RunPaths& paths = store.paths();
+  Status s = store.WriteEnvDescription(1, "# Hopper\nA one-legged robot with 3 actuators.\n");
+  if (s.ok()) s = store.WriteAttemptCode(store.AttemptDir(CodeKind::kReward, 1, 0, 0),
+                                         CodeKind::kReward, kFixtureRewardB);
+  if (s.ok()) s = store.WriteAccepted(CodeKind::kReward, 1, 0, {kFixtureRewardB, ""});
+  if (s.ok()) s = SetStatus(store, 1, 0, CandidateStatus::kTraining);
   if (s.ok()) s = MakeDirs(paths.cand(1, 1));
   if (!s.ok()) return s;
   return WriteTraining(paths.train_dir(1, 0), 5, /*with_eval=*/false);
+}
+
+}  // namespace
+
+Status WriteFixtureRun(const std::string& run_dir) {
+  RunRecord run;
+  run.config.robot = "hopper";
+  run.config.task = "Hop forward as fast as possible without falling.";
+  run.config.iterations = 2;
+  run.config.candidates = 2;
+  run.config.steps = 4000;
+  run.config.eval_episodes = 1;
+  run.robot = run.config.robot;
+  run.task = run.config.task;
+  run.prompt_tokens = 4810;
+  run.completion_tokens = 1000;
+  run.created = "2024-05-01T12:00:00Z";
+  auto store = RunStore::Create(run_dir, run);
+  if (!store.ok()) return Status(MakeError(store.error()));
+  if (Status s = WriteTranscript(store->paths()); !s.ok()) return s;
+  if (Status s = WriteEvents(*store, run.task); !s.ok()) return s;
+  if (Status s = WriteIteration0(*store); !s.ok()) return s;
+  return WriteIteration1(*store);
 }
 
 }  // namespace aro::testing

@@ -1,8 +1,9 @@
-// A small run directory in the run format (docs/run-format.md), written by
-// the test itself so the GUI tests never depend on a real run: two
+// A small run directory written through the run store (core/run), so the
+// GUI tests see the format the loop writes without training anything: two
 // iterations, an evaluated candidate with training records, a recorded
 // hopper episode (50 zero-action steps) and keyframes, a candidate whose
-// reward failed to compile, and an iteration still training.
+// reward failed to compile, and an iteration still training. Its code is
+// real code against assets/api/aro_api.h (a test compiles it).
 #ifndef ARO_TESTS_UI_FIXTURE_RUN_H_
 #define ARO_TESTS_UI_FIXTURE_RUN_H_
 
@@ -15,6 +16,9 @@ namespace aro::testing {
 // the two rewards: iteration 1's differs from iteration 0's in two lines
 extern const char* const kFixtureRewardA;
 extern const char* const kFixtureRewardB;
+// candidate 1's reward, which misses a ';'
+extern const char* const kFixtureBrokenReward;
+extern const char* const kFixtureEvalCode;
 // line of the compile error in candidate 1's reward
 constexpr int kFixtureErrorLine = 5;
 

@@ -7,7 +7,7 @@
 #include <filesystem>
 
 #include "core/common/fs.h"
-#include "core/loop/run_store.h"
+#include "core/run/run_store.h"
 #include "tests/support/test_support.h"
 #include "tests/ui/fixture_run.h"
 #include "ui/text_diff.h"
@@ -40,7 +40,7 @@ TEST_F(RunModelTest, ReadsEveryPartOfTheRun) {
 
   const CandidateView* c = view.candidate(0, 0);
   ASSERT_NE(c, nullptr);
-  EXPECT_EQ(c->status, "evaluated");
+  EXPECT_EQ(c->status, CandidateStatus::kEvaluated);
   EXPECT_DOUBLE_EQ(c->score, 0.42);
   EXPECT_EQ(c->reward_code, testing::kFixtureRewardA);
   EXPECT_EQ(c->curves.episode_return.x.size(), 20u);
@@ -53,25 +53,27 @@ TEST_F(RunModelTest, ReadsEveryPartOfTheRun) {
   EXPECT_DOUBLE_EQ(c->curves.episode_return.x.front(), 200);
   EXPECT_EQ(c->episodes.size(), 1u);
   EXPECT_FALSE(c->keyframes.empty());
-  EXPECT_TRUE(c->metrics.contains("metrics"));
+  ASSERT_TRUE(c->metrics.has_value());
+  EXPECT_DOUBLE_EQ(c->metrics->metrics.at("task_score").mean, 0.42);
 
   // the failed candidate: the attempt's code and its diagnostic line
   const CandidateView* broken = view.candidate(0, 1);
   ASSERT_NE(broken, nullptr);
-  EXPECT_EQ(broken->status, "failed");
+  EXPECT_EQ(broken->status, CandidateStatus::kFailed);
   EXPECT_NE(broken->reward_origin.find("attempt_00"), std::string::npos);
   ASSERT_EQ(broken->notes.size(), 1u);
   EXPECT_EQ(broken->notes[0].line, testing::kFixtureErrorLine);
   EXPECT_EQ(broken->notes[0].severity, "error");
 
-  EXPECT_TRUE(view.iterations[0].has_verdict);
-  EXPECT_FALSE(view.iterations[1].has_verdict);
+  ASSERT_TRUE(view.iterations[0].verdict.has_value());
+  EXPECT_EQ(view.iterations[0].verdict->suggestions.size(), 2u);
+  EXPECT_FALSE(view.iterations[1].verdict.has_value());
   EXPECT_FALSE(view.iterations[0].eval_code.empty());
   EXPECT_EQ(view.transcript.size(), 6u);
   // events.jsonl (no live loop): the stage and status a batch process wrote
   EXPECT_EQ(view.stage, "train");
   EXPECT_EQ(view.iterations[1].stage, "train");
-  EXPECT_EQ(view.candidate(1, 0)->status, "training");
+  EXPECT_EQ(view.candidate(1, 0)->status, CandidateStatus::kTraining);
 }
 
 TEST_F(RunModelTest, FollowsAppendedTrainingRecordsFromTheirOffset) {

@@ -1,0 +1,98 @@
+#include "core/loop/loop_context.h"
+
+#include <chrono>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+
+namespace aro {
+
+void LoopContext::Emit(EventType type, int iteration, int candidate, const std::string& stage,
+                       const std::string& text, nlohmann::json data) const {
+  Event e;
+  e.type = type;
+  e.iteration = iteration;
+  e.candidate = candidate;
+  e.stage = stage;
+  e.text = text;
+  e.data = std::move(data);
+  events->Publish(std::move(e));
+}
+
+void LoopContext::Apply(const Command& c) {
+  switch (c.type) {
+    case CommandType::kPause:
+      if (!paused->exchange(true)) {
+        if (pool != nullptr) pool->Pause();
+        Emit(EventType::kPaused, -1, -1, "");
+      }
+      break;
+    case CommandType::kResume:
+      if (paused->exchange(false)) {
+        if (pool != nullptr) pool->Resume();
+        Emit(EventType::kResumed, -1, -1, "");
+      }
+      break;
+    case CommandType::kCancel:
+      stop_requested->store(true);
+      break;
+    case CommandType::kReplaceReward:
+      user_reward = c.text;
+      spdlog::info("user-edited reward queued for the next training");
+      break;
+    case CommandType::kEditTask:
+      task = c.text;
+      spdlog::info("task changed to: {}", task);
+      break;
+    case CommandType::kEditSuggestions:
+      suggestions = c.lines;
+      break;
+    case CommandType::kOverrideVerdict:
+      verdict_override = c.flag;
+      break;
+  }
+}
+
+void LoopContext::SafePoint() {
+  while (true) {
+    while (auto c = commands->TryPop()) Apply(*c);
+    if (!paused->load() || Stopping()) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
+ModuleCall LoopContext::Call(const std::string& module, int it, int cand, int attempt) {
+  ModuleCall call;
+  call.provider = llm;
+  call.prompts = prompts;
+  call.tag = RequestTag{module, it, std::max(cand, 0), attempt, 0};
+  call.cancel = &cancel;
+  call.on_delta = [this, it, cand, module](const std::string& d) {
+    Emit(EventType::kLlmDelta, it, cand, module, d);
+  };
+  return call;
+}
+
+void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std::string& reason,
+                            double task_score) const {
+  CandidateState state;
+  state.status = status;
+  state.reason = reason;
+  state.task_score = task_score;
+  state.time = NowIso();
+  (void)store.WriteCandidate(it, cand, state);
+  Emit(EventType::kCandidateStatus, it, cand, "", reason, state.ToJson());
+}
+
+std::string LoopContext::ExampleCode(CodeKind kind, bool or_hopper) const {
+  const std::string suffix = kind == CodeKind::kReward ? "_reward.cpp" : "_eval.cpp";
+  if (auto own = ReadFile(AssetPath("examples/" + robot.name + suffix))) return *own;
+  if (!or_hopper) return "";
+  auto hopper = ReadFile(AssetPath("examples/hopper" + suffix));
+  return hopper ? *hopper : std::string();
+}
+
+}  // namespace aro

@@ -1,0 +1,83 @@
+// What every stage of the loop shares: the run store, the settings, the
+// robot, the LLM, the worker pool, the state one iteration hands to the next
+// (task, suggestions, reward reflection), events out and commands in.
+//
+// Threading: a LoopContext belongs to the thread that runs the loop.
+#ifndef ARO_CORE_LOOP_LOOP_CONTEXT_H_
+#define ARO_CORE_LOOP_LOOP_CONTEXT_H_
+
+#include <atomic>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/llm/modules.h"
+#include "core/llm/prompts.h"
+#include "core/llm/provider.h"
+#include "core/loop/events.h"
+#include "core/loop/worker_pool.h"
+#include "core/run/run_store.h"
+#include "core/sim/robot.h"
+
+namespace aro {
+
+struct LoopContext {
+  LoopContext(RunStore s, const RunConfig* c) : store(std::move(s)), config(c) {}
+
+  RunStore store;
+  const RunConfig* config;  // the loop's; ExtendSteps may raise it between runs
+  RobotSpec robot;
+  std::string programmatic_description;  // DescribeEnvironment of the model
+  std::string environment_code;          // the MJCF text
+
+  LlmProvider* llm = nullptr;  // records transcript and usage
+  const PromptLibrary* prompts = nullptr;
+  CancelToken cancel;
+  WorkerLauncher* launcher = nullptr;
+  WorkerPool* pool = nullptr;
+
+  // carried from one iteration to the next
+  std::string task;
+  std::vector<std::string> suggestions;
+  std::string reward_reflection;
+  std::string previous_reward;           // the reward the last PE judged
+  std::string user_reward;               // replaces the next training's reward
+  std::optional<bool> verdict_override;  // applies to the next verdict
+  std::vector<IterationSummary> done;    // finished iterations
+
+  EventBus* events = nullptr;
+  CommandQueue* commands = nullptr;
+  std::atomic<bool>* stop_requested = nullptr;
+  std::atomic<bool>* paused = nullptr;
+
+  void Emit(EventType type, int iteration, int candidate, const std::string& stage,
+            const std::string& text = "", nlohmann::json data = nullptr) const;
+  bool Stopping() const { return stop_requested->load(); }
+  // Drains commands; while paused, waits here (the pool's workers are stopped).
+  void SafePoint();
+  // A module call through the recording provider, streaming deltas as events.
+  ModuleCall Call(const std::string& module, int it, int cand, int attempt);
+  // Publishes the exchange's outcome and passes the result on.
+  template <typename T>
+  Result<T> Exchanged(Result<T> r, const std::string& module, int it, int cand, int attempt) const {
+    Emit(EventType::kLlmExchange, it, cand, module, "",
+         {{"module", module}, {"attempt", attempt}, {"ok", r.ok()}, {"error", r.ok() ? "" : r.error()}});
+    return r;
+  }
+  // status.json and its event
+  void SetStatus(int it, int cand, CandidateStatus status, const std::string& reason = "",
+                 double task_score = -1) const;
+  CandidateStatus StatusOf(int it, int cand) const { return store.ReadCandidate(it, cand).status; }
+  // examples/<robot>_<kind>.cpp; else the hopper's when `or_hopper`
+  std::string ExampleCode(CodeKind kind, bool or_hopper = true) const;
+
+ private:
+  void Apply(const Command& command);
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LOOP_LOOP_CONTEXT_H_

@@ -1,0 +1,65 @@
+// The stages of one ARO iteration, as small units the iteration driver
+// (core/loop/loop.cc) runs in order:
+//
+//   ee        environment description           done: env_description.md
+//   rfg       K reward candidates, repaired     done: reward.cpp or failed, each
+//   train     SAC per candidate in workers      done: every candidate final
+//   efg       the evaluation function           done: eval.cpp, or nothing trained
+//   evaluate  metrics per trained candidate     done: no candidate left trained
+//   render    video and keyframes               done: every evaluated one has video
+//   pe        the verdict                       done: verdict.json
+//
+// Each stage knows from the run store whether its output is there
+// (Resume loads it into the iteration's state) and how to make it (Run).
+// A stage that fails ends the run; a stopped one returns kCancelled.
+#ifndef ARO_CORE_LOOP_STAGES_H_
+#define ARO_CORE_LOOP_STAGES_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/loop/loop_context.h"
+
+namespace aro {
+
+// What the stages of one iteration hand each other.
+struct IterationState {
+  int it = 0;
+  double start_s = 0;               // MonotonicSeconds() at its start
+  std::string description;          // EE
+  std::vector<int> candidates;      // RFG: those with an accepted reward
+  AcceptedCode eval;                // EFG (empty when none)
+};
+
+class Stage {
+ public:
+  virtual ~Stage() = default;
+  virtual const char* name() const = 0;
+  // True when the store holds this stage's output; loads it into `state`.
+  virtual bool Resume(LoopContext& ctx, IterationState& state) = 0;
+  virtual Status Run(LoopContext& ctx, IterationState& state) = 0;
+};
+
+// ee, rfg, train, efg, evaluate, render, pe
+std::vector<std::unique_ptr<Stage>> MakeIterationStages();
+
+// Generated code with repair: ask, extract, check; on failure ask again with
+// the code and its errors, up to config.repair_attempts. Attempts already on
+// disk (resume) are reused. `cand` is -1 for the evaluation function.
+Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
+                                        const std::string& description);
+
+// RLIMIT_FSIZE for a training worker (MB): its largest file is the
+// checkpoint, which holds the replay buffer.
+int64_t TrainingFileLimitMb(int obs_dim, int64_t steps);
+// RLIMIT_AS for a training worker (MB): LibTorch's reserve plus the buffer.
+int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps);
+
+// The reward reflection the next RFG prompt gets: per-term reward means
+// over training and the evaluation metrics.
+std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics);
+
+}  // namespace aro
+
+#endif  // ARO_CORE_LOOP_STAGES_H_

@@ -1,0 +1,277 @@
+// [SECTION] checking generated code
+// [SECTION] generation with repair
+// [SECTION] EE
+// [SECTION] RFG
+// [SECTION] EFG
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "core/codegen/smoke.h"
+#include "core/codegen/worker.h"
+#include "core/common/fs.h"
+#include "core/llm/reply_parser.h"
+#include "core/loop/stages.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+//-----------------------------------------------------------------------------
+// [SECTION] checking generated code
+//-----------------------------------------------------------------------------
+
+// Screens, compiles (into `dir`) and smoke-tests code in a sandboxed child.
+CheckRecord CheckGeneratedCode(const std::string& code, CodeKind kind, const std::string& robot,
+                               const std::string& dir) {
+  CheckResult r = CheckCandidate(code, kind, robot, fs::absolute(dir).string());
+  CheckRecord out;
+  out.ok = r.ok;
+  out.stage = r.ok ? "ok" : r.stage;
+  out.message = r.ok ? "OK" : r.Summary();
+  if (r.ok) out.library = r.compile.library_path;
+  return out;
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] generation with repair
+//-----------------------------------------------------------------------------
+
+// One request for code: the RFG or EFG prompt with the last attempt's errors.
+Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand, int attempt,
+                              const std::string& description, const std::string& last_code,
+                              const std::string& errors) {
+  const std::string module = CodeModuleName(kind);
+  if (kind == CodeKind::kReward) {
+    RfgInputs in;
+    in.robot = ctx.robot.name;
+    in.task = ctx.task;
+    in.environment_description = description;
+    in.example_code = ctx.ExampleCode(kind);
+    in.suggestions = ctx.suggestions;
+    in.reward_reflection = ctx.reward_reflection;
+    in.previous_code = ctx.previous_reward;
+    in.last_code = last_code;
+    in.errors = errors;
+    return ctx.Exchanged(RunRfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
+  }
+  EfgInputs in;
+  in.robot = ctx.robot.name;
+  in.task = ctx.task;
+  in.environment_description = description;
+  in.example_code = ctx.ExampleCode(kind);
+  in.suggestions = ctx.suggestions;
+  in.last_code = last_code;
+  in.errors = errors;
+  return ctx.Exchanged(RunEfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
+}
+
+// A new attempt: ask, write the code, check it, record the check. An error
+// return is a provider failure (network, key, a task the rules provider
+// cannot read), which ends the repair; a reply without usable code is a
+// failed attempt that the next one repairs.
+Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int cand, int a,
+                                const std::string& description, const std::string& last_code,
+                                const std::string& errors) {
+  const std::string module = CodeModuleName(kind);
+  const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
+  ctx.SafePoint();
+  if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+  auto extracted = AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
+    return MakeError(module + ": " + extracted.error(), extracted.code());
+  if (auto s = MakeDirs(dir); !s) return MakeError(s.error());
+  CodeAttempt attempt;
+  attempt.dir = dir;
+  CheckRecord check;
+  if (!extracted) {
+    check.stage = "parse";
+    check.message = extracted.error();
+  } else {
+    attempt.code = extracted->code;
+    if (auto s = ctx.store.WriteAttemptCode(dir, kind, attempt.code); !s) return MakeError(s.error());
+    ctx.Emit(EventType::kStageStarted, it, cand, module + "_check");
+    check = CheckGeneratedCode(attempt.code, kind, ctx.robot.name, dir);
+  }
+  if (auto s = ctx.store.WriteAttemptCheck(dir, check); !s) return MakeError(s.error());
+  attempt.check = check;
+  return attempt;
+}
+
+}  // namespace
+
+Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
+                                        const std::string& description) {
+  const std::string module = CodeModuleName(kind);
+  std::string last_code, errors;
+  std::string last_error = "no attempt made";
+  for (int a = 0; a < ctx.config->repair_attempts; ++a) {
+    if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+    const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
+    // a finished attempt on disk (resume): reuse its outcome
+    CodeAttempt attempt = ctx.store.ReadAttempt(dir, kind);
+    if (attempt.check && !attempt.code.empty()) {
+      if (attempt.check->ok && !FileExists(attempt.check->library))
+        attempt.check = CheckGeneratedCode(attempt.code, kind, ctx.robot.name, dir);
+    } else {
+      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors);
+      if (!made) return MakeError(made.error(), made.code());
+      attempt = std::move(made).value();
+    }
+    const CheckRecord& check = *attempt.check;
+    ctx.Emit(EventType::kCodeChecked, it, cand, module, check.message,
+             {{"kind", CodeKindName(kind)}, {"attempt", a}, {"ok", check.ok}, {"stage", check.stage}});
+    if (check.ok) return AcceptedCode{attempt.code, check.library};
+    last_code = attempt.code;
+    errors = fmt::format("stage: {}\n{}", check.stage, check.message);
+    last_error = errors;
+  }
+  return MakeError(fmt::format("{} failed after {} attempts; last error: {}", module,
+                               ctx.config->repair_attempts, last_error));
+}
+
+namespace {
+
+//-----------------------------------------------------------------------------
+// [SECTION] EE
+//-----------------------------------------------------------------------------
+
+class EeStage : public Stage {
+ public:
+  const char* name() const override { return "ee"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    auto text = ctx.store.ReadEnvDescription(state.it);
+    if (!text) return false;
+    state.description = *text;
+    return true;
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "ee");
+    EeInputs in;
+    in.robot = ctx.robot.name;
+    in.task = ctx.task;
+    in.environment_code = ctx.environment_code;
+    in.programmatic_description = ctx.programmatic_description;
+    in.suggestions = ctx.suggestions;
+    ctx.SafePoint();
+    if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+    auto description = ctx.Exchanged(RunEe(ctx.Call("ee", state.it, -1, 0), in), "ee", state.it, -1, 0);
+    if (!description) return MakeError("EE: " + description.error(), description.code());
+    if (auto s = ctx.store.WriteEnvDescription(state.it, *description); !s) return s;
+    state.description = *description;
+    ctx.Emit(EventType::kStageFinished, state.it, -1, "ee", "", {{"ok", true}});
+    return Status::Ok();
+  }
+};
+
+//-----------------------------------------------------------------------------
+// [SECTION] RFG
+//-----------------------------------------------------------------------------
+
+class RfgStage : public Stage {
+ public:
+  const char* name() const override { return "rfg"; }
+
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    state.candidates.clear();
+    for (int c = 0; c < ctx.config->candidates; ++c) {
+      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c)) state.candidates.push_back(c);
+      else if (ctx.StatusOf(state.it, c) != CandidateStatus::kFailed) return false;
+    }
+    return true;
+  }
+
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "rfg");
+    state.candidates.clear();
+    for (int c = 0; c < ctx.config->candidates; ++c) {
+      ctx.SafePoint();
+      if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c)) {
+        state.candidates.push_back(c);
+        continue;
+      }
+      if (ctx.StatusOf(state.it, c) == CandidateStatus::kFailed) continue;  // RFG gave up earlier
+      Result<AcceptedCode> gen = c == 0 && !ctx.user_reward.empty()
+                                     ? CheckUserReward(ctx, state.it, c)
+                                     : GenerateWithRepair(ctx, CodeKind::kReward, state.it, c,
+                                                          state.description);
+      if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+      // a provider error or a reward that failed every check: this candidate
+      // fails with the reason, the others go on
+      if (!gen) {
+        ctx.SetStatus(state.it, c, CandidateStatus::kFailed, gen.error());
+        continue;
+      }
+      if (auto s = ctx.store.WriteAccepted(CodeKind::kReward, state.it, c, *gen); !s) return s;
+      state.candidates.push_back(c);
+    }
+    ctx.Emit(EventType::kStageFinished, state.it, -1, "rfg", "",
+             {{"ok", !state.candidates.empty()}, {"candidates", state.candidates}});
+    return Status::Ok();
+  }
+
+ private:
+  // the person's edited reward trains as candidate 0, checked like any other
+  static Result<AcceptedCode> CheckUserReward(LoopContext& ctx, int it, int c) {
+    std::string dir = ctx.store.UserAttemptDir(it, c);
+    std::string code = ctx.user_reward;
+    ctx.user_reward.clear();
+    (void)ctx.store.WriteAttemptCode(dir, CodeKind::kReward, code);
+    CheckRecord check = CheckGeneratedCode(code, CodeKind::kReward, ctx.robot.name, dir);
+    (void)ctx.store.WriteAttemptCheck(dir, check);
+    ctx.Emit(EventType::kCodeChecked, it, c, "rfg", check.message,
+             {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", check.stage}, {"user", true}});
+    if (!check.ok) return MakeError("the edited reward did not pass its check: " + check.message);
+    return AcceptedCode{code, check.library};
+  }
+};
+
+//-----------------------------------------------------------------------------
+// [SECTION] EFG
+//-----------------------------------------------------------------------------
+
+bool AnyWithStatus(const LoopContext& ctx, const IterationState& state, CandidateStatus status) {
+  for (int c : state.candidates)
+    if (ctx.StatusOf(state.it, c) == status) return true;
+  return false;
+}
+
+// once per iteration: all candidates are judged by the same function
+class EfgStage : public Stage {
+ public:
+  const char* name() const override { return "efg"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    state.eval = AcceptedCode();
+    if (auto eval = ctx.store.ReadAccepted(CodeKind::kEval, state.it, -1);
+        eval && FileExists(eval->library)) {
+      state.eval = *eval;
+      return true;
+    }
+    return !AnyWithStatus(ctx, state, CandidateStatus::kTrained);
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "efg");
+    auto gen = GenerateWithRepair(ctx, CodeKind::kEval, state.it, -1, state.description);
+    if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+    if (!gen) {
+      for (int c : state.candidates)
+        if (ctx.StatusOf(state.it, c) == CandidateStatus::kTrained)
+          ctx.SetStatus(state.it, c, CandidateStatus::kFailed, "no evaluation function: " + gen.error());
+    } else {
+      state.eval = *gen;
+      if (auto s = ctx.store.WriteAccepted(CodeKind::kEval, state.it, -1, state.eval); !s) return s;
+    }
+    ctx.Emit(EventType::kStageFinished, state.it, -1, "efg", "", {{"ok", gen.ok()}});
+    return Status::Ok();
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Stage> MakeEeStage() { return std::make_unique<EeStage>(); }
+std::unique_ptr<Stage> MakeRfgStage() { return std::make_unique<RfgStage>(); }
+std::unique_ptr<Stage> MakeEfgStage() { return std::make_unique<EfgStage>(); }
+
+}  // namespace aro

@@ -1,0 +1,247 @@
+// [SECTION] evaluate
+// [SECTION] render
+// [SECTION] PE
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "core/codegen/worker.h"
+#include "core/common/fs.h"
+#include "core/loop/stages.h"
+
+namespace aro {
+
+namespace fs = std::filesystem;
+
+std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics) {
+  std::string out = "Per-term reward, mean per episode at each evaluation checkpoint (env steps ";
+  out += nlohmann::json(terms.checkpoints).dump() + "):\n";
+  for (const auto& [name, values] : terms.terms)
+    out += "- " + name + ": " + nlohmann::json(values).dump() + "\n";
+  out += "Evaluation metrics of the trained policy (mean over episodes):\n";
+  for (const auto& [name, agg] : metrics.metrics) out += fmt::format("- {}: {:.4g}\n", name, agg.mean);
+  return out;
+}
+
+namespace {
+
+//-----------------------------------------------------------------------------
+// [SECTION] evaluate
+//-----------------------------------------------------------------------------
+
+// Runs the evaluation library over the recorded episodes in a sandboxed worker.
+Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval_library,
+                                       const std::vector<std::string>& episode_files,
+                                       const std::string& dir) {
+  nlohmann::json request{{"library", eval_library}, {"robot", ctx.robot.name}, {"episodes", episode_files}};
+  WorkerLimits limits;
+  limits.cpu_seconds = 120;
+  limits.timeout_s = 180;
+  auto worker = ctx.pool->RunOne(SandboxedWorkerSpec({"evaluate", request.dump()}, dir, limits));
+  if (!worker) return MakeError(worker.error());
+  const WorkerExit& exit = (*worker)->exit();
+  for (const auto& m : (*worker)->messages()) {
+    if (m.value("type", "") == "result") return MetricsRecord::FromJson(m);
+    if (m.value("type", "") == "error") return MakeError(m.value("message", "evaluation failed"));
+  }
+  if (!exit.violation.empty()) return MakeError(exit.violation);
+  return MakeError("evaluation worker " + exit.Describe());
+}
+
+std::vector<int> WithStatus(const LoopContext& ctx, const IterationState& state, CandidateStatus status) {
+  std::vector<int> out;
+  for (int c : state.candidates)
+    if (ctx.StatusOf(state.it, c) == status) out.push_back(c);
+  return out;
+}
+
+class EvaluateStage : public Stage {
+ public:
+  const char* name() const override { return "evaluate"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    return state.eval.library.empty() || WithStatus(ctx, state, CandidateStatus::kTrained).empty();
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "evaluate");
+    for (int c : WithStatus(ctx, state, CandidateStatus::kTrained)) {
+      if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+      EvaluateOne(ctx, state, c);
+    }
+    ctx.Emit(EventType::kStageFinished, state.it, -1, "evaluate", "", {{"ok", true}});
+    return Status::Ok();
+  }
+
+ private:
+  static void EvaluateOne(LoopContext& ctx, const IterationState& state, int c) {
+    const int it = state.it;
+    auto files = ctx.store.EpisodeFiles(it, c);
+    if (files.empty()) {
+      ctx.SetStatus(it, c, CandidateStatus::kFailed, "training finished without evaluation episodes");
+      return;
+    }
+    auto metrics = EvaluateEpisodes(ctx, state.eval.library, files, ctx.store.paths().cand(it, c));
+    if (!metrics) {
+      ctx.SetStatus(it, c, CandidateStatus::kFailed, "evaluation function failed: " + metrics.error());
+      return;
+    }
+    metrics->reward_terms = ctx.store.ReadRewardTerms(it, c);
+    (void)ctx.store.WriteMetrics(it, c, *metrics);
+    ctx.Emit(EventType::kMetrics, it, c, "evaluate", "", metrics->MetricsJson());
+    ctx.SetStatus(it, c, CandidateStatus::kEvaluated, "", metrics->task_score());
+  }
+};
+
+//-----------------------------------------------------------------------------
+// [SECTION] render
+//-----------------------------------------------------------------------------
+
+// Video and keyframes of one recorded episode, in a child process: GL
+// contexts and MuJoCo's GL bindings stay out of the loop's process (which
+// may be the GUI).
+Status RenderEpisode(LoopContext& ctx, const std::string& episode_file, const CandidatePaths& cand) {
+  WorkerSpec spec;
+  spec.args = {"render", episode_file, "--out", cand.video(), "--keyframes", cand.keyframes(),
+               "--quality", ctx.config->render_quality};
+  spec.timeout_s = 600;
+  auto worker = ctx.pool->RunOne(std::move(spec));
+  if (!worker) return Status(MakeError(worker.error()));
+  const WorkerExit& exit = (*worker)->exit();
+  if (exit.ok()) return Status::Ok();
+  std::string tail = exit.stderr_tail.empty() ? "" : ": " + exit.stderr_tail.back();
+  return Status(MakeError("render " + exit.Describe() + tail));
+}
+
+class RenderStage : public Stage {
+ public:
+  const char* name() const override { return "render"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    return !ctx.config->render || Pending(ctx, state).empty();
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    for (int c : Pending(ctx, state)) {
+      if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+      auto files = ctx.store.EpisodeFiles(state.it, c);
+      if (files.empty()) continue;
+      ctx.Emit(EventType::kStageStarted, state.it, c, "render");
+      Status s = RenderEpisode(ctx, files.front(), ctx.store.paths().candidate(state.it, c));
+      if (!s) {
+        // a failed video never fails the run
+        spdlog::warn("rendering iteration {} candidate {}: {}", state.it, c, s.error());
+        ctx.Emit(EventType::kError, state.it, c, "render", s.error());
+      }
+      ctx.Emit(EventType::kStageFinished, state.it, c, "render", "", {{"ok", s.ok()}});
+    }
+    return Status::Ok();
+  }
+
+ private:
+  // evaluated candidates without a video, that have an episode to show
+  static std::vector<int> Pending(const LoopContext& ctx, const IterationState& state) {
+    std::vector<int> out;
+    for (int c : WithStatus(ctx, state, CandidateStatus::kEvaluated))
+      if (!FileExists(ctx.store.paths().video(state.it, c)) && !ctx.store.EpisodeFiles(state.it, c).empty())
+        out.push_back(c);
+    return out;
+  }
+};
+
+//-----------------------------------------------------------------------------
+// [SECTION] PE
+//-----------------------------------------------------------------------------
+
+class PeStage : public Stage {
+ public:
+  const char* name() const override { return "pe"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    return ctx.store.ReadVerdict(state.it).has_value();
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    const int it = state.it;
+    IterationSummary s = ctx.store.SummarizeIteration(it, ctx.config->candidates);
+    VerdictRecord verdict;
+    if (s.best_candidate < 0) {
+      // nothing trained: the next iteration gets the failure reasons
+      verdict.analysis = "no candidate finished training and evaluation";
+      for (auto& c : s.candidates)
+        verdict.suggestions.push_back(
+            fmt::format("candidate {} {}: {}", c.candidate, CandidateStatusName(c.status), c.reason));
+    } else {
+      auto judged = Judge(ctx, state, s);
+      if (!judged) return Status(MakeError(judged.error(), judged.code()));
+      verdict = *judged;
+    }
+    ctx.SafePoint();
+    if (ctx.verdict_override) {
+      verdict.overridden = true;
+      verdict.pe_satisfied = verdict.satisfied;
+      verdict.satisfied = *ctx.verdict_override;
+      ctx.verdict_override.reset();
+    }
+    verdict.reward_reflection = ctx.reward_reflection;
+    verdict.wall_s = MonotonicSeconds() - state.start_s;
+    if (auto st = ctx.store.WriteVerdict(it, verdict); !st) return st;
+    ctx.Emit(EventType::kVerdict, it, verdict.best_candidate, "pe", verdict.analysis, verdict.ToJson());
+    return Status::Ok();
+  }
+
+ private:
+  // the PE's verdict on the iteration's best candidate
+  static Result<VerdictRecord> Judge(LoopContext& ctx, const IterationState& state,
+                                     const IterationSummary& s) {
+    const int it = state.it, c = s.best_candidate;
+    ctx.Emit(EventType::kStageStarted, it, c, "pe");
+    MetricsRecord metrics = ctx.store.ReadMetrics(it, c).value_or(MetricsRecord());
+    auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
+    PeInputs in;
+    in.robot = ctx.robot.name;
+    in.task = ctx.task;
+    in.environment_description = state.description;
+    in.example_code = ctx.ExampleCode(CodeKind::kReward, /*or_hopper=*/false);
+    in.reward_code = reward ? reward->code : "";
+    in.evaluation_code = state.eval.code;
+    in.performance = {{"episodes", metrics.episodes.size()},
+                      {"metrics", metrics.MetricsJson()},
+                      {"reward_terms", metrics.reward_terms.ToJson()},
+                      {"training", {{"steps", ctx.config->steps}}},
+                      {"candidate", c},
+                      {"iteration", it}};
+    const std::string keyframes = ctx.store.paths().keyframes(it, c);
+    if (ctx.config->keyframes_to_pe && FileExists(keyframes))
+      if (auto png = ReadFile(keyframes)) in.keyframes_png.push_back(*png);
+    ctx.SafePoint();
+    if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
+    auto parsed = ctx.Exchanged(RunPe(ctx.Call("pe", it, c, 0), in), "pe", it, c, 0);
+    if (!parsed) return MakeError("PE: " + parsed.error(), parsed.code());
+    VerdictRecord v;
+    v.satisfied = parsed->satisfied;
+    v.analysis = parsed->analysis;
+    v.suggestions = parsed->suggestions;
+    v.best_candidate = c;
+    v.task_score = s.best_score;
+    ctx.reward_reflection = FormatReflection(metrics.reward_terms, metrics);
+    ctx.previous_reward = in.reward_code;
+    return v;
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Stage> MakeEeStage();
+std::unique_ptr<Stage> MakeRfgStage();
+std::unique_ptr<Stage> MakeTrainStage();
+std::unique_ptr<Stage> MakeEfgStage();
+
+std::vector<std::unique_ptr<Stage>> MakeIterationStages() {
+  std::vector<std::unique_ptr<Stage>> stages;
+  stages.push_back(MakeEeStage());
+  stages.push_back(MakeRfgStage());
+  stages.push_back(MakeTrainStage());
+  stages.push_back(MakeEfgStage());
+  stages.push_back(std::make_unique<EvaluateStage>());
+  stages.push_back(std::make_unique<RenderStage>());
+  stages.push_back(std::make_unique<PeStage>());
+  return stages;
+}
+
+}  // namespace aro

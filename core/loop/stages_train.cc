@@ -1,0 +1,143 @@
+// The train stage: one sandboxed aro_worker per reward candidate, at most
+// config.jobs at once, through the loop's WorkerPool.
+#include <algorithm>
+#include <filesystem>
+
+#include <spdlog/spdlog.h>
+
+#include "core/loop/stages.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+// how long stopped training workers get to write their checkpoint
+constexpr double kStopGraceSeconds = 120;
+
+// the replay buffer of a whole run, in MB: a stored transition holds obs and
+// next obs, the action (at most obs_dim values for our robots), reward and
+// done as floats, and the buffer never holds more transitions than steps
+double ReplayBufferMb(int obs_dim, int64_t steps) {
+  const double transition_bytes = (3.0 * std::max(obs_dim, 1) + 2) * sizeof(float);
+  return std::max<int64_t>(steps, 0) * transition_bytes / (1 << 20);
+}
+
+double TrainTimeout(const RunConfig& config) {
+  if (config.train_timeout_s > 0) return config.train_timeout_s;
+  // generous: two workers share two cores at roughly 60-130 steps/s each
+  return 600.0 + static_cast<double>(config.steps) / 15.0;
+}
+
+JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
+  const RunConfig& config = *ctx.config;
+  JobRecord job;
+  job.robot = ctx.robot.name;
+  auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
+  job.reward_library = reward ? reward->library : "";
+  job.steps = config.steps;
+  job.seed = config.seed + 1000ull * it + c;
+  job.sac_overrides = config.sac_overrides;
+  job.eval_episodes = config.eval_episodes;
+  job.policy = config.best_checkpoint ? "best" : "last";
+  job.threads = 1;
+  return job;
+}
+
+WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
+  const std::string dir = fs::absolute(ctx.store.paths().cand(it, c)).string();
+  WorkerLimits limits;
+  limits.cpu_seconds = TrainTimeout(*ctx.config);
+  limits.timeout_s = TrainTimeout(*ctx.config);
+  // LibTorch reserves a lot of address space, which RLIMIT_AS counts
+  limits.memory_mb = TrainingMemoryLimitMb(ctx.robot.obs_dim, ctx.config->steps);
+  // the checkpoint holds the replay buffer, which the default 512 MB file
+  // limit cannot: a humanoid checkpoint passes it at ~170k steps
+  limits.file_size_mb = TrainingFileLimitMb(ctx.robot.obs_dim, ctx.config->steps);
+  return SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits);
+}
+
+// What a candidate's worker said, kept until it ends.
+struct TrainingWorkerState {
+  std::string error;
+};
+
+WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
+  auto said = std::make_shared<TrainingWorkerState>();
+  WorkerPool::Job job;
+  job.spec = TrainingSpec(ctx, it, c);
+  job.on_message = [&ctx, it, c, said](const nlohmann::json& m) {
+    const std::string type = m.value("type", "");
+    if (type == "progress") ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
+    else if (type == "error") said->error = m.value("message", "");
+    else if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
+  };
+  job.on_start = [&ctx, it, c](bool started, const std::string& error) {
+    if (started) ctx.SetStatus(it, c, CandidateStatus::kTraining);
+    else ctx.SetStatus(it, c, CandidateStatus::kFailed, "could not start the training worker: " + error);
+  };
+  job.on_exit = [&ctx, it, c, said](const WorkerExit& exit, bool stopped) {
+    if (exit.ok()) {
+      ctx.SetStatus(it, c, CandidateStatus::kTrained);
+    } else if (stopped) {
+      // interrupted, not failed: resume retrains it from its checkpoint
+      ctx.SetStatus(it, c, CandidateStatus::kInterrupted, "stopped by the user");
+    } else {
+      std::string reason = !said->error.empty() ? said->error : exit.Describe();
+      if (!exit.violation.empty()) reason = exit.violation;
+      std::string tail;
+      for (const auto& l : exit.stderr_tail) tail += l + "\n";
+      (void)ctx.store.WriteWorkerStderr(it, c, tail);
+      ctx.SetStatus(it, c, CandidateStatus::kFailed, reason);
+      spdlog::warn("iteration {} candidate {} failed: {}", it, c, reason);
+    }
+  };
+  return job;
+}
+
+class TrainStage : public Stage {
+ public:
+  const char* name() const override { return "train"; }
+  bool Resume(LoopContext& ctx, IterationState& state) override {
+    return Queue(ctx, state).empty();
+  }
+  Status Run(LoopContext& ctx, IterationState& state) override {
+    std::vector<int> queue = Queue(ctx, state);
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "", {{"candidates", queue}});
+    for (int c : queue) {
+      if (auto s = ctx.store.WriteJob(state.it, c, MakeJob(ctx, state.it, c)); !s) return s;
+      ctx.pool->Submit(TrainingJob(ctx, state.it, c));
+    }
+    bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },
+                                     kStopGraceSeconds);
+    if (!finished) return MakeError("stopped", ErrorCode::kCancelled);
+    ctx.Emit(EventType::kStageFinished, state.it, -1, "train", "", {{"ok", true}});
+    return Status::Ok();
+  }
+
+ private:
+  // candidates with a reward and no final status
+  static std::vector<int> Queue(const LoopContext& ctx, const IterationState& state) {
+    std::vector<int> queue;
+    for (int c : state.candidates)
+      if (!IsFinal(ctx.StatusOf(state.it, c))) queue.push_back(c);
+    return queue;
+  }
+};
+
+}  // namespace
+
+int64_t TrainingFileLimitMb(int obs_dim, int64_t steps) {
+  // twice the buffer, plus the networks and optimiser state, with room to spare
+  return std::max<int64_t>(512, static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps)) + 256);
+}
+
+int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps) {
+  // LibTorch reserves a lot of address space, which RLIMIT_AS counts; a
+  // resume holds the buffer twice while it loads the checkpoint
+  return 8192 + static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps));
+}
+
+std::unique_ptr<Stage> MakeTrainStage() { return std::make_unique<TrainStage>(); }
+
+}  // namespace aro

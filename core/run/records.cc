@@ -1,0 +1,368 @@
+#include "core/run/records.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace aro {
+namespace {
+
+// j[key] into *out when present and of a usable type; else *out stays
+template <typename T>
+void Get(const nlohmann::json& j, const char* key, T* out) {
+  if (!j.is_object()) return;
+  auto it = j.find(key);
+  if (it == j.end() || it->is_null()) return;
+  try {
+    *out = it->get<T>();
+  } catch (const nlohmann::json::exception&) {
+  }
+}
+
+template <typename Enum>
+struct EnumName {
+  Enum value;
+  const char* name;
+};
+
+constexpr EnumName<RunStatus> kRunStatusNames[] = {
+    {RunStatus::kRunning, "running"},   {RunStatus::kSatisfied, "satisfied"},
+    {RunStatus::kNotSatisfied, "not_satisfied"}, {RunStatus::kFailed, "failed"},
+    {RunStatus::kCancelled, "cancelled"}};
+
+constexpr EnumName<CandidateStatus> kCandidateStatusNames[] = {
+    {CandidateStatus::kPending, "pending"},     {CandidateStatus::kTraining, "training"},
+    {CandidateStatus::kInterrupted, "interrupted"}, {CandidateStatus::kTrained, "trained"},
+    {CandidateStatus::kEvaluated, "evaluated"}, {CandidateStatus::kFailed, "failed"}};
+
+template <typename Enum, size_t N>
+const char* NameOf(const EnumName<Enum> (&names)[N], Enum value) {
+  for (const auto& n : names)
+    if (n.value == value) return n.name;
+  return "?";
+}
+
+template <typename Enum, size_t N>
+std::optional<Enum> Parse(const EnumName<Enum> (&names)[N], std::string_view name) {
+  for (const auto& n : names)
+    if (name == n.name) return n.value;
+  return std::nullopt;
+}
+
+}  // namespace
+
+const char* RunStatusName(RunStatus status) { return NameOf(kRunStatusNames, status); }
+std::optional<RunStatus> ParseRunStatus(std::string_view name) {
+  return Parse(kRunStatusNames, name);
+}
+
+const char* CandidateStatusName(CandidateStatus status) {
+  return NameOf(kCandidateStatusNames, status);
+}
+std::optional<CandidateStatus> ParseCandidateStatus(std::string_view name) {
+  return Parse(kCandidateStatusNames, name);
+}
+bool IsFinal(CandidateStatus s) {
+  return s == CandidateStatus::kTrained || s == CandidateStatus::kEvaluated ||
+         s == CandidateStatus::kFailed;
+}
+
+const char* CodeModuleName(CodeKind kind) { return kind == CodeKind::kReward ? "rfg" : "efg"; }
+const char* CodeFileName(CodeKind kind) {
+  return kind == CodeKind::kReward ? "reward.cpp" : "eval.cpp";
+}
+
+//-----------------------------------------------------------------------------
+// run.json
+//-----------------------------------------------------------------------------
+
+nlohmann::json RunConfig::ToJson() const {
+  return {{"robot", robot},
+          {"task", task},
+          {"iterations", iterations},
+          {"steps", steps},
+          {"candidates", candidates},
+          {"jobs", jobs},
+          {"eval_episodes", eval_episodes},
+          {"repair_attempts", repair_attempts},
+          {"seed", seed},
+          {"sac_overrides", sac_overrides},
+          {"train_timeout_s", train_timeout_s},
+          {"render", render},
+          {"render_quality", render_quality},
+          {"keyframes_to_pe", keyframes_to_pe},
+          {"best_checkpoint", best_checkpoint}};
+}
+
+RunConfig RunConfig::FromJson(const nlohmann::json& j) {
+  RunConfig c;
+  Get(j, "robot", &c.robot);
+  Get(j, "task", &c.task);
+  Get(j, "iterations", &c.iterations);
+  Get(j, "steps", &c.steps);
+  Get(j, "candidates", &c.candidates);
+  Get(j, "jobs", &c.jobs);
+  Get(j, "eval_episodes", &c.eval_episodes);
+  Get(j, "repair_attempts", &c.repair_attempts);
+  Get(j, "seed", &c.seed);
+  Get(j, "sac_overrides", &c.sac_overrides);
+  Get(j, "train_timeout_s", &c.train_timeout_s);
+  Get(j, "render", &c.render);
+  Get(j, "render_quality", &c.render_quality);
+  Get(j, "keyframes_to_pe", &c.keyframes_to_pe);
+  // runs made before the option existed evaluated the last policy
+  c.best_checkpoint = false;
+  Get(j, "best_checkpoint", &c.best_checkpoint);
+  return c;
+}
+
+nlohmann::json RunRecord::ToJson() const {
+  nlohmann::json j{{"format", format},
+                   {"created", created},
+                   {"status", RunStatusName(status)},
+                   {"config", config.ToJson()},
+                   {"llm", LlmSettingsToJson(llm)},
+                   {"task", task},
+                   {"robot", robot},
+                   {"wall_s", wall_s},
+                   {"tokens", {{"prompt", prompt_tokens}, {"completion", completion_tokens}}}};
+  if (!updated.empty()) j["updated"] = updated;
+  if (!message.empty()) j["message"] = message;
+  return j;
+}
+
+RunRecord RunRecord::FromJson(const nlohmann::json& j) {
+  RunRecord r;
+  Get(j, "format", &r.format);
+  Get(j, "created", &r.created);
+  Get(j, "updated", &r.updated);
+  std::string status;
+  Get(j, "status", &status);
+  r.status = ParseRunStatus(status).value_or(RunStatus::kRunning);
+  if (j.is_object() && j.contains("config")) r.config = RunConfig::FromJson(j["config"]);
+  if (j.is_object() && j.contains("llm")) r.llm = LlmSettingsFromJson(j["llm"]);
+  r.task = r.config.task;
+  Get(j, "task", &r.task);
+  r.robot = r.config.robot;
+  Get(j, "robot", &r.robot);
+  Get(j, "wall_s", &r.wall_s);
+  if (j.is_object() && j.contains("tokens")) {
+    Get(j["tokens"], "prompt", &r.prompt_tokens);
+    Get(j["tokens"], "completion", &r.completion_tokens);
+  }
+  Get(j, "message", &r.message);
+  return r;
+}
+
+//-----------------------------------------------------------------------------
+// candidate files
+//-----------------------------------------------------------------------------
+
+nlohmann::json CandidateState::ToJson() const {
+  nlohmann::json j{{"status", CandidateStatusName(status)}, {"reason", reason}, {"time", time}};
+  if (task_score >= 0) j["task_score"] = task_score;
+  return j;
+}
+
+CandidateState CandidateState::FromJson(const nlohmann::json& j) {
+  CandidateState s;
+  std::string status;
+  Get(j, "status", &status);
+  s.status = ParseCandidateStatus(status).value_or(CandidateStatus::kPending);
+  Get(j, "reason", &s.reason);
+  Get(j, "task_score", &s.task_score);
+  Get(j, "time", &s.time);
+  return s;
+}
+
+nlohmann::json CheckRecord::ToJson() const {
+  return {{"ok", ok}, {"stage", stage}, {"message", message}, {"library", library}};
+}
+
+CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
+  CheckRecord c;
+  Get(j, "ok", &c.ok);
+  Get(j, "stage", &c.stage);
+  Get(j, "message", &c.message);
+  Get(j, "library", &c.library);
+  return c;
+}
+
+nlohmann::json JobRecord::ToJson() const {
+  return {{"robot", robot},   {"reward_library", reward_library}, {"steps", steps},
+          {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
+          {"policy", policy}, {"threads", threads}};
+}
+
+JobRecord JobRecord::FromJson(const nlohmann::json& j) {
+  JobRecord r;
+  Get(j, "robot", &r.robot);
+  Get(j, "reward_library", &r.reward_library);
+  Get(j, "steps", &r.steps);
+  Get(j, "seed", &r.seed);
+  Get(j, "sac_overrides", &r.sac_overrides);
+  Get(j, "eval_episodes", &r.eval_episodes);
+  Get(j, "policy", &r.policy);
+  Get(j, "threads", &r.threads);
+  return r;
+}
+
+nlohmann::json EvaluatedPolicyRecord::ToJson() const {
+  return {{"policy", policy},
+          {"best_eval_step", best_eval_step},
+          {"best_eval_return", best_eval_return && std::isfinite(*best_eval_return)
+                                   ? nlohmann::json(*best_eval_return)
+                                   : nlohmann::json(nullptr)},
+          {"steps", steps}};
+}
+
+EvaluatedPolicyRecord EvaluatedPolicyRecord::FromJson(const nlohmann::json& j) {
+  EvaluatedPolicyRecord r;
+  Get(j, "policy", &r.policy);
+  Get(j, "best_eval_step", &r.best_eval_step);
+  double ret = 0;
+  if (j.is_object() && j.contains("best_eval_return") && j["best_eval_return"].is_number()) {
+    Get(j, "best_eval_return", &ret);
+    r.best_eval_return = ret;
+  }
+  Get(j, "steps", &r.steps);
+  return r;
+}
+
+//-----------------------------------------------------------------------------
+// metrics.json
+//-----------------------------------------------------------------------------
+
+nlohmann::json RewardTermHistory::ToJson() const {
+  nlohmann::json t = nlohmann::json::object();
+  for (const auto& [name, values] : terms) t[name] = values;
+  return {{"checkpoints", checkpoints}, {"terms", t}};
+}
+
+RewardTermHistory RewardTermHistory::FromJson(const nlohmann::json& j) {
+  RewardTermHistory h;
+  Get(j, "checkpoints", &h.checkpoints);
+  if (j.is_object() && j.contains("terms") && j["terms"].is_object())
+    for (auto& [name, values] : j["terms"].items())
+      if (values.is_array())
+        for (const auto& v : values) h.terms[name].push_back(v.is_number() ? v.get<double>() : 0.0);
+  return h;
+}
+
+std::map<std::string, MetricStats> AggregateMetrics(
+    const std::vector<std::map<std::string, double>>& episodes) {
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& ep : episodes)
+    for (const auto& [name, v] : ep) values[name].push_back(v);
+  std::map<std::string, MetricStats> out;
+  for (const auto& [name, xs] : values) {
+    MetricStats s;
+    s.n = static_cast<int>(xs.size());
+    s.min = *std::min_element(xs.begin(), xs.end());
+    s.max = *std::max_element(xs.begin(), xs.end());
+    for (double x : xs) s.mean += x;
+    s.mean /= xs.size();
+    double var = 0;
+    for (double x : xs) var += (x - s.mean) * (x - s.mean);
+    s.std = std::sqrt(var / xs.size());
+    out[name] = s;
+  }
+  return out;
+}
+
+double MetricsRecord::task_score() const {
+  auto it = metrics.find("task_score");
+  return it == metrics.end() ? 0.0 : it->second.mean;
+}
+
+nlohmann::json MetricsRecord::MetricsJson() const {
+  nlohmann::json m = nlohmann::json::object();
+  for (const auto& [name, s] : metrics)
+    m[name] = {{"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}, {"n", s.n}};
+  return m;
+}
+
+nlohmann::json MetricsRecord::ToJson() const {
+  nlohmann::json eps = nlohmann::json::array();
+  for (const auto& ep : episodes) eps.push_back(ep);
+  return {{"episodes", eps}, {"metrics", MetricsJson()}, {"reward_terms", reward_terms.ToJson()}};
+}
+
+MetricsRecord MetricsRecord::FromJson(const nlohmann::json& j) {
+  MetricsRecord r;
+  if (!j.is_object()) return r;
+  if (j.contains("episodes") && j["episodes"].is_array())
+    for (const auto& ep : j["episodes"]) {
+      std::map<std::string, double> row;
+      if (ep.is_object())
+        for (auto& [name, v] : ep.items())
+          if (v.is_number()) row[name] = v.get<double>();
+      r.episodes.push_back(std::move(row));
+    }
+  if (j.contains("metrics") && j["metrics"].is_object())
+    for (auto& [name, a] : j["metrics"].items()) {
+      MetricStats s;
+      Get(a, "mean", &s.mean);
+      Get(a, "std", &s.std);
+      Get(a, "min", &s.min);
+      Get(a, "max", &s.max);
+      Get(a, "n", &s.n);
+      r.metrics[name] = s;
+    }
+  if (j.contains("reward_terms")) r.reward_terms = RewardTermHistory::FromJson(j["reward_terms"]);
+  return r;
+}
+
+//-----------------------------------------------------------------------------
+// verdict.json, best.json
+//-----------------------------------------------------------------------------
+
+nlohmann::json VerdictRecord::ToJson() const {
+  nlohmann::json j{{"satisfied", satisfied},
+                   {"analysis", analysis},
+                   {"suggestions", suggestions},
+                   {"best_candidate", best_candidate},
+                   {"task_score", task_score},
+                   {"reward_reflection", reward_reflection},
+                   {"wall_s", wall_s}};
+  if (overridden) {
+    j["overridden"] = true;
+    j["pe_satisfied"] = pe_satisfied.value_or(false);
+  }
+  return j;
+}
+
+VerdictRecord VerdictRecord::FromJson(const nlohmann::json& j) {
+  VerdictRecord v;
+  Get(j, "satisfied", &v.satisfied);
+  Get(j, "analysis", &v.analysis);
+  Get(j, "suggestions", &v.suggestions);
+  Get(j, "best_candidate", &v.best_candidate);
+  Get(j, "task_score", &v.task_score);
+  Get(j, "reward_reflection", &v.reward_reflection);
+  Get(j, "wall_s", &v.wall_s);
+  Get(j, "overridden", &v.overridden);
+  if (v.overridden) {
+    bool pe = false;
+    Get(j, "pe_satisfied", &pe);
+    v.pe_satisfied = pe;
+  }
+  return v;
+}
+
+nlohmann::json BestRecord::ToJson() const {
+  return {{"iteration", iteration}, {"candidate", candidate}, {"task_score", task_score},
+          {"satisfied", satisfied}, {"dir", dir},             {"policy", policy}};
+}
+
+BestRecord BestRecord::FromJson(const nlohmann::json& j) {
+  BestRecord b;
+  Get(j, "iteration", &b.iteration);
+  Get(j, "candidate", &b.candidate);
+  Get(j, "task_score", &b.task_score);
+  Get(j, "satisfied", &b.satisfied);
+  Get(j, "dir", &b.dir);
+  Get(j, "policy", &b.policy);
+  return b;
+}
+
+}  // namespace aro

@@ -1,0 +1,185 @@
+// Typed records of the run directory (docs/run-format.md). Each struct is
+// one file's content; its ToJson/FromJson pair is the only place that knows
+// the file's keys, so a field added here is added to every reader and
+// writer at once. Readers are lenient (missing keys keep their defaults) so
+// directories written by earlier versions still open.
+#ifndef ARO_CORE_RUN_RECORDS_H_
+#define ARO_CORE_RUN_RECORDS_H_
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/codegen/screen.h"
+#include "core/llm/settings.h"
+
+namespace aro {
+
+// run.json's "format": a reader refuses a newer one instead of misreading it
+constexpr int kRunFormatVersion = 1;
+
+enum class RunStatus { kRunning, kSatisfied, kNotSatisfied, kFailed, kCancelled };
+const char* RunStatusName(RunStatus status);
+std::optional<RunStatus> ParseRunStatus(std::string_view name);
+
+// status.json of a candidate. kTrained, kEvaluated and kFailed are final: a
+// resumed run does not train such a candidate again.
+enum class CandidateStatus { kPending, kTraining, kInterrupted, kTrained, kEvaluated, kFailed };
+const char* CandidateStatusName(CandidateStatus status);
+std::optional<CandidateStatus> ParseCandidateStatus(std::string_view name);
+bool IsFinal(CandidateStatus status);
+
+// Where each kind of generated code (core/codegen/screen.h) lives.
+const char* CodeModuleName(CodeKind kind);   // "rfg" | "efg"
+const char* CodeFileName(CodeKind kind);     // "reward.cpp" | "eval.cpp"
+
+// The loop's settings (run.json "config").
+struct RunConfig {
+  std::string robot;
+  std::string task;
+  int iterations = 3;
+  long long steps = 30000;       // env steps of SAC per candidate
+  int candidates = 2;            // K reward candidates per iteration
+  int jobs = 2;                  // J training workers at once
+  int eval_episodes = 3;         // R deterministic evaluation episodes
+  int repair_attempts = 3;       // N attempts per generated function
+  unsigned long long seed = 0;
+  std::vector<std::string> sac_overrides;  // "key=value" for SacConfig
+  double train_timeout_s = 0;    // per worker wall clock; 0: derived from steps
+  bool render = true;            // videos and keyframes per evaluated candidate
+  std::string render_quality = "fast";
+  bool keyframes_to_pe = true;   // send keyframes to providers that take images
+  // evaluate each candidate's best periodic-evaluation policy (policy_best.bin)
+  // rather than its last one
+  bool best_checkpoint = true;
+  nlohmann::json ToJson() const;
+  static RunConfig FromJson(const nlohmann::json& j);
+};
+
+// run.json: the run's identity, settings and progress.
+struct RunRecord {
+  int format = kRunFormatVersion;
+  std::string created, updated;  // ISO 8601, UTC
+  RunStatus status = RunStatus::kRunning;
+  RunConfig config;
+  LlmSettings llm;  // every setting; the key itself is never written
+  std::string task;   // the task now (the GUI may edit it)
+  std::string robot;
+  double wall_s = 0;  // all sessions together
+  long long prompt_tokens = 0, completion_tokens = 0;
+  std::string message;  // why the run failed
+  nlohmann::json ToJson() const;
+  static RunRecord FromJson(const nlohmann::json& j);
+};
+
+// status.json
+struct CandidateState {
+  CandidateStatus status = CandidateStatus::kPending;
+  std::string reason;
+  double task_score = -1;  // set once evaluated
+  std::string time;
+  nlohmann::json ToJson() const;
+  static CandidateState FromJson(const nlohmann::json& j);
+};
+
+// check.json of a code attempt (the loop's short form)
+struct CheckRecord {
+  bool ok = false;
+  std::string stage;    // "screen", "compile", "load", "run", "parse" when failed
+  std::string message;  // for the LLM: what failed and where
+  std::string library;  // the compiled shared library when ok
+  nlohmann::json ToJson() const;
+  static CheckRecord FromJson(const nlohmann::json& j);
+};
+
+// reward.json / eval.json: the accepted code's compiled library
+struct AcceptedCode {
+  std::string code;
+  std::string library;
+};
+
+// job.json: what a training worker runs
+struct JobRecord {
+  std::string robot;
+  std::string reward_library;
+  long long steps = 30000;
+  unsigned long long seed = 0;
+  std::vector<std::string> sac_overrides;
+  int eval_episodes = 3;
+  std::string policy = "best";  // best | last: the policy whose episodes are recorded
+  int threads = 1;
+  nlohmann::json ToJson() const;
+  static JobRecord FromJson(const nlohmann::json& j);
+};
+
+// eval/policy.json: which policy file the evaluation episodes came from
+struct EvaluatedPolicyRecord {
+  std::string policy = "train/policy.bin";  // relative to the candidate folder
+  long long best_eval_step = -1;
+  std::optional<double> best_eval_return;
+  long long steps = 0;
+  nlohmann::json ToJson() const;
+  static EvaluatedPolicyRecord FromJson(const nlohmann::json& j);
+};
+
+struct MetricStats {
+  double mean = 0, std = 0, min = 0, max = 0;
+  int n = 0;
+};
+
+// per-term reward means at each periodic training evaluation
+struct RewardTermHistory {
+  std::vector<long long> checkpoints;  // env steps
+  std::map<std::string, std::vector<double>> terms;
+  nlohmann::json ToJson() const;
+  static RewardTermHistory FromJson(const nlohmann::json& j);
+};
+
+// metrics.json (and the evaluation worker's result)
+struct MetricsRecord {
+  std::vector<std::map<std::string, double>> episodes;
+  std::map<std::string, MetricStats> metrics;
+  RewardTermHistory reward_terms;
+  double task_score() const;  // mean task_score, 0 if absent
+  nlohmann::json MetricsJson() const;  // just the "metrics" object
+  nlohmann::json ToJson() const;
+  static MetricsRecord FromJson(const nlohmann::json& j);
+};
+
+// Mean, std, min and max of each metric over episodes.
+std::map<std::string, MetricStats> AggregateMetrics(
+    const std::vector<std::map<std::string, double>>& episodes);
+
+// verdict.json: the PE's verdict, the done marker of an iteration
+struct VerdictRecord {
+  bool satisfied = false;
+  std::string analysis;
+  std::vector<std::string> suggestions;
+  int best_candidate = -1;
+  double task_score = -1;
+  std::string reward_reflection;
+  double wall_s = 0;
+  bool overridden = false;
+  std::optional<bool> pe_satisfied;  // the PE's own answer when overridden
+  nlohmann::json ToJson() const;
+  static VerdictRecord FromJson(const nlohmann::json& j);
+};
+
+// best.json: the best candidate over all iterations
+struct BestRecord {
+  int iteration = -1, candidate = -1;
+  double task_score = -1;
+  bool satisfied = false;
+  std::string dir, policy;  // relative to the run folder
+  nlohmann::json ToJson() const;
+  static BestRecord FromJson(const nlohmann::json& j);
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_RUN_RECORDS_H_

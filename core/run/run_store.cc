@@ -1,0 +1,380 @@
+#include "core/run/run_store.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+
+#include "core/common/fs.h"
+#include "core/common/text.h"
+
+namespace aro {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::optional<nlohmann::json> ReadJsonIfPresent(const std::string& path) {
+  if (!FileExists(path)) return std::nullopt;
+  auto j = ReadJson(path);
+  if (!j) return std::nullopt;
+  return *j;
+}
+
+std::optional<std::string> ReadIfPresent(const std::string& path) {
+  if (!FileExists(path)) return std::nullopt;
+  auto text = ReadFile(path);
+  if (!text) return std::nullopt;
+  return *text;
+}
+
+// PREFIXNN folders under `dir` (e.g. attempt_00), in increasing order
+std::vector<int> NumberedDirs(const std::string& dir, const std::string& prefix) {
+  std::vector<int> out;
+  std::error_code ec;
+  for (auto& e : fs::directory_iterator(dir, ec)) {
+    std::string name = e.path().filename().string();
+    if (!e.is_directory() || name.rfind(prefix, 0) != 0) continue;
+    std::string digits = name.substr(prefix.size());
+    if (digits.empty() || digits.size() > 6 ||
+        !std::all_of(digits.begin(), digits.end(), [](unsigned char ch) { return std::isdigit(ch); }))
+      continue;
+    out.push_back(std::stoi(digits));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+std::string NowIso() {
+  std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+int PickBestIteration(const std::vector<IterationSummary>& iterations) {
+  int best = -1;
+  for (int i = 0; i < static_cast<int>(iterations.size()); ++i) {
+    const auto& it = iterations[i];
+    if (it.best_candidate < 0 || it.best_score < 0) continue;
+    if (best < 0) {
+      best = i;
+      continue;
+    }
+    const auto& b = iterations[best];
+    if (it.best_score > b.best_score + 1e-9) best = i;
+    else if (std::fabs(it.best_score - b.best_score) <= 1e-9 && it.satisfied && !b.satisfied) best = i;
+  }
+  return best;
+}
+
+//-----------------------------------------------------------------------------
+// run.json
+//-----------------------------------------------------------------------------
+
+Result<RunStore> RunStore::Create(const std::string& dir, const RunRecord& record) {
+  RunStore store(dir);
+  if (FileExists(store.paths().run_json()))
+    return MakeError("a run already exists in " + dir + ": use `aro resume " + dir + "`");
+  if (auto s = MakeDirs(dir); !s) return MakeError(s.error());
+  RunRecord r = record;
+  r.format = kRunFormatVersion;
+  if (r.created.empty()) r.created = NowIso();
+  if (auto s = store.WriteRun(r); !s) return MakeError(s.error());
+  return store;
+}
+
+Result<RunStore> RunStore::Open(const std::string& dir) {
+  RunStore store(dir);
+  auto run = store.ReadRun();
+  if (!run) return MakeError(run.error());
+  return store;
+}
+
+Result<RunRecord> RunStore::ReadRun() const {
+  auto j = ReadJson(paths_.run_json());
+  if (!j || !j->is_object())
+    return MakeError("not a run directory (no readable run.json): " + root());
+  RunRecord r = RunRecord::FromJson(*j);
+  if (r.format > kRunFormatVersion)
+    return MakeError("run.json of " + root() + " has format " + std::to_string(r.format) +
+                     ", newer than this aro reads (" + std::to_string(kRunFormatVersion) +
+                     "): update aro");
+  return r;
+}
+
+Status RunStore::WriteRun(const RunRecord& record) const {
+  return WriteJsonAtomic(paths_.run_json(), record.ToJson());
+}
+
+Status RunStore::UpdateRun(const std::function<void(RunRecord&)>& edit) const {
+  auto r = ReadRun();
+  if (!r) return Status(MakeError(r.error()));
+  edit(*r);
+  return WriteRun(*r);
+}
+
+//-----------------------------------------------------------------------------
+// EE and generated code
+//-----------------------------------------------------------------------------
+
+std::optional<std::string> RunStore::ReadEnvDescription(int it) const {
+  return ReadIfPresent(paths_.env_description(it));
+}
+
+Status RunStore::WriteEnvDescription(int it, const std::string& text) const {
+  return WriteFileAtomic(paths_.env_description(it), text);
+}
+
+std::string RunStore::AttemptDir(CodeKind kind, int it, int cand, int attempt) const {
+  return kind == CodeKind::kReward ? paths_.rfg_attempt(it, cand, attempt)
+                                   : paths_.efg_attempt(it, attempt);
+}
+
+std::string RunStore::UserAttemptDir(int it, int cand) const {
+  return paths_.rfg_attempt(it, cand, 0) + "_user";
+}
+
+std::vector<int> RunStore::AttemptNumbers(CodeKind kind, int it, int cand) const {
+  std::string dir = kind == CodeKind::kReward ? paths_.cand(it, cand) + "/rfg" : paths_.iter(it) + "/efg";
+  return NumberedDirs(dir, "attempt_");
+}
+
+CodeAttempt RunStore::ReadAttempt(const std::string& attempt_dir, CodeKind kind) const {
+  CodeAttempt a;
+  a.dir = attempt_dir;
+  a.code = ReadIfPresent(attempt_dir + "/" + CodeFileName(kind)).value_or("");
+  if (auto check = ReadJsonIfPresent(attempt_dir + "/check.json"); check && check->is_object()) {
+    a.check = CheckRecord::FromJson(*check);
+    a.check_details = *check;
+  }
+  return a;
+}
+
+Status RunStore::WriteAttemptCode(const std::string& attempt_dir, CodeKind kind,
+                                  const std::string& code) const {
+  if (auto s = MakeDirs(attempt_dir); !s) return s;
+  return WriteFileAtomic(attempt_dir + "/" + CodeFileName(kind), code);
+}
+
+Status RunStore::WriteAttemptCheck(const std::string& attempt_dir, const CheckRecord& check) const {
+  if (auto s = MakeDirs(attempt_dir); !s) return s;
+  return WriteJsonAtomic(attempt_dir + "/check.json", check.ToJson());
+}
+
+std::optional<AcceptedCode> RunStore::ReadAccepted(CodeKind kind, int it, int cand) const {
+  const bool reward = kind == CodeKind::kReward;
+  std::string code_path = reward ? paths_.reward(it, cand) : paths_.eval_code(it);
+  std::string library_path =
+      reward ? paths_.candidate(it, cand).reward_library() : paths_.eval_library(it);
+  auto code = ReadIfPresent(code_path);
+  auto library = ReadJsonIfPresent(library_path);
+  if (!code || !library || !library->is_object()) return std::nullopt;
+  return AcceptedCode{*code, library->value("library", "")};
+}
+
+Status RunStore::WriteAccepted(CodeKind kind, int it, int cand, const AcceptedCode& code) const {
+  const bool reward = kind == CodeKind::kReward;
+  std::string dir = reward ? paths_.cand(it, cand) : paths_.iter(it);
+  if (auto s = MakeDirs(dir); !s) return s;
+  // the library record first: the code file is the done marker
+  std::string library_path =
+      reward ? paths_.candidate(it, cand).reward_library() : paths_.eval_library(it);
+  if (auto s = WriteJsonAtomic(library_path, {{"library", code.library}}); !s) return s;
+  return WriteFileAtomic(reward ? paths_.reward(it, cand) : paths_.eval_code(it), code.code);
+}
+
+//-----------------------------------------------------------------------------
+// candidates
+//-----------------------------------------------------------------------------
+
+std::vector<int> RunStore::CandidateNumbers(int it) const {
+  return NumberedDirs(paths_.iter(it), "cand_");
+}
+
+CandidateState RunStore::ReadCandidate(int it, int cand) const {
+  auto j = ReadJsonIfPresent(paths_.status(it, cand));
+  return j ? CandidateState::FromJson(*j) : CandidateState();
+}
+
+Status RunStore::WriteCandidate(int it, int cand, const CandidateState& state) const {
+  if (auto s = MakeDirs(paths_.cand(it, cand)); !s) return s;
+  CandidateState st = state;
+  if (st.time.empty()) st.time = NowIso();
+  return WriteJsonAtomic(paths_.status(it, cand), st.ToJson());
+}
+
+Status RunStore::WriteJob(int it, int cand, const JobRecord& job) const {
+  return WriteJsonAtomic(paths_.job(it, cand), job.ToJson());
+}
+
+std::optional<MetricsRecord> RunStore::ReadMetrics(int it, int cand) const {
+  auto j = ReadJsonIfPresent(paths_.metrics(it, cand));
+  if (!j || !j->is_object()) return std::nullopt;
+  return MetricsRecord::FromJson(*j);
+}
+
+Status RunStore::WriteMetrics(int it, int cand, const MetricsRecord& metrics) const {
+  return WriteJsonAtomic(paths_.metrics(it, cand), metrics.ToJson());
+}
+
+std::vector<std::string> RunStore::EpisodeFiles(int it, int cand) const {
+  std::vector<std::string> files;
+  std::error_code ec;
+  for (auto& e : fs::directory_iterator(paths_.eval_dir(it, cand), ec)) {
+    std::string name = e.path().filename().string();
+    if (name.rfind("episode_", 0) == 0 && e.path().extension() == ".json")
+      files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+std::string RunStore::EvaluatedPolicy(int it, int cand) const {
+  auto j = ReadJsonIfPresent(paths_.candidate(it, cand).evaluated_policy());
+  return j && j->is_object() ? EvaluatedPolicyRecord::FromJson(*j).policy
+                             : EvaluatedPolicyRecord().policy;
+}
+
+RewardTermHistory RunStore::ReadRewardTerms(int it, int cand) const {
+  RewardTermHistory h;
+  auto text = ReadIfPresent(paths_.candidate(it, cand).train_log());
+  if (!text) return h;
+  for (const std::string& line : SplitLines(*text)) {
+    auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (!j.is_object() || j.value("type", "") != "eval") continue;
+    h.checkpoints.push_back(j.value("step", 0LL));
+    if (j.contains("terms") && j["terms"].is_object())
+      for (auto& [name, v] : j["terms"].items()) {
+        double value = v.is_number() ? v.get<double>() : (v.is_object() ? v.value("mean", 0.0) : 0.0);
+        h.terms[name].push_back(value);
+      }
+    if (j.contains("mean_return")) h.terms["(return)"].push_back(j["mean_return"].get<double>());
+  }
+  return h;
+}
+
+Status RunStore::WriteWorkerStderr(int it, int cand, const std::string& text) const {
+  return WriteFileAtomic(paths_.candidate(it, cand).worker_stderr(), text);
+}
+
+//-----------------------------------------------------------------------------
+// iterations, best, events
+//-----------------------------------------------------------------------------
+
+bool RunStore::HasIteration(int it) const { return fs::is_directory(paths_.iter(it)); }
+
+std::optional<VerdictRecord> RunStore::ReadVerdict(int it) const {
+  auto j = ReadJsonIfPresent(paths_.verdict(it));
+  if (!j || !j->is_object()) return std::nullopt;
+  return VerdictRecord::FromJson(*j);
+}
+
+Status RunStore::WriteVerdict(int it, const VerdictRecord& verdict) const {
+  return WriteJsonAtomic(paths_.verdict(it), verdict.ToJson());
+}
+
+std::optional<BestRecord> RunStore::ReadBest() const {
+  auto j = ReadJsonIfPresent(paths_.best());
+  if (!j || !j->is_object()) return std::nullopt;
+  return BestRecord::FromJson(*j);
+}
+
+Status RunStore::WriteBest(const std::vector<IterationSummary>& iterations) const {
+  int b = PickBestIteration(iterations);
+  if (b < 0) return Status::Ok();
+  const IterationSummary& it = iterations[b];
+  std::string dir = paths_.cand(it.iteration, it.best_candidate);
+  BestRecord best;
+  best.iteration = it.iteration;
+  best.candidate = it.best_candidate;
+  best.task_score = it.best_score;
+  best.satisfied = it.satisfied;
+  best.dir = fs::relative(dir, root()).string();
+  best.policy =
+      fs::relative(dir + "/" + EvaluatedPolicy(it.iteration, it.best_candidate), root()).string();
+  return WriteJsonAtomic(paths_.best(), best.ToJson());
+}
+
+Status RunStore::AppendEvent(const Event& event) const {
+  return AppendLine(paths_.events(), event.ToJson().dump());
+}
+
+std::vector<Event> RunStore::ReadEvents() const {
+  std::vector<Event> events;
+  auto text = ReadIfPresent(paths_.events());
+  if (!text) return events;
+  for (const std::string& line : SplitLines(*text)) {
+    auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (auto e = Event::FromJson(j)) events.push_back(std::move(*e));
+  }
+  return events;
+}
+
+//-----------------------------------------------------------------------------
+// summaries
+//-----------------------------------------------------------------------------
+
+IterationSummary RunStore::SummarizeIteration(int it, int candidates) const {
+  IterationSummary s;
+  s.iteration = it;
+  for (int c = 0; c < candidates; ++c) {
+    CandidateState state = ReadCandidate(it, c);
+    CandidateSummary cs;
+    cs.iteration = it;
+    cs.candidate = c;
+    cs.dir = paths_.cand(it, c);
+    cs.status = state.status;
+    cs.reason = state.reason;
+    cs.task_score = state.task_score;
+    if (cs.status == CandidateStatus::kEvaluated && cs.task_score > s.best_score) {
+      s.best_score = cs.task_score;
+      s.best_candidate = c;
+    }
+    s.candidates.push_back(cs);
+  }
+  if (auto v = ReadVerdict(it)) {
+    s.judged = true;
+    s.satisfied = v->satisfied;
+    s.analysis = v->analysis;
+    s.suggestions = v->suggestions;
+    s.wall_s = v->wall_s;
+  }
+  return s;
+}
+
+void RunStore::FillBest(RunSummary* summary) const {
+  int b = PickBestIteration(summary->iterations);
+  if (b < 0) return;
+  const IterationSummary& it = summary->iterations[b];
+  summary->best_iteration = it.iteration;
+  summary->best_candidate = it.best_candidate;
+  summary->best_score = it.best_score;
+  summary->best_dir = paths_.cand(it.iteration, it.best_candidate);
+  summary->best_policy = summary->best_dir + "/" + EvaluatedPolicy(it.iteration, it.best_candidate);
+}
+
+Result<RunSummary> RunStore::Summarize() const {
+  auto run = ReadRun();
+  if (!run) return MakeError(run.error());
+  RunSummary summary;
+  summary.config = run->config;
+  summary.status = run->status;
+  summary.wall_s = run->wall_s;
+  summary.message = run->message;
+  summary.prompt_tokens = run->prompt_tokens;
+  summary.completion_tokens = run->completion_tokens;
+  for (int it = 0; it < run->config.iterations && HasIteration(it); ++it)
+    summary.iterations.push_back(SummarizeIteration(it, run->config.candidates));
+  FillBest(&summary);
+  return summary;
+}
+
+Result<RunSummary> ReadRunSummary(const std::string& run_dir) {
+  return RunStore(run_dir).Summarize();
+}
+
+}  // namespace aro
