@@ -1,5 +1,5 @@
 // SacAgent: the networks, optimizers and one SAC gradient step, exactly in
-// Stable-Baselines3's order (see docs/sac.md and the spec, section B.1):
+// Stable-Baselines3's order (see docs/sac.md and docs/spec-facts.md, section 5):
 //   1. actor on s (and, batched in the same products, on s')
 //   2. entropy loss -mean(log_alpha * (log_pi + target).detach()), Adam step
 //   3. critic target from the current actor on s', target critics, alpha

@@ -1,4 +1,4 @@
-// Environment semantics against Gymnasium v4 (spec sheet section A).
+// Environment semantics against Gymnasium v4 (docs/spec-facts.md, sections 1-4).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,7 +1,8 @@
-// Checks the shipped robot MJCF files against the Gymnasium v4 spec sheet
-// (/work/shared/specs/gymnasium-mujoco-and-sac.md, section A): options,
-// sizes, masses, inertias, joints, actuators, contacts and qpos0. Our files
-// are rewrites, so these numbers are what makes them "the same robot".
+// Checks the shipped robot MJCF files against Gymnasium v4's compiled models
+// (docs/spec-facts.md, sections 1-4; the per-element tables here are the
+// record of those numbers): options, sizes, masses, inertias, joints,
+// actuators, contacts and qpos0. Our files are rewrites, so these numbers
+// are what makes them "the same robot".
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
 
