@@ -1,5 +1,10 @@
 add_library(aro_sim STATIC
-  robots.cc
+  robots/registry.cc
+  robots/hopper.cc
+  robots/half_cheetah.cc
+  robots/humanoid.cc
+  robots/generic.cc
+  robots/robot_util.cc
   env.cc
   step_data_builder.cc
   episode.cc
