@@ -1,5 +1,6 @@
 # the LLM layer: providers (rules, openai over libcurl, replay), prompts,
-# reply parsing, transcripts. libcurl is PRIVATE: no header here includes it.
+# reply parsing, transcripts. The rules provider reads robot defaults from
+# the robot registry (aro_sim). libcurl is PRIVATE: no header here includes it.
 find_package(CURL REQUIRED)
 add_library(aro_llm STATIC
   usage_meter.cc
@@ -12,5 +13,5 @@ add_library(aro_llm STATIC
   modules.cc
 )
 target_include_directories(aro_llm PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_llm PUBLIC aro_common nlohmann_json::nlohmann_json PRIVATE CURL::libcurl fmt::fmt)
+target_link_libraries(aro_llm PUBLIC aro_common nlohmann_json::nlohmann_json PRIVATE aro_sim CURL::libcurl fmt::fmt)
 target_compile_options(aro_llm PRIVATE -Wall -Wextra)

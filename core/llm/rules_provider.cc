@@ -13,6 +13,7 @@
 
 #include "core/llm/prompts.h"
 #include "core/llm/reply_parser.h"
+#include "core/sim/robot.h"
 
 namespace aro {
 namespace {
@@ -25,88 +26,45 @@ std::string Lower(std::string s) {
   return s;
 }
 
-// [section] per robot: the expressions its code is built from
-struct Profile {
-  std::string name;
-  bool known = true;
-  std::string x, x_before;  // forward position after / before the step
-  std::string healthy;      // empty: the robot never terminates
-  std::string upright;      // 1 when upright
-  double ctrl_weight = 1e-3;
-  double healthy_weight = 1.0;
-  double forward_weight = 1.0;
-  double stand_height = 0;  // root com height when standing (0: unknown)
-  double forward_target = 0.3, backward_target = 0.2, fast_target = 1.0;
-  double jump_target = 0.2;
-  bool flip_is_fall = false;  // half_cheetah: flipping over counts for stand
-};
-
-Profile ProfileFor(const std::string& robot) {
-  Profile p;
-  p.name = robot;
-  if (robot == "hopper") {
-    p.x = "s.qpos(0)";
-    p.x_before = "s.qpos_before(0)";
-    p.healthy = "s.qpos(1) > 0.7 && std::fabs(s.qpos(2)) < 0.2";
-    p.upright = "std::cos(s.qpos(2))";
-    p.ctrl_weight = 1e-3;
-    p.healthy_weight = 1.0;
-    p.stand_height = 1.25;
-    p.forward_target = 0.5;
-    p.backward_target = 0.3;
-    p.fast_target = 1.5;
-    p.jump_target = 0.25;
-  } else if (robot == "half_cheetah") {
-    p.x = "s.qpos(0)";
-    p.x_before = "s.qpos_before(0)";
-    p.upright = "std::cos(s.qpos(2))";
-    p.ctrl_weight = 0.1;
-    p.healthy_weight = 0;
-    p.stand_height = 0.7;
-    p.forward_target = 1.0;
-    p.backward_target = 0.5;
-    p.fast_target = 3.0;
-    p.jump_target = 0.2;
-    p.flip_is_fall = true;
-  } else if (robot == "humanoid") {
-    p.x = "s.com().x";
-    p.x_before = "s.com_before().x";
-    p.healthy = "s.qpos(2) > 1.0 && s.qpos(2) < 2.0";
-    p.upright = "s.body(\"torso\").quat().up().z";
-    p.ctrl_weight = 0.1;
-    p.healthy_weight = 5.0;
-    p.forward_weight = 1.25;
-    p.stand_height = 1.4;
-    p.forward_target = 0.3;
-    p.backward_target = 0.2;
-    p.fast_target = 1.0;
-    p.jump_target = 0.15;
-  } else {
-    p.known = false;
-    p.x = "s.root().com().x";
-    p.x_before = "s.root().com_before().x";
-    p.upright = "s.root().quat().up().z";
-    p.ctrl_weight = 1e-2;
-    p.healthy_weight = 0;
-  }
-  return p;
+// [section] per robot: the registry's defaults (core/sim/robot.h)
+// Registry names only: any other name, an alias included, is treated as a
+// generic robot.
+RulesDefaults RulesFor(const std::string& robot) {
+  auto spec = FindRegisteredRobot(robot);
+  return spec ? spec->rules : GenericRulesDefaults();
 }
 
 // [section] sentence interpretation
+// the registered robots' names and their parts ("half cheetah"), so that a
+// sentence may name the robot
+std::set<std::string> RobotWords() {
+  std::set<std::string> words;
+  for (const std::string& name : RobotNames()) {
+    words.insert(name);
+    std::istringstream parts(name);
+    for (std::string part; std::getline(parts, part, '_');) words.insert(part);
+  }
+  return words;
+}
+
 const std::set<std::string>& FillerWords() {
-  static const std::set<std::string> k = {
-      "the", "a", "an", "and", "to", "of", "in", "on", "at", "as", "possible", "without",
-      "falling", "fall", "falls", "fallen", "falling", "keep", "keeping", "keeps",
-      "maintain", "maintaining", "robot", "hopper", "cheetah", "half", "half_cheetah",
-      "humanoid", "please", "its", "it", "your", "yourself", "itself", "while", "with",
-      "be", "is", "try", "make", "should", "must", "can", "learn", "steady", "stable",
-      "stably", "steadily", "much", "very", "not", "don't", "dont", "do", "over", "down",
-      "tipping", "body", "same", "spot", "position", "place", "location", "constant",
-      "speed", "velocity", "about", "around", "approximately", "roughly", "target",
-      "direction", "x", "along", "axis", "positive", "negative", "up", "for", "that",
-      "agent", "policy", "possible", "you", "time", "long", "longer", "by", "than",
-      "upright", "balance", "balanced", "balancing", "equilibrium", "so", "this", "then",
-      "from", "any", "all", "stay", "staying", "remain", "remaining", "continuously"};
+  static const std::set<std::string> k = [] {
+    std::set<std::string> words = {
+        "the", "a", "an", "and", "to", "of", "in", "on", "at", "as", "possible", "without",
+        "falling", "fall", "falls", "fallen", "falling", "keep", "keeping", "keeps",
+        "maintain", "maintaining", "robot", "please", "its", "it", "your", "yourself",
+        "itself", "while", "with",
+        "be", "is", "try", "make", "should", "must", "can", "learn", "steady", "stable",
+        "stably", "steadily", "much", "very", "not", "don't", "dont", "do", "over", "down",
+        "tipping", "body", "same", "spot", "position", "place", "location", "constant",
+        "speed", "velocity", "about", "around", "approximately", "roughly", "target",
+        "direction", "x", "along", "axis", "positive", "negative", "up", "for", "that",
+        "agent", "policy", "possible", "you", "time", "long", "longer", "by", "than",
+        "upright", "balance", "balanced", "balancing", "equilibrium", "so", "this", "then",
+        "from", "any", "all", "stay", "staying", "remain", "remaining", "continuously"};
+    words.merge(RobotWords());
+    return words;
+  }();
   return k;
 }
 
@@ -249,9 +207,9 @@ Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& r
 }
 
 TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
-  Profile p = ProfileFor(robot);
+  const RulesDefaults p = RulesFor(robot);
   TaskTargets t;
-  t.must_not_fall = !p.healthy.empty() || p.flip_is_fall;
+  t.must_not_fall = !p.healthy.empty() || !p.not_fallen.empty();
   switch (task.skill) {
     case Skill::kForward:
     case Skill::kBackward:
@@ -263,8 +221,7 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
       } else {
         t.speed = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
       }
-      // running flipped over still moves the cheetah
-      if (robot == "half_cheetah") t.must_not_fall = false;
+      if (p.may_move_flipped) t.must_not_fall = false;
       break;
     case Skill::kStand:
       t.max_drift = 0.5;
@@ -341,7 +298,7 @@ double SpeedCapFloor(double task_speed) { return kMinSpeedCapRatio * task_speed;
 
 std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                             const WeightMap& overrides, int candidate) {
-  Profile p = ProfileFor(robot);
+  const RulesDefaults p = RulesFor(robot);
   std::vector<Term> terms;
   const bool alive_bonus = !p.healthy.empty() && p.healthy_weight > 0;
   switch (task.skill) {
@@ -353,7 +310,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
         terms.push_back({"kSpeedWeight", 1.0, "penalty per m/s of speed error", "speed",
                          fmt::format("-W * std::fabs({}vx - kTargetSpeed)", sign)});
       } else {
-        double w = task.skill == Skill::kForward ? p.forward_weight : p.forward_weight;
+        double w = p.forward_weight;
         if (task.fast) w *= 1.5;
         std::string constant = task.skill == Skill::kForward ? "kForwardWeight" : "kBackwardWeight";
         // a robot that can fall gains nothing from sprinting past the task's
@@ -375,7 +332,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
       if (alive_bonus)
         terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
                          "healthy", "W"});
-      terms.push_back({"kStillWeight", robot == "humanoid" ? 1.0 : 1.0,
+      terms.push_back({"kStillWeight", 1.0,
                        "penalty per m/s of horizontal speed", "still", "-W * std::fabs(vx)"});
       terms.push_back({"kDriftWeight", 0.2, "penalty per m away from the start (capped)",
                        "drift", "-W * std::min(1.0, std::fabs(x))"});
@@ -467,7 +424,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
 }
 
 std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) {
-  Profile p = ProfileFor(robot);
+  const RulesDefaults p = RulesFor(robot);
   TaskTargets t = TargetsFor(task, robot);
   std::string out = Header("Evaluation", task, robot, "");
   out += "constexpr int kEpisodeSteps = 1000;  // a full episode (Gymnasium's limit)\n";
@@ -489,9 +446,9 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
       out += fmt::format("constexpr double kHeightTolerance = {:g};  // m\n", t.height_tolerance);
       break;
   }
-  std::string ok = !p.healthy.empty() ? p.healthy
-                   : p.flip_is_fall   ? std::string("std::cos(s.qpos(2)) > 0.0")
-                                      : std::string("true");
+  std::string ok = !p.healthy.empty()    ? p.healthy
+                   : !p.not_fallen.empty() ? p.not_fallen
+                                           : std::string("true");
   out += fmt::format(
       "\nstatic bool Healthy(const aro::StepView& s) {{ return {}; }}\n"
       "static double X(const aro::StepView& s) {{ return {}; }}\n"
@@ -626,7 +583,7 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
     if (!code_blocks.empty()) reward_code = code_blocks[0].code;
   }
   WeightMap weights = WeightsInCode(reward_code);
-  Profile p = ProfileFor(robot);
+  const RulesDefaults p = RulesFor(robot);
   TaskTargets t = TargetsFor(task, robot);
 
   std::vector<std::string> findings, suggestions;

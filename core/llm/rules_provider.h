@@ -5,10 +5,11 @@
 // the parsers and the loop cannot tell it from a model.
 //
 //  EE   returns the programmatic description it was given.
-//  RFG  composes a reward from a small library of terms for hopper,
-//       half_cheetah, humanoid (and generic robots, via the root body); the
-//       weights are named constants (kForwardWeight, ...), and suggestions of
-//       the form "... kXWeight from A to B ..." in the prompt set them to B.
+//  RFG  composes a reward from a small library of terms, with the robot's
+//       RulesDefaults from the robot registry (core/sim/robot.h; unknown
+//       robots get the generic ones, built on the root body). The weights
+//       are named constants (kForwardWeight, ...), and suggestions of the
+//       form "... kXWeight from A to B ..." in the prompt set them to B.
 //       Candidate k > 0 scales the main weight by 1.5, 0.75, 2, 0.5 (cycling),
 //       a deterministic stand-in for sampling.
 //  EFG  composes evaluation code: task_score and the quantities behind it.

@@ -9,6 +9,7 @@ add_executable(aro_llm_test
   prompts_test.cc
   transcript_test.cc
   rules_provider_test.cc
+  rules_registry_test.cc
   settings_test.cc
 )
 target_link_libraries(aro_llm_test PRIVATE aro_llm aro_test_support GTest::gtest_main
