@@ -26,6 +26,7 @@
 #include "core/loop/loop.h"
 #include "core/loop/progress.h"
 #include "core/loop/workers.h"
+#include "core/sim/robot.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
 #endif
@@ -701,22 +702,18 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   b->budget.iterations = 3;
   b->budget.candidates = 2;
-  // documented in docs/benchmarks.md: a hopper gait that does not fall in
-  // any evaluation episode takes about 100k steps (at 60k two of three
-  // hopper rows still fell); the cheetah cannot fall; a standing humanoid
-  // first lasted all five 1000-step evaluation episodes at 210k steps
-  auto* steps = new std::map<std::string, long long>{
-      {"hopper", 100000}, {"half_cheetah", 60000}, {"humanoid", 300000}};
+  // each robot's default is its registry entry's bench_steps
+  auto* steps = new std::map<std::string, long long>();
   basic->add_option("--out", b->out, "Folder for the runs and the report (finished runs are reused)");
-  basic->add_option("--hopper-steps", (*steps)["hopper"], "SAC steps per candidate for hopper")
-      ->capture_default_str();
-  basic
-      ->add_option("--half-cheetah-steps", (*steps)["half_cheetah"],
-                   "SAC steps per candidate for half_cheetah")
-      ->capture_default_str();
-  basic
-      ->add_option("--humanoid-steps", (*steps)["humanoid"], "SAC steps per candidate for humanoid")
-      ->capture_default_str();
+  for (const RobotSpec& robot : RegisteredRobots()) {
+    if (robot.bench_steps == 0) continue;  // not benchmarked
+    std::string flag = robot.name;  // --half-cheetah-steps
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    (*steps)[robot.name] = robot.bench_steps;
+    basic->add_option("--" + flag + "-steps", (*steps)[robot.name],
+                      "SAC steps per candidate for " + robot.name)
+        ->capture_default_str();
+  }
   basic->add_option("--iterations", b->budget.iterations, "Most ARO iterations per task")
       ->capture_default_str();
   basic->add_option("--candidates", b->budget.candidates, "Reward candidates per iteration")
@@ -727,7 +724,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic
       ->add_option("--robot", b->only_robots,
                    "Run only this robot's tasks (repeatable); the others are reported as they are")
-      ->check(CLI::IsMember({"hopper", "half_cheetah", "humanoid"}));
+      ->check(CLI::IsMember(RobotNames()));
   basic->add_flag("--no-render", b->no_render, "Skip videos and keyframes");
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, steps] {
