@@ -1,12 +1,16 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# support library: models from strings, a MuJoCo error guard
+# support library: models from strings, a MuJoCo warning and error guard
 add_library(aro_test_support STATIC support/test_support.cc)
 target_include_directories(aro_test_support PUBLIC ${CMAKE_SOURCE_DIR})
 # only the light parts: a test binary that links LibTorch pays ~1-3 s per start
 target_link_libraries(aro_test_support PUBLIC aro_common aro_sim GTest::gtest)
 target_compile_definitions(aro_test_support PRIVATE ARO_EXE_PATH="${CMAKE_BINARY_DIR}/aro")
+# main of the test executables without their own: any MuJoCo warning or
+# error fails the test (binaries with their own main call InstallMujocoGuard)
+add_library(aro_test_main STATIC support/test_main.cc)
+target_link_libraries(aro_test_main PUBLIC aro_test_support)
 
 # one gtest executable per area, mirroring core/
 foreach(area common sim codegen rl llm video render loop ui app)

@@ -623,9 +623,12 @@ TEST(Worker, SignalNames) {
 }  // namespace aro
 
 int main(int argc, char** argv) {
-  // this binary doubles as the worker executable for exec-mode tests
+  // this binary doubles as the worker executable for exec-mode tests, with
+  // the product's MuJoCo handlers there
+  if (!aro::InstallMujocoHandlers()) return 3;
   int worker = aro::SmokeWorkerMain(argc, argv);
   if (worker >= 0) return worker;
+  aro::testing::InstallMujocoGuard();
   ::testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
 }

@@ -11,7 +11,7 @@ add_executable(aro_llm_test
   rules_provider_test.cc
   settings_test.cc
 )
-target_link_libraries(aro_llm_test PRIVATE aro_llm aro_test_support GTest::gtest_main
+target_link_libraries(aro_llm_test PRIVATE aro_llm aro_test_support aro_test_main
                       PkgConfig::HTTPLIB Threads::Threads)
 target_compile_definitions(aro_llm_test PRIVATE ARO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(aro_llm_test PROPERTIES LABELS unit

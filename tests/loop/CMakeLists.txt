@@ -2,7 +2,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_executable(aro_loop_test loop_test.cc)
-target_link_libraries(aro_loop_test PRIVATE aro_loop aro_test_support GTest::gtest_main
+target_link_libraries(aro_loop_test PRIVATE aro_loop aro_test_support aro_test_main
                       PkgConfig::HTTPLIB Threads::Threads)
 # the loop's workers run the real aro executable
 add_dependencies(aro_loop_test aro)

@@ -5,7 +5,7 @@ add_executable(aro_rl_test
   trainer_test.cc
 )
 # torch only for the autograd reference in sac_autograd_test.cc
-target_link_libraries(aro_rl_test PRIVATE aro_rl aro_test_support GTest::gtest_main torch)
+target_link_libraries(aro_rl_test PRIVATE aro_rl aro_test_support aro_test_main torch)
 target_compile_options(aro_rl_test PRIVATE -Wall -Wextra)
 # all fast: the point-mass learning test takes about 4 s
 gtest_discover_tests(aro_rl_test PROPERTIES LABELS unit)

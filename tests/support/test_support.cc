@@ -3,21 +3,175 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <utility>
 
 #include "core/common/mujoco_handlers.h"
 
 namespace aro::testing {
 namespace {
 
-// install our MuJoCo handlers in every test binary before any test runs
-struct HandlerInstaller {
-  HandlerInstaller() { InstallMujocoHandlers(); }
-} g_installer;
+struct Message {
+  MujocoMessageKind kind;
+  std::string text;
+  std::string test;  // the test running when it arrived; empty: none
+};
+
+// what the handlers record; never destroyed, since a late thread may still
+// warn while the process exits
+struct GuardState {
+  std::mutex mutex;
+  std::vector<Message> unexpected;
+  bool expecting = false;
+  MujocoMessageKind expect_kind = MujocoMessageKind::kWarning;
+  std::string expect_substring;
+  std::vector<std::string> expected;
+  // the product's handlers, and the process that installed ours: a forked
+  // worker child keeps the product's behaviour (an error ends it, exit 3)
+  void (*product_warning)(const char*) = nullptr;
+  void (*product_error)(const char*) = nullptr;
+  pid_t pid = 0;
+};
+
+GuardState& State() {
+  static auto* state = new GuardState();
+  return *state;
+}
+
+const char* KindName(MujocoMessageKind kind) {
+  return kind == MujocoMessageKind::kWarning ? "warning" : "error";
+}
+
+std::string CurrentTestName() {
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  if (info == nullptr) return "";
+  return std::string(info->test_suite_name()) + "." + info->name();
+}
+
+// keeps the message for the guard or for the end of the test; true if a
+// guard expected it
+bool Record(MujocoMessageKind kind, const char* text) {
+  GuardState& s = State();
+  std::lock_guard<std::mutex> lock(s.mutex);
+  if (s.expecting && s.expect_kind == kind &&
+      std::string(text).find(s.expect_substring) != std::string::npos) {
+    s.expected.emplace_back(text);
+    return true;
+  }
+  s.unexpected.push_back({kind, text, CurrentTestName()});
+  return false;
+}
+
+// C callbacks: nothing here may throw
+void OnWarning(const char* msg) noexcept {
+  GuardState& s = State();
+  if (getpid() == s.pid) {
+    try {
+      Record(MujocoMessageKind::kWarning, msg);
+    } catch (...) {
+    }
+  }
+  // the product's handler still logs and counts it
+  if (s.product_warning != nullptr) s.product_warning(msg);
+}
+
+void OnError(const char* msg) noexcept {
+  GuardState& s = State();
+  if (getpid() != s.pid) {
+    if (s.product_error != nullptr) s.product_error(msg);
+    _exit(3);
+  }
+  bool expected = false;
+  try {
+    expected = Record(MujocoMessageKind::kError, msg);
+  } catch (...) {
+  }
+  // printed now in case MuJoCo crashes after this returns
+  if (!expected) std::fprintf(stderr, "unexpected MuJoCo error: %s\n", msg);
+}
+
+// fails each test with the messages that no guard expected
+class MujocoMessageListener : public ::testing::EmptyTestEventListener {
+ public:
+  void OnTestEnd(const ::testing::TestInfo& info) override {
+    std::string name = std::string(info.test_suite_name()) + "." + info.name();
+    std::vector<Message> messages;
+    {
+      GuardState& s = State();
+      std::lock_guard<std::mutex> lock(s.mutex);
+      messages.swap(s.unexpected);
+    }
+    // gtest calls OnTestEnd listeners in reverse order, so this runs before
+    // the result printer and the failure belongs to this test
+    for (const Message& m : messages) {
+      std::string when;
+      if (m.test.empty())
+        when = " (arrived between tests)";
+      else if (m.test != name)
+        when = " (arrived during " + m.test + ")";
+      ADD_FAILURE() << "MuJoCo " << KindName(m.kind) << ": " << m.text << when;
+    }
+  }
+};
 
 }  // namespace
+
+void InstallMujocoGuard() {
+  if (!InstallMujocoHandlers()) std::exit(3);
+  GuardState& s = State();
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (s.pid != 0) return;
+    s.product_warning = mju_user_warning;
+    s.product_error = mju_user_error;
+    s.pid = getpid();
+  }
+  mju_user_warning = OnWarning;
+  mju_user_error = OnError;
+  ::testing::UnitTest::GetInstance()->listeners().Append(new MujocoMessageListener);
+}
+
+ExpectMujocoMessage::ExpectMujocoMessage(MujocoMessageKind kind, std::string substring)
+    : kind_(kind), substring_(std::move(substring)) {
+  GuardState& s = State();
+  std::lock_guard<std::mutex> lock(s.mutex);
+  if (s.expecting) {
+    ADD_FAILURE() << "ExpectMujocoMessage guards do not nest";
+    return;
+  }
+  active_ = true;
+  s.expecting = true;
+  s.expect_kind = kind_;
+  s.expect_substring = substring_;
+  s.expected.clear();
+}
+
+ExpectMujocoMessage::~ExpectMujocoMessage() {
+  if (!active_) return;
+  std::vector<std::string> got;
+  {
+    GuardState& s = State();
+    std::lock_guard<std::mutex> lock(s.mutex);
+    s.expecting = false;
+    got.swap(s.expected);
+  }
+  if (State().pid == 0) {
+    ADD_FAILURE() << "ExpectMujocoMessage without InstallMujocoGuard() in main";
+  } else if (got.empty()) {
+    ADD_FAILURE() << "expected a MuJoCo " << KindName(kind_) << " containing \"" << substring_
+                  << "\"; none came";
+  }
+}
+
+std::vector<std::string> ExpectMujocoMessage::messages() const {
+  GuardState& s = State();
+  std::lock_guard<std::mutex> lock(s.mutex);
+  return s.expected;
+}
 
 mjModel* LoadModelFromString(const std::string& xml) {
   std::string dir = MakeTempDir("aro_model");
@@ -26,7 +180,12 @@ mjModel* LoadModelFromString(const std::string& xml) {
   char err[1000] = "";
   mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof(err));
   std::filesystem::remove_all(dir);
-  if (!m) ADD_FAILURE() << "MJCF did not compile: " << err;
+  if (!m) {
+    ADD_FAILURE() << "MJCF did not compile: " << err;
+  } else if (err[0] != '\0') {
+    // the compiler's warning never reaches mju_user_warning
+    OnWarning((std::string("compiler: ") + err).c_str());
+  }
   return m;
 }
 

@@ -5,11 +5,14 @@
 #include <mujoco/mujoco.h>
 
 #include <string>
+#include <vector>
 
 namespace aro::testing {
 
 // Compiles an MJCF string (through a temp file: 2.2's VFS is clumsy); fails
-// the current test with MuJoCo's message on error. Caller owns the model.
+// the current test with MuJoCo's message on error. A compiler warning (2.2
+// returns the model and puts the warning in the error buffer) counts as a
+// MuJoCo warning (see InstallMujocoGuard). Caller owns the model.
 mjModel* LoadModelFromString(const std::string& xml);
 
 // A fresh temporary directory, removed by the caller if wanted.
@@ -17,6 +20,44 @@ std::string MakeTempDir(const std::string& prefix = "aro_test");
 
 // Path of the built aro executable (for tests that spawn it).
 std::string AroExecutable();
+
+// MuJoCo warnings and errors fail the test that is running, as in MuJoCo's
+// own test fixture. Every test main calls this once, before
+// InitGoogleTest (tests/support/test_main.cc, or a binary's own main): it
+// installs the product's handlers (for the version check), then handlers
+// that record each message, and a gtest listener that fails each test with
+// the messages recorded while it ran. A message that arrives between tests
+// (a late worker thread) fails the next one.
+//
+// An unexpected MuJoCo error is also printed at once, since MuJoCo 2.2
+// continues after the handler returns and may crash; the product's handler
+// exits instead. A forked child (a fork-mode worker) keeps the product's
+// behaviour: an error ends it with exit code 3.
+//
+// Threads: the handlers may run on any thread.
+void InstallMujocoGuard();
+
+enum class MujocoMessageKind { kWarning, kError };
+
+// Declares that the scope provokes a MuJoCo warning (or error) whose text
+// contains `substring`: such messages are kept here instead of failing the
+// test, and the test fails if none arrives before the guard ends. Other
+// messages still fail the test. One guard at a time, on the test's thread.
+class ExpectMujocoMessage {
+ public:
+  ExpectMujocoMessage(MujocoMessageKind kind, std::string substring);
+  ~ExpectMujocoMessage();
+  ExpectMujocoMessage(const ExpectMujocoMessage&) = delete;
+  ExpectMujocoMessage& operator=(const ExpectMujocoMessage&) = delete;
+
+  // the matching messages so far
+  std::vector<std::string> messages() const;
+
+ private:
+  MujocoMessageKind kind_;
+  std::string substring_;
+  bool active_ = false;  // false: a nested guard, already failed
+};
 
 }  // namespace aro::testing
 

@@ -1,7 +1,8 @@
 // gtest main of aro_ui_test. The loop and the reward check start workers
 // with this executable's own path (`SELF worker ...`); those calls are
 // handed to the real aro executable, so a test binary never runs its tests
-// again in a child.
+// again in a child. MuJoCo warnings and errors fail the test that provokes
+// them (InstallMujocoGuard).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -22,6 +23,7 @@ int main(int argc, char** argv) {
     std::perror("aro_ui_test: exec aro");
     return 3;
   }
+  aro::testing::InstallMujocoGuard();
   ::testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
 }
