@@ -5,6 +5,7 @@
 // MuJoCo binds its GL functions once per process; ctest runs each test in
 // its own process. Run directly, the OSMesa tests come first, since Mesa EGL
 // still works after an OSMesa binding (the reverse does not).
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -62,12 +63,23 @@ ImageStats Stats(const std::vector<uint8_t>& rgb) {
   return s;
 }
 
-// Renders the hopper's initial pose; skips with the reason when the backend
-// (or EGL platform) is missing on this machine.
+// Whether the platform library of a backend is installed. The sonames are
+// Debian's (libegl1, libosmesa6), named here rather than taken from
+// gl_context.cc, so that a renderer that stops finding an installed library
+// fails instead of skipping.
+bool GlLibraryInstalled(GlBackend gl) {
+  const char* soname = gl == GlBackend::kEgl ? "libEGL.so.1" : "libOSMesa.so.8";
+  // left open: the renderer opens it anyway, and Mesa dislikes being unloaded
+  return dlopen(soname, RTLD_NOW | RTLD_LOCAL) != nullptr;
+}
+
+// Renders the hopper's initial pose; skips only when the backend's library is
+// not installed: with it installed, any failure to render is a failure.
 void RenderHopper(GlBackend gl, RenderQuality quality) {
   if (gl == GlBackend::kOsmesa && MujocoGlBinding() == GlBackend::kEgl) {
     GTEST_SKIP() << "MuJoCo is bound to EGL in this process; ctest runs this test alone";
   }
+  if (!GlLibraryInstalled(gl)) GTEST_SKIP() << GlBackendName(gl) << ": library not installed";
   std::vector<uint8_t> images[2];
   std::string platform;
   for (int hide = 0; hide < 2; ++hide) {
@@ -85,12 +97,7 @@ void RenderHopper(GlBackend gl, RenderQuality quality) {
     if (!renderer.ok()) {
       mj_deleteData(d);
       mj_deleteModel(m);
-      const std::string& e = renderer.error();
-      if (e.find("not found") != std::string::npos || e.find("not supported") != std::string::npos ||
-          e.find("no EGL devices") != std::string::npos) {
-        GTEST_SKIP() << "platform missing: " << e;
-      }
-      FAIL() << e;
+      FAIL() << renderer.error();
     }
     platform = (*renderer)->context().platform();
     EXPECT_NE((*renderer)->context().gl_version().find("Compatibility"), std::string::npos)
@@ -156,6 +163,9 @@ TEST(RendererTest, EglDevice) {
 }
 
 TEST(RendererTest, AutoPicksAWorkingBackend) {
+  if (!GlLibraryInstalled(GlBackend::kEgl) && !GlLibraryInstalled(GlBackend::kOsmesa)) {
+    GTEST_SKIP() << "neither libEGL nor libOSMesa is installed";
+  }
   auto context = GlContext::Create(GlBackend::kAuto, 64, 64);
   ASSERT_TRUE(context.ok()) << context.error();
   EXPECT_NE((*context)->backend(), GlBackend::kAuto);
@@ -165,6 +175,7 @@ TEST(RendererTest, AutoPicksAWorkingBackend) {
 
 TEST(RendererTest, OverlayChangesPixels) {
   if (MujocoGlBinding() == GlBackend::kEgl) GTEST_SKIP() << "MuJoCo is bound to EGL in this process";
+  if (!GlLibraryInstalled(GlBackend::kOsmesa)) GTEST_SKIP() << "osmesa: library not installed";
   mjModel* m = RedHopper(false);
   ASSERT_NE(m, nullptr);
   mjData* d = mj_makeData(m);
