@@ -109,6 +109,38 @@ const CandidateView* PreviousCandidate(const WorkbenchState& s, const CandidateV
 
 }  // namespace
 
+PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines) {
+  PlotAxes axes;
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const auto& l : lines) {
+    if (l.series == nullptr) continue;
+    for (size_t i = 0; i < l.series->x.size(); ++i) {
+      x0 = std::min(x0, l.series->x[i]);
+      x1 = std::max(x1, l.series->x[i]);
+      y0 = std::min(y0, l.series->y[i]);
+      y1 = std::max(y1, l.series->y[i]);
+    }
+  }
+  if (x0 > x1) return axes;
+  axes.has_data = true;
+  if (x1 - x0 < 1e-12) x1 = x0 + 1;
+  if (y1 - y0 < 1e-12) {
+    y0 -= 0.5;
+    y1 += 0.5;
+  }
+  char label[96];
+  std::snprintf(label, sizeof(label), "%.4g .. %.4g", y0, y1);
+  axes.y_label = label;
+  std::snprintf(label, sizeof(label), "env steps %.0f .. %.0f", x0, x1);
+  axes.x_label = label;
+  double pad = (y1 - y0) * 0.05;
+  axes.x0 = x0;
+  axes.x1 = x1;
+  axes.y0 = y0 - pad;
+  axes.y1 = y1 + pad;
+  return axes;
+}
+
 void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size) {
   ImGui::PushID(title);
   ImGui::TextUnformatted(title);
@@ -122,30 +154,14 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
   ImVec2 end(pos.x + size.x, pos.y + size.y);
   draw->AddRectFilled(pos, end, ImGui::GetColorU32(ImGuiCol_FrameBg));
 
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  for (const auto& l : lines) {
-    if (l.series == nullptr) continue;
-    for (size_t i = 0; i < l.series->x.size(); ++i) {
-      x0 = std::min(x0, l.series->x[i]);
-      x1 = std::max(x1, l.series->x[i]);
-      y0 = std::min(y0, l.series->y[i]);
-      y1 = std::max(y1, l.series->y[i]);
-    }
-  }
-  if (x0 > x1) {
+  const PlotAxes axes = ComputePlotAxes(lines);
+  if (!axes.has_data) {
     draw->AddText(ImVec2(pos.x + 6, pos.y + 6), ImGui::GetColorU32(ImGuiCol_TextDisabled),
                   "no data yet");
     ImGui::PopID();
     return;
   }
-  if (x1 - x0 < 1e-12) x1 = x0 + 1;
-  if (y1 - y0 < 1e-12) {
-    y0 -= 0.5;
-    y1 += 0.5;
-  }
-  double pad = (y1 - y0) * 0.05;
-  y0 -= pad;
-  y1 += pad;
+  const double x0 = axes.x0, x1 = axes.x1, y0 = axes.y0, y1 = axes.y1;
   const float left = 4, bottom = ImGui::GetFontSize() + 2;
   ImVec2 a(pos.x + left, pos.y + 2), b(end.x - 4, end.y - bottom);
   auto to_screen = [&](double x, double y) {
@@ -171,11 +187,10 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
     else
       draw->AddPolyline(pts.data(), static_cast<int>(pts.size()), l.color, ImDrawFlags_None, 1.5f);
   }
-  char label[96];
-  std::snprintf(label, sizeof(label), "%.4g .. %.4g", y0 + pad, y1 - pad);
-  draw->AddText(ImVec2(a.x + 2, a.y), ImGui::GetColorU32(ImGuiCol_TextDisabled), label);
-  std::snprintf(label, sizeof(label), "env steps %.0f .. %.0f", x0, x1);
-  draw->AddText(ImVec2(a.x + 2, b.y + 1), ImGui::GetColorU32(ImGuiCol_TextDisabled), label);
+  draw->AddText(ImVec2(a.x + 2, a.y), ImGui::GetColorU32(ImGuiCol_TextDisabled),
+                axes.y_label.c_str());
+  draw->AddText(ImVec2(a.x + 2, b.y + 1), ImGui::GetColorU32(ImGuiCol_TextDisabled),
+                axes.x_label.c_str());
 
   if (hovered) {
     double mx = x0 + (ImGui::GetIO().MousePos.x - a.x) / (b.x - a.x) * (x1 - x0);

@@ -217,6 +217,18 @@ struct PlotLine {
 };
 void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size);
 
+// what PlotCurves draws its axes from, without ImGui: the range of every
+// point of every line; one x widens to [x, x + 1], a flat y to y +- 0.5, then
+// y gets 5% padding each side. The labels show the range before padding.
+struct PlotAxes {
+  bool has_data = false;  // false: no points ("no data yet")
+  double x0 = 0, x1 = 1;
+  double y0 = 0, y1 = 1;
+  std::string y_label;  // "lo .. hi"
+  std::string x_label;  // "env steps lo .. hi"
+};
+PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines);
+
 //-----------------------------------------------------------------------------
 // the logic between state, model, loop and jobs
 //-----------------------------------------------------------------------------

@@ -11,6 +11,7 @@
 #include <imgui.h>
 #include <imgui_internal.h>
 
+#include <cmath>
 #include <filesystem>
 #include <set>
 
@@ -198,7 +199,48 @@ TEST_F(HeadlessFrameTest, PauseButtonQueuesThePauseAction) {
   EXPECT_EQ(s.actions[0].type, ActionType::kResume);
 }
 
-TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
+// the axes PlotCurves draws from: empty, single-point, flat and sloped series
+void ExpectAxes(const PlotAxes& a, double x0, double x1, double y0, double y1,
+                const std::string& y_label, const std::string& x_label) {
+  ASSERT_TRUE(a.has_data);
+  EXPECT_DOUBLE_EQ(a.x0, x0);
+  EXPECT_DOUBLE_EQ(a.x1, x1);
+  EXPECT_NEAR(a.y0, y0, 1e-12);
+  EXPECT_NEAR(a.y1, y1, 1e-12);
+  EXPECT_EQ(a.y_label, y_label);
+  EXPECT_EQ(a.x_label, x_label);
+}
+
+TEST(PlotCurves, AxesOfEmptySingleAndFlatSeries) {
+  const ImU32 c = IM_COL32_WHITE;
+  Series empty, one, flat, ramp;
+  one.Add(10, 1);
+  for (int i = 0; i < 5000; ++i) flat.Add(i, 3.0);
+  for (int i = 0; i <= 10; ++i) ramp.Add(100 * i, -2 + 0.4 * i);
+
+  // nothing to draw: no lines, no points, only a missing series
+  EXPECT_FALSE(ComputePlotAxes({}).has_data);
+  EXPECT_FALSE(ComputePlotAxes({{&empty, "e", c}}).has_data);
+  EXPECT_FALSE(ComputePlotAxes({{nullptr, "none", c}, {&empty, "e", c}}).has_data);
+  // one point: x widens to one step, y to +-0.5, then 5% padding each side
+  ExpectAxes(ComputePlotAxes({{&one, "o", c}, {nullptr, "none", c}}), 10, 11, 0.45, 1.55,
+             "0.5 .. 1.5", "env steps 10 .. 11");
+  // flat: the x range is the data's, y widens as for one point
+  ExpectAxes(ComputePlotAxes({{&flat, "f", c}}), 0, 4999, 2.45, 3.55, "2.5 .. 3.5",
+             "env steps 0 .. 4999");
+  // two lines: the union of their ranges, padded by 5% of the y span
+  ExpectAxes(ComputePlotAxes({{&ramp, "r", c}, {&one, "o", c}}), 0, 1000, -2.2, 2.2, "-2 .. 2",
+             "env steps 0 .. 1000");
+}
+
+// one plot alone in a window, hovered (the tooltip path) for two frames
+struct PlotFrame {
+  int vertices = 0;
+  bool all_finite = true;  // every vertex position and uv
+  bool tooltip = false;
+};
+
+PlotFrame DrawHoveredPlot(const std::vector<PlotLine>& lines) {
   ImGui::CreateContext();
   ImGuiIO& io = ImGui::GetIO();
   io.DisplaySize = ImVec2(800, 600);
@@ -206,22 +248,51 @@ TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
   unsigned char* pixels = nullptr;
   int w = 0, h = 0;
   io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
-  Series empty, one, flat;
-  one.Add(10, 1);
-  for (int i = 0; i < 5000; ++i) flat.Add(i, 3.0);
-  io.MousePos = ImVec2(100, 60);  // hover: the tooltip path
+  // inside the plot: below the title bar and the title line
+  io.MousePos = ImVec2(150, 90);
+  PlotFrame out;
   for (int f = 0; f < 2; ++f) {
     ImGui::NewFrame();
     ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::SetNextWindowSize(ImVec2(400, 300));
     ImGui::Begin("plots");
-    PlotCurves("empty", {{&empty, "e", IM_COL32_WHITE}}, ImVec2(300, 100));
-    PlotCurves("one", {{&one, "o", IM_COL32_WHITE}, {nullptr, "none", IM_COL32_WHITE}},
-               ImVec2(300, 100));
-    PlotCurves("flat", {{&flat, "f", IM_COL32_WHITE}}, ImVec2(300, 100));
+    PlotCurves("plot", lines, ImVec2(300, 100));
     ImGui::End();
     ImGui::Render();
   }
+  ImGuiWindow* tooltip = ImGui::FindWindowByName("##Tooltip_00");
+  out.tooltip = tooltip != nullptr && tooltip->Active;
+  ImDrawData* data = ImGui::GetDrawData();
+  for (int l = 0; data != nullptr && l < data->CmdListsCount; ++l) {
+    for (const ImDrawVert& v : data->CmdLists[l]->VtxBuffer) {
+      out.all_finite &= std::isfinite(v.pos.x) && std::isfinite(v.pos.y) && std::isfinite(v.uv.x) &&
+                        std::isfinite(v.uv.y);
+    }
+    out.vertices += data->CmdLists[l]->VtxBuffer.Size;
+  }
   ImGui::DestroyContext();
+  return out;
+}
+
+TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
+  const ImU32 c = IM_COL32_WHITE;
+  Series empty, one, flat;
+  one.Add(10, 1);
+  for (int i = 0; i < 5000; ++i) flat.Add(i, 3.0);
+  // empty: a "no data yet" note and no tooltip
+  PlotFrame e = DrawHoveredPlot({{&empty, "e", c}});
+  EXPECT_TRUE(e.all_finite);
+  EXPECT_FALSE(e.tooltip);
+  // a single point (a dot) and a flat line (5000 points, thinned to the
+  // plot's width): finite geometry, the hover tooltip, more drawn than empty
+  PlotFrame o = DrawHoveredPlot({{&one, "o", c}, {nullptr, "none", c}});
+  EXPECT_TRUE(o.all_finite);
+  EXPECT_TRUE(o.tooltip);
+  EXPECT_GT(o.vertices, e.vertices);
+  PlotFrame f = DrawHoveredPlot({{&flat, "f", c}});
+  EXPECT_TRUE(f.all_finite);
+  EXPECT_TRUE(f.tooltip);
+  EXPECT_GT(f.vertices, e.vertices);
 }
 
 }  // namespace
