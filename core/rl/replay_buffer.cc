@@ -5,19 +5,12 @@
 #include <istream>
 #include <ostream>
 
+#include "core/common/binary_io.h"
+
 namespace aro {
 namespace {
 
 constexpr uint32_t kMagic = 0x41524231;  // "ARB1"
-
-template <typename T>
-void Put(std::ostream& out, const T& v) {
-  out.write(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-template <typename T>
-bool Get(std::istream& in, T* v) {
-  return static_cast<bool>(in.read(reinterpret_cast<char*>(v), sizeof(T)));
-}
 
 }  // namespace
 
@@ -69,12 +62,12 @@ void ReplayBuffer::Save(std::ostream& out) const {
   Put(out, static_cast<int32_t>(act_dim_));
   Put(out, pos_);
   Put(out, static_cast<uint8_t>(full_));
-  int64_t n = size();
-  out.write(reinterpret_cast<const char*>(obs_.data()), sizeof(float) * n * obs_dim_);
-  out.write(reinterpret_cast<const char*>(next_obs_.data()), sizeof(float) * n * obs_dim_);
-  out.write(reinterpret_cast<const char*>(act_.data()), sizeof(float) * n * act_dim_);
-  out.write(reinterpret_cast<const char*>(rew_.data()), sizeof(float) * n);
-  out.write(reinterpret_cast<const char*>(done_.data()), sizeof(float) * n);
+  const size_t n = size();
+  PutArray(out, obs_.data(), n * obs_dim_);
+  PutArray(out, next_obs_.data(), n * obs_dim_);
+  PutArray(out, act_.data(), n * act_dim_);
+  PutArray(out, rew_.data(), n);
+  PutArray(out, done_.data(), n);
 }
 
 Result<ReplayBuffer> ReplayBuffer::Load(std::istream& in, int64_t min_capacity) {
@@ -90,13 +83,11 @@ Result<ReplayBuffer> ReplayBuffer::Load(std::istream& in, int64_t min_capacity) 
   if (full && pos == 0 && min_capacity > capacity) full = 0, pos = capacity;
   int64_t cap = full ? capacity : std::max(capacity, min_capacity);
   ReplayBuffer rb(cap, od, ad);
-  int64_t n = full ? capacity : pos;
-  in.read(reinterpret_cast<char*>(rb.obs_.data()), sizeof(float) * n * od);
-  in.read(reinterpret_cast<char*>(rb.next_obs_.data()), sizeof(float) * n * od);
-  in.read(reinterpret_cast<char*>(rb.act_.data()), sizeof(float) * n * ad);
-  in.read(reinterpret_cast<char*>(rb.rew_.data()), sizeof(float) * n);
-  in.read(reinterpret_cast<char*>(rb.done_.data()), sizeof(float) * n);
-  if (!in) return MakeError("replay buffer data is truncated");
+  const size_t n = full ? capacity : pos;
+  bool read = GetArray(in, rb.obs_.data(), n * od) && GetArray(in, rb.next_obs_.data(), n * od) &&
+              GetArray(in, rb.act_.data(), n * ad) && GetArray(in, rb.rew_.data(), n) &&
+              GetArray(in, rb.done_.data(), n);
+  if (!read) return MakeError("replay buffer data is truncated");
   rb.full_ = full != 0;
   rb.pos_ = pos;
   if (!rb.full_ && rb.pos_ == rb.capacity_) rb.full_ = true, rb.pos_ = 0;

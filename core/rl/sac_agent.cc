@@ -29,6 +29,8 @@
 #include <sstream>
 #include <string>
 
+#include "core/common/binary_io.h"
+
 namespace aro {
 namespace {
 
@@ -212,34 +214,6 @@ void CriticForward(const CriticViews& p, const Tensor& x, Tensor& h1, Tensor& h2
   at::baddbmm_out(h2, p.b2, h1, p.w2.transpose(1, 2));
   at::relu_(h2);
   at::baddbmm_out(q, p.b3, h2, p.w3.transpose(1, 2));
-}
-
-template <typename T>
-void Put(std::ostream& out, const T& v) {
-  out.write(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-template <typename T>
-bool Get(std::istream& in, T* v) {
-  return static_cast<bool>(in.read(reinterpret_cast<char*>(v), sizeof(T)));
-}
-void PutVec(std::ostream& out, const std::vector<float>& v) {
-  Put(out, static_cast<uint64_t>(v.size()));
-  out.write(reinterpret_cast<const char*>(v.data()), sizeof(float) * v.size());
-}
-bool GetVec(std::istream& in, std::vector<float>* v) {
-  uint64_t n = 0;
-  if (!Get(in, &n) || n != v->size()) return false;
-  return static_cast<bool>(in.read(reinterpret_cast<char*>(v->data()), sizeof(float) * n));
-}
-void PutString(std::ostream& out, const std::string& s) {
-  Put(out, static_cast<uint64_t>(s.size()));
-  out.write(s.data(), static_cast<std::streamsize>(s.size()));
-}
-bool GetString(std::istream& in, std::string* s) {
-  uint64_t n = 0;
-  if (!Get(in, &n) || n > (1u << 20)) return false;
-  s->resize(n);
-  return static_cast<bool>(in.read(s->data(), static_cast<std::streamsize>(n)));
 }
 
 }  // namespace
@@ -670,15 +644,15 @@ void SacAgent::Save(std::ostream& out) const {
   Put(out, static_cast<int32_t>(m.O));
   Put(out, static_cast<int32_t>(m.A));
   Put(out, static_cast<int32_t>(m.H));
-  PutVec(out, m.actor);
-  PutVec(out, m.critic);
-  PutVec(out, m.target);
+  PutVector(out, m.actor);
+  PutVector(out, m.critic);
+  PutVector(out, m.target);
   for (const AdamState* s : {&m.actor_opt, &m.critic_opt, &m.alpha_opt}) {
-    PutVec(out, s->m);
-    PutVec(out, s->v);
+    PutVector(out, s->m);
+    PutVector(out, s->v);
     Put(out, s->step);
   }
-  PutVec(out, m.log_alpha);
+  PutVector(out, m.log_alpha);
   Put(out, m.updates);
   std::ostringstream rng;
   rng << m.rng;
@@ -696,10 +670,10 @@ Status SacAgent::Load(std::istream& in) {
                      std::to_string(a) + ", hidden " + std::to_string(h) +
                      "; this agent has " + std::to_string(m.O) + ", " + std::to_string(m.A) +
                      ", " + std::to_string(m.H));
-  bool ok = GetVec(in, &m.actor) && GetVec(in, &m.critic) && GetVec(in, &m.target);
+  bool ok = GetVector(in, &m.actor) && GetVector(in, &m.critic) && GetVector(in, &m.target);
   for (AdamState* s : {&m.actor_opt, &m.critic_opt, &m.alpha_opt})
-    ok = ok && GetVec(in, &s->m) && GetVec(in, &s->v) && Get(in, &s->step);
-  ok = ok && GetVec(in, &m.log_alpha) && Get(in, &m.updates);
+    ok = ok && GetVector(in, &s->m) && GetVector(in, &s->v) && Get(in, &s->step);
+  ok = ok && GetVector(in, &m.log_alpha) && Get(in, &m.updates);
   std::string rng;
   ok = ok && GetString(in, &rng);
   if (!ok) return MakeError("agent file is truncated or malformed");
