@@ -9,6 +9,7 @@
 #include "app/command.h"
 #include "core/sim/describe.h"
 #include "core/sim/env.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 namespace {
@@ -73,29 +74,13 @@ void SetUpEnv(CLI::App& root, CommandContext& context) {
       return;
     }
     Env& e = **env;
-    e.Seed(opt->seed);
-    std::mt19937_64 rng(opt->seed + 1);
-    std::vector<double> action(e.act_dim(), 0.0);
+    Rng rng(opt->seed + 1);
+    ActionSource policy =
+        opt->policy == "random" ? UniformRandomActions(e, &rng) : ZeroActions(e.act_dim());
     std::printf("episode  return      length  terminated\n");
     for (int ep = 0; ep < opt->episodes; ++ep) {
-      e.Reset();
-      double ret = 0;
-      int len = 0;
-      bool terminated = false;
-      while (true) {
-        for (int i = 0; i < e.act_dim(); ++i) {
-          std::uniform_real_distribution<double> u(e.action_low()[i], e.action_high()[i]);
-          action[i] = opt->policy == "random" ? u(rng) : 0.0;
-        }
-        StepOutcome out = e.Step(action.data());
-        ret += out.reward;
-        ++len;
-        if (out.terminated || out.truncated) {
-          terminated = out.terminated;
-          break;
-        }
-      }
-      std::printf("%-8d %-11.3f %-7d %s\n", ep, ret, len, terminated ? "yes" : "no");
+      RolloutResult r = Rollout(e, policy, EpisodeSeed(opt->seed, ep));
+      std::printf("%-8d %-11.3f %-7d %s\n", ep, r.ret, r.length, r.terminated ? "yes" : "no");
     }
   });
 }
@@ -134,12 +119,13 @@ void SetUpBenchEnv(CLI::App& root, CommandContext& context) {
       // states visited are alike; best of three to damp noise
       double best_env = 1e30, best_raw = 1e30;
       for (int rep = 0; rep < 3; ++rep) {
-        e.Seed(0);
+        EpisodeStepper stepper(e);
         best_env = std::min(best_env, time_it([&] {
-          e.Reset();
+          uint64_t episode = 0;
+          stepper.Begin(EpisodeSeed(0, episode++));
           for (int i = 0; i < n; ++i) {
-            StepOutcome o = e.Step(&actions[static_cast<size_t>(i) * nu]);
-            if (o.terminated || o.truncated) e.Reset();
+            stepper.Step(&actions[static_cast<size_t>(i) * nu]);
+            if (stepper.done()) stepper.Begin(EpisodeSeed(0, episode++));
           }
         }));
         const mjModel* m = e.model();

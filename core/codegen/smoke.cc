@@ -20,6 +20,7 @@
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
 #include "core/sim/robot.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 namespace {
@@ -144,7 +145,7 @@ double Now() { return MonotonicSeconds(); }
 json RunReward(const json& req, const GeneratedCode& code, Env& env) {
   const int steps = req.value("steps", 300);
   const double call_ms = req.value("reward_call_ms", 100.0);
-  std::mt19937_64 rng(req.value("seed", uint64_t{1}));
+  const uint64_t seed = req.value("seed", uint64_t{1});
   const mjModel* m = env.model();
   RewardEntry reward = code.reward();
   TerminateEntry terminate = code.terminate();
@@ -167,18 +168,20 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
       return terminate(s);
     });
   }
-  env.Seed(req.value("seed", uint64_t{1}));
-  env.Reset();
+  // steps, not episodes, are counted: episodes follow one another until
+  // `steps` steps are done, episode k seeded with EpisodeSeed(seed, k)
+  Rng rng(seed);
+  ActionSource random = UniformRandomActions(env, &rng);
+  EpisodeStepper stepper(env);
+  const double* obs = stepper.Begin(EpisodeSeed(seed, 0));
   std::map<std::string, Stat> stats;
   Stat total;
   int episodes = 1, terminations = 0;
   std::vector<double> action(env.act_dim());
   for (step_index = 0; step_index < steps; ++step_index) {
-    for (int i = 0; i < env.act_dim(); ++i) {
-      std::uniform_real_distribution<double> u(env.action_low()[i], env.action_high()[i]);
-      action[i] = u(rng);
-    }
-    StepOutcome out = env.Step(action.data());
+    random(obs, action.data());
+    StepOutcome out = stepper.Step(action.data());
+    obs = env.observation();
     const RewardTerms& t = env.last_terms();
     if (!lookup->unknown_names().empty()) return Fail("run", UnknownNamesMessage(m, lookup->unknown_names()));
     if (t.overflow())
@@ -202,12 +205,9 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
       stats[t.name(i)].Add(v);
     }
     total.Add(out.reward);
-    if (out.terminated || out.truncated) {
+    if (stepper.done()) {
       terminations += out.terminated;
-      if (step_index + 1 < steps) {
-        env.Reset();
-        ++episodes;
-      }
+      if (step_index + 1 < steps) obs = stepper.Begin(EpisodeSeed(seed, episodes++));
     }
   }
   json terms = json::object();
@@ -226,52 +226,36 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
           {"call_us_max", 1e6 * call_max_s}};
 }
 
-RecordedEpisode RecordRandomEpisode(Env& env, int max_steps, std::mt19937_64& rng) {
-  RecordedEpisode ep;
-  ep.robot = env.spec().name;
-  ep.dt = env.dt();
-  const mjModel* m = env.model();
-  ep.nq = m->nq;
-  ep.nv = m->nv;
-  ep.nu = m->nu;
-  env.Reset();
-  auto state = [&] {
-    const mjData* d = env.data();
-    ep.qpos.emplace_back(d->qpos, d->qpos + m->nq);
-    ep.qvel.emplace_back(d->qvel, d->qvel + m->nv);
-  };
-  state();
-  std::vector<double> a(env.act_dim());
-  for (int t = 0; t < max_steps; ++t) {
-    for (int i = 0; i < env.act_dim(); ++i) {
-      std::uniform_real_distribution<double> u(env.action_low()[i], env.action_high()[i]);
-      a[i] = u(rng);
-    }
-    StepOutcome out = env.Step(a.data());
-    ep.action.push_back(a);
-    ep.reward.push_back(out.reward);
-    state();
-    if (out.terminated || out.truncated) {
-      ep.terminated = out.terminated;
-      break;
-    }
+// random-action episodes of at most max_steps steps, episode k seeded with
+// EpisodeSeed(seed, k)
+std::vector<RecordedEpisode> RecordRandomEpisodes(Env& env, int episodes, int max_steps,
+                                                  uint64_t seed) {
+  Rng rng(seed);
+  ActionSource random = UniformRandomActions(env, &rng);
+  RolloutLimits limits;
+  limits.max_steps = max_steps;
+  EpisodeRecorder recorder;
+  std::vector<RecordedEpisode> out;
+  for (int e = 0; e < episodes; ++e) {
+    Rollout(env, random, EpisodeSeed(seed, e), &recorder, limits);
+    out.push_back(recorder.TakeEpisode());
   }
-  return ep;
+  return out;
 }
 
 json RunEval(const json& req, const GeneratedCode& code, Env& env) {
   const int steps = std::max(1, req.value("steps", 200));
   const int episodes = std::max(1, req.value("episodes", 2));
   const double call_ms = req.value("eval_call_ms", 2000.0);
-  std::mt19937_64 rng(req.value("seed", uint64_t{1}));
-  env.Seed(req.value("seed", uint64_t{1}));
   std::vector<RecordedEpisode> recorded;
   for (const auto& f : req.value("episode_files", std::vector<std::string>{})) {
     auto ep = LoadEpisode(f);
     if (!ep) return Fail("run", "cannot read the recorded episode " + f + ": " + ep.error());
     recorded.push_back(std::move(*ep));
   }
-  for (int e = 0; e < episodes; ++e) recorded.push_back(RecordRandomEpisode(env, steps, rng));
+  for (RecordedEpisode& ep :
+       RecordRandomEpisodes(env, episodes, steps, req.value("seed", uint64_t{1})))
+    recorded.push_back(std::move(ep));
 
   std::map<std::string, Stat> stats;
   double call_max_s = 0;

@@ -21,6 +21,7 @@
 #include "core/rl/trainer.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 namespace {
@@ -35,45 +36,19 @@ int Fail(ChildChannel& channel, int code, const std::string& message, bool nan =
 }
 
 // Records `episodes` deterministic episodes of the policy under the
-// candidate's reward into eval_dir/episode_EEE.json.
+// candidate's reward into eval_dir/episode_EEE.json. Episode e is seeded
+// with seed + 7919 e, the rule recorded evaluations were written with.
 Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
                       const std::string& eval_dir) {
   if (auto s = MakeDirs(eval_dir); !s) return s;
-  std::vector<double> action(env.act_dim());
+  ActionSource actor = [&policy](const double* obs, double* action) {
+    policy.Act(obs, /*deterministic=*/true, action);
+  };
+  EpisodeRecorder recorder;
   for (int e = 0; e < episodes; ++e) {
-    env.Seed(seed + 7919ull * e);
-    const double* obs = env.Reset();
-    RecordedEpisode ep;
-    ep.robot = env.spec().generic ? env.spec().mjcf_path : env.spec().name;
-    ep.dt = env.dt();
-    ep.nq = env.model()->nq;
-    ep.nv = env.model()->nv;
-    ep.nu = env.model()->nu;
-    auto push_state = [&] {
-      ep.qpos.emplace_back(env.data()->qpos, env.data()->qpos + ep.nq);
-      ep.qvel.emplace_back(env.data()->qvel, env.data()->qvel + ep.nv);
-    };
-    push_state();
-    while (true) {
-      policy.Act(obs, /*deterministic=*/true, action.data());
-      StepOutcome out = env.Step(action.data());
-      ep.action.push_back(action);
-      ep.reward.push_back(out.reward);
-      const RewardTerms& t = env.last_terms();
-      for (int i = 0; i < t.count(); ++i) {
-        auto& series = ep.terms[t.name(i)];
-        series.resize(ep.reward.size() - 1, 0.0);
-        series.push_back(t.value(i));
-      }
-      push_state();
-      obs = env.observation();
-      if (out.terminated || out.truncated) {
-        ep.terminated = out.terminated;
-        break;
-      }
-    }
-    for (auto& [name, series] : ep.terms) series.resize(ep.reward.size(), 0.0);
-    if (auto s = SaveEpisode(fmt::format("{}/episode_{:03d}.json", eval_dir, e), ep); !s) return s;
+    Rollout(env, actor, seed + 7919ull * e, &recorder);
+    std::string path = fmt::format("{}/episode_{:03d}.json", eval_dir, e);
+    if (auto s = SaveEpisode(path, recorder.episode()); !s) return s;
   }
   return Status::Ok();
 }

@@ -3,6 +3,7 @@ add_library(aro_sim STATIC
   env.cc
   step_data_builder.cc
   episode.cc
+  rollout.cc
   describe.cc
 )
 target_include_directories(aro_sim PUBLIC ${CMAKE_SOURCE_DIR})

@@ -1,4 +1,4 @@
-// Trainer tests on a 1-D point mass written here in MJCF: learning to reach
+// Trainer tests on a 1-D point mass (tests/support): learning to reach
 // x = 0.5, determinism, and resuming from a checkpoint.
 #include "core/rl/trainer.h"
 
@@ -19,21 +19,6 @@
 namespace aro {
 namespace {
 
-constexpr char kPointMass[] = R"(
-<mujoco model="point_mass">
-  <option timestep="0.02"/>
-  <worldbody>
-    <body name="mass">
-      <joint name="x" type="slide" axis="1 0 0" damping="1"/>
-      <geom type="sphere" size="0.05" mass="1"/>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor joint="x" ctrlrange="-1 1" ctrllimited="true" gear="2"/>
-  </actuator>
-</mujoco>
-)";
-
 // reward: minus the distance to x = 0.5, and a small control cost
 void ReachReward(const StepView& s, RewardTerms& r) {
   r.add("dist", -std::fabs(s.qpos(0) - 0.5));
@@ -44,7 +29,7 @@ class PointMassTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = testing::MakeTempDir("aro_rl_trainer");
-    std::ofstream(dir_ + "/point_mass.xml") << kPointMass;
+    std::ofstream(dir_ + "/point_mass.xml") << testing::kPointMassXml;
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
 

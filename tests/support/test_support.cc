@@ -19,6 +19,21 @@ struct HandlerInstaller {
 
 }  // namespace
 
+const char kPointMassXml[] = R"(
+<mujoco model="point_mass">
+  <option timestep="0.02"/>
+  <worldbody>
+    <body name="mass">
+      <joint name="x" type="slide" axis="1 0 0" damping="1"/>
+      <geom type="sphere" size="0.05" mass="1"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="x" ctrlrange="-1 1" ctrllimited="true" gear="2"/>
+  </actuator>
+</mujoco>
+)";
+
 mjModel* LoadModelFromString(const std::string& xml) {
   std::string dir = MakeTempDir("aro_model");
   std::string path = dir + "/model.xml";

@@ -12,6 +12,11 @@ namespace aro::testing {
 // the current test with MuJoCo's message on error. Caller owns the model.
 mjModel* LoadModelFromString(const std::string& xml);
 
+// A 1-D point mass on a slide joint "x" (timestep 0.02, damping 1, one
+// motor of gear 2, ctrl in [-1, 1]): the small model of the trainer and
+// rollout tests.
+extern const char kPointMassXml[];
+
 // A fresh temporary directory, removed by the caller if wanted.
 std::string MakeTempDir(const std::string& prefix = "aro_test");
 
