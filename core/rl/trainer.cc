@@ -11,10 +11,12 @@
 #include <random>
 #include <sstream>
 
+#include "core/common/binary_io.h"
 #include "core/common/fs.h"
 #include "core/rl/policy.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac_agent.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 namespace {
@@ -22,31 +24,17 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr char kCheckpointMagic[4] = {'A', 'C', 'K', '1'};
 
-uint64_t SplitMix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-uint64_t EpisodeSeed(uint64_t seed, int64_t episode) {
-  return SplitMix(SplitMix(seed) ^ static_cast<uint64_t>(episode));
-}
-uint64_t EvalSeed(uint64_t seed, int64_t round, int k) {
-  return SplitMix(SplitMix(seed ^ 0xE7A1ull) ^ (static_cast<uint64_t>(round) << 20) ^ k);
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
 }
 
-// running sums of named terms, in first-seen order
-void AddTerms(const RewardTerms& terms, NamedValues* sums) {
-  for (int i = 0; i < terms.count(); ++i) {
-    const char* name = terms.name(i);
-    auto it = std::find_if(sums->begin(), sums->end(),
-                           [&](const auto& p) { return p.first == name; });
-    if (it == sums->end())
-      sums->emplace_back(name, terms.value(i));
-    else
-      it->second += terms.value(i);
-  }
+// evaluation episodes draw from their own stream (base seed ^ 0xE7A1), the
+// round in the high bits of the index: they never repeat a training reset
+uint64_t EvalSeed(uint64_t seed, int64_t round, int k) {
+  return EpisodeSeed(seed ^ 0xE7A1ull, (static_cast<uint64_t>(round) << 20) ^ k);
 }
+
+std::string RobotId(const RobotSpec& spec) { return spec.generic ? spec.mjcf_path : spec.name; }
 
 struct StatSums {
   double critic = 0, actor = 0, alpha = 0, alpha_loss = 0, entropy = 0, update_s = 0;
@@ -77,26 +65,15 @@ void SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng, const SacAg
                       {"wall_s", st.wall_offset},
                       {"rng", rs.str()}};
   std::string header = h.dump();
-  out.write(kCheckpointMagic, 4);
-  uint32_t len = static_cast<uint32_t>(header.size());
-  out.write(reinterpret_cast<const char*>(&len), 4);
+  PutArray(out, kCheckpointMagic, 4);
+  Put(out, static_cast<uint32_t>(header.size()));
   out << header;
   agent.Save(out);
   buffer.Save(out);
 }
 
-Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
-                      std::mt19937_64* rng, SacAgent* agent,
-                      std::unique_ptr<ReplayBuffer>* buffer) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError("cannot read " + path);
-  char magic[4];
-  uint32_t len = 0;
-  if (!in.read(magic, 4) || std::memcmp(magic, kCheckpointMagic, 4) != 0 ||
-      !in.read(reinterpret_cast<char*>(&len), 4) || len > (1u << 24))
-    return MakeError(path + " is not an aro agent checkpoint");
-  std::string header(len, '\0');
-  if (!in.read(header.data(), len)) return MakeError(path + " is truncated");
+Status ParseCheckpointHeader(const std::string& path, const std::string& header, LoopState* st,
+                             std::mt19937_64* rng) {
   auto h = nlohmann::json::parse(header, nullptr, /*allow_exceptions=*/false);
   if (h.is_discarded()) return MakeError(path + " has a malformed header");
   try {
@@ -112,7 +89,24 @@ Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* 
   } catch (const nlohmann::json::exception& e) {
     return MakeError(path + " has a bad header: " + e.what());
   }
-  Status s = agent->Load(in);
+  return Status::Ok();
+}
+
+Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
+                      std::mt19937_64* rng, SacAgent* agent,
+                      std::unique_ptr<ReplayBuffer>* buffer) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError("cannot read " + path);
+  char magic[4];
+  uint32_t len = 0;
+  if (!GetArray(in, magic, 4) || std::memcmp(magic, kCheckpointMagic, 4) != 0 || !Get(in, &len) ||
+      len > (1u << 24))
+    return MakeError(path + " is not an aro agent checkpoint");
+  std::string header(len, '\0');
+  if (!GetArray(in, header.data(), len)) return MakeError(path + " is truncated");
+  Status s = ParseCheckpointHeader(path, header, st, rng);
+  if (!s.ok()) return s;
+  s = agent->Load(in);
   if (!s.ok()) return MakeError(path + ": " + s.error());
   auto rb = ReplayBuffer::Load(in, min_capacity);
   if (!rb) return MakeError(path + ": " + rb.error());
@@ -146,7 +140,7 @@ PolicyInfo MakePolicyInfo(const SacConfig& c, const Env& env, int64_t step) {
   info.log_std_max = c.log_std_max;
   info.action_low = env.action_low();
   info.action_high = env.action_high();
-  info.robot = env.spec().generic ? env.spec().mjcf_path : env.spec().name;
+  info.robot = RobotId(env.spec());
   info.step = step;
   return info;
 }
@@ -158,292 +152,380 @@ double Mean(const std::deque<double>& v) {
   return s / v.size();
 }
 
+// mean and spread of an evaluation round; `term_sums` adds up the episodes
+void SummarizeEval(NamedSums term_sums, EvalRecord* rec) {
+  const int n = static_cast<int>(rec->returns.size());
+  if (n == 0) return;
+  double s = 0, s2 = 0, sl = 0;
+  for (int i = 0; i < n; ++i) s += rec->returns[i], sl += rec->lengths[i];
+  rec->mean_return = s / n;
+  for (double r : rec->returns) s2 += (r - rec->mean_return) * (r - rec->mean_return);
+  rec->std_return = std::sqrt(s2 / n);
+  rec->mean_length = sl / n;
+  for (auto& [name, v] : term_sums) v /= n;
+  rec->terms = std::move(term_sums);
+}
+
 }  // namespace
 
-Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& opt) {
-  Status valid = config.Validate();
-  if (!valid.ok()) return Error{valid.error()};
-  const int O = env.obs_dim(), A = env.act_dim();
-  if (O <= 0 || A <= 0) return MakeError("the robot has no observation or no actuators");
-  if (opt.reward) env.SetReward(opt.reward);
-  if (opt.termination) env.SetTermination(opt.termination);
+class SacTrainer::Impl {
+ public:
+  Impl(const SacConfig& config, Env& env, const TrainOptions& opt);
+  Status Init();
 
-  std::unique_ptr<Env> eval_env;
-  if (config.eval_interval > 0 && config.eval_episodes > 0) {
-    auto made = Env::Create(env.spec());
+  Result<std::vector<Record>> Step();
+  Result<EvalRecord> Evaluate();
+  Status Checkpoint();
+  bool finished() const { return cancelled_ || st_.step >= config_.total_steps; }
+  TrainResult result() const;
+
+ private:
+  Status PrepareRunDirectory();
+  void BeginEpisode();
+  bool CollectStep();  // true when the step ended the episode
+  void EndEpisode();
+  void UpdateIfDue();
+  void LogIfDue();
+  Status EvaluateIfDue();
+  Status KeepIfBest(const EvalRecord& rec);
+  void Emit(const Record& r);
+  double Wall() const { return st_.wall_offset + Seconds(t_start_); }
+
+  const SacConfig config_;
+  Env& env_;
+  const TrainOptions opt_;
+  const bool files_;
+  const std::string records_path_, agent_path_, policy_path_, best_policy_path_, best_eval_path_;
+  const int obs_dim_, act_dim_;
+  std::unique_ptr<Env> eval_env_;
+  SacAgent agent_;
+  const int64_t capacity_;
+  std::unique_ptr<ReplayBuffer> buffer_;
+  std::mt19937_64 rng_;
+  LoopState st_;
+  TrainResult best_;  // the evaluation fields of the result; the rest comes from st_
+
+  // the training episode in progress
+  TermTotals ep_terms_;
+  EpisodeStepper stepper_;
+  std::vector<float> a_;  // normalized action, as the buffer stores it
+  std::vector<double> a_env_, obs_;
+  std::uniform_real_distribution<float> uniform_{-1.f, 1.f};
+
+  // the log interval and the records of the current step
+  StatSums sums_;
+  int64_t since_checkpoint_ = 0, log_steps_ = 0;
+  double log_eval_s_ = 0;  // evaluation time inside the log interval (excluded)
+  Clock::time_point t_start_, log_t0_;
+  Status write_status_ = Status::Ok();
+  std::vector<Record> emitted_;
+  bool cancelled_ = false;
+};
+
+SacTrainer::Impl::Impl(const SacConfig& config, Env& env, const TrainOptions& opt)
+    : config_(config),
+      env_(env),
+      opt_(opt),
+      files_(!opt.out_dir.empty()),
+      records_path_(opt.out_dir + "/" + kRecordsFile),
+      agent_path_(opt.out_dir + "/" + kAgentFile),
+      policy_path_(opt.out_dir + "/" + kPolicyFile),
+      best_policy_path_(opt.out_dir + "/" + kBestPolicyFile),
+      best_eval_path_(opt.out_dir + "/" + kBestEvalFile),
+      obs_dim_(env.obs_dim()),
+      act_dim_(env.act_dim()),
+      agent_(config, obs_dim_, act_dim_),
+      capacity_(std::min<int64_t>(config.buffer_size,
+                                  std::max<int64_t>(config.total_steps, config.batch_size))),
+      buffer_(std::make_unique<ReplayBuffer>(capacity_, obs_dim_, act_dim_)),
+      rng_(SplitMix64(config.seed ^ 0x5ACull)),
+      stepper_(env, &ep_terms_),
+      a_(act_dim_),
+      a_env_(act_dim_),
+      obs_(obs_dim_) {
+  best_.last_eval_return = std::nan("");
+  best_.best_eval_return = std::nan("");
+}
+
+Status SacTrainer::Impl::Init() {
+  if (opt_.reward) env_.SetReward(opt_.reward);
+  if (opt_.termination) env_.SetTermination(opt_.termination);
+  if (config_.eval_interval > 0 && config_.eval_episodes > 0) {
+    auto made = Env::Create(env_.spec());
     if (!made) return MakeError("cannot create the evaluation env: " + made.error());
-    eval_env = std::move(*made);
-    if (opt.reward) eval_env->SetReward(opt.reward);
-    if (opt.termination) eval_env->SetTermination(opt.termination);
+    eval_env_ = std::move(*made);
+    if (opt_.reward) eval_env_->SetReward(opt_.reward);
+    if (opt_.termination) eval_env_->SetTermination(opt_.termination);
   }
-
-  const bool files = !opt.out_dir.empty();
-  const std::string records_path = opt.out_dir + "/" + kRecordsFile;
-  const std::string agent_path = opt.out_dir + "/" + kAgentFile;
-  const std::string policy_path = opt.out_dir + "/" + kPolicyFile;
-  if (files) {
-    Status s = MakeDirs(opt.out_dir);
-    if (!s.ok()) return Error{s.error()};
-  }
-
-  SacAgent agent(config, O, A);
-  const int64_t capacity =
-      std::min<int64_t>(config.buffer_size, std::max<int64_t>(config.total_steps, config.batch_size));
-  auto buffer = std::make_unique<ReplayBuffer>(capacity, O, A);
-  std::mt19937_64 rng(SplitMix(config.seed ^ 0x5ACull));
-  LoopState st;
-
-  if (files && opt.resume && FileExists(agent_path)) {
-    Status s = LoadCheckpoint(agent_path, capacity, &st, &rng, &agent, &buffer);
-    if (!s.ok()) return Error{s.error()};
-    s = TruncateRecords(records_path, st.step);
-    if (!s.ok()) return Error{s.error()};
-  } else if (files) {
-    std::error_code ec;
-    std::filesystem::remove(records_path, ec);
-  }
-  if (files) {
-    nlohmann::json cj = {{"sac", config.ToJson()},
-                         {"robot", env.spec().generic ? env.spec().mjcf_path : env.spec().name},
-                         {"obs_dim", O},
-                         {"act_dim", A}};
-    Status s = WriteJsonAtomic(opt.out_dir + "/" + kConfigFile, cj);
-    if (!s.ok()) return Error{s.error()};
-  }
-
-  auto t_start = Clock::now();
-  auto wall = [&] {
-    return st.wall_offset + std::chrono::duration<double>(Clock::now() - t_start).count();
-  };
-  Status write_status = Status::Ok();
-  auto emit = [&](const Record& r) {
-    if (files && write_status.ok()) write_status = AppendLine(records_path, RecordToJson(r).dump());
-    if (opt.listener) opt.listener(r);
-  };
-  auto checkpoint = [&]() -> Status {
-    if (!files) return Status::Ok();
-    st.wall_offset = wall();
-    t_start = Clock::now();  // the offset now holds the time so far
-    // streamed: a humanoid buffer of a million steps is about 3 GB
-    Status s = WriteStreamAtomic(
-        agent_path, [&](std::ostream& out) { SaveCheckpoint(st, rng, agent, *buffer, out); });
+  if (files_) {
+    Status s = PrepareRunDirectory();
     if (!s.ok()) return s;
-    return Policy::Save(policy_path, MakePolicyInfo(config, env, st.step), agent.actor_params());
-  };
+  }
+  t_start_ = Clock::now();
+  BeginEpisode();
+  log_t0_ = Clock::now();
+  return Status::Ok();
+}
 
-  const std::vector<double>& low = env.action_low();
-  const std::vector<double>& high = env.action_high();
-  std::vector<float> a(A);
-  std::vector<double> a_env(A), obs(O);
-  std::uniform_real_distribution<float> uniform(-1.f, 1.f);
-
-  auto reset = [&] {
-    env.Seed(EpisodeSeed(config.seed, st.episodes));
-    const double* o = env.Reset();
-    std::copy(o, o + O, obs.begin());
-  };
-
-  auto evaluate = [&]() {
-    EvalRecord rec;
-    rec.step = st.step;
-    std::vector<NamedValues> per_episode;
-    for (int k = 0; k < config.eval_episodes; ++k) {
-      eval_env->Seed(EvalSeed(config.seed, st.eval_rounds, k));
-      const double* o = eval_env->Reset();
-      std::vector<double> eo(o, o + O);
-      std::vector<float> ea(A);
-      std::vector<double> eae(A);
-      double ret = 0;
-      int len = 0;
-      NamedValues terms;
-      while (true) {
-        agent.Act(eo.data(), /*deterministic=*/true, ea.data());
-        UnscaleAction(ea.data(), low.data(), high.data(), A, eae.data());
-        StepOutcome out = eval_env->Step(eae.data());
-        ret += out.reward;
-        ++len;
-        AddTerms(eval_env->last_terms(), &terms);
-        if (out.terminated || out.truncated) break;
-        const double* no = eval_env->observation();
-        std::copy(no, no + O, eo.begin());
-        if (opt.cancel && opt.cancel->load()) break;
-      }
-      rec.returns.push_back(ret);
-      rec.lengths.push_back(len);
-      per_episode.push_back(std::move(terms));
-    }
-    ++st.eval_rounds;
-    int n = static_cast<int>(rec.returns.size());
-    if (n > 0) {
-      double s = 0, s2 = 0, sl = 0;
-      for (int i = 0; i < n; ++i) s += rec.returns[i], sl += rec.lengths[i];
-      rec.mean_return = s / n;
-      for (double r : rec.returns) s2 += (r - rec.mean_return) * (r - rec.mean_return);
-      rec.std_return = std::sqrt(s2 / n);
-      rec.mean_length = sl / n;
-      NamedValues sums;
-      for (const auto& terms : per_episode)
-        for (const auto& [name, v] : terms) {
-          auto it = std::find_if(sums.begin(), sums.end(),
-                                 [&](const auto& p) { return p.first == name; });
-          if (it == sums.end()) sums.emplace_back(name, v);
-          else it->second += v;
-        }
-      for (auto& [name, v] : sums) v /= n;
-      rec.terms = std::move(sums);
-    }
-    rec.wall_s = wall();
-    return rec;
-  };
-
-  TrainResult result;
-  result.last_eval_return = std::nan("");
-  result.best_eval_return = std::nan("");
-  const std::string best_policy_path = opt.out_dir + "/" + kBestPolicyFile;
-  const std::string best_eval_path = opt.out_dir + "/" + kBestEvalFile;
-  if (files && opt.resume) {
+// restores or clears what a previous run left, and writes config.json
+Status SacTrainer::Impl::PrepareRunDirectory() {
+  Status s = MakeDirs(opt_.out_dir);
+  if (!s.ok()) return s;
+  std::error_code ec;
+  if (opt_.resume && FileExists(agent_path_)) {
+    s = LoadCheckpoint(agent_path_, capacity_, &st_, &rng_, &agent_, &buffer_);
+    if (!s.ok()) return s;
+    s = TruncateRecords(records_path_, st_.step);
+    if (!s.ok()) return s;
+  } else {
+    std::filesystem::remove(records_path_, ec);
+  }
+  nlohmann::json cj = {{"sac", config_.ToJson()},
+                       {"robot", RobotId(env_.spec())},
+                       {"obs_dim", obs_dim_},
+                       {"act_dim", act_dim_}};
+  s = WriteJsonAtomic(opt_.out_dir + "/" + kConfigFile, cj);
+  if (!s.ok()) return s;
+  if (opt_.resume) {
     // the best so far survives a resume (it may come from after the
     // checkpoint's step: it is still a policy that was evaluated)
-    if (auto best = ReadJson(best_eval_path); best.ok() && FileExists(best_policy_path)) {
-      result.best_eval_return = best->value("mean_return", std::nan(""));
-      result.best_eval_step = best->value("step", int64_t{-1});
+    if (auto best = ReadJson(best_eval_path_); best.ok() && FileExists(best_policy_path_)) {
+      best_.best_eval_return = best->value("mean_return", std::nan(""));
+      best_.best_eval_step = best->value("step", int64_t{-1});
     }
-  } else if (files) {
-    std::error_code ec;
-    std::filesystem::remove(best_policy_path, ec);
-    std::filesystem::remove(best_eval_path, ec);
+  } else {
+    std::filesystem::remove(best_policy_path_, ec);
+    std::filesystem::remove(best_eval_path_, ec);
   }
-  reset();
-  double ep_return = 0;
-  int ep_len = 0;
-  NamedValues ep_terms;
-  StatSums sums;
-  int64_t since_checkpoint = 0;
-  int64_t log_steps = 0;
-  double log_eval_s = 0;  // evaluation time inside the log interval (excluded)
-  auto log_t0 = Clock::now();
+  return Status::Ok();
+}
 
-  while (st.step < config.total_steps) {
-    if (opt.cancel && opt.cancel->load()) {
-      result.cancelled = true;
-      break;
-    }
-    if (opt.pause_hook) opt.pause_hook();
+// every training episode is seeded from (seed, episode index), so a resumed
+// run replays the same resets
+void SacTrainer::Impl::BeginEpisode() {
+  const double* o = stepper_.Begin(EpisodeSeed(config_.seed, st_.episodes));
+  std::copy(o, o + obs_dim_, obs_.begin());
+}
 
-    // action: uniform before learning_starts (SB3 samples the action space)
-    if (st.step < config.learning_starts) {
-      for (int j = 0; j < A; ++j) a[j] = uniform(rng);
-    } else {
-      agent.Act(obs.data(), /*deterministic=*/false, a.data());
-    }
-    UnscaleAction(a.data(), low.data(), high.data(), A, a_env.data());
-    StepOutcome out = env.Step(a_env.data());
-    ++st.step;
-    ++log_steps;
-    ++since_checkpoint;
-    const double* next = env.observation();
-    // done excludes truncation (SB3's handle_timeout_termination)
-    buffer->Add(obs.data(), next, a.data(), out.reward, out.terminated);
-    ep_return += out.reward;
-    ++ep_len;
-    AddTerms(env.last_terms(), &ep_terms);
-
-    bool episode_end = out.terminated || out.truncated;
-    if (episode_end) {
-      EpisodeRecord rec;
-      rec.step = st.step;
-      rec.episode = st.episodes;
-      rec.ret = ep_return;
-      rec.length = ep_len;
-      rec.terminated = out.terminated;
-      rec.terms = std::move(ep_terms);
-      rec.wall_s = wall();
-      emit(rec);
-      st.recent.push_back(ep_return);
-      if (st.recent.size() > 10) st.recent.pop_front();
-      ++st.episodes;
-      ep_return = 0;
-      ep_len = 0;
-      ep_terms.clear();
-      reset();
-    } else {
-      std::copy(next, next + O, obs.begin());
-    }
-
-    if (st.step > config.learning_starts && st.step % config.train_freq == 0) {
-      for (int g = 0; g < config.gradient_steps; ++g) {
-        auto t0 = Clock::now();
-        buffer->Sample(rng, agent.batch_size(), agent.batch_obs(), agent.batch_next_obs(),
-                       agent.batch_action(), agent.batch_reward(), agent.batch_done());
-        SacUpdateStats s = agent.Update();
-        sums.Add(s, std::chrono::duration<double>(Clock::now() - t0).count());
-      }
-    }
-
-    if (config.log_interval > 0 && st.step % config.log_interval == 0) {
-      double secs = std::chrono::duration<double>(Clock::now() - log_t0).count() - log_eval_s;
-      LogRecord rec;
-      rec.step = st.step;
-      rec.updates = agent.num_updates();
-      if (sums.n > 0) {
-        rec.critic_loss = sums.critic / sums.n;
-        rec.actor_loss = sums.actor / sums.n;
-        rec.ent_coef = sums.alpha / sums.n;
-        rec.ent_coef_loss = sums.alpha_loss / sums.n;
-        rec.entropy = sums.entropy / sums.n;
-        rec.update_ms = 1e3 * sums.update_s / sums.n;
-      } else {
-        rec.ent_coef = std::exp(agent.log_ent_coef());
-      }
-      rec.env_steps_per_s = secs > 0 ? log_steps / secs : 0;
-      rec.updates_per_s = secs > 0 ? sums.n / secs : 0;
-      rec.recent_return = Mean(st.recent);
-      rec.wall_s = wall();
-      emit(rec);
-      sums = StatSums();
-      log_steps = 0;
-      log_eval_s = 0;
-      log_t0 = Clock::now();
-    }
-
-    if (eval_env && st.step % config.eval_interval == 0) {
-      auto t0 = Clock::now();
-      EvalRecord rec = evaluate();
-      result.last_eval_return = rec.mean_return;
-      if (std::isfinite(rec.mean_return) &&
-          (!std::isfinite(result.best_eval_return) || rec.mean_return > result.best_eval_return)) {
-        result.best_eval_return = rec.mean_return;
-        result.best_eval_step = rec.step;
-        if (files) {
-          Status s = Policy::Save(best_policy_path, MakePolicyInfo(config, env, st.step),
-                                  agent.actor_params());
-          if (s.ok())
-            s = WriteJsonAtomic(best_eval_path,
-                                {{"step", rec.step}, {"mean_return", rec.mean_return}});
-          if (!s.ok()) return Error{s.error()};
-        }
-      }
-      emit(rec);
-      log_eval_s += std::chrono::duration<double>(Clock::now() - t0).count();
-    }
-
-    // periodic checkpoints sit at episode boundaries so resuming is exact
-    if (episode_end && config.checkpoint_interval > 0 &&
-        since_checkpoint >= config.checkpoint_interval) {
-      Status s = checkpoint();
-      if (!s.ok()) return Error{s.error()};
-      since_checkpoint = 0;
-    }
-    if (!write_status.ok()) return Error{write_status.error()};
+Result<std::vector<Record>> SacTrainer::Impl::Step() {
+  emitted_.clear();
+  if (opt_.cancel && opt_.cancel->load()) {
+    cancelled_ = true;
+    return std::move(emitted_);
   }
-
-  Status s = checkpoint();
+  if (opt_.pause_hook) opt_.pause_hook();
+  const bool episode_end = CollectStep();
+  UpdateIfDue();
+  LogIfDue();
+  Status s = EvaluateIfDue();
   if (!s.ok()) return Error{s.error()};
-  result.steps = st.step;
-  result.episodes = st.episodes;
-  result.updates = agent.num_updates();
-  result.wall_s = wall();
-  return result;
+  // periodic checkpoints sit at episode boundaries so resuming is exact
+  if (episode_end && config_.checkpoint_interval > 0 &&
+      since_checkpoint_ >= config_.checkpoint_interval) {
+    s = Checkpoint();
+    if (!s.ok()) return Error{s.error()};
+    since_checkpoint_ = 0;
+  }
+  if (!write_status_.ok()) return Error{write_status_.error()};
+  return std::move(emitted_);
+}
+
+bool SacTrainer::Impl::CollectStep() {
+  // action: uniform before learning_starts (SB3 samples the action space)
+  if (st_.step < config_.learning_starts) {
+    for (int j = 0; j < act_dim_; ++j) a_[j] = uniform_(rng_);
+  } else {
+    agent_.Act(obs_.data(), /*deterministic=*/false, a_.data());
+  }
+  UnscaleAction(a_.data(), env_.action_low().data(), env_.action_high().data(), act_dim_,
+                a_env_.data());
+  StepOutcome out = stepper_.Step(a_env_.data());
+  ++st_.step;
+  ++log_steps_;
+  ++since_checkpoint_;
+  const double* next = env_.observation();
+  // done excludes truncation (SB3's handle_timeout_termination)
+  buffer_->Add(obs_.data(), next, a_.data(), out.reward, out.terminated);
+  if (!stepper_.done()) {
+    std::copy(next, next + obs_dim_, obs_.begin());
+    return false;
+  }
+  EndEpisode();
+  return true;
+}
+
+void SacTrainer::Impl::EndEpisode() {
+  const RolloutResult& ep = stepper_.result();
+  EpisodeRecord rec;
+  rec.step = st_.step;
+  rec.episode = st_.episodes;
+  rec.ret = ep.ret;
+  rec.length = ep.length;
+  rec.terminated = ep.terminated;
+  rec.terms = ep_terms_.sums();
+  rec.wall_s = Wall();
+  Emit(rec);
+  st_.recent.push_back(ep.ret);
+  if (st_.recent.size() > 10) st_.recent.pop_front();
+  ++st_.episodes;
+  BeginEpisode();
+}
+
+void SacTrainer::Impl::UpdateIfDue() {
+  if (st_.step <= config_.learning_starts || st_.step % config_.train_freq != 0) return;
+  for (int g = 0; g < config_.gradient_steps; ++g) {
+    auto t0 = Clock::now();
+    buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
+                    agent_.batch_action(), agent_.batch_reward(), agent_.batch_done());
+    SacUpdateStats s = agent_.Update();
+    sums_.Add(s, Seconds(t0));
+  }
+}
+
+void SacTrainer::Impl::LogIfDue() {
+  if (config_.log_interval <= 0 || st_.step % config_.log_interval != 0) return;
+  double secs = Seconds(log_t0_) - log_eval_s_;
+  LogRecord rec;
+  rec.step = st_.step;
+  rec.updates = agent_.num_updates();
+  if (sums_.n > 0) {
+    rec.critic_loss = sums_.critic / sums_.n;
+    rec.actor_loss = sums_.actor / sums_.n;
+    rec.ent_coef = sums_.alpha / sums_.n;
+    rec.ent_coef_loss = sums_.alpha_loss / sums_.n;
+    rec.entropy = sums_.entropy / sums_.n;
+    rec.update_ms = 1e3 * sums_.update_s / sums_.n;
+  } else {
+    rec.ent_coef = std::exp(agent_.log_ent_coef());
+  }
+  rec.env_steps_per_s = secs > 0 ? log_steps_ / secs : 0;
+  rec.updates_per_s = secs > 0 ? sums_.n / secs : 0;
+  rec.recent_return = Mean(st_.recent);
+  rec.wall_s = Wall();
+  Emit(rec);
+  sums_ = StatSums();
+  log_steps_ = 0;
+  log_eval_s_ = 0;
+  log_t0_ = Clock::now();
+}
+
+Status SacTrainer::Impl::EvaluateIfDue() {
+  if (!eval_env_ || st_.step % config_.eval_interval != 0) return Status::Ok();
+  auto t0 = Clock::now();
+  auto rec = Evaluate();
+  if (!rec) return Error{rec.error()};
+  log_eval_s_ += Seconds(t0);
+  return Status::Ok();
+}
+
+Result<EvalRecord> SacTrainer::Impl::Evaluate() {
+  if (!eval_env_) return MakeError("evaluation is off (eval_interval or eval_episodes is 0)");
+  std::vector<float> normalized(act_dim_);
+  ActionSource actor = [&](const double* obs, double* action) {
+    agent_.Act(obs, /*deterministic=*/true, normalized.data());
+    UnscaleAction(normalized.data(), env_.action_low().data(), env_.action_high().data(), act_dim_,
+                  action);
+  };
+  RolloutLimits limits;
+  limits.cancel = opt_.cancel;
+  EvalRecord rec;
+  rec.step = st_.step;
+  TermTotals terms;
+  NamedSums term_sums;
+  for (int k = 0; k < config_.eval_episodes; ++k) {
+    RolloutResult ep =
+        Rollout(*eval_env_, actor, EvalSeed(config_.seed, st_.eval_rounds, k), &terms, limits);
+    rec.returns.push_back(ep.ret);
+    rec.lengths.push_back(ep.length);
+    for (const auto& [name, v] : terms.sums()) AddNamed(name, v, &term_sums);
+  }
+  ++st_.eval_rounds;
+  SummarizeEval(std::move(term_sums), &rec);
+  rec.wall_s = Wall();
+  best_.last_eval_return = rec.mean_return;
+  Status s = KeepIfBest(rec);
+  if (!s.ok()) return Error{s.error()};
+  Emit(rec);
+  return rec;
+}
+
+// the best evaluation's actor is kept, as SB3's EvalCallback keeps best_model
+Status SacTrainer::Impl::KeepIfBest(const EvalRecord& rec) {
+  if (!std::isfinite(rec.mean_return) ||
+      (std::isfinite(best_.best_eval_return) && rec.mean_return <= best_.best_eval_return))
+    return Status::Ok();
+  best_.best_eval_return = rec.mean_return;
+  best_.best_eval_step = rec.step;
+  if (!files_) return Status::Ok();
+  Status s = Policy::Save(best_policy_path_, MakePolicyInfo(config_, env_, st_.step),
+                          agent_.actor_params());
+  if (!s.ok()) return s;
+  return WriteJsonAtomic(best_eval_path_, {{"step", rec.step}, {"mean_return", rec.mean_return}});
+}
+
+Status SacTrainer::Impl::Checkpoint() {
+  if (!files_) return Status::Ok();
+  st_.wall_offset = Wall();
+  t_start_ = Clock::now();  // the offset now holds the time so far
+  // streamed: a humanoid buffer of a million steps is about 3 GB
+  Status s = WriteStreamAtomic(
+      agent_path_, [&](std::ostream& out) { SaveCheckpoint(st_, rng_, agent_, *buffer_, out); });
+  if (!s.ok()) return s;
+  return Policy::Save(policy_path_, MakePolicyInfo(config_, env_, st_.step), agent_.actor_params());
+}
+
+void SacTrainer::Impl::Emit(const Record& r) {
+  if (files_ && write_status_.ok())
+    write_status_ = AppendLine(records_path_, RecordToJson(r).dump());
+  if (opt_.listener) opt_.listener(r);
+  emitted_.push_back(r);
+}
+
+TrainResult SacTrainer::Impl::result() const {
+  TrainResult r = best_;
+  r.cancelled = cancelled_;
+  r.steps = st_.step;
+  r.episodes = st_.episodes;
+  r.updates = agent_.num_updates();
+  r.wall_s = Wall();
+  return r;
+}
+
+Result<std::unique_ptr<SacTrainer>> SacTrainer::Create(const SacConfig& config, Env& env,
+                                                       const TrainOptions& options) {
+  Status valid = config.Validate();
+  if (!valid.ok()) return Error{valid.error()};
+  if (env.obs_dim() <= 0 || env.act_dim() <= 0)
+    return MakeError("the robot has no observation or no actuators");
+  auto impl = std::make_unique<Impl>(config, env, options);
+  Status s = impl->Init();
+  if (!s.ok()) return Error{s.error()};
+  return std::unique_ptr<SacTrainer>(new SacTrainer(std::move(impl)));
+}
+
+SacTrainer::SacTrainer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SacTrainer::~SacTrainer() = default;
+
+Result<TrainResult> SacTrainer::Run() {
+  while (!finished()) {
+    auto step = Step();
+    if (!step) return Error{step.error()};
+  }
+  Status s = Checkpoint();
+  if (!s.ok()) return Error{s.error()};
+  return result();
+}
+
+Result<std::vector<Record>> SacTrainer::Step() { return impl_->Step(); }
+Result<EvalRecord> SacTrainer::Evaluate() { return impl_->Evaluate(); }
+Status SacTrainer::Checkpoint() { return impl_->Checkpoint(); }
+bool SacTrainer::finished() const { return impl_->finished(); }
+TrainResult SacTrainer::result() const { return impl_->result(); }
+
+Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& options) {
+  auto trainer = SacTrainer::Create(config, env, options);
+  if (!trainer) return Error{trainer.error()};
+  return (*trainer)->Run();
 }
 
 Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, Env& env,
@@ -455,22 +537,13 @@ Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, E
                      std::to_string(policy->obs_dim()) + " vs " + std::to_string(env.obs_dim()) +
                      ", act " + std::to_string(policy->act_dim()) + " vs " +
                      std::to_string(env.act_dim()) + ")");
+  ActionSource actor = [&](const double* obs, double* action) {
+    policy->Act(obs, /*deterministic=*/true, action);
+  };
   std::vector<double> returns;
-  std::vector<double> obs(env.obs_dim()), act(env.act_dim());
-  for (int k = 0; k < episodes; ++k) {
-    env.Seed(EvalSeed(seed, 0, k));
-    const double* o = env.Reset();
-    double ret = 0;
-    while (true) {
-      std::copy(o, o + env.obs_dim(), obs.begin());
-      policy->Act(obs.data(), /*deterministic=*/true, act.data());
-      StepOutcome out = env.Step(act.data());
-      ret += out.reward;
-      if (out.terminated || out.truncated) break;
-      o = env.observation();
-    }
-    returns.push_back(ret);
-  }
+  // the first evaluation round's seeds, as the trainer's periodic evaluation
+  for (int k = 0; k < episodes; ++k)
+    returns.push_back(Rollout(env, actor, EvalSeed(seed, 0, k)).ret);
   return returns;
 }
 

@@ -23,15 +23,17 @@
 // one written on cancellation may be mid-episode: resuming from them starts
 // a fresh episode.
 //
-// Threading: Train runs on the calling thread; `listener` and `pause_hook`
-// are called on it. `cancel` may be set from any thread.
+// Threading: Train and a SacTrainer run on the calling thread; `listener`
+// and `pause_hook` are called on it. `cancel` may be set from any thread.
 #ifndef ARO_CORE_RL_TRAINER_H_
 #define ARO_CORE_RL_TRAINER_H_
 
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "core/common/result.h"
 #include "core/rl/records.h"
@@ -66,6 +68,45 @@ struct TrainResult {
   int64_t best_eval_step = -1;  // -1 when no evaluation ran
 };
 
+// The training loop as an object, one env step at a time. Train runs it to
+// the end; callers that drive training themselves (tests, step-by-step
+// tools) call Step until finished(). Every record a step produces goes to
+// train.jsonl and the listener and is also returned, so callers need no
+// listener to see the metrics.
+class SacTrainer {
+ public:
+  // Checks the config, creates the evaluation env and the run directory,
+  // and restores out_dir/agent.ckpt when options.resume asks for it. `env`
+  // must outlive the trainer.
+  static Result<std::unique_ptr<SacTrainer>> Create(const SacConfig& config, Env& env,
+                                                    const TrainOptions& options);
+  ~SacTrainer();
+  SacTrainer(const SacTrainer&) = delete;
+  SacTrainer& operator=(const SacTrainer&) = delete;
+
+  // Runs Step until finished(), then writes the final checkpoint.
+  Result<TrainResult> Run();
+  // One env step of the training episode (polling `cancel` and calling
+  // `pause_hook` first), then the gradient steps, log record, evaluation and
+  // periodic checkpoint due at that step. Returns the records it produced.
+  Result<std::vector<Record>> Step();
+  // One evaluation round (config.eval_episodes deterministic episodes on the
+  // evaluation env); keeps the best policy so far. An error when the config
+  // has evaluation off.
+  Result<EvalRecord> Evaluate();
+  // Writes agent.ckpt and policy.bin (nothing when out_dir is empty).
+  Status Checkpoint();
+
+  bool finished() const;  // total_steps reached, or cancelled
+  TrainResult result() const;
+
+ private:
+  class Impl;
+  explicit SacTrainer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// SacTrainer::Create, then Run.
 Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& options);
 
 // Runs `episodes` deterministic episodes of the policy file at `policy_path`
