@@ -53,6 +53,35 @@ Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
   return Status::Ok();
 }
 
+constexpr long long kDefaultTrainSteps = 30000;
+
+// The SAC settings of a candidate's training run: the job's steps and seed,
+// schedules scaled to the run's length, then the job's overrides.
+Result<SacConfig> TrainConfig(const nlohmann::json& job) {
+  SacConfig config;
+  long long steps = job.value("steps", kDefaultTrainSteps);
+  config.total_steps = steps;
+  config.seed = job.value("seed", 0ULL);
+  config.threads = job.value("threads", 1);
+  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
+  // larger than the run, evaluations at tenths of the run
+  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
+  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
+  // at least every 20k steps: the best of these evaluations is the judged
+  // policy, and a million-step humanoid run should not pick among ten
+  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
+  // five episodes, as SB3's EvalCallback: the best of these evaluations is
+  // the policy the candidate is judged by, and two episodes let a lucky
+  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
+  config.eval_episodes = 5;
+  // at most 10k steps apart: a killed run (the end of a batch session) then
+  // loses minutes of humanoid training, not a tenth of it
+  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
+  auto overrides = job.value("sac_overrides", std::vector<std::string>{});
+  if (auto s = config.SetAll(overrides); !s) return MakeError("bad SAC setting: " + s.error());
+  return config;
+}
+
 }  // namespace
 
 int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
@@ -70,27 +99,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   auto code = GeneratedCode::Load(job->value("reward_library", ""), CodeKind::kReward);
   if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
 
-  SacConfig config;
-  long long steps = job->value("steps", 30000LL);
-  config.total_steps = steps;
-  config.seed = job->value("seed", 0ULL);
-  config.threads = job->value("threads", 1);
-  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
-  // larger than the run, evaluations at tenths of the run
-  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
-  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
-  // at least every 20k steps: the best of these evaluations is the judged
-  // policy, and a million-step humanoid run should not pick among ten
-  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
-  // five episodes, as SB3's EvalCallback: the best of these evaluations is
-  // the policy the candidate is judged by, and two episodes let a lucky
-  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
-  config.eval_episodes = 5;
-  // at most 10k steps apart: a killed run (the end of a batch session) then
-  // loses minutes of humanoid training, not a tenth of it
-  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
-  auto overrides = job->value("sac_overrides", std::vector<std::string>{});
-  if (auto s = config.SetAll(overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
+  auto config = TrainConfig(*job);
+  if (!config) return Fail(channel, 2, config.error());
+  const long long steps = job->value("steps", kDefaultTrainSteps);  // before the overrides
 
   // a non-finite reward ends the candidate with a reason the LLM can use
   RewardFunction generated = (*code)->AsRewardFunction();
@@ -132,7 +143,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   (*env)->SetReward(options.reward);
   if (options.termination) (*env)->SetTermination(options.termination);
   options.cancel = &g_stop_training;
-  auto trained = Train(config, **env, options);
+  auto trained = Train(*config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   if (trained->cancelled) {
     channel.Send({{"type", "stopped"}, {"steps", trained->steps}});
@@ -148,7 +159,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   auto policy = Policy::Load(options.out_dir + "/" + policy_file);
   if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
   int episodes = job->value("eval_episodes", 3);
-  if (Status s = RecordEpisodes(**env, *policy, episodes, config.seed + 100003, dir + "/eval"); !s)
+  if (Status s = RecordEpisodes(**env, *policy, episodes, config->seed + 100003, dir + "/eval"); !s)
     return Fail(channel, 3, "recording evaluation episodes: " + s.error());
   (void)WriteJsonAtomic(dir + "/eval/policy.json",
                         {{"policy", "train/" + policy_file},
