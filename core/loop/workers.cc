@@ -23,6 +23,7 @@
 #include "core/rl/trainer.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 namespace {
@@ -37,47 +38,47 @@ int Fail(ChildChannel& channel, int code, const std::string& message, bool nan =
 }
 
 // Records `episodes` deterministic episodes of the policy under the
-// candidate's reward into eval_dir/episode_EEE.json.
+// candidate's reward into eval_dir/episode_EEE.json. Episode e is seeded
+// with seed + 7919 e, the rule recorded evaluations were written with.
 Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
                       const std::string& eval_dir) {
   if (auto s = MakeDirs(eval_dir); !s) return s;
-  std::vector<double> action(env.act_dim());
+  ActionSource actor = [&policy](const double* obs, double* action) {
+    policy.Act(obs, /*deterministic=*/true, action);
+  };
+  EpisodeRecorder recorder;
   for (int e = 0; e < episodes; ++e) {
-    env.Seed(seed + 7919ull * e);
-    const double* obs = env.Reset();
-    RecordedEpisode ep;
-    ep.robot = env.spec().generic ? env.spec().mjcf_path : env.spec().name;
-    ep.dt = env.dt();
-    ep.nq = env.model()->nq;
-    ep.nv = env.model()->nv;
-    ep.nu = env.model()->nu;
-    auto push_state = [&] {
-      ep.qpos.emplace_back(env.data()->qpos, env.data()->qpos + ep.nq);
-      ep.qvel.emplace_back(env.data()->qvel, env.data()->qvel + ep.nv);
-    };
-    push_state();
-    while (true) {
-      policy.Act(obs, /*deterministic=*/true, action.data());
-      StepOutcome out = env.Step(action.data());
-      ep.action.push_back(action);
-      ep.reward.push_back(out.reward);
-      const RewardTerms& t = env.last_terms();
-      for (int i = 0; i < t.count(); ++i) {
-        auto& series = ep.terms[t.name(i)];
-        series.resize(ep.reward.size() - 1, 0.0);
-        series.push_back(t.value(i));
-      }
-      push_state();
-      obs = env.observation();
-      if (out.terminated || out.truncated) {
-        ep.terminated = out.terminated;
-        break;
-      }
-    }
-    for (auto& [name, series] : ep.terms) series.resize(ep.reward.size(), 0.0);
-    if (auto s = SaveEpisode(fmt::format("{}/episode_{:03d}.json", eval_dir, e), ep); !s) return s;
+    Rollout(env, actor, seed + 7919ull * e, &recorder);
+    std::string path = fmt::format("{}/episode_{:03d}.json", eval_dir, e);
+    if (auto s = SaveEpisode(path, recorder.episode()); !s) return s;
   }
   return Status::Ok();
+}
+
+// The SAC settings of a candidate's training run: the job's steps and seed,
+// schedules scaled to the run's length, then the job's overrides.
+Result<SacConfig> TrainConfig(const JobRecord& job) {
+  SacConfig config;
+  const long long steps = job.steps;
+  config.total_steps = steps;
+  config.seed = job.seed;
+  config.threads = job.threads;
+  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
+  // larger than the run, evaluations at tenths of the run
+  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
+  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
+  // at least every 20k steps: the best of these evaluations is the judged
+  // policy, and a million-step humanoid run should not pick among ten
+  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
+  // five episodes, as SB3's EvalCallback: the best of these evaluations is
+  // the policy the candidate is judged by, and two episodes let a lucky
+  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
+  config.eval_episodes = 5;
+  // at most 10k steps apart: a killed run (the end of a batch session) then
+  // loses minutes of humanoid training, not a tenth of it
+  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
+  if (auto s = config.SetAll(job.sac_overrides); !s) return MakeError("bad SAC setting: " + s.error());
+  return config;
 }
 
 }  // namespace
@@ -98,26 +99,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   auto code = GeneratedCode::Load(job.reward_library, CodeKind::kReward);
   if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
 
-  SacConfig config;
-  const long long steps = job.steps;
-  config.total_steps = steps;
-  config.seed = job.seed;
-  config.threads = job.threads;
-  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
-  // larger than the run, evaluations at tenths of the run
-  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
-  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
-  // at least every 20k steps: the best of these evaluations is the judged
-  // policy, and a million-step humanoid run should not pick among ten
-  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
-  // five episodes, as SB3's EvalCallback: the best of these evaluations is
-  // the policy the candidate is judged by, and two episodes let a lucky
-  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
-  config.eval_episodes = 5;
-  // at most 10k steps apart: a killed run (the end of a batch session) then
-  // loses minutes of humanoid training, not a tenth of it
-  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
-  if (auto s = config.SetAll(job.sac_overrides); !s) return Fail(channel, 2, "bad SAC setting: " + s.error());
+  auto config = TrainConfig(job);
+  if (!config) return Fail(channel, 2, config.error());
+  const long long steps = job.steps;  // before the overrides
 
   // a non-finite reward ends the candidate with a reason the LLM can use
   RewardFunction generated = (*code)->AsRewardFunction();
@@ -159,7 +143,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   (*env)->SetReward(options.reward);
   if (options.termination) (*env)->SetTermination(options.termination);
   options.cancel = &g_stop_training;
-  auto trained = Train(config, **env, options);
+  auto trained = Train(*config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   if (trained->cancelled) {
     channel.Send({{"type", "stopped"}, {"steps", trained->steps}});
@@ -174,7 +158,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
     policy_file = kBestPolicyFile;
   auto policy = Policy::Load(options.out_dir + "/" + policy_file);
   if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
-  if (Status s = RecordEpisodes(**env, *policy, job.eval_episodes, config.seed + 100003,
+  if (Status s = RecordEpisodes(**env, *policy, job.eval_episodes, config->seed + 100003,
                                 paths.eval_dir());
       !s)
     return Fail(channel, 3, "recording evaluation episodes: " + s.error());
