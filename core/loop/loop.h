@@ -60,6 +60,7 @@ class AroLoop {
   void RequestStop() { stop_requested_.store(true); }
   bool paused() const { return paused_.load(); }
   const RunConfig& config() const { return config_; }
+  const LlmSettings& llm() const { return llm_; }
   const std::string& run_dir() const { return run_dir_; }
 
  private:

@@ -10,3 +10,9 @@ add_dependencies(aro_loop_test aro aro_worker aro_smoke_worker)
 gtest_discover_tests(aro_loop_test PROPERTIES LABELS slow TIMEOUT 600
                      ENVIRONMENT "ARO_EXE=${CMAKE_BINARY_DIR}/aro;ARO_ASSETS=${CMAKE_SOURCE_DIR}/assets"
                      DISCOVERY_TIMEOUT 60)
+
+# the benchmark-table logic with a stand-in for the loop (no training)
+add_executable(aro_task_table_test task_table_test.cc)
+target_link_libraries(aro_task_table_test PRIVATE aro_loop aro_test_support aro_test_main)
+gtest_discover_tests(aro_task_table_test PROPERTIES LABELS unit
+                     ENVIRONMENT "ARO_ASSETS=${CMAKE_SOURCE_DIR}/assets")

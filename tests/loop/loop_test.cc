@@ -110,6 +110,86 @@ TEST(LoopTest, BadInputGivesClearErrors) {
   EXPECT_FALSE(FileExists(dir + "/b/run.json"));
 }
 
+// run.json keeps every LLM setting, and a resume without LLM flags uses them
+// (an earlier writer dropped max_retries, streaming and prices)
+TEST(LoopTest, ResumeKeepsEveryLlmSetting) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  LlmSettings llm = Rules();
+  llm.temperature = 0.3;
+  llm.max_retries = 9;
+  llm.initial_backoff_s = 0.25;
+  llm.max_backoff_s = 5;
+  llm.stream = false;
+  llm.stream_usage = false;
+  llm.price_input_per_mtok = 2.5;
+  llm.price_output_per_mtok = 10;
+  ASSERT_TRUE(AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), llm).ok());
+  auto reopened = AroLoop::Open(dir);
+  ASSERT_TRUE(reopened.ok()) << reopened.error();
+  EXPECT_EQ(LlmSettingsToJson((*reopened)->llm()), LlmSettingsToJson(llm));
+  EXPECT_EQ((*reopened)->llm().max_retries, 9);
+  EXPECT_FALSE((*reopened)->llm().stream);
+  EXPECT_EQ((*reopened)->llm().price_output_per_mtok, 10);
+}
+
+// A launcher that sees every worker the loop starts, then starts it.
+class RecordingLauncher : public WorkerLauncher {
+ public:
+  explicit RecordingLauncher(std::vector<std::string>* launched) : launched_(launched) {}
+  Result<std::unique_ptr<Worker>> Launch(WorkerSpec spec, Worker::MessageCallback cb) override {
+    std::string program = spec.program.empty() ? WorkerProgram() : spec.program;
+    launched_->push_back(fs::path(program).filename().string() + " " +
+                         (spec.args.empty() ? "" : spec.args[0]));
+    return local_.Launch(std::move(spec), std::move(cb));
+  }
+
+ private:
+  std::vector<std::string>* launched_;
+  LocalLauncher local_;
+};
+
+// every worker goes through the launcher and is aro_worker; what the loop
+// wrote reads back through the store as typed records
+TEST(LoopTest, WorkersStartThroughTheLauncherAndTheStoreReadsTheRun) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still and keep balance without falling");
+  config.render = true;
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  std::vector<std::string> launched;
+  (*loop)->SetLauncher(std::make_unique<RecordingLauncher>(&launched));
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  EXPECT_EQ(launched, (std::vector<std::string>{"aro_worker train", "aro_worker evaluate",
+                                                "aro_worker render"}));
+  RunStore store(dir);
+  auto run = store.ReadRun();
+  ASSERT_TRUE(run.ok()) << run.error();
+  EXPECT_EQ(run->format, kRunFormatVersion);
+  EXPECT_EQ(run->status, s.status);
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated);
+  auto metrics = store.ReadMetrics(0, 0);
+  ASSERT_TRUE(metrics.has_value());
+  EXPECT_EQ(metrics->episodes.size(), 1u);
+  EXPECT_FALSE(metrics->reward_terms.checkpoints.empty());
+  EXPECT_DOUBLE_EQ(metrics->task_score(), store.ReadCandidate(0, 0).task_score);
+  auto verdict = store.ReadVerdict(0);
+  ASSERT_TRUE(verdict.has_value());
+  EXPECT_EQ(verdict->best_candidate, 0);
+  EXPECT_FALSE(verdict->reward_reflection.empty() && !verdict->satisfied);
+  EXPECT_TRUE(store.ReadAccepted(CodeKind::kReward, 0, 0).has_value());
+  EXPECT_TRUE(store.ReadAccepted(CodeKind::kEval, 0, -1).has_value());
+  EXPECT_EQ(store.EpisodeFiles(0, 0).size(), 1u);
+  EXPECT_TRUE(FileExists(store.paths().video(0, 0)));
+  auto events = store.ReadEvents();
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.front().type, EventType::kRunStarted);
+  EXPECT_EQ(events.back().type, EventType::kRunFinished);
+  for (const Event& e : events)
+    if (e.type == EventType::kCandidateStatus)
+      EXPECT_TRUE(ParseCandidateStatus(e.data.value("status", "")).has_value()) << e.data.dump();
+}
+
 // the whole loop on a tiny budget with the rules provider
 TEST(LoopTest, RulesProviderEndToEnd) {
   // a relative run directory, as `aro run --out runs/x` gives: workers run

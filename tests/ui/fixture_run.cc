@@ -12,6 +12,7 @@
 #include "core/rl/records.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
+#include "core/sim/rollout.h"
 #include "core/video/image.h"
 
 namespace aro::testing {
@@ -130,34 +131,11 @@ Status WriteTraining(const std::string& train_dir, int episodes, bool with_eval)
 Result<RecordedEpisode> ZeroActionEpisode(int steps) {
   auto env = Env::Create("hopper");
   if (!env.ok()) return MakeError(env.error());
-  Env& e = **env;
-  e.Seed(7);
-  e.Reset();
-  RecordedEpisode ep;
-  ep.robot = "hopper";
-  ep.dt = e.dt();
-  ep.nq = e.model()->nq;
-  ep.nv = e.model()->nv;
-  ep.nu = e.model()->nu;
-  auto state = [&] {
-    ep.qpos.emplace_back(e.data()->qpos, e.data()->qpos + ep.nq);
-    ep.qvel.emplace_back(e.data()->qvel, e.data()->qvel + ep.nv);
-  };
-  state();
-  std::vector<double> zero(ep.nu, 0.0);
-  for (int t = 0; t < steps; ++t) {
-    StepOutcome out = e.Step(zero.data());
-    ep.action.push_back(zero);
-    ep.reward.push_back(out.reward);
-    const RewardTerms& terms = e.last_terms();
-    for (int i = 0; i < terms.count(); ++i) ep.terms[terms.name(i)].push_back(terms.value(i));
-    state();
-    if (out.terminated) {
-      ep.terminated = true;
-      break;
-    }
-  }
-  return ep;
+  EpisodeRecorder recorder;
+  RolloutLimits limits;
+  limits.max_steps = steps;
+  Rollout(**env, ZeroActions((*env)->act_dim()), /*seed=*/7, &recorder, limits);
+  return recorder.TakeEpisode();
 }
 
 Image Keyframes() {

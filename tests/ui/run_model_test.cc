@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "core/codegen/smoke.h"
 #include "core/common/fs.h"
 #include "core/run/run_store.h"
 #include "tests/support/test_support.h"
@@ -74,6 +75,24 @@ TEST_F(RunModelTest, ReadsEveryPartOfTheRun) {
   EXPECT_EQ(view.stage, "train");
   EXPECT_EQ(view.iterations[1].stage, "train");
   EXPECT_EQ(view.candidate(1, 0)->status, CandidateStatus::kTraining);
+}
+
+// the fixture's code is real code against assets/api/aro_api.h: its rewards
+// and evaluation pass the loop's own check, and the broken one fails where
+// the fixture says
+TEST_F(RunModelTest, FixtureCodeCompilesAgainstTheApi) {
+  const std::string dir = std::filesystem::path(dir_).parent_path().string() + "/check";
+  for (const char* code : {testing::kFixtureRewardA, testing::kFixtureRewardB}) {
+    CheckResult r = CheckCandidate(code, CodeKind::kReward, "hopper", dir);
+    EXPECT_TRUE(r.ok) << r.Summary();
+  }
+  CheckResult eval = CheckCandidate(testing::kFixtureEvalCode, CodeKind::kEval, "hopper", dir);
+  EXPECT_TRUE(eval.ok) << eval.Summary();
+  CheckResult broken = CheckCandidate(testing::kFixtureBrokenReward, CodeKind::kReward, "hopper", dir);
+  ASSERT_FALSE(broken.ok);
+  EXPECT_EQ(broken.stage, "compile");
+  ASSERT_FALSE(broken.compile.diagnostics.empty());
+  EXPECT_EQ(broken.compile.diagnostics[0].line, testing::kFixtureErrorLine);
 }
 
 TEST_F(RunModelTest, FollowsAppendedTrainingRecordsFromTheirOffset) {

@@ -1,0 +1,292 @@
+// The run store: every record reads back what was written, every LLM
+// setting survives run.json, directories of the current and earlier layout
+// open, a newer format is refused, and docs/run-format.md names every file
+// and key the store writes.
+#include "core/run/run_store.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "core/common/fs.h"
+#include "core/common/paths.h"
+#include "tests/support/test_support.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+
+class RunStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = testing::MakeTempDir("aro_run_store") + "/run"; }
+  void TearDown() override { fs::remove_all(fs::path(dir_).parent_path()); }
+  std::string dir_;
+};
+
+// every field away from its default, so a field a writer drops shows
+LlmSettings UnusualLlmSettings() {
+  LlmSettings s;
+  s.provider = "openai";
+  s.base_url = "http://127.0.0.1:9/v1";
+  s.model = "local-model";
+  s.api_key_env = "MY_KEY";
+  s.temperature = 0.25;
+  s.max_tokens = 777;
+  s.timeout_s = 33;
+  s.max_retries = 9;
+  s.initial_backoff_s = 0.5;
+  s.max_backoff_s = 7;
+  s.stream = false;
+  s.stream_usage = false;
+  s.price_input_per_mtok = 1.5;
+  s.price_output_per_mtok = 6.25;
+  s.transcript = "/tmp/t.jsonl";
+  s.prompt_dir = "/tmp/prompts";
+  return s;
+}
+
+void ExpectSameLlm(const LlmSettings& a, const LlmSettings& b) {
+  EXPECT_EQ(a.provider, b.provider);
+  EXPECT_EQ(a.base_url, b.base_url);
+  EXPECT_EQ(a.model, b.model);
+  EXPECT_EQ(a.api_key_env, b.api_key_env);
+  EXPECT_EQ(a.temperature, b.temperature);
+  EXPECT_EQ(a.max_tokens, b.max_tokens);
+  EXPECT_EQ(a.timeout_s, b.timeout_s);
+  EXPECT_EQ(a.max_retries, b.max_retries);
+  EXPECT_EQ(a.initial_backoff_s, b.initial_backoff_s);
+  EXPECT_EQ(a.max_backoff_s, b.max_backoff_s);
+  EXPECT_EQ(a.stream, b.stream);
+  EXPECT_EQ(a.stream_usage, b.stream_usage);
+  EXPECT_EQ(a.price_input_per_mtok, b.price_input_per_mtok);
+  EXPECT_EQ(a.price_output_per_mtok, b.price_output_per_mtok);
+  EXPECT_EQ(a.transcript, b.transcript);
+  EXPECT_EQ(a.prompt_dir, b.prompt_dir);
+}
+
+TEST(RecordsTest, LlmSettingsKeepEveryField) {
+  LlmSettings s = UnusualLlmSettings();
+  ExpectSameLlm(LlmSettingsFromJson(LlmSettingsToJson(s)), s);
+  // one key per field: a field added to the struct but not to the visitor
+  // would leave its key out (the count is the struct's field count)
+  EXPECT_EQ(LlmSettingsToJson(s).size(), 16u);
+}
+
+TEST(RecordsTest, StatusNamesRoundTrip) {
+  for (auto s : {CandidateStatus::kPending, CandidateStatus::kTraining,
+                 CandidateStatus::kInterrupted, CandidateStatus::kTrained,
+                 CandidateStatus::kEvaluated, CandidateStatus::kFailed})
+    EXPECT_EQ(ParseCandidateStatus(CandidateStatusName(s)), s);
+  for (auto s : {RunStatus::kRunning, RunStatus::kSatisfied, RunStatus::kNotSatisfied,
+                 RunStatus::kFailed, RunStatus::kCancelled})
+    EXPECT_EQ(ParseRunStatus(RunStatusName(s)), s);
+  EXPECT_FALSE(ParseCandidateStatus("score").has_value());
+  EXPECT_TRUE(IsFinal(CandidateStatus::kFailed));
+  EXPECT_FALSE(IsFinal(CandidateStatus::kInterrupted));
+}
+
+TEST(RecordsTest, RecordsReadBackWhatWasWritten) {
+  VerdictRecord v;
+  v.satisfied = true;
+  v.analysis = "hops";
+  v.suggestions = {"a", "b"};
+  v.best_candidate = 1;
+  v.task_score = 0.75;
+  v.reward_reflection = "terms";
+  v.wall_s = 3.5;
+  v.overridden = true;
+  v.pe_satisfied = false;
+  EXPECT_EQ(VerdictRecord::FromJson(v.ToJson()).ToJson(), v.ToJson());
+
+  MetricsRecord m;
+  m.episodes = {{{"task_score", 0.5}, {"return", 10}}, {{"task_score", 1.0}, {"return", 30}}};
+  m.metrics = AggregateMetrics(m.episodes);
+  m.reward_terms.checkpoints = {1000, 2000};
+  m.reward_terms.terms["forward"] = {0.5, 1.5};
+  MetricsRecord back = MetricsRecord::FromJson(m.ToJson());
+  EXPECT_EQ(back.ToJson(), m.ToJson());
+  EXPECT_DOUBLE_EQ(back.task_score(), 0.75);
+
+  JobRecord job;
+  job.robot = "/abs/robot.xml";
+  job.steps = 1234;
+  job.seed = 99;
+  job.sac_overrides = {"batch_size=64"};
+  job.policy = "last";
+  EXPECT_EQ(JobRecord::FromJson(job.ToJson()).ToJson(), job.ToJson());
+
+  RunRecord run;
+  run.config.robot = "hopper";
+  run.config.sac_overrides = {"gamma=0.9"};
+  run.config.best_checkpoint = true;
+  run.llm = UnusualLlmSettings();
+  run.status = RunStatus::kNotSatisfied;
+  run.prompt_tokens = 5;
+  run.message = "why";
+  RunRecord run_back = RunRecord::FromJson(run.ToJson());
+  EXPECT_EQ(run_back.ToJson(), run.ToJson());
+  ExpectSameLlm(run_back.llm, run.llm);
+}
+
+TEST(RecordsTest, WrongTypesKeepDefaultsInsteadOfThrowing) {
+  auto c = CandidateState::FromJson({{"status", 3}, {"task_score", "high"}});
+  EXPECT_EQ(c.status, CandidateStatus::kPending);
+  EXPECT_EQ(c.task_score, -1);
+  auto r = RunRecord::FromJson({{"config", {{"steps", "many"}}}, {"llm", {{"max_retries", "x"}}}});
+  EXPECT_EQ(r.config.steps, RunConfig().steps);
+  EXPECT_EQ(r.llm.max_retries, LlmSettings().max_retries);
+}
+
+TEST_F(RunStoreTest, CreateRefusesAnExistingRunAndOpenRefusesANewerFormat) {
+  RunRecord run;
+  run.config.robot = "hopper";
+  ASSERT_TRUE(RunStore::Create(dir_, run).ok());
+  auto again = RunStore::Create(dir_, run);
+  ASSERT_FALSE(again.ok());
+  EXPECT_NE(again.error().find("aro resume"), std::string::npos) << again.error();
+
+  auto j = ReadJson(dir_ + "/run.json").value();
+  j["format"] = kRunFormatVersion + 1;
+  ASSERT_TRUE(WriteJsonAtomic(dir_ + "/run.json", j).ok());
+  auto opened = RunStore::Open(dir_);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_NE(opened.error().find("newer"), std::string::npos) << opened.error();
+
+  auto missing = RunStore::Open(dir_ + "/nope");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().find("no readable run.json"), std::string::npos);
+}
+
+// the layout the loop wrote before the store existed: hand-written keys, no
+// llm object, statuses without time, no eval/policy.json
+TEST_F(RunStoreTest, OpensADirectoryOfTheEarlierLayout) {
+  ASSERT_TRUE(MakeDirs(dir_ + "/iter_00/cand_00/train").ok());
+  ASSERT_TRUE(WriteJsonAtomic(dir_ + "/run.json",
+                              {{"format", 1},
+                               {"status", "not_satisfied"},
+                               {"config", {{"robot", "hopper"}, {"iterations", 2}, {"candidates", 1}}},
+                               {"task", "Stand still"},
+                               {"wall_s", 12.5}})
+                  .ok());
+  ASSERT_TRUE(WriteJsonAtomic(dir_ + "/iter_00/cand_00/status.json",
+                              {{"status", "evaluated"}, {"reason", ""}, {"task_score", 0.6}})
+                  .ok());
+  ASSERT_TRUE(WriteJsonAtomic(dir_ + "/iter_00/verdict.json",
+                              {{"satisfied", false}, {"analysis", "ok"}, {"suggestions", {"more"}},
+                               {"best_candidate", 0}, {"task_score", 0.6}})
+                  .ok());
+  auto summary = ReadRunSummary(dir_);
+  ASSERT_TRUE(summary.ok()) << summary.error();
+  EXPECT_EQ(summary->status, RunStatus::kNotSatisfied);
+  EXPECT_FALSE(summary->config.best_checkpoint);  // older runs evaluated the last policy
+  ASSERT_EQ(summary->iterations.size(), 1u);
+  EXPECT_TRUE(summary->iterations[0].judged);
+  EXPECT_EQ(summary->best_iteration, 0);
+  EXPECT_DOUBLE_EQ(summary->best_score, 0.6);
+  EXPECT_EQ(summary->best_policy, RunStore(dir_).paths().cand(0, 0) + "/train/policy.bin");
+  EXPECT_EQ(RunStore(dir_).ReadRun()->llm.provider, "rules");
+}
+
+TEST_F(RunStoreTest, AcceptedCodeNeedsItsLibraryRecordAndBestFollowsTheRule) {
+  RunRecord run;
+  run.config.candidates = 2;
+  auto store = RunStore::Create(dir_, run);
+  ASSERT_TRUE(store.ok());
+  EXPECT_FALSE(store->ReadAccepted(CodeKind::kReward, 0, 0).has_value());
+  ASSERT_TRUE(MakeDirs(store->paths().cand(0, 0)).ok());
+  ASSERT_TRUE(WriteFileAtomic(store->paths().reward(0, 0), "code").ok());
+  EXPECT_FALSE(store->ReadAccepted(CodeKind::kReward, 0, 0).has_value());  // no reward.json yet
+  ASSERT_TRUE(store->WriteAccepted(CodeKind::kReward, 0, 0, {"code", "/x.so"}).ok());
+  auto accepted = store->ReadAccepted(CodeKind::kReward, 0, 0);
+  ASSERT_TRUE(accepted.has_value());
+  EXPECT_EQ(accepted->library, "/x.so");
+
+  CandidateState evaluated;
+  evaluated.status = CandidateStatus::kEvaluated;
+  evaluated.task_score = 0.4;
+  ASSERT_TRUE(store->WriteCandidate(0, 0, evaluated).ok());
+  evaluated.task_score = 0.9;
+  ASSERT_TRUE(store->WriteCandidate(0, 1, evaluated).ok());
+  IterationSummary it = store->SummarizeIteration(0, 2);
+  EXPECT_EQ(it.best_candidate, 1);
+  ASSERT_TRUE(store->WriteBest({it}).ok());
+  auto best = store->ReadBest();
+  ASSERT_TRUE(best.has_value());
+  EXPECT_EQ(best->candidate, 1);
+  EXPECT_EQ(best->dir, "iter_00/cand_01");
+  EXPECT_EQ(best->policy, "iter_00/cand_01/train/policy.bin");
+}
+
+TEST_F(RunStoreTest, EventsReadBackInOrder) {
+  auto store = RunStore::Create(dir_, RunRecord());
+  ASSERT_TRUE(store.ok());
+  for (int i = 0; i < 3; ++i) {
+    Event e;
+    e.seq = i + 1;
+    e.type = i == 0 ? EventType::kRunStarted : EventType::kCandidateStatus;
+    e.iteration = i;
+    e.data = {{"status", "trained"}};
+    ASSERT_TRUE(store->AppendEvent(e).ok());
+  }
+  ASSERT_TRUE(AppendLine(store->paths().events(), "{not json").ok());  // a torn line
+  auto events = store->ReadEvents();
+  ASSERT_EQ(events.size(), 3u);
+  EXPECT_EQ(events[0].type, EventType::kRunStarted);
+  EXPECT_EQ(events[2].iteration, 2);
+  EXPECT_EQ(events[2].data.value("status", ""), "trained");
+}
+
+// docs/run-format.md must name every file and every key the store writes
+TEST(RunFormatDocTest, NamesEveryFileAndKey) {
+  auto doc = ReadFile(std::string(ARO_SOURCE_DIR) + "/docs/run-format.md");
+  ASSERT_TRUE(doc.ok()) << doc.error();
+  std::set<std::string> keys;
+  auto add_keys = [&](const nlohmann::json& j) {
+    for (auto& [k, v] : j.items()) keys.insert(k);
+  };
+  VerdictRecord verdict;
+  verdict.overridden = true;
+  add_keys(verdict.ToJson());
+  add_keys(CandidateState{CandidateStatus::kEvaluated, "", 0.5, "t"}.ToJson());
+  add_keys(CheckRecord().ToJson());
+  add_keys(JobRecord().ToJson());
+  add_keys(EvaluatedPolicyRecord().ToJson());
+  add_keys(BestRecord().ToJson());
+  MetricsRecord m;
+  m.episodes = {{{"task_score", 1}}};
+  m.metrics = AggregateMetrics(m.episodes);
+  add_keys(m.ToJson());
+  add_keys(m.MetricsJson()["task_score"]);
+  add_keys(m.reward_terms.ToJson());
+  RunRecord run;
+  run.updated = "t";
+  run.message = "m";
+  add_keys(run.ToJson());
+  add_keys(run.config.ToJson());
+  add_keys(LlmSettingsToJson(LlmSettings()));
+  for (const auto& k : keys) EXPECT_NE(doc->find(k), std::string::npos) << "undocumented key: " << k;
+  for (const char* name : {"status", "reason", "task_score"})
+    EXPECT_NE(doc->find(name), std::string::npos);
+  for (auto s : {CandidateStatus::kPending, CandidateStatus::kTraining,
+                 CandidateStatus::kInterrupted, CandidateStatus::kTrained,
+                 CandidateStatus::kEvaluated, CandidateStatus::kFailed})
+    EXPECT_NE(doc->find(CandidateStatusName(s)), std::string::npos) << CandidateStatusName(s);
+
+  // every file name the paths build
+  RunPaths paths("RUN");
+  CandidatePaths cand = paths.candidate(0, 0);
+  for (const std::string& path :
+       {paths.run_json(), paths.transcript(), paths.events(), paths.best(),
+        paths.env_description(0), paths.eval_code(0), paths.eval_library(0), paths.verdict(0),
+        cand.reward(), cand.reward_library(), cand.job(), cand.train_log(), cand.episode(0),
+        cand.evaluated_policy(), cand.metrics(), cand.status(), cand.video(), cand.keyframes(),
+        cand.worker_stderr()}) {
+    std::string name = fs::path(path).filename().string();
+    EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
+  }
+}
+
+}  // namespace
+}  // namespace aro
