@@ -96,8 +96,11 @@ class StatusPrinter {
         break;
       case EventType::kCodeChecked: {
         bool ok = e.data.value("ok", false);
+        CodeKind kind = CodeKind::kEval;
         Line(fmt::format("iter {} {} candidate {} attempt {}: {}", e.iteration,
-                         e.data.value("kind", "") == "reward" ? "reward" : "evaluation",
+                         ParseCodeKind(e.data.value("kind", ""), &kind) && kind == CodeKind::kReward
+                             ? "reward"
+                             : "evaluation",
                          std::max(e.candidate, 0), e.data.value("attempt", 0),
                          ok ? "compiled and smoke-tested" : "failed at " + e.data.value("stage", "") + ": " + FirstLine(e.text)));
         break;
@@ -129,13 +132,13 @@ class StatusPrinter {
                            e.data.value("step", 0), e.data.value("mean_return", 0.0)));
         break;
       case EventType::kCandidateStatus: {
-        std::string status = e.data.value("status", "");
-        if (status == "failed")
+        const CandidateState state = CandidateState::FromJson(e.data);
+        if (state.status == CandidateStatus::kFailed)
           Line(fmt::format("iter {} candidate {} FAILED: {}", e.iteration, e.candidate, FirstLine(e.text)));
-        else if (status == "evaluated")
+        else if (state.status == CandidateStatus::kEvaluated)
           Line(fmt::format("iter {} candidate {} task_score {:.3f}", e.iteration, e.candidate,
-                           e.data.value("task_score", 0.0)));
-        else if (status == "trained")
+                           state.task_score));
+        else if (state.status == CandidateStatus::kTrained)
           Line(fmt::format("iter {} candidate {} trained", e.iteration, e.candidate));
         break;
       }
