@@ -85,9 +85,11 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Create(const std::string& run_dir, con
   if (!robot) return MakeError(robot.error(), ErrorCode::kInvalidInput);
   RunRecord record;
   record.config = config;
+  // one identity in every process: a name, or the absolute path of the file
+  record.config.robot = RobotIdentity(*robot);
   record.llm = llm;
   record.task = config.task;
-  record.robot = config.robot;
+  record.robot = record.config.robot;
   auto store = RunStore::Create(run_dir, record);
   if (!store) return MakeError(store.error());
   return Open(run_dir, &llm);

@@ -45,7 +45,7 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
   const std::string module = CodeModuleName(kind);
   if (kind == CodeKind::kReward) {
     RfgInputs in;
-    in.robot = ctx.robot.name;
+    in.robot = RobotIdentity(ctx.robot);
     in.task = ctx.task;
     in.environment_description = description;
     in.example_code = ctx.ExampleCode(kind);
@@ -57,7 +57,7 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
     return ctx.Exchanged(RunRfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
   }
   EfgInputs in;
-  in.robot = ctx.robot.name;
+  in.robot = RobotIdentity(ctx.robot);
   in.task = ctx.task;
   in.environment_description = description;
   in.example_code = ctx.ExampleCode(kind);
@@ -92,7 +92,7 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
     attempt.code = extracted->code;
     if (auto s = ctx.store.WriteAttemptCode(dir, kind, attempt.code); !s) return MakeError(s.error());
     ctx.Emit(EventType::kStageStarted, it, cand, module + "_check");
-    check = CheckGeneratedCode(attempt.code, kind, ctx.robot.name, dir);
+    check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
   }
   if (auto s = ctx.store.WriteAttemptCheck(dir, check); !s) return MakeError(s.error());
   attempt.check = check;
@@ -113,7 +113,7 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     CodeAttempt attempt = ctx.store.ReadAttempt(dir, kind);
     if (attempt.check && !attempt.code.empty()) {
       if (attempt.check->ok && !FileExists(attempt.check->library))
-        attempt.check = CheckGeneratedCode(attempt.code, kind, ctx.robot.name, dir);
+        attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
     } else {
       auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors);
       if (!made) return MakeError(made.error(), made.code());
@@ -149,7 +149,7 @@ class EeStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "ee");
     EeInputs in;
-    in.robot = ctx.robot.name;
+    in.robot = RobotIdentity(ctx.robot);
     in.task = ctx.task;
     in.environment_code = ctx.environment_code;
     in.programmatic_description = ctx.programmatic_description;
@@ -219,7 +219,7 @@ class RfgStage : public Stage {
     std::string code = ctx.user_reward;
     ctx.user_reward.clear();
     (void)ctx.store.WriteAttemptCode(dir, CodeKind::kReward, code);
-    CheckRecord check = CheckGeneratedCode(code, CodeKind::kReward, ctx.robot.name, dir);
+    CheckRecord check = CheckGeneratedCode(code, CodeKind::kReward, RobotIdentity(ctx.robot), dir);
     (void)ctx.store.WriteAttemptCheck(dir, check);
     ctx.Emit(EventType::kCodeChecked, it, c, "rfg", check.message,
              {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", check.stage}, {"user", true}});

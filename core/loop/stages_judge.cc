@@ -34,7 +34,7 @@ namespace {
 Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval_library,
                                        const std::vector<std::string>& episode_files,
                                        const std::string& dir) {
-  nlohmann::json request{{"library", eval_library}, {"robot", ctx.robot.name}, {"episodes", episode_files}};
+  nlohmann::json request{{"library", eval_library}, {"robot", RobotIdentity(ctx.robot)}, {"episodes", episode_files}};
   WorkerLimits limits;
   limits.cpu_seconds = 120;
   limits.timeout_s = 180;
@@ -194,7 +194,7 @@ class PeStage : public Stage {
     MetricsRecord metrics = ctx.store.ReadMetrics(it, c).value_or(MetricsRecord());
     auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
     PeInputs in;
-    in.robot = ctx.robot.name;
+    in.robot = RobotIdentity(ctx.robot);
     in.task = ctx.task;
     in.environment_description = state.description;
     in.example_code = ctx.ExampleCode(CodeKind::kReward, /*or_hopper=*/false);

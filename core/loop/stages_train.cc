@@ -32,7 +32,8 @@ double TrainTimeout(const RunConfig& config) {
 JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   const RunConfig& config = *ctx.config;
   JobRecord job;
-  job.robot = ctx.robot.name;
+  job.robot = RobotIdentity(ctx.robot);
+  job.robot_hash = RobotFileHash(ctx.robot);
   auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
   job.reward_library = reward ? reward->library : "";
   job.steps = config.steps;

@@ -96,6 +96,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   const JobRecord job = JobRecord::FromJson(*job_json);
   auto env = Env::Create(job.robot);
   if (!env) return Fail(channel, 2, env.error());
+  if (!job.robot_hash.empty() && RobotFileHash((*env)->spec()) != job.robot_hash)
+    return Fail(channel, 2, "the robot's MJCF file " + (*env)->spec().mjcf_path +
+                                " changed since the run started (its checksum differs)");
   auto code = GeneratedCode::Load(job.reward_library, CodeKind::kReward);
   if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
 

@@ -188,7 +188,7 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json JobRecord::ToJson() const {
-  return {{"robot", robot},   {"reward_library", reward_library}, {"steps", steps},
+  return {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
           {"policy", policy}, {"threads", threads}};
 }
@@ -196,6 +196,7 @@ nlohmann::json JobRecord::ToJson() const {
 JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   JobRecord r;
   Get(j, "robot", &r.robot);
+  Get(j, "robot_hash", &r.robot_hash);
   Get(j, "reward_library", &r.reward_library);
   Get(j, "steps", &r.steps);
   Get(j, "seed", &r.seed);

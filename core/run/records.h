@@ -105,7 +105,8 @@ struct AcceptedCode {
 
 // job.json: what a training worker runs
 struct JobRecord {
-  std::string robot;
+  std::string robot;        // RobotIdentity: a registry name or an absolute MJCF path
+  std::string robot_hash;   // RobotFileHash when the job was written
   std::string reward_library;
   long long steps = 30000;
   unsigned long long seed = 0;

@@ -99,6 +99,15 @@ Result<RobotSpec> FindRegisteredRobot(const std::string& name);
 // ones.
 Result<RobotSpec> FindRobot(const std::string& name_or_path);
 
+// How a robot travels between processes: its registry name, or the
+// absolute path of a generic robot's MJCF file (what FindRobot takes back
+// in any working directory).
+std::string RobotIdentity(const RobotSpec& spec);
+
+// A checksum of the robot's MJCF file (FNV-1a 64, hex), so a worker can tell
+// that the file changed since the run recorded it; "" if unreadable.
+std::string RobotFileHash(const RobotSpec& spec);
+
 // A generic robot for any MJCF file: observation qpos then qvel, actions from
 // actuator_ctrlrange, no reward, no termination, no reset noise.
 Result<RobotSpec> GenericRobot(const std::string& mjcf_path);

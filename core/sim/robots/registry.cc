@@ -2,7 +2,9 @@
 // in this folder, listed here in `aro robots` order (as MuJoCo MPC lists
 // its tasks). docs/architecture.md, "Adding a robot", has the recipe.
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include "core/sim/robot.h"
 
@@ -58,6 +60,26 @@ Result<RobotSpec> FindRobot(const std::string& name_or_path) {
   if (p.extension() == ".xml" || std::filesystem::exists(p)) return GenericRobot(name_or_path);
   return MakeError("unknown robot '" + name_or_path + "': known robots are " + KnownNames() +
                    "; or give the path of an MJCF .xml file");
+}
+
+std::string RobotIdentity(const RobotSpec& spec) {
+  return spec.generic ? spec.mjcf_path : spec.name;
+}
+
+std::string RobotFileHash(const RobotSpec& spec) {
+  std::ifstream in(spec.mjcf_path, std::ios::binary);
+  if (!in) return "";
+  uint64_t h = 1469598103934665603ull;
+  char buf[8192];
+  while (in.read(buf, sizeof(buf)) || in.gcount() > 0) {
+    for (std::streamsize i = 0; i < in.gcount(); ++i) {
+      h ^= static_cast<unsigned char>(buf[i]);
+      h *= 1099511628211ull;
+    }
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
+  return hex;
 }
 
 }  // namespace aro
