@@ -47,6 +47,11 @@ ImVec4 StatusColor(const std::string& status) {
   return kDim;
 }
 
+// the color of a background job's message
+ImVec4 JobColor(JobState state) {
+  return state == JobState::kDone ? kGood : state == JobState::kRunning ? kBusy : kBad;
+}
+
 // long text, wrapped at the window edge (no format-buffer limit)
 void WrappedText(const std::string& text) {
   ImGui::PushTextWrapPos(0.0f);
@@ -459,22 +464,20 @@ void ShowWorkbench(WorkbenchState& s) {
 // [SECTION] New run
 //-----------------------------------------------------------------------------
 
-void DrawNewRunPanel(WorkbenchState& s) {
-  NewRunForm& f = s.new_run;
-  ImGui::TextDisabled(
-      "Start a run in this window: the loop runs in a background job and every panel follows it.");
-  ImGui::Separator();
-  const float label_w = ImGui::GetFontSize() * 14;
-  ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
+namespace {
 
+// the registry robot the form points at (the list is not empty)
+const std::string& SelectedRobot(const NewRunForm& f) {
+  return f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)];
+}
+
+void DrawRobotAndTask(NewRunForm& f) {
   ImGui::TextUnformatted("Robot");
   if (ImGui::RadioButton("registry", !f.use_file)) f.use_file = false;
   ImGui::SameLine();
   if (ImGui::RadioButton("MJCF file", f.use_file)) f.use_file = true;
   if (!f.use_file) {
-    const char* preview =
-        f.robots.empty() ? "(no robots)"
-                         : f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)].c_str();
+    const char* preview = f.robots.empty() ? "(no robots)" : SelectedRobot(f).c_str();
     if (ImGui::BeginCombo("robot", preview)) {
       for (int i = 0; i < static_cast<int>(f.robots.size()); ++i)
         if (ImGui::Selectable(f.robots[i].c_str(), i == f.robot_index)) f.robot_index = i;
@@ -486,51 +489,54 @@ void DrawNewRunPanel(WorkbenchState& s) {
   ImGui::Spacing();
   ImGui::TextUnformatted("Task");
   ImGui::InputTextMultiline("##task", &f.task, ImVec2(0, ImGui::GetTextLineHeight() * 3.5f));
+}
 
-  if (ImGui::CollapsingHeader("LLM provider", ImGuiTreeNodeFlags_DefaultOpen)) {
-    const char* providers[] = {"rules", "openai", "replay"};
-    int current = 0;
-    for (int i = 0; i < 3; ++i)
-      if (f.llm.provider == providers[i]) current = i;
-    if (ImGui::Combo("provider", &current, providers, 3)) f.llm.provider = providers[current];
+void DrawLlmProvider(LlmSettings& llm) {
+  if (!ImGui::CollapsingHeader("LLM provider", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  const char* providers[] = {"rules", "openai", "replay"};
+  int current = 0;
+  for (int i = 0; i < 3; ++i)
+    if (llm.provider == providers[i]) current = i;
+  if (ImGui::Combo("provider", &current, providers, 3)) llm.provider = providers[current];
+  HelpMarker(
+      "rules: offline, deterministic templates (no network). openai: any OpenAI-compatible "
+      "endpoint. replay: serve the replies of a recorded transcript.jsonl again.");
+  if (llm.provider == "openai") {
+    ImGui::InputText("base URL", &llm.base_url);
+    ImGui::InputText("model", &llm.model);
+    ImGui::InputText("API key variable", &llm.api_key_env);
     HelpMarker(
-        "rules: offline, deterministic templates (no network). openai: any OpenAI-compatible "
-        "endpoint. replay: serve the replies of a recorded transcript.jsonl again.");
-    if (f.llm.provider == "openai") {
-      ImGui::InputText("base URL", &f.llm.base_url);
-      ImGui::InputText("model", &f.llm.model);
-      ImGui::InputText("API key variable", &f.llm.api_key_env);
-      HelpMarker(
-          "The name of the environment variable that holds the key; the key itself is never "
-          "stored.");
-      float t = static_cast<float>(f.llm.temperature);
-      if (ImGui::SliderFloat("temperature", &t, 0.0f, 2.0f, "%.2f")) f.llm.temperature = t;
-      ImGui::InputInt("max tokens", &f.llm.max_tokens);
-    } else if (f.llm.provider == "replay") {
-      ImGui::InputTextWithHint("transcript", "RUN/transcript.jsonl", &f.llm.transcript);
-    }
+        "The name of the environment variable that holds the key; the key itself is never "
+        "stored.");
+    float t = static_cast<float>(llm.temperature);
+    if (ImGui::SliderFloat("temperature", &t, 0.0f, 2.0f, "%.2f")) llm.temperature = t;
+    ImGui::InputInt("max tokens", &llm.max_tokens);
+  } else if (llm.provider == "replay") {
+    ImGui::InputTextWithHint("transcript", "RUN/transcript.jsonl", &llm.transcript);
   }
-  if (ImGui::CollapsingHeader("Budgets", ImGuiTreeNodeFlags_DefaultOpen)) {
-    ImGui::InputInt("iterations", &f.iterations);
-    ImGui::InputInt("env steps per candidate", &f.steps, 1000, 10000);
-    ImGui::InputInt("candidates per iteration", &f.candidates);
-    ImGui::InputInt("training jobs at once", &f.jobs);
-    ImGui::InputInt("evaluation episodes", &f.eval_episodes);
-    f.iterations = std::clamp(f.iterations, 1, 50);
-    f.steps = std::clamp(f.steps, 100, 100000000);
-    f.candidates = std::clamp(f.candidates, 1, 16);
-    f.jobs = std::clamp(f.jobs, 1, 16);
-    f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
-  }
-  ImGui::InputText("run folder", &f.run_dir);
-  ImGui::PopItemWidth();
+}
 
+void DrawBudgets(NewRunForm& f) {
+  if (!ImGui::CollapsingHeader("Budgets", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  ImGui::InputInt("iterations", &f.iterations);
+  ImGui::InputInt("env steps per candidate", &f.steps, 1000, 10000);
+  ImGui::InputInt("candidates per iteration", &f.candidates);
+  ImGui::InputInt("training jobs at once", &f.jobs);
+  ImGui::InputInt("evaluation episodes", &f.eval_episodes);
+  f.iterations = std::clamp(f.iterations, 1, 50);
+  f.steps = std::clamp(f.steps, 100, 100000000);
+  f.candidates = std::clamp(f.candidates, 1, 16);
+  f.jobs = std::clamp(f.jobs, 1, 16);
+  f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
+}
+
+void DrawStartButton(WorkbenchState& s) {
+  const NewRunForm& f = s.new_run;
   bool robot_ok = f.use_file ? !f.mjcf_path.empty() : !f.robots.empty();
   ImGui::BeginDisabled(s.loop_running || !robot_ok || f.task.empty() || f.run_dir.empty());
   if (ImGui::Button("Start run")) {
     UiAction a{ActionType::kStartRun};
-    a.config.robot =
-        f.use_file ? f.mjcf_path : f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)];
+    a.config.robot = f.use_file ? f.mjcf_path : SelectedRobot(f);
     a.config.task = f.task;
     a.config.iterations = f.iterations;
     a.config.steps = f.steps;
@@ -546,9 +552,10 @@ void DrawNewRunPanel(WorkbenchState& s) {
     ImGui::SameLine();
     ImGui::TextDisabled("a run is in progress in this window");
   }
+}
 
-  ImGui::Spacing();
-  ImGui::Separator();
+void DrawOpenRun(WorkbenchState& s, float label_w) {
+  NewRunForm& f = s.new_run;
   ImGui::TextUnformatted("Open a run folder");
   ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
   ImGui::InputTextWithHint("##open", "RUN folder (holds run.json)", &f.open_dir);
@@ -573,6 +580,25 @@ void DrawNewRunPanel(WorkbenchState& s) {
       "followed "
       "live). Continue here: resumes a stopped run in this window, with pause, edits and "
       "overrides.");
+}
+
+}  // namespace
+
+void DrawNewRunPanel(WorkbenchState& s) {
+  ImGui::TextDisabled(
+      "Start a run in this window: the loop runs in a background job and every panel follows it.");
+  ImGui::Separator();
+  const float label_w = ImGui::GetFontSize() * 14;
+  ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
+  DrawRobotAndTask(s.new_run);
+  DrawLlmProvider(s.new_run.llm);
+  DrawBudgets(s.new_run);
+  ImGui::InputText("run folder", &s.new_run.run_dir);
+  ImGui::PopItemWidth();
+  DrawStartButton(s);
+  ImGui::Spacing();
+  ImGui::Separator();
+  DrawOpenRun(s, label_w);
 }
 
 //-----------------------------------------------------------------------------
@@ -799,94 +825,97 @@ void DiffView(const WorkbenchState& s, const std::vector<DiffLine>& diff) {
   PopMono(s);
 }
 
-}  // namespace
+// a long message, cut to its first 600 characters and wrapped
+void WrappedMessage(const std::string& text, const ImVec4& color) {
+  ImGui::PushStyleColor(ImGuiCol_Text, color);
+  WrappedText(text.size() > 600 ? text.substr(0, 600) + "..." : text);
+  ImGui::PopStyleColor();
+}
 
-void DrawCodePanel(WorkbenchState& s) {
-  if (NoRun(s)) return;
-  const CandidateView* c = NoCandidate(s);
-  if (c == nullptr) return;
-  const IterationView* it = s.selected_iteration();
-  CodeEditorState& code = s.code;
-  ImGui::Text("Iteration %d, candidate %d", c->iteration, c->candidate);
+// the candidate's status line and the Reward / Evaluation / Environment tabs
+void DrawCodeHeader(const CandidateView& c, CodeEditorState& code) {
+  ImGui::Text("Iteration %d, candidate %d", c.iteration, c.candidate);
   ImGui::SameLine();
-  ImGui::TextColored(StatusColor(CandidateStatusName(c->status)), "%s",
-                     CandidateStatusName(c->status));
+  ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
+                     CandidateStatusName(c.status));
   ImGui::SameLine();
-  ImGui::TextDisabled("%d RFG attempt(s)", c->attempts);
+  ImGui::TextDisabled("%d RFG attempt(s)", c.attempts);
   const char* tabs[] = {"Reward", "Evaluation", "Environment description"};
   for (int i = 0; i < 3; ++i) {
     if (i > 0) ImGui::SameLine();
     if (ImGui::RadioButton(tabs[i], code.tab == i)) code.tab = i;
   }
   ImGui::Separator();
+}
 
-  if (code.tab == 1) {
-    ImGui::BeginChild("eval_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
-    if (it == nullptr || it->eval_code.empty())
-      ImGui::TextDisabled("no evaluation code for this iteration yet");
-    else
-      CodeView(s, it->eval_code, it->eval_notes);
-    ImGui::EndChild();
-    return;
-  }
-  if (code.tab == 2) {
-    ImGui::BeginChild("env_description", ImVec2(0, 0), true);
-    if (it == nullptr || it->env_description.empty())
-      ImGui::TextDisabled("no environment description yet");
-    else
-      WrappedText(it->env_description);
-    ImGui::EndChild();
-    return;
-  }
+void DrawEvaluationCode(const WorkbenchState& s, const IterationView* it) {
+  ImGui::BeginChild("eval_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
+  if (it == nullptr || it->eval_code.empty())
+    ImGui::TextDisabled("no evaluation code for this iteration yet");
+  else
+    CodeView(s, it->eval_code, it->eval_notes);
+  ImGui::EndChild();
+}
 
-  // reward: view, diff or edit
-  const CandidateView* prev = PreviousCandidate(s, *c);
-  if (!code.editing) {
-    ImGui::BeginDisabled(prev == nullptr);
-    ImGui::Checkbox("Diff against the previous iteration", &code.show_diff);
-    ImGui::EndDisabled();
-    if (prev == nullptr && ImGui::IsItemHovered())
-      ImGui::SetTooltip("no earlier iteration with reward code");
-    ImGui::SameLine();
-    ImGui::BeginDisabled(c->reward_code.empty());
-    if (ImGui::Button("Edit")) {
-      code.editing = true;
-      code.text = c->reward_code;
-      code.origin_iteration = c->iteration;
-      code.origin_candidate = c->candidate;
-      code.notice.clear();
-    }
-    ImGui::EndDisabled();
-    ImGui::SameLine();
-    ImGui::TextDisabled("%s", c->reward_origin.c_str());
-    if (!c->check_message.empty() && !c->check_ok) {
-      ImGui::PushStyleColor(ImGuiCol_Text, kBad);
-      WrappedText(c->check_message.size() > 600 ? c->check_message.substr(0, 600) + "..."
-                                                : c->check_message);
-      ImGui::PopStyleColor();
-    }
-    ImGui::BeginChild("reward_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
-    if (c->reward_code.empty()) {
-      ImGui::TextDisabled("no reward code yet");
-    } else if (code.show_diff && prev != nullptr) {
-      std::string key = fmt::format(
-          "{}:{}|{}:{}|{}|{}", prev->iteration, prev->candidate, c->iteration, c->candidate,
-          std::hash<std::string>()(prev->reward_code), std::hash<std::string>()(c->reward_code));
-      if (key != code.diff_key) {
-        code.diff_key = key;
-        code.diff = LineDiff(prev->reward_code, c->reward_code);
-      }
-      ImGui::TextDisabled("- iteration %d candidate %d    + iteration %d candidate %d",
-                          prev->iteration, prev->candidate, c->iteration, c->candidate);
-      DiffView(s, code.diff);
-    } else {
-      CodeView(s, c->reward_code, c->notes);
-    }
-    ImGui::EndChild();
-    return;
-  }
+void DrawEnvDescription(const IterationView* it) {
+  ImGui::BeginChild("env_description", ImVec2(0, 0), true);
+  if (it == nullptr || it->env_description.empty())
+    ImGui::TextDisabled("no environment description yet");
+  else
+    WrappedText(it->env_description);
+  ImGui::EndChild();
+}
 
-  // editing
+// the reward's diff against `prev`, recomputed only when either code changed
+void DrawRewardDiff(const WorkbenchState& s, const CandidateView& prev, const CandidateView& c,
+                    CodeEditorState& code) {
+  std::string key = fmt::format("{}:{}|{}:{}|{}|{}", prev.iteration, prev.candidate, c.iteration,
+                                c.candidate, std::hash<std::string>()(prev.reward_code),
+                                std::hash<std::string>()(c.reward_code));
+  if (key != code.diff_key) {
+    code.diff_key = key;
+    code.diff = LineDiff(prev.reward_code, c.reward_code);
+  }
+  ImGui::TextDisabled("- iteration %d candidate %d    + iteration %d candidate %d", prev.iteration,
+                      prev.candidate, c.iteration, c.candidate);
+  DiffView(s, code.diff);
+}
+
+// the reward read-only: as code with its notes, or as a diff
+void DrawRewardView(WorkbenchState& s, const CandidateView& c) {
+  CodeEditorState& code = s.code;
+  const CandidateView* prev = PreviousCandidate(s, c);
+  ImGui::BeginDisabled(prev == nullptr);
+  ImGui::Checkbox("Diff against the previous iteration", &code.show_diff);
+  ImGui::EndDisabled();
+  if (prev == nullptr && ImGui::IsItemHovered())
+    ImGui::SetTooltip("no earlier iteration with reward code");
+  ImGui::SameLine();
+  ImGui::BeginDisabled(c.reward_code.empty());
+  if (ImGui::Button("Edit")) {
+    code.editing = true;
+    code.text = c.reward_code;
+    code.origin_iteration = c.iteration;
+    code.origin_candidate = c.candidate;
+    code.notice.clear();
+  }
+  ImGui::EndDisabled();
+  ImGui::SameLine();
+  ImGui::TextDisabled("%s", c.reward_origin.c_str());
+  if (!c.check_message.empty() && !c.check_ok) WrappedMessage(c.check_message, kBad);
+  ImGui::BeginChild("reward_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
+  if (c.reward_code.empty())
+    ImGui::TextDisabled("no reward code yet");
+  else if (code.show_diff && prev != nullptr)
+    DrawRewardDiff(s, *prev, c, code);
+  else
+    CodeView(s, c.reward_code, c.notes);
+  ImGui::EndChild();
+}
+
+// Check, Train, Revert and Close, then what the last check said
+void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
+  CodeEditorState& code = s.code;
   bool checking = code.check_state == JobState::kRunning;
   ImGui::BeginDisabled(checking);
   if (ImGui::Button("Check (Ctrl+R)")) {
@@ -906,22 +935,36 @@ void DrawCodePanel(WorkbenchState& s) {
   if (!s.loop_running && ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
     ImGui::SetTooltip("needs a run started or continued in this window");
   ImGui::SameLine();
-  if (ImGui::Button("Revert")) code.text = c->reward_code;
+  if (ImGui::Button("Revert")) code.text = c.reward_code;
   ImGui::SameLine();
   if (ImGui::Button("Close editor")) code.editing = false;
   ImGui::SameLine();
   ImGui::TextDisabled("editing iteration %d candidate %d", code.origin_iteration,
                       code.origin_candidate);
-  if (!code.check_summary.empty()) {
-    ImVec4 color = code.check_state == JobState::kDone      ? kGood
-                   : code.check_state == JobState::kRunning ? kBusy
-                                                            : kBad;
-    ImGui::PushStyleColor(ImGuiCol_Text, color);
-    WrappedText(code.check_summary.size() > 600 ? code.check_summary.substr(0, 600) + "..."
-                                                : code.check_summary);
-    ImGui::PopStyleColor();
-  }
+  if (!code.check_summary.empty()) WrappedMessage(code.check_summary, JobColor(code.check_state));
   if (!code.notice.empty()) ImGui::TextColored(kWarn, "%s", code.notice.c_str());
+}
+
+// the last check's notes, each with the edited line it points at
+void DrawCheckNotes(const WorkbenchState& s) {
+  const CodeEditorState& code = s.code;
+  ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
+  std::vector<std::string> lines = SplitLines(code.text);
+  for (const CodeNote& n : code.check_notes) {
+    ImGui::TextColored(n.severity == "warning" ? kWarn : kBad, "line %d %s: %s", n.line,
+                       n.severity.c_str(), n.message.c_str());
+    if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
+      PushMono(s);
+      ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
+      PopMono(s);
+    }
+  }
+  ImGui::EndChild();
+}
+
+void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
+  CodeEditorState& code = s.code;
+  DrawEditorButtons(s, c);
   float notes_h = code.check_notes.empty()
                       ? 0.0f
                       : std::min(8.0f, static_cast<float>(code.check_notes.size()) + 1.0f) *
@@ -932,20 +975,24 @@ void DrawCodePanel(WorkbenchState& s) {
       ImVec2(-1, std::max(100.0f, ImGui::GetContentRegionAvail().y - notes_h)),
       ImGuiInputTextFlags_AllowTabInput);
   PopMono(s);
-  if (!code.check_notes.empty()) {
-    ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
-    std::vector<std::string> lines = SplitLines(code.text);
-    for (const CodeNote& n : code.check_notes) {
-      ImGui::TextColored(n.severity == "warning" ? kWarn : kBad, "line %d %s: %s", n.line,
-                         n.severity.c_str(), n.message.c_str());
-      if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
-        PushMono(s);
-        ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
-        PopMono(s);
-      }
-    }
-    ImGui::EndChild();
-  }
+  if (!code.check_notes.empty()) DrawCheckNotes(s);
+}
+
+}  // namespace
+
+void DrawCodePanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const CandidateView* c = NoCandidate(s);
+  if (c == nullptr) return;
+  DrawCodeHeader(*c, s.code);
+  if (s.code.tab == 1)
+    DrawEvaluationCode(s, s.selected_iteration());
+  else if (s.code.tab == 2)
+    DrawEnvDescription(s.selected_iteration());
+  else if (!s.code.editing)
+    DrawRewardView(s, *c);
+  else
+    DrawRewardEditor(s, *c);
 }
 
 //-----------------------------------------------------------------------------
@@ -1011,70 +1058,84 @@ void DrawTrainingPanel(WorkbenchState& s) {
 // [SECTION] Rollout
 //-----------------------------------------------------------------------------
 
-void DrawRolloutPanel(WorkbenchState& s) {
-  if (NoRun(s)) return;
-  const CandidateView* c = NoCandidate(s);
-  if (c == nullptr) return;
-  RolloutState& r = s.rollout;
-  if (c->episodes.empty()) {
+namespace {
+
+std::string FileName(const std::string& path) {
+  return std::filesystem::path(path).filename().string();
+}
+
+void DrawEpisodeChoice(const CandidateView& c, RolloutState& r) {
+  if (c.episodes.empty()) {
     ImGui::TextDisabled("Iteration %d candidate %d has no recorded evaluation episode yet.",
-                        c->iteration, c->candidate);
-  } else {
-    ImGui::SetNextItemWidth(ImGui::GetFontSize() * 12);
-    std::string preview =
-        std::filesystem::path(
-            c->episodes[std::clamp(r.episode_index, 0, (int)c->episodes.size() - 1)])
-            .filename()
-            .string();
-    if (ImGui::BeginCombo("episode", preview.c_str())) {
-      for (int i = 0; i < static_cast<int>(c->episodes.size()); ++i)
-        if (ImGui::Selectable(std::filesystem::path(c->episodes[i]).filename().string().c_str(),
-                              i == r.episode_index))
-          r.episode_index = i;
-      ImGui::EndCombo();
-    }
+                        c.iteration, c.candidate);
+    return;
   }
-  if (!r.error.empty()) ImGui::TextColored(kBad, "%s", r.error.c_str());
-  if (r.loaded) {
-    int states = static_cast<int>(r.episode.qpos.size());
-    ImGui::SameLine();
-    if (ImGui::Button(r.playing ? "Pause##play" : "Play##play")) r.playing = !r.playing;
-    ImGui::SameLine();
-    ImGui::SetNextItemWidth(ImGui::GetFontSize() * 5);
-    const char* speeds[] = {"0.25x", "0.5x", "1x", "2x", "4x"};
-    ImGui::Combo("speed", &r.speed_index, speeds, 5);
-    ImGui::SameLine();
-    if (ImGui::Button("Reset camera")) {
-      r.azimuth = 90;
-      r.elevation = -15;
-      r.zoom = 1;
-      r.camera_changed = true;
-    }
-    // advance: real time at the episode's control rate
-    if (r.playing && r.episode.dt > 0) {
-      r.cursor +=
-          ImGui::GetIO().DeltaTime * kRolloutSpeeds[std::clamp(r.speed_index, 0, 4)] / r.episode.dt;
-      if (r.cursor > states - 1) r.cursor = 0;
-    }
-    int step = std::clamp(static_cast<int>(r.cursor), 0, states - 1);
-    ImGui::SetNextItemWidth(-1);
-    if (ImGui::SliderInt("##scrub", &step, 0, states - 1, "state %d")) {
-      r.cursor = step;
-      r.playing = false;
-    }
-    double ret = 0;
-    for (int i = 0; i < step && i < static_cast<int>(r.episode.reward.size()); ++i)
-      ret += r.episode.reward[i];
-    ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", step * r.episode.dt,
-                step, r.episode.length(),
-                step > 0 && step <= (int)r.episode.reward.size() ? r.episode.reward[step - 1] : 0.0,
-                ret, r.episode.terminated ? "(terminated)" : "");
+  ImGui::SetNextItemWidth(ImGui::GetFontSize() * 12);
+  std::string preview =
+      FileName(c.episodes[std::clamp(r.episode_index, 0, (int)c.episodes.size() - 1)]);
+  if (ImGui::BeginCombo("episode", preview.c_str())) {
+    for (int i = 0; i < static_cast<int>(c.episodes.size()); ++i)
+      if (ImGui::Selectable(FileName(c.episodes[i]).c_str(), i == r.episode_index))
+        r.episode_index = i;
+    ImGui::EndCombo();
   }
-  // the rendered frame, with orbit (drag) and zoom (wheel)
-  float keyframe_h =
-      r.keyframes.id != nullptr || !r.keyframes_image.empty() ? ImGui::GetFontSize() * 7 : 0;
+}
+
+// play, speed, camera reset, the scrub bar and the state under the cursor
+void DrawPlayback(RolloutState& r) {
+  int states = static_cast<int>(r.episode.qpos.size());
+  ImGui::SameLine();
+  if (ImGui::Button(r.playing ? "Pause##play" : "Play##play")) r.playing = !r.playing;
+  ImGui::SameLine();
+  ImGui::SetNextItemWidth(ImGui::GetFontSize() * 5);
+  const char* speeds[] = {"0.25x", "0.5x", "1x", "2x", "4x"};
+  ImGui::Combo("speed", &r.speed_index, speeds, 5);
+  ImGui::SameLine();
+  if (ImGui::Button("Reset camera")) {
+    r.azimuth = 90;
+    r.elevation = -15;
+    r.zoom = 1;
+    r.camera_changed = true;
+  }
+  // advance: real time at the episode's control rate
+  if (r.playing && r.episode.dt > 0) {
+    r.cursor +=
+        ImGui::GetIO().DeltaTime * kRolloutSpeeds[std::clamp(r.speed_index, 0, 4)] / r.episode.dt;
+    if (r.cursor > states - 1) r.cursor = 0;
+  }
+  int step = std::clamp(static_cast<int>(r.cursor), 0, states - 1);
+  ImGui::SetNextItemWidth(-1);
+  if (ImGui::SliderInt("##scrub", &step, 0, states - 1, "state %d")) {
+    r.cursor = step;
+    r.playing = false;
+  }
+  double ret = 0;
+  for (int i = 0; i < step && i < static_cast<int>(r.episode.reward.size()); ++i)
+    ret += r.episode.reward[i];
+  ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", step * r.episode.dt,
+              step, r.episode.length(),
+              step > 0 && step <= (int)r.episode.reward.size() ? r.episode.reward[step - 1] : 0.0,
+              ret, r.episode.terminated ? "(terminated)" : "");
+}
+
+// drag over the frame orbits the camera, the wheel zooms
+void OrbitCamera(RolloutState& r) {
+  ImGuiIO& io = ImGui::GetIO();
+  if (ImGui::IsMouseDragging(ImGuiMouseButton_Left)) {
+    r.azimuth -= io.MouseDelta.x * 0.4f;
+    r.elevation = std::clamp(r.elevation - io.MouseDelta.y * 0.3f, -89.0f, 89.0f);
+    r.camera_changed = true;
+  }
+  if (io.MouseWheel != 0) {
+    r.zoom = std::clamp(r.zoom * (io.MouseWheel > 0 ? 0.9f : 1.1f), 0.2f, 5.0f);
+    r.camera_changed = true;
+  }
+  ImGui::SetTooltip("drag: orbit   wheel: zoom");
+}
+
+// the rendered frame (4:3, in what the keyframes and export leave), or a placeholder
+void DrawRolloutFrame(RolloutState& r, ImVec2 avail, float keyframe_h) {
   float export_h = ImGui::GetFrameHeightWithSpacing() * 2;
-  ImVec2 avail = ImGui::GetContentRegionAvail();
   float view_h = std::max(120.0f, avail.y - keyframe_h - export_h);
   float view_w = std::min(avail.x, view_h * 4.0f / 3.0f);
   view_h = view_w * 0.75f;
@@ -1092,58 +1153,63 @@ void DrawRolloutPanel(WorkbenchState& s) {
         r.loaded ? (r.renderer_status.empty() ? "rendering..." : r.renderer_status) : "no episode";
     draw->AddText(ImVec2(p.x + 10, p.y + 10), IM_COL32(200, 200, 200, 255), text.c_str());
   }
-  if (ImGui::IsItemHovered()) {
-    ImGuiIO& io = ImGui::GetIO();
-    if (ImGui::IsMouseDragging(ImGuiMouseButton_Left)) {
-      r.azimuth -= io.MouseDelta.x * 0.4f;
-      r.elevation = std::clamp(r.elevation - io.MouseDelta.y * 0.3f, -89.0f, 89.0f);
-      r.camera_changed = true;
-    }
-    if (io.MouseWheel != 0) {
-      r.zoom = std::clamp(r.zoom * (io.MouseWheel > 0 ? 0.9f : 1.1f), 0.2f, 5.0f);
-      r.camera_changed = true;
-    }
-    ImGui::SetTooltip("drag: orbit   wheel: zoom");
-  }
+  if (ImGui::IsItemHovered()) OrbitCamera(r);
   if (!r.renderer_status.empty() && r.frame.id != nullptr)
     ImGui::TextDisabled("%s", r.renderer_status.c_str());
-  // keyframe strip
-  if (keyframe_h > 0) {
-    ImGui::TextDisabled("keyframes");
-    if (r.keyframes.id != nullptr && r.keyframes.height > 0) {
-      float kh = keyframe_h - ImGui::GetTextLineHeightWithSpacing() * 1.5f;
-      float kw = kh * r.keyframes.width / r.keyframes.height;
-      if (kw > avail.x) {
-        kh *= avail.x / kw;
-        kw = avail.x;
-      }
-      ImGui::Image(r.keyframes.id, ImVec2(kw, kh));
-    } else {
-      ImGui::TextDisabled("%dx%d strip (%s)", r.keyframes_image.width, r.keyframes_image.height,
-                          r.keyframes_path.c_str());
+}
+
+void DrawKeyframes(const RolloutState& r, ImVec2 avail, float keyframe_h) {
+  ImGui::TextDisabled("keyframes");
+  if (r.keyframes.id != nullptr && r.keyframes.height > 0) {
+    float kh = keyframe_h - ImGui::GetTextLineHeightWithSpacing() * 1.5f;
+    float kw = kh * r.keyframes.width / r.keyframes.height;
+    if (kw > avail.x) {
+      kh *= avail.x / kw;
+      kw = avail.x;
     }
+    ImGui::Image(r.keyframes.id, ImVec2(kw, kh));
+  } else {
+    ImGui::TextDisabled("%dx%d strip (%s)", r.keyframes_image.width, r.keyframes_image.height,
+                        r.keyframes_path.c_str());
   }
-  // export
+}
+
+void DrawVideoExport(WorkbenchState& s, const CandidateView& c) {
+  RolloutState& r = s.rollout;
   ImGui::SetNextItemWidth(
       std::max(100.0f, ImGui::GetContentRegionAvail().x - ImGui::GetFontSize() * 12));
   ImGui::InputText("##export_path", &r.export_path);
   ImGui::SameLine();
-  ImGui::BeginDisabled(c->episodes.empty() || r.export_state == JobState::kRunning ||
+  ImGui::BeginDisabled(c.episodes.empty() || r.export_state == JobState::kRunning ||
                        r.export_path.empty());
   if (ImGui::Button("Export video (Ctrl+E)")) {
     UiAction a{ActionType::kExportVideo};
-    a.iteration = c->iteration;
-    a.candidate = c->candidate;
+    a.iteration = c.iteration;
+    a.candidate = c.candidate;
     a.path = r.export_path;
     s.Push(a);
   }
   ImGui::EndDisabled();
-  if (!r.export_message.empty()) {
-    ImVec4 color = r.export_state == JobState::kDone      ? kGood
-                   : r.export_state == JobState::kRunning ? kBusy
-                                                          : kBad;
-    ImGui::TextColored(color, "%s", r.export_message.substr(0, 300).c_str());
-  }
+  if (!r.export_message.empty())
+    ImGui::TextColored(JobColor(r.export_state), "%s", r.export_message.substr(0, 300).c_str());
+}
+
+}  // namespace
+
+void DrawRolloutPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const CandidateView* c = NoCandidate(s);
+  if (c == nullptr) return;
+  RolloutState& r = s.rollout;
+  DrawEpisodeChoice(*c, r);
+  if (!r.error.empty()) ImGui::TextColored(kBad, "%s", r.error.c_str());
+  if (r.loaded) DrawPlayback(r);
+  float keyframe_h =
+      r.keyframes.id != nullptr || !r.keyframes_image.empty() ? ImGui::GetFontSize() * 7 : 0;
+  ImVec2 avail = ImGui::GetContentRegionAvail();
+  DrawRolloutFrame(r, avail, keyframe_h);
+  if (keyframe_h > 0) DrawKeyframes(r, avail, keyframe_h);
+  DrawVideoExport(s, *c);
 }
 
 //-----------------------------------------------------------------------------
@@ -1176,76 +1242,59 @@ void MetricsTable(const char* id, const std::map<std::string, MetricStats>& metr
   ImGui::EndTable();
 }
 
-}  // namespace
-
-void DrawVerdictPanel(WorkbenchState& s) {
-  if (NoRun(s)) return;
-  const IterationView* it = s.selected_iteration();
-  if (it == nullptr) {
-    ImGui::TextDisabled("Select an iteration.");
-    return;
+void DrawVerdict(const VerdictRecord& v, int iteration) {
+  bool sat = v.satisfied;
+  ImGui::Text("Iteration %d:", iteration);
+  ImGui::SameLine();
+  ImGui::TextColored(sat ? kGood : kWarn, "%s", sat ? "satisfied" : "not satisfied");
+  if (v.overridden) {
+    ImGui::SameLine();
+    ImGui::TextColored(kWarn, "(overridden by the user; PE said %s)",
+                       v.pe_satisfied.value_or(false) ? "satisfied" : "not satisfied");
   }
-  if (it->verdict) {
-    const VerdictRecord& v = *it->verdict;
-    bool sat = v.satisfied;
-    ImGui::Text("Iteration %d:", it->index);
-    ImGui::SameLine();
-    ImGui::TextColored(sat ? kGood : kWarn, "%s", sat ? "satisfied" : "not satisfied");
-    if (v.overridden) {
-      ImGui::SameLine();
-      ImGui::TextColored(kWarn, "(overridden by the user; PE said %s)",
-                         v.pe_satisfied.value_or(false) ? "satisfied" : "not satisfied");
-    }
-    ImGui::SameLine();
-    ImGui::TextDisabled("best candidate %d, task score %.4g", v.best_candidate, v.task_score);
-    ImGui::Separator();
-    ImGui::TextUnformatted("Analysis");
-    WrappedText(v.analysis.empty() ? std::string("(none)") : v.analysis);
-    ImGui::Spacing();
-    ImGui::TextUnformatted("Suggestions");
-    if (!v.suggestions.empty()) {
-      for (const auto& sug : v.suggestions) {
-        ImGui::Bullet();
-        WrappedText(sug);
-      }
-    } else {
-      ImGui::TextDisabled("none");
+  ImGui::SameLine();
+  ImGui::TextDisabled("best candidate %d, task score %.4g", v.best_candidate, v.task_score);
+  ImGui::Separator();
+  ImGui::TextUnformatted("Analysis");
+  WrappedText(v.analysis.empty() ? std::string("(none)") : v.analysis);
+  ImGui::Spacing();
+  ImGui::TextUnformatted("Suggestions");
+  if (!v.suggestions.empty()) {
+    for (const auto& sug : v.suggestions) {
+      ImGui::Bullet();
+      WrappedText(sug);
     }
   } else {
-    ImGui::Text("Iteration %d: no verdict yet", it->index);
-    if (!it->stage.empty()) {
-      ImGui::SameLine();
-      ImGui::TextColored(kBusy, "(%s)", it->stage.c_str());
-    }
+    ImGui::TextDisabled("none");
   }
-  ImGui::Separator();
-  const CandidateView* c = s.selected_candidate();
-  if (c != nullptr) {
-    ImGui::Text("Metrics of candidate %d over evaluation episodes", c->candidate);
-    MetricsTable("metrics", c->metrics ? c->metrics->metrics : std::map<std::string, MetricStats>());
-    if (c->metrics && ImGui::TreeNode("reward terms during training")) {
-      const RewardTermHistory& rt = c->metrics->reward_terms;
-      ImGui::TextDisabled("checkpoints: %s", nlohmann::json(rt.checkpoints).dump().c_str());
-      for (const auto& [name, values] : rt.terms)
-        ImGui::BulletText("%s: %s", name.c_str(), nlohmann::json(values).dump().c_str());
-      ImGui::TreePop();
-    }
-  }
+}
 
-  // steering the next iteration (live runs)
-  ImGui::Separator();
+void DrawCandidateMetrics(const CandidateView& c) {
+  ImGui::Text("Metrics of candidate %d over evaluation episodes", c.candidate);
+  MetricsTable("metrics", c.metrics ? c.metrics->metrics : std::map<std::string, MetricStats>());
+  if (c.metrics && ImGui::TreeNode("reward terms during training")) {
+    const RewardTermHistory& rt = c.metrics->reward_terms;
+    ImGui::TextDisabled("checkpoints: %s", nlohmann::json(rt.checkpoints).dump().c_str());
+    for (const auto& [name, values] : rt.terms)
+      ImGui::BulletText("%s: %s", name.c_str(), nlohmann::json(values).dump().c_str());
+    ImGui::TreePop();
+  }
+}
+
+// overrides and edits for the next iteration (live runs only)
+void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::TextUnformatted("Steer the next iteration");
   if (!s.loop_running) {
     ImGui::SameLine();
     ImGui::TextDisabled("(needs a run started or continued in this window)");
   }
   VerdictEdits& e = s.edits;
-  if (e.loaded_for != it->index) {
-    e.loaded_for = it->index;
+  if (e.loaded_for != it.index) {
+    e.loaded_for = it.index;
     e.task = s.run.task;
     e.suggestions.clear();
-    if (it->verdict)
-      for (const auto& sug : it->verdict->suggestions) e.suggestions += sug + "\n";
+    if (it.verdict)
+      for (const auto& sug : it.verdict->suggestions) e.suggestions += sug + "\n";
   }
   ImGui::BeginDisabled(!s.loop_running);
   if (ImGui::Button("Accept next verdict")) {
@@ -1280,6 +1329,30 @@ void DrawVerdictPanel(WorkbenchState& s) {
     s.Push(a);
   }
   ImGui::EndDisabled();
+}
+
+}  // namespace
+
+void DrawVerdictPanel(WorkbenchState& s) {
+  if (NoRun(s)) return;
+  const IterationView* it = s.selected_iteration();
+  if (it == nullptr) {
+    ImGui::TextDisabled("Select an iteration.");
+    return;
+  }
+  if (it->verdict) {
+    DrawVerdict(*it->verdict, it->index);
+  } else {
+    ImGui::Text("Iteration %d: no verdict yet", it->index);
+    if (!it->stage.empty()) {
+      ImGui::SameLine();
+      ImGui::TextColored(kBusy, "(%s)", it->stage.c_str());
+    }
+  }
+  ImGui::Separator();
+  if (const CandidateView* c = s.selected_candidate()) DrawCandidateMetrics(*c);
+  ImGui::Separator();
+  DrawSteering(s, *it);
 }
 
 //-----------------------------------------------------------------------------
