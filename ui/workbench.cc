@@ -287,54 +287,91 @@ void Workbench::UpdateJobs() {
 // [SECTION] actions
 //-----------------------------------------------------------------------------
 
+bool Workbench::RequireLoop(const char* what) {
+  if (state_.loop_running) return true;
+  state_.notice = std::string(what) + ": no loop runs in this window (open runs are read-only)";
+  return false;
+}
+
+void Workbench::AttachLive(const std::string& dir) {
+  Open(dir);
+  model_.SetLiveLog(controller_.log());
+  attached_live_ = true;
+}
+
+void Workbench::StartRun(const UiAction& a) {
+  std::string dir = a.path.empty() ? state_.new_run.run_dir : a.path;
+  Status s = controller_.Start(dir, a.config, a.llm);
+  if (!s.ok()) {
+    state_.notice = "cannot start: " + s.error();
+    return;
+  }
+  AttachLive(dir);
+  state_.notice = "started " + dir;
+  state_.request_tab = Panel::kPrompts;
+  // a fresh default for the next run
+  state_.new_run.run_dir = (fs::path(dir).parent_path() / ("gui-" + Timestamp() + "-2")).string();
+}
+
+void Workbench::ContinueRun(const std::string& dir) {
+  Status s = controller_.Continue(dir);
+  if (!s.ok()) {
+    state_.notice = "cannot continue: " + s.error();
+    return;
+  }
+  AttachLive(dir);
+}
+
+void Workbench::StartRewardCheck(const std::string& source) {
+  std::string robot = state_.run.config.robot;
+  if (robot.empty()) {
+    state_.notice = "check: open a run first (the check needs its robot)";
+    return;
+  }
+  std::string dir = fmt::format("{}/check-{}", ScratchDir(), Timestamp());
+  std::string program = options_.aro_program;
+  if (!check_job_.Start("check reward", [source, robot, dir, program](const std::atomic<bool>&) {
+        return CheckRewardWork(source, robot, dir, program);
+      })) {
+    state_.notice = "a check is already running";
+  }
+}
+
+void Workbench::StartVideoExport(int iteration, int candidate, const std::string& out) {
+  const CandidateView* c = state_.run.candidate(iteration, candidate);
+  if (c == nullptr || c->episodes.empty()) {
+    state_.notice = "export: this candidate has no recorded episode";
+    return;
+  }
+  std::string program = options_.aro_program, dir = c->dir;
+  if (!export_job_.Start("export video", [program, dir, out](const std::atomic<bool>& stop) {
+        return ExportVideoWork(program, dir, out, stop);
+      })) {
+    state_.notice = "an export is already running";
+  }
+}
+
 void Workbench::Apply(const UiAction& a) {
-  auto control = [this](const char* what) {
-    if (state_.loop_running) return true;
-    state_.notice = std::string(what) + ": no loop runs in this window (open runs are read-only)";
-    return false;
-  };
   switch (a.type) {
-    case ActionType::kStartRun: {
-      std::string dir = a.path.empty() ? state_.new_run.run_dir : a.path;
-      Status s = controller_.Start(dir, a.config, a.llm);
-      if (!s.ok()) {
-        state_.notice = "cannot start: " + s.error();
-        return;
-      }
-      Open(dir);
-      model_.SetLiveLog(controller_.log());
-      attached_live_ = true;
-      state_.notice = "started " + dir;
-      state_.request_tab = Panel::kPrompts;
-      // a fresh default for the next run
-      state_.new_run.run_dir =
-          (fs::path(dir).parent_path() / ("gui-" + Timestamp() + "-2")).string();
+    case ActionType::kStartRun:
+      StartRun(a);
       return;
-    }
     case ActionType::kOpenRun:
       Open(a.path);
       return;
-    case ActionType::kContinueRun: {
-      Status s = controller_.Continue(a.path);
-      if (!s.ok()) {
-        state_.notice = "cannot continue: " + s.error();
-        return;
-      }
-      Open(a.path);
-      model_.SetLiveLog(controller_.log());
-      attached_live_ = true;
+    case ActionType::kContinueRun:
+      ContinueRun(a.path);
       return;
-    }
     case ActionType::kPause:
-      if (!control("pause")) return;
+      if (!RequireLoop("pause")) return;
       controller_.Pause();
       state_.pause_requested = true;
       return;
     case ActionType::kResume:
-      if (control("resume")) controller_.Resume();
+      if (RequireLoop("resume")) controller_.Resume();
       return;
     case ActionType::kCancel:
-      if (control("cancel")) controller_.Cancel();
+      if (RequireLoop("cancel")) controller_.Cancel();
       return;
     case ActionType::kStopAndQuit:
       if (controller_.running()) {
@@ -344,58 +381,33 @@ void Workbench::Apply(const UiAction& a) {
         state_.quit = true;
       }
       return;
-    case ActionType::kCheckReward: {
-      std::string robot = state_.run.config.robot;
-      if (robot.empty()) {
-        state_.notice = "check: open a run first (the check needs its robot)";
-        return;
-      }
-      std::string dir = fmt::format("{}/check-{}", ScratchDir(), Timestamp());
-      std::string program = options_.aro_program;
-      std::string source = a.text;
-      if (!check_job_.Start("check reward",
-                            [source, robot, dir, program](const std::atomic<bool>&) {
-                              return CheckRewardWork(source, robot, dir, program);
-                            })) {
-        state_.notice = "a check is already running";
-      }
+    case ActionType::kCheckReward:
+      StartRewardCheck(a.text);
       return;
-    }
     case ActionType::kTrainReward:
-      if (!control("train edited reward")) return;
+      if (!RequireLoop("train edited reward")) return;
       controller_.ReplaceReward(a.text);
       state_.code.notice = "queued: the loop trains it as candidate 0 of the next iteration";
       return;
     case ActionType::kEditTask:
-      if (!control("edit task")) return;
+      if (!RequireLoop("edit task")) return;
       controller_.EditTask(a.text);
       state_.notice = "task change queued for the next iteration";
       return;
     case ActionType::kEditSuggestions:
-      if (!control("edit suggestions")) return;
+      if (!RequireLoop("edit suggestions")) return;
       controller_.EditSuggestions(a.lines.empty() ? Lines(a.text) : a.lines);
       state_.notice = "suggestions queued for the next iteration";
       return;
     case ActionType::kOverrideVerdict:
-      if (!control("override verdict")) return;
+      if (!RequireLoop("override verdict")) return;
       controller_.OverrideVerdict(a.flag);
       state_.notice = a.flag ? "the next PE verdict will be overridden: accept"
                              : "the next PE verdict will be overridden: reject";
       return;
-    case ActionType::kExportVideo: {
-      const CandidateView* c = state_.run.candidate(a.iteration, a.candidate);
-      if (c == nullptr || c->episodes.empty()) {
-        state_.notice = "export: this candidate has no recorded episode";
-        return;
-      }
-      std::string program = options_.aro_program, dir = c->dir, out = a.path;
-      if (!export_job_.Start("export video", [program, dir, out](const std::atomic<bool>& stop) {
-            return ExportVideoWork(program, dir, out, stop);
-          })) {
-        state_.notice = "an export is already running";
-      }
+    case ActionType::kExportVideo:
+      StartVideoExport(a.iteration, a.candidate, a.path);
       return;
-    }
   }
 }
 

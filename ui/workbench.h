@@ -257,6 +257,13 @@ class Workbench {
 
  private:
   void Apply(const UiAction& action);
+  // Apply's longer cases
+  bool RequireLoop(const char* what);  // false, with a notice, when no loop runs here
+  void AttachLive(const std::string& dir);
+  void StartRun(const UiAction& action);
+  void ContinueRun(const std::string& dir);
+  void StartRewardCheck(const std::string& source);
+  void StartVideoExport(int iteration, int candidate, const std::string& out);
   void FollowSelection();
   void UpdateLog();
   void UpdateRollout();
