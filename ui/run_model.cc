@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <utility>
 
 #include "core/common/fs.h"
 
@@ -295,103 +296,120 @@ void RunModel::ReadCandidate(const RunStore& store, CandidateView* c) {
 // [SECTION] live events
 //-----------------------------------------------------------------------------
 
-void RunModel::ApplyEvent(const Event& e, RunView* view) {
-  auto iteration = [&](int i) -> IterationView* {
-    for (auto& it : view->iterations)
-      if (it.index == i) return &it;
-    return nullptr;
-  };
-  auto candidate = [&](int i, int c) -> CandidateView* {
-    IterationView* it = iteration(i);
-    if (it == nullptr) return nullptr;
-    for (auto& cand : it->candidates)
-      if (cand.candidate == c) return &cand;
-    return nullptr;
-  };
-  bool rescan = false;
+namespace {
+
+// the views an event points at, to update in place
+IterationView* MutableIteration(RunView* view, int i) {
+  return const_cast<IterationView*>(std::as_const(*view).iteration(i));
+}
+CandidateView* MutableCandidate(RunView* view, int i, int c) {
+  return const_cast<CandidateView*>(std::as_const(*view).candidate(i, c));
+}
+
+// kLlmDelta: appends to the open stream of its module, iteration and candidate
+void AppendToStream(const Event& e, RunView* view) {
+  LiveStream* stream = nullptr;
+  for (auto& s : view->streams)
+    if (!s.done && s.module == e.stage && s.iteration == e.iteration && s.candidate == e.candidate)
+      stream = &s;
+  if (stream == nullptr) {
+    view->streams.push_back({e.stage, e.iteration, e.candidate, "", false});
+    stream = &view->streams.back();
+  }
+  stream->text += e.text;
+}
+
+// kLlmExchange: the transcript now holds the full exchange, so its stream goes
+void DropStream(const Event& e, RunView* view) {
+  std::string module = e.data.is_object() ? e.data.value("module", e.stage) : e.stage;
+  view->streams.erase(std::remove_if(view->streams.begin(), view->streams.end(),
+                                     [&](const LiveStream& s) {
+                                       return s.module == module && s.iteration == e.iteration &&
+                                              s.candidate == e.candidate;
+                                     }),
+                      view->streams.end());
+}
+
+void SetTrainingProgress(const Event& e, RunView* view) {
+  if (CandidateView* c = MutableCandidate(view, e.iteration, e.candidate);
+      c != nullptr && e.data.is_object()) {
+    c->progress_step = e.data.value("step", 0LL);
+    c->progress_total = e.data.value("total", 0LL);
+    c->steps_per_s = e.data.value("steps_per_s", 0.0);
+  }
+}
+
+void SetCandidateStatus(const Event& e, RunView* view) {
+  if (CandidateView* c = MutableCandidate(view, e.iteration, e.candidate);
+      c != nullptr && e.data.is_object()) {
+    CandidateState state = CandidateState::FromJson(e.data);
+    c->status = state.status;
+    c->reason = state.reason;
+    c->score = state.task_score;
+  }
+}
+
+// an event the log keeps; returns whether the files should be re-read now
+bool ApplyNotableEvent(const Event& e, RunView* view) {
   switch (e.type) {
     case EventType::kRunStarted:
       view->status = "running";
       if (!e.text.empty()) view->task = e.text;
-      break;
+      return false;
     case EventType::kStageStarted:
       view->stage = e.stage;
       view->stage_iteration = e.iteration;
-      if (IterationView* it = iteration(e.iteration)) it->stage = e.stage;
-      rescan = true;
-      break;
+      if (IterationView* it = MutableIteration(view, e.iteration)) it->stage = e.stage;
+      return true;
     case EventType::kStageFinished:
-      if (IterationView* it = iteration(e.iteration); it != nullptr && it->stage == e.stage)
+      if (IterationView* it = MutableIteration(view, e.iteration);
+          it != nullptr && it->stage == e.stage)
         it->stage.clear();
       if (view->stage == e.stage) view->stage.clear();
-      rescan = true;
-      break;
-    case EventType::kLlmDelta: {
-      LiveStream* stream = nullptr;
-      for (auto& s : view->streams)
-        if (!s.done && s.module == e.stage && s.iteration == e.iteration &&
-            s.candidate == e.candidate)
-          stream = &s;
-      if (stream == nullptr) {
-        view->streams.push_back({e.stage, e.iteration, e.candidate, "", false});
-        stream = &view->streams.back();
-      }
-      stream->text += e.text;
-      return;
-    }
-    case EventType::kLlmExchange: {
-      // the transcript now holds the full exchange
-      std::string module = e.data.is_object() ? e.data.value("module", e.stage) : e.stage;
-      view->streams.erase(std::remove_if(view->streams.begin(), view->streams.end(),
-                                         [&](const LiveStream& s) {
-                                           return s.module == module &&
-                                                  s.iteration == e.iteration &&
-                                                  s.candidate == e.candidate;
-                                         }),
-                          view->streams.end());
-      rescan = true;
-      break;
-    }
-    case EventType::kTrainingProgress:
-      if (CandidateView* c = candidate(e.iteration, e.candidate);
-          c != nullptr && e.data.is_object()) {
-        c->progress_step = e.data.value("step", 0LL);
-        c->progress_total = e.data.value("total", 0LL);
-        c->steps_per_s = e.data.value("steps_per_s", 0.0);
-      }
-      return;
-    case EventType::kTrainingRecord:
-      return;  // train.jsonl has them too; the poll reads it
+      return true;
+    case EventType::kLlmExchange:
+      DropStream(e, view);
+      return true;
     case EventType::kCandidateStatus:
-      if (CandidateView* c = candidate(e.iteration, e.candidate);
-          c != nullptr && e.data.is_object()) {
-        CandidateState state = CandidateState::FromJson(e.data);
-        c->status = state.status;
-        c->reason = state.reason;
-        c->score = state.task_score;
-      }
-      rescan = true;
-      break;
+      SetCandidateStatus(e, view);
+      return true;
     case EventType::kPaused:
       view->paused = true;
-      break;
+      return false;
     case EventType::kResumed:
       view->paused = false;
-      break;
+      return false;
     case EventType::kRunFinished:
       view->status = e.data.is_object() ? e.data.value("status", "finished") : "finished";
       view->message = e.text;
       view->paused = false;
       view->stage.clear();
-      rescan = true;
-      break;
+      return true;
     case EventType::kError:
       if (e.iteration < 0 || e.stage.empty()) view->message = e.text;
-      break;
+      return false;
     default:
-      rescan = true;
+      return true;
+  }
+}
+
+}  // namespace
+
+void RunModel::ApplyEvent(const Event& e, RunView* view) {
+  // streamed text and progress change the view only; the log does not keep them
+  switch (e.type) {
+    case EventType::kLlmDelta:
+      AppendToStream(e, view);
+      return;
+    case EventType::kTrainingProgress:
+      SetTrainingProgress(e, view);
+      return;
+    case EventType::kTrainingRecord:
+      return;  // train.jsonl has them too; the poll reads it
+    default:
       break;
   }
+  bool rescan = ApplyNotableEvent(e, view);
   view->events.push_back(e);
   if (view->events.size() > kMaxEvents)
     view->events.erase(view->events.begin(), view->events.begin() + kMaxEvents / 10);
