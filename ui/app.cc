@@ -194,6 +194,8 @@ struct ShotPlan {
   size_t next = 0;
   int frames_on_current = 0;
   double shown_since = 0;
+  bool rollout_rendered = false;  // a shot of the rollout showed a MuJoCo frame
+  bool failed = false;            // a screenshot could not be written
 };
 
 // the candidate a person would want to see first: the newest with episodes
@@ -208,11 +210,219 @@ void SelectForScreenshots(WorkbenchState& s) {
       }
 }
 
-}  // namespace
-
 //-----------------------------------------------------------------------------
 // [SECTION] the main loop
 //-----------------------------------------------------------------------------
+
+// the window with its GL context current (null, with a message, when there is none)
+GLFWwindow* OpenWindow(int width, int height, bool shots) {
+  glfwSetErrorCallback(GlfwError);
+  if (!glfwInit()) {
+    std::fprintf(
+        stderr, "aro gui: cannot open a window (no display? set DISPLAY, or run under xvfb-run)\n");
+    return nullptr;
+  }
+  glfwWindowHint(GLFW_VISIBLE, GLFW_TRUE);
+  GLFWwindow* window = glfwCreateWindow(width, height, "ARO Workbench", nullptr, nullptr);
+  if (window == nullptr) {
+    std::fprintf(stderr, "aro gui: cannot create an OpenGL window\n");
+    glfwTerminate();
+    return nullptr;
+  }
+  glfwMakeContextCurrent(window);
+  glfwSwapInterval(shots ? 0 : 1);
+  return window;
+}
+
+// ImGui with style and fonts scaled to the monitor; returns the code font (may be null)
+ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
+  float scale_x = 1, scale_y = 1;
+  glfwGetWindowContentScale(window, &scale_x, &scale_y);
+  float scale = std::clamp(std::max(scale_x, scale_y), 1.0f, 4.0f);
+  spdlog::info("gui: OpenGL {} on {}, content scale {:.2f}",
+               reinterpret_cast<const char*>(glGetString(GL_VERSION)),
+               reinterpret_cast<const char*>(glGetString(GL_RENDERER)), scale);
+
+  IMGUI_CHECKVERSION();
+  ImGui::CreateContext();
+  ImGuiIO& io = ImGui::GetIO();
+  io.IniFilename = ini_path;
+  // no keyboard navigation: its Space would also press the focused button
+  ImGui::StyleColorsDark();
+  ImGuiStyle& style = ImGui::GetStyle();
+  style.FrameRounding = 3;
+  style.ScaleAllSizes(scale);
+  ImFont* mono = nullptr;
+  if (FileExists(kFont))
+    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale);
+  else
+    io.Fonts->AddFontDefault();
+  if (FileExists(kMonoFont)) mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale);
+  ImGui_ImplGlfw_InitForOpenGL(window, true);
+  ImGui_ImplOpenGL3_Init("#version 130");
+  return mono;
+}
+
+void StopImGui(GLFWwindow* window) {
+  ImGui_ImplOpenGL3_Shutdown();
+  ImGui_ImplGlfw_Shutdown();
+  ImGui::DestroyContext();
+  glfwDestroyWindow(window);
+  glfwTerminate();
+}
+
+// the last session's column and panel, then the run the command line names
+void RestoreSession(const GuiOptions& options, const nlohmann::json& saved, Workbench& bench) {
+  WorkbenchState& s = bench.state();
+  s.left_width = saved.value("left_width", 0.0f);
+  int tab = saved.value("tab", 0);
+  if (tab > 0 && tab < kPanelCount) s.request_tab = static_cast<Panel>(tab);
+  if (options.run_dir.empty()) return;
+  if (options.run_loop) {
+    UiAction go;
+    go.type = ActionType::kContinueRun;
+    go.path = options.run_dir;
+    s.Push(go);
+  } else {
+    bench.Open(options.run_dir);
+  }
+}
+
+// every panel, then the help window
+ShotPlan MakeShotPlan(const std::string& dir, WorkbenchState& s) {
+  ShotPlan plan;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  SelectForScreenshots(s);
+  for (int i = 0; i < kPanelCount; ++i)
+    plan.shots.emplace_back(PanelSlug(static_cast<Panel>(i)), i);
+  plan.shots.emplace_back("help", -1);
+  return plan;
+}
+
+// closing while a loop runs asks first (the close dialog); true: leave the main loop
+bool ShouldLeave(GLFWwindow* window, WorkbenchState& s) {
+  if (!glfwWindowShouldClose(window)) return false;
+  if (s.loop_running && !s.stopping) {
+    glfwSetWindowShouldClose(window, GLFW_FALSE);
+    s.close_requested = true;
+    return false;
+  }
+  return !s.stopping;
+}
+
+// one frame into the back buffer; returns whether a rollout frame was shown in it
+bool DrawFrame(GLFWwindow* window, WorkbenchState& s, RolloutRenderer* renderer,
+               RolloutAsked* asked) {
+  ImGui_ImplOpenGL3_NewFrame();
+  ImGui_ImplGlfw_NewFrame();
+  ImGui::NewFrame();
+  HandleShortcuts(s);
+  ShowWorkbench(s);
+  ImGui::Render();
+  bool frame_drawn = s.rollout.frame.id != nullptr;
+  UpdateRolloutTextures(s, renderer, asked);
+  int fb_w = 0, fb_h = 0;
+  glfwGetFramebufferSize(window, &fb_w, &fb_h);
+  glViewport(0, 0, fb_w, fb_h);
+  glClearColor(0.10f, 0.11f, 0.13f, 1.0f);
+  glClear(GL_COLOR_BUFFER_BIT);
+  ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+  return frame_drawn;
+}
+
+// screenshot mode, once a frame: shows the next panel and shoots it a few
+// frames later; false when every shot is taken
+bool StepShots(GLFWwindow* window, const std::string& dir, bool frame_drawn, WorkbenchState& s,
+               ShotPlan* plan) {
+  if (plan->next >= plan->shots.size()) return false;
+  auto& [name, panel] = plan->shots[plan->next];
+  if (plan->frames_on_current == 0) {
+    if (panel >= 0) s.request_tab = static_cast<Panel>(panel);
+    s.show_help = panel < 0;
+    plan->shown_since = glfwGetTime();
+  }
+  ++plan->frames_on_current;
+  bool rollout = panel == static_cast<int>(Panel::kRollout);
+  // the rollout waits (up to 20 s) for its first MuJoCo frame
+  bool ready = plan->frames_on_current >= 4 &&
+               (!rollout || !s.rollout.loaded || frame_drawn ||
+                !s.rollout.renderer_status.empty() || glfwGetTime() - plan->shown_since > 20);
+  if (ready && rollout && frame_drawn) plan->rollout_rendered = true;
+  if (!ready) return true;
+  std::string path = (fs::path(dir) / (name + ".png")).string();
+  Status st = SaveScreenshot(window, path);
+  if (!st.ok()) {
+    std::fprintf(stderr, "aro gui: %s\n", st.error().c_str());
+    plan->failed = true;
+  } else {
+    std::printf("screenshot %s\n", path.c_str());
+  }
+  ++plan->next;
+  plan->frames_on_current = 0;
+  return true;
+}
+
+void PrintRolloutOutcome(const WorkbenchState& s, const ShotPlan& plan) {
+  std::printf(
+      "rollout frame: %s\n",
+      plan.rollout_rendered
+          ? "rendered"
+          : ("none (" +
+             (s.rollout.renderer_status.empty() ? s.rollout.error : s.rollout.renderer_status) +
+             ")")
+                .c_str());
+}
+
+void SaveLayout(GLFWwindow* window, const std::string& path, const WorkbenchState& s) {
+  int w = 0, h = 0;
+  glfwGetWindowSize(window, &w, &h);
+  (void)WriteJsonAtomic(path, {{"width", w},
+                               {"height", h},
+                               {"left_width", s.left_width},
+                               {"tab", static_cast<int>(s.tab)}});
+}
+
+// the workbench in the open window until it closes; returns the exit code
+int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::json& saved,
+                 ImFont* mono, const std::string& size_path) {
+  bool shots = !options.screenshot_dir.empty();
+  WorkbenchOptions wopts;
+  wopts.aro_program = options.aro_program;
+  Workbench bench(wopts);
+  WorkbenchState& s = bench.state();
+  s.mono = mono;
+  RestoreSession(options, saved, bench);
+  auto renderer = std::make_unique<RolloutRenderer>();
+  RolloutAsked asked;
+  ShotPlan plan;
+  if (shots) plan = MakeShotPlan(options.screenshot_dir, s);
+  int frame = 0;
+  while (!ShouldLeave(window, s)) {
+    if (shots)
+      glfwPollEvents();
+    else
+      glfwWaitEventsTimeout(1.0 / 60.0);
+    bench.Tick(glfwGetTime());
+    if (s.quit) break;
+    bool frame_drawn = DrawFrame(window, s, renderer.get(), &asked);
+    if (shots && ++frame > options.frames &&
+        !StepShots(window, options.screenshot_dir, frame_drawn, s, &plan))
+      break;
+    glfwSwapBuffers(window);
+  }
+  if (shots)
+    PrintRolloutOutcome(s, plan);
+  else
+    SaveLayout(window, size_path, s);
+  FreeTexture(&s.rollout.frame);
+  FreeTexture(&s.rollout.keyframes);
+  renderer.reset();
+  // the Workbench's destructor stops a loop that still runs (resumable)
+  return plan.failed ? 1 : 0;
+}
+
+}  // namespace
 
 int RunGui(const GuiOptions& options) {
   bool shots = !options.screenshot_dir.empty();
@@ -230,169 +440,12 @@ int RunGui(const GuiOptions& options) {
   if (options.width <= 0) width = std::clamp(saved.value("width", width), 640, 8192);
   if (options.height <= 0) height = std::clamp(saved.value("height", height), 400, 8192);
 
-  glfwSetErrorCallback(GlfwError);
-  if (!glfwInit()) {
-    std::fprintf(
-        stderr, "aro gui: cannot open a window (no display? set DISPLAY, or run under xvfb-run)\n");
-    return 3;
-  }
-  glfwWindowHint(GLFW_VISIBLE, GLFW_TRUE);
-  GLFWwindow* window = glfwCreateWindow(width, height, "ARO Workbench", nullptr, nullptr);
-  if (window == nullptr) {
-    std::fprintf(stderr, "aro gui: cannot create an OpenGL window\n");
-    glfwTerminate();
-    return 3;
-  }
-  glfwMakeContextCurrent(window);
-  glfwSwapInterval(shots ? 0 : 1);
-  float scale_x = 1, scale_y = 1;
-  glfwGetWindowContentScale(window, &scale_x, &scale_y);
-  float scale = std::clamp(std::max(scale_x, scale_y), 1.0f, 4.0f);
-  spdlog::info("gui: OpenGL {} on {}, content scale {:.2f}",
-               reinterpret_cast<const char*>(glGetString(GL_VERSION)),
-               reinterpret_cast<const char*>(glGetString(GL_RENDERER)), scale);
-
-  IMGUI_CHECKVERSION();
-  ImGui::CreateContext();
-  ImGuiIO& io = ImGui::GetIO();
-  io.IniFilename = shots ? nullptr : ini_path.c_str();
-  // no keyboard navigation: its Space would also press the focused button
-  ImGui::StyleColorsDark();
-  ImGuiStyle& style = ImGui::GetStyle();
-  style.FrameRounding = 3;
-  style.ScaleAllSizes(scale);
-  ImFont* mono = nullptr;
-  if (FileExists(kFont))
-    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale);
-  else
-    io.Fonts->AddFontDefault();
-  if (FileExists(kMonoFont)) mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale);
-  ImGui_ImplGlfw_InitForOpenGL(window, true);
-  ImGui_ImplOpenGL3_Init("#version 130");
-
-  int exit_code = 0;
-  {
-    WorkbenchOptions wopts;
-    wopts.aro_program = options.aro_program;
-    Workbench bench(wopts);
-    WorkbenchState& s = bench.state();
-    s.mono = mono;
-    s.left_width = saved.value("left_width", 0.0f);
-    int tab = saved.value("tab", 0);
-    if (tab > 0 && tab < kPanelCount) s.request_tab = static_cast<Panel>(tab);
-    if (!options.run_dir.empty()) {
-      if (options.run_loop) {
-        UiAction go;
-        go.type = ActionType::kContinueRun;
-        go.path = options.run_dir;
-        s.Push(go);
-      } else {
-        bench.Open(options.run_dir);
-      }
-    }
-    auto renderer = std::make_unique<RolloutRenderer>();
-    RolloutAsked asked;
-
-    ShotPlan plan;
-    if (shots) {
-      std::error_code ec;
-      fs::create_directories(options.screenshot_dir, ec);
-      SelectForScreenshots(s);
-      for (int i = 0; i < kPanelCount; ++i)
-        plan.shots.emplace_back(PanelSlug(static_cast<Panel>(i)), i);
-      plan.shots.emplace_back("help", -1);
-    }
-    int frame = 0;
-    bool rollout_rendered = false;
-    while (true) {
-      if (glfwWindowShouldClose(window)) {
-        if (s.loop_running && !s.stopping) {
-          glfwSetWindowShouldClose(window, GLFW_FALSE);
-          s.close_requested = true;
-        } else if (!s.stopping) {
-          break;
-        }
-      }
-      if (shots)
-        glfwPollEvents();
-      else
-        glfwWaitEventsTimeout(1.0 / 60.0);
-
-      bench.Tick(glfwGetTime());
-      if (s.quit) break;
-      ImGui_ImplOpenGL3_NewFrame();
-      ImGui_ImplGlfw_NewFrame();
-      ImGui::NewFrame();
-      HandleShortcuts(s);
-      ShowWorkbench(s);
-      ImGui::Render();
-      bool frame_drawn = s.rollout.frame.id != nullptr;
-      UpdateRolloutTextures(s, renderer.get(), &asked);
-      int fb_w = 0, fb_h = 0;
-      glfwGetFramebufferSize(window, &fb_w, &fb_h);
-      glViewport(0, 0, fb_w, fb_h);
-      glClearColor(0.10f, 0.11f, 0.13f, 1.0f);
-      glClear(GL_COLOR_BUFFER_BIT);
-      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-
-      if (shots && ++frame > options.frames) {
-        if (plan.next >= plan.shots.size()) break;
-        auto& [name, panel] = plan.shots[plan.next];
-        if (plan.frames_on_current == 0) {
-          // show the panel; shoot a few frames later
-          if (panel >= 0) s.request_tab = static_cast<Panel>(panel);
-          s.show_help = panel < 0;
-          plan.shown_since = glfwGetTime();
-        }
-        ++plan.frames_on_current;
-        bool rollout = panel == static_cast<int>(Panel::kRollout);
-        // the rollout waits (up to 20 s) for its first MuJoCo frame
-        bool ready = plan.frames_on_current >= 4 &&
-                     (!rollout || !s.rollout.loaded || frame_drawn ||
-                      !s.rollout.renderer_status.empty() || glfwGetTime() - plan.shown_since > 20);
-        if (ready && rollout && frame_drawn) rollout_rendered = true;
-        if (ready) {
-          std::string path = (fs::path(options.screenshot_dir) / (name + ".png")).string();
-          Status st = SaveScreenshot(window, path);
-          if (!st.ok()) {
-            std::fprintf(stderr, "aro gui: %s\n", st.error().c_str());
-            exit_code = 1;
-          } else {
-            std::printf("screenshot %s\n", path.c_str());
-          }
-          ++plan.next;
-          plan.frames_on_current = 0;
-        }
-      }
-      glfwSwapBuffers(window);
-    }
-    if (shots) {
-      std::printf(
-          "rollout frame: %s\n",
-          rollout_rendered
-              ? "rendered"
-              : ("none (" +
-                 (s.rollout.renderer_status.empty() ? s.rollout.error : s.rollout.renderer_status) +
-                 ")")
-                    .c_str());
-    } else {
-      int w = 0, h = 0;
-      glfwGetWindowSize(window, &w, &h);
-      (void)WriteJsonAtomic(size_path, {{"width", w},
-                                        {"height", h},
-                                        {"left_width", s.left_width},
-                                        {"tab", static_cast<int>(s.tab)}});
-    }
-    FreeTexture(&s.rollout.frame);
-    FreeTexture(&s.rollout.keyframes);
-    renderer.reset();
-    // the Workbench's destructor stops a loop that still runs (resumable)
-  }
-  ImGui_ImplOpenGL3_Shutdown();
-  ImGui_ImplGlfw_Shutdown();
-  ImGui::DestroyContext();
-  glfwDestroyWindow(window);
-  glfwTerminate();
+  GLFWwindow* window = OpenWindow(width, height, shots);
+  if (window == nullptr) return 3;
+  // ImGui keeps the ini path's pointer: ini_path outlives the context
+  ImFont* mono = StartImGui(window, shots ? nullptr : ini_path.c_str());
+  int exit_code = RunWorkbench(window, options, saved, mono, size_path);
+  StopImGui(window);
   return exit_code;
 }
 
