@@ -1,13 +1,13 @@
 #include "core/codegen/episode_view.h"
 
 #include <cstring>
-#include <limits>
 #include <string>
 
 namespace aro {
+namespace {
 
-Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
-                                                         const RecordedEpisode& ep, double dt) {
+// Every state and action must match the model: the buffers are sized from it.
+Status CheckEpisode(const mjModel* m, const RecordedEpisode& ep) {
   const int T = ep.length();
   if (static_cast<int>(ep.qpos.size()) != T + 1 || static_cast<int>(ep.qvel.size()) != T + 1)
     return MakeError("episode: expected " + std::to_string(T + 1) + " states for " +
@@ -22,23 +22,45 @@ Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
                        std::to_string(ep.action[t].size()) + " values, the model has " +
                        std::to_string(m->nu) + " actuators");
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
+                                                         const RecordedEpisode& ep, double dt) {
+  if (Status checked = CheckEpisode(m, ep); !checked.ok()) return MakeError(checked.error());
+  const int T = ep.length();
   if (dt <= 0) dt = ep.dt;
 
   std::unique_ptr<EpisodeView> v(new EpisodeView());
   v->lookup_ = std::make_unique<NameLookup>(m);
+  v->Allocate(m, static_cast<size_t>(T) + 1);
+  v->Replay(m, ep, dt);
+  CtrlLimits(m, &v->low_, &v->high_);
+  StepData base = ModelStepData(m, dt, v->low_.data(), v->high_.data(), v->lookup_.get());
+  v->PointSteps(m, base, T, dt);
+  v->episode_ = Episode(v->steps_.data(), T);
+  return v;
+}
+
+void EpisodeView::Allocate(const mjModel* m, size_t S) {
+  const int nq = m->nq, nv = m->nv, nu = m->nu, nb = m->nbody;
+  qpos_.resize(S * nq);
+  qvel_.resize(S * nv);
+  xpos_.resize(S * 3 * nb);
+  xquat_.resize(S * 4 * nb);
+  xipos_.resize(S * 3 * nb);
+  cvel_.resize(S * 6 * nb);
+  subtree_com_.resize(S * 3 * nb);
+  action_.resize((S - 1) * nu);
+  contact_begin_.resize(S + 1);
+}
+
+void EpisodeView::Replay(const mjModel* m, const RecordedEpisode& ep, double dt) {
+  const int T = ep.length();
   const size_t S = static_cast<size_t>(T) + 1;
   const int nq = m->nq, nv = m->nv, nu = m->nu, nb = m->nbody;
-  v->qpos_.resize(S * nq);
-  v->qvel_.resize(S * nv);
-  v->xpos_.resize(S * 3 * nb);
-  v->xquat_.resize(S * 4 * nb);
-  v->xipos_.resize(S * 3 * nb);
-  v->cvel_.resize(S * 6 * nb);
-  v->subtree_com_.resize(S * 3 * nb);
-  v->action_.resize(static_cast<size_t>(T) * nu);
-  v->contact_begin_.resize(S + 1);
-
-  // replay every state through the kinematics
   mjData* d = mj_makeData(m);
   for (size_t s = 0; s < S; ++s) {
     std::memcpy(d->qpos, ep.qpos[s].data(), sizeof(double) * nq);
@@ -51,79 +73,48 @@ Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
     d->time = static_cast<double>(s) * dt;
     mj_forward(m, d);
     mj_rnePostConstraint(m, d);
-    std::memcpy(&v->qpos_[s * nq], d->qpos, sizeof(double) * nq);
-    std::memcpy(&v->qvel_[s * nv], d->qvel, sizeof(double) * nv);
-    std::memcpy(&v->xpos_[s * 3 * nb], d->xpos, sizeof(double) * 3 * nb);
-    std::memcpy(&v->xquat_[s * 4 * nb], d->xquat, sizeof(double) * 4 * nb);
-    std::memcpy(&v->xipos_[s * 3 * nb], d->xipos, sizeof(double) * 3 * nb);
-    std::memcpy(&v->cvel_[s * 6 * nb], d->cvel, sizeof(double) * 6 * nb);
-    std::memcpy(&v->subtree_com_[s * 3 * nb], d->subtree_com, sizeof(double) * 3 * nb);
-    v->contact_begin_[s] = v->contacts_.size();
+    std::memcpy(&qpos_[s * nq], d->qpos, sizeof(double) * nq);
+    std::memcpy(&qvel_[s * nv], d->qvel, sizeof(double) * nv);
+    std::memcpy(&xpos_[s * 3 * nb], d->xpos, sizeof(double) * 3 * nb);
+    std::memcpy(&xquat_[s * 4 * nb], d->xquat, sizeof(double) * 4 * nb);
+    std::memcpy(&xipos_[s * 3 * nb], d->xipos, sizeof(double) * 3 * nb);
+    std::memcpy(&cvel_[s * 6 * nb], d->cvel, sizeof(double) * 6 * nb);
+    std::memcpy(&subtree_com_[s * 3 * nb], d->subtree_com, sizeof(double) * 3 * nb);
+    contact_begin_[s] = contacts_.size();
     for (int c = 0; c < d->ncon; ++c) {
-      v->contacts_.push_back(d->contact[c].geom1);
-      v->contacts_.push_back(d->contact[c].geom2);
+      contacts_.push_back(d->contact[c].geom1);
+      contacts_.push_back(d->contact[c].geom2);
     }
   }
-  v->contact_begin_[S] = v->contacts_.size();
+  contact_begin_[S] = contacts_.size();
   mj_deleteData(d);
   for (int t = 0; t < T; ++t)
-    if (nu > 0) std::memcpy(&v->action_[static_cast<size_t>(t) * nu], ep.action[t].data(), sizeof(double) * nu);
+    if (nu > 0)
+      std::memcpy(&action_[static_cast<size_t>(t) * nu], ep.action[t].data(), sizeof(double) * nu);
+}
 
-  v->low_.resize(nu);
-  v->high_.resize(nu);
-  for (int i = 0; i < nu; ++i) {
-    bool limited = m->actuator_ctrllimited[i];
-    v->low_[i] = limited ? m->actuator_ctrlrange[2 * i] : -std::numeric_limits<double>::infinity();
-    v->high_[i] = limited ? m->actuator_ctrlrange[2 * i + 1] : std::numeric_limits<double>::infinity();
-  }
-  double total = 0;
-  for (int b = 0; b < nb; ++b) total += m->body_mass[b];
-
-  StepData base{};
-  base.api_version = kApiVersion;
-  base.dt = dt;
-  base.nq = nq;
-  base.nv = nv;
-  base.nu = nu;
-  base.nbody = nb;
-  base.njnt = m->njnt;
-  base.ngeom = m->ngeom;
-  base.ctrl_low = v->low_.data();
-  base.ctrl_high = v->high_.data();
-  base.body_mass = m->body_mass;
-  base.body_rootid = m->body_rootid;
-  base.jnt_qposadr = m->jnt_qposadr;
-  base.jnt_dofadr = m->jnt_dofadr;
-  base.geom_bodyid = m->geom_bodyid;
-  base.floor_geom = FindFloorGeom(m);
-  base.total_mass = total;
-  base.mj_model = m;
-  base.mj_data = nullptr;
-  base.lookup_ctx = v->lookup_.get();
-  base.lookup = &NameLookup::Trampoline;
-
-  v->steps_.assign(T, base);
-  for (int t = 0; t < T; ++t) {
-    StepData& sd = v->steps_[t];
+void EpisodeView::PointSteps(const mjModel* m, const StepData& base, int num_steps, double dt) {
+  const int nq = m->nq, nv = m->nv, nu = m->nu, nb = m->nbody;
+  steps_.assign(num_steps, base);
+  for (int t = 0; t < num_steps; ++t) {
+    StepData& sd = steps_[t];
     const size_t now = static_cast<size_t>(t) + 1, before = static_cast<size_t>(t);
     sd.step = t;
     sd.time = static_cast<double>(now) * dt;
-    sd.qpos = &v->qpos_[now * nq];
-    sd.qvel = &v->qvel_[now * nv];
-    sd.qpos_prev = &v->qpos_[before * nq];
-    sd.qvel_prev = &v->qvel_[before * nv];
-    sd.action = nu > 0 ? &v->action_[static_cast<size_t>(t) * nu] : v->action_.data();
-    sd.xpos = &v->xpos_[now * 3 * nb];
-    sd.xquat = &v->xquat_[now * 4 * nb];
-    sd.xipos = &v->xipos_[now * 3 * nb];
-    sd.xipos_prev = &v->xipos_[before * 3 * nb];
-    sd.cvel = &v->cvel_[now * 6 * nb];
-    sd.subtree_com = &v->subtree_com_[now * 3 * nb];
-    sd.ncontact = static_cast<int>((v->contact_begin_[now + 1] - v->contact_begin_[now]) / 2);
-    sd.contact_geoms = v->contacts_.data() + v->contact_begin_[now];
+    sd.qpos = &qpos_[now * nq];
+    sd.qvel = &qvel_[now * nv];
+    sd.qpos_prev = &qpos_[before * nq];
+    sd.qvel_prev = &qvel_[before * nv];
+    sd.action = nu > 0 ? &action_[static_cast<size_t>(t) * nu] : action_.data();
+    sd.xpos = &xpos_[now * 3 * nb];
+    sd.xquat = &xquat_[now * 4 * nb];
+    sd.xipos = &xipos_[now * 3 * nb];
+    sd.xipos_prev = &xipos_[before * 3 * nb];
+    sd.cvel = &cvel_[now * 6 * nb];
+    sd.subtree_com = &subtree_com_[now * 3 * nb];
+    sd.ncontact = static_cast<int>((contact_begin_[now + 1] - contact_begin_[now]) / 2);
+    sd.contact_geoms = contacts_.data() + contact_begin_[now];
   }
-  v->episode_ = Episode(v->steps_.data(), T);
-  return v;
 }
 
 }  // namespace aro

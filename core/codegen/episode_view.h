@@ -41,6 +41,12 @@ class EpisodeView {
 
  private:
   EpisodeView() : episode_(nullptr, 0) {}
+  // sizes the buffers for `states` states and states - 1 actions
+  void Allocate(const mjModel* model, size_t states);
+  // fills the per-state buffers by replaying every state through the kinematics
+  void Replay(const mjModel* model, const RecordedEpisode& episode, double dt);
+  // one StepData per step: `base` with its pointers into the buffers
+  void PointSteps(const mjModel* model, const StepData& base, int num_steps, double dt);
 
   std::unique_ptr<NameLookup> lookup_;
   // per state (T+1), flattened

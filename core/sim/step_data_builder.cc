@@ -34,6 +34,47 @@ int FindFloorGeom(const mjModel* m) {
   return -1;
 }
 
+void CtrlLimits(const mjModel* m, std::vector<double>* low, std::vector<double>* high) {
+  low->resize(m->nu);
+  high->resize(m->nu);
+  for (int i = 0; i < m->nu; ++i) {
+    bool limited = m->actuator_ctrllimited[i];
+    (*low)[i] = limited ? m->actuator_ctrlrange[2 * i] : -std::numeric_limits<double>::infinity();
+    (*high)[i] =
+        limited ? m->actuator_ctrlrange[2 * i + 1] : std::numeric_limits<double>::infinity();
+  }
+}
+
+StepData ModelStepData(const mjModel* m, double dt, const double* ctrl_low, const double* ctrl_high,
+                       NameLookup* lookup) {
+  double total = 0;
+  for (int b = 0; b < m->nbody; ++b) total += m->body_mass[b];
+
+  StepData sd{};
+  sd.api_version = kApiVersion;
+  sd.dt = dt;
+  sd.nq = m->nq;
+  sd.nv = m->nv;
+  sd.nu = m->nu;
+  sd.nbody = m->nbody;
+  sd.njnt = m->njnt;
+  sd.ngeom = m->ngeom;
+  sd.ctrl_low = ctrl_low;
+  sd.ctrl_high = ctrl_high;
+  sd.body_mass = m->body_mass;
+  sd.body_rootid = m->body_rootid;
+  sd.jnt_qposadr = m->jnt_qposadr;
+  sd.jnt_dofadr = m->jnt_dofadr;
+  sd.geom_bodyid = m->geom_bodyid;
+  sd.floor_geom = FindFloorGeom(m);
+  sd.total_mass = total;
+  sd.mj_model = m;
+  sd.mj_data = nullptr;
+  sd.lookup_ctx = lookup;
+  sd.lookup = &NameLookup::Trampoline;
+  return sd;
+}
+
 void StepDataBuilder::Init(const mjModel* m, double dt) {
   model_ = m;
   dt_ = dt;
@@ -42,41 +83,12 @@ void StepDataBuilder::Init(const mjModel* m, double dt) {
   qvel_prev_.assign(m->nv, 0);
   xipos_prev_.assign(3 * m->nbody, 0);
   action_.assign(m->nu, 0);
-  low_.resize(m->nu);
-  high_.resize(m->nu);
-  for (int i = 0; i < m->nu; ++i) {
-    bool limited = m->actuator_ctrllimited[i];
-    low_[i] = limited ? m->actuator_ctrlrange[2 * i] : -std::numeric_limits<double>::infinity();
-    high_[i] = limited ? m->actuator_ctrlrange[2 * i + 1] : std::numeric_limits<double>::infinity();
-  }
-  double total = 0;
-  for (int b = 0; b < m->nbody; ++b) total += m->body_mass[b];
-
-  sd_ = StepData{};
-  sd_.api_version = kApiVersion;
-  sd_.dt = dt;
-  sd_.nq = m->nq;
-  sd_.nv = m->nv;
-  sd_.nu = m->nu;
-  sd_.nbody = m->nbody;
-  sd_.njnt = m->njnt;
-  sd_.ngeom = m->ngeom;
+  CtrlLimits(m, &low_, &high_);
+  sd_ = ModelStepData(m, dt, low_.data(), high_.data(), lookup_.get());
   sd_.qpos_prev = qpos_prev_.data();
   sd_.qvel_prev = qvel_prev_.data();
   sd_.xipos_prev = xipos_prev_.data();
   sd_.action = action_.data();
-  sd_.ctrl_low = low_.data();
-  sd_.ctrl_high = high_.data();
-  sd_.body_mass = m->body_mass;
-  sd_.body_rootid = m->body_rootid;
-  sd_.jnt_qposadr = m->jnt_qposadr;
-  sd_.jnt_dofadr = m->jnt_dofadr;
-  sd_.geom_bodyid = m->geom_bodyid;
-  sd_.floor_geom = FindFloorGeom(m);
-  sd_.total_mass = total;
-  sd_.mj_model = m;
-  sd_.lookup_ctx = lookup_.get();
-  sd_.lookup = &NameLookup::Trampoline;
 }
 
 void StepDataBuilder::CaptureBefore(const mjData* d) {

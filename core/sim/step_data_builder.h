@@ -60,6 +60,15 @@ class StepDataBuilder {
 // Geom id of the ground plane: the first plane geom on the world body, or -1.
 int FindFloorGeom(const mjModel* model);
 
+// Control range of each actuator; +-infinity where it is not limited.
+void CtrlLimits(const mjModel* model, std::vector<double>* low, std::vector<double>* high);
+
+// A StepData with what the model fixes (sizes, model arrays, control range,
+// total mass, floor, name lookup); per-step pointers stay null. The limits
+// and the lookup must outlive every copy.
+StepData ModelStepData(const mjModel* model, double dt, const double* ctrl_low,
+                       const double* ctrl_high, NameLookup* lookup);
+
 }  // namespace aro
 
 #endif  // ARO_CORE_SIM_STEP_DATA_BUILDER_H_
