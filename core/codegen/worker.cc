@@ -159,6 +159,158 @@ bool ChildChannel::ReadLine(std::string* line) {
   }
 }
 
+namespace {
+
+using EnvList = std::vector<std::pair<std::string, std::string>>;
+
+// Pointers into `strings`, null-terminated, as execve takes them.
+std::vector<char*> CStringArray(std::vector<std::string>& strings) {
+  std::vector<char*> out;
+  for (auto& a : strings) out.push_back(a.data());
+  out.push_back(nullptr);
+  return out;
+}
+
+// What the child gets on top of the parent's environment.
+EnvList ChildEnvAdditions(const WorkerSpec& s, const PreparedSandbox& sandbox) {
+  EnvList env_add = s.env;
+  env_add.emplace_back(kWorkerFdEnv, std::to_string(kChildMsgFd));
+  if (s.sandbox) {
+    nlohmann::json j = {{"options", s.sandbox_options.ToJson()},
+                        {"landlock", sandbox.landlock()},
+                        {"landlock_abi", sandbox.landlock_abi()}};
+    env_add.emplace_back(kSandboxEnv, j.dump());
+  }
+  return env_add;
+}
+
+// The parent's environment less what `env_add` replaces, then `env_add`; an
+// inherited sandbox setting never passes on.
+std::vector<std::string> ChildEnvironment(const EnvList& env_add) {
+  std::vector<std::string> env_s;
+  for (char** e = environ; e && *e; ++e) {
+    std::string kv = *e;
+    std::string key = kv.substr(0, kv.find('='));
+    bool replaced = key == kSandboxEnv;
+    for (const auto& [k, v] : env_add) replaced = replaced || k == key;
+    if (!replaced) env_s.push_back(kv);
+  }
+  for (const auto& [k, v] : env_add) env_s.push_back(k + "=" + v);
+  return env_s;
+}
+
+// The three pipes of a worker, both ends, all O_CLOEXEC; -1 where not open.
+struct WorkerPipes {
+  int in[2] = {-1, -1};   // parent writes, the child's fd 0
+  int msg[2] = {-1, -1};  // the child's fd 3, JSON lines
+  int err[2] = {-1, -1};  // the child's fd 1 and fd 2
+
+  void CloseAll() {
+    for (int* fd : {&in[0], &in[1], &msg[0], &msg[1], &err[0], &err[1]}) CloseFd(fd);
+  }
+};
+
+Status OpenPipes(WorkerPipes* p) {
+  if (pipe2(p->in, O_CLOEXEC) != 0 || pipe2(p->msg, O_CLOEXEC) != 0 ||
+      pipe2(p->err, O_CLOEXEC) != 0) {
+    p->CloseAll();
+    return MakeError("worker: pipe failed");
+  }
+  return Status::Ok();
+}
+
+// Everything the child reads, all built before fork: between fork and exec
+// it may only make async-signal-safe calls (no allocation, no locks).
+struct ChildLaunch {
+  const WorkerSpec& spec;
+  const PreparedSandbox& sandbox;
+  const WorkerPipes& pipes;
+  const std::string& program;
+  const std::vector<char*>& argv;
+  const std::vector<char*>& envp;
+  const EnvList& env_add;
+  const std::string& cwd;
+  bool exec_mode;
+  pid_t parent;
+};
+
+// child: a fresh process of its own, tied to the parent's life
+void ResetChildProcess(pid_t parent) {
+  // own process group, so Kill reaches compilers' children too
+  setpgid(0, 0);
+  // a worker never outlives its parent (kill -9 of a batch run): resume
+  // must not find an orphan still writing the candidate's files
+  prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (getppid() != parent) _exit(kSetupFailedExit);
+  // default signal dispositions and an empty mask, as a fresh process
+  sigset_t none;
+  sigemptyset(&none);
+  sigprocmask(SIG_SETMASK, &none, nullptr);
+  for (int sig : {SIGPIPE, SIGINT, SIGTERM, SIGCHLD}) signal(sig, SIG_DFL);
+}
+
+// child: the pipes onto fds 0-3
+void WireChildFds(const WorkerPipes& p) {
+  // lift the sources above the targets first: a pipe end may sit on 0-3
+  int in_src = fcntl(p.in[0], F_DUPFD, 16);
+  int err_src = fcntl(p.err[1], F_DUPFD, 16);
+  int msg_src = fcntl(p.msg[1], F_DUPFD, 16);
+  if (in_src < 0 || err_src < 0 || msg_src < 0) ChildFail("fcntl", errno);
+  if (dup2(in_src, 0) < 0 || dup2(err_src, 1) < 0 || dup2(err_src, 2) < 0 ||
+      dup2(msg_src, kChildMsgFd) < 0)
+    ChildFail("dup2", errno);
+}
+
+// child, fork mode: the rest of the sandbox, then the entry point
+[[noreturn]] void RunEntryInChild(const ChildLaunch& c) {
+  for (const auto& [k, v] : c.env_add) setenv(k.c_str(), v.c_str(), 1);
+  if (c.spec.sandbox) {
+    Status st = EnterSandboxFromEnvironment();
+    if (!st.ok()) {
+      (void)!write(2, st.error().data(), st.error().size());
+      (void)!write(2, "\n", 1);
+      _exit(kSetupFailedExit);
+    }
+  }
+  ChildChannel channel(kChildMsgFd, 0);
+  int code = 0;
+  // an exception must end the child as it would a fresh process, never
+  // unwind into the parent's copy of the stack
+  try {
+    code = c.spec.entry(channel);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "terminate called after throwing an exception: %s\n", e.what());
+    std::abort();
+  } catch (...) {
+    std::fprintf(stderr, "terminate called after throwing an unknown exception\n");
+    std::abort();
+  }
+  fflush(stdout);
+  fflush(stderr);
+  _exit(code);
+}
+
+// child, right after fork: never returns
+[[noreturn]] void RunChild(const ChildLaunch& c) {
+  ResetChildProcess(c.parent);
+  WireChildFds(c.pipes);
+  if (!c.cwd.empty() && chdir(c.cwd.c_str()) != 0) ChildFail("chdir", errno);
+  if (c.spec.sandbox) {
+    if (int e = c.sandbox.ApplyInChild()) ChildFail("sandbox", e);
+  }
+  // nothing of the parent's leaks into the child beyond fds 0-3
+  if (syscall(SYS_close_range, kChildMsgFd + 1, ~0u, 0) != 0) {
+    for (int fd = kChildMsgFd + 1; fd < 4096; ++fd) close(fd);
+  }
+  if (c.exec_mode) {
+    execve(c.program.c_str(), c.argv.data(), c.envp.data());
+    ChildFail("execve", errno);
+  }
+  RunEntryInChild(c);
+}
+
+}  // namespace
+
 Result<std::unique_ptr<Worker>> Worker::Start(WorkerSpec spec, MessageCallback on_message) {
   std::unique_ptr<Worker> w(new Worker());
   w->spec_ = std::move(spec);
@@ -177,119 +329,34 @@ Result<std::unique_ptr<Worker>> Worker::Start(WorkerSpec spec, MessageCallback o
   std::vector<std::string> argv_s;
   argv_s.push_back(program);
   for (const auto& a : s.args) argv_s.push_back(a);
-  std::vector<char*> argv;
-  for (auto& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-
-  std::vector<std::pair<std::string, std::string>> env_add = s.env;
-  env_add.emplace_back(kWorkerFdEnv, std::to_string(kChildMsgFd));
-  if (s.sandbox) {
-    nlohmann::json j = {{"options", s.sandbox_options.ToJson()},
-                        {"landlock", sandbox.landlock()},
-                        {"landlock_abi", sandbox.landlock_abi()}};
-    env_add.emplace_back(kSandboxEnv, j.dump());
-  }
-  std::vector<std::string> env_s;
-  for (char** e = environ; e && *e; ++e) {
-    std::string kv = *e;
-    std::string key = kv.substr(0, kv.find('='));
-    bool replaced = key == kSandboxEnv;
-    for (const auto& [k, v] : env_add) replaced = replaced || k == key;
-    if (!replaced) env_s.push_back(kv);
-  }
-  for (const auto& [k, v] : env_add) env_s.push_back(k + "=" + v);
-  std::vector<char*> envp;
-  for (auto& e : env_s) envp.push_back(e.data());
-  envp.push_back(nullptr);
+  const std::vector<char*> argv = CStringArray(argv_s);
+  const EnvList env_add = ChildEnvAdditions(s, sandbox);
+  std::vector<std::string> env_s = ChildEnvironment(env_add);
+  const std::vector<char*> envp = CStringArray(env_s);
   std::string cwd = s.sandbox && !s.sandbox_options.writable_dir.empty() ? std::string() : s.cwd;
 
-  int in_pipe[2], msg_pipe[2], err_pipe[2];
-  if (pipe2(in_pipe, O_CLOEXEC) != 0) return MakeError("worker: pipe failed");
-  if (pipe2(msg_pipe, O_CLOEXEC) != 0) {
-    close(in_pipe[0]), close(in_pipe[1]);
-    return MakeError("worker: pipe failed");
-  }
-  if (pipe2(err_pipe, O_CLOEXEC) != 0) {
-    close(in_pipe[0]), close(in_pipe[1]), close(msg_pipe[0]), close(msg_pipe[1]);
-    return MakeError("worker: pipe failed");
-  }
-
+  WorkerPipes pipes;
+  if (Status opened = OpenPipes(&pipes); !opened.ok()) return MakeError(opened.error());
   w->start_ = MonotonicSeconds();
-  pid_t parent = getpid();
+  const ChildLaunch launch{
+      s, sandbox, pipes, program, argv, envp, env_add, cwd, exec_mode, getpid(),
+  };
   pid_t pid = fork();
   if (pid < 0) {
-    for (int fd : {in_pipe[0], in_pipe[1], msg_pipe[0], msg_pipe[1], err_pipe[0], err_pipe[1]})
-      close(fd);
+    pipes.CloseAll();
     return MakeError(std::string("worker: fork failed: ") + std::strerror(errno));
   }
-  if (pid == 0) {
-    // child: own process group, so Kill reaches compilers' children too
-    setpgid(0, 0);
-    // a worker never outlives its parent (kill -9 of a batch run): resume
-    // must not find an orphan still writing the candidate's files
-    prctl(PR_SET_PDEATHSIG, SIGKILL);
-    if (getppid() != parent) _exit(kSetupFailedExit);
-    // default signal dispositions and an empty mask, as a fresh process
-    sigset_t none;
-    sigemptyset(&none);
-    sigprocmask(SIG_SETMASK, &none, nullptr);
-    for (int sig : {SIGPIPE, SIGINT, SIGTERM, SIGCHLD}) signal(sig, SIG_DFL);
-    // lift the sources above the targets first: a pipe end may sit on 0-3
-    int in_src = fcntl(in_pipe[0], F_DUPFD, 16);
-    int err_src = fcntl(err_pipe[1], F_DUPFD, 16);
-    int msg_src = fcntl(msg_pipe[1], F_DUPFD, 16);
-    if (in_src < 0 || err_src < 0 || msg_src < 0) ChildFail("fcntl", errno);
-    if (dup2(in_src, 0) < 0 || dup2(err_src, 1) < 0 || dup2(err_src, 2) < 0 ||
-        dup2(msg_src, kChildMsgFd) < 0)
-      ChildFail("dup2", errno);
-    if (!cwd.empty() && chdir(cwd.c_str()) != 0) ChildFail("chdir", errno);
-    if (s.sandbox) {
-      if (int e = sandbox.ApplyInChild()) ChildFail("sandbox", e);
-    }
-    // nothing of the parent's leaks into the child beyond fds 0-3
-    if (syscall(SYS_close_range, kChildMsgFd + 1, ~0u, 0) != 0) {
-      for (int fd = kChildMsgFd + 1; fd < 4096; ++fd) close(fd);
-    }
-    if (exec_mode) {
-      execve(program.c_str(), argv.data(), envp.data());
-      ChildFail("execve", errno);
-    }
-    // fork mode: the rest of the sandbox, then the entry point
-    for (const auto& [k, v] : env_add) setenv(k.c_str(), v.c_str(), 1);
-    if (s.sandbox) {
-      Status st = EnterSandboxFromEnvironment();
-      if (!st.ok()) {
-        (void)!write(2, st.error().data(), st.error().size());
-        (void)!write(2, "\n", 1);
-        _exit(kSetupFailedExit);
-      }
-    }
-    ChildChannel channel(kChildMsgFd, 0);
-    int code = 0;
-    // an exception must end the child as it would a fresh process, never
-    // unwind into the parent's copy of the stack
-    try {
-      code = s.entry(channel);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "terminate called after throwing an exception: %s\n", e.what());
-      std::abort();
-    } catch (...) {
-      std::fprintf(stderr, "terminate called after throwing an unknown exception\n");
-      std::abort();
-    }
-    fflush(stdout);
-    fflush(stderr);
-    _exit(code);
-  }
+  if (pid == 0) RunChild(launch);
+
   // parent
   setpgid(pid, pid);  // also here, against the race with the child's own call
   w->pid_ = pid;
-  close(in_pipe[0]);
-  close(msg_pipe[1]);
-  close(err_pipe[1]);
-  w->in_fd_ = in_pipe[1];
-  w->msg_fd_ = msg_pipe[0];
-  w->err_fd_ = err_pipe[0];
+  close(pipes.in[0]);
+  close(pipes.msg[1]);
+  close(pipes.err[1]);
+  w->in_fd_ = pipes.in[1];
+  w->msg_fd_ = pipes.msg[0];
+  w->err_fd_ = pipes.err[0];
   fcntl(w->msg_fd_, F_SETFL, O_NONBLOCK);
   fcntl(w->err_fd_, F_SETFL, O_NONBLOCK);
   w->deadline_ = s.timeout_s > 0 ? w->start_ + s.timeout_s : 0;
