@@ -12,14 +12,6 @@
 #include "core/video/video_writer.h"
 
 namespace aro {
-namespace {
-
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
-
-}  // namespace
-
 double VideoFps(double dt, const RenderOptions& options) {
   if (options.fps > 0) return options.fps;
   if (!(dt > 0)) return 30;
@@ -49,11 +41,15 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode,
   return outputs;
 }
 
-Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const mjModel* model,
-                                         const RenderOptions& options,
-                                         const std::string& mp4_path,
-                                         const std::string& keyframes_png_path) {
-  auto start = std::chrono::steady_clock::now();
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+// The episode must fit the model, and H.264 wants even frame sizes.
+Status CheckRenderInputs(const RecordedEpisode& episode, const mjModel* model,
+                         const RenderOptions& options) {
   int states = static_cast<int>(episode.qpos.size());
   if (states == 0) return MakeError("render: the episode has no states");
   if (episode.qvel.size() != episode.qpos.size()) {
@@ -72,42 +68,67 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const m
   if (options.width % 2 || options.height % 2) {
     return MakeError("render: width and height must be even for video");
   }
-  double dt = episode.dt > 0 ? episode.dt : model->opt.timestep;
-  RenderOutputs out;
-  out.fps = VideoFps(dt, options);
-  double duration = (states - 1) * dt;
-  out.frames = std::max(1, static_cast<int>(std::floor(duration * out.fps + 1e-6)) + 1);
-  out.duration_s = out.frames / out.fps;
+  return Status::Ok();
+}
 
-  // which frames become keyframes: evenly spaced, first and last included
+// Which of `frames` frames become keyframes: `n` evenly spaced, first and
+// last included.
+std::vector<int> KeyFrames(int n, int frames) {
   std::vector<int> key_frames;
-  if (!keyframes_png_path.empty() && options.keyframes > 0) {
-    int n = options.keyframes;
-    for (int k = 0; k < n; ++k) {
-      key_frames.push_back(n == 1 ? 0 : static_cast<int>(std::llround(
-                                            static_cast<double>(k) * (out.frames - 1) / (n - 1))));
-    }
+  for (int k = 0; k < n; ++k) {
+    key_frames.push_back(
+        n == 1 ? 0
+               : static_cast<int>(std::llround(static_cast<double>(k) * (frames - 1) / (n - 1))));
   }
-  if (mp4_path.empty() && key_frames.empty()) return out;
+  return key_frames;
+}
 
-  auto renderer = Renderer::Create(model, options);
-  if (!renderer.ok()) return MakeError(renderer.error());
-  out.gl = (*renderer)->context().Describe();
+Result<std::unique_ptr<VideoWriter>> OpenVideo(const std::string& mp4_path,
+                                               const RenderOptions& options, double fps) {
+  VideoOptions video;
+  video.width = options.width;
+  video.height = options.height;
+  video.fps = fps;
+  video.crf = options.crf;
+  video.codec = options.codec;
+  return VideoWriter::Open(mp4_path, video);
+}
 
-  std::unique_ptr<VideoWriter> writer;
-  if (!mp4_path.empty()) {
-    VideoOptions video;
-    video.width = options.width;
-    video.height = options.height;
-    video.fps = out.fps;
-    video.crf = options.crf;
-    video.codec = options.codec;
-    auto opened = VideoWriter::Open(mp4_path, video);
-    if (!opened.ok()) return MakeError(opened.error());
-    writer = std::move(opened).value();
-    out.codec = writer->codec_name();
+// The overlay of state t: its reward and the sum up to it (cumulative[t]).
+OverlayInfo StateOverlay(const RecordedEpisode& episode, const std::vector<double>& cumulative,
+                         int t, double dt) {
+  OverlayInfo overlay;
+  overlay.step = t;
+  overlay.time = t * dt;
+  overlay.has_reward = !episode.reward.empty();
+  overlay.reward =
+      t > 0 && t - 1 < static_cast<int>(episode.reward.size()) ? episode.reward[t - 1] : 0.0;
+  overlay.total = cumulative[t];
+  return overlay;
+}
+
+// Sets state t as recorded; mj_forward recomputes what the camera sees.
+void SetRecordedState(const RecordedEpisode& episode, int t, double dt, const mjModel* model,
+                      mjData* data) {
+  mj_resetData(model, data);
+  std::copy(episode.qpos[t].begin(), episode.qpos[t].end(), data->qpos);
+  std::copy(episode.qvel[t].begin(), episode.qvel[t].end(), data->qvel);
+  if (t < static_cast<int>(episode.action.size()) &&
+      static_cast<int>(episode.action[t].size()) == model->nu) {
+    std::copy(episode.action[t].begin(), episode.action[t].end(), data->ctrl);
   }
+  data->time = t * dt;
+  mj_forward(model, data);
+}
 
+// Renders out->frames frames at out->fps: every one into `writer` when there
+// is one, the keyframes into `keys` (their states into out->keyframe_states).
+// Adds the encoding time to out->encode_s.
+Status RenderFrames(const RecordedEpisode& episode, const mjModel* model,
+                    const RenderOptions& options, double dt, const std::vector<int>& key_frames,
+                    Renderer* renderer, VideoWriter* writer, std::vector<Image>* keys,
+                    RenderOutputs* out) {
+  const int states = static_cast<int>(episode.qpos.size());
   mjData* data = mj_makeData(model);
   if (data == nullptr) return MakeError("render: cannot allocate mjData");
   std::vector<double> cumulative(states, 0.0);
@@ -117,58 +138,78 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const m
   }
 
   std::vector<uint8_t> rgb;
-  std::vector<Image> keys;
   size_t next_key = 0;
   Status status;
-  double encode_s = 0;
-  for (int frame = 0; frame < out.frames && status.ok(); ++frame) {
+  for (int frame = 0; frame < out->frames && status.ok(); ++frame) {
     bool is_key = next_key < key_frames.size() && key_frames[next_key] == frame;
     if (!writer && !is_key) continue;
-    int t = StateForFrame(frame, out.fps, dt, states);
-    // state t as recorded; mj_forward recomputes what the camera sees
-    mj_resetData(model, data);
-    std::copy(episode.qpos[t].begin(), episode.qpos[t].end(), data->qpos);
-    std::copy(episode.qvel[t].begin(), episode.qvel[t].end(), data->qvel);
-    if (t < static_cast<int>(episode.action.size()) &&
-        static_cast<int>(episode.action[t].size()) == model->nu) {
-      std::copy(episode.action[t].begin(), episode.action[t].end(), data->ctrl);
-    }
-    data->time = t * dt;
-    mj_forward(model, data);
-
-    OverlayInfo overlay;
-    overlay.step = t;
-    overlay.time = t * dt;
-    overlay.has_reward = !episode.reward.empty();
-    overlay.reward = t > 0 && t - 1 < static_cast<int>(episode.reward.size())
-                         ? episode.reward[t - 1] : 0.0;
-    overlay.total = cumulative[t];
+    int t = StateForFrame(frame, out->fps, dt, states);
+    SetRecordedState(episode, t, dt, model, data);
     if (is_key) {
       // keyframes without the overlay: text is unreadable at thumbnail size
-      status = (*renderer)->Render(data, nullptr, &rgb);
+      status = renderer->Render(data, nullptr, &rgb);
       if (!status.ok()) break;
     }
     while (is_key && next_key < key_frames.size() && key_frames[next_key] == frame) {
       Image full = MakeImage(rgb.data(), options.width, options.height, /*bottom_up=*/true);
-      keys.push_back(ResizeImage(full, options.keyframe_width, options.keyframe_height));
-      out.keyframe_states.push_back(t);
+      keys->push_back(ResizeImage(full, options.keyframe_width, options.keyframe_height));
+      out->keyframe_states.push_back(t);
       ++next_key;
     }
     if (writer) {
-      status = (*renderer)->Render(data, &overlay, &rgb);
+      OverlayInfo overlay = StateOverlay(episode, cumulative, t, dt);
+      status = renderer->Render(data, &overlay, &rgb);
       if (!status.ok()) break;
       auto encode_start = std::chrono::steady_clock::now();
       status = writer->AddFrame(rgb.data(), /*bottom_up=*/true);
-      encode_s += Seconds(encode_start);
+      out->encode_s += Seconds(encode_start);
     }
   }
   mj_deleteData(data);
-  if (!status.ok()) return MakeError(status.error());
+  return status;
+}
 
+}  // namespace
+
+Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const mjModel* model,
+                                         const RenderOptions& options, const std::string& mp4_path,
+                                         const std::string& keyframes_png_path) {
+  auto start = std::chrono::steady_clock::now();
+  if (Status checked = CheckRenderInputs(episode, model, options); !checked.ok()) {
+    return MakeError(checked.error());
+  }
+  int states = static_cast<int>(episode.qpos.size());
+  double dt = episode.dt > 0 ? episode.dt : model->opt.timestep;
+  RenderOutputs out;
+  out.fps = VideoFps(dt, options);
+  double duration = (states - 1) * dt;
+  out.frames = std::max(1, static_cast<int>(std::floor(duration * out.fps + 1e-6)) + 1);
+  out.duration_s = out.frames / out.fps;
+  std::vector<int> key_frames;
+  if (!keyframes_png_path.empty() && options.keyframes > 0) {
+    key_frames = KeyFrames(options.keyframes, out.frames);
+  }
+  if (mp4_path.empty() && key_frames.empty()) return out;
+
+  auto renderer = Renderer::Create(model, options);
+  if (!renderer.ok()) return MakeError(renderer.error());
+  out.gl = (*renderer)->context().Describe();
+  std::unique_ptr<VideoWriter> writer;
+  if (!mp4_path.empty()) {
+    auto opened = OpenVideo(mp4_path, options, out.fps);
+    if (!opened.ok()) return MakeError(opened.error());
+    writer = std::move(opened).value();
+    out.codec = writer->codec_name();
+  }
+
+  std::vector<Image> keys;
+  Status rendered = RenderFrames(episode, model, options, dt, key_frames, renderer->get(),
+                                 writer.get(), &keys, &out);
+  if (!rendered.ok()) return MakeError(rendered.error());
   if (writer) {
     auto encode_start = std::chrono::steady_clock::now();
     if (Status s = writer->Close(); !s.ok()) return MakeError(s.error());
-    encode_s += Seconds(encode_start);
+    out.encode_s += Seconds(encode_start);
     out.mp4_path = mp4_path;
   }
   if (!keys.empty()) {
@@ -177,8 +218,7 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode, const m
     if (Status s = WritePng(keyframes_png_path, *strip); !s.ok()) return MakeError(s.error());
     out.keyframes_path = keyframes_png_path;
   }
-  out.encode_s = encode_s;
-  out.render_s = Seconds(start) - encode_s;
+  out.render_s = Seconds(start) - out.encode_s;
   spdlog::info("render: {} frames at {:.2f} fps ({}), {:.2f} s rendering, {:.2f} s encoding",
                out.frames, out.fps, out.codec.empty() ? "keyframes only" : out.codec,
                out.render_s, out.encode_s);
