@@ -22,6 +22,7 @@
 #include "core/loop/progress.h"
 #include "core/loop/stages.h"
 #include "core/run/run_store.h"
+#include "core/sim/episode.h"
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
 #include "tests/llm/fake_server.h"
@@ -172,6 +173,53 @@ TEST(LoopTest, WorkersStartThroughTheLauncherAndTheStoreReadsTheRun) {
   for (const Event& e : events)
     if (e.type == EventType::kCandidateStatus)
       EXPECT_TRUE(ParseCandidateStatus(e.data.value("status", "")).has_value()) << e.data.dump();
+}
+
+// A generic MJCF robot through the whole loop. The file is called
+// hopper.xml on purpose: a robot that travelled by its file stem would train
+// the registered Hopper instead (obs 11, act 3) while the LLM saw this file.
+TEST(LoopTest, GenericMjcfRobotTrainsItself) {
+  std::string root = testing::MakeTempDir("aro_run");
+  const std::string mjcf = root + "/hopper.xml";
+  ASSERT_TRUE(WriteFileAtomic(mjcf, R"(<mujoco model="cart">
+  <option timestep="0.01"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="5 5 0.1"/>
+    <body name="cart" pos="0 0 0.1">
+      <joint name="slide" type="slide" axis="1 0 0" damping="0.5"/>
+      <geom name="box" type="box" size="0.1 0.05 0.05" mass="1"/>
+      <body name="pole" pos="0 0 0.05">
+        <joint name="hinge" type="hinge" axis="0 1 0" damping="0.05"/>
+        <geom name="stick" type="capsule" fromto="0 0 0 0 0 0.4" size="0.02" mass="0.1"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="slide" ctrlrange="-1 1" ctrllimited="true" gear="5"/>
+  </actuator>
+</mujoco>
+)").ok());
+  RunConfig config = TinyConfig(mjcf, "Stand still");
+  auto loop = AroLoop::Create(root + "/run", config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  RunStore store(root + "/run");
+  EXPECT_EQ(store.ReadRun()->config.robot, fs::absolute(mjcf).string());
+  auto job = ReadJson(store.paths().job(0, 0));
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ((*job)["robot"], fs::absolute(mjcf).string()) << job->dump();
+  EXPECT_EQ((*job)["robot_hash"].get<std::string>().size(), 16u);
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated)
+      << store.ReadCandidate(0, 0).reason;
+  // the recorded episodes are of this model: nq 2, nu 1
+  auto files = store.EpisodeFiles(0, 0);
+  ASSERT_EQ(files.size(), 1u);
+  auto episode = LoadEpisode(files[0]);
+  ASSERT_TRUE(episode.ok()) << episode.error();
+  EXPECT_EQ(episode->nq, 2);
+  EXPECT_EQ(episode->nu, 1);
+  EXPECT_EQ(episode->robot, fs::absolute(mjcf).string());
 }
 
 // the whole loop on a tiny budget with the rules provider
