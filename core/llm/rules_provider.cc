@@ -76,37 +76,47 @@ bool Has(const std::vector<std::string>& words, std::initializer_list<const char
 
 std::string Fmt(double v) { return fmt::format("{:g}", v); }
 
-}  // namespace
-
-Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& robot) {
-  std::string text = Lower(sentence);
-  TaskSpec spec;
-  std::vector<std::string> understood;
-  // numbers with units first, so their words do not count as unknown
+// Takes "2 m/s" and "1.2 m" out of the (lowercase) text into spec, so their
+// words do not count as unknown.
+std::string TakeNumbersWithUnits(std::string text, TaskSpec* spec) {
   std::smatch m;
   static const std::regex speed_re(
       "(\\d+(?:\\.\\d+)?)\\s*(m/s|mps|m\\s*/\\s*s|meters? per second|metres? per second)");
   if (std::regex_search(text, m, speed_re)) {
-    spec.target_speed = std::stod(m[1]);
+    spec->target_speed = std::stod(m[1]);
     text = m.prefix().str() + " " + m.suffix().str();
   }
   static const std::regex height_re("(\\d+(?:\\.\\d+)?)\\s*(m|meters?|metres?|cm)\\b");
   if (std::regex_search(text, m, height_re)) {
     double h = std::stod(m[1]);
     if (m[2] == "cm") h /= 100;
-    spec.target_height = h;
+    spec->target_height = h;
     text = m.prefix().str() + " " + m.suffix().str();
   }
+  return text;
+}
+
+// what the words of a sentence ask for, before any check
+struct SentenceWords {
+  std::vector<std::string> words, unknown;
+  bool stand = false, fwd = false, bwd = false, move = false, fast = false, jump = false,
+       height_word = false, high = false, hop = false;
+  bool is_jump = false;
+};
+
+// Sorts the words of `text` (units already taken out) into the skill flags;
+// words that are neither a skill word nor filler are unknown.
+SentenceWords ReadWords(std::string text) {
+  SentenceWords s;
   static const std::regex phrase_re("as fast as (you can|possible)|as quickly as possible|"
                                     "top speed|full speed|max(imum)? speed");
-  bool fast_phrase = std::regex_search(text, phrase_re);
+  s.fast = std::regex_search(text, phrase_re);
   text = std::regex_replace(text, phrase_re, " fast ");
 
-  std::vector<std::string> words, unknown;
   static const std::regex word_re("[a-z_']+|\\d+(\\.\\d+)?");
   for (auto it = std::sregex_iterator(text.begin(), text.end(), word_re);
        it != std::sregex_iterator(); ++it)
-    words.push_back(it->str());
+    s.words.push_back(it->str());
 
   static const std::set<std::string> kStand = {"stand", "standing", "still", "stationary",
                                                "motionless", "idle"};
@@ -126,38 +136,99 @@ Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& r
   static const std::set<std::string> kHop = {"hop", "hopping", "hops"};
   static const std::set<std::string> kHeight = {"height", "tall", "elevated", "level",
                                                 "meter", "meters", "metres", "torso", "m"};
-  bool stand = false, fwd = false, bwd = false, move = false, fast = fast_phrase,
-       jump = false, height_word = false, high = false, hop = false;
-  for (const std::string& w : words) {
+  for (const std::string& w : s.words) {
     if (std::isdigit(static_cast<unsigned char>(w[0]))) {
-      unknown.push_back(w);
+      s.unknown.push_back(w);
       continue;
     }
     bool known = FillerWords().count(w) > 0;
-    if (kStand.count(w)) stand = known = true;
-    if (kForward.count(w)) fwd = known = true;
-    if (kBackward.count(w)) bwd = known = true;
-    if (kMove.count(w)) move = known = true;
-    if (kFast.count(w)) fast = known = true;
-    if (kJump.count(w)) jump = known = true;
-    if (kHeight.count(w)) height_word = known = true;
-    if (kHigh.count(w)) high = known = true;
-    if (kHop.count(w)) hop = true;
-    if (!known) unknown.push_back(w);
+    if (kStand.count(w)) s.stand = known = true;
+    if (kForward.count(w)) s.fwd = known = true;
+    if (kBackward.count(w)) s.bwd = known = true;
+    if (kMove.count(w)) s.move = known = true;
+    if (kFast.count(w)) s.fast = known = true;
+    if (kJump.count(w)) s.jump = known = true;
+    if (kHeight.count(w)) s.height_word = known = true;
+    if (kHigh.count(w)) s.high = known = true;
+    if (kHop.count(w)) s.hop = true;
+    if (!known) s.unknown.push_back(w);
   }
   // "hop high" and "jump" are jumping; "hop" alone is a way of moving
-  bool is_jump = jump || (high && hop);
+  s.is_jump = s.jump || (s.high && s.hop);
   // "hop high" is a jump, not a way of moving
-  if (is_jump && hop && !jump) move = false;
+  if (s.is_jump && s.hop && !s.jump) s.move = false;
+  return s;
+}
+
+// what the error message lists as understood
+std::vector<std::string> UnderstoodParts(const TaskSpec& spec, const SentenceWords& s) {
+  std::vector<std::string> understood;
   if (spec.target_speed) understood.push_back("a speed of " + Fmt(*spec.target_speed) + " m/s");
   if (spec.target_height) understood.push_back("a height of " + Fmt(*spec.target_height) + " m");
-  if (fwd) understood.push_back("forward");
-  if (bwd) understood.push_back("backward");
-  if (stand) understood.push_back("stand still");
-  if (is_jump) understood.push_back("jump");
-  if (fast) understood.push_back("as fast as possible");
+  if (s.fwd) understood.push_back("forward");
+  if (s.bwd) understood.push_back("backward");
+  if (s.stand) understood.push_back("stand still");
+  if (s.is_jump) understood.push_back("jump");
+  if (s.fast) understood.push_back("as fast as possible");
+  return understood;
+}
 
+// Why the sentence is outside the rules' library, or nothing when it is not.
+std::optional<std::string> Unsupported(const TaskSpec& spec, const SentenceWords& s) {
+  if (!s.unknown.empty())
+    return fmt::format("it does not know the word{} '{}'", s.unknown.size() == 1 ? "" : "s",
+                       fmt::join(s.unknown, "', '"));
+  if (s.fwd && s.bwd) return "it asks for both forward and backward";
+  const bool direction = s.fwd || s.bwd;
+  if (s.is_jump && direction) return "jumping while moving is not in its library";
+  if (s.stand && direction) return "it asks both to stand still and to move";
+  if (s.stand && (s.fast || spec.target_speed)) return "standing still has no speed";
+  if (spec.target_height && (direction || s.move || s.fast || spec.target_speed))
+    return "a height target while moving is not in its library";
+  if (s.high && !s.is_jump) return "'high' without jumping or hopping is ambiguous";
+  if (s.height_word && !spec.target_height && !s.is_jump)
+    return "it mentions a height but gives no number with a unit (e.g. 1.2 m)";
+  if (spec.target_speed && s.fast) return "it gives both a speed and \"as fast as possible\"";
+  if (spec.target_speed && *spec.target_speed <= 0) return "the speed must be positive";
+  if (s.is_jump && (s.fast || spec.target_speed))
+    return "a speed for jumping is not in its library";
+  return std::nullopt;
+}
+
+// Sets spec's skill and wording from the (checked) words; false when they
+// name no skill.
+bool ChooseSkill(const SentenceWords& s, TaskSpec* spec) {
+  const bool direction = s.fwd || s.bwd;
+  if (s.is_jump) {
+    spec->skill = Skill::kJump;
+    spec->understood = "jump as high as possible";
+  } else if (spec->target_height) {
+    spec->skill = Skill::kHeight;
+    spec->understood = "hold the root at a height of " + Fmt(*spec->target_height) + " m";
+  } else if (direction || s.move || s.fast || spec->target_speed) {
+    spec->skill = s.bwd ? Skill::kBackward : Skill::kForward;
+    spec->understood = std::string("move ") + (s.bwd ? "backward" : "forward");
+    if (!direction) spec->understood += " (no direction given; x is forward)";
+    if (spec->target_speed) spec->understood += " at " + Fmt(*spec->target_speed) + " m/s";
+    spec->fast = s.fast;
+    if (s.fast) spec->understood += " as fast as possible";
+  } else if (s.stand || Has(s.words, {"balance", "balanced", "balancing", "upright", "stay",
+                                      "remain", "equilibrium"})) {
+    spec->skill = Skill::kStand;
+    spec->understood = "stand still and keep balance";
+  } else {
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& robot) {
+  TaskSpec spec;
+  const SentenceWords words = ReadWords(TakeNumbersWithUnits(Lower(sentence), &spec));
   auto fail = [&](const std::string& why) -> Result<TaskSpec> {
+    std::vector<std::string> understood = UnderstoodParts(spec, words);
     return MakeError(fmt::format(
         "the offline rules provider cannot interpret the task \"{}\" for {}: {}. "
         "Understood: {}. It knows: stand still / keep balance; move, walk or run forward "
@@ -166,43 +237,8 @@ Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& r
         "(--llm openai --base-url URL --model NAME).",
         sentence, robot, why, understood.empty() ? "nothing" : fmt::format("{}", fmt::join(understood, ", "))));
   };
-  if (!unknown.empty())
-    return fail(fmt::format("it does not know the word{} '{}'", unknown.size() == 1 ? "" : "s",
-                            fmt::join(unknown, "', '")));
-  if (fwd && bwd) return fail("it asks for both forward and backward");
-  bool direction = fwd || bwd;
-  if (is_jump && direction) return fail("jumping while moving is not in its library");
-  if (stand && direction) return fail("it asks both to stand still and to move");
-  if (stand && (fast || spec.target_speed)) return fail("standing still has no speed");
-  if (spec.target_height && (direction || move || fast || spec.target_speed))
-    return fail("a height target while moving is not in its library");
-  if (high && !is_jump) return fail("'high' without jumping or hopping is ambiguous");
-  if (height_word && !spec.target_height && !is_jump)
-    return fail("it mentions a height but gives no number with a unit (e.g. 1.2 m)");
-  if (spec.target_speed && fast) return fail("it gives both a speed and \"as fast as possible\"");
-  if (spec.target_speed && *spec.target_speed <= 0) return fail("the speed must be positive");
-
-  if (is_jump) {
-    if (fast || spec.target_speed) return fail("a speed for jumping is not in its library");
-    spec.skill = Skill::kJump;
-    spec.understood = "jump as high as possible";
-  } else if (spec.target_height) {
-    spec.skill = Skill::kHeight;
-    spec.understood = "hold the root at a height of " + Fmt(*spec.target_height) + " m";
-  } else if (direction || move || fast || spec.target_speed) {
-    spec.skill = bwd ? Skill::kBackward : Skill::kForward;
-    spec.understood = std::string("move ") + (bwd ? "backward" : "forward");
-    if (!direction) spec.understood += " (no direction given; x is forward)";
-    if (spec.target_speed) spec.understood += " at " + Fmt(*spec.target_speed) + " m/s";
-    spec.fast = fast;
-    if (fast) spec.understood += " as fast as possible";
-  } else if (stand || Has(words, {"balance", "balanced", "balancing", "upright", "stay",
-                                  "remain", "equilibrium"})) {
-    spec.skill = Skill::kStand;
-    spec.understood = "stand still and keep balance";
-  } else {
-    return fail("it names no skill");
-  }
+  if (auto why = Unsupported(spec, words)) return fail(*why);
+  if (!ChooseSkill(words, &spec)) return fail("it names no skill");
   return spec;
 }
 
@@ -292,46 +328,47 @@ std::string PrimaryConstant(const TaskSpec& task) {
   return "";
 }
 
-}  // namespace
+bool HasAliveBonus(const RulesDefaults& p) { return !p.healthy.empty() && p.healthy_weight > 0; }
 
-double SpeedCapFloor(double task_speed) { return kMinSpeedCapRatio * task_speed; }
+Term AliveBonusTerm(const RulesDefaults& p) {
+  return {"kHealthyWeight", p.healthy_weight, "alive bonus per step", "healthy", "W"};
+}
 
-std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
-                            const WeightMap& overrides, int candidate) {
-  const RulesDefaults p = RulesFor(robot);
+// forward or backward: a speed-error or velocity term, then the alive bonus
+void AddMotionTerms(const TaskSpec& task, const RulesDefaults& p, std::vector<Term>* terms) {
+  const bool alive_bonus = HasAliveBonus(p);
+  std::string sign = task.skill == Skill::kForward ? "" : "-";
+  std::string dir = task.skill == Skill::kForward ? "forward" : "backward";
+  if (task.target_speed) {
+    terms->push_back({"kSpeedWeight", 1.0, "penalty per m/s of speed error", "speed",
+                      fmt::format("-W * std::fabs({}vx - kTargetSpeed)", sign)});
+  } else {
+    double w = p.forward_weight;
+    if (task.fast) w *= 1.5;
+    std::string constant = task.skill == Skill::kForward ? "kForwardWeight" : "kBackwardWeight";
+    // a robot that can fall gains nothing from sprinting past the task's
+    // need: the velocity term saturates at kSpeedCap (not for "as fast as
+    // possible", and not for robots that never terminate)
+    if (!task.fast && alive_bonus)
+      terms->push_back({constant, w, "per m/s of " + dir + " velocity, up to kSpeedCap", dir,
+                        "W * std::min(" + sign + "vx, kSpeedCap)"});
+    else
+      terms->push_back({constant, w, "per m/s of " + dir + " velocity", dir, "W * " + sign + "vx"});
+  }
+  if (alive_bonus) terms->push_back(AliveBonusTerm(p));
+}
+
+// the reward's terms from the library, in the order the code adds them
+std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p) {
   std::vector<Term> terms;
-  const bool alive_bonus = !p.healthy.empty() && p.healthy_weight > 0;
+  const bool alive_bonus = HasAliveBonus(p);
   switch (task.skill) {
     case Skill::kForward:
-    case Skill::kBackward: {
-      std::string sign = task.skill == Skill::kForward ? "" : "-";
-      std::string dir = task.skill == Skill::kForward ? "forward" : "backward";
-      if (task.target_speed) {
-        terms.push_back({"kSpeedWeight", 1.0, "penalty per m/s of speed error", "speed",
-                         fmt::format("-W * std::fabs({}vx - kTargetSpeed)", sign)});
-      } else {
-        double w = p.forward_weight;
-        if (task.fast) w *= 1.5;
-        std::string constant = task.skill == Skill::kForward ? "kForwardWeight" : "kBackwardWeight";
-        // a robot that can fall gains nothing from sprinting past the task's
-        // need: the velocity term saturates at kSpeedCap (not for "as fast as
-        // possible", and not for robots that never terminate)
-        if (!task.fast && alive_bonus)
-          terms.push_back({constant, w, "per m/s of " + dir + " velocity, up to kSpeedCap", dir,
-                           "W * std::min(" + sign + "vx, kSpeedCap)"});
-        else
-          terms.push_back({constant, w, "per m/s of " + dir + " velocity", dir,
-                           "W * " + sign + "vx"});
-      }
-      if (alive_bonus)
-        terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
-                         "healthy", "W"});
+    case Skill::kBackward:
+      AddMotionTerms(task, p, &terms);
       break;
-    }
     case Skill::kStand:
-      if (alive_bonus)
-        terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
-                         "healthy", "W"});
+      if (alive_bonus) terms.push_back(AliveBonusTerm(p));
       terms.push_back({"kStillWeight", 1.0,
                        "penalty per m/s of horizontal speed", "still", "-W * std::fabs(vx)"});
       terms.push_back({"kDriftWeight", 0.2, "penalty per m away from the start (capped)",
@@ -340,9 +377,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                        "reward for an upright torso", "upright", "W * upright"});
       break;
     case Skill::kJump:
-      if (alive_bonus)
-        terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
-                         "healthy", "W"});
+      if (alive_bonus) terms.push_back(AliveBonusTerm(p));
       terms.push_back({"kHeightWeight", 2.0, "per m of root height above standing",
                        "height", p.stand_height > 0 ? "W * std::max(0.0, z - kStandHeight)"
                                                     : "W * z"});
@@ -352,9 +387,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                        "still", "-W * std::fabs(vx)"});
       break;
     case Skill::kHeight:
-      if (alive_bonus)
-        terms.push_back({"kHealthyWeight", p.healthy_weight, "alive bonus per step",
-                         "healthy", "W"});
+      if (alive_bonus) terms.push_back(AliveBonusTerm(p));
       terms.push_back({"kHeightWeight", 2.0, "1 at the target height, ~0.1 at 0.2 m off",
                        "height", "W * aro::tolerance(z, kTargetHeight, 0.2)"});
       terms.push_back({"kStillWeight", 0.5, "penalty per m/s of horizontal speed",
@@ -363,35 +396,58 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
   }
   terms.push_back({"kCtrlWeight", p.ctrl_weight, "penalty on the squared action norm",
                    "ctrl", "-W * s.action_squared_norm()"});
+  return terms;
+}
 
-  // a deterministic stand-in for sampling several candidates
+// a deterministic stand-in for sampling several candidates
+double CandidateScale(int candidate) {
   static const double kCandidateScale[] = {1.0, 1.5, 0.75, 2.0, 0.5};
-  std::string primary = PrimaryConstant(task);
-  std::string out = Header("Reward", task, robot,
-                           candidate > 0 ? fmt::format("// candidate {}: {} scaled by {:g}\n",
-                                                       candidate, primary,
-                                                       kCandidateScale[candidate % 5])
-                                         : "");
-  for (Term& t : terms) {
+  return kCandidateScale[candidate % 5];
+}
+
+// one constant per term: the default or the override, the candidate's scale
+// on the primary weight, clamped to [0, 100]
+std::string WeightConstants(const std::vector<Term>& terms, const std::string& primary,
+                            const WeightMap& overrides, int candidate) {
+  std::string out;
+  for (const Term& t : terms) {
+    double weight = t.weight;
     auto o = overrides.find(t.constant);
-    if (o != overrides.end()) t.weight = o->second;
-    if (t.constant == primary && candidate > 0) t.weight *= kCandidateScale[candidate % 5];
-    t.weight = std::clamp(t.weight, 0.0, 100.0);
-    out += fmt::format("constexpr double {} = {:g};  // {}\n", t.constant, t.weight, t.comment);
+    if (o != overrides.end()) weight = o->second;
+    if (t.constant == primary && candidate > 0) weight *= CandidateScale(candidate);
+    weight = std::clamp(weight, 0.0, 100.0);
+    out += fmt::format("constexpr double {} = {:g};  // {}\n", t.constant, weight, t.comment);
   }
+  return out;
+}
+
+// kSpeedCap: 3x the speed the task needs unless overridden, never below
+// SpeedCapFloor
+std::string SpeedCapConstant(const TaskSpec& task, const RulesDefaults& p,
+                             const WeightMap& overrides) {
+  double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
+  auto cap = overrides.find("kSpeedCap");
+  const bool given = cap != overrides.end();
+  const bool floored = given && cap->second < SpeedCapFloor(target);
+  return fmt::format("constexpr double kSpeedCap = {:g};  // m/s, {}\n",
+                     !given    ? 3.0 * target
+                     : floored ? SpeedCapFloor(target)
+                               : cap->second,
+                     !given    ? "3x the speed the task needs"
+                     : floored ? fmt::format("the lowest cap for the task's {:g} m/s "
+                                             "(asked: {:g})",
+                                             target, cap->second)
+                               : "where the velocity reward stops growing");
+}
+
+// the task's constants that the terms refer to
+std::string TaskConstants(const std::vector<Term>& terms, const TaskSpec& task,
+                          const RulesDefaults& p, const WeightMap& overrides) {
+  std::string out;
   if (task.target_speed) out += fmt::format("constexpr double kTargetSpeed = {:g};  // m/s\n", *task.target_speed);
   for (const Term& t : terms)
     if (t.expr.find("kSpeedCap") != std::string::npos) {
-      double target = task.skill == Skill::kForward ? p.forward_target : p.backward_target;
-      auto cap = overrides.find("kSpeedCap");
-      const bool given = cap != overrides.end();
-      const bool floored = given && cap->second < SpeedCapFloor(target);
-      out += fmt::format("constexpr double kSpeedCap = {:g};  // m/s, {}\n",
-                         !given ? 3.0 * target : floored ? SpeedCapFloor(target) : cap->second,
-                         !given    ? "3x the speed the task needs"
-                         : floored ? fmt::format("the lowest cap for the task's {:g} m/s "
-                                                 "(asked: {:g})", target, cap->second)
-                                   : "where the velocity reward stops growing");
+      out += SpeedCapConstant(task, p, overrides);
       break;
     }
   if (task.skill == Skill::kJump && p.stand_height > 0)
@@ -399,7 +455,13 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                        p.stand_height);
   if (task.target_height)
     out += fmt::format("constexpr double kTargetHeight = {:g};  // m\n", *task.target_height);
-  out += "\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n";
+  return out;
+}
+
+// aro_reward: the quantities the terms use, then one r.add per term
+std::string RewardFunctionCode(const std::vector<Term>& terms, const RulesDefaults& p) {
+  std::string out =
+      "\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n";
   auto uses = [&](const std::string& v) {
     std::regex re("\\b" + v + "\\b");
     for (const Term& t : terms)
@@ -412,7 +474,7 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
   if (uses("vz"))
     out += "  const double vz = (s.root().com().z - s.root().com_before().z) / s.dt();\n";
   if (uses("upright")) out += fmt::format("  const double upright = {};\n", p.upright);
-  if (alive_bonus)
+  if (HasAliveBonus(p))
     out += "  // alive bonus as in Gymnasium: the robot's default termination ends the\n"
            "  // episode when it is no longer healthy\n";
   for (const Term& t : terms) {
@@ -420,6 +482,26 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
     out += fmt::format("  r.add(\"{}\", {});\n", t.name, expr);
   }
   out += "}\n";
+  return out;
+}
+
+}  // namespace
+
+double SpeedCapFloor(double task_speed) { return kMinSpeedCapRatio * task_speed; }
+
+std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
+                            const WeightMap& overrides, int candidate) {
+  const RulesDefaults p = RulesFor(robot);
+  const std::vector<Term> terms = TermsFor(task, p);
+  const std::string primary = PrimaryConstant(task);
+  std::string out =
+      Header("Reward", task, robot,
+             candidate > 0 ? fmt::format("// candidate {}: {} scaled by {:g}\n", candidate, primary,
+                                         CandidateScale(candidate))
+                           : "");
+  out += WeightConstants(terms, primary, overrides, candidate);
+  out += TaskConstants(terms, task, p, overrides);
+  out += RewardFunctionCode(terms, p);
   return out;
 }
 
@@ -562,8 +644,8 @@ std::string Change(const WeightMap& weights, const std::string& constant, double
 // drifts five times too far is not tuned over four iterations of an hour.
 double StepFor(double miss) { return std::clamp(miss, 1.5, 4.0); }
 
-Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
-                                 const std::string& prompt) {
+// the PERFORMANCE JSON of a PE prompt (bare or in a code fence)
+Result<json> ReadPerformance(const std::string& prompt) {
   auto section = PromptSection(prompt, "PERFORMANCE");
   if (!section)
     return MakeError("the rules provider needs the PERFORMANCE section of the PE prompt "
@@ -574,153 +656,209 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
   json perf = json::parse(text, nullptr, false);
   if (perf.is_discarded() || !perf.is_object())
     return MakeError("the rules provider cannot read the PERFORMANCE JSON of the PE prompt");
-  std::string reward_code;
-  std::smatch m;
-  // the first ```cpp block after "## Reward code"
-  size_t at = prompt.find("## Reward code");
-  if (at != std::string::npos) {
-    auto code_blocks = FindCodeBlocks(prompt.substr(at));
-    if (!code_blocks.empty()) reward_code = code_blocks[0].code;
-  }
-  WeightMap weights = WeightsInCode(reward_code);
-  const RulesDefaults p = RulesFor(robot);
-  TaskTargets t = TargetsFor(task, robot);
+  return perf;
+}
 
-  std::vector<std::string> findings, suggestions;
+// the first ```cpp block after "## Reward code", or nothing
+std::string JudgedRewardCode(const std::string& prompt) {
+  size_t at = prompt.find("## Reward code");
+  if (at == std::string::npos) return "";
+  auto code_blocks = FindCodeBlocks(prompt.substr(at));
+  return code_blocks.empty() ? "" : code_blocks[0].code;
+}
+
+// what PE judges: the metrics, the judged reward's constants and the targets
+struct VerdictInputs {
+  TaskSpec task;
+  json perf;
+  WeightMap weights;
+  RulesDefaults p;
+  TaskTargets t;
+};
+
+// the verdict as the checks add to it
+struct Judgement {
   bool satisfied = true;
-  Metric fell = Get(perf, "fell"), score = Get(perf, "task_score");
-  const bool falling = t.must_not_fall && fell.present && fell.mean > 0;
-  // how much the alive bonus grows this iteration (1: not at all)
+  std::vector<std::string> findings, suggestions;
+};
+
+// A robot that falls: pay more for staying healthy (or upright), and lower
+// the speed cap if it is fast enough. Returns how much the alive bonus grows
+// (1: not at all).
+double JudgeFalling(const VerdictInputs& in, double fell, Judgement* j) {
+  const WeightMap& weights = in.weights;
   double alive_step = 1.0;
-  if (falling) {
-    satisfied = false;
-    findings.push_back(fmt::format("the robot fell in {:.0f}% of the evaluation episodes",
-                                   100 * fell.mean));
-    if (weights.count("kHealthyWeight")) {
-      alive_step = 1.5;
-      suggestions.push_back(Change(weights, "kHealthyWeight", p.healthy_weight, alive_step,
-                                   "staying healthy must pay more than risky motion"));
-    } else if (weights.count("kUprightWeight")) {
-      suggestions.push_back(Change(weights, "kUprightWeight", 0.5, 1.5,
-                                   "staying upright must pay more"));
-    }
-    // fast enough but falling: lower the speed at which the reward saturates
-    Metric v = Get(perf, task.skill == Skill::kBackward ? "backward_velocity" : "forward_velocity");
-    // ... but not below kMinSpeedCapRatio x the task's speed (see SpeedCapFloor)
-    if (weights.count("kSpeedCap") && v.present && v.mean >= t.speed) {
-      const double cap = weights.at("kSpeedCap");
-      const double lower = std::max(cap * 0.7, SpeedCapFloor(t.speed));
-      if (lower < cap * 0.999)
-        suggestions.push_back(Change(weights, "kSpeedCap", cap, lower / cap,
-                                     "a steadier gait at a lower speed still meets the task"));
-    }
+  j->satisfied = false;
+  j->findings.push_back(
+      fmt::format("the robot fell in {:.0f}% of the evaluation episodes", 100 * fell));
+  if (weights.count("kHealthyWeight")) {
+    alive_step = 1.5;
+    j->suggestions.push_back(Change(weights, "kHealthyWeight", in.p.healthy_weight, alive_step,
+                                    "staying healthy must pay more than risky motion"));
+  } else if (weights.count("kUprightWeight")) {
+    j->suggestions.push_back(
+        Change(weights, "kUprightWeight", 0.5, 1.5, "staying upright must pay more"));
   }
+  // fast enough but falling: lower the speed at which the reward saturates
+  Metric v =
+      Get(in.perf, in.task.skill == Skill::kBackward ? "backward_velocity" : "forward_velocity");
+  // ... but not below kMinSpeedCapRatio x the task's speed (see SpeedCapFloor)
+  if (weights.count("kSpeedCap") && v.present && v.mean >= in.t.speed) {
+    const double cap = weights.at("kSpeedCap");
+    const double lower = std::max(cap * 0.7, SpeedCapFloor(in.t.speed));
+    if (lower < cap * 0.999)
+      j->suggestions.push_back(Change(weights, "kSpeedCap", cap, lower / cap,
+                                      "a steadier gait at a lower speed still meets the task"));
+  }
+  return alive_step;
+}
+
+// forward or backward: the velocity against the target speed (or its
+// tolerance); false when the metrics are absent
+bool JudgeSpeed(const VerdictInputs& in, bool falling, Judgement* j) {
+  const TaskTargets& t = in.t;
+  const bool forward = in.task.skill == Skill::kForward;
+  const char* name = forward ? "forward_velocity" : "backward_velocity";
+  Metric v = Get(in.perf, name);
+  if (!v.present) {
+    Metric x = Get(in.perf, "x_velocity");
+    if (x.present) v = {true, forward ? x.mean : -x.mean, 0};
+  }
+  if (!v.present) return false;
+  if (t.speed_tolerance > 0) {
+    double err = std::fabs(v.mean - t.speed);
+    j->findings.push_back(
+        fmt::format("mean velocity {:.3f} m/s against the target {:g} m/s "
+                    "(tolerance {:g})",
+                    v.mean, t.speed, t.speed_tolerance));
+    if (err > t.speed_tolerance) {
+      j->satisfied = false;
+      j->suggestions.push_back(
+          Change(in.weights, "kSpeedWeight", 1.0, 1.5, "the speed error is too large"));
+    }
+    return true;
+  }
+  j->findings.push_back(
+      fmt::format("mean {} {:.3f} m/s against the target {:g} m/s", name, v.mean, t.speed));
+  if (v.mean < t.speed) j->satisfied = false;
+  // falling comes first: raising the speed weight as well as the alive
+  // bonus would only rescale the reward, and a faster gait falls more
+  if (v.mean < t.speed && falling) {
+    j->findings.push_back("speed is tuned once the robot stops falling");
+  } else if (v.mean < t.speed) {
+    j->suggestions.push_back(Change(in.weights, PrimaryConstant(in.task), in.p.forward_weight,
+                                    StepFor(t.speed / std::max(v.mean, 1e-3)),
+                                    "the robot is too slow"));
+    if (in.weights.count("kCtrlWeight") && v.mean < 0.5 * t.speed)
+      j->suggestions.push_back(Change(in.weights, "kCtrlWeight", in.p.ctrl_weight, 0.5,
+                                      "cheaper actions make faster gaits easier to find"));
+  }
+  return true;
+}
+
+// stand: the drift against its limit; false when the metric is absent
+bool JudgeStand(const VerdictInputs& in, double alive_step, Judgement* j) {
+  Metric drift = Get(in.perf, "drift");
+  if (!drift.present) return false;
+  j->findings.push_back(
+      fmt::format("mean drift {:.3f} m against at most {:g} m", drift.mean, in.t.max_drift));
+  // A larger alive bonus alone dilutes the penalties on motion: a robot that
+  // stood still but fell would then stop falling and start drifting. The
+  // penalties grow with the bonus so that standing still pays as before.
+  if (drift.mean > in.t.max_drift) {
+    j->satisfied = false;
+    const double step = StepFor(drift.mean / in.t.max_drift) * alive_step;
+    j->suggestions.push_back(Change(in.weights, "kStillWeight", 1.0, step, "the robot drifts"));
+    j->suggestions.push_back(Change(in.weights, "kDriftWeight", 0.2, step, "the robot drifts"));
+  } else if (alive_step > 1) {
+    const char* why = "in proportion to the larger alive bonus";
+    j->suggestions.push_back(Change(in.weights, "kStillWeight", 1.0, alive_step, why));
+    j->suggestions.push_back(Change(in.weights, "kDriftWeight", 0.2, alive_step, why));
+  }
+  return true;
+}
+
+// jump: the height gain against the target; false when the metric is absent
+bool JudgeJump(const VerdictInputs& in, Judgement* j) {
+  Metric gain = Get(in.perf, "height_gain");
+  if (!gain.present) return false;
+  j->findings.push_back(fmt::format("mean height gain {:.3f} m against the target {:g} m",
+                                    gain.mean, in.t.height_gain));
+  if (gain.mean < in.t.height_gain) {
+    j->satisfied = false;
+    j->suggestions.push_back(
+        Change(in.weights, "kHeightWeight", 2.0, 1.5, "the jumps are too low"));
+    j->suggestions.push_back(Change(in.weights, "kUpWeight", 0.5, 1.5, "the jumps are too low"));
+  }
+  return true;
+}
+
+// height: the height error against the tolerance; false when the metric is
+// absent
+bool JudgeHeight(const VerdictInputs& in, Judgement* j) {
+  Metric err = Get(in.perf, "height_error");
+  if (!err.present) return false;
+  j->findings.push_back(fmt::format("mean height error {:.3f} m against at most {:g} m", err.mean,
+                                    in.t.height_tolerance));
+  if (err.mean > in.t.height_tolerance) {
+    j->satisfied = false;
+    j->suggestions.push_back(
+        Change(in.weights, "kHeightWeight", 2.0, 1.5, "the height is off target"));
+  }
+  return true;
+}
+
+// evaluation code of someone else's: judge by task_score alone
+Status JudgeByScore(const VerdictInputs& in, const Metric& score, Judgement* j) {
+  if (!score.present)
+    return MakeError("the PERFORMANCE data has neither the rules metrics nor task_score");
+  j->findings.push_back(
+      fmt::format("task_score {:.3f} (the task's own metrics are absent)", score.mean));
+  if (score.mean < 0.8) {
+    j->satisfied = false;
+    std::string primary = PrimaryConstant(in.task);
+    if (!primary.empty())
+      j->suggestions.push_back(Change(in.weights, primary, 1.0, 1.5, "task_score is below 0.8"));
+  }
+  return Status::Ok();
+}
+
+Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
+                                 const std::string& prompt) {
+  auto perf = ReadPerformance(prompt);
+  if (!perf.ok()) return MakeError(perf.error());
+  const VerdictInputs in{task, std::move(perf).value(), WeightsInCode(JudgedRewardCode(prompt)),
+                         RulesFor(robot), TargetsFor(task, robot)};
+
+  Judgement j;
+  Metric fell = Get(in.perf, "fell"), score = Get(in.perf, "task_score");
+  const bool falling = in.t.must_not_fall && fell.present && fell.mean > 0;
+  const double alive_step = falling ? JudgeFalling(in, fell.mean, &j) : 1.0;
   bool checked = false;
-  std::string primary = PrimaryConstant(task);
   switch (task.skill) {
     case Skill::kForward:
-    case Skill::kBackward: {
-      const char* name = task.skill == Skill::kForward ? "forward_velocity" : "backward_velocity";
-      Metric v = Get(perf, name);
-      if (!v.present) {
-        Metric x = Get(perf, "x_velocity");
-        if (x.present) v = {true, task.skill == Skill::kForward ? x.mean : -x.mean, 0};
-      }
-      if (!v.present) break;
-      checked = true;
-      if (t.speed_tolerance > 0) {
-        double err = std::fabs(v.mean - t.speed);
-        findings.push_back(fmt::format("mean velocity {:.3f} m/s against the target {:g} m/s "
-                                       "(tolerance {:g})", v.mean, t.speed, t.speed_tolerance));
-        if (err > t.speed_tolerance) {
-          satisfied = false;
-          suggestions.push_back(Change(weights, "kSpeedWeight", 1.0, 1.5,
-                                       "the speed error is too large"));
-        }
-      } else {
-        findings.push_back(fmt::format("mean {} {:.3f} m/s against the target {:g} m/s", name,
-                                       v.mean, t.speed));
-        if (v.mean < t.speed) satisfied = false;
-        // falling comes first: raising the speed weight as well as the alive
-        // bonus would only rescale the reward, and a faster gait falls more
-        if (v.mean < t.speed && falling) {
-          findings.push_back("speed is tuned once the robot stops falling");
-        } else if (v.mean < t.speed) {
-          suggestions.push_back(Change(weights, primary, p.forward_weight,
-                                       StepFor(t.speed / std::max(v.mean, 1e-3)),
-                                       "the robot is too slow"));
-          if (weights.count("kCtrlWeight") && v.mean < 0.5 * t.speed)
-            suggestions.push_back(Change(weights, "kCtrlWeight", p.ctrl_weight, 0.5,
-                                         "cheaper actions make faster gaits easier to find"));
-        }
-      }
+    case Skill::kBackward:
+      checked = JudgeSpeed(in, falling, &j);
       break;
-    }
-    case Skill::kStand: {
-      Metric drift = Get(perf, "drift");
-      if (!drift.present) break;
-      checked = true;
-      findings.push_back(fmt::format("mean drift {:.3f} m against at most {:g} m", drift.mean,
-                                     t.max_drift));
-      // A larger alive bonus alone dilutes the penalties on motion: a robot that
-      // stood still but fell would then stop falling and start drifting. The
-      // penalties grow with the bonus so that standing still pays as before.
-      if (drift.mean > t.max_drift) {
-        satisfied = false;
-        const double step = StepFor(drift.mean / t.max_drift) * alive_step;
-        suggestions.push_back(Change(weights, "kStillWeight", 1.0, step, "the robot drifts"));
-        suggestions.push_back(Change(weights, "kDriftWeight", 0.2, step, "the robot drifts"));
-      } else if (alive_step > 1) {
-        const char* why = "in proportion to the larger alive bonus";
-        suggestions.push_back(Change(weights, "kStillWeight", 1.0, alive_step, why));
-        suggestions.push_back(Change(weights, "kDriftWeight", 0.2, alive_step, why));
-      }
+    case Skill::kStand:
+      checked = JudgeStand(in, alive_step, &j);
       break;
-    }
-    case Skill::kJump: {
-      Metric gain = Get(perf, "height_gain");
-      if (!gain.present) break;
-      checked = true;
-      findings.push_back(fmt::format("mean height gain {:.3f} m against the target {:g} m",
-                                     gain.mean, t.height_gain));
-      if (gain.mean < t.height_gain) {
-        satisfied = false;
-        suggestions.push_back(Change(weights, "kHeightWeight", 2.0, 1.5, "the jumps are too low"));
-        suggestions.push_back(Change(weights, "kUpWeight", 0.5, 1.5, "the jumps are too low"));
-      }
+    case Skill::kJump:
+      checked = JudgeJump(in, &j);
       break;
-    }
-    case Skill::kHeight: {
-      Metric err = Get(perf, "height_error");
-      if (!err.present) break;
-      checked = true;
-      findings.push_back(fmt::format("mean height error {:.3f} m against at most {:g} m",
-                                     err.mean, t.height_tolerance));
-      if (err.mean > t.height_tolerance) {
-        satisfied = false;
-        suggestions.push_back(Change(weights, "kHeightWeight", 2.0, 1.5,
-                                     "the height is off target"));
-      }
+    case Skill::kHeight:
+      checked = JudgeHeight(in, &j);
       break;
-    }
   }
   if (!checked) {
-    // evaluation code of someone else's: judge by task_score alone
-    if (!score.present)
-      return MakeError("the PERFORMANCE data has neither the rules metrics nor task_score");
-    findings.push_back(fmt::format("task_score {:.3f} (the task's own metrics are absent)",
-                                   score.mean));
-    if (score.mean < 0.8) {
-      satisfied = false;
-      if (!primary.empty())
-        suggestions.push_back(Change(weights, primary, 1.0, 1.5, "task_score is below 0.8"));
-    }
+    Status judged = JudgeByScore(in, score, &j);
+    if (!judged.ok()) return MakeError(judged.error());
   }
-  if (score.present) findings.push_back(fmt::format("task_score {:.3f}", score.mean));
-  json verdict = {{"satisfied", satisfied},
+  if (score.present) j.findings.push_back(fmt::format("task_score {:.3f}", score.mean));
+  json verdict = {{"satisfied", j.satisfied},
                   {"analysis", fmt::format("Task understood as: {}. {}.", task.understood,
-                                           fmt::join(findings, "; "))},
-                  {"suggestions", satisfied ? std::vector<std::string>{} : suggestions}};
+                                           fmt::join(j.findings, "; "))},
+                  {"suggestions", j.satisfied ? std::vector<std::string>{} : j.suggestions}};
   return "```json\n" + verdict.dump(2) + "\n```\n";
 }
 
