@@ -193,6 +193,34 @@ std::string ServerMessage(const std::string& body) {
   return message;
 }
 
+// connection failures that another attempt may not repeat
+bool IsTransient(CURLcode code) {
+  switch (code) {
+    case CURLE_COULDNT_CONNECT:
+    case CURLE_COULDNT_RESOLVE_HOST:
+    case CURLE_COULDNT_RESOLVE_PROXY:
+    case CURLE_SEND_ERROR:
+    case CURLE_RECV_ERROR:
+    case CURLE_GOT_NOTHING:
+    case CURLE_PARTIAL_FILE:
+      return true;
+    default:
+      return false;
+  }
+}
+
+Error Cancelled() { return MakeError("LLM request cancelled", ErrorCode::kCancelled); }
+
+// Waits `seconds`, polling the token; false when cancelled meanwhile.
+bool SleepUnlessCancelled(double seconds, const CancelToken* cancel) {
+  auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  while (Clock::now() < until) {
+    if (cancel != nullptr && cancel->cancelled()) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return true;
+}
+
 }  // namespace
 
 std::string RedactSecret(const std::string& text, const std::string& secret) {
@@ -325,6 +353,131 @@ struct OpenAiProvider::Impl {
     return a;
   }
 
+  // the message for an HTTP status that no retry will change (not 200)
+  std::string StatusError(const Attempt& a, const std::string& key) const {
+    const LlmSettings& s = settings;
+    if (a.status == 401) {
+      std::string why = key.empty()
+                            ? fmt::format(
+                                  "the server requires an API key (401): set {} "
+                                  "(or --api-key-env VAR)",
+                                  s.api_key_env)
+                            : fmt::format("API key rejected (401): check {}", s.api_key_env);
+      return why + " [server: " + ServerMessage(a.body) + "]";
+    }
+    if (a.status == 403)
+      return fmt::format(
+          "access denied (403) for model '{}': check that the key in {} may use "
+          "it [server: {}]",
+          s.model, s.api_key_env, ServerMessage(a.body));
+    if (a.status == 404)
+      return fmt::format(
+          "not found (404) at {}: check --base-url (most servers want it to "
+          "end in /v1) and --model '{}' [server: {}]",
+          endpoint, s.model, ServerMessage(a.body));
+    if (a.status == 400)
+      return fmt::format("request rejected (400) by {}: {}", endpoint, ServerMessage(a.body));
+    return fmt::format("unexpected HTTP status {} from {}: {}", a.status, endpoint,
+                       ServerMessage(a.body));
+  }
+
+  // the reply of a complete stream
+  ChatReply StreamedReply(const Attempt& a, const ChatOptions& options,
+                          Clock::time_point t0) const {
+    ChatReply reply;
+    reply.model = settings.model;
+    reply.text = a.text;
+    reply.prompt_tokens = a.prompt_tokens;
+    reply.completion_tokens = a.completion_tokens;
+    if (!a.model.empty()) reply.model = a.model;
+    if (a.finish_reason == "length")
+      spdlog::warn("LLM reply hit max_tokens ({}); it may be cut off",
+                   options.max_tokens.value_or(settings.max_tokens));
+    reply.latency_s = SecondsSince(t0);
+    return reply;
+  }
+
+  // the reply of a plain (non-stream) completion, or why it is unusable
+  Result<ChatReply> PlainReply(const Attempt& a, const ChatOptions& options, const std::string& key,
+                               Clock::time_point t0) const {
+    json j = json::parse(a.body, nullptr, false);
+    if (j.is_discarded() || !j.is_object())
+      return MakeError(RedactSecret(
+          fmt::format("malformed JSON in the reply from {} (is this an OpenAI-compatible "
+                      "endpoint?): {}",
+                      endpoint, a.body.substr(0, 200)),
+          key));
+    if (!j.contains("choices") || !j["choices"].is_array() || j["choices"].empty() ||
+        !j["choices"][0].contains("message"))
+      return MakeError(RedactSecret(fmt::format("reply from {} has no choices[0].message: {}",
+                                                endpoint, a.body.substr(0, 200)),
+                                    key));
+    const json& msg = j["choices"][0]["message"];
+    if (!msg.contains("content") || !msg["content"].is_string())
+      return MakeError(fmt::format("reply from {} has no text content (finish_reason: {})",
+                                   endpoint,
+                                   j["choices"][0].value("finish_reason", std::string("?"))));
+    ChatReply reply;
+    reply.model = settings.model;
+    reply.text = msg["content"].get<std::string>();
+    if (j.contains("usage") && j["usage"].is_object()) {
+      reply.prompt_tokens = j["usage"].value("prompt_tokens", 0);
+      reply.completion_tokens = j["usage"].value("completion_tokens", 0);
+    }
+    if (j.contains("model") && j["model"].is_string()) reply.model = j["model"].get<std::string>();
+    if (options.on_delta) options.on_delta(reply.text);
+    reply.latency_s = SecondsSince(t0);
+    return reply;
+  }
+
+  // What one attempt means for Chat: a reply or an error to return, or the
+  // error of a failure worth another attempt.
+  struct Outcome {
+    std::optional<Result<ChatReply>> final;
+    std::string retry_error;
+    double wait = -1;  // the server's Retry-After (s); -1: back off
+  };
+
+  // Timeouts, transient connection failures, 408, 429 and 5xx are worth
+  // another attempt, other failures are not. A 200 is a stream, or a plain
+  // completion (also when a server ignores stream).
+  Outcome Judge(const Attempt& a, const ChatOptions& options, bool stream, const std::string& key,
+                Clock::time_point t0) const {
+    Outcome out;
+    const std::string& url = endpoint;
+    if (a.idle_timeout || a.curl_code == CURLE_OPERATION_TIMEDOUT) {
+      out.retry_error =
+          fmt::format("the request to {} timed out after {:g} s", url, settings.timeout_s);
+    } else if (a.curl_code != CURLE_OK && a.status == 0) {
+      std::string error = fmt::format("could not reach {}: {}", url, a.curl_error);
+      if (IsTransient(a.curl_code))
+        out.retry_error = error;
+      else
+        out.final = MakeError(RedactSecret(error, key));
+    } else if (a.status == 429 || a.status == 408 || a.status >= 500) {
+      out.retry_error =
+          a.status == 429 ? fmt::format("rate limited (429) by {}: {}", url, ServerMessage(a.body))
+                          : fmt::format("server error {} ({}) from {}: {}", a.status,
+                                        StatusName(a.status), url, ServerMessage(a.body));
+      out.wait = a.retry_after_s;
+    } else if (a.status != 200) {
+      out.final = MakeError(RedactSecret(StatusError(a, key), key));
+    } else if (stream && a.saw_data) {
+      if (!a.stream_error.empty())
+        out.final = MakeError(RedactSecret(a.stream_error, key));
+      else if (!a.done && a.finish_reason.empty())
+        out.retry_error = fmt::format(
+            "the stream from {} ended before completion ({} characters "
+            "received, no [DONE])",
+            url, a.text.size());
+      else
+        out.final = StreamedReply(a, options, t0);
+    } else {
+      out.final = PlainReply(a, options, key, t0);
+    }
+    return out;
+  }
+
   double Backoff(int retry) {
     double base = settings.initial_backoff_s * std::pow(2.0, retry);
     std::lock_guard<std::mutex> lock(rng_mutex);
@@ -357,129 +510,22 @@ Result<ChatReply> OpenAiProvider::Chat(const std::vector<ChatMessage>& messages,
   const bool stream = s.stream && static_cast<bool>(options.on_delta);
   const std::string body = impl_->Body(messages, options, stream).dump();
   const std::string key = impl_->Key();
-  const std::string& url = impl_->endpoint;
   auto t0 = Clock::now();
   std::string last_error;
   const int attempts = std::max(0, s.max_retries) + 1;
 
   for (int i = 0; i < attempts; ++i) {
-    if (options.cancel != nullptr && options.cancel->cancelled())
-      return MakeError("LLM request cancelled", ErrorCode::kCancelled);
+    if (options.cancel != nullptr && options.cancel->cancelled()) return Cancelled();
     Attempt a = impl_->Perform(body, options, stream, key);
-    if (a.cancelled) return MakeError("LLM request cancelled", ErrorCode::kCancelled);
-
-    bool retry = false;
-    double wait = -1;
-    if (a.idle_timeout || a.curl_code == CURLE_OPERATION_TIMEDOUT) {
-      last_error = fmt::format("the request to {} timed out after {:g} s", url,
-                               s.timeout_s);
-      retry = true;
-    } else if (a.curl_code != CURLE_OK && a.status == 0) {
-      last_error = fmt::format("could not reach {}: {}", url, a.curl_error);
-      switch (a.curl_code) {
-        case CURLE_COULDNT_CONNECT:
-        case CURLE_COULDNT_RESOLVE_HOST:
-        case CURLE_COULDNT_RESOLVE_PROXY:
-        case CURLE_SEND_ERROR:
-        case CURLE_RECV_ERROR:
-        case CURLE_GOT_NOTHING:
-        case CURLE_PARTIAL_FILE:
-          retry = true;
-          break;
-        default:
-          return MakeError(RedactSecret(last_error, key));
-      }
-    } else if (a.status == 429 || a.status == 408 || a.status >= 500) {
-      last_error = fmt::format("server error {} ({}) from {}: {}", a.status,
-                               StatusName(a.status), url, ServerMessage(a.body));
-      if (a.status == 429)
-        last_error = fmt::format("rate limited (429) by {}: {}", url,
-                                 ServerMessage(a.body));
-      retry = true;
-      wait = a.retry_after_s;
-    } else if (a.status == 401) {
-      std::string why = key.empty()
-          ? fmt::format("the server requires an API key (401): set {} "
-                        "(or --api-key-env VAR)", s.api_key_env)
-          : fmt::format("API key rejected (401): check {}", s.api_key_env);
-      return MakeError(RedactSecret(why + " [server: " + ServerMessage(a.body) + "]", key));
-    } else if (a.status == 403) {
-      return MakeError(RedactSecret(fmt::format(
-          "access denied (403) for model '{}': check that the key in {} may use "
-          "it [server: {}]", s.model, s.api_key_env, ServerMessage(a.body)), key));
-    } else if (a.status == 404) {
-      return MakeError(RedactSecret(fmt::format(
-          "not found (404) at {}: check --base-url (most servers want it to "
-          "end in /v1) and --model '{}' [server: {}]", url, s.model,
-          ServerMessage(a.body)), key));
-    } else if (a.status == 400) {
-      return MakeError(RedactSecret(fmt::format(
-          "request rejected (400) by {}: {}", url, ServerMessage(a.body)), key));
-    } else if (a.status != 200) {
-      return MakeError(RedactSecret(fmt::format(
-          "unexpected HTTP status {} from {}: {}", a.status, url,
-          ServerMessage(a.body)), key));
-    } else {
-      // 200: a stream, or a plain completion (also when a server ignores stream)
-      ChatReply reply;
-      reply.model = s.model;
-      if (stream && a.saw_data) {
-        if (!a.stream_error.empty()) return MakeError(RedactSecret(a.stream_error, key));
-        if (!a.done && a.finish_reason.empty()) {
-          last_error = fmt::format(
-              "the stream from {} ended before completion ({} characters "
-              "received, no [DONE])", url, a.text.size());
-          retry = true;
-        } else {
-          reply.text = a.text;
-          reply.prompt_tokens = a.prompt_tokens;
-          reply.completion_tokens = a.completion_tokens;
-          if (!a.model.empty()) reply.model = a.model;
-          if (a.finish_reason == "length")
-            spdlog::warn("LLM reply hit max_tokens ({}); it may be cut off",
-                         options.max_tokens.value_or(s.max_tokens));
-          reply.latency_s = SecondsSince(t0);
-          return reply;
-        }
-      } else {
-        json j = json::parse(a.body, nullptr, false);
-        if (j.is_discarded() || !j.is_object())
-          return MakeError(RedactSecret(fmt::format(
-              "malformed JSON in the reply from {} (is this an OpenAI-compatible "
-              "endpoint?): {}", url, a.body.substr(0, 200)), key));
-        if (!j.contains("choices") || !j["choices"].is_array() || j["choices"].empty() ||
-            !j["choices"][0].contains("message"))
-          return MakeError(RedactSecret(fmt::format(
-              "reply from {} has no choices[0].message: {}", url,
-              a.body.substr(0, 200)), key));
-        const json& msg = j["choices"][0]["message"];
-        if (!msg.contains("content") || !msg["content"].is_string())
-          return MakeError(fmt::format(
-              "reply from {} has no text content (finish_reason: {})", url,
-              j["choices"][0].value("finish_reason", std::string("?"))));
-        reply.text = msg["content"].get<std::string>();
-        if (j.contains("usage") && j["usage"].is_object()) {
-          reply.prompt_tokens = j["usage"].value("prompt_tokens", 0);
-          reply.completion_tokens = j["usage"].value("completion_tokens", 0);
-        }
-        if (j.contains("model") && j["model"].is_string())
-          reply.model = j["model"].get<std::string>();
-        if (options.on_delta) options.on_delta(reply.text);
-        reply.latency_s = SecondsSince(t0);
-        return reply;
-      }
-    }
-
-    if (!retry || i + 1 == attempts) break;
-    double delay = wait >= 0 ? std::min(wait, s.max_backoff_s) : impl_->Backoff(i);
+    if (a.cancelled) return Cancelled();
+    Impl::Outcome outcome = impl_->Judge(a, options, stream, key, t0);
+    if (outcome.final) return std::move(*outcome.final);
+    last_error = outcome.retry_error;
+    if (i + 1 == attempts) break;
+    double delay = outcome.wait >= 0 ? std::min(outcome.wait, s.max_backoff_s) : impl_->Backoff(i);
     spdlog::warn("LLM request failed ({}); retry {}/{} in {:.1f} s",
                  RedactSecret(last_error, key), i + 1, attempts - 1, delay);
-    auto until = Clock::now() + std::chrono::duration<double>(delay);
-    while (Clock::now() < until) {
-      if (options.cancel != nullptr && options.cancel->cancelled())
-        return MakeError("LLM request cancelled", ErrorCode::kCancelled);
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
+    if (!SleepUnlessCancelled(delay, options.cancel)) return Cancelled();
   }
   return MakeError(RedactSecret(
       fmt::format("{} (after {} attempt{})", last_error, attempts,
