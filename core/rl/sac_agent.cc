@@ -486,20 +486,20 @@ struct SacAgent::Impl {
     at::mm_out(ag.w1, dah1.t(), ss);
   }
 
-  SacUpdateStats Update() {
-    c10::InferenceMode guard;
-    SacUpdateStats st;
+  // the mean over the batch as a factor
+  float InvBatch() const { return 1.0f / static_cast<float>(B); }
+
+  // 1. actor on s and s' in one pass: a = tanh(mu + std * eps), log pi, with
+  // fresh noise; returns the mean log pi over the s rows
+  double SamplePolicy() {
     const int B2 = 2 * B;
     const float ls_min = static_cast<float>(cfg.log_std_min);
     const float ls_max = static_cast<float>(cfg.log_std_max);
-    const float inv_b = 1.0f / static_cast<float>(B);
     float* e = eps.data_ptr<float>();
     {
       std::normal_distribution<float> normal(0.f, 1.f);
       for (int i = 0; i < B2 * A; ++i) e[i] = normal(rng);
     }
-
-    // 1. actor on s and s' in one pass: a = tanh(mu + std * eps), log pi
     ActorForward(ap, s2, ah1, ah2, ahead);
     const float* hd = ahead.data_ptr<float>();
     for (int r = 0; r < B2; ++r) {
@@ -514,19 +514,25 @@ struct SacAgent::Impl {
     double mean_logp = 0;
     for (int b = 0; b < B; ++b) mean_logp += logp[b];
     mean_logp /= B;
-    st.entropy = -mean_logp;
+    return mean_logp;
+  }
 
-    // 2. entropy coefficient: alpha for this step is taken before its update
+  // 2. entropy coefficient: returns alpha for this step, taken before its
+  // update
+  float UpdateEntCoef(double mean_logp, SacUpdateStats* st) {
     const float alpha = std::exp(log_alpha[0]);
-    st.ent_coef = alpha;
+    st->ent_coef = alpha;
     if (cfg.auto_ent_coef) {
       float g = -static_cast<float>(mean_logp + target_entropy);
-      st.ent_coef_loss = log_alpha[0] * g;
+      st->ent_coef_loss = log_alpha[0] * g;
       log_alpha_g[0] = g;
       AdamStep(alpha_opt, log_alpha.data(), log_alpha_g.data(), 1, cfg);
     }
+    return alpha;
+  }
 
-    // 3. target: y = r + (1 - done) * gamma * (min_i Q'_i(s', a') - alpha * log pi')
+  // 3. target: y = r + (1 - done) * gamma * (min_i Q'_i(s', a') - alpha * log pi')
+  void ComputeTargets(float alpha) {
     FillCriticInput(B, api.data() + B * A);
     CriticForward(tp, x, h1, h2, tq);
     const float* tqp = tq.data_ptr<float>();
@@ -537,8 +543,11 @@ struct SacAgent::Impl {
       float next_q = std::min(tqp[b], tqp[B + b]) - alpha * logp[B + b];
       y[b] = rp[b] + (1.0f - dp[b]) * gamma * next_q;
     }
+  }
 
-    // 4. critics: 0.5 * sum_i mean_b (Q_i - y)^2
+  // 4. critics: 0.5 * sum_i mean_b (Q_i - y)^2; returns the loss
+  double UpdateCritics() {
+    const float inv_b = InvBatch();
     FillCriticInput(0, act.data_ptr<float>());
     CriticForward(cp, x, h1, h2, q);
     const float* qp = q.data_ptr<float>();
@@ -550,20 +559,24 @@ struct SacAgent::Impl {
         closs += static_cast<double>(d) * d;
         dqp[i * B + b] = d * inv_b;
       }
-    st.critic_loss = 0.5 * closs / B;
     CriticBackwardFull();
     // 6. (fused) Polyak update of the targets from the just-updated critics
     const bool polyak = updates % cfg.target_update_interval == 0;
     AdamStep(critic_opt, critic.data(), critic_g.data(), critic.size(), cfg,
              polyak ? target.data() : nullptr, static_cast<float>(cfg.tau));
+    return 0.5 * closs / B;
+  }
 
-    // 5. actor: mean(alpha * log pi - min_i Q_i(s, a_pi)) with the new critics
+  // 5. actor: mean(alpha * log pi - min_i Q_i(s, a_pi)) with the new critics;
+  // returns the loss
+  double UpdateActor(float alpha) {
     {
       float* xp = x.data_ptr<float>();
       for (int b = 0; b < B; ++b)
         std::memcpy(xp + b * In + O, api.data() + b * A, sizeof(float) * A);
     }
     CriticForward(cp, x, h1, h2, q);
+    const float* qp = q.data_ptr<float>();
     double aloss = 0;
     int n0 = 0, n1 = 0;
     for (int b = 0; b < B; ++b) {
@@ -575,12 +588,22 @@ struct SacAgent::Impl {
       else
         sel_rows[n0++] = b;
     }
-    st.actor_loss = aloss / B;
-    CriticBackwardToAction(n0, -inv_b);
+    CriticBackwardToAction(n0, -InvBatch());
+    ActorHeadGradient(alpha);
+    ActorBackward();
+    AdamStep(actor_opt, actor.data(), actor_g.data(), actor.size(), cfg);
+    return aloss / B;
+  }
+
+  // d(actor loss)/d(mu, log std) into dhead, from d/da in dx_sel
+  void ActorHeadGradient(float alpha) {
+    const float ls_min = static_cast<float>(cfg.log_std_min);
+    const float ls_max = static_cast<float>(cfg.log_std_max);
+    const float* e = eps.data_ptr<float>();
     const float* dxp = dx_sel.data();
     const float* raw = ahead.data_ptr<float>();
     float* dh = dhead.data_ptr<float>();
-    const float alpha_b = alpha * inv_b;
+    const float alpha_b = alpha * InvBatch();
     for (int b = 0; b < B; ++b)
       for (int j = 0; j < A; ++j) {
         float a = api[b * A + j];
@@ -594,9 +617,17 @@ struct SacAgent::Impl {
         dh[b * 2 * A + j] = du;
         dh[b * 2 * A + A + j] = (lr >= ls_min && lr <= ls_max) ? dls : 0.f;
       }
-    ActorBackward();
-    AdamStep(actor_opt, actor.data(), actor_g.data(), actor.size(), cfg);
+  }
 
+  SacUpdateStats Update() {
+    c10::InferenceMode guard;
+    SacUpdateStats st;
+    const double mean_logp = SamplePolicy();
+    st.entropy = -mean_logp;
+    const float alpha = UpdateEntCoef(mean_logp, &st);
+    ComputeTargets(alpha);
+    st.critic_loss = UpdateCritics();
+    st.actor_loss = UpdateActor(alpha);
     ++updates;
     return st;
   }
