@@ -185,9 +185,12 @@ void RunModel::Rescan(RunView* view) {
   view->run = *run;
   view->config = run->config;
   // a live loop's own events are fresher than the file
-  if (!view->live || view->status.empty()) view->status = RunStatusName(run->status);
+  // a run whose process is gone reads as stopped, not running
+  std::string why;
+  if (!view->live || view->status.empty()) view->status = RunStatusName(store.LiveStatus(*run, &why));
   view->task = run->task;
   if (!run->message.empty()) view->message = run->message;
+  else if (!why.empty() && !view->live) view->message = why;
   view->prompt_tokens = static_cast<int>(run->prompt_tokens);
   view->completion_tokens = static_cast<int>(run->completion_tokens);
 

@@ -12,6 +12,7 @@
 #include "core/llm/transcript.h"
 #include "core/loop/loop_context.h"
 #include "core/loop/stages.h"
+#include "core/run/run_lock.h"
 #include "core/sim/describe.h"
 #include "core/sim/robot.h"
 
@@ -20,7 +21,8 @@ namespace aro {
 namespace fs = std::filesystem;
 
 struct AroLoop::Impl {
-  Impl(AroLoop* loop, RunStore store) : ctx(std::move(store), &loop->config_) {
+  Impl(AroLoop* loop, RunStore store, RunLock held)
+      : ctx(std::move(store), &loop->config_), lock(std::move(held)) {
     ctx.events = &loop->events_;
     ctx.commands = &loop->commands_;
     ctx.stop_requested = &loop->stop_requested_;
@@ -28,6 +30,7 @@ struct AroLoop::Impl {
   }
 
   LoopContext ctx;
+  RunLock lock;  // this process drives the run while the loop exists
   std::unique_ptr<LlmProvider> provider;
   std::unique_ptr<TranscriptWriter> transcript;
   UsageMeter usage;
@@ -102,11 +105,13 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   if (!store) return MakeError(store.error());
   auto run = store->ReadRun();
   if (!run) return MakeError(run.error());
+  auto lock = RunLock::Acquire(store->root(), ThisCommandLine());
+  if (!lock) return MakeError(lock.error(), lock.code());
   std::unique_ptr<AroLoop> loop(new AroLoop());
   loop->run_dir_ = run_dir;
   loop->config_ = run->config;
   loop->llm_ = llm_override ? *llm_override : run->llm;
-  auto impl = std::make_unique<Impl>(loop.get(), *store);
+  auto impl = std::make_unique<Impl>(loop.get(), *store, std::move(lock).value());
   LoopContext& ctx = impl->ctx;
   auto robot = FindRobot(loop->config_.robot);
   if (!robot) return MakeError(robot.error());

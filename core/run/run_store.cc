@@ -8,6 +8,7 @@
 
 #include "core/common/fs.h"
 #include "core/common/text.h"
+#include "core/run/run_lock.h"
 
 namespace aro {
 
@@ -357,14 +358,22 @@ void RunStore::FillBest(RunSummary* summary) const {
   summary->best_policy = summary->best_dir + "/" + EvaluatedPolicy(it.iteration, it.best_candidate);
 }
 
+RunStatus RunStore::LiveStatus(const RunRecord& run, std::string* why) const {
+  if (run.status != RunStatus::kRunning || RunLock::Holder(root())) return run.status;
+  if (why != nullptr)
+    *why = "the process that ran it is gone (killed or crashed); continue with `aro resume " +
+           root() + "`";
+  return RunStatus::kCancelled;
+}
+
 Result<RunSummary> RunStore::Summarize() const {
   auto run = ReadRun();
   if (!run) return MakeError(run.error());
   RunSummary summary;
   summary.config = run->config;
-  summary.status = run->status;
-  summary.wall_s = run->wall_s;
   summary.message = run->message;
+  summary.status = LiveStatus(*run, &summary.message);
+  summary.wall_s = run->wall_s;
   summary.prompt_tokens = run->prompt_tokens;
   summary.completion_tokens = run->completion_tokens;
   for (int it = 0; it < run->config.iterations && HasIteration(it); ++it)

@@ -143,6 +143,10 @@ class RunStore {
   Result<RunSummary> Summarize() const;
   // best_* fields of `summary` from its iterations
   void FillBest(RunSummary* summary) const;
+  // run.json's status, except that a run recorded `running` whose driving
+  // process is gone (kill -9, SIGPIPE, a crash) reads as stopped (kCancelled:
+  // resumable); `why` then says so
+  RunStatus LiveStatus(const RunRecord& run, std::string* why = nullptr) const;
 
  private:
   RunPaths paths_;

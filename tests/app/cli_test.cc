@@ -188,6 +188,33 @@ TEST(CliTest, CtrlCCheckpointsTrainingThenResume) {
   EXPECT_EQ((*used)["steps"], 9000) << used->dump();
 }
 
+// `aro resume` while `aro run` drives the run: refused with exit 2, naming
+// the holder; once the driver is killed, `aro report` says it is not running
+TEST(CliTest, OneProcessDrivesARun) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  pid_t pid = StartTinyStandRun(dir, 20000, 0);
+  ASSERT_GE(pid, 0);
+  RunPaths p(dir);
+  ASSERT_TRUE(WaitUntil([&] { return FileExists(p.train_dir(0, 0) + "/train.jsonl"); }))
+      << TextOf(dir + ".log");
+  EXPECT_EQ(RunCommand(Exe() + " resume --quiet " + dir + " > " + dir + ".second.log 2>&1"), 2);
+  const std::string second = TextOf(dir + ".second.log");
+  EXPECT_NE(second.find("being driven by another process: pid " + std::to_string(pid)),
+            std::string::npos)
+      << second;
+  ::kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  EXPECT_EQ(RunCommand(Exe() + " report --json " + dir + " > " + dir + ".report.json 2>&1"), 0);
+  auto report = ReadJson(dir + ".report.json");
+  ASSERT_TRUE(report.ok()) << TextOf(dir + ".report.json");
+  EXPECT_EQ((*report)["status"], "cancelled") << report->dump();
+  EXPECT_NE((*report)["message"].get<std::string>().find("aro resume"), std::string::npos);
+  // one run_started in the event stream: the refused process wrote nothing
+  int started = 0;
+  for (const Event& e : RunStore(dir).ReadEvents()) started += e.type == EventType::kRunStarted;
+  EXPECT_EQ(started, 1);
+}
+
 TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " run --robot hopper >/dev/null 2>&1"), 2);  // --task missing
   EXPECT_EQ(RunCommand(Exe() + " run --robot walker9 --task 'Move forward' --no-gui --out " +

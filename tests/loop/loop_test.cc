@@ -117,6 +117,20 @@ TEST(LoopTest, ResumeKeepsEveryLlmSetting) {
   EXPECT_EQ((*reopened)->llm().price_output_per_mtok, 10);
 }
 
+// a second loop on a run that one drives is refused and told who drives it
+TEST(LoopTest, ASecondLoopOnTheSameRunIsRefused) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto first = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+  ASSERT_TRUE(first.ok()) << first.error();
+  auto second = AroLoop::Open(dir);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.code(), ErrorCode::kBusy);
+  EXPECT_NE(second.error().find("pid " + std::to_string(getpid())), std::string::npos)
+      << second.error();
+  first->reset();
+  EXPECT_TRUE(AroLoop::Open(dir).ok());
+}
+
 // A launcher that sees every worker the loop starts, then starts it.
 class RecordingLauncher : public WorkerLauncher {
  public:

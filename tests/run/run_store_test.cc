@@ -5,12 +5,16 @@
 #include "core/run/run_store.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <set>
 
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/run/run_lock.h"
 #include "tests/support/test_support.h"
 
 namespace aro {
@@ -278,7 +282,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   RunPaths paths("RUN");
   CandidatePaths cand = paths.candidate(0, 0);
   for (const std::string& path :
-       {paths.run_json(), paths.transcript(), paths.events(), paths.best(),
+       {paths.run_json(), paths.transcript(), paths.events(), paths.best(), paths.root() + "/lock",
         paths.env_description(0), paths.eval_code(0), paths.eval_library(0), paths.verdict(0),
         cand.reward(), cand.reward_library(), cand.job(), cand.train_log(), cand.episode(0),
         cand.evaluated_policy(), cand.metrics(), cand.status(), cand.video(), cand.keyframes(),
@@ -286,6 +290,68 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
     std::string name = fs::path(path).filename().string();
     EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
   }
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+TEST_F(RunStoreTest, OneProcessHoldsARunAndADeadHolderLeavesNoLock) {
+  ASSERT_TRUE(RunStore::Create(dir_, RunRecord()).ok());
+  EXPECT_FALSE(RunLock::Holder(dir_).has_value());
+  {
+    auto first = RunLock::Acquire(dir_, "aro run --out x");
+    ASSERT_TRUE(first.ok()) << first.error();
+    auto holder = RunLock::Holder(dir_);
+    ASSERT_TRUE(holder.has_value());
+    EXPECT_EQ(holder->pid, getpid());
+    EXPECT_EQ(holder->command, "aro run --out x");
+    auto second = RunLock::Acquire(dir_, "aro resume x");
+    ASSERT_FALSE(second.ok());
+    EXPECT_EQ(second.code(), ErrorCode::kBusy);
+    EXPECT_NE(second.error().find("pid " + std::to_string(getpid())), std::string::npos)
+        << second.error();
+    EXPECT_NE(second.error().find("aro run --out x"), std::string::npos) << second.error();
+  }
+  EXPECT_FALSE(RunLock::Holder(dir_).has_value());  // released with its owner
+  // a holder killed with SIGKILL: the kernel drops its lock
+  pid_t child = fork();
+  if (child == 0) {
+    auto held = RunLock::Acquire(dir_, "child");
+    if (!held.ok()) _exit(1);
+    pause();
+    _exit(0);
+  }
+  bool held = false;
+  for (int i = 0; i < 200 && !held; ++i) {
+    held = RunLock::Holder(dir_).has_value();
+    if (!held) usleep(10000);
+  }
+  ASSERT_TRUE(held);
+  EXPECT_EQ(RunLock::Holder(dir_)->pid, child);
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  EXPECT_FALSE(RunLock::Holder(dir_).has_value());
+  EXPECT_TRUE(RunLock::Acquire(dir_, "after").ok());
+}
+
+TEST_F(RunStoreTest, ARunningRunWithoutItsProcessReadsAsStopped) {
+  RunRecord run;
+  run.status = RunStatus::kRunning;
+  auto store = RunStore::Create(dir_, run);
+  ASSERT_TRUE(store.ok());
+  {
+    auto lock = RunLock::Acquire(dir_, "aro run");
+    ASSERT_TRUE(lock.ok());
+    EXPECT_EQ(store->Summarize()->status, RunStatus::kRunning);
+  }
+  auto summary = store->Summarize();
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(summary->status, RunStatus::kCancelled);
+  EXPECT_NE(summary->message.find("aro resume"), std::string::npos) << summary->message;
+  EXPECT_EQ(store->ReadRun()->status, RunStatus::kRunning);  // the file is left as it is
 }
 
 }  // namespace
