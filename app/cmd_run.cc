@@ -230,18 +230,26 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
 }
 
 nlohmann::json SummaryToJson(const RunSummary& s, const std::string& run_dir) {
+  const RunStore store(run_dir);
   nlohmann::json its = nlohmann::json::array();
   for (const auto& it : s.iterations) {
     nlohmann::json cands = nlohmann::json::array();
-    for (const auto& c : it.candidates)
+    for (const auto& c : it.candidates) {
+      auto metrics = store.ReadMetrics(it.iteration, c.candidate);
       cands.push_back({{"candidate", c.candidate}, {"status", CandidateStatusName(c.status)}, {"reason", c.reason},
-                       {"task_score", c.task_score}});
+                       {"task_score", c.task_score},
+                       {"metrics", metrics ? metrics->MetricsJson() : nlohmann::json(nullptr)}});
+    }
     its.push_back({{"iteration", it.iteration}, {"candidates", cands}, {"best_candidate", it.best_candidate},
                    {"best_score", it.best_score}, {"satisfied", it.satisfied}, {"analysis", it.analysis},
                    {"suggestions", it.suggestions}, {"wall_s", it.wall_s}});
   }
   return {{"run", run_dir},
           {"status", RunStatusName(s.status)},
+          {"robot", s.config.robot},
+          {"task", s.config.task},
+          {"budget", {{"iterations", s.config.iterations}, {"candidates", s.config.candidates},
+                      {"steps", s.config.steps}, {"eval_episodes", s.config.eval_episodes}}},
           {"iterations", its},
           {"best", {{"iteration", s.best_iteration}, {"candidate", s.best_candidate},
                     {"task_score", s.best_score}, {"dir", s.best_dir}}},
@@ -402,6 +410,26 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
       context.exit_code = 2;
       return;
     }
+    // a finished run has nothing to resume unless more iterations are asked
+    // for; say so, and how to go on, instead of running nothing
+    if (auto recorded = ReadRunSummary(*dir);
+        recorded && (recorded->status == RunStatus::kSatisfied ||
+                     recorded->status == RunStatus::kNotSatisfied) &&
+        *iterations <= recorded->config.iterations) {
+      const bool satisfied = recorded->status == RunStatus::kSatisfied;
+      std::fprintf(stderr, "aro resume: nothing left to do: the run ended %s after %zu iteration(s)",
+                   RunStatusName(recorded->status), recorded->iterations.size());
+      if (!satisfied)
+        std::fprintf(stderr, "; continue it with `aro resume %s --iterations %d`", dir->c_str(),
+                     recorded->config.iterations + 1);
+      if (*steps > 0)
+        std::fprintf(stderr, " (--steps applies to candidates still training and to later "
+                             "iterations: it takes effect with --iterations)");
+      std::fprintf(stderr, "\n");
+      PrintSummaryTable(*recorded, *dir);
+      context.exit_code = ExitCodeFor(*recorded);
+      return;
+    }
     Status extended = (*loop)->ExtendIterations(*iterations);
     if (extended) extended = (*loop)->ExtendSteps(*steps);
     if (!extended) {
@@ -430,6 +458,62 @@ void SetUpReport(CLI::App& root, CommandContext& context) {
     }
     if (*json) std::printf("%s\n", SummaryToJson(*s, *dir).dump(2).c_str());
     else PrintSummaryTable(*s, *dir);
+  });
+}
+
+// how long ago `t` was, in the largest whole unit
+std::string Age(fs::file_time_type t) {
+  auto s = std::chrono::duration_cast<std::chrono::seconds>(fs::file_time_type::clock::now() - t).count();
+  if (s < 120) return fmt::format("{} s", s);
+  if (s < 7200) return fmt::format("{} min", s / 60);
+  if (s < 172800) return fmt::format("{} h", s / 3600);
+  return fmt::format("{} d", s / 86400);
+}
+
+void SetUpRuns(CLI::App& root, CommandContext& context) {
+  auto* cmd = root.add_subcommand("runs", "List the runs in a folder: robot, task, status, best score, age");
+  auto* dir = new std::string("runs");
+  auto* json = new bool(false);
+  cmd->add_option("dir", *dir, "Folder of run directories")->capture_default_str();
+  cmd->add_flag("--json", *json, "JSON instead of a table");
+  cmd->callback([&context, dir, json] {
+    std::error_code ec;
+    if (!fs::is_directory(*dir, ec)) {
+      std::fprintf(stderr, "aro runs: no such folder: %s\n", dir->c_str());
+      context.exit_code = 2;
+      return;
+    }
+    struct Row {
+      std::string dir;
+      RunSummary summary;
+      std::string task;
+      fs::file_time_type updated;
+    };
+    std::vector<Row> rows;
+    for (const auto& e : fs::directory_iterator(*dir, ec)) {
+      const RunStore store(e.path().string());
+      auto run = store.ReadRun();
+      auto summary = store.Summarize();
+      if (!e.is_directory() || !run || !summary) continue;
+      rows.push_back({e.path().string(), *summary, run->task, fs::last_write_time(store.paths().run_json(), ec)});
+    }
+    std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.updated < b.updated; });
+    if (*json) {
+      nlohmann::json out = nlohmann::json::array();
+      for (const Row& r : rows)
+        out.push_back({{"run", r.dir}, {"robot", r.summary.config.robot}, {"task", r.task},
+                       {"status", RunStatusName(r.summary.status)}, {"best_score", r.summary.best_score},
+                       {"iterations", r.summary.iterations.size()}, {"age", Age(r.updated)}});
+      std::printf("%s\n", out.dump(2).c_str());
+      return;
+    }
+    std::printf("%-44s %-14s %-14s %6s %5s %8s  %s\n", "run", "robot", "status", "best", "iter", "age", "task");
+    for (const Row& r : rows)
+      std::printf("%-44s %-14s %-14s %6s %5zu %8s  %s\n", r.dir.c_str(),
+                  fs::path(r.summary.config.robot).stem().string().c_str(), RunStatusName(r.summary.status),
+                  ScoreText(r.summary.best_score).c_str(), r.summary.iterations.size(), Age(r.updated).c_str(),
+                  r.task.c_str());
+    if (rows.empty()) std::printf("(no runs in %s)\n", dir->c_str());
   });
 }
 
@@ -535,6 +619,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
 ARO_REGISTER_COMMAND(20, SetUpRun);
 ARO_REGISTER_COMMAND(21, SetUpResume);
 ARO_REGISTER_COMMAND(22, SetUpReport);
+ARO_REGISTER_COMMAND(23, SetUpRuns);
 ARO_REGISTER_COMMAND(95, SetUpBenchTasks);
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "core/llm/transcript.h"
 #include "core/loop/loop_context.h"
 #include "core/loop/stages.h"
+#include "core/rl/sac_config.h"
 #include "core/run/run_lock.h"
 #include "core/sim/describe.h"
 #include "core/sim/robot.h"
@@ -86,6 +87,9 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Create(const std::string& run_dir, con
                      ErrorCode::kInvalidInput);
   auto robot = FindRobot(config.robot);
   if (!robot) return MakeError(robot.error(), ErrorCode::kInvalidInput);
+  // settings a worker would reject fail here, before anything is created
+  if (Status s = SacConfig().SetAll(config.sac_overrides); !s)
+    return MakeError("bad --sac setting: " + s.error(), ErrorCode::kInvalidInput);
   RunRecord record;
   record.config = config;
   // one identity in every process: a name, or the absolute path of the file
@@ -210,10 +214,7 @@ RunSummary AroLoop::Run() {
   record_progress();
   auto finish = [&](RunStatus status) {
     summary.status = status;
-    summary.wall_s = clock.session_s();
     UsageTotals usage = impl_->usage.Total();
-    summary.prompt_tokens = usage.prompt_tokens;
-    summary.completion_tokens = usage.completion_tokens;
     summary.cost_usd = usage.cost_usd;
     summary.config = config_;
     summary.iterations = ctx.done;
@@ -223,9 +224,13 @@ RunSummary AroLoop::Run() {
       r.task = ctx.task;
       r.updated = NowIso();
       r.wall_s = clock.total_s();
-      r.prompt_tokens += summary.prompt_tokens;
-      r.completion_tokens += summary.completion_tokens;
+      r.prompt_tokens += usage.prompt_tokens;
+      r.completion_tokens += usage.completion_tokens;
       if (!summary.message.empty()) r.message = summary.message;
+      // what `aro report` will say: every session's wall time and tokens
+      summary.wall_s = r.wall_s;
+      summary.prompt_tokens = r.prompt_tokens;
+      summary.completion_tokens = r.completion_tokens;
     });
     ctx.Emit(EventType::kRunFinished, -1, -1, "", summary.message,
              {{"status", RunStatusName(status)}, {"best_score", summary.best_score}});

@@ -215,6 +215,60 @@ TEST(CliTest, OneProcessDrivesARun) {
   EXPECT_EQ(started, 1);
 }
 
+// a finished tiny run through `aro report --json`, `aro resume` and `aro runs`
+TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
+  std::string parent = testing::MakeTempDir("aro_runs");
+  std::string dir = parent + "/run";
+  RunConfig config;
+  config.robot = "hopper";
+  config.task = "Stand still";
+  config.iterations = 1;
+  config.steps = 1500;
+  config.candidates = 1;
+  config.jobs = 1;
+  config.eval_episodes = 1;
+  config.render = false;
+  config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
+  LlmSettings rules;
+  rules.provider = "rules";
+  RunSummary s;
+  {
+    auto loop = AroLoop::Create(dir, config, rules);
+    ASSERT_TRUE(loop.ok()) << loop.error();
+    s = (*loop)->Run();
+  }
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  const double recorded_wall_s = RunStore(dir).ReadRun()->wall_s;
+  EXPECT_DOUBLE_EQ(s.wall_s, recorded_wall_s) << "the run's summary counts every session";
+
+  ASSERT_EQ(RunCommand(Exe() + " report --json " + dir + " > " + dir + ".json 2>&1"), 0);
+  auto report = ReadJson(dir + ".json");
+  ASSERT_TRUE(report.ok()) << TextOf(dir + ".json");
+  EXPECT_EQ((*report)["budget"]["steps"], 1500);
+  EXPECT_EQ((*report)["robot"], "hopper");
+  EXPECT_DOUBLE_EQ((*report)["wall_s"].get<double>(), recorded_wall_s);
+  EXPECT_TRUE((*report)["iterations"][0]["candidates"][0]["metrics"].contains("task_score"))
+      << report->dump();
+
+  const size_t events_before = RunStore(dir).ReadEvents().size();
+  int rc = RunCommand(Exe() + " resume --steps 5000 " + dir + " > " + dir + ".resume.log 2>&1");
+  EXPECT_EQ(rc, s.status == RunStatus::kSatisfied ? 0 : 1);
+  const std::string said = TextOf(dir + ".resume.log");
+  EXPECT_NE(said.find("nothing left to do"), std::string::npos) << said;
+  EXPECT_NE(said.find("--steps applies"), std::string::npos) << said;
+  if (s.status == RunStatus::kNotSatisfied)
+    EXPECT_NE(said.find("--iterations 2"), std::string::npos) << said;
+  EXPECT_EQ(RunStore(dir).ReadEvents().size(), events_before) << "nothing ran";
+  EXPECT_EQ(RunStore(dir).ReadRun()->config.steps, 1500);
+
+  ASSERT_EQ(RunCommand(Exe() + " runs " + parent + " > " + dir + ".runs 2>&1"), 0);
+  const std::string runs = TextOf(dir + ".runs");
+  EXPECT_NE(runs.find(dir), std::string::npos) << runs;
+  EXPECT_NE(runs.find("hopper"), std::string::npos) << runs;
+  EXPECT_NE(runs.find("Stand still"), std::string::npos) << runs;
+  EXPECT_NE(runs.find(RunStatusName(s.status)), std::string::npos) << runs;
+}
+
 TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " run --robot hopper >/dev/null 2>&1"), 2);  // --task missing
   EXPECT_EQ(RunCommand(Exe() + " run --robot walker9 --task 'Move forward' --no-gui --out " +

@@ -93,6 +93,14 @@ TEST(LoopTest, BadInputGivesClearErrors) {
   ASSERT_FALSE(robot.ok());
   EXPECT_NE(robot.error().find("unknown robot"), std::string::npos);
   EXPECT_FALSE(FileExists(dir + "/b/run.json"));
+  // a SAC setting the worker would reject is caught before the run exists
+  RunConfig bad_sac = TinyConfig("hopper", "Stand still");
+  bad_sac.sac_overrides = {"nonsense=1"};
+  auto sac = AroLoop::Create(dir + "/c", bad_sac, Rules());
+  ASSERT_FALSE(sac.ok());
+  EXPECT_EQ(sac.code(), ErrorCode::kInvalidInput);
+  EXPECT_NE(sac.error().find("nonsense"), std::string::npos) << sac.error();
+  EXPECT_FALSE(fs::exists(dir + "/c"));
 }
 
 // run.json keeps every LLM setting, and a resume without LLM flags uses them
