@@ -297,21 +297,31 @@ struct RunOptions {
 };
 
 void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
-  cmd->add_option("--iterations", c->iterations, "Most ARO iterations")->check(CLI::Range(1, 100));
-  cmd->add_option("--steps", c->steps, "SAC env steps per reward candidate")->check(CLI::Range(100LL, 100000000LL));
-  cmd->add_option("--candidates", c->candidates, "Reward candidates per iteration (K)")->check(CLI::Range(1, 64));
+  cmd->add_option("--iterations", c->iterations, "Most ARO iterations")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
+  cmd->add_option("--steps", c->steps, "SAC env steps per reward candidate")
+      ->check(CLI::Range(100LL, 100000000LL))
+      ->capture_default_str();
+  cmd->add_option("--candidates", c->candidates, "Reward candidates per iteration (K)")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   cmd->add_option("--jobs", c->jobs, "Training workers at once (J; default: the number of cores)")
-      ->check(CLI::Range(1, 256));
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   cmd->add_option("--eval-episodes", c->eval_episodes, "Deterministic evaluation episodes per candidate (R)")
-      ->check(CLI::Range(1, 100));
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
   cmd->add_option("--repair-attempts", c->repair_attempts, "Attempts per generated function (N)")
-      ->check(CLI::Range(1, 20));
-  cmd->add_option("--seed", c->seed, "Seed of training and evaluation");
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  cmd->add_option("--seed", c->seed, "Seed of training and evaluation")->capture_default_str();
   cmd->add_option("--sac", c->sac_overrides, "SAC setting key=value (repeatable), e.g. --sac learning_starts=5000");
-  cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)");
-  cmd->add_flag("!--last-policy", c->best_checkpoint,
-                "Evaluate each candidate's last policy, not its best periodic-evaluation one "
-                "(policy_best.bin)");
+  cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)")
+      ->capture_default_str();
+  cmd->add_flag_callback(
+      "--last-policy", [c] { c->best_checkpoint = false; },
+      "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");
 }
 
 void SetUpRun(CLI::App& root, CommandContext& context) {

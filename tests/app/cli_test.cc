@@ -269,6 +269,19 @@ TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
   EXPECT_NE(runs.find(RunStatusName(s.status)), std::string::npos) << runs;
 }
 
+// help texts show defaults and no CLI11 artefacts such as `{false}`
+TEST(CliTest, HelpShowsDefaults) {
+  std::string out = testing::MakeTempDir("aro_help") + "/help.txt";
+  for (const char* cmd : {"run", "resume", "bench basic", "bench tasks", "train", "eval", "runs"}) {
+    ASSERT_EQ(RunCommand(Exe() + " " + cmd + " --help > " + out + " 2>&1"), 0) << cmd;
+    const std::string help = TextOf(out);
+    EXPECT_EQ(help.find("{false}"), std::string::npos) << cmd << ":\n" << help;
+    EXPECT_EQ(help.find("{true}"), std::string::npos) << cmd << ":\n" << help;
+  }
+  ASSERT_EQ(RunCommand(Exe() + " run --help > " + out + " 2>&1"), 0);
+  EXPECT_NE(TextOf(out).find("=30000"), std::string::npos) << TextOf(out);  // --steps default
+}
+
 TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " run --robot hopper >/dev/null 2>&1"), 2);  // --task missing
   EXPECT_EQ(RunCommand(Exe() + " run --robot walker9 --task 'Move forward' --no-gui --out " +
