@@ -35,7 +35,7 @@ std::string TempDir(const std::string& prefix) {
 struct CheckArgs {
   std::string file, robot = "hopper", kind = "reward", dir, cache;
   int steps = 0, max_errors = 5;
-  bool fork_only = false, pretty = true;
+  bool fork_only = false, pretty = true, keep = false;
 };
 
 void SetUpCheck(CLI::App& root, CommandContext& context) {
@@ -51,6 +51,7 @@ void SetUpCheck(CLI::App& root, CommandContext& context) {
   cmd->add_option("--steps", a->steps, "Smoke-test steps (default 300 reward, 200 per eval episode)");
   cmd->add_option("--max-errors", a->max_errors, "Compiler errors shown")->capture_default_str();
   cmd->add_flag("--fork", a->fork_only, "Fork the worker without exec (faster start)");
+  cmd->add_flag("--keep", a->keep, "Keep the temporary candidate folder (without --dir it is removed)");
   cmd->callback([&context, a] {
     auto source = ReadFile(a->file);
     if (!source) {
@@ -68,9 +69,15 @@ void SetUpCheck(CLI::App& root, CommandContext& context) {
     o.smoke.steps = a->steps > 0 ? a->steps : (kind == CodeKind::kReward ? 300 : 200);
     CheckResult r = CheckCandidate(*source, kind, a->robot, dir, o);
     nlohmann::json j = r.ToJson();
-    j["candidate_dir"] = dir;
+    // a folder of our own making goes away unless asked to keep it
+    const bool remove = a->dir.empty() && !a->keep;
+    j["candidate_dir"] = remove ? nlohmann::json(nullptr) : nlohmann::json(dir);
     std::printf("%s\n", j.dump(2).c_str());
     std::fprintf(stderr, "%s\n", r.Summary().c_str());
+    if (remove) {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
     context.exit_code = r.ok ? 0 : 1;
   });
 }

@@ -91,6 +91,10 @@ Result<std::unique_ptr<VideoWriter>> OpenVideo(const std::string& mp4_path,
   video.fps = fps;
   video.crf = options.crf;
   video.codec = options.codec;
+  // the video's folder may not exist yet, as the keyframes' may not
+  const std::string parent = std::filesystem::path(mp4_path).parent_path().string();
+  if (!parent.empty())
+    if (Status made = MakeDirs(parent); !made) return MakeError(made.error());
   return VideoWriter::Open(mp4_path, video);
 }
 

@@ -282,6 +282,29 @@ TEST(CliTest, HelpShowsDefaults) {
   EXPECT_NE(TextOf(out).find("=30000"), std::string::npos) << TextOf(out);  // --steps default
 }
 
+// `aro codegen check` without --dir leaves no temporary folder behind
+TEST(CliTest, CodegenCheckCleansUpItsTemporaryFolder) {
+  const std::string out = testing::MakeTempDir("aro_check") + "/check.json";
+  const std::string example = std::string(ARO_SOURCE_DIR) + "/assets/examples/hopper_reward.cpp";
+  ASSERT_EQ(RunCommand(Exe() + " codegen check " + example + " --robot hopper > " + out + " 2>/dev/null"), 0)
+      << TextOf(out);
+  auto j = ReadJson(out);
+  ASSERT_TRUE(j.ok()) << TextOf(out);
+  EXPECT_TRUE((*j)["candidate_dir"].is_null()) << j->dump();
+  int left = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(fs::temp_directory_path(), ec))
+    left += e.path().filename().string().rfind("aro_candidate_", 0) == 0 &&
+            fs::last_write_time(e.path(), ec) > fs::file_time_type::clock::now() - std::chrono::seconds(30);
+  EXPECT_EQ(left, 0);
+  // --keep keeps it, and says where
+  ASSERT_EQ(RunCommand(Exe() + " codegen check " + example + " --keep > " + out + " 2>/dev/null"), 0);
+  auto kept = ReadJson(out);
+  ASSERT_TRUE(kept.ok() && (*kept)["candidate_dir"].is_string()) << TextOf(out);
+  EXPECT_TRUE(fs::is_directory((*kept)["candidate_dir"].get<std::string>()));
+  fs::remove_all((*kept)["candidate_dir"].get<std::string>(), ec);
+}
+
 TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " run --robot hopper >/dev/null 2>&1"), 2);  // --task missing
   EXPECT_EQ(RunCommand(Exe() + " run --robot walker9 --task 'Move forward' --no-gui --out " +

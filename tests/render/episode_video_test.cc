@@ -64,6 +64,7 @@ TEST(EpisodeVideoTest, RolloutBecomesMp4AndKeyframeStrip) {
   RecordedEpisode episode = Rollout(m, 60);  // 61 states, 0.48 s
   mj_deleteModel(m);
 
+  // the video may go into folders that do not exist yet
   std::string dir = testing::MakeTempDir("aro_render");
   RenderOptions options;
   options.width = 160;
@@ -74,13 +75,13 @@ TEST(EpisodeVideoTest, RolloutBecomesMp4AndKeyframeStrip) {
   options.keyframes = 6;
   options.keyframe_width = 40;
   options.keyframe_height = 30;
-  auto out = RenderEpisodeVideo(episode, mjcf, options, dir + "/episode.mp4", dir + "/keys.png");
+  auto out = RenderEpisodeVideo(episode, mjcf, options, dir + "/not/yet/episode.mp4", dir + "/keys.png");
   ASSERT_TRUE(out.ok()) << out.error();
 
   // 125 Hz -> every third state: 0.48 s * 41.67 fps = 20 intervals, 21 frames
   EXPECT_NEAR(out->fps, 125.0 / 3, 1e-6);
   EXPECT_EQ(out->frames, 21);
-  auto info = ProbeVideo(dir + "/episode.mp4");
+  auto info = ProbeVideo(dir + "/not/yet/episode.mp4");
   ASSERT_TRUE(info.ok()) << info.error();
   EXPECT_EQ(info->frames, 21);
   EXPECT_EQ(info->codec, HaveX264() ? "h264" : "mpeg4");
@@ -92,7 +93,7 @@ TEST(EpisodeVideoTest, RolloutBecomesMp4AndKeyframeStrip) {
   EXPECT_NEAR(info->fps, 125.0 / 3, 0.01);
 
   // the video's first frame shows the scene, not a blank buffer
-  auto first = ReadVideoFrame(dir + "/episode.mp4", 0);
+  auto first = ReadVideoFrame(dir + "/not/yet/episode.mp4", 0);
   ASSERT_TRUE(first.ok()) << first.error();
   double sum = 0, sum2 = 0;
   for (uint8_t v : first->rgb) sum += v, sum2 += double(v) * v;
