@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -137,6 +138,41 @@ TEST(LoopTest, ASecondLoopOnTheSameRunIsRefused) {
       << second.error();
   first->reset();
   EXPECT_TRUE(AroLoop::Open(dir).ok());
+}
+
+// Stop while paused: the stopped (SIGSTOP) worker is continued so it can
+// checkpoint and exit at once, instead of the loop waiting out its grace
+// period; the candidate is recorded interrupted
+TEST(LoopTest, StopWhilePausedEndsPromptly) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still");
+  config.steps = 200000;
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  std::atomic<bool> training{false}, paused{false};
+  (*loop)->events().Subscribe([&](const Event& e) {
+    if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) training = true;
+    if (e.type == EventType::kPaused) paused = true;
+  });
+  RunSummary summary;
+  std::thread runner([&] { summary = (*loop)->Run(); });
+  auto wait = [](const std::atomic<bool>& flag) {
+    for (int i = 0; i < 1200 && !flag; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    return flag.load();
+  };
+  ASSERT_TRUE(wait(training));
+  (*loop)->commands().Push({CommandType::kPause});
+  ASSERT_TRUE(wait(paused));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the worker is stopped now
+  const auto asked = std::chrono::steady_clock::now();
+  (*loop)->RequestStop();
+  runner.join();
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
+  EXPECT_LT(took_s, 30.0) << "the loop waited for a stopped worker";
+  EXPECT_EQ(summary.status, RunStatus::kCancelled);
+  EXPECT_EQ(RunStore(dir).ReadCandidate(0, 0).status, CandidateStatus::kInterrupted);
+  EXPECT_TRUE(FileExists(RunStore(dir).paths().train_dir(0, 0) + "/agent.ckpt"))
+      << "the worker checkpointed before it exited";
 }
 
 // A launcher that sees every worker the loop starts, then starts it.
