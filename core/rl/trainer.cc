@@ -92,11 +92,9 @@ Status ParseCheckpointHeader(const std::string& path, const std::string& header,
   return Status::Ok();
 }
 
-Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
-                      std::mt19937_64* rng, SacAgent* agent,
-                      std::unique_ptr<ReplayBuffer>* buffer) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return MakeError("cannot read " + path);
+// the magic and the header, leaving `in` at the agent's state
+Status ReadCheckpointHeader(const std::string& path, std::istream& in, LoopState* st,
+                            std::mt19937_64* rng) {
   char magic[4];
   uint32_t len = 0;
   if (!GetArray(in, magic, 4) || std::memcmp(magic, kCheckpointMagic, 4) != 0 || !Get(in, &len) ||
@@ -104,7 +102,15 @@ Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* 
     return MakeError(path + " is not an aro agent checkpoint");
   std::string header(len, '\0');
   if (!GetArray(in, header.data(), len)) return MakeError(path + " is truncated");
-  Status s = ParseCheckpointHeader(path, header, st, rng);
+  return ParseCheckpointHeader(path, header, st, rng);
+}
+
+Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
+                      std::mt19937_64* rng, SacAgent* agent,
+                      std::unique_ptr<ReplayBuffer>* buffer) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError("cannot read " + path);
+  Status s = ReadCheckpointHeader(path, in, st, rng);
   if (!s.ok()) return s;
   s = agent->Load(in);
   if (!s.ok()) return MakeError(path + ": " + s.error());
@@ -294,8 +300,10 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
       best_.best_eval_step = best->value("step", int64_t{-1});
     }
   } else {
-    std::filesystem::remove(best_policy_path_, ec);
-    std::filesystem::remove(best_eval_path_, ec);
+    // a fresh start keeps nothing of an earlier training: a stale
+    // checkpoint would let a later --resume continue the old one
+    for (const std::string& p : {best_policy_path_, best_eval_path_, agent_path_, policy_path_})
+      std::filesystem::remove(p, ec);
   }
   return Status::Ok();
 }
@@ -409,8 +417,12 @@ void SacTrainer::Impl::LogIfDue() {
   log_t0_ = Clock::now();
 }
 
+// periodically, and always at the last step: a short run's only periodic
+// evaluation may be the untrained policy's, and the final policy must
+// compete for policy_best.bin
 Status SacTrainer::Impl::EvaluateIfDue() {
-  if (!eval_env_ || st_.step % config_.eval_interval != 0) return Status::Ok();
+  if (!eval_env_ || (st_.step % config_.eval_interval != 0 && st_.step != config_.total_steps))
+    return Status::Ok();
   auto t0 = Clock::now();
   auto rec = Evaluate();
   if (!rec) return Error{rec.error()};
@@ -528,8 +540,20 @@ Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions&
   return (*trainer)->Run();
 }
 
-Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, Env& env,
-                                               int episodes, uint64_t seed) {
+Result<int64_t> CheckpointStep(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return MakeError("cannot read " + path);
+  LoopState st;
+  std::mt19937_64 rng;
+  Status s = ReadCheckpointHeader(path, in, &st, &rng);
+  if (!s.ok()) return Error{s.error()};
+  return st.step;
+}
+
+Result<std::vector<RolloutResult>> RolloutPolicyFile(const std::string& policy_path, Env& env,
+                                                     int episodes, uint64_t seed,
+                                                     const PolicyEpisodeCallback& after_episode,
+                                                     EpisodeSink* sink) {
   auto policy = Policy::Load(policy_path);
   if (!policy) return Error{policy.error()};
   if (policy->obs_dim() != env.obs_dim() || policy->act_dim() != env.act_dim())
@@ -540,10 +564,24 @@ Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, E
   ActionSource actor = [&](const double* obs, double* action) {
     policy->Act(obs, /*deterministic=*/true, action);
   };
-  std::vector<double> returns;
+  std::vector<RolloutResult> results;
   // the first evaluation round's seeds, as the trainer's periodic evaluation
-  for (int k = 0; k < episodes; ++k)
-    returns.push_back(Rollout(env, actor, EvalSeed(seed, 0, k)).ret);
+  for (int k = 0; k < episodes; ++k) {
+    results.push_back(Rollout(env, actor, EvalSeed(seed, 0, k), sink));
+    if (after_episode) {
+      Status s = after_episode(k, results.back());
+      if (!s.ok()) return Error{s.error()};
+    }
+  }
+  return results;
+}
+
+Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, Env& env,
+                                               int episodes, uint64_t seed) {
+  auto results = RolloutPolicyFile(policy_path, env, episodes, seed);
+  if (!results) return Error{results.error()};
+  std::vector<double> returns;
+  for (const RolloutResult& r : *results) returns.push_back(r.ret);
   return returns;
 }
 

@@ -9,10 +9,12 @@
 //   train.jsonl  records (core/rl/records.h), appended as they happen
 //   policy.bin   actor for rollouts (core/rl/policy.h), at checkpoints and end
 //   policy_best.bin, best_eval.json
-//                the actor at the periodic evaluation with the highest mean
-//                return so far (as SB3's EvalCallback keeps best_model), and
-//                that evaluation's step and return: SAC's curves are noisy, so
-//                the last policy is often not the best one it had
+//                the actor at the evaluation with the highest mean return
+//                so far (as SB3's EvalCallback keeps best_model), and that
+//                evaluation's step and return. Evaluations run every
+//                eval_interval steps and always at the last step, so the
+//                final policy competes too (SAC's curves are noisy: the
+//                last policy is often not the best one it had)
 //   agent.ckpt   everything needed to resume (networks, Adam, log alpha,
 //                replay buffer and position, generators, counters)
 //
@@ -39,6 +41,7 @@
 #include "core/rl/records.h"
 #include "core/rl/sac_config.h"
 #include "core/sim/env.h"
+#include "core/sim/rollout.h"
 
 namespace aro {
 
@@ -87,8 +90,9 @@ class SacTrainer {
   // Runs Step until finished(), then writes the final checkpoint.
   Result<TrainResult> Run();
   // One env step of the training episode (polling `cancel` and calling
-  // `pause_hook` first), then the gradient steps, log record, evaluation and
-  // periodic checkpoint due at that step. Returns the records it produced.
+  // `pause_hook` first), then the gradient steps, log record, evaluation
+  // (periodic, or the last step's) and periodic checkpoint due at that
+  // step. Returns the records it produced.
   Result<std::vector<Record>> Step();
   // One evaluation round (config.eval_episodes deterministic episodes on the
   // evaluation env); keeps the best policy so far. An error when the config
@@ -109,10 +113,24 @@ class SacTrainer {
 // SacTrainer::Create, then Run.
 Result<TrainResult> Train(const SacConfig& config, Env& env, const TrainOptions& options);
 
+// Called after each episode of RolloutPolicyFile (episode index, its
+// result; the sink has seen the whole episode); an error stops the rollout.
+using PolicyEpisodeCallback = std::function<Status(int episode, const RolloutResult& result)>;
+
 // Runs `episodes` deterministic episodes of the policy file at `policy_path`
-// on `env`, seeding episode k with (seed, k). Returns the episode returns.
+// on `env`, seeding episode k with (seed, k) as the trainer's first
+// evaluation round does. `sink` (optional) sees every episode.
+Result<std::vector<RolloutResult>> RolloutPolicyFile(const std::string& policy_path, Env& env,
+                                                     int episodes, uint64_t seed,
+                                                     const PolicyEpisodeCallback& after_episode = {},
+                                                     EpisodeSink* sink = nullptr);
+// RolloutPolicyFile's episode returns.
 Result<std::vector<double>> EvaluatePolicyFile(const std::string& policy_path, Env& env,
                                                int episodes, uint64_t seed);
+
+// The env step at which the agent checkpoint at `path` was taken (reads
+// its header only).
+Result<int64_t> CheckpointStep(const std::string& path);
 
 // File names inside a run directory.
 inline constexpr char kConfigFile[] = "config.json";

@@ -226,5 +226,37 @@ TEST_F(PointMassTest, CancelStopsBetweenSteps) {
   EXPECT_EQ(pauses, 200);
 }
 
+// A run shorter than two evaluation intervals still evaluates its final
+// policy: the last record is an evaluation at total_steps, and it competes
+// for policy_best.bin
+TEST_F(PointMassTest, ShortTrainingEvaluatesAtTheEnd) {
+  SacConfig c = Config();
+  c.total_steps = 1300;  // evaluations at 1000 (periodic) and 1300 (the end)
+  c.eval_interval = 1000;
+  std::vector<Record> records;
+  TrainOptions o = Options(&records);
+  o.out_dir = dir_ + "/short";
+  auto env = MakeEnv();
+  auto r = Train(c, *env, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_FALSE(records.empty());
+  auto* last = std::get_if<EvalRecord>(&records.back());
+  ASSERT_NE(last, nullptr) << RecordToJson(records.back()).dump();
+  EXPECT_EQ(last->step, 1300);
+  EXPECT_DOUBLE_EQ(r->last_eval_return, last->mean_return);
+  std::vector<int64_t> eval_steps;
+  for (const auto& rec : records)
+    if (auto* e = std::get_if<EvalRecord>(&rec)) eval_steps.push_back(e->step);
+  EXPECT_EQ(eval_steps, (std::vector<int64_t>{1000, 1300}));
+  // best_eval.json is the better of the two, the final one included
+  std::vector<double> evals = EvalReturns(records);
+  const auto best = std::max_element(evals.begin(), evals.end());
+  auto best_eval = ReadJson(dir_ + "/short/" + kBestEvalFile);
+  ASSERT_TRUE(best_eval.ok()) << best_eval.error();
+  EXPECT_DOUBLE_EQ((*best_eval)["mean_return"].get<double>(), *best);
+  EXPECT_EQ((*best_eval)["step"].get<int64_t>(), eval_steps[best - evals.begin()]);
+  EXPECT_EQ(r->best_eval_step, eval_steps[best - evals.begin()]);
+}
+
 }  // namespace
 }  // namespace aro
