@@ -1,6 +1,9 @@
-// `aro train`, `aro eval` and `aro bench sac`: SAC from the command line.
+// `aro train` and `aro bench sac`: SAC from the command line.
+#include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -11,12 +14,18 @@
 #include <vector>
 
 #include "app/command.h"
+#include "core/codegen/smoke.h"
 #include "core/common/fs.h"
+#include "core/loop/stages.h"
+#include "core/loop/worker_pool.h"
+#include "core/loop/workers.h"
 #include "core/rl/policy.h"
 #include "core/rl/records.h"
 #include "core/rl/sac_agent.h"
 #include "core/rl/sac_config.h"
 #include "core/rl/trainer.h"
+#include "core/run/records.h"
+#include "core/run/run_paths.h"
 #include "core/sim/env.h"
 
 namespace aro {
@@ -58,27 +67,268 @@ std::string Duration(double s) {
   return buf;
 }
 
+std::string Number(double v, const char* format = "%.1f") {
+  if (!std::isfinite(v)) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+// The progress line and the summary of one training, from its records: the
+// trainer's own in this process, or a training worker's messages.
+class TrainProgress {
+ public:
+  TrainProgress(const SacConfig& config, bool quiet)
+      : total_(config.total_steps), learning_starts_(config.learning_starts), quiet_(quiet) {}
+
+  void OnRecord(const Record& r) {
+    if (auto* e = std::get_if<EpisodeRecord>(&r)) {
+      recent_ = std::isnan(recent_) ? e->ret : 0.9 * recent_ + 0.1 * e->ret;
+      episodes_ = e->episode + 1;
+    }
+    if (auto* v = std::get_if<EvalRecord>(&r)) last_eval_ = v->mean_return;
+    auto* l = std::get_if<LogRecord>(&r);
+    if (l == nullptr) return;
+    updates_ = l->updates;
+    if (!quiet_) PrintLine(*l);
+  }
+  // ends the progress line
+  void Finish() {
+    if (!quiet_ && tty_) std::fprintf(stderr, "\n");
+  }
+  double last_eval() const { return last_eval_; }
+  int64_t episodes() const { return episodes_; }
+  int64_t updates() const { return updates_; }
+
+ private:
+  void PrintLine(const LogRecord& l) {
+    double frac = static_cast<double>(l.step) / std::max<int64_t>(1, total_);
+    int filled = std::clamp(static_cast<int>(frac * 20), 0, 20);
+    std::string bar(filled, '#');
+    bar += std::string(20 - filled, '.');
+    // random actions run far faster than training: an ETA from them lies
+    std::string eta = l.step <= learning_starts_
+                          ? "warm-up (random actions to step " + std::to_string(learning_starts_) + ")"
+                          : "ETA " + Duration((total_ - l.step) / std::max(l.env_steps_per_s, 1e-9));
+    std::fprintf(stderr, "%s[%s] %lld/%lld steps  %.0f steps/s  return %s  eval %s  %s   %s",
+                 tty_ ? "\r" : "", bar.c_str(), static_cast<long long>(l.step),
+                 static_cast<long long>(total_), l.env_steps_per_s, Number(recent_).c_str(),
+                 Number(last_eval_).c_str(), eta.c_str(), tty_ ? "" : "\n");
+    std::fflush(stderr);
+  }
+
+  const int64_t total_, learning_starts_;
+  const bool quiet_;
+  const bool tty_ = isatty(STDERR_FILENO);
+  double recent_ = std::nan(""), last_eval_ = std::nan("");
+  int64_t episodes_ = 0, updates_ = 0;
+};
+
+void PrintTrainSummary(int64_t steps, int64_t episodes, int64_t updates, double wall_s,
+                       double last_eval, double best_eval, int64_t best_step, const std::string& out) {
+  std::printf("trained %lld steps, %lld episodes, %lld updates in %s; last eval return %s",
+              static_cast<long long>(steps), static_cast<long long>(episodes),
+              static_cast<long long>(updates), Duration(wall_s).c_str(),
+              Number(last_eval, "%.2f").c_str());
+  if (best_step >= 0)
+    std::printf("; best %s at step %lld (%s)", Number(best_eval, "%.2f").c_str(),
+                static_cast<long long>(best_step), kBestPolicyFile);
+  std::printf("\nrun directory: %s\n", out.c_str());
+}
+
 struct TrainArgs {
-  std::string robot, out;
+  std::string robot, out, reward;
   int64_t steps = 0;
   uint64_t seed = 0;
   int threads = 1;
   bool resume = false;
+  bool force = false;
   bool quiet = false;
   std::vector<std::string> config;
 };
 
+// What a folder holds of an earlier training.
+struct ExistingTraining {
+  enum Kind { kNone, kStarted, kUnfinished, kFinished } kind = kNone;
+  int64_t step = 0, total = 0;
+};
+
+ExistingTraining InspectTraining(const std::string& dir) {
+  ExistingTraining t;
+  const std::string agent = dir + "/" + kAgentFile;
+  const bool has_agent = FileExists(agent), has_policy = FileExists(dir + "/" + kPolicyFile);
+  if (!has_agent && !has_policy && !FileExists(dir + "/" + kConfigFile) &&
+      !FileExists(dir + "/" + kRecordsFile))
+    return t;
+  t.kind = ExistingTraining::kStarted;
+  if (auto config = ReadJson(dir + "/" + kConfigFile); config.ok() && config->contains("sac"))
+    t.total = (*config)["sac"].value("total_steps", int64_t{0});
+  if (has_agent) {
+    auto step = CheckpointStep(agent);
+    t.step = step.ok() ? *step : 0;
+    t.kind = step.ok() && t.step < t.total ? ExistingTraining::kUnfinished : ExistingTraining::kFinished;
+  } else if (has_policy) {
+    t.kind = ExistingTraining::kFinished;
+  }
+  return t;
+}
+
+// Refuses (false, with the message) to start over a training that --out
+// already holds, unless --force; --resume continues one of the same kind
+// (with or without --reward).
+bool MayTrainInto(const TrainArgs& a) {
+  const std::string own = a.reward.empty() ? a.out : CandidatePaths(a.out).train_dir();
+  const std::string other = a.reward.empty() ? CandidatePaths(a.out).train_dir() : a.out;
+  if (a.force) return true;
+  for (const std::string& dir : {own, other}) {
+    ExistingTraining t = InspectTraining(dir);
+    if (t.kind == ExistingTraining::kNone || (a.resume && dir == own)) continue;
+    if (dir != own)
+      std::fprintf(stderr,
+                   "aro train: %s holds a training %s --reward; add --force to overwrite it, or "
+                   "choose another --out\n",
+                   a.out.c_str(), a.reward.empty() ? "with" : "without");
+    else if (t.kind == ExistingTraining::kUnfinished)
+      std::fprintf(stderr,
+                   "aro train: %s holds an unfinished training (checkpoint at step %lld of %lld); "
+                   "add --resume to continue it, or --force to start over\n",
+                   a.out.c_str(), static_cast<long long>(t.step), static_cast<long long>(t.total));
+    else if (t.kind == ExistingTraining::kFinished)
+      std::fprintf(stderr,
+                   "aro train: %s holds a finished training (%s); add --force to overwrite it, "
+                   "--resume with more --steps to continue it, or choose another --out\n",
+                   a.out.c_str(), kPolicyFile);
+    else
+      std::fprintf(stderr,
+                   "aro train: %s holds the records of a training stopped before its first "
+                   "checkpoint; add --force to start over, or choose another --out\n",
+                   a.out.c_str());
+    return false;
+  }
+  return true;
+}
+
+// Every setting of `config` as key=value: the worker then trains with the
+// same settings as `aro train` without --reward, not the loop's schedule.
+std::vector<std::string> AllSettings(const SacConfig& config) {
+  std::vector<std::string> out;
+  const nlohmann::json settings = config.ToJson();
+  for (const auto& [key, value] : settings.items())
+    out.push_back(key + "=" + (value.is_string() ? value.get<std::string>() : value.dump()));
+  return out;
+}
+
+std::atomic<bool> g_stop_requested{false};
+void OnStopRequest(int) { g_stop_requested.store(true); }
+
+int Failed(const std::string& message, int code) {
+  std::fprintf(stderr, "aro train: %s\n", message.c_str());
+  return code;
+}
+
+// `aro train ROBOT --reward FILE`: the reward is checked (screen, compile,
+// sandboxed smoke test) and SAC runs in the loop's sandboxed training
+// worker on OUT laid out as a candidate folder (OUT/job.json, OUT/train/,
+// OUT/eval/), so the generated code never loads in this process. Ctrl-C
+// asks the worker to checkpoint and stop.
+int TrainWithReward(const TrainArgs& a, const SacConfig& config, const Env& env,
+                    TrainProgress& progress) {
+  auto source = ReadFile(a.reward);
+  if (!source) return Failed(source.error(), 2);
+  const CandidatePaths paths(std::filesystem::absolute(a.out).string());
+  if (Status s = MakeDirs(paths.dir()); !s) return Failed(s.error(), 2);
+  std::error_code ec;
+  if (a.force)
+    for (const std::string& d : {paths.train_dir(), paths.eval_dir()}) std::filesystem::remove_all(d, ec);
+  const std::string robot = RobotIdentity(env.spec());
+  CheckResult check = CheckCandidate(*source, CodeKind::kReward, robot, paths.dir());
+  if (!check.ok) return Failed(a.reward + ": " + check.Summary(), 2);
+
+  JobRecord job;
+  job.robot = robot;
+  job.robot_hash = RobotFileHash(env.spec());
+  job.reward_library = check.compile.library_path;
+  job.steps = config.total_steps;
+  job.seed = config.seed;
+  job.sac_overrides = AllSettings(config);
+  job.eval_episodes = 3;
+  job.threads = config.threads;
+  if (Status s = WriteJsonAtomic(paths.job(), job.ToJson()); !s) return Failed(s.error(), 3);
+
+  WorkerLimits limits;
+  limits.memory_mb = TrainingMemoryLimitMb(env.obs_dim(), config.total_steps);
+  limits.file_size_mb = TrainingFileLimitMb(env.obs_dim(), config.total_steps);
+  WorkerSpec spec = SandboxedWorkerSpec({"train", "--dir", paths.dir()}, paths.dir(), limits);
+  spec.sandbox_options.cpu_seconds = 0;  // the person's own training: Ctrl-C ends it
+  for (auto& [key, value] : spec.env)
+    if (key == "OMP_NUM_THREADS" || key == "OPENBLAS_NUM_THREADS") value = std::to_string(config.threads);
+  std::string error;
+  int64_t steps = 0;
+  double wall_s = 0;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(std::move(spec), [&](const nlohmann::json& m) {
+    const std::string type = m.value("type", "");
+    if (type == "error") {
+      error = m.value("message", "");
+    } else if (type == "done" || type == "stopped") {
+      steps = m.value("steps", int64_t{0});
+      wall_s = m.value("wall_s", 0.0);
+    } else if (type == "episode" || type == "log" || type == "eval") {
+      if (auto record = RecordFromJson(m)) progress.OnRecord(*record);
+    }
+  });
+  if (!worker) return Failed(worker.error(), 3);
+  g_stop_requested.store(false);
+  struct sigaction sa {}, old_int {}, old_term {};
+  sa.sa_handler = OnStopRequest;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  bool asked = false;
+  while ((*worker)->Poll(200)) {
+    if (g_stop_requested.load() && !asked) (*worker)->Terminate(), asked = true;
+  }
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
+  progress.Finish();
+  const WorkerExit& exit = (*worker)->exit();
+  if (exit.exited && exit.exit_code == kTrainStoppedExit) {
+    std::fprintf(stderr, "stopped at step %lld; continue with: aro train %s --reward %s --out %s --resume\n",
+                 static_cast<long long>(steps), a.robot.c_str(), a.reward.c_str(), a.out.c_str());
+    return 130;
+  }
+  if (!exit.ok()) {
+    std::string why = !exit.violation.empty() ? exit.violation : !error.empty() ? error : exit.Describe();
+    for (const auto& line : exit.stderr_tail) why += "\n  " + line;
+    return Failed("the training worker failed: " + why, 3);
+  }
+  EvaluatedPolicyRecord used;
+  if (auto j = ReadJson(paths.evaluated_policy()); j.ok()) used = EvaluatedPolicyRecord::FromJson(*j);
+  PrintTrainSummary(steps, progress.episodes(), progress.updates(), wall_s, progress.last_eval(),
+                    used.best_eval_return.value_or(std::nan("")), used.best_eval_step, a.out);
+  std::printf("reward: %s (checked; it runs only in the sandboxed worker)\n", paths.reward().c_str());
+  return 0;
+}
+
 void SetUpTrain(CLI::App& root, CommandContext& context) {
   auto* a = new TrainArgs();
-  auto* cmd = root.add_subcommand("train", "Train SAC on a robot with its standard reward");
+  auto* cmd = root.add_subcommand(
+      "train", "Train SAC on a robot with its standard reward, or with --reward FILE.cpp");
   cmd->add_option("robot", a->robot, "Registry name or MJCF path")->required();
   cmd->add_option("--steps", a->steps, "Env steps (default: config total_steps)");
   cmd->add_option("--seed", a->seed, "Seed");
-  cmd->add_option("--out", a->out, "Run directory (train.jsonl, config.json, policy.bin, agent.ckpt)")
+  cmd->add_option("--out", a->out,
+                  "Run directory (train.jsonl, config.json, policy.bin, policy_best.bin, agent.ckpt; "
+                  "with --reward: job.json, reward.cpp, train/, eval/)")
       ->required();
-  cmd->add_option("--config", a->config, "SAC setting key=value (repeatable), e.g. learning_starts=1000");
+  cmd->add_option("--reward", a->reward,
+                  "Reward source (C++ against aro_api.h): checked like generated code, then trained "
+                  "in a sandboxed worker (Ctrl-C: it checkpoints and stops, exit 130)");
+  cmd->add_option("--config,--sac", a->config,
+                  "SAC setting key=value (repeatable), e.g. learning_starts=1000");
   cmd->add_option("--threads", a->threads, "Intra-op threads (default 1)")->check(CLI::PositiveNumber);
   cmd->add_flag("--resume", a->resume, "Continue from DIR/agent.ckpt if present");
+  cmd->add_flag("--force", a->force, "Start over even if --out holds a training (deletes its results)");
   cmd->add_flag("-q,--quiet", a->quiet, "No progress line");
   cmd->callback([&context, a] {
     EnsureWorkerEnvironment(a->threads);
@@ -86,90 +336,37 @@ void SetUpTrain(CLI::App& root, CommandContext& context) {
     config.seed = a->seed;
     config.threads = a->threads;
     if (Status s = config.SetAll(a->config); !s.ok()) {
-      std::fprintf(stderr, "aro train: %s\n", s.error().c_str());
-      context.exit_code = 2;
+      context.exit_code = Failed(s.error(), 2);
       return;
     }
     if (a->steps > 0) config.total_steps = a->steps;
     auto env = Env::Create(a->robot);
     if (!env) {
-      std::fprintf(stderr, "aro train: %s\n", env.error().c_str());
+      context.exit_code = Failed(env.error(), 2);
+      return;
+    }
+    if (!MayTrainInto(*a)) {
       context.exit_code = 2;
+      return;
+    }
+    TrainProgress progress(config, a->quiet);
+    if (!a->reward.empty()) {
+      context.exit_code = TrainWithReward(*a, config, **env, progress);
       return;
     }
     TrainOptions opt;
     opt.out_dir = a->out;
     opt.resume = a->resume;
-    double recent = std::nan(""), rate = 0, last_eval = std::nan("");
-    const bool tty = isatty(STDERR_FILENO);
-    opt.listener = [&](const Record& r) {
-      if (auto* e = std::get_if<EpisodeRecord>(&r)) recent = std::isnan(recent) ? e->ret : 0.9 * recent + 0.1 * e->ret;
-      if (auto* v = std::get_if<EvalRecord>(&r)) last_eval = v->mean_return;
-      auto* l = std::get_if<LogRecord>(&r);
-      if (l == nullptr || a->quiet) return;
-      rate = l->env_steps_per_s;
-      double frac = static_cast<double>(l->step) / std::max<int64_t>(1, config.total_steps);
-      int filled = static_cast<int>(frac * 20);
-      std::string bar(filled, '#');
-      bar += std::string(20 - filled, '.');
-      std::fprintf(stderr, "%s[%s] %lld/%lld steps  %.0f steps/s  return %.1f  eval %.1f  ETA %s   %s",
-                   tty ? "\r" : "", bar.c_str(), static_cast<long long>(l->step),
-                   static_cast<long long>(config.total_steps), rate, recent, last_eval,
-                   Duration((config.total_steps - l->step) / std::max(rate, 1e-9)).c_str(),
-                   tty ? "" : "\n");
-      std::fflush(stderr);
-    };
+    opt.listener = [&progress](const Record& r) { progress.OnRecord(r); };
     auto result = Train(config, **env, opt);
-    if (!a->quiet && tty) std::fprintf(stderr, "\n");
+    progress.Finish();
     if (!result) {
-      std::fprintf(stderr, "aro train: %s\n", result.error().c_str());
-      context.exit_code = 3;
+      context.exit_code = Failed(result.error(), 3);
       return;
     }
-    std::printf("trained %lld steps, %lld episodes, %lld updates in %s; last eval return %.2f\n",
-                static_cast<long long>(result->steps), static_cast<long long>(result->episodes),
-                static_cast<long long>(result->updates), Duration(result->wall_s).c_str(),
-                result->last_eval_return);
-    std::printf("run directory: %s\n", a->out.c_str());
-  });
-}
-
-void SetUpEval(CLI::App& root, CommandContext& context) {
-  auto* dir = new std::string();
-  auto* episodes = new int(5);
-  auto* seed = new uint64_t(0);
-  auto* cmd = root.add_subcommand("eval", "Deterministic returns of a trained run's policy.bin");
-  cmd->add_option("dir", *dir, "Run directory written by `aro train`")->required();
-  cmd->add_option("--episodes", *episodes, "Episodes")->check(CLI::PositiveNumber);
-  cmd->add_option("--seed", *seed, "Seed of the reset noise");
-  cmd->callback([&context, dir, episodes, seed] {
-    auto config = ReadJson(*dir + "/" + kConfigFile);
-    if (!config) {
-      std::fprintf(stderr, "aro eval: %s\n", config.error().c_str());
-      context.exit_code = 2;
-      return;
-    }
-    auto env = Env::Create(config->value("robot", ""));
-    if (!env) {
-      std::fprintf(stderr, "aro eval: %s\n", env.error().c_str());
-      context.exit_code = 2;
-      return;
-    }
-    auto returns = EvaluatePolicyFile(*dir + "/" + kPolicyFile, **env, *episodes, *seed);
-    if (!returns) {
-      std::fprintf(stderr, "aro eval: %s\n", returns.error().c_str());
-      context.exit_code = 2;
-      return;
-    }
-    double mean = 0;
-    for (size_t i = 0; i < returns->size(); ++i) {
-      std::printf("episode %zu return %.3f\n", i, (*returns)[i]);
-      mean += (*returns)[i];
-    }
-    mean /= returns->size();
-    double var = 0;
-    for (double r : *returns) var += (r - mean) * (r - mean);
-    std::printf("mean_return=%.3f\nstd_return=%.3f\n", mean, std::sqrt(var / returns->size()));
+    PrintTrainSummary(result->steps, result->episodes, result->updates, result->wall_s,
+                      result->last_eval_return, result->best_eval_return, result->best_eval_step,
+                      a->out);
   });
 }
 
@@ -273,7 +470,6 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
 }  // namespace
 
 ARO_REGISTER_COMMAND(40, SetUpTrain);
-ARO_REGISTER_COMMAND(41, SetUpEval);
 ARO_REGISTER_COMMAND(92, SetUpBenchSac);
 
 }  // namespace aro

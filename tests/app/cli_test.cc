@@ -9,15 +9,21 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <sstream>
 #include <thread>
+#include <vector>
 
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/llm/transcript.h"
+#include "core/run/run_paths.h"
 #include "core/run/run_store.h"
+#include "core/sim/episode.h"
 #include "tests/support/test_support.h"
 
 namespace aro {
@@ -323,6 +329,209 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
   auto md = ReadFile(out + "/report.md");
   ASSERT_TRUE(md.ok());
   EXPECT_NE(md->find("| hopper | Move forward | no ("), std::string::npos) << *md;
+}
+
+//-----------------------------------------------------------------------------
+// aro train, aro eval, aro rollout
+//-----------------------------------------------------------------------------
+
+constexpr char kTinySac[] =
+    " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32";
+
+// a command's exit code, with its stdout in *out
+int RunCapture(const std::string& cmd, std::string* out) {
+  out->clear();
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (pipe == nullptr) return -1;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) out->append(buf, n);
+  int status = pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// the number after `key` in `text` (NaN when absent)
+double NumberAfter(const std::string& text, const std::string& key) {
+  size_t at = text.find(key);
+  if (at == std::string::npos) return std::nan("");
+  return std::strtod(text.c_str() + at + key.size(), nullptr);
+}
+
+// the eval records of a train.jsonl
+std::vector<nlohmann::json> EvalRecords(const std::string& train_jsonl) {
+  std::vector<nlohmann::json> out;
+  std::istringstream in(TextOf(train_jsonl));
+  std::string line;
+  while (std::getline(in, line)) {
+    auto j = nlohmann::json::parse(line, nullptr, false);
+    if (j.is_object() && j.value("type", "") == "eval") out.push_back(j);
+  }
+  return out;
+}
+
+std::string TinyTrain(const std::string& robot, const std::string& out, int steps = 2000) {
+  return Exe() + " train " + robot + " --steps " + std::to_string(steps) + " --out " + out + kTinySac;
+}
+
+// a short training evaluates its final policy, reports that evaluation, and
+// its progress line says warm-up instead of "eval nan" and a bogus ETA
+TEST(CliTest, ShortTrainingReportsItsFinalEvaluation) {
+  std::string dir = testing::MakeTempDir("aro_train");
+  std::string out;
+  ASSERT_EQ(RunCapture(TinyTrain("hopper", dir + "/t") + " 2>" + dir + "/stderr.txt", &out), 0)
+      << TextOf(dir + "/stderr.txt");
+  std::string progress = TextOf(dir + "/stderr.txt");
+  EXPECT_EQ(progress.find("nan"), std::string::npos) << progress;
+  EXPECT_NE(progress.find("1000/2000 steps"), std::string::npos) << progress;
+  EXPECT_NE(progress.find("warm-up"), std::string::npos) << progress;
+  auto evals = EvalRecords(dir + "/t/train.jsonl");
+  ASSERT_FALSE(evals.empty());
+  EXPECT_EQ(evals.back()["step"], 2000);
+  EXPECT_NEAR(NumberAfter(out, "last eval return "), evals.back()["mean_return"].get<double>(), 0.01)
+      << out;
+  auto best = ReadJson(dir + "/t/best_eval.json");
+  ASSERT_TRUE(best.ok()) << best.error();
+  double best_return = -1e300;
+  for (const auto& e : evals) best_return = std::max(best_return, e["mean_return"].get<double>());
+  EXPECT_DOUBLE_EQ((*best)["mean_return"].get<double>(), best_return);
+}
+
+// --out holding a training is not overwritten without --force; an
+// unfinished one points to --resume
+TEST(CliTest, TrainRefusesToOverwriteATraining) {
+  std::string dir = testing::MakeTempDir("aro_train");
+  const std::string t = dir + "/t";
+  ASSERT_EQ(RunCommand(TinyTrain("hopper", t) + " -q >/dev/null 2>&1"), 0);
+  auto best_before = ReadJson(t + "/best_eval.json");
+  ASSERT_TRUE(best_before.ok());
+  EXPECT_EQ(RunCommand(TinyTrain("hopper", t, 1500) + " -q >/dev/null 2>" + dir + "/again.txt"), 2);
+  std::string again = TextOf(dir + "/again.txt");
+  EXPECT_NE(again.find("finished training"), std::string::npos) << again;
+  EXPECT_NE(again.find("--force"), std::string::npos) << again;
+  EXPECT_TRUE(FileExists(t + "/policy.bin"));
+  EXPECT_TRUE(FileExists(t + "/policy_best.bin"));
+  EXPECT_EQ(ReadJson(t + "/best_eval.json").value(), *best_before);
+
+  // killed after its first checkpoint: unfinished
+  const std::string u = dir + "/u";
+  pid_t pid = fork();
+  if (pid == 0) {
+    setpgid(0, 0);
+    std::string cmd = "exec " + TinyTrain("hopper", u, 200000) +
+                      " --sac checkpoint_interval=1000 -q >/dev/null 2>&1";
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), (char*)nullptr);
+    _exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  bool saved = WaitUntil([&] { return FileExists(u + "/agent.ckpt"); });
+  kill(-pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  ASSERT_TRUE(saved);
+  EXPECT_EQ(RunCommand(TinyTrain("hopper", u) + " -q >/dev/null 2>" + dir + "/unfinished.txt"), 2);
+  std::string unfinished = TextOf(dir + "/unfinished.txt");
+  EXPECT_NE(unfinished.find("unfinished training"), std::string::npos) << unfinished;
+  EXPECT_NE(unfinished.find("--resume"), std::string::npos) << unfinished;
+
+  // --force starts over
+  EXPECT_EQ(RunCommand(TinyTrain("hopper", u) + " -q --force >/dev/null 2>&1"), 0);
+  auto config = ReadJson(u + "/config.json");
+  ASSERT_TRUE(config.ok());
+  EXPECT_EQ((*config)["sac"]["total_steps"], 2000);
+  EXPECT_EQ(EvalRecords(u + "/train.jsonl").back()["step"], 2000);
+}
+
+// `aro train MJCF --reward FILE`: a generic robot learns from a reward file
+// that is checked and run in the sandboxed training worker
+TEST(CliTest, TrainWithARewardFile) {
+  std::string dir = testing::MakeTempDir("aro_train");
+  // a generic robot: the hopper's MJCF under another name
+  fs::copy_file(AssetPath("robots/hopper.xml"), dir + "/my_robot.xml");
+  ASSERT_TRUE(WriteFileAtomic(dir + "/alive.cpp",
+                              "#include \"aro_api.h\"\n"
+                              "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n"
+                              "  r.add(\"alive\", 1.0);\n"
+                              "}\n")
+                  .ok());
+  const std::string t = dir + "/t";
+  std::string out;
+  ASSERT_EQ(RunCapture(TinyTrain(dir + "/my_robot.xml", t) + " --sac eval_episodes=2 -q --reward " +
+                           dir + "/alive.cpp 2>" + dir + "/stderr.txt",
+                       &out),
+            0)
+      << TextOf(dir + "/stderr.txt");
+  auto job = ReadJson(CandidatePaths(t).job());
+  ASSERT_TRUE(job.ok()) << job.error();
+  EXPECT_EQ(JobRecord::FromJson(*job).robot, dir + "/my_robot.xml");
+  // a reward of 1 per step: every evaluation return is its length
+  auto evals = EvalRecords(CandidatePaths(t).train_log());
+  ASSERT_FALSE(evals.empty());
+  EXPECT_EQ(evals.back()["step"], 2000);
+  for (const auto& e : evals) EXPECT_DOUBLE_EQ(e["mean_return"], e["mean_length"]) << e.dump();
+  EXPECT_TRUE(FileExists(CandidatePaths(t).episode(0)));
+  EXPECT_NE(out.find("last eval return"), std::string::npos) << out;
+  // the folder now holds a training
+  EXPECT_EQ(RunCommand(TinyTrain(dir + "/my_robot.xml", t) + " -q --reward " + dir +
+                       "/alive.cpp >/dev/null 2>&1"),
+            2);
+
+  // a reward that does not compile trains nothing
+  ASSERT_TRUE(WriteFileAtomic(dir + "/broken.cpp",
+                              "#include \"aro_api.h\"\n"
+                              "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n"
+                              "  r.add(\"alive\", no_such_name);\n"
+                              "}\n")
+                  .ok());
+  EXPECT_EQ(RunCommand(TinyTrain("hopper", dir + "/b") + " -q --reward " + dir +
+                       "/broken.cpp >/dev/null 2>" + dir + "/broken.txt"),
+            2);
+  EXPECT_NE(TextOf(dir + "/broken.txt").find("FAILED at compile"), std::string::npos)
+      << TextOf(dir + "/broken.txt");
+  EXPECT_FALSE(fs::exists(dir + "/b/train"));
+}
+
+// `aro rollout`: the same deterministic episodes as `aro eval`, recorded
+// and rendered
+TEST(CliTest, RolloutRecordsAndRendersEpisodes) {
+  std::string dir = testing::MakeTempDir("aro_rollout");
+  const std::string t = dir + "/t";
+  ASSERT_EQ(RunCommand(TinyTrain("hopper", t) + " -q >/dev/null 2>&1"), 0);
+  std::string rolled, evaluated;
+  ASSERT_EQ(RunCapture(Exe() + " rollout " + t + "/policy.bin --episodes 2 --seed 3 --record " + dir +
+                           "/episodes --video " + dir + "/first.mp4 2>" + dir + "/stderr.txt",
+                       &rolled),
+            0)
+      << rolled << TextOf(dir + "/stderr.txt");
+  ASSERT_EQ(RunCapture(Exe() + " eval " + t + " --episodes 2 --seed 3 2>/dev/null", &evaluated), 0);
+  EXPECT_NE(rolled.find("episode 1 return"), std::string::npos) << rolled;
+  EXPECT_DOUBLE_EQ(NumberAfter(rolled, "mean_return="), NumberAfter(evaluated, "mean_return="))
+      << rolled << evaluated;
+  for (int e : {0, 1}) {
+    auto ep = LoadEpisode(dir + "/episodes/episode_00" + std::to_string(e) + ".json");
+    ASSERT_TRUE(ep.ok()) << ep.error();
+    EXPECT_GT(ep->length(), 0);
+  }
+  EXPECT_GT(fs::file_size(dir + "/first.mp4"), 0u);
+  EXPECT_FALSE(fs::exists(dir + "/episodes/episode_002.json"));
+}
+
+// `aro eval` and `aro rollout` on a run folder take its best candidate,
+// and on a candidate folder its evaluated policy
+TEST(CliTest, EvalAndRolloutOfARun) {
+  std::string run = testing::MakeTempDir("aro_run") + "/run";
+  int rc = RunCommand(Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " +
+                      run + " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps 1500" +
+                      kTinySac + " >" + run + ".log 2>&1");
+  ASSERT_TRUE(rc == 0 || rc == 1) << TextOf(run + ".log");
+  ASSERT_TRUE(RunStore(run).ReadBest().has_value()) << TextOf(run + ".log");
+  std::string out;
+  EXPECT_EQ(RunCapture(Exe() + " eval " + run + " --episodes 2 2>/dev/null", &out), 0) << out;
+  EXPECT_NE(out.find("mean_return="), std::string::npos) << out;
+  EXPECT_EQ(RunCapture(Exe() + " eval " + RunPaths(run).cand(0, 0) + " --episodes 1 2>/dev/null", &out), 0)
+      << out;
+  EXPECT_EQ(RunCapture(Exe() + " rollout " + run + " --episodes 1 2>/dev/null", &out), 0) << out;
+  EXPECT_NE(out.find("episode 0 return"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Exe() + " eval " + RunPaths(run).iter(0) + " >/dev/null 2>&1"), 2);
+  EXPECT_EQ(RunCommand(Exe() + " rollout /nonexistent/policy.bin >/dev/null 2>&1"), 2);
 }
 
 }  // namespace
