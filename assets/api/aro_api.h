@@ -43,7 +43,10 @@
 // Quaternions are (w, x, y, z). Velocities are in the world frame.
 // Every accessor is cheap: names are resolved once per call site and cached.
 // A name that does not exist yields an invalid handle whose values are NaN,
-// which the host reports as an error naming the bad name.
+// which the host reports as an error naming the bad name. An index out of
+// range (s.qpos(57) when nq is 6, ep.step(ep.length())) reads NaN (-1 for
+// contact geoms; ep.step clamps to the nearest step), and the host reports
+// the first such read as an error naming the accessor and the valid range.
 
 #ifndef ARO_API_H_
 #define ARO_API_H_
@@ -92,6 +95,17 @@ inline double tolerance(double value, double target, double margin) {
 }
 
 // ---------------------------------------------------------------------------
+// The first out-of-range index read through a view. The host owns it
+// (StepData::bad_access) and reports it; generated code never needs it.
+struct BadAccess {
+  const char* what = nullptr;   // the accessor, e.g. "qpos"; null: none yet
+  const char* limit = nullptr;  // what bounds the index, e.g. "nq"
+  int index = 0;
+  int size = 0;                 // valid indices are 0 .. size - 1
+  int step = -1;                // the view's step; -1 for ep.step
+};
+
+// ---------------------------------------------------------------------------
 // The raw data behind a view. Filled by the host, plain pointers only, so
 // the same layout serves live simulation and recorded episodes.
 struct StepData {
@@ -126,7 +140,25 @@ struct StepData {
   // name lookup with a per-call-site cache; kind: 0 body, 1 joint, 2 geom
   void* lookup_ctx;
   int (*lookup)(void* ctx, int kind, const char* name);
+  BadAccess* bad_access;    // first out-of-range index is recorded here (may be null)
 };
+
+namespace detail {
+// one unsigned compare covers both i < 0 and i >= n
+inline bool InRange(int i, int n) { return static_cast<unsigned>(i) < static_cast<unsigned>(n); }
+// out of line and cold, so an in-range read stays one compare and a load
+__attribute__((noinline, cold)) inline void RecordBadAccess(BadAccess* b, const char* what,
+                                                            const char* limit, int i, int n,
+                                                            int step) {
+  if (b != nullptr && b->what == nullptr) *b = BadAccess{what, limit, i, n, step};
+}
+inline double Element(const StepData* d, const double* a, int i, int n, const char* what,
+                      const char* limit) {
+  if (InRange(i, n)) return a[i];
+  RecordBadAccess(d->bad_access, what, limit, i, n, d->step);
+  return __builtin_nan("");
+}
+}  // namespace detail
 
 class StepView;
 
@@ -213,13 +245,22 @@ class StepView {
   int nq() const { return d_->nq; }
   int nv() const { return d_->nv; }
   int nu() const { return d_->nu; }
-  double qpos(int i) const { return d_->qpos[i]; }
-  double qvel(int i) const { return d_->qvel[i]; }
-  double qpos_before(int i) const { return d_->qpos_prev[i]; }
-  double qvel_before(int i) const { return d_->qvel_prev[i]; }
-  double action(int i) const { return d_->action[i]; }
-  double action_low(int i) const { return d_->ctrl_low[i]; }
-  double action_high(int i) const { return d_->ctrl_high[i]; }
+  // indexed reads: NaN out of range (0 .. nq-1, nv-1, nu-1)
+  double qpos(int i) const { return detail::Element(d_, d_->qpos, i, d_->nq, "qpos", "nq"); }
+  double qvel(int i) const { return detail::Element(d_, d_->qvel, i, d_->nv, "qvel", "nv"); }
+  double qpos_before(int i) const {
+    return detail::Element(d_, d_->qpos_prev, i, d_->nq, "qpos_before", "nq");
+  }
+  double qvel_before(int i) const {
+    return detail::Element(d_, d_->qvel_prev, i, d_->nv, "qvel_before", "nv");
+  }
+  double action(int i) const { return detail::Element(d_, d_->action, i, d_->nu, "action", "nu"); }
+  double action_low(int i) const {
+    return detail::Element(d_, d_->ctrl_low, i, d_->nu, "action_low", "nu");
+  }
+  double action_high(int i) const {
+    return detail::Element(d_, d_->ctrl_high, i, d_->nu, "action_high", "nu");
+  }
   double action_squared_norm() const {
     double s = 0;
     for (int i = 0; i < d_->nu; ++i) s += d_->action[i] * d_->action[i];
@@ -240,9 +281,10 @@ class StepView {
   Vec3 com_velocity() const { return (com() - com_before()) / d_->dt; }
   double total_mass() const { return d_->total_mass; }
   int contact_count() const { return d_->ncontact; }
-  // geom id of contact i's two geoms; compare with geom_id("...")
-  int contact_geom1(int i) const { return d_->contact_geoms[2 * i]; }
-  int contact_geom2(int i) const { return d_->contact_geoms[2 * i + 1]; }
+  // geom id of contact i's two geoms (-1 out of range, 0 .. contact_count()-1);
+  // compare with geom_id("...")
+  int contact_geom1(int i) const { return contact_geom(i, 0, "contact_geom1"); }
+  int contact_geom2(int i) const { return contact_geom(i, 1, "contact_geom2"); }
   int geom_id(const char* name) const {
     return d_->lookup(d_->lookup_ctx, 2, name);
   }
@@ -257,6 +299,11 @@ class StepView {
   const StepData& raw() const { return *d_; }
 
  private:
+  int contact_geom(int i, int side, const char* what) const {
+    if (detail::InRange(i, d_->ncontact)) return d_->contact_geoms[2 * i + side];
+    detail::RecordBadAccess(d_->bad_access, what, "contact_count()", i, d_->ncontact, d_->step);
+    return -1;
+  }
   Vec3 mass_center(const double* x) const {
     Vec3 c;
     for (int b = 1; b < d_->nbody; ++b) {
@@ -292,8 +339,9 @@ class RewardTerms {
     return t;
   }
   int count() const { return count_; }
-  const char* name(int i) const { return names_[i]; }
-  double value(int i) const { return values_[i]; }
+  // "" and NaN out of range (0 .. count()-1)
+  const char* name(int i) const { return detail::InRange(i, count_) ? names_[i] : ""; }
+  double value(int i) const { return detail::InRange(i, count_) ? values_[i] : __builtin_nan(""); }
   bool overflow() const { return overflow_; }
   void clear() {
     count_ = 0;
@@ -312,14 +360,20 @@ class RewardTerms {
   bool overflow_ = false;
 };
 
-// One recorded episode: step(i) is the transition into state i+1.
+// One recorded episode (never empty): step(i) is the transition into state
+// i+1, for i in 0 .. length()-1; the host reports an index out of that range
+// and step(i) then gives the nearest step.
 class Episode {
  public:
   Episode(const StepData* steps, int length) : steps_(steps), length_(length) {}
   int length() const { return length_; }
   StepView step(int i) const {
-    if (i < 0) i = 0;
-    if (i >= length_) i = length_ - 1;
+    if (!detail::InRange(i, length_)) {
+      int near = i < 0 ? 0 : length_ - 1;
+      if (near >= 0)
+        detail::RecordBadAccess(steps_[near].bad_access, "ep.step", "ep.length()", i, length_, -1);
+      i = near;
+    }
     return StepView(&steps_[i]);
   }
   StepView last() const { return step(length_ - 1); }
@@ -345,8 +399,9 @@ class Metrics {
     values_[count_++] = value;
   }
   int count() const { return count_; }
-  const char* name(int i) const { return names_[i]; }
-  double value(int i) const { return values_[i]; }
+  // "" and NaN out of range (0 .. count()-1)
+  const char* name(int i) const { return detail::InRange(i, count_) ? names_[i] : ""; }
+  double value(int i) const { return detail::InRange(i, count_) ? values_[i] : __builtin_nan(""); }
   void clear() { count_ = 0; }
 
  private:

@@ -39,6 +39,7 @@ Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
   v->Replay(m, ep, dt);
   CtrlLimits(m, &v->low_, &v->high_);
   StepData base = ModelStepData(m, dt, v->low_.data(), v->high_.data(), v->lookup_.get());
+  base.bad_access = &v->bad_access_;
   v->PointSteps(m, base, T, dt);
   v->episode_ = Episode(v->steps_.data(), T);
   return v;

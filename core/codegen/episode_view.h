@@ -38,6 +38,8 @@ class EpisodeView {
   const StepData& step(int i) const { return steps_[i]; }
   // names asked for by the evaluation code that the model lacks
   NameLookup* lookup() { return lookup_.get(); }
+  // the first out-of-range index the evaluation code read, or null
+  const BadAccess* bad_access() const { return FirstBadAccess(&bad_access_); }
 
  private:
   EpisodeView() : episode_(nullptr, 0) {}
@@ -49,6 +51,7 @@ class EpisodeView {
   void PointSteps(const mjModel* model, const StepData& base, int num_steps, double dt);
 
   std::unique_ptr<NameLookup> lookup_;
+  BadAccess bad_access_;  // every step points here
   // per state (T+1), flattened
   std::vector<double> qpos_, qvel_, xpos_, xquat_, xipos_, cvel_, subtree_com_;
   std::vector<double> action_, low_, high_;

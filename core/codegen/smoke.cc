@@ -136,6 +136,9 @@ struct Stat {
   json ToJson() const { return {{"mean", n ? sum / n : 0.0}, {"min", min}, {"max", max}, {"n", n}}; }
 };
 
+// the candidate's source file, as the compiler wrote it
+std::string SourceFile(CodeKind kind) { return std::string(CodeKindName(kind)) + ".cpp"; }
+
 json Fail(const std::string& stage, const std::string& message) {
   return {{"type", "result"}, {"ok", false}, {"stage", stage}, {"message", message}};
 }
@@ -150,6 +153,7 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
   RewardEntry reward = code.reward();
   TerminateEntry terminate = code.terminate();
   auto* lookup = static_cast<NameLookup*>(env.view().raw().lookup_ctx);
+  const BadAccess* bad_access = env.view().raw().bad_access;
 
   // the env calls our wrappers; checks happen between steps
   int step_index = 0;
@@ -184,6 +188,9 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
     obs = env.observation();
     const RewardTerms& t = env.last_terms();
     if (!lookup->unknown_names().empty()) return Fail("run", UnknownNamesMessage(m, lookup->unknown_names()));
+    // before the NaN check: an out-of-range read is the likelier cause of a NaN
+    if (const BadAccess* b = FirstBadAccess(bad_access))
+      return Fail("run", DescribeBadAccess(*b, SourceFile(CodeKind::kReward), env.spec().name));
     if (t.overflow())
       return Fail("run", "the reward adds more than " + std::to_string(RewardTerms::kMaxTerms) +
                              " distinct terms; merge terms so there are at most 16");
@@ -273,6 +280,9 @@ json RunEval(const json& req, const GeneratedCode& code, Env& env) {
     call_max_s = std::max(call_max_s, Now() - t0);
     const auto& unknown = (*view)->lookup()->unknown_names();
     if (!unknown.empty()) return Fail("run", UnknownNamesMessage(env.model(), unknown));
+    if (const BadAccess* b = (*view)->bad_access())
+      return Fail("run", DescribeBadAccess(*b, SourceFile(CodeKind::kEval), env.spec().name) +
+                             " (episode " + std::to_string(index) + ")");
     bool has_score = false;
     for (int i = 0; i < metrics.count(); ++i) {
       std::string why;

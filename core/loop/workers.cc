@@ -106,18 +106,23 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (!config) return Fail(channel, 2, config.error());
   const long long steps = job.steps;  // before the overrides
 
-  // a non-finite reward ends the candidate with a reason the LLM can use
+  // a non-finite reward ends the candidate with a reason the LLM can use,
+  // naming the out-of-range read when there was one (it reads NaN)
   RewardFunction generated = (*code)->AsRewardFunction();
   TrainOptions options;
-  options.reward = [&channel, generated](const StepView& s, RewardTerms& r) {
+  options.reward = [&channel, generated, robot = (*env)->spec().name](const StepView& s,
+                                                                     RewardTerms& r) {
     generated(s, r);
     double total = r.total();
     if (!std::isfinite(total)) {
       std::string terms;
       for (int i = 0; i < r.count(); ++i)
         terms += fmt::format("{}{}={}", i ? ", " : "", r.name(i), r.value(i));
-      Fail(channel, 4, fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms),
-           true);
+      std::string message =
+          fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms);
+      if (const BadAccess* b = FirstBadAccess(s.raw().bad_access))
+        message += ": " + DescribeBadAccess(*b, "reward.cpp", robot);
+      Fail(channel, 4, message, true);
       _exit(4);
     }
   };
@@ -197,8 +202,13 @@ int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
     std::map<std::string, double> row;
     for (int i = 0; i < m.count(); ++i) {
       double v = m.value(i);
-      if (!std::isfinite(v))
-        return Fail(channel, 5, fmt::format("metric '{}' is not finite on {}", m.name(i), file));
+      if (!std::isfinite(v)) {
+        std::string message = fmt::format("metric '{}' is not finite on {}", m.name(i), file);
+        // an out-of-range read gives NaN: name it
+        if (const BadAccess* b = (*view)->bad_access())
+          message += ": " + DescribeBadAccess(*b, "eval.cpp", spec->name);
+        return Fail(channel, 5, message);
+      }
       row[m.name(i)] = v;
     }
     auto score = row.find("task_score");

@@ -3,6 +3,8 @@
 #include <cstring>
 #include <limits>
 
+#include <fmt/format.h>
+
 namespace aro {
 
 int NameLookup::Find(int kind, const char* name) {
@@ -75,10 +77,34 @@ StepData ModelStepData(const mjModel* m, double dt, const double* ctrl_low, cons
   return sd;
 }
 
+const BadAccess* FirstBadAccess(const BadAccess* record) {
+  return record != nullptr && record->what != nullptr ? record : nullptr;
+}
+
+std::string DescribeBadAccess(const BadAccess& b, const std::string& file,
+                              const std::string& robot) {
+  const std::string what = b.what ? b.what : "?", limit = b.limit ? b.limit : "?";
+  const bool model_size = limit == "nq" || limit == "nv" || limit == "nu";
+  std::string s = fmt::format("{} reads {}({})", file, what, b.index);
+  if (b.step >= 0) s += fmt::format(" at step {}", b.step);
+  s += model_size ? fmt::format(" but the {} has {} = {}", robot, limit, b.size)
+                  : fmt::format(" but {} is {}", limit, b.size);
+  s += b.size > 0 ? fmt::format(" (valid 0..{})", b.size - 1) : " (no valid index)";
+  // what the read gave instead, and how to stay in range
+  if (what == "ep.step")
+    return s + ", so it gave the nearest step; loop i < ep.length() and use ep.last() for the "
+               "final step";
+  if (!model_size) return s + fmt::format(", so it gave -1; loop i < s.{}", limit);
+  return s + fmt::format(", so it gave NaN; bound loops by s.{}() and read joints by name "
+                         "(s.joint(\"name\").pos())",
+                         limit);
+}
+
 void StepDataBuilder::Init(const mjModel* m, double dt) {
   model_ = m;
   dt_ = dt;
   lookup_ = std::make_unique<NameLookup>(m);
+  bad_access_ = std::make_unique<BadAccess>();
   qpos_prev_.assign(m->nq, 0);
   qvel_prev_.assign(m->nv, 0);
   xipos_prev_.assign(3 * m->nbody, 0);
@@ -89,6 +115,7 @@ void StepDataBuilder::Init(const mjModel* m, double dt) {
   sd_.qvel_prev = qvel_prev_.data();
   sd_.xipos_prev = xipos_prev_.data();
   sd_.action = action_.data();
+  sd_.bad_access = bad_access_.get();
 }
 
 void StepDataBuilder::CaptureBefore(const mjData* d) {

@@ -52,6 +52,8 @@ class StepDataBuilder {
   const mjModel* model_ = nullptr;
   StepData sd_{};
   std::unique_ptr<NameLookup> lookup_;
+  // on the heap, like the lookup: sd_ points at it and the builder may move
+  std::unique_ptr<BadAccess> bad_access_;
   std::vector<double> qpos_prev_, qvel_prev_, xipos_prev_, action_, low_, high_;
   std::vector<int> contacts_;
   double dt_ = 0;
@@ -68,6 +70,16 @@ void CtrlLimits(const mjModel* model, std::vector<double>* low, std::vector<doub
 // and the lookup must outlive every copy.
 StepData ModelStepData(const mjModel* model, double dt, const double* ctrl_low,
                        const double* ctrl_high, NameLookup* lookup);
+
+// `record` (a StepData::bad_access) if generated code read an index out of
+// range through it, else null (also for a null record).
+const BadAccess* FirstBadAccess(const BadAccess* record);
+
+// What to tell the author of `file` (e.g. "reward.cpp") about `access`:
+// "reward.cpp reads qpos(57) at step 0 but the hopper has nq = 6 (valid
+// 0..5); ...", with a hint on how to stay in range.
+std::string DescribeBadAccess(const BadAccess& access, const std::string& file,
+                              const std::string& robot);
 
 }  // namespace aro
 

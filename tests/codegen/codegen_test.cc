@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -58,6 +59,12 @@ std::string Example(const std::string& name) {
 std::string Reward(const std::string& body) {
   return "#include \"aro_api.h\"\n#include <cmath>\n"
          "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n" +
+         body + "\n}\n";
+}
+
+std::string Evaluation(const std::string& body) {
+  return "#include \"aro_api.h\"\n"
+         "extern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n" +
          body + "\n}\n";
 }
 
@@ -329,6 +336,124 @@ TEST(Smoke, NanRewardIsCaught) {
   fs::remove_all(dir);
 }
 
+TEST(StepViewTest, IndexedReadsAreBoundedAndTheFirstBadOneIsRecorded) {
+  auto env = Env::Create("hopper");
+  ASSERT_TRUE(env.ok());
+  Env& e = **env;
+  e.Reset();
+  std::vector<double> a(e.act_dim(), 0.25);
+  e.Step(a.data());
+  const StepView& s = e.view();
+  const mjModel* m = e.model();
+  // in range: the live data, unchanged
+  for (int i = 0; i < m->nq; ++i) EXPECT_EQ(s.qpos(i), e.data()->qpos[i]);
+  for (int i = 0; i < m->nv; ++i) EXPECT_EQ(s.qvel(i), e.data()->qvel[i]);
+  for (int i = 0; i < m->nu; ++i) {
+    EXPECT_EQ(s.action(i), 0.25);
+    EXPECT_EQ(s.action_low(i), -1);
+    EXPECT_EQ(s.action_high(i), 1);
+  }
+  EXPECT_EQ(FirstBadAccess(s.raw().bad_access), nullptr);
+  // out of range: NaN (or -1), and only the first bad read is kept
+  EXPECT_TRUE(std::isnan(s.qpos(m->nq)));
+  EXPECT_TRUE(std::isnan(s.qvel(-1)));
+  EXPECT_TRUE(std::isnan(s.qpos_before(100)));
+  EXPECT_TRUE(std::isnan(s.qvel_before(m->nv)));
+  EXPECT_TRUE(std::isnan(s.action(m->nu)));
+  EXPECT_TRUE(std::isnan(s.action_low(-5)));
+  EXPECT_TRUE(std::isnan(s.action_high(1 << 30)));
+  EXPECT_EQ(s.contact_geom1(s.contact_count()), -1);
+  EXPECT_EQ(s.contact_geom2(-1), -1);
+  const BadAccess* b = FirstBadAccess(s.raw().bad_access);
+  ASSERT_NE(b, nullptr);
+  EXPECT_STREQ(b->what, "qpos");
+  EXPECT_STREQ(b->limit, "nq");
+  EXPECT_EQ(b->index, m->nq);
+  EXPECT_EQ(b->size, m->nq);
+  EXPECT_EQ(b->step, 0);
+  EXPECT_EQ(DescribeBadAccess(*b, "reward.cpp", "hopper").rfind(
+                "reward.cpp reads qpos(6) at step 0 but the hopper has nq = 6 (valid 0..5)", 0),
+            0u)
+      << DescribeBadAccess(*b, "reward.cpp", "hopper");
+  // a view without a record (a host that sets none) still reads NaN
+  StepData bare = s.raw();
+  bare.bad_access = nullptr;
+  EXPECT_TRUE(std::isnan(StepView(&bare).qpos(-1)));
+  // reward terms and metrics read by index are bounded too
+  RewardTerms terms;
+  terms.add("x", 1);
+  EXPECT_TRUE(std::isnan(terms.value(1)));
+  EXPECT_STREQ(terms.name(-1), "");
+  Metrics metrics;
+  EXPECT_TRUE(std::isnan(metrics.value(0)));
+}
+
+TEST(Smoke, OutOfRangeReadIsReportedWithTheValidRange) {
+  std::string dir = testing::MakeTempDir();
+  // a NaN term: the message names the read, not just the NaN
+  CheckResult r = CheckCandidate(Reward("r.add(\"x\", s.qpos(57));"), CodeKind::kReward, "hopper",
+                                 dir, Options());
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.stage, "run");
+  EXPECT_NE(r.message.find("reward.cpp reads qpos(57) at step 0 but the hopper has nq = 6 (valid 0..5)"),
+            std::string::npos)
+      << r.message;
+  // a read whose NaN does not reach a term (a comparison), in the termination rule
+  CheckResult hidden = CheckCandidate(
+      Reward("r.add(\"x\", 1.0);") +
+          "extern \"C\" bool aro_terminate(const aro::StepView& s) { return s.action(3) > 0.5; }\n",
+      CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_FALSE(hidden.ok);
+  EXPECT_NE(hidden.message.find("reads action(3) at step 0 but the hopper has nu = 3 (valid 0..2)"),
+            std::string::npos)
+      << hidden.message;
+  // contacts are bounded by the step's contact count
+  CheckResult contact = CheckCandidate(Reward("r.add(\"x\", s.contact_geom1(s.contact_count()));"),
+                                       CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_FALSE(contact.ok);
+  EXPECT_NE(contact.message.find("reads contact_geom1("), std::string::npos) << contact.message;
+  EXPECT_NE(contact.message.find("but contact_count() is"), std::string::npos) << contact.message;
+  // every in-range index is fine
+  CheckResult in_range = CheckCandidate(
+      Reward("double v = 0;\n for (int i = 0; i < s.nq(); ++i) v += s.qpos(i) - s.qpos_before(i);\n"
+             " for (int i = 0; i < s.nv(); ++i) v += s.qvel(i) - s.qvel_before(i);\n"
+             " for (int i = 0; i < s.nu(); ++i) v += s.action(i) + s.action_low(i) + s.action_high(i);\n"
+             " for (int i = 0; i < s.contact_count(); ++i) v += s.contact_geom1(i) + s.contact_geom2(i);\n"
+             " r.add(\"v\", v);"),
+      CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_TRUE(in_range.ok) << in_range.Summary();
+  fs::remove_all(dir);
+}
+
+TEST(Smoke, OutOfRangeReadInAnEvaluationIsReported) {
+  std::string dir = testing::MakeTempDir();
+  auto eval = [](const std::string& body) { return Evaluation(body + "\n m.set(\"task_score\", 0.5);"); };
+  // one past the last step: clamped, so the metric is finite, but reported
+  CheckResult past = CheckCandidate(eval("m.set(\"x\", ep.step(ep.length()).qpos(0));"),
+                                    CodeKind::kEval, "hopper", dir, Options());
+  EXPECT_FALSE(past.ok);
+  EXPECT_EQ(past.stage, "run");
+  std::smatch got;
+  ASSERT_TRUE(std::regex_search(
+      past.message, got,
+      std::regex(R"(eval\.cpp reads ep\.step\((\d+)\) but ep\.length\(\) is (\d+) \(valid 0\.\.(\d+)\))")))
+      << past.message;
+  EXPECT_EQ(got[1], got[2]);
+  EXPECT_EQ(std::stoi(got[3]), std::stoi(got[1]) - 1);
+  EXPECT_NE(past.message.find("ep.last()"), std::string::npos) << past.message;
+  CheckResult qvel = CheckCandidate(eval("m.set(\"x\", ep.last().qvel(6));"), CodeKind::kEval,
+                                    "hopper", dir, Options());
+  EXPECT_FALSE(qvel.ok);
+  EXPECT_TRUE(std::regex_search(
+      qvel.message,
+      std::regex(R"(eval\.cpp reads qvel\(6\) at step \d+ but the hopper has nv = 6 \(valid 0\.\.5\))")))
+      << qvel.message;
+  // the examples stay in range
+  CheckResult example = CheckCandidate(Example("hopper_eval"), CodeKind::kEval, "hopper", dir, Options());
+  EXPECT_TRUE(example.ok) << example.Summary();
+  fs::remove_all(dir);
+}
+
 TEST(Smoke, UnknownNameIsReportedByName) {
   std::string dir = testing::MakeTempDir();
   CheckResult r = CheckCandidate(Reward("r.add(\"h\", s.body(\"torsoo\").com().z);"), CodeKind::kReward,
@@ -387,10 +512,7 @@ TEST(Smoke, CrashInAGlobalConstructorFailsAtLoad) {
 
 TEST(Smoke, EvaluationChecks) {
   std::string dir = testing::MakeTempDir();
-  auto eval = [](const std::string& body) {
-    return "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n" +
-           body + "\n}\n";
-  };
+  const auto eval = Evaluation;
   CheckResult ok = CheckCandidate(eval("m.set(\"task_score\", aro::clamp01(ep.last().qpos(0)));"),
                                   CodeKind::kEval, "hopper", dir, Options());
   EXPECT_TRUE(ok.ok) << ok.Summary();

@@ -16,13 +16,17 @@
 #include <sstream>
 #include <thread>
 
+#include "core/codegen/compiler.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/llm/transcript.h"
 #include "core/loop/progress.h"
 #include "core/loop/stages.h"
 #include "core/run/run_store.h"
+#include "core/sim/env.h"
 #include "core/sim/episode.h"
+#include "core/sim/rollout.h"
+#include "core/loop/worker_pool.h"
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
 #include "tests/llm/fake_server.h"
@@ -433,6 +437,72 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   EXPECT_EQ((*st1)["status"], "failed") << st1->dump();
   EXPECT_NE((*st1)["reason"].get<std::string>().find("SIGSEGV"), std::string::npos) << st1->dump();
   EXPECT_EQ(summary.best_candidate, 0);
+}
+
+// Runs aro_worker with `args` sandboxed in `dir`; the message of its error.
+std::string WorkerError(std::vector<std::string> args, const std::string& dir, int* exit_code) {
+  WorkerLimits limits;
+  limits.timeout_s = 120;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(SandboxedWorkerSpec(std::move(args), dir, limits), nullptr);
+  EXPECT_TRUE(worker.ok()) << worker.error();
+  if (!worker.ok()) return "";
+  WorkerExit exit = (*worker)->Wait();
+  *exit_code = exit.exit_code;
+  for (const auto& m : (*worker)->messages())
+    if (m.value("type", "") == "error") return m.value("message", "");
+  return "";
+}
+
+std::string CompileIn(const std::string& dir, const std::string& name, const std::string& source) {
+  CompileOptions co;
+  co.cache_dir = "none";
+  CompileResult c = CompileCandidate(source, dir, name, co);
+  EXPECT_TRUE(c.ok) << c.condensed;
+  return c.library_path;
+}
+
+// An out-of-range read gives NaN: the workers' non-finite errors name it.
+TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
+  std::string dir = testing::MakeTempDir("aro_cand");
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = 2000;
+  job.reward_library = CompileIn(
+      dir, "reward",
+      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+      "aro::RewardTerms& r) {\n  r.add(\"x\", s.qpos(57));\n}\n");
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  int code = -1;
+  std::string train = WorkerError({"train", "--dir", dir}, dir, &code);
+  EXPECT_EQ(code, 4) << train;
+  EXPECT_NE(train.find("non-finite value at step 0"), std::string::npos) << train;
+  EXPECT_NE(train.find("reward.cpp reads qpos(57) at step 0 but the hopper has nq = 6 (valid 0..5)"),
+            std::string::npos)
+      << train;
+
+  auto env = Env::Create("hopper");
+  ASSERT_TRUE(env.ok());
+  Rng rng(3);
+  EpisodeRecorder recorder;
+  RolloutLimits limits;
+  limits.max_steps = 20;
+  Rollout(**env, UniformRandomActions(**env, &rng), 3, &recorder, limits);
+  const std::string episode = dir + "/episode.json";
+  ASSERT_TRUE(SaveEpisode(episode, recorder.episode()).ok());
+  nlohmann::json request = {
+      {"robot", "hopper"},
+      {"episodes", {episode}},
+      {"library", CompileIn(dir, "eval",
+                            "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& "
+                            "ep, aro::Metrics& m) {\n  m.set(\"v\", ep.last().qvel(-1));\n"
+                            "  m.set(\"task_score\", 0.5);\n}\n")}};
+  std::string eval = WorkerError({"evaluate", request.dump()}, dir, &code);
+  EXPECT_EQ(code, 5) << eval;
+  EXPECT_NE(eval.find("metric 'v' is not finite"), std::string::npos) << eval;
+  EXPECT_NE(eval.find("eval.cpp reads qvel(-1) at step"), std::string::npos) << eval;
+  EXPECT_NE(eval.find("the hopper has nv = 6 (valid 0..5)"), std::string::npos) << eval;
+  fs::remove_all(dir);
 }
 
 // The file limit of a training worker must fit its checkpoint, whose bulk is
