@@ -26,6 +26,42 @@ std::string Name(const mjModel* m, int type, int id, const char* fallback) {
   return n ? n : fmt::format("{}{}", fallback, id);
 }
 
+// The MJCF actuator element an actuator's dynamics, gain and bias types
+// correspond to (motor, position, velocity, muscle), else "general".
+std::string ActuatorType(const mjModel* m, int a) {
+  const int dyn = m->actuator_dyntype[a], gain = m->actuator_gaintype[a],
+            bias = m->actuator_biastype[a];
+  if (dyn == mjDYN_MUSCLE && gain == mjGAIN_MUSCLE && bias == mjBIAS_MUSCLE) return "muscle";
+  if (dyn != mjDYN_NONE || gain != mjGAIN_FIXED) return "general";
+  if (bias == mjBIAS_NONE) return "motor";
+  // position: bias = -kp * length; velocity: bias = -kv * velocity
+  const mjtNum* g = m->actuator_gainprm + mjNGAIN * a;
+  const mjtNum* b = m->actuator_biasprm + mjNBIAS * a;
+  if (bias == mjBIAS_AFFINE && b[0] == 0 && b[2] == 0 && b[1] == -g[0])
+    return fmt::format("position servo, kp {:g}: the action is a target position", g[0]);
+  if (bias == mjBIAS_AFFINE && b[0] == 0 && b[1] == 0 && b[2] == -g[0])
+    return fmt::format("velocity servo, kv {:g}: the action is a target velocity", g[0]);
+  return "general";
+}
+
+// What an actuator pushes on (mjModel actuator_trntype and actuator_trnid).
+std::string Transmission(const mjModel* m, int a) {
+  const int* id = m->actuator_trnid + 2 * a;
+  switch (m->actuator_trntype[a]) {
+    case mjTRN_JOINT: return fmt::format("joint `{}`", Name(m, mjOBJ_JOINT, id[0], "joint"));
+    case mjTRN_JOINTINPARENT:
+      return fmt::format("joint `{}` (in the parent frame)", Name(m, mjOBJ_JOINT, id[0], "joint"));
+    case mjTRN_SLIDERCRANK:
+      return fmt::format("a slider-crank (crank site `{}`, slider site `{}`)",
+                         Name(m, mjOBJ_SITE, id[0], "site"), Name(m, mjOBJ_SITE, id[1], "site"));
+    case mjTRN_TENDON: return fmt::format("tendon `{}`", Name(m, mjOBJ_TENDON, id[0], "tendon"));
+    case mjTRN_SITE: return fmt::format("site `{}`", Name(m, mjOBJ_SITE, id[0], "site"));
+    case mjTRN_BODY:
+      return fmt::format("body `{}` (adhesion)", Name(m, mjOBJ_BODY, id[0], "body"));
+    default: return "an unknown transmission";
+  }
+}
+
 // Whole-robot centre of mass and the world-aligned box around every non-floor
 // geom at the initial state (geom extents rotated by their orientation).
 struct InitialGeometry {
@@ -110,15 +146,19 @@ std::string DescribeEnvironment(const RobotSpec& s, const mjModel* m) {
                     m->jnt_qposadr[j], m->jnt_dofadr[j], JointType(m->jnt_type[j]), ax[0], ax[1], ax[2], range));
   }
   add("");
-  add("## Actuators (action index, joint, gear, control range)");
+  add("## Actuators (action index, type, transmission, gear, control range)");
   for (int a = 0; a < m->nu; ++a) {
-    int target = m->actuator_trnid[2 * a];
-    std::string joint = m->actuator_trntype[a] == mjTRN_JOINT ? Name(m, mjOBJ_JOINT, target, "joint") : "?";
     std::string range = m->actuator_ctrllimited[a]
                             ? fmt::format("[{}, {}]", m->actuator_ctrlrange[2 * a], m->actuator_ctrlrange[2 * a + 1])
                             : "unlimited";
-    add(fmt::format("- action[{}] `{}` drives joint `{}`, gear {}, control {}", a,
-                    Name(m, mjOBJ_ACTUATOR, a, "actuator"), joint, m->actuator_gear[6 * a], range));
+    // site and joint-in-parent gears are 6-D (force, torque); show them whole
+    const mjtNum* g = m->actuator_gear + 6 * a;
+    std::string gear = g[1] == 0 && g[2] == 0 && g[3] == 0 && g[4] == 0 && g[5] == 0
+                           ? fmt::format("{}", g[0])
+                           : fmt::format("({}, {}, {}, {}, {}, {})", g[0], g[1], g[2], g[3], g[4], g[5]);
+    add(fmt::format("- action[{}] `{}` ({}) drives {}, gear {}, control {}", a,
+                    Name(m, mjOBJ_ACTUATOR, a, "actuator"), ActuatorType(m, a), Transmission(m, a),
+                    gear, range));
   }
   add("");
   add(fmt::format("## Observation ({} values, float64)", s.obs_dim));
