@@ -20,7 +20,6 @@ extern "C" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {
   m.set("distance", distance);
   m.set("mean_velocity", mean_velocity);
   m.set("healthy_fraction", upright_fraction);
-  m.set("episode_steps", n);
   // 1 at a sustained 8 m/s forward, the level of a well-trained cheetah
   m.set("task_score", aro::clamp01(mean_velocity / 8.0) * upright_fraction);
 }

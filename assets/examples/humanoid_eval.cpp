@@ -21,7 +21,6 @@ extern "C" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {
   m.set("distance", distance);
   m.set("mean_velocity", mean_velocity);
   m.set("healthy_fraction", healthy_fraction);
-  m.set("episode_steps", n);
   // 1 at a sustained 1.5 m/s walk over a full 1000-step episode
   double speed_score = aro::clamp01(mean_velocity / 1.5);
   double survival = aro::clamp01(n / 1000.0);

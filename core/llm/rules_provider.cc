@@ -565,8 +565,7 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
          "  m.set(\"fell\", fell ? 1.0 : 0.0);\n"
          "  m.set(\"alive_fraction\", alive);\n"
          "  m.set(\"healthy_fraction\", double(healthy_steps) / n);\n"
-         "  m.set(\"upright\", upright_sum / n);\n"
-         "  m.set(\"episode_steps\", n);\n";
+         "  m.set(\"upright\", upright_sum / n);\n";
   std::string alive_factor = t.must_not_fall ? " * alive" : "";
   switch (task.skill) {
     case Skill::kForward:
