@@ -116,6 +116,7 @@ TEST(CliTest, KillDuringTrainingThenResume) {
   RunSummary summary = (*resumed)->Run();
   EXPECT_TRUE(summary.status == RunStatus::kSatisfied || summary.status == RunStatus::kNotSatisfied)
       << summary.message;
+  resumed->reset();  // this process lets go of the run, so `aro resume` may drive it
   ASSERT_FALSE(progress.empty());
   EXPECT_FALSE(FileExists(half_checkpoint));
   EXPECT_GE(progress.front().step, 1500);  // from the checkpoint, not from 0
