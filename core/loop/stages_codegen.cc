@@ -29,7 +29,9 @@ CheckRecord CheckGeneratedCode(const std::string& code, CodeKind kind, const std
   CheckRecord out;
   out.ok = r.ok;
   out.stage = r.ok ? "ok" : r.stage;
-  out.message = r.ok ? "OK" : r.Summary();
+  // the stage is its own field: the message does not repeat it
+  // ("failed at compile: FAILED at compile: ..." in the status line)
+  out.message = r.ok ? "OK" : r.message;
   if (r.ok) out.library = r.compile.library_path;
   return out;
 }

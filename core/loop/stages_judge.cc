@@ -14,11 +14,43 @@ namespace aro {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// at most this many checkpoints of a long training go into the prompt:
+// evenly spaced, the first and the last included
+constexpr size_t kReflectionPoints = 10;
+
+std::vector<size_t> ReflectionIndices(size_t n) {
+  std::vector<size_t> out;
+  if (n <= kReflectionPoints) {
+    for (size_t i = 0; i < n; ++i) out.push_back(i);
+    return out;
+  }
+  for (size_t k = 0; k < kReflectionPoints; ++k)
+    out.push_back(k * (n - 1) / (kReflectionPoints - 1));
+  return out;
+}
+
+// "[a, b, c]" with four significant digits: the LLM needs the trend, and
+// sixteen digits per value cost tokens for nothing
+template <typename T>
+std::string SeriesText(const std::vector<T>& values, const std::vector<size_t>& at) {
+  std::string out = "[";
+  for (size_t k = 0; k < at.size(); ++k)
+    if (at[k] < values.size()) out += fmt::format("{}{:.4g}", k ? ", " : "", static_cast<double>(values[at[k]]));
+  return out + "]";
+}
+
+}  // namespace
+
 std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics) {
+  const std::vector<size_t> at = ReflectionIndices(terms.checkpoints.size());
   std::string out = "Per-term reward, mean per episode at each evaluation checkpoint (env steps ";
-  out += nlohmann::json(terms.checkpoints).dump() + "):\n";
-  for (const auto& [name, values] : terms.terms)
-    out += "- " + name + ": " + nlohmann::json(values).dump() + "\n";
+  out += SeriesText(terms.checkpoints, at);
+  if (at.size() < terms.checkpoints.size())
+    out += fmt::format("; {} of {} checkpoints", at.size(), terms.checkpoints.size());
+  out += "):\n";
+  for (const auto& [name, values] : terms.terms) out += "- " + name + ": " + SeriesText(values, at) + "\n";
   out += "Evaluation metrics of the trained policy (mean over episodes):\n";
   for (const auto& [name, agg] : metrics.metrics) out += fmt::format("- {}: {:.4g}\n", name, agg.mean);
   return out;

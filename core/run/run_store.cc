@@ -66,8 +66,13 @@ int PickBestIteration(const std::vector<IterationSummary>& iterations) {
       continue;
     }
     const auto& b = iterations[best];
-    if (it.best_score > b.best_score + 1e-9) best = i;
-    else if (std::fabs(it.best_score - b.best_score) <= 1e-9 && it.satisfied && !b.satisfied) best = i;
+    // the judge's verdict first: a satisfied iteration is the run's output
+    // even if an unsatisfied one scored higher on the evaluation function
+    if (it.satisfied != b.satisfied) {
+      if (it.satisfied) best = i;
+    } else if (it.best_score > b.best_score + 1e-9) {
+      best = i;
+    }
   }
   return best;
 }

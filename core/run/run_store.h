@@ -60,8 +60,9 @@ struct RunSummary {
   std::string message;  // why a run failed
 };
 
-// The best-over-iterations rule: higher task_score wins; on a tie (within
-// 1e-9) an iteration the PE judged satisfied wins, then the earlier one.
+// The best-over-iterations rule: an iteration the PE judged satisfied wins
+// over one it did not; among equals the higher task_score wins (within
+// 1e-9), then the earlier one.
 // Returns the index into `iterations`, or -1 if none has a scored candidate.
 int PickBestIteration(const std::vector<IterationSummary>& iterations);
 

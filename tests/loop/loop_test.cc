@@ -78,6 +78,29 @@ TEST(BestIterationTest, HigherScoreWinsTiesGoToSatisfiedThenEarlier) {
   EXPECT_EQ(PickBestIteration({make(0, 0.7, false), make(1, 0.7, true)}), 1);
   EXPECT_EQ(PickBestIteration({make(0, 0.7, true), make(1, 0.7, true)}), 0);
   EXPECT_EQ(PickBestIteration({make(0, -1, false), make(1, 0.1, false), make(2, -1, false)}), 1);
+  // satisfied first: the run's status and its best pointer must agree
+  EXPECT_EQ(PickBestIteration({make(0, 0.9, false), make(1, 0.6, true)}), 1);
+  EXPECT_EQ(PickBestIteration({make(0, 0.6, true), make(1, 0.9, false)}), 0);
+  EXPECT_EQ(PickBestIteration({make(0, 0.6, true), make(1, 0.8, true)}), 1);
+}
+
+// the reward reflection the next RFG prompt gets: four significant digits,
+// at most ten checkpoints of a long training (first and last kept)
+TEST(ReflectionTest, RoundsValuesAndCapsLongSeries) {
+  RewardTermHistory terms;
+  for (int k = 1; k <= 25; ++k) {
+    terms.checkpoints.push_back(1000LL * k);
+    terms.terms["forward"].push_back(558.7016670388211 + k);
+  }
+  MetricsRecord metrics;
+  metrics.metrics["task_score"] = {0.123456789, 0, 0, 0, 1};
+  const std::string text = FormatReflection(terms, metrics);
+  EXPECT_NE(text.find("[559.7, "), std::string::npos) << text;
+  EXPECT_NE(text.find(", 583.7]"), std::string::npos) << text;  // the last checkpoint
+  EXPECT_NE(text.find("10 of 25 checkpoints"), std::string::npos) << text;
+  EXPECT_EQ(text.find("558.70166"), std::string::npos) << text;
+  EXPECT_NE(text.find("task_score: 0.1235"), std::string::npos) << text;
+  EXPECT_NE(text.find("(env steps [1000, "), std::string::npos) << text;
 }
 
 TEST(AggregateTest, MeanStdMinMax) {
@@ -477,6 +500,8 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   auto a1 = ReadJson(p.rfg_attempt(0, 0, 1) + "/check.json");
   ASSERT_TRUE(a0.ok() && a1.ok());
   EXPECT_EQ((*a0)["stage"], "compile") << a0->dump();
+  // the stage is not repeated inside the message
+  EXPECT_EQ((*a0)["message"].get<std::string>().find("FAILED at"), std::string::npos) << a0->dump();
   EXPECT_EQ((*a1)["ok"], true) << a1->dump();
   auto transcript = ReadTranscript(p.transcript());
   ASSERT_TRUE(transcript.ok());
