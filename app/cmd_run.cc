@@ -320,6 +320,10 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
   cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)")
       ->capture_default_str();
   cmd->add_flag_callback(
+      "--no-keyframes-to-pe", [c] { c->keyframes_to_pe = false; },
+      "Send the judge (PE) no keyframe images (for text-only models; a server that rejects "
+      "images is also retried without them)");
+  cmd->add_flag_callback(
       "--last-policy", [c] { c->best_checkpoint = false; },
       "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");
 }

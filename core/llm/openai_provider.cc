@@ -3,6 +3,7 @@
 #include <curl/curl.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -264,6 +265,8 @@ std::string Base64Encode(const std::string& bytes) {
 struct OpenAiProvider::Impl {
   LlmSettings settings;
   std::string endpoint;
+  // a server that rejected a request with images: later requests go without
+  std::atomic<bool> images_refused{false};
   std::mt19937_64 rng{std::random_device{}()};
   std::mutex rng_mutex;
 
@@ -461,7 +464,9 @@ struct OpenAiProvider::Impl {
                                         StatusName(a.status), url, ServerMessage(a.body));
       out.wait = a.retry_after_s;
     } else if (a.status != 200) {
-      out.final = MakeError(RedactSecret(StatusError(a, key), key));
+      // 400: the server understood the request and will not take it as it is
+      out.final = MakeError(RedactSecret(StatusError(a, key), key),
+                            a.status == 400 ? ErrorCode::kInvalidInput : ErrorCode::kUnavailable);
     } else if (stream && a.saw_data) {
       if (!a.stream_error.empty())
         out.final = MakeError(RedactSecret(a.stream_error, key));
@@ -504,8 +509,40 @@ OpenAiProvider::~OpenAiProvider() = default;
 std::string OpenAiProvider::model() const { return impl_->settings.model; }
 std::string OpenAiProvider::endpoint() const { return impl_->endpoint; }
 
+namespace {
+
+bool HasImages(const std::vector<ChatMessage>& messages) {
+  for (const ChatMessage& m : messages)
+    if (!m.png_images.empty()) return true;
+  return false;
+}
+
+std::vector<ChatMessage> WithoutImages(std::vector<ChatMessage> messages) {
+  for (ChatMessage& m : messages) m.png_images.clear();
+  return messages;
+}
+
+}  // namespace
+
 Result<ChatReply> OpenAiProvider::Chat(const std::vector<ChatMessage>& messages,
                                        const ChatOptions& options) {
+  if (!HasImages(messages)) return ChatOnce(messages, options);
+  if (impl_->images_refused.load()) return ChatOnce(WithoutImages(messages), options);
+  auto reply = ChatOnce(messages, options);
+  // text-only models answer image parts with 400 ("image_url is only
+  // supported by certain models"): once without them, and so from now on
+  if (!reply.ok() && reply.code() == ErrorCode::kInvalidInput) {
+    impl_->images_refused.store(true);
+    spdlog::warn("the LLM server rejected a request with images ({}); sending this and later "
+                 "requests without keyframes (--no-keyframes-to-pe avoids the attempt)",
+                 reply.error());
+    return ChatOnce(WithoutImages(messages), options);
+  }
+  return reply;
+}
+
+Result<ChatReply> OpenAiProvider::ChatOnce(const std::vector<ChatMessage>& messages,
+                                           const ChatOptions& options) {
   const LlmSettings& s = impl_->settings;
   const bool stream = s.stream && static_cast<bool>(options.on_delta);
   const std::string body = impl_->Body(messages, options, stream).dump();

@@ -23,12 +23,16 @@ class OpenAiProvider : public LlmProvider {
   ~OpenAiProvider() override;
   std::string name() const override { return "openai"; }
   std::string model() const override;
+  // A request with images that the server rejects (400) is sent again
+  // without them, and later requests of this provider go without images.
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override;
   // the full endpoint URL, e.g. http://127.0.0.1:11434/v1/chat/completions
   std::string endpoint() const;
 
  private:
+  // one request with retries, as the messages are
+  Result<ChatReply> ChatOnce(const std::vector<ChatMessage>& messages, const ChatOptions& options);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

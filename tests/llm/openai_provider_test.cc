@@ -102,6 +102,38 @@ TEST_F(OpenAiTest, ImagesBecomeDataUrls) {
   EXPECT_EQ(content[1]["image_url"]["url"], "data:image/png;base64,iVBORw0K");
 }
 
+// a text-only model rejects image parts with 400: the request goes once more
+// without them, and later requests of the run skip them
+TEST_F(OpenAiTest, ImagesRejectedWith400AreDroppedForTheRun) {
+  FakeServer server([](int, const httplib::Request& req, httplib::Response& res) {
+    if (req.body.find("image_url") != std::string::npos) {
+      res.status = 400;
+      res.set_content(R"({"error":{"message":"image_url is only supported by certain models"}})",
+                      "application/json");
+      return;
+    }
+    res.set_content(Completion("judged"), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  std::vector<ChatMessage> messages = {{"user", "judge", {std::string("\x89PNG\r\n", 6)}}};
+  auto first = provider.Chat(messages, {});
+  ASSERT_TRUE(first.ok()) << first.error();
+  EXPECT_EQ(first->text, "judged");
+  ASSERT_EQ(server.calls(), 2);  // with images (400), then without
+  EXPECT_EQ(json::parse(server.seen(1).body)["messages"][0]["content"], "judge");
+  auto second = provider.Chat(messages, {});
+  ASSERT_TRUE(second.ok()) << second.error();
+  EXPECT_EQ(server.calls(), 3) << "the refusal is remembered";
+  // other 400s are errors, not retried without images
+  FakeServer strict([](int, const httplib::Request&, httplib::Response& res) {
+    res.status = 400;
+    res.set_content(R"({"error":{"message":"bad request"}})", "application/json");
+  });
+  OpenAiProvider plain(Settings(strict));
+  EXPECT_FALSE(plain.Chat(Hello(), {}).ok());
+  EXPECT_EQ(strict.calls(), 1);
+}
+
 TEST_F(OpenAiTest, StreamsDeltasAndUsage) {
   FakeServer server([](int, const httplib::Request&, httplib::Response& res) {
     res.set_chunked_content_provider("text/event-stream", [](size_t, httplib::DataSink& sink) {
