@@ -85,7 +85,7 @@ struct NewRunForm {
   int steps = 30000;
   int candidates = 2;
   int jobs = 2;
-  int eval_episodes = 3;
+  int eval_episodes = 10;
   std::string run_dir;   // where Start creates the run
   std::string open_dir;  // Open / Continue
 };

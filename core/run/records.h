@@ -46,7 +46,7 @@ struct RunConfig {
   long long steps = 30000;       // env steps of SAC per candidate
   int candidates = 2;            // K reward candidates per iteration
   int jobs = 2;                  // J training workers at once
-  int eval_episodes = 3;         // R deterministic evaluation episodes
+  int eval_episodes = 10;        // R deterministic evaluation episodes (video: the first)
   int repair_attempts = 3;       // N attempts per generated function
   unsigned long long seed = 0;
   std::vector<std::string> sac_overrides;  // "key=value" for SacConfig
