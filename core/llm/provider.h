@@ -79,6 +79,14 @@ class LlmProvider {
   virtual std::string model() const = 0;
   virtual Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                                  const ChatOptions& options) = 0;
+  // Whether the provider can work on `task` for `robot` (a registry name or
+  // an MJCF path, as RobotIdentity gives), asked before a run folder is
+  // created: an error whose message a user can act on when it certainly
+  // cannot. A language model reads any sentence, hence the default. Same
+  // threads as Chat.
+  virtual Status CheckTask(const std::string& /*robot*/, const std::string& /*task*/) {
+    return Status::Ok();
+  }
 };
 
 }  // namespace aro

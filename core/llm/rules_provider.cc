@@ -55,10 +55,10 @@ const std::set<std::string>& FillerWords() {
         "maintain", "maintaining", "robot", "please", "its", "it", "your", "yourself",
         "itself", "while", "with",
         "be", "is", "try", "make", "should", "must", "can", "learn", "steady", "stable",
-        "stably", "steadily", "much", "very", "not", "don't", "dont", "do", "over", "down",
+        "stably", "steadily", "much", "very", "do", "over", "down",
         "tipping", "body", "same", "spot", "position", "place", "location", "constant",
         "speed", "velocity", "about", "around", "approximately", "roughly", "target",
-        "direction", "x", "along", "axis", "positive", "negative", "up", "for", "that",
+        "direction", "x", "along", "axis", "positive", "up", "for", "that",
         "agent", "policy", "possible", "you", "time", "long", "longer", "by", "than",
         "upright", "balance", "balanced", "balancing", "equilibrium", "so", "this", "then",
         "from", "any", "all", "stay", "staying", "remain", "remaining", "continuously"};
@@ -66,6 +66,34 @@ const std::set<std::string>& FillerWords() {
     return words;
   }();
   return k;
+}
+
+// Words that negate what follows them, up to the next clause word: "don't
+// fall" is fine, "don't move forward" is refused, never read as its opposite.
+const std::set<std::string>& NegationWords() {
+  static const std::set<std::string> k = {
+      "not", "don't", "dont", "never", "no", "nor", "neither", "without", "avoid",
+      "avoiding", "doesn't", "shouldn't", "mustn't", "cannot", "can't", "won't"};
+  return k;
+}
+const std::set<std::string>& ClauseWords() {
+  static const std::set<std::string> k = {"and", "but", "or", "while", "then", "so"};
+  return k;
+}
+
+// Why words it does not know matter, for the error message: each names a
+// motion outside its library.
+std::string UnknownWordsHint(const std::vector<std::string>& unknown) {
+  static const std::set<std::string> kTurning = {
+      "turn", "turns", "turning", "rotate", "rotates", "rotating", "spin", "spins",
+      "spinning", "left", "right", "sideways", "sideway", "lateral", "laterally", "circle",
+      "circles", "yaw", "y"};
+  for (const std::string& w : unknown) {
+    if (kTurning.count(w))
+      return " (it moves only along the x axis: no turning or sideways motion)";
+    if (w == "negative") return " (say \"backward\" for the negative x direction)";
+  }
+  return "";
 }
 
 bool Has(const std::vector<std::string>& words, std::initializer_list<const char*> any) {
@@ -77,19 +105,21 @@ bool Has(const std::vector<std::string>& words, std::initializer_list<const char
 std::string Fmt(double v) { return fmt::format("{:g}", v); }
 
 // Takes "2 m/s" and "1.2 m" out of the (lowercase) text into spec, so their
-// words do not count as unknown.
+// words do not count as unknown. A minus sign stays with its number, so that
+// "-1 m/s" is refused rather than read as 1 m/s.
 std::string TakeNumbersWithUnits(std::string text, TaskSpec* spec) {
   std::smatch m;
+  auto value = [](const std::smatch& m) { return (m[1].matched ? -1 : 1) * std::stod(m[2]); };
   static const std::regex speed_re(
-      "(\\d+(?:\\.\\d+)?)\\s*(m/s|mps|m\\s*/\\s*s|meters? per second|metres? per second)");
+      "(-\\s*)?(\\d+(?:\\.\\d+)?)\\s*(m/s|mps|m\\s*/\\s*s|meters? per second|metres? per second)");
   if (std::regex_search(text, m, speed_re)) {
-    spec->target_speed = std::stod(m[1]);
+    spec->target_speed = value(m);
     text = m.prefix().str() + " " + m.suffix().str();
   }
-  static const std::regex height_re("(\\d+(?:\\.\\d+)?)\\s*(m|meters?|metres?|cm)\\b");
+  static const std::regex height_re("(-\\s*)?(\\d+(?:\\.\\d+)?)\\s*(m|meters?|metres?|cm)\\b");
   if (std::regex_search(text, m, height_re)) {
-    double h = std::stod(m[1]);
-    if (m[2] == "cm") h /= 100;
+    double h = value(m);
+    if (m[3] == "cm") h /= 100;
     spec->target_height = h;
     text = m.prefix().str() + " " + m.suffix().str();
   }
@@ -102,6 +132,11 @@ struct SentenceWords {
   bool stand = false, fwd = false, bwd = false, move = false, fast = false, jump = false,
        height_word = false, high = false, hop = false;
   bool is_jump = false;
+  // a way of moving other than hopping ("walk", "move")
+  bool other_move = false;
+  bool slow = false, quick = false;  // "slowly", "quickly"
+  bool in_place = false;             // "in place", "on the spot", ...
+  std::string negated;               // the first negated skill word, e.g. "don't move"
 };
 
 // Sorts the words of `text` (units already taken out) into the skill flags;
@@ -112,6 +147,10 @@ SentenceWords ReadWords(std::string text) {
                                     "top speed|full speed|max(imum)? speed");
   s.fast = std::regex_search(text, phrase_re);
   text = std::regex_replace(text, phrase_re, " fast ");
+  static const std::regex place_re(
+      "\\b(in|on|at) (the |one |a )?(same )?(place|spot|position|location)\\b");
+  s.in_place = std::regex_search(text, place_re);
+  text = std::regex_replace(text, place_re, " ");
 
   static const std::regex word_re("[a-z_']+|\\d+(\\.\\d+)?");
   for (auto it = std::sregex_iterator(text.begin(), text.end(), word_re);
@@ -128,29 +167,50 @@ SentenceWords ReadWords(std::string text) {
       "move", "moving", "moves", "walk", "walking", "walks", "run", "running", "runs", "go",
       "going", "hop", "hopping", "hops", "travel", "locomote", "sprint", "sprinting", "jog",
       "jogging", "gallop", "galloping", "advance", "proceed", "head", "race", "dash", "trot"};
-  static const std::set<std::string> kFast = {"fast", "faster", "fastest", "quickly", "quick",
-                                              "rapidly", "rapid", "sprint", "sprinting",
-                                              "dash", "race"};
+  static const std::set<std::string> kFast = {"fast", "faster", "fastest", "rapidly", "rapid",
+                                              "sprint", "sprinting", "dash", "race"};
+  static const std::set<std::string> kSlow = {"slowly", "slow", "slower"};
+  static const std::set<std::string> kQuick = {"quickly", "quick"};
   static const std::set<std::string> kJump = {"jump", "jumping", "jumps", "leap", "leaping"};
   static const std::set<std::string> kHigh = {"high", "higher", "highest"};
   static const std::set<std::string> kHop = {"hop", "hopping", "hops"};
   static const std::set<std::string> kHeight = {"height", "tall", "elevated", "level",
                                                 "meter", "meters", "metres", "torso", "m"};
+  // stand words that ChooseSkill reads besides kStand
+  static const std::set<std::string> kStay = {"balance", "balanced", "balancing", "upright",
+                                              "stay", "remain", "equilibrium"};
+  std::string negation;  // the negation word in force, if any
   for (const std::string& w : s.words) {
     if (std::isdigit(static_cast<unsigned char>(w[0]))) {
       s.unknown.push_back(w);
       continue;
     }
     bool known = FillerWords().count(w) > 0;
-    if (kStand.count(w)) s.stand = known = true;
-    if (kForward.count(w)) s.fwd = known = true;
-    if (kBackward.count(w)) s.bwd = known = true;
-    if (kMove.count(w)) s.move = known = true;
-    if (kFast.count(w)) s.fast = known = true;
-    if (kJump.count(w)) s.jump = known = true;
-    if (kHeight.count(w)) s.height_word = known = true;
-    if (kHigh.count(w)) s.high = known = true;
+    bool skill = false;
+    auto mark = [&](const std::set<std::string>& set, bool* flag) {
+      if (!set.count(w)) return;
+      *flag = known = skill = true;
+    };
+    mark(kStand, &s.stand);
+    mark(kForward, &s.fwd);
+    mark(kBackward, &s.bwd);
+    mark(kMove, &s.move);
+    mark(kFast, &s.fast);
+    mark(kSlow, &s.slow);
+    mark(kQuick, &s.quick);
+    mark(kJump, &s.jump);
+    mark(kHeight, &s.height_word);
+    mark(kHigh, &s.high);
     if (kHop.count(w)) s.hop = true;
+    if (kMove.count(w) && !kHop.count(w)) s.other_move = true;
+    if (kStay.count(w)) skill = true;
+    if (ClauseWords().count(w)) negation.clear();
+    if (NegationWords().count(w)) {
+      negation = w;
+      known = true;
+    } else if (skill && !negation.empty() && s.negated.empty()) {
+      s.negated = negation + " " + w;
+    }
     if (!known) s.unknown.push_back(w);
   }
   // "hop high" and "jump" are jumping; "hop" alone is a way of moving
@@ -168,52 +228,114 @@ std::vector<std::string> UnderstoodParts(const TaskSpec& spec, const SentenceWor
   if (s.fwd) understood.push_back("forward");
   if (s.bwd) understood.push_back("backward");
   if (s.stand) understood.push_back("stand still");
+  if (s.in_place) understood.push_back("in place");
+  if (s.hop && !s.is_jump) understood.push_back("hop");
   if (s.is_jump) understood.push_back("jump");
   if (s.fast) understood.push_back("as fast as possible");
+  if (s.slow) understood.push_back("slowly");
+  if (s.quick) understood.push_back("quickly");
   return understood;
 }
 
+// "slowly" or "quickly", for messages
+std::string SpeedWord(const SentenceWords& s) { return s.slow ? "slowly" : "quickly"; }
+
 // Why the sentence is outside the rules' library, or nothing when it is not.
-std::optional<std::string> Unsupported(const TaskSpec& spec, const SentenceWords& s) {
+std::optional<std::string> Unsupported(const TaskSpec& spec, const SentenceWords& s,
+                                       const RulesDefaults& p, const std::string& robot) {
   if (!s.unknown.empty())
-    return fmt::format("it does not know the word{} '{}'", s.unknown.size() == 1 ? "" : "s",
-                       fmt::join(s.unknown, "', '"));
+    return fmt::format("it does not know the word{} '{}'{}", s.unknown.size() == 1 ? "" : "s",
+                       fmt::join(s.unknown, "', '"), UnknownWordsHint(s.unknown));
+  if (!s.negated.empty())
+    return fmt::format("it does not read negations such as '{}': say what the robot should do "
+                       "(e.g. \"stand still\" rather than \"don't move\")",
+                       s.negated);
   if (s.fwd && s.bwd) return "it asks for both forward and backward";
   const bool direction = s.fwd || s.bwd;
+  const bool speed_word = s.slow || s.quick;
   if (s.is_jump && direction) return "jumping while moving is not in its library";
   if (s.stand && direction) return "it asks both to stand still and to move";
-  if (s.stand && (s.fast || spec.target_speed)) return "standing still has no speed";
-  if (spec.target_height && (direction || s.move || s.fast || spec.target_speed))
+  if (s.stand && s.move && !s.is_jump) return "it asks both to stand still and to move";
+  if (s.stand && (s.fast || spec.target_speed || speed_word)) return "standing still has no speed";
+  if (s.in_place && direction)
+    return fmt::format("it asks both to stay in place and to move {}",
+                       s.fwd ? "forward" : "backward");
+  if (s.in_place && (s.fast || spec.target_speed || speed_word))
+    return "staying in place has no speed";
+  if (s.in_place && s.other_move && !s.hop)
+    return "moving in place is not in its library (it moves forward or backward, stands, "
+           "jumps, or hops in place)";
+  if (spec.target_height && (direction || s.move || s.fast || spec.target_speed || speed_word))
     return "a height target while moving is not in its library";
   if (s.high && !s.is_jump) return "'high' without jumping or hopping is ambiguous";
   if (s.height_word && !spec.target_height && !s.is_jump)
     return "it mentions a height but gives no number with a unit (e.g. 1.2 m)";
   if (spec.target_speed && s.fast) return "it gives both a speed and \"as fast as possible\"";
+  if (s.slow && s.quick) return "it asks both slowly and quickly";
+  if (speed_word && s.fast)
+    return fmt::format("it asks both {} and \"as fast as possible\"", SpeedWord(s));
+  if (speed_word && spec.target_speed)
+    return fmt::format("it gives both a speed and \"{}\"", SpeedWord(s));
+  if (spec.target_speed && *spec.target_speed < 0)
+    return fmt::format("the speed {} m/s is negative: say \"backward at {} m/s\" for the other "
+                       "direction",
+                       Fmt(*spec.target_speed), Fmt(-*spec.target_speed));
   if (spec.target_speed && *spec.target_speed <= 0) return "the speed must be positive";
-  if (s.is_jump && (s.fast || spec.target_speed))
+  if (spec.target_height && *spec.target_height <= 0) return "the height must be positive";
+  if (s.is_jump && (s.fast || spec.target_speed || speed_word))
     return "a speed for jumping is not in its library";
+  if (s.hop && !s.is_jump) {
+    const bool motion = direction || s.other_move || s.fast || spec.target_speed || speed_word;
+    if (!motion && !s.in_place)
+      return "'hop' alone does not say where to: say \"hop in place\" or \"hop forward\"";
+    // a robot that moves by hopping hops whenever it moves
+    const bool can_hop = p.hop_height > 0 && p.stand_height > 0;
+    if (!can_hop && (s.in_place || !p.moves_by_hopping))
+      return fmt::format("the robot registry gives {} no hop height (RulesDefaults::hop_height), "
+                         "so it cannot tell a hop from standing",
+                         robot);
+  }
   return std::nullopt;
 }
 
 // Sets spec's skill and wording from the (checked) words; false when they
 // name no skill.
-bool ChooseSkill(const SentenceWords& s, TaskSpec* spec) {
+bool ChooseSkill(const SentenceWords& s, const RulesDefaults& p, const std::string& robot,
+                 TaskSpec* spec) {
   const bool direction = s.fwd || s.bwd;
+  const bool speed_word = s.slow || s.quick;
   if (s.is_jump) {
     spec->skill = Skill::kJump;
     spec->understood = "jump as high as possible";
   } else if (spec->target_height) {
     spec->skill = Skill::kHeight;
     spec->understood = "hold the root at a height of " + Fmt(*spec->target_height) + " m";
-  } else if (direction || s.move || s.fast || spec->target_speed) {
+  } else if (s.hop && s.in_place) {
+    spec->skill = Skill::kHop;
+    spec->understood = "hop in place";
+  } else if (direction || s.move || s.fast || spec->target_speed || speed_word) {
     spec->skill = s.bwd ? Skill::kBackward : Skill::kForward;
-    spec->understood = std::string("move ") + (s.bwd ? "backward" : "forward");
+    const char* dir = s.bwd ? "backward" : "forward";
+    spec->hop = s.hop && !p.moves_by_hopping;
+    spec->understood = fmt::format("{} {}", spec->hop ? "hop" : "move", dir);
+    if (s.hop && p.moves_by_hopping)
+      spec->note =
+          fmt::format("the {} moves by hopping: hopping {} is its {} gait", robot, dir, dir);
     if (!direction) spec->understood += " (no direction given; x is forward)";
-    if (spec->target_speed) spec->understood += " at " + Fmt(*spec->target_speed) + " m/s";
+    std::string scaled;
+    if (speed_word) {
+      const double usual = s.bwd ? p.backward_target : p.forward_target;
+      const double factor = s.slow ? kSlowFactor : kQuickFactor;
+      spec->target_speed = factor * usual;
+      scaled = fmt::format(" ({}: {}x the {} m/s it moves {} by default)", SpeedWord(s),
+                           Fmt(factor), Fmt(usual), dir);
+    }
+    if (spec->target_speed) spec->understood += " at " + Fmt(*spec->target_speed) + " m/s" + scaled;
     spec->fast = s.fast;
     if (s.fast) spec->understood += " as fast as possible";
-  } else if (s.stand || Has(s.words, {"balance", "balanced", "balancing", "upright", "stay",
-                                      "remain", "equilibrium"})) {
+  } else if (s.stand || s.in_place ||
+             Has(s.words, {"balance", "balanced", "balancing", "upright", "stay", "remain",
+                           "equilibrium"})) {
     spec->skill = Skill::kStand;
     spec->understood = "stand still and keep balance";
   } else {
@@ -222,23 +344,42 @@ bool ChooseSkill(const SentenceWords& s, TaskSpec* spec) {
   return true;
 }
 
+// Why the chosen targets are beyond the robot (RulesDefaults), or nothing.
+std::optional<std::string> Implausible(const TaskSpec& spec, const RulesDefaults& p,
+                                       const std::string& robot) {
+  if (spec.target_speed && p.max_speed > 0 && *spec.target_speed > p.max_speed)
+    return fmt::format("{} m/s is far beyond what the {} can do: the robot registry puts its "
+                       "ceiling at {} m/s (RulesDefaults::max_speed)",
+                       Fmt(*spec.target_speed), robot, Fmt(p.max_speed));
+  // a height is held, not jumped to: twice the standing height is out of reach
+  if (spec.target_height && p.stand_height > 0 && *spec.target_height > 2 * p.stand_height)
+    return fmt::format("a height of {} m is far beyond what the {} can hold: its root stands "
+                       "at {} m (RulesDefaults::stand_height)",
+                       Fmt(*spec.target_height), robot, Fmt(p.stand_height));
+  return std::nullopt;
+}
+
 }  // namespace
 
 Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& robot) {
+  const RulesDefaults p = RulesFor(robot);
   TaskSpec spec;
-  const SentenceWords words = ReadWords(TakeNumbersWithUnits(Lower(sentence), &spec));
+  // a typographic apostrophe ("don’t") reads as a plain one
+  std::string text = std::regex_replace(Lower(sentence), std::regex("\xE2\x80\x99"), "'");
+  const SentenceWords words = ReadWords(TakeNumbersWithUnits(text, &spec));
   auto fail = [&](const std::string& why) -> Result<TaskSpec> {
     std::vector<std::string> understood = UnderstoodParts(spec, words);
     return MakeError(fmt::format(
         "the offline rules provider cannot interpret the task \"{}\" for {}: {}. "
         "Understood: {}. It knows: stand still / keep balance; move, walk or run forward "
-        "or backward; \"at N m/s\"; \"as fast as possible\"; jump or hop high; \"at a "
-        "height of N m\". Rephrase the task, or configure a language model "
-        "(--llm openai --base-url URL --model NAME).",
+        "or backward; \"at N m/s\", slowly, quickly; \"as fast as possible\"; jump or hop "
+        "high; hop in place; hop forward; \"at a height of N m\". Rephrase the task, or "
+        "configure a language model (--llm openai --base-url URL --model NAME).",
         sentence, robot, why, understood.empty() ? "nothing" : fmt::format("{}", fmt::join(understood, ", "))));
   };
-  if (auto why = Unsupported(spec, words)) return fail(*why);
-  if (!ChooseSkill(words, &spec)) return fail("it names no skill");
+  if (auto why = Unsupported(spec, words, p, robot)) return fail(*why);
+  if (!ChooseSkill(words, p, robot, &spec)) return fail("it names no skill");
+  if (auto why = Implausible(spec, p, robot)) return fail(*why);
   return spec;
 }
 
@@ -260,6 +401,7 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
       if (p.may_move_flipped) t.must_not_fall = false;
       break;
     case Skill::kStand:
+    case Skill::kHop:
       t.max_drift = 0.5;
       break;
     case Skill::kJump:
@@ -269,6 +411,10 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot) {
       t.height = task.target_height.value_or(0);
       t.height_tolerance = 0.1;
       break;
+  }
+  if (task.skill == Skill::kHop || task.hop) {
+    t.hop_rate = kMinHopRate;
+    t.hop_height = p.hop_height;
   }
   return t;
 }
@@ -324,14 +470,33 @@ std::string PrimaryConstant(const TaskSpec& task) {
     case Skill::kStand: return "kStillWeight";
     case Skill::kJump:
     case Skill::kHeight: return "kHeightWeight";
+    case Skill::kHop: return "kHopWeight";
   }
   return "";
 }
+
+// hop in place, or forward / backward while hopping
+bool Hops(const TaskSpec& task) { return task.skill == Skill::kHop || task.hop; }
 
 bool HasAliveBonus(const RulesDefaults& p) { return !p.healthy.empty() && p.healthy_weight > 0; }
 
 Term AliveBonusTerm(const RulesDefaults& p) {
   return {"kHealthyWeight", p.healthy_weight, "alive bonus per step", "healthy", "W"};
+}
+
+// pays while the root is up to a hop's height above standing: it cannot stay
+// in the air, so the most paying policy leaves the ground again and again
+Term HopTerm() {
+  return {"kHopWeight", 1.0, "per step at a hop's height (kHopHeight) above standing", "hop",
+          "W * std::min(1.0, std::max(0.0, z - kStandHeight) / kHopHeight)"};
+}
+
+// stand and hop in place: penalties on speed and on the distance from the start
+void AddStayTerms(double still_weight, std::vector<Term>* terms) {
+  terms->push_back({"kStillWeight", still_weight, "penalty per m/s of horizontal speed", "still",
+                    "-W * std::fabs(vx)"});
+  terms->push_back({"kDriftWeight", 0.2, "penalty per m away from the start (capped)", "drift",
+                    "-W * std::min(1.0, std::fabs(x))"});
 }
 
 // forward or backward: a speed-error or velocity term, then the alive bonus
@@ -366,13 +531,16 @@ std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p) {
     case Skill::kForward:
     case Skill::kBackward:
       AddMotionTerms(task, p, &terms);
+      if (task.hop) terms.push_back(HopTerm());
+      break;
+    case Skill::kHop:
+      if (alive_bonus) terms.push_back(AliveBonusTerm(p));
+      terms.push_back(HopTerm());
+      AddStayTerms(1.0, &terms);
       break;
     case Skill::kStand:
       if (alive_bonus) terms.push_back(AliveBonusTerm(p));
-      terms.push_back({"kStillWeight", 1.0,
-                       "penalty per m/s of horizontal speed", "still", "-W * std::fabs(vx)"});
-      terms.push_back({"kDriftWeight", 0.2, "penalty per m away from the start (capped)",
-                       "drift", "-W * std::min(1.0, std::fabs(x))"});
+      AddStayTerms(1.0, &terms);
       terms.push_back({"kUprightWeight", alive_bonus ? 0.5 : 1.0,
                        "reward for an upright torso", "upright", "W * upright"});
       break;
@@ -440,19 +608,28 @@ std::string SpeedCapConstant(const TaskSpec& task, const RulesDefaults& p,
                                : "where the velocity reward stops growing");
 }
 
+std::string StandHeightConstant(const RulesDefaults& p) {
+  return fmt::format("constexpr double kStandHeight = {:g};  // m, root com when standing\n",
+                     p.stand_height);
+}
+std::string HopHeightConstant(const RulesDefaults& p) {
+  return fmt::format("constexpr double kHopHeight = {:g};  // m of rise above standing: a hop\n",
+                     p.hop_height);
+}
+
 // the task's constants that the terms refer to
 std::string TaskConstants(const std::vector<Term>& terms, const TaskSpec& task,
                           const RulesDefaults& p, const WeightMap& overrides) {
+  auto used = [&](const std::string& constant) {
+    for (const Term& t : terms)
+      if (t.expr.find(constant) != std::string::npos) return true;
+    return false;
+  };
   std::string out;
   if (task.target_speed) out += fmt::format("constexpr double kTargetSpeed = {:g};  // m/s\n", *task.target_speed);
-  for (const Term& t : terms)
-    if (t.expr.find("kSpeedCap") != std::string::npos) {
-      out += SpeedCapConstant(task, p, overrides);
-      break;
-    }
-  if (task.skill == Skill::kJump && p.stand_height > 0)
-    out += fmt::format("constexpr double kStandHeight = {:g};  // m, root com when standing\n",
-                       p.stand_height);
+  if (used("kSpeedCap")) out += SpeedCapConstant(task, p, overrides);
+  if (used("kStandHeight")) out += StandHeightConstant(p);
+  if (used("kHopHeight")) out += HopHeightConstant(p);
   if (task.target_height)
     out += fmt::format("constexpr double kTargetHeight = {:g};  // m\n", *task.target_height);
   return out;
@@ -518,6 +695,7 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
         out += fmt::format("constexpr double kSpeedTolerance = {:g};  // m/s\n", t.speed_tolerance);
       break;
     case Skill::kStand:
+    case Skill::kHop:
       out += fmt::format("constexpr double kMaxDrift = {:g};  // m over an episode\n", t.max_drift);
       break;
     case Skill::kJump:
@@ -527,6 +705,10 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
       out += fmt::format("constexpr double kTargetHeight = {:g};  // m\n", t.height);
       out += fmt::format("constexpr double kHeightTolerance = {:g};  // m\n", t.height_tolerance);
       break;
+  }
+  if (Hops(task)) {
+    out += StandHeightConstant(p) + HopHeightConstant(p);
+    out += fmt::format("constexpr double kMinHopRate = {:g};  // hops per second\n", t.hop_rate);
   }
   std::string ok = !p.healthy.empty()    ? p.healthy
                    : !p.not_fallen.empty() ? p.not_fallen
@@ -547,6 +729,8 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
   if (task.skill == Skill::kJump)
     out += "  double z_max = -1e9;\n  const double z0 = ep.step(0).root().com_before().z;\n";
   if (task.skill == Skill::kHeight) out += "  double height_error_sum = 0;\n";
+  if (Hops(task))
+    out += "  int hops = 0;  // rises of the root to a hop's height\n  bool up = false;\n";
   out += "  for (int i = 0; i < n; ++i) {\n"
          "    const aro::StepView s = ep.step(i);\n"
          "    if (Healthy(s)) ++healthy_steps;\n"
@@ -554,6 +738,10 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
   if (task.skill == Skill::kJump) out += "    z_max = std::max(z_max, s.root().com().z);\n";
   if (task.skill == Skill::kHeight)
     out += "    height_error_sum += std::fabs(s.root().com().z - kTargetHeight);\n";
+  if (Hops(task))
+    out += "    const bool hop_up = s.root().com().z > kStandHeight + kHopHeight;\n"
+           "    if (hop_up && !up) ++hops;\n"
+           "    up = hop_up;\n";
   out += fmt::format("    upright_sum += {};\n", p.upright);
   out += "  }\n"
          "  // an episode that ends early ended because the robot was unhealthy\n"
@@ -567,7 +755,12 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
          "  m.set(\"healthy_fraction\", double(healthy_steps) / n);\n"
          "  m.set(\"upright\", upright_sum / n);\n"
          "  m.set(\"episode_steps\", n);\n";
+  if (Hops(task))
+    out += "  m.set(\"hops\", hops);\n"
+           "  m.set(\"hop_rate\", hops / duration);\n";
   std::string alive_factor = t.must_not_fall ? " * alive" : "";
+  // hopping tasks score the hops too (before the alive factor)
+  const std::string hop_factor = Hops(task) ? " * aro::clamp01(hops / duration / kMinHopRate)" : "";
   switch (task.skill) {
     case Skill::kForward:
     case Skill::kBackward: {
@@ -578,17 +771,19 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
       if (t.speed_tolerance > 0) {
         out += "  m.set(\"speed_error\", std::fabs(v - kTargetSpeed));\n";
         out += fmt::format("  m.set(\"task_score\", std::exp(-std::fabs(v - kTargetSpeed) / "
-                           "(2.0 * kSpeedTolerance)){});\n", alive_factor);
+                           "(2.0 * kSpeedTolerance)){}{});\n", hop_factor, alive_factor);
       } else {
-        out += fmt::format("  m.set(\"task_score\", aro::clamp01(v / kTargetSpeed){});\n",
-                           alive_factor);
+        out += fmt::format("  m.set(\"task_score\", aro::clamp01(v / kTargetSpeed){}{});\n",
+                           hop_factor, alive_factor);
       }
       break;
     }
     case Skill::kStand:
+    case Skill::kHop:
       out += "  m.set(\"drift\", std::fabs(distance));\n";
-      out += fmt::format("  m.set(\"task_score\", std::exp(-std::fabs(distance) / kMaxDrift){});\n",
-                         alive_factor);
+      out += fmt::format(
+          "  m.set(\"task_score\", std::exp(-std::fabs(distance) / kMaxDrift){}{});\n", hop_factor,
+          alive_factor);
       break;
     case Skill::kJump:
       out += "  m.set(\"height_gain\", z_max - z0);\n";
@@ -778,6 +973,22 @@ bool JudgeStand(const VerdictInputs& in, double alive_step, Judgement* j) {
   return true;
 }
 
+// hopping: the hop rate against the target; false when the metric is absent
+bool JudgeHops(const VerdictInputs& in, Judgement* j) {
+  Metric rate = Get(in.perf, "hop_rate");
+  if (!rate.present) return false;
+  j->findings.push_back(fmt::format(
+      "mean hop rate {:.3f} per s against at least {:g} (a hop: the root {:g} m above standing)",
+      rate.mean, in.t.hop_rate, in.t.hop_height));
+  if (rate.mean < in.t.hop_rate) {
+    j->satisfied = false;
+    j->suggestions.push_back(Change(in.weights, "kHopWeight", 1.0,
+                                    StepFor(in.t.hop_rate / std::max(rate.mean, 1e-3)),
+                                    "the robot hops too rarely"));
+  }
+  return true;
+}
+
 // jump: the height gain against the target; false when the metric is absent
 bool JudgeJump(const VerdictInputs& in, Judgement* j) {
   Metric gain = Get(in.perf, "height_gain");
@@ -841,6 +1052,7 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
       checked = JudgeSpeed(in, falling, &j);
       break;
     case Skill::kStand:
+    case Skill::kHop:
       checked = JudgeStand(in, alive_step, &j);
       break;
     case Skill::kJump:
@@ -850,6 +1062,7 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
       checked = JudgeHeight(in, &j);
       break;
   }
+  if (Hops(task)) checked = JudgeHops(in, &j) && checked;
   if (!checked) {
     Status judged = JudgeByScore(in, score, &j);
     if (!judged.ok()) return MakeError(judged.error());
@@ -863,6 +1076,12 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
 }
 
 }  // namespace
+
+Status RulesProvider::CheckTask(const std::string& robot, const std::string& task) {
+  auto spec = InterpretTask(task, robot);
+  if (!spec.ok()) return MakeError(spec.error(), ErrorCode::kInvalidInput);
+  return Status::Ok();
+}
 
 Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
                                       const ChatOptions& options) {

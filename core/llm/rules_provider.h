@@ -15,9 +15,10 @@
 //  EFG  composes evaluation code: task_score and the quantities behind it.
 //  PE   reads the PERFORMANCE JSON, compares the metrics with targets from
 //       the sentence (TaskTargets) and says satisfied or suggests changes.
-// A sentence it cannot interpret is an error naming what it understood.
+// A sentence it cannot interpret is an error naming what it understood;
+// CheckTask gives that error before any module runs.
 //
-// Threads: Chat() may be called from several threads at once.
+// Threads: Chat() and CheckTask() may be called from several threads at once.
 #ifndef ARO_CORE_LLM_RULES_PROVIDER_H_
 #define ARO_CORE_LLM_RULES_PROVIDER_H_
 
@@ -30,18 +31,36 @@
 
 namespace aro {
 
-enum class Skill { kStand, kForward, kBackward, kJump, kHeight };
+// kHop: hop in place (vertical motion without forward progress)
+enum class Skill { kStand, kForward, kBackward, kJump, kHeight, kHop };
 
 struct TaskSpec {
   Skill skill = Skill::kStand;
-  std::optional<double> target_speed;   // m/s (magnitude) for "at 2 m/s"
+  // m/s (magnitude) for "at 2 m/s", and for "slowly" / "quickly" (the
+  // robot's default speed scaled by kSlowFactor / kQuickFactor)
+  std::optional<double> target_speed;
   bool fast = false;                    // "as fast as possible"
   std::optional<double> target_height;  // m, for "at a height of 1.2 m"
+  // forward / backward while hopping, for robots that can hop but do not
+  // move by hopping (RulesDefaults::moves_by_hopping)
+  bool hop = false;
   std::string understood;               // e.g. "move forward at 2 m/s"
+  std::string note;  // for people (`aro llm interpret`), never in the code
 };
 
+// "slowly" and "quickly": the robot's default speed for the direction times
+inline constexpr double kSlowFactor = 0.5;
+inline constexpr double kQuickFactor = 2.0;
+// hopping: the fewest hops per second that count as hopping
+inline constexpr double kMinHopRate = 1.0;
+
 // What the sentence asks for, or an error naming what was understood and
-// what was not, suggesting --llm openai.
+// what was not, suggesting --llm openai. A sentence is refused, never half
+// read: unknown words, negated skills ("don't move forward"), words that
+// change the meaning of a skill it has ("walk in place"), contradictions,
+// and targets beyond the robot (a speed over RulesDefaults::max_speed,
+// hopping for a robot without a hop_height). `robot` is a registry name or
+// an MJCF path (RobotIdentity); other names get the generic defaults.
 Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& robot);
 
 // The thresholds PE uses (also written into the evaluation code).
@@ -51,6 +70,9 @@ struct TaskTargets {
   double max_drift = 0;    // stand: |displacement| over an episode (m)
   double height_gain = 0;  // jump: highest rise of the root (m)
   double height = 0, height_tolerance = 0;
+  // hopping: at least hop_rate rises per second of the root to hop_height
+  // above standing
+  double hop_rate = 0, hop_height = 0;
   bool must_not_fall = true;
 };
 TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot);
@@ -81,6 +103,8 @@ class RulesProvider : public LlmProvider {
   std::string model() const override { return "rules-v1"; }
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override;
+  // InterpretTask's refusal, in full (ErrorCode::kInvalidInput)
+  Status CheckTask(const std::string& robot, const std::string& task) override;
 };
 
 }  // namespace aro

@@ -92,6 +92,10 @@ class RecordingProvider : public LlmProvider {
   std::string model() const override { return inner_->model(); }
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override;
+  // the inner provider's (nothing is recorded)
+  Status CheckTask(const std::string& robot, const std::string& task) override {
+    return inner_->CheckTask(robot, task);
+  }
 
  private:
   LlmProvider* inner_;

@@ -46,6 +46,15 @@ struct RulesDefaults {
   // root rise for "jump"
   double forward_target = 0, backward_target = 0, fast_target = 0;
   double jump_target = 0;
+  // m/s: the fastest speed target a sentence may ask for; faster ones are
+  // refused as beyond what the robot can do
+  double max_speed = 0;
+  // m of root rise above stand_height that counts as a hop (0: the robot
+  // cannot hop, and "hop in place" / "hop forward" are refused)
+  double hop_height = 0;
+  // hopping is how the robot moves (the one-legged hopper): "hop forward" is
+  // its ordinary forward motion, with no separate hopping term
+  bool moves_by_hopping = false;
 };
 
 struct RobotSpec {

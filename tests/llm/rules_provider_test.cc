@@ -6,9 +6,15 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <utility>
+
+#include <fmt/format.h>
 
 #include "core/common/fs.h"
 #include "core/llm/modules.h"
+#include "core/llm/transcript.h"
+#include "core/llm/usage_meter.h"
+#include "core/sim/robot.h"
 #include "tests/support/test_support.h"
 
 namespace aro {
@@ -32,6 +38,19 @@ std::vector<TaskRow> ReadTasks(const std::string& file) {
     if (!row.robot.empty()) rows.push_back(row);
   }
   return rows;
+}
+
+// Compiles the files (paths joined by spaces) against the shipped API
+// header, as strictly as the loop's code checks; the compiler's output on
+// failure.
+::testing::AssertionResult CompilesAgainstTheApi(const std::string& dir, const std::string& files) {
+  std::string cmd = "c++ -std=c++17 -fsyntax-only -Wall -Wextra -Werror -I " +
+                    std::string(ARO_SOURCE_DIR) + "/assets/api" + files + " > " + dir +
+                    "/log.txt 2>&1";
+  int rc = std::system(cmd.c_str());
+  if (rc == 0) return ::testing::AssertionSuccess();
+  auto log = ReadFile(dir + "/log.txt");
+  return ::testing::AssertionFailure() << (log.ok() ? log.value() : std::string());
 }
 
 class RulesTest : public ::testing::Test {
@@ -85,12 +104,7 @@ TEST_F(RulesTest, EveryTaskYieldsCodeThatCompiles) {
     files += " " + path;
   }
   // a real compile of every file against the shipped API header
-  std::string cmd = "c++ -std=c++17 -fsyntax-only -Wall -Wextra -Werror -I " +
-                    std::string(ARO_SOURCE_DIR) + "/assets/api" + files + " > " + dir +
-                    "/log.txt 2>&1";
-  int rc = std::system(cmd.c_str());
-  auto log = ReadFile(dir + "/log.txt");
-  EXPECT_EQ(rc, 0) << (log.ok() ? log.value() : std::string());
+  EXPECT_TRUE(CompilesAgainstTheApi(dir, files));
   std::filesystem::remove_all(dir);
 }
 
@@ -390,6 +404,230 @@ TEST(WeightChanges, ParsesLlmStyleSuggestions) {
   EXPECT_DOUBLE_EQ(w["kCtrlWeight"], 1e-4);
   EXPECT_DOUBLE_EQ(w["kSpeedCap"], 1.05);
   EXPECT_EQ(w.size(), 3u);
+}
+
+// Sentences it used to read as something else ("hop in place" as move
+// forward, "-1 m/s" as 1 m/s, "don't move forward" as move forward): each is
+// refused now, with the reason.
+TEST(InterpretTask, RefusesWhatItWouldMisread) {
+  const std::vector<std::pair<std::string, std::string>> kRefused = {
+      {"hop", "'hop' alone does not say where to"},
+      {"Hop", "say \"hop in place\" or \"hop forward\""},
+      {"don't move forward", "negations such as 'don't move'"},
+      {"Do not walk", "negations such as 'not walk'"},
+      {"Stand still without moving", "negations such as 'without moving'"},
+      {"Move forward at -1 m/s", "the speed -1 m/s is negative: say \"backward at 1 m/s\""},
+      {"Move forward at 100 m/s", "100 m/s is far beyond what the hopper can do"},
+      {"Walk in place", "moving in place is not in its library"},
+      {"Run forward in place", "to stay in place and to move forward"},
+      {"Stand still and walk", "both to stand still and to move"},
+      {"Move in the negative x direction", "say \"backward\" for the negative x direction"},
+      {"Walk forward and turn left", "no turning or sideways motion"},
+      {"Move sideways", "no turning or sideways motion"},
+      {"Move forward slowly at 1 m/s", "both a speed and \"slowly\""},
+      {"Walk slowly and quickly", "both slowly and quickly"},
+      {"Stand still slowly", "standing still has no speed"},
+      {"Hop in place quickly", "staying in place has no speed"},
+      {"Stay upright at a height of 10 m", "a height of 10 m is far beyond"},
+      {"Move forward and then stop", "the word 'stop'"},
+  };
+  for (const auto& [sentence, why] : kRefused) {
+    auto task = InterpretTask(sentence, "hopper");
+    ASSERT_FALSE(task.ok()) << sentence << " read as: " << task->understood;
+    EXPECT_NE(task.error().find(why), std::string::npos) << task.error();
+    EXPECT_NE(task.error().find("cannot interpret"), std::string::npos) << task.error();
+  }
+  // still read: negations of falling, fillers around "in place"
+  for (const char* sentence : {"Move forward and never fall", "Don\u2019t fall and hop in place",
+                               "Walk forward without falling over", "Stand in place"})
+    EXPECT_TRUE(InterpretTask(sentence, "hopper").ok()) << sentence;
+}
+
+// The speed ceiling is each robot's own (RulesDefaults::max_speed)
+TEST(InterpretTask, SpeedCeilingIsTheRobotsOwn) {
+  for (const RobotSpec& robot : RegisteredRobots()) {
+    SCOPED_TRACE(robot.name);
+    const double ceiling = robot.rules.max_speed;
+    ASSERT_GT(ceiling, robot.rules.fast_target);
+    auto at = InterpretTask(fmt::format("Move forward at {:g} m/s", ceiling), robot.name);
+    EXPECT_TRUE(at.ok()) << at.error();
+    auto above = InterpretTask(fmt::format("Move forward at {:g} m/s", 2 * ceiling), robot.name);
+    ASSERT_FALSE(above.ok());
+    EXPECT_NE(above.error().find(fmt::format("ceiling at {:g} m/s", ceiling)), std::string::npos)
+        << above.error();
+  }
+  // 10 m/s: a sprint for the cheetah, beyond the hopper
+  EXPECT_TRUE(InterpretTask("Run forward at 10 m/s", "half_cheetah").ok());
+  EXPECT_FALSE(InterpretTask("Run forward at 10 m/s", "hopper").ok());
+  EXPECT_FALSE(InterpretTask("Run forward at 100 m/s", "/some/robot.xml").ok());
+}
+
+TEST(InterpretTask, ReadsHoppingAndSpeedWords) {
+  for (const char* sentence : {"Hop in place", "make the Hopper hop in place", "Hop on the spot",
+                               "Hop up and down in the same place"}) {
+    auto hop = InterpretTask(sentence, "hopper");
+    ASSERT_TRUE(hop.ok()) << sentence << ": " << hop.error();
+    EXPECT_EQ(hop->skill, Skill::kHop) << sentence;
+    EXPECT_EQ(hop->understood, "hop in place");
+    TaskTargets t = TargetsFor(*hop, "hopper");
+    EXPECT_EQ(t.hop_rate, kMinHopRate);
+    EXPECT_GT(t.hop_height, 0);
+    EXPECT_GT(t.max_drift, 0);
+  }
+  // the hopper moves by hopping: "hop forward" is its forward motion, said so
+  auto hopper = InterpretTask("Make the Hopper hop forward", "hopper");
+  ASSERT_TRUE(hopper.ok()) << hopper.error();
+  EXPECT_EQ(hopper->skill, Skill::kForward);
+  EXPECT_FALSE(hopper->hop);
+  EXPECT_NE(hopper->note.find("moves by hopping"), std::string::npos) << hopper->note;
+  // the humanoid walks: hopping forward is a skill of its own
+  auto humanoid = InterpretTask("Hop forward", "humanoid");
+  ASSERT_TRUE(humanoid.ok()) << humanoid.error();
+  EXPECT_EQ(humanoid->skill, Skill::kForward);
+  EXPECT_TRUE(humanoid->hop);
+  EXPECT_EQ(humanoid->understood, "hop forward");
+  EXPECT_EQ(TargetsFor(*humanoid, "humanoid").hop_rate, kMinHopRate);
+  // a robot without a hop height in the registry cannot hop
+  for (const char* sentence : {"Hop in place", "Hop forward"}) {
+    auto generic = InterpretTask(sentence, "/some/robot.xml");
+    ASSERT_FALSE(generic.ok()) << sentence;
+    EXPECT_NE(generic.error().find("no hop height"), std::string::npos) << generic.error();
+  }
+
+  // slowly and quickly scale the robot's default speed for the direction
+  for (const RobotSpec& robot : RegisteredRobots()) {
+    SCOPED_TRACE(robot.name);
+    auto slow = InterpretTask("Move forward slowly", robot.name);
+    ASSERT_TRUE(slow.ok()) << slow.error();
+    EXPECT_EQ(slow->skill, Skill::kForward);
+    EXPECT_DOUBLE_EQ(slow->target_speed.value_or(0), kSlowFactor * robot.rules.forward_target);
+    EXPECT_NE(slow->understood.find("slowly"), std::string::npos) << slow->understood;
+    auto quick = InterpretTask("Walk backward quickly", robot.name);
+    ASSERT_TRUE(quick.ok()) << quick.error();
+    EXPECT_EQ(quick->skill, Skill::kBackward);
+    EXPECT_DOUBLE_EQ(quick->target_speed.value_or(0), kQuickFactor * robot.rules.backward_target);
+    EXPECT_GT(TargetsFor(*quick, robot.name).speed_tolerance, 0);
+  }
+  // "as quickly as possible" stays "as fast as possible"
+  auto fastest = InterpretTask("Run forward as quickly as possible", "half_cheetah");
+  ASSERT_TRUE(fastest.ok()) << fastest.error();
+  EXPECT_TRUE(fastest->fast);
+}
+
+// the new skills' code compiles and measures what PE judges
+TEST_F(RulesTest, HoppingAndSpeedWordCodeCompiles) {
+  const std::pair<std::string, std::string> kTasks[] = {
+      {"hopper", "Hop in place"},          {"humanoid", "Hop in place"},
+      {"half_cheetah", "Hop in place"},    {"humanoid", "Hop forward"},
+      {"half_cheetah", "Hop backward"},    {"humanoid", "Hop forward at 0.5 m/s"},
+      {"humanoid", "Hop forward as fast as possible"},
+      {"hopper", "Move forward slowly"},   {"humanoid", "Walk backward quickly"}};
+  std::string dir = testing::MakeTempDir("aro_rules_new");
+  std::string files;
+  int n = 0;
+  for (const auto& [robot, task] : kTasks) {
+    SCOPED_TRACE(robot + ": " + task);
+    RfgInputs rfg;
+    rfg.robot = robot;
+    rfg.task = task;
+    auto reward = RunRfg(call_, rfg);
+    ASSERT_TRUE(reward.ok()) << reward.error();
+    EfgInputs efg;
+    efg.robot = robot;
+    efg.task = task;
+    auto eval = RunEfg(call_, efg);
+    ASSERT_TRUE(eval.ok()) << eval.error();
+    const bool hops = task.rfind("Hop", 0) == 0;
+    EXPECT_EQ(reward->code.find("r.add(\"hop\", kHopWeight") != std::string::npos, hops)
+        << reward->code;
+    EXPECT_EQ(eval->code.find("m.set(\"hop_rate\"") != std::string::npos, hops) << eval->code;
+    for (const std::string& code : {reward->code, eval->code}) {
+      std::string path = dir + "/code" + std::to_string(n++) + ".cc";
+      ASSERT_TRUE(WriteFileAtomic(path, code).ok());
+      files += " " + path;
+    }
+  }
+  EXPECT_TRUE(CompilesAgainstTheApi(dir, files));
+  std::filesystem::remove_all(dir);
+}
+
+TEST_F(RulesTest, PeJudgesHopsAndItsSuggestionFeedsTheNextReward) {
+  RfgInputs rfg;
+  rfg.robot = "hopper";
+  rfg.task = "Hop in place";
+  auto reward = RunRfg(call_, rfg);
+  ASSERT_TRUE(reward.ok()) << reward.error();
+  EXPECT_NE(reward->code.find("constexpr double kHopWeight = 1;"), std::string::npos)
+      << reward->code;
+  PeInputs pe;
+  pe.robot = "hopper";
+  pe.task = "Hop in place";
+  pe.reward_code = reward->code;
+  pe.performance = Perf({{"hop_rate", 1.5}, {"drift", 0.2}, {"fell", 0}, {"task_score", 0.8}});
+  auto good = RunPe(call_, pe);
+  ASSERT_TRUE(good.ok()) << good.error();
+  EXPECT_TRUE(good->satisfied) << good->analysis;
+
+  // too few hops: the hop weight grows with the miss (1 per s against 0.25)
+  pe.performance = Perf({{"hop_rate", 0.25}, {"drift", 0.2}, {"fell", 0}, {"task_score", 0.2}});
+  auto rare = RunPe(call_, pe);
+  ASSERT_TRUE(rare.ok()) << rare.error();
+  EXPECT_FALSE(rare->satisfied);
+  std::string all = Suggestions(*rare);
+  EXPECT_NE(all.find("increase kHopWeight from 1 to 4"), std::string::npos) << all;
+  rfg.suggestions = rare->suggestions;
+  auto next = RunRfg(call_, rfg);
+  ASSERT_TRUE(next.ok()) << next.error();
+  EXPECT_NE(next->code.find("constexpr double kHopWeight = 4;"), std::string::npos) << next->code;
+
+  // hopping forward: speed and hops both count
+  pe.robot = "humanoid";
+  pe.task = "Hop forward";
+  pe.reward_code = RulesRewardCode(InterpretTask(pe.task, "humanoid").value(), "humanoid", {}, 0);
+  pe.performance = Perf({{"forward_velocity", 0.5}, {"hop_rate", 0.1}, {"fell", 0},
+                         {"task_score", 0.1}});
+  auto walking = RunPe(call_, pe);
+  ASSERT_TRUE(walking.ok()) << walking.error();
+  EXPECT_FALSE(walking->satisfied) << walking->analysis;
+  EXPECT_NE(Suggestions(*walking).find("kHopWeight"), std::string::npos) << Suggestions(*walking);
+}
+
+// CheckTask: the refusal a run would meet in its first RFG, before any run
+// folder exists, in full and without a module's prefix
+TEST(CheckTask, GivesTheRulesRefusalBeforeAnyModuleRuns) {
+  RulesProvider rules;
+  EXPECT_TRUE(rules.CheckTask("hopper", "Move forward").ok());
+  EXPECT_TRUE(rules.CheckTask("hopper", "Hop in place").ok());
+  Status refused = rules.CheckTask("hopper", "hop");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.code(), ErrorCode::kInvalidInput);
+  EXPECT_EQ(refused.error(), InterpretTask("hop", "hopper").error());
+  EXPECT_EQ(refused.error().rfind("the offline rules provider cannot interpret the task", 0), 0u)
+      << refused.error();
+  const std::string end = "(--llm openai --base-url URL --model NAME).";
+  ASSERT_GE(refused.error().size(), end.size());
+  EXPECT_EQ(refused.error().substr(refused.error().size() - end.size()), end) << refused.error();
+  EXPECT_FALSE(rules.CheckTask("humanoid", "Turn left and wave").ok());
+
+  // a recording wrapper asks the provider it wraps
+  std::string dir = testing::MakeTempDir("aro_check_task");
+  TranscriptWriter transcript(dir + "/transcript.jsonl");
+  UsageMeter meter;
+  RecordingProvider recording(&rules, &transcript, &meter);
+  EXPECT_EQ(recording.CheckTask("hopper", "hop").error(), refused.error());
+  std::filesystem::remove_all(dir);
+}
+
+// a language model reads any sentence: the interface's default is Ok
+TEST(CheckTask, DefaultsToOk) {
+  struct Echo : LlmProvider {
+    std::string name() const override { return "echo"; }
+    std::string model() const override { return "echo"; }
+    Result<ChatReply> Chat(const std::vector<ChatMessage>&, const ChatOptions&) override {
+      return ChatReply{};
+    }
+  } echo;
+  EXPECT_TRUE(echo.CheckTask("hopper", "hop").ok());
 }
 
 }  // namespace

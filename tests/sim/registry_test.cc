@@ -21,6 +21,12 @@ void ExpectCompleteRules(const RulesDefaults& r) {
   EXPECT_GT(r.backward_target, 0);
   EXPECT_GT(r.fast_target, r.forward_target);
   EXPECT_GT(r.jump_target, 0);
+  // the rules provider refuses speed targets above the ceiling
+  EXPECT_GT(r.max_speed, r.fast_target);
+  // a hop is measured from the standing height; hopping to move needs one
+  EXPECT_GE(r.hop_height, 0);
+  if (r.hop_height > 0) EXPECT_GT(r.stand_height, 0);
+  if (r.moves_by_hopping) EXPECT_GT(r.hop_height, 0);
   // an alive bonus only makes sense where ill health ends the episode
   EXPECT_EQ(r.healthy_weight > 0, !r.healthy.empty());
 }

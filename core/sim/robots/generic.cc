@@ -19,6 +19,10 @@ RulesDefaults GenericRulesDefaults() {
   r.backward_target = 0.2;
   r.fast_target = 1.0;
   r.jump_target = 0.2;
+  // a robot of unknown size: generous, but not 100 m/s
+  r.max_speed = 5.0;
+  // no standing height is known, so a hop cannot be told from standing:
+  // hop_height stays 0
   return r;
 }
 

@@ -56,6 +56,10 @@ RobotSpec HalfCheetahRobot() {
   r.backward_target = 0.5;
   r.fast_target = 3.0;
   r.jump_target = 0.2;
+  // Gymnasium's best cheetahs run at about 12-15 m/s
+  r.max_speed = 15.0;
+  // it can bound off both legs: 0.1 m above standing is in the air
+  r.hop_height = 0.1;
 
   // the cheetah cannot fall, so it needs fewer steps than the hopper
   // (docs/benchmarks.md)

@@ -65,6 +65,11 @@ RobotSpec HopperRobot() {
   r.backward_target = 0.3;
   r.fast_target = 1.5;
   r.jump_target = 0.25;
+  // Gymnasium's best hoppers run at about 3-4 m/s
+  r.max_speed = 4.0;
+  // a rise of 0.1 m above the standing pose leaves the ground
+  r.hop_height = 0.1;
+  r.moves_by_hopping = true;
 
   // a gait that does not fall in any evaluation episode takes about 100k
   // steps; at 60k two of three hopper rows still fell (docs/benchmarks.md)

@@ -77,6 +77,10 @@ RobotSpec HumanoidRobot() {
   r.backward_target = 0.2;
   r.fast_target = 1.0;
   r.jump_target = 0.15;
+  // trained humanoids walk at about 1-2 m/s; 3 m/s is a sprint
+  r.max_speed = 3.0;
+  // a two-footed hop lifts the torso about 0.05 m above standing
+  r.hop_height = 0.05;
 
   // a standing humanoid first lasted all five 1000-step evaluation episodes
   // at 210k steps (docs/benchmarks.md)
