@@ -1,5 +1,6 @@
-// aro llm ping | render-prompt | interpret: check an endpoint, show what a
-// module's prompt looks like, and what the rules provider makes of a task.
+// aro llm ping | render-prompt | interpret: check an endpoint, show a
+// module's prompt as the loop's first iteration sends it, and what the rules
+// provider makes of a task.
 #include <cstdio>
 #include <memory>
 
@@ -13,6 +14,8 @@
 #include "core/llm/rules_provider.h"
 #include "core/llm/transcript.h"
 #include "core/llm/usage_meter.h"
+#include "core/sim/describe.h"
+#include "core/sim/robot.h"
 
 namespace aro {
 namespace {
@@ -64,6 +67,64 @@ void Ping(LlmCommandState& st, CommandContext& context) {
               reply->completion_tokens);
 }
 
+// What the loop puts into a first iteration's prompts for a robot.
+struct RobotPromptFacts {
+  std::string identity;     // as the loop names the robot (RobotIdentity)
+  std::string name;         // for the example code
+  std::string mjcf;         // EE's environment code
+  std::string description;  // DescribeEnvironment: EE's input, and what the
+                            // rules EE passes on to RFG, EFG and PE
+};
+
+// FindRobot as `aro run` does, then the model's description
+Result<RobotPromptFacts> FactsFor(const std::string& robot) {
+  auto spec = FindRobot(robot);
+  if (!spec) return MakeError(spec.error());
+  auto model = LoadModel(spec->mjcf_path);
+  if (!model) return MakeError(model.error());
+  RobotPromptFacts facts;
+  facts.identity = RobotIdentity(*spec);
+  facts.name = spec->name;
+  facts.description = DescribeEnvironment(*spec, *model);
+  mj_deleteModel(*model);
+  auto mjcf = ReadFile(spec->mjcf_path);
+  facts.mjcf = mjcf ? *mjcf : "";
+  return facts;
+}
+
+// RFG, EFG and PE inputs as the loop's first iteration fills them
+template <typename Inputs>
+Inputs FirstInputs(const RobotPromptFacts& robot, const std::string& task, ExampleKind example,
+                   bool or_hopper) {
+  Inputs in;
+  in.robot = robot.identity;
+  in.task = task;
+  in.environment_description = robot.description;
+  in.example_code = ShippedExampleCode(robot.name, example, or_hopper);
+  return in;
+}
+
+// The module's messages with the inputs of the loop's first iteration
+Result<std::vector<ChatMessage>> FirstPrompt(const PromptLibrary& prompts,
+                                             const std::string& module,
+                                             const RobotPromptFacts& robot,
+                                             const std::string& task) {
+  if (module == "ee")
+    return BuildEeMessages(prompts,
+                           EeInputs{robot.identity, task, robot.mjcf, robot.description, {}});
+  if (module == "rfg")
+    return BuildRfgMessages(prompts, FirstInputs<RfgInputs>(robot, task, ExampleKind::kReward,
+                                                            /*or_hopper=*/true));
+  if (module == "efg")
+    return BuildEfgMessages(prompts, FirstInputs<EfgInputs>(robot, task, ExampleKind::kEvaluation,
+                                                            /*or_hopper=*/true));
+  // as the loop's PE: the robot's own example reward only
+  if (module == "pe")
+    return BuildPeMessages(prompts, FirstInputs<PeInputs>(robot, task, ExampleKind::kReward,
+                                                          /*or_hopper=*/false));
+  return MakeError("unknown module '" + module + "': use ee, rfg, efg or pe");
+}
+
 void RenderPrompt(LlmCommandState& st, CommandContext& context) {
   auto settings = ResolveLlmOptions(st.overrides);
   if (!settings.ok()) {
@@ -71,28 +132,14 @@ void RenderPrompt(LlmCommandState& st, CommandContext& context) {
     context.exit_code = 2;
     return;
   }
-  PromptLibrary prompts(settings->prompt_dir);
-  Result<std::vector<ChatMessage>> messages = MakeError("unknown module '" + st.module +
-                                                        "': use ee, rfg, efg or pe");
-  if (st.module == "ee") {
-    EeInputs in{st.robot, st.task, "", "", {}};
-    messages = BuildEeMessages(prompts, in);
-  } else if (st.module == "rfg") {
-    RfgInputs in;
-    in.robot = st.robot;
-    in.task = st.task;
-    messages = BuildRfgMessages(prompts, in);
-  } else if (st.module == "efg") {
-    EfgInputs in;
-    in.robot = st.robot;
-    in.task = st.task;
-    messages = BuildEfgMessages(prompts, in);
-  } else if (st.module == "pe") {
-    PeInputs in;
-    in.robot = st.robot;
-    in.task = st.task;
-    messages = BuildPeMessages(prompts, in);
+  auto robot = FactsFor(st.robot);
+  if (!robot.ok()) {
+    std::fprintf(stderr, "aro llm render-prompt: %s\n", robot.error().c_str());
+    context.exit_code = 2;
+    return;
   }
+  PromptLibrary prompts(settings->prompt_dir);
+  auto messages = FirstPrompt(prompts, st.module, *robot, st.task);
   if (!messages.ok()) {
     std::fprintf(stderr, "aro llm render-prompt: %s\n", messages.error().c_str());
     context.exit_code = 2;
@@ -120,19 +167,31 @@ void RenderPrompt(LlmCommandState& st, CommandContext& context) {
 }
 
 void Interpret(LlmCommandState& st, CommandContext& context) {
-  auto task = InterpretTask(st.task, st.robot);
+  // the robot as `aro run` takes it, named as the loop names it
+  auto spec = FindRobot(st.robot);
+  if (!spec) {
+    std::fprintf(stderr, "aro llm interpret: %s\n", spec.error().c_str());
+    context.exit_code = 2;
+    return;
+  }
+  const std::string robot = RobotIdentity(*spec);
+  auto task = InterpretTask(st.task, robot);
   if (!task.ok()) {
     std::fprintf(stderr, "%s\n", task.error().c_str());
     context.exit_code = 1;
     return;
   }
-  TaskTargets t = TargetsFor(task.value(), st.robot);
+  TaskTargets t = TargetsFor(task.value(), robot);
   std::printf("understood: %s\n", task->understood.c_str());
+  if (!task->note.empty()) std::printf("note: %s\n", task->note.c_str());
   if (t.speed > 0) std::printf("target speed: %g m/s\n", t.speed);
   if (t.speed_tolerance > 0) std::printf("speed tolerance: %g m/s\n", t.speed_tolerance);
   if (t.max_drift > 0) std::printf("max drift: %g m\n", t.max_drift);
   if (t.height_gain > 0) std::printf("target height gain: %g m\n", t.height_gain);
   if (t.height > 0) std::printf("target height: %g m (+- %g)\n", t.height, t.height_tolerance);
+  if (t.hop_rate > 0)
+    std::printf("hops: at least %g per second, each a rise of %g m above standing\n", t.hop_rate,
+                t.hop_height);
   std::printf("must not fall: %s\n", t.must_not_fall ? "yes" : "no");
 }
 
@@ -151,14 +210,14 @@ void SetUp(CLI::App& root, CommandContext& context) {
                                                       "(optionally send it with --ask)");
   AddLlmOptions(render, &st->overrides);
   render->add_option("module", st->module, "ee, rfg, efg or pe")->required();
-  render->add_option("--robot", st->robot, "Robot name");
+  render->add_option("--robot", st->robot, "Registered robot name or MJCF file");
   render->add_option("--task", st->task, "Task sentence");
   render->add_flag("--ask", st->ask, "Send the prompt to the configured provider");
   render->callback([st, &context] { RenderPrompt(*st, context); });
 
   auto* interpret = llm->add_subcommand("interpret", "Show how the offline rules provider "
                                                      "reads a task sentence");
-  interpret->add_option("--robot", st->robot, "Robot name");
+  interpret->add_option("--robot", st->robot, "Registered robot name or MJCF file");
   interpret->add_option("task", st->task, "Task sentence")->required();
   interpret->callback([st, &context] { Interpret(*st, context); });
 }

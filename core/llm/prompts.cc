@@ -44,6 +44,14 @@ Result<std::vector<ChatMessage>> Build(const PromptLibrary& prompts, const std::
 
 }  // namespace
 
+std::string ShippedExampleCode(const std::string& robot_name, ExampleKind kind, bool or_hopper) {
+  const std::string suffix = kind == ExampleKind::kReward ? "_reward.cpp" : "_eval.cpp";
+  if (auto own = ReadFile(AssetPath("examples/" + robot_name + suffix))) return *own;
+  if (!or_hopper) return "";
+  auto hopper = ReadFile(AssetPath("examples/hopper" + suffix));
+  return hopper ? *hopper : std::string();
+}
+
 std::string PromptLibrary::PathOf(const std::string& name) const {
   if (!user_dir_.empty()) {
     std::string path = user_dir_ + "/" + name;

@@ -99,6 +99,12 @@ Result<std::vector<ChatMessage>> BuildEfgMessages(const PromptLibrary& prompts,
 Result<std::vector<ChatMessage>> BuildPeMessages(const PromptLibrary& prompts,
                                                  const PeInputs& in);
 
+// The shipped example code for prompts' {{example_code}}:
+// assets/examples/<robot_name>_reward.cpp or _eval.cpp; the hopper's when
+// the robot has none and `or_hopper`, else "".
+enum class ExampleKind { kReward, kEvaluation };
+std::string ShippedExampleCode(const std::string& robot_name, ExampleKind kind, bool or_hopper);
+
 // "- a\n- b", or "(none)" for an empty list
 std::string FormatSuggestions(const std::vector<std::string>& suggestions);
 

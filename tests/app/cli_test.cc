@@ -200,6 +200,69 @@ TEST(CliTest, ExitCodes) {
   EXPECT_EQ(RunCommand(Exe() + " env rollout walker9 >/dev/null 2>&1"), 2);
 }
 
+// `aro llm interpret` takes a robot as `aro run` does (FindRobot), and says
+// what the rules provider makes of the sentence or why it refuses it
+TEST(CliTest, LlmInterpretTakesTheRobotAsRunDoes) {
+  const std::string dir = testing::MakeTempDir("aro_llm_cli");
+  // runs `aro llm interpret ARGS`: its exit code, and whether it printed `text`
+  auto expect = [&](const std::string& args, int exit_code, const std::string& text) {
+    SCOPED_TRACE(args);
+    const std::string out = dir + "/out.txt";
+    EXPECT_EQ(RunCommand(Exe() + " llm interpret " + args + " > " + out + " 2>&1"), exit_code);
+    EXPECT_NE(TextOf(out).find(text), std::string::npos) << TextOf(out);
+  };
+  expect("--robot Hopper 'Move forward'", 2, "unknown robot 'Hopper'");
+  // an alias is the registered robot, with its own targets
+  expect("--robot halfcheetah 'Move forward'", 0, "target speed: 1 m/s");
+  expect("--robot hopper 'hop in place'", 0, "understood: hop in place");
+  expect("--robot hopper 'make the Hopper hop forward'", 0, "note: the hopper moves by hopping");
+  expect("--robot hopper 'Move forward at 100 m/s'", 1, "far beyond");
+  fs::remove_all(dir);
+}
+
+// `aro llm render-prompt` shows what the loop's first iteration sends: the
+// environment description and the example code, not "(none)"
+TEST(CliTest, RenderPromptCarriesTheDescriptionAndTheExamples) {
+  const std::string dir = testing::MakeTempDir("aro_llm_cli");
+  const std::string generic = dir + "/ball.xml";
+  ASSERT_TRUE(WriteFileAtomic(generic,
+                              "<mujoco><worldbody><body name=\"ball\" pos=\"0 0 0.1\">"
+                              "<joint type=\"slide\" axis=\"1 0 0\"/><geom size=\"0.1\"/>"
+                              "</body></worldbody></mujoco>")
+                  .ok());
+  struct Case {
+    std::string module, robot, example;  // example: the file the prompt must carry
+  };
+  const Case kCases[] = {{"rfg", "hopper", "hopper_reward.cpp"},
+                         {"efg", "hopper", "hopper_eval.cpp"},
+                         {"rfg", "humanoid", "humanoid_reward.cpp"},
+                         {"pe", "half_cheetah", "half_cheetah_reward.cpp"},
+                         {"rfg", generic, "hopper_reward.cpp"}};
+  for (const Case& c : kCases) {
+    SCOPED_TRACE(c.module + " " + c.robot);
+    ASSERT_EQ(RunCommand(Exe() + " llm render-prompt " + c.module + " --robot " + c.robot +
+                         " --task 'Move forward' > " + dir + "/prompt.txt 2>&1"),
+              0)
+        << TextOf(dir + "/prompt.txt");
+    ASSERT_EQ(RunCommand(Exe() + " env describe " + c.robot + " > " + dir + "/describe.md"), 0);
+    const std::string prompt = TextOf(dir + "/prompt.txt");
+    const std::string description = TextOf(dir + "/describe.md");
+    const std::string example = TextOf(AssetPath("examples/" + c.example));
+    ASSERT_FALSE(description.empty());
+    ASSERT_FALSE(example.empty());
+    EXPECT_NE(prompt.find(description), std::string::npos) << prompt;
+    EXPECT_NE(prompt.find(example), std::string::npos) << prompt;
+    EXPECT_EQ(prompt.find("BEGIN DESCRIPTION -----\n(none)"), std::string::npos) << prompt;
+  }
+  // the EE gets the MJCF file and the description
+  ASSERT_EQ(RunCommand(Exe() + " llm render-prompt ee --robot hopper > " + dir + "/ee.txt 2>&1"),
+            0);
+  EXPECT_NE(TextOf(dir + "/ee.txt").find(TextOf(AssetPath("robots/hopper.xml"))),
+            std::string::npos);
+  EXPECT_EQ(RunCommand(Exe() + " llm render-prompt rfg --robot walker9 > /dev/null 2>&1"), 2);
+  fs::remove_all(dir);
+}
+
 TEST(CliTest, BenchTasksRunsReportsAndResumes) {
   std::string dir = testing::MakeTempDir("aro_bench");
   std::string table = dir + "/table.tsv";
