@@ -87,9 +87,16 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Create(const std::string& run_dir, con
                      ErrorCode::kInvalidInput);
   auto robot = FindRobot(config.robot);
   if (!robot) return MakeError(robot.error(), ErrorCode::kInvalidInput);
-  // settings a worker would reject fail here, before anything is created
+  // settings a worker would reject, and a task the LLM provider refuses to
+  // read, fail here, before anything is created
   if (Status s = SacConfig().SetAll(config.sac_overrides); !s)
     return MakeError("bad --sac setting: " + s.error(), ErrorCode::kInvalidInput);
+  {
+    auto provider = MakeProvider(llm);
+    if (!provider) return MakeError(provider.error(), ErrorCode::kInvalidInput);
+    if (Status s = (*provider)->CheckTask(RobotIdentity(*robot), config.task); !s)
+      return MakeError(s.error(), ErrorCode::kInvalidInput);
+  }
   RunRecord record;
   record.config = config;
   // one identity in every process: a name, or the absolute path of the file

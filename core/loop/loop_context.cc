@@ -88,11 +88,9 @@ void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std:
 }
 
 std::string LoopContext::ExampleCode(CodeKind kind, bool or_hopper) const {
-  const std::string suffix = kind == CodeKind::kReward ? "_reward.cpp" : "_eval.cpp";
-  if (auto own = ReadFile(AssetPath("examples/" + robot.name + suffix))) return *own;
-  if (!or_hopper) return "";
-  auto hopper = ReadFile(AssetPath("examples/hopper" + suffix));
-  return hopper ? *hopper : std::string();
+  return ShippedExampleCode(robot.name,
+                            kind == CodeKind::kReward ? ExampleKind::kReward : ExampleKind::kEvaluation,
+                            or_hopper);
 }
 
 }  // namespace aro

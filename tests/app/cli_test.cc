@@ -321,6 +321,15 @@ TEST(CliTest, ExitCodes) {
                        "/y >/dev/null 2>&1"),
             2);
   EXPECT_EQ(RunCommand(Exe() + " report /nonexistent/run >/dev/null 2>&1"), 2);
+  // refused before anything is made: a task the provider cannot read, a bad --sac
+  const std::string refused = testing::MakeTempDir("aro_run") + "/refused";
+  EXPECT_EQ(RunCommand(Exe() + " run --robot hopper --task \"don't move forward\" --no-gui --out " +
+                       refused + " >/dev/null 2>&1"),
+            2);
+  EXPECT_EQ(RunCommand(Exe() + " run --robot hopper --task 'Stand still' --sac nonsense=1 --no-gui --out " +
+                       refused + " >/dev/null 2>&1"),
+            2);
+  EXPECT_FALSE(fs::exists(refused));
   EXPECT_EQ(RunCommand(Exe() + " env rollout walker9 >/dev/null 2>&1"), 2);
 }
 

@@ -129,6 +129,13 @@ TEST(LoopTest, BadInputGivesClearErrors) {
   EXPECT_EQ(sac.code(), ErrorCode::kInvalidInput);
   EXPECT_NE(sac.error().find("nonsense"), std::string::npos) << sac.error();
   EXPECT_FALSE(fs::exists(dir + "/c"));
+  // a task the provider refuses is refused here, with its whole message
+  auto refused = AroLoop::Create(dir + "/d", TinyConfig("hopper", "don't move forward"), Rules());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.code(), ErrorCode::kInvalidInput);
+  EXPECT_EQ(refused.error().find("rfg:"), std::string::npos) << refused.error();
+  EXPECT_NE(refused.error().find("negation"), std::string::npos) << refused.error();
+  EXPECT_FALSE(fs::exists(dir + "/d"));
 }
 
 // run.json keeps every LLM setting, and a resume without LLM flags uses them
