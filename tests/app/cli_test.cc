@@ -25,6 +25,7 @@
 #include "core/run/run_store.h"
 #include "core/sim/episode.h"
 #include "tests/support/test_support.h"
+#include "tests/support/tiny_run.h"
 
 namespace aro {
 namespace {
@@ -226,21 +227,9 @@ TEST(CliTest, OneProcessDrivesARun) {
 TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
   std::string parent = testing::MakeTempDir("aro_runs");
   std::string dir = parent + "/run";
-  RunConfig config;
-  config.robot = "hopper";
-  config.task = "Stand still";
-  config.iterations = 1;
-  config.steps = 1500;
-  config.candidates = 1;
-  config.jobs = 1;
-  config.eval_episodes = 1;
-  config.render = false;
-  config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
-  LlmSettings rules;
-  rules.provider = "rules";
   RunSummary s;
   {
-    auto loop = AroLoop::Create(dir, config, rules);
+    auto loop = AroLoop::Create(dir, testing::TinyRunConfig("hopper", "Stand still"), testing::RulesLlm());
     ASSERT_TRUE(loop.ok()) << loop.error();
     s = (*loop)->Run();
   }

@@ -32,6 +32,7 @@
 #include "core/rl/replay_buffer.h"
 #include "tests/llm/fake_server.h"
 #include "tests/support/test_support.h"
+#include "tests/support/tiny_run.h"
 
 namespace aro {
 namespace {
@@ -39,24 +40,10 @@ namespace {
 namespace fs = std::filesystem;
 
 RunConfig TinyConfig(const std::string& robot, const std::string& task) {
-  RunConfig c;
-  c.robot = robot;
-  c.task = task;
-  c.iterations = 1;
-  c.steps = 1500;
-  c.candidates = 1;
-  c.jobs = 1;
-  c.eval_episodes = 1;
-  c.render = false;
-  c.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
-  return c;
+  return testing::TinyRunConfig(robot, task);
 }
 
-LlmSettings Rules() {
-  LlmSettings s;
-  s.provider = "rules";
-  return s;
-}
+LlmSettings Rules() { return testing::RulesLlm(); }
 
 
 

@@ -1,0 +1,36 @@
+// The smallest loop a test can run end to end: one iteration, one candidate,
+// 1500 SAC steps of a tiny network, one evaluation episode, no video; with
+// the offline rules provider. It checks plumbing, not learning.
+#ifndef ARO_TESTS_SUPPORT_TINY_RUN_H_
+#define ARO_TESTS_SUPPORT_TINY_RUN_H_
+
+#include <string>
+
+#include "core/llm/settings.h"
+#include "core/run/records.h"
+
+namespace aro::testing {
+
+inline RunConfig TinyRunConfig(const std::string& robot, const std::string& task) {
+  RunConfig c;
+  c.robot = robot;
+  c.task = task;
+  c.iterations = 1;
+  c.steps = 1500;
+  c.candidates = 1;
+  c.jobs = 1;
+  c.eval_episodes = 1;
+  c.render = false;
+  c.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
+  return c;
+}
+
+inline LlmSettings RulesLlm() {
+  LlmSettings s;
+  s.provider = "rules";
+  return s;
+}
+
+}  // namespace aro::testing
+
+#endif  // ARO_TESTS_SUPPORT_TINY_RUN_H_
