@@ -114,6 +114,27 @@ const CandidateView* PreviousCandidate(const WorkbenchState& s, const CandidateV
 
 }  // namespace
 
+bool LogLinePasses(const std::string& filter, const std::string& line) {
+  bool any_include = false, included = false;
+  size_t start = 0;
+  while (start <= filter.size()) {
+    size_t comma = filter.find(',', start);
+    if (comma == std::string::npos) comma = filter.size();
+    std::string term = filter.substr(start, comma - start);
+    start = comma + 1;
+    const size_t b = term.find_first_not_of(" \t"), e = term.find_last_not_of(" \t");
+    term = b == std::string::npos ? "" : term.substr(b, e - b + 1);
+    if (term.empty() || term == "-") continue;
+    if (term[0] == '-') {
+      if (line.find(term.substr(1)) != std::string::npos) return false;
+    } else {
+      any_include = true;
+      included = included || line.find(term) != std::string::npos;
+    }
+  }
+  return !any_include || included;
+}
+
 PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines) {
   PlotAxes axes;
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
@@ -1384,7 +1405,7 @@ void DrawLogPanel(WorkbenchState& s) {
   if (log.filter.IsActive() || !log.show_events) {
     for (const auto& line : log.lines) {
       if (line.level < 0 && !log.show_events) continue;
-      if (!log.filter.PassFilter(line.text.c_str())) continue;
+      if (!LogLinePasses(log.filter.InputBuf, line.text)) continue;
       ImGui::TextColored(color(line.level), "%s", line.text.c_str());
     }
   } else {

@@ -229,6 +229,13 @@ struct PlotAxes {
 };
 PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines);
 
+// The log filter, "inc,-exc" (comma-separated, blanks trimmed, case-
+// sensitive): a line passes when it contains no excluded term and, if there
+// are included terms, at least one of them. Exclusions win wherever they
+// stand (ImGuiTextFilter lets an earlier include win: "cand 1,-render" kept
+// render lines).
+bool LogLinePasses(const std::string& filter, const std::string& line);
+
 //-----------------------------------------------------------------------------
 // the logic between state, model, loop and jobs
 //-----------------------------------------------------------------------------

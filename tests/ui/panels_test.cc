@@ -211,6 +211,21 @@ void ExpectAxes(const PlotAxes& a, double x0, double x1, double y0, double y1,
   EXPECT_EQ(a.x_label, x_label);
 }
 
+// exclusions work in any position ("cand 1,-render" once kept render lines)
+TEST(LogFilter, ExclusionsWinWhereverTheyStand) {
+  const std::string render = "iter 0 cand 1 render: video written";
+  const std::string train = "iter 0 cand 1 train: step 2000";
+  const std::string other = "iter 0 cand 0 train: step 2000";
+  EXPECT_FALSE(LogLinePasses("cand 1,-render", render));
+  EXPECT_FALSE(LogLinePasses("-render,cand 1", render));
+  EXPECT_TRUE(LogLinePasses("cand 1,-render", train));
+  EXPECT_FALSE(LogLinePasses("cand 1,-render", other));
+  EXPECT_TRUE(LogLinePasses(" -render ", other));
+  EXPECT_TRUE(LogLinePasses("", render));
+  EXPECT_TRUE(LogLinePasses("cand 0, cand 1", render));
+  EXPECT_TRUE(LogLinePasses("-", render));
+}
+
 TEST(PlotCurves, AxesOfEmptySingleAndFlatSeries) {
   const ImU32 c = IM_COL32_WHITE;
   Series empty, one, flat, ramp;
