@@ -115,10 +115,13 @@ void Workbench::Open(const std::string& run_dir) {
   state_.rollout.loaded = false;
   state_.rollout.episode_index = 0;
   state_.new_run.open_dir = run_dir;
-  if (!state_.run.loaded)
+  if (!state_.run.loaded) {
     state_.notice = state_.run.error;
-  else if (state_.tab == Panel::kNewRun)
-    state_.request_tab = Panel::kTraining;
+  } else {
+    // a message about an earlier folder is no longer true
+    state_.notice.clear();
+    if (state_.tab == Panel::kNewRun) state_.request_tab = Panel::kTraining;
+  }
   FollowSelection();
 }
 
@@ -357,6 +360,13 @@ void Workbench::Apply(const UiAction& a) {
       StartRun(a);
       return;
     case ActionType::kOpenRun:
+      // a folder that is not a run leaves the open run where it is
+      if (state_.run.loaded) {
+        if (auto target = RunStore::Open(a.path); !target) {
+          state_.notice = target.error() + "; still showing " + state_.run.dir;
+          return;
+        }
+      }
       Open(a.path);
       return;
     case ActionType::kContinueRun:

@@ -11,6 +11,7 @@
 
 #include "core/common/fs.h"
 #include "tests/support/test_support.h"
+#include "tests/ui/fixture_run.h"
 #include "ui/workbench.h"
 
 namespace aro {
@@ -112,6 +113,32 @@ TEST(LoopControllerTest, ControlsWithoutALoopAreRefusedWithANotice) {
   bench.Tick(0.1);
   EXPECT_NE(bench.state().notice.find("cannot start"), std::string::npos);
   std::filesystem::remove_all(dir);
+}
+
+// opening a folder that is not a run keeps the open run and says why; a
+// good open clears the old message
+TEST(WorkbenchOpenTest, AFolderThatIsNotARunKeepsTheOpenRun) {
+  const std::string root = testing::MakeTempDir("aro_open");
+  ASSERT_TRUE(testing::WriteFixtureRun(root + "/run").ok());
+  Workbench bench;
+  UiAction open{ActionType::kOpenRun};
+  open.path = root + "/run";
+  bench.state().Push(open);
+  bench.Tick(0);
+  ASSERT_TRUE(bench.state().run.loaded) << bench.state().notice;
+  UiAction open_other{ActionType::kOpenRun};
+  open_other.path = root;  // a folder, but not a run
+  bench.state().Push(open_other);
+  bench.Tick(0);
+  EXPECT_TRUE(bench.state().run.loaded);
+  EXPECT_EQ(bench.state().run.dir, root + "/run");
+  EXPECT_NE(bench.state().notice.find("not a run directory"), std::string::npos) << bench.state().notice;
+  EXPECT_NE(bench.state().notice.find("still showing"), std::string::npos) << bench.state().notice;
+  UiAction reopen{ActionType::kOpenRun};
+  reopen.path = root + "/run";
+  bench.state().Push(reopen);
+  bench.Tick(0);
+  EXPECT_TRUE(bench.state().notice.empty()) << bench.state().notice;
 }
 
 }  // namespace
