@@ -135,6 +135,16 @@ std::string Workbench::ScratchDir() {
 // [SECTION] the frame tick
 //-----------------------------------------------------------------------------
 
+namespace {
+
+int JudgedIterations(const RunView& run) {
+  int n = 0;
+  for (const IterationView& it : run.iterations) n += it.verdict ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
 void Workbench::Tick(double now_s) {
   state_.now = now_s;
   bool same_run = controller_.has_loop() && !model_.dir().empty() &&
@@ -144,6 +154,17 @@ void Workbench::Tick(double now_s) {
     attached_live_ = true;
   }
   model_.Update(&state_.run, now_s);
+  if (verdicts_at_override_ >= 0 && JudgedIterations(state_.run) > verdicts_at_override_) {
+    // the override was used: say what it did instead of what it will do
+    const IterationView* last = nullptr;
+    for (const IterationView& it : state_.run.iterations)
+      if (it.verdict) last = &it;
+    state_.notice = last != nullptr && last->verdict->overridden
+                        ? fmt::format("iteration {}: the PE's verdict was overridden ({})", last->index,
+                                      last->verdict->satisfied ? "accepted" : "rejected")
+                        : std::string();
+    verdicts_at_override_ = -1;
+  }
   state_.live = same_run;
   state_.loop_running = same_run && controller_.running();
   if (state_.run.paused || !state_.loop_running) state_.pause_requested = false;
@@ -412,6 +433,7 @@ void Workbench::Apply(const UiAction& a) {
     case ActionType::kOverrideVerdict:
       if (!RequireLoop("override verdict")) return;
       controller_.OverrideVerdict(a.flag);
+      verdicts_at_override_ = JudgedIterations(state_.run);
       state_.notice = a.flag ? "the next PE verdict will be overridden: accept"
                              : "the next PE verdict will be overridden: reject";
       return;

@@ -284,6 +284,9 @@ class Workbench {
   BackgroundJob check_job_;
   BackgroundJob export_job_;
   bool attached_live_ = false;
+  // verdicts on disk when an override was queued (-1: none pending), so its
+  // notice goes once the next verdict has used it
+  int verdicts_at_override_ = -1;
 };
 
 }  // namespace aro

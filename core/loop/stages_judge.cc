@@ -204,12 +204,13 @@ class PeStage : public Stage {
       verdict = *judged;
     }
     ctx.SafePoint();
-    if (ctx.verdict_override) {
+    // an override that agrees with the PE changes nothing and is not one
+    if (ctx.verdict_override && *ctx.verdict_override != verdict.satisfied) {
       verdict.overridden = true;
       verdict.pe_satisfied = verdict.satisfied;
       verdict.satisfied = *ctx.verdict_override;
-      ctx.verdict_override.reset();
     }
+    ctx.verdict_override.reset();
     verdict.reward_reflection = ctx.reward_reflection;
     verdict.wall_s = MonotonicSeconds() - state.start_s;
     if (auto st = ctx.store.WriteVerdict(it, verdict); !st) return st;

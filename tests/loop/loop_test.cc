@@ -196,6 +196,28 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
       << "the worker checkpointed before it exited";
 }
 
+// a verdict override that agrees with the PE is no override: one of the two
+// runs below agrees with the PE, whatever the PE says
+TEST(LoopTest, AnOverrideThatAgreesWithThePeIsNotRecordedAsOne) {
+  for (bool accept : {true, false}) {
+    std::string dir = testing::MakeTempDir("aro_run") + "/run";
+    auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+    ASSERT_TRUE(loop.ok()) << loop.error();
+    Command c{CommandType::kOverrideVerdict};
+    c.flag = accept;
+    (*loop)->commands().Push(c);
+    RunSummary s = (*loop)->Run();
+    ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+    auto v = RunStore(dir).ReadVerdict(0);
+    ASSERT_TRUE(v.has_value());
+    EXPECT_EQ(v->satisfied, accept);
+    if (v->overridden) {
+      ASSERT_TRUE(v->pe_satisfied.has_value());
+      EXPECT_NE(*v->pe_satisfied, v->satisfied) << "recorded as overridden, but the PE agreed";
+    }
+  }
+}
+
 // A launcher that sees every worker the loop starts, then starts it.
 class RecordingLauncher : public WorkerLauncher {
  public:

@@ -115,6 +115,49 @@ TEST(LoopControllerTest, ControlsWithoutALoopAreRefusedWithANotice) {
   std::filesystem::remove_all(dir);
 }
 
+// the override notice says what will happen until the verdict used it, then
+// what happened (or nothing, when the PE already agreed)
+TEST(LoopControllerTest, TheOverrideNoticeGoesOnceTheVerdictUsedIt) {
+  std::string dir = testing::MakeTempDir("aro_ui_override");
+  WorkbenchOptions options;
+  options.aro_program = testing::AroExecutable();
+  options.scratch_dir = dir + "/scratch";
+  Workbench bench(options);
+  UiAction start{ActionType::kStartRun};
+  start.config.robot = "hopper";
+  start.config.task = "Stand still and keep balance without falling.";
+  start.config.iterations = 1;
+  start.config.candidates = 1;
+  start.config.jobs = 1;
+  start.config.steps = 1500;
+  start.config.eval_episodes = 1;
+  start.config.render = false;
+  start.config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
+  start.llm.provider = "rules";
+  start.path = dir + "/run";
+  bench.state().Push(start);
+  bench.Tick(0);
+  LoopController& controller = bench.controller();
+  ASSERT_TRUE(controller.has_loop()) << bench.state().notice;
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return bench.state().loop_running || !controller.running(); }, 10));
+  UiAction reject{ActionType::kOverrideVerdict};
+  reject.flag = false;
+  bench.state().Push(reject);
+  bench.Tick(1);
+  EXPECT_NE(bench.state().notice.find("will be overridden"), std::string::npos) << bench.state().notice;
+  ASSERT_TRUE(TickUntil(bench, [&] { return !controller.running(); }, 120));
+  // the last verdict is on disk; a few polls for the model to read it
+  TickUntil(bench, [&] { return bench.state().notice.find("will be") == std::string::npos; }, 5);
+  EXPECT_EQ(bench.state().notice.find("will be overridden"), std::string::npos) << bench.state().notice;
+  auto verdict = RunStore(dir + "/run").ReadVerdict(0);
+  ASSERT_TRUE(verdict.has_value());
+  EXPECT_FALSE(verdict->satisfied);
+  if (verdict->overridden)
+    EXPECT_NE(bench.state().notice.find("overridden (rejected)"), std::string::npos) << bench.state().notice;
+  std::filesystem::remove_all(dir);
+}
+
 // opening a folder that is not a run keeps the open run and says why; a
 // good open clears the old message
 TEST(WorkbenchOpenTest, AFolderThatIsNotARunKeepsTheOpenRun) {
