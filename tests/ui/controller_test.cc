@@ -37,23 +37,29 @@ bool TickUntil(Workbench& bench, F done, double timeout) {
   return false;
 }
 
-TEST(LoopControllerTest, PauseFromTheGuiReachesTheLoopAtItsNextSafePoint) {
-  std::string dir = testing::MakeTempDir("aro_ui_pause");
-  WorkbenchOptions options;
-  options.aro_program = testing::AroExecutable();
-  options.scratch_dir = dir + "/scratch";
-  Workbench bench(options);
+// the New run panel's Start for a tiny hopper run with the rules provider
+UiAction TinyStart(const std::string& run_dir, long long steps) {
   UiAction start{ActionType::kStartRun};
   start.config.robot = "hopper";
   start.config.task = "Stand still and keep balance without falling.";
   start.config.iterations = 1;
   start.config.candidates = 1;
   start.config.jobs = 1;
-  start.config.steps = 2000;
+  start.config.steps = steps;
   start.config.eval_episodes = 1;
   start.config.render = false;
   start.llm.provider = "rules";
-  start.path = dir + "/run";
+  start.path = run_dir;
+  return start;
+}
+
+TEST(LoopControllerTest, PauseFromTheGuiReachesTheLoopAtItsNextSafePoint) {
+  std::string dir = testing::MakeTempDir("aro_ui_pause");
+  WorkbenchOptions options;
+  options.aro_program = testing::AroExecutable();
+  options.scratch_dir = dir + "/scratch";
+  Workbench bench(options);
+  UiAction start = TinyStart(dir + "/run", 2000);
   bench.state().Push(start);
   bench.Tick(0);
   LoopController& controller = bench.controller();
@@ -123,18 +129,8 @@ TEST(LoopControllerTest, TheOverrideNoticeGoesOnceTheVerdictUsedIt) {
   options.aro_program = testing::AroExecutable();
   options.scratch_dir = dir + "/scratch";
   Workbench bench(options);
-  UiAction start{ActionType::kStartRun};
-  start.config.robot = "hopper";
-  start.config.task = "Stand still and keep balance without falling.";
-  start.config.iterations = 1;
-  start.config.candidates = 1;
-  start.config.jobs = 1;
-  start.config.steps = 1500;
-  start.config.eval_episodes = 1;
-  start.config.render = false;
+  UiAction start = TinyStart(dir + "/run", 1500);
   start.config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
-  start.llm.provider = "rules";
-  start.path = dir + "/run";
   bench.state().Push(start);
   bench.Tick(0);
   LoopController& controller = bench.controller();
