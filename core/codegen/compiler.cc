@@ -56,6 +56,9 @@ RunOutput RunTool(const std::string& program, const std::vector<std::string>& ar
   spec.cwd = cwd;
   spec.timeout_s = timeout_s;
   spec.stderr_lines = 400;
+  // plain ASCII quotes in diagnostics: in a UTF-8 locale GCC writes U+2018/
+  // U+2019, which the workbench's font shows as '?' and the LLM pays for
+  spec.env = {{"LC_ALL", "C"}};
   auto worker = Worker::Start(std::move(spec));
   if (!worker) {
     out.error = worker.error();
