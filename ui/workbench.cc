@@ -269,11 +269,17 @@ void Workbench::UpdateRollout() {
     }
     r.keyframes_dirty = true;
   }
-  if (c != nullptr && r.export_path.empty()) {
-    std::string run_name = fs::path(state_.run.dir).filename().string();
-    r.export_path = (fs::current_path() / fmt::format("{}_iter{:02d}_cand{:02d}.mp4", run_name,
-                                                      c->iteration, c->candidate))
-                        .string();
+  // the export path follows the selection: a path typed for one candidate
+  // must not receive another's video; the default lies in the run folder
+  const std::string selected = c != nullptr ? c->dir : "";
+  if (selected != r.export_for) {
+    r.export_for = selected;
+    r.export_confirm.clear();
+    r.export_path = c == nullptr ? ""
+                                 : (fs::path(state_.run.dir) /
+                                    fmt::format("export_iter{:02d}_cand{:02d}.mp4", c->iteration,
+                                                c->candidate))
+                                       .string();
   }
 }
 
@@ -367,6 +373,15 @@ void Workbench::StartVideoExport(int iteration, int candidate, const std::string
     state_.notice = "export: this candidate has no recorded episode";
     return;
   }
+  // ask before overwriting: the first Export onto an existing file says so,
+  // the second one (same path) goes ahead
+  RolloutState& r = state_.rollout;
+  if (FileExists(out) && r.export_confirm != out) {
+    r.export_confirm = out;
+    r.export_message = out + " exists: Export again to overwrite it";
+    return;
+  }
+  r.export_confirm.clear();
   std::string program = options_.aro_program, dir = c->dir;
   if (!export_job_.Start("export video", [program, dir, out](const std::atomic<bool>& stop) {
         return ExportVideoWork(program, dir, out, stop);

@@ -126,6 +126,8 @@ struct RolloutState {
   bool keyframes_dirty = false;  // the app uploads, then clears it
   TextureRef keyframes;
   std::string export_path;
+  std::string export_for;      // the candidate export_path was made for ("dir")
+  std::string export_confirm;  // an existing file the next Export overwrites
   JobState export_state = JobState::kIdle;
   std::string export_message;
 };

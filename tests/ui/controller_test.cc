@@ -154,6 +154,53 @@ TEST(LoopControllerTest, TheOverrideNoticeGoesOnceTheVerdictUsedIt) {
   std::filesystem::remove_all(dir);
 }
 
+// the export path follows the selected candidate, lies in the run folder,
+// and an existing file is overwritten only on a second Export
+TEST(WorkbenchExportTest, ThePathFollowsTheSelectionAndOverwritingIsConfirmed) {
+  const std::string root = testing::MakeTempDir("aro_export");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  WorkbenchOptions options;
+  options.aro_program = testing::AroExecutable();
+  options.scratch_dir = root + "/scratch";
+  Workbench bench(options);
+  UiAction open{ActionType::kOpenRun};
+  open.path = run;
+  bench.state().Push(open);
+  bench.state().follow_latest = false;
+  bench.Tick(0);
+  bench.state().follow_latest = false;
+  bench.state().sel_iteration = 0;
+  bench.state().sel_candidate = 0;
+  bench.Tick(1);
+  EXPECT_EQ(bench.state().rollout.export_path, run + "/export_iter00_cand00.mp4");
+  bench.state().rollout.export_path = root + "/mine.mp4";  // typed by the user
+  bench.state().sel_candidate = 1;
+  bench.Tick(2);
+  EXPECT_EQ(bench.state().rollout.export_path, run + "/export_iter00_cand01.mp4")
+      << "a path typed for candidate 0 must not receive candidate 1's video";
+
+  bench.state().sel_candidate = 0;
+  bench.Tick(3);
+  const std::string out = bench.state().rollout.export_path;
+  ASSERT_TRUE(WriteFileAtomic(out, "an earlier export").ok());
+  UiAction exp{ActionType::kExportVideo};
+  exp.iteration = 0;
+  exp.candidate = 0;
+  exp.path = out;
+  bench.state().Push(exp);
+  bench.Tick(4);
+  EXPECT_NE(bench.state().rollout.export_message.find("Export again to overwrite"), std::string::npos)
+      << bench.state().rollout.export_message;
+  EXPECT_EQ(ReadFile(out).value(), "an earlier export");
+  bench.state().Push(exp);  // confirmed
+  ASSERT_TRUE(TickUntil(
+      bench, [&] { return bench.state().rollout.export_state == JobState::kDone ||
+                          bench.state().rollout.export_state == JobState::kFailed; }, 120));
+  EXPECT_EQ(bench.state().rollout.export_state, JobState::kDone) << bench.state().rollout.export_message;
+  EXPECT_NE(ReadFile(out).value(), "an earlier export");
+}
+
 // opening a folder that is not a run keeps the open run and says why; a
 // good open clears the old message
 TEST(WorkbenchOpenTest, AFolderThatIsNotARunKeepsTheOpenRun) {
