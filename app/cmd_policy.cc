@@ -147,21 +147,6 @@ void SetUpEval(CLI::App& root, CommandContext& context) {
   });
 }
 
-// Renders `episode_file` to `video` in a child process (aro_worker render),
-// as the loop does: GL contexts stay out of this process.
-Status RenderInWorker(const std::string& episode_file, const std::string& video) {
-  WorkerSpec spec;
-  spec.args = {"render", episode_file, "--out", video};
-  spec.timeout_s = 600;
-  LocalLauncher launcher;
-  auto worker = launcher.Launch(std::move(spec), {});
-  if (!worker) return MakeError(worker.error());
-  const WorkerExit& exit = (*worker)->Wait();
-  if (exit.ok()) return Status::Ok();
-  std::string tail = exit.stderr_tail.empty() ? "" : ": " + exit.stderr_tail.back();
-  return MakeError("render " + exit.Describe() + tail);
-}
-
 void SetUpRollout(CLI::App& root, CommandContext& context) {
   auto* a = new PolicyArgs();
   auto* cmd = root.add_subcommand(
@@ -190,7 +175,7 @@ void SetUpRollout(CLI::App& root, CommandContext& context) {
     EpisodeRecorder recorder;
     auto save = [&](int k, const RolloutResult&) -> Status {
       if (dir.empty() || (!temp.empty() && k > 0)) return Status::Ok();
-      return SaveEpisode(fmt::format("{}/episode_{:03d}.json", dir, k), recorder.episode());
+      return SaveEpisode(EpisodePath(dir, k), recorder.episode());
     };
     auto results = RolloutPolicyFile(source.file, *env, a->episodes, a->seed, save,
                                      dir.empty() ? nullptr : &recorder);
@@ -212,7 +197,8 @@ void SetUpRollout(CLI::App& root, CommandContext& context) {
     if (!a->record_dir.empty())
       std::printf("episodes: %s/episode_000.json ...\n", a->record_dir.c_str());
     if (!a->video.empty()) {
-      Status s = RenderInWorker(fmt::format("{}/episode_000.json", dir), a->video);
+      LocalLauncher launcher;
+      Status s = RenderInWorker(launcher, EpisodePath(dir, 0), a->video);
       if (s.ok()) std::printf("video: %s\n", a->video.c_str());
       else std::fprintf(stderr, "aro rollout: %s\n", s.error().c_str()), context.exit_code = 3;
     }

@@ -32,6 +32,10 @@ struct IterationState {
   AcceptedCode eval;                // EFG (empty when none)
 };
 
+// The iteration's candidates (those with a reward) whose status is `status`.
+std::vector<int> CandidatesWithStatus(const LoopContext& ctx, const IterationState& state,
+                                      CandidateStatus status);
+
 class Stage {
  public:
   virtual ~Stage() = default;

@@ -83,7 +83,6 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
   auto extracted = AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
-  if (auto s = MakeDirs(dir); !s) return MakeError(s.error());
   CodeAttempt attempt;
   attempt.dir = dir;
   CheckRecord check;
@@ -107,7 +106,6 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
                                         const std::string& description) {
   const std::string module = CodeModuleName(kind);
   std::string last_code, errors;
-  std::string last_error = "no attempt made";
   for (int a = 0; a < ctx.config->repair_attempts; ++a) {
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
@@ -127,10 +125,10 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     if (check.ok) return AcceptedCode{attempt.code, check.library};
     last_code = attempt.code;
     errors = fmt::format("stage: {}\n{}", check.stage, check.message);
-    last_error = errors;
   }
   return MakeError(fmt::format("{} failed after {} attempts; last error: {}", module,
-                               ctx.config->repair_attempts, last_error));
+                               ctx.config->repair_attempts,
+                               errors.empty() ? std::string("no attempt made") : errors));
 }
 
 namespace {
@@ -234,12 +232,6 @@ class RfgStage : public Stage {
 // [SECTION] EFG
 //-----------------------------------------------------------------------------
 
-bool AnyWithStatus(const LoopContext& ctx, const IterationState& state, CandidateStatus status) {
-  for (int c : state.candidates)
-    if (ctx.StatusOf(state.it, c) == status) return true;
-  return false;
-}
-
 // once per iteration: all candidates are judged by the same function
 class EfgStage : public Stage {
  public:
@@ -251,7 +243,7 @@ class EfgStage : public Stage {
       state.eval = *eval;
       return true;
     }
-    return !AnyWithStatus(ctx, state, CandidateStatus::kTrained);
+    return CandidatesWithStatus(ctx, state, CandidateStatus::kTrained).empty();
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "efg");

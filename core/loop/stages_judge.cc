@@ -43,6 +43,14 @@ std::string SeriesText(const std::vector<T>& values, const std::vector<size_t>& 
 
 }  // namespace
 
+std::vector<int> CandidatesWithStatus(const LoopContext& ctx, const IterationState& state,
+                                      CandidateStatus status) {
+  std::vector<int> out;
+  for (int c : state.candidates)
+    if (ctx.StatusOf(state.it, c) == status) out.push_back(c);
+  return out;
+}
+
 std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics) {
   const std::vector<size_t> at = ReflectionIndices(terms.checkpoints.size());
   std::string out = "Per-term reward, mean per episode at each evaluation checkpoint (env steps ";
@@ -81,22 +89,15 @@ Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval
   return MakeError("evaluation worker " + exit.Describe());
 }
 
-std::vector<int> WithStatus(const LoopContext& ctx, const IterationState& state, CandidateStatus status) {
-  std::vector<int> out;
-  for (int c : state.candidates)
-    if (ctx.StatusOf(state.it, c) == status) out.push_back(c);
-  return out;
-}
-
 class EvaluateStage : public Stage {
  public:
   const char* name() const override { return "evaluate"; }
   bool Resume(LoopContext& ctx, IterationState& state) override {
-    return state.eval.library.empty() || WithStatus(ctx, state, CandidateStatus::kTrained).empty();
+    return state.eval.library.empty() || CandidatesWithStatus(ctx, state, CandidateStatus::kTrained).empty();
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "evaluate");
-    for (int c : WithStatus(ctx, state, CandidateStatus::kTrained)) {
+    for (int c : CandidatesWithStatus(ctx, state, CandidateStatus::kTrained)) {
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
       EvaluateOne(ctx, state, c);
     }
@@ -128,22 +129,6 @@ class EvaluateStage : public Stage {
 // [SECTION] render
 //-----------------------------------------------------------------------------
 
-// Video and keyframes of one recorded episode, in a child process: GL
-// contexts and MuJoCo's GL bindings stay out of the loop's process (which
-// may be the GUI).
-Status RenderEpisode(LoopContext& ctx, const std::string& episode_file, const CandidatePaths& cand) {
-  WorkerSpec spec;
-  spec.args = {"render", episode_file, "--out", cand.video(), "--keyframes", cand.keyframes(),
-               "--quality", ctx.config->render_quality};
-  spec.timeout_s = 600;
-  auto worker = ctx.pool->RunOne(std::move(spec));
-  if (!worker) return Status(MakeError(worker.error()));
-  const WorkerExit& exit = (*worker)->exit();
-  if (exit.ok()) return Status::Ok();
-  std::string tail = exit.stderr_tail.empty() ? "" : ": " + exit.stderr_tail.back();
-  return Status(MakeError("render " + exit.Describe() + tail));
-}
-
 class RenderStage : public Stage {
  public:
   const char* name() const override { return "render"; }
@@ -156,7 +141,9 @@ class RenderStage : public Stage {
       auto files = ctx.store.EpisodeFiles(state.it, c);
       if (files.empty()) continue;
       ctx.Emit(EventType::kStageStarted, state.it, c, "render");
-      Status s = RenderEpisode(ctx, files.front(), ctx.store.paths().candidate(state.it, c));
+      const CandidatePaths cand = ctx.store.paths().candidate(state.it, c);
+      Status s = RenderInWorker(*ctx.launcher, files.front(), cand.video(), cand.keyframes(),
+                                ctx.config->render_quality);
       if (!s) {
         // a failed video never fails the run
         spdlog::warn("rendering iteration {} candidate {}: {}", state.it, c, s.error());
@@ -171,7 +158,7 @@ class RenderStage : public Stage {
   // evaluated candidates without a video, that have an episode to show
   static std::vector<int> Pending(const LoopContext& ctx, const IterationState& state) {
     std::vector<int> out;
-    for (int c : WithStatus(ctx, state, CandidateStatus::kEvaluated))
+    for (int c : CandidatesWithStatus(ctx, state, CandidateStatus::kEvaluated))
       if (!FileExists(ctx.store.paths().video(state.it, c)) && !ctx.store.EpisodeFiles(state.it, c).empty())
         out.push_back(c);
     return out;

@@ -29,6 +29,21 @@ Result<std::unique_ptr<Worker>> LocalLauncher::Launch(WorkerSpec spec,
   return Worker::Start(std::move(spec), std::move(on_message));
 }
 
+Status RenderInWorker(WorkerLauncher& launcher, const std::string& episode_file,
+                      const std::string& video, const std::string& keyframes,
+                      const std::string& quality) {
+  WorkerSpec spec;
+  spec.args = {"render", episode_file, "--out", video, "--quality", quality};
+  if (!keyframes.empty()) spec.args.insert(spec.args.end(), {"--keyframes", keyframes});
+  spec.timeout_s = 600;
+  auto worker = launcher.Launch(std::move(spec), {});
+  if (!worker) return Status(MakeError(worker.error()));
+  const WorkerExit& exit = (*worker)->Wait();
+  if (exit.ok()) return Status::Ok();
+  std::string tail = exit.stderr_tail.empty() ? "" : ": " + exit.stderr_tail.back();
+  return Status(MakeError("render " + exit.Describe() + tail));
+}
+
 WorkerSpec SandboxedWorkerSpec(std::vector<std::string> args, const std::string& dir,
                                const WorkerLimits& limits) {
   WorkerSpec spec;

@@ -49,6 +49,13 @@ struct WorkerLimits {
   int64_t file_size_mb = 0;  // RLIMIT_FSIZE; 0: the sandbox default
 };
 
+// Renders a recorded episode to `video` (and a keyframe strip when
+// `keyframes` is set) in an aro_worker child, so GL contexts and MuJoCo's GL
+// bindings stay out of the caller's process (which may be the GUI).
+Status RenderInWorker(WorkerLauncher& launcher, const std::string& episode_file,
+                      const std::string& video, const std::string& keyframes = "",
+                      const std::string& quality = "fast");
+
 // A sandboxed aro_worker spec: `args` after the program, writable `dir`
 // (also its working directory), the limits, single-threaded math.
 WorkerSpec SandboxedWorkerSpec(std::vector<std::string> args, const std::string& dir,

@@ -49,8 +49,7 @@ Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
   EpisodeRecorder recorder;
   for (int e = 0; e < episodes; ++e) {
     Rollout(env, actor, seed + 7919ull * e, &recorder);
-    std::string path = fmt::format("{}/episode_{:03d}.json", eval_dir, e);
-    if (auto s = SaveEpisode(path, recorder.episode()); !s) return s;
+    if (auto s = SaveEpisode(EpisodePath(eval_dir, e), recorder.episode()); !s) return s;
   }
   return Status::Ok();
 }

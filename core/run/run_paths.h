@@ -28,6 +28,12 @@
 
 namespace aro {
 
+// Recorded episode `e` in `dir`: DIR/episode_EEE.json (evaluation episodes,
+// `aro rollout --record`).
+inline std::string EpisodePath(const std::string& dir, int e) {
+  return fmt::format("{}/episode_{:03d}.json", dir, e);
+}
+
 // The files of one candidate folder: the loop's side and the training
 // worker's side (which knows only its folder) share these names.
 class CandidatePaths {
@@ -40,7 +46,7 @@ class CandidatePaths {
   std::string train_dir() const { return dir_ + "/train"; }
   std::string train_log() const { return train_dir() + "/train.jsonl"; }
   std::string eval_dir() const { return dir_ + "/eval"; }
-  std::string episode(int e) const { return fmt::format("{}/episode_{:03d}.json", eval_dir(), e); }
+  std::string episode(int e) const { return EpisodePath(eval_dir(), e); }
   std::string evaluated_policy() const { return eval_dir() + "/policy.json"; }
   std::string metrics() const { return dir_ + "/metrics.json"; }
   std::string status() const { return dir_ + "/status.json"; }

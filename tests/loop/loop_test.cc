@@ -129,22 +129,18 @@ TEST(LoopTest, BadInputGivesClearErrors) {
 // (an earlier writer dropped max_retries, streaming and prices)
 TEST(LoopTest, ResumeKeepsEveryLlmSetting) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  LlmSettings llm = Rules();
-  llm.temperature = 0.3;
-  llm.max_retries = 9;
-  llm.initial_backoff_s = 0.25;
-  llm.max_backoff_s = 5;
-  llm.stream = false;
-  llm.stream_usage = false;
-  llm.price_input_per_mtok = 2.5;
-  llm.price_output_per_mtok = 10;
+  // every setting away from its default, on the offline provider with its
+  // own prompts, which the loop must be able to run
+  LlmSettings llm = testing::LlmSettingsAwayFromDefaults();
+  llm.provider = "rules";
+  llm.prompt_dir = "";
   ASSERT_TRUE(AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), llm).ok());
   auto reopened = AroLoop::Open(dir);
   ASSERT_TRUE(reopened.ok()) << reopened.error();
   EXPECT_EQ(LlmSettingsToJson((*reopened)->llm()), LlmSettingsToJson(llm));
   EXPECT_EQ((*reopened)->llm().max_retries, 9);
   EXPECT_FALSE((*reopened)->llm().stream);
-  EXPECT_EQ((*reopened)->llm().price_output_per_mtok, 10);
+  EXPECT_EQ((*reopened)->llm().price_output_per_mtok, 6.25);
 }
 
 // a second loop on a run that one drives is refused and told who drives it

@@ -16,6 +16,7 @@
 #include "core/common/paths.h"
 #include "core/run/run_lock.h"
 #include "tests/support/test_support.h"
+#include "tests/support/tiny_run.h"
 
 namespace aro {
 namespace {
@@ -29,27 +30,7 @@ class RunStoreTest : public ::testing::Test {
   std::string dir_;
 };
 
-// every field away from its default, so a field a writer drops shows
-LlmSettings UnusualLlmSettings() {
-  LlmSettings s;
-  s.provider = "openai";
-  s.base_url = "http://127.0.0.1:9/v1";
-  s.model = "local-model";
-  s.api_key_env = "MY_KEY";
-  s.temperature = 0.25;
-  s.max_tokens = 777;
-  s.timeout_s = 33;
-  s.max_retries = 9;
-  s.initial_backoff_s = 0.5;
-  s.max_backoff_s = 7;
-  s.stream = false;
-  s.stream_usage = false;
-  s.price_input_per_mtok = 1.5;
-  s.price_output_per_mtok = 6.25;
-  s.transcript = "/tmp/t.jsonl";
-  s.prompt_dir = "/tmp/prompts";
-  return s;
-}
+LlmSettings UnusualLlmSettings() { return testing::LlmSettingsAwayFromDefaults(); }
 
 void ExpectSameLlm(const LlmSettings& a, const LlmSettings& b) {
   EXPECT_EQ(a.provider, b.provider);

@@ -25,6 +25,28 @@ inline RunConfig TinyRunConfig(const std::string& robot, const std::string& task
   return c;
 }
 
+// every LLM setting away from its default, so a field a writer drops shows
+inline LlmSettings LlmSettingsAwayFromDefaults() {
+  LlmSettings s;
+  s.provider = "openai";
+  s.base_url = "http://127.0.0.1:9/v1";
+  s.model = "local-model";
+  s.api_key_env = "MY_KEY";
+  s.temperature = 0.25;
+  s.max_tokens = 777;
+  s.timeout_s = 33;
+  s.max_retries = 9;
+  s.initial_backoff_s = 0.5;
+  s.max_backoff_s = 7;
+  s.stream = false;
+  s.stream_usage = false;
+  s.price_input_per_mtok = 1.5;
+  s.price_output_per_mtok = 6.25;
+  s.transcript = "/tmp/t.jsonl";
+  s.prompt_dir = "/tmp/prompts";
+  return s;
+}
+
 inline LlmSettings RulesLlm() {
   LlmSettings s;
   s.provider = "rules";
