@@ -26,6 +26,7 @@
 #include "core/loop/loop.h"
 #include "core/loop/progress.h"
 #include "core/loop/task_table.h"
+#include "core/report/html_report.h"
 #include "core/sim/robot.h"
 #ifdef ARO_HAVE_GUI
 #include "ui/app.h"
@@ -461,14 +462,29 @@ void SetUpReport(CLI::App& root, CommandContext& context) {
   auto* cmd = root.add_subcommand("report", "Print the per-iteration table of a run");
   auto* dir = new std::string();
   auto* json = new bool(false);
+  auto* html = new HtmlReportOptions();
   cmd->add_option("run", *dir, "Run directory")->required();
   cmd->add_flag("--json", *json, "JSON instead of a table");
-  cmd->callback([&context, dir, json] {
+  cmd->add_option("--html", html->out_file,
+                  "Also write one self-contained HTML page of the run to FILE (opens offline)");
+  cmd->add_flag("--embed-video", html->embed_video,
+                "With --html: put the videos inside the page instead of linking them");
+  cmd->callback([&context, dir, json, html] {
     auto s = ReadRunSummary(*dir);
     if (!s) {
       std::fprintf(stderr, "aro report: %s\n", s.error().c_str());
       context.exit_code = 2;
       return;
+    }
+    if (!html->out_file.empty()) {
+      auto page = RunReportHtml(RunStore(*dir), *html);
+      Status written = page ? WriteFileAtomic(html->out_file, *page) : Status(MakeError(page.error()));
+      if (!written) {
+        std::fprintf(stderr, "aro report: %s\n", written.error().c_str());
+        context.exit_code = 2;
+        return;
+      }
+      std::fprintf(stderr, "aro report: wrote %s\n", html->out_file.c_str());
     }
     if (*json) std::printf("%s\n", SummaryToJson(*s, *dir).dump(2).c_str());
     else PrintSummaryTable(*s, *dir);
@@ -545,6 +561,7 @@ struct BenchOptions {
   TaskTableOptions run;
   LlmOverrides llm;
   bool quiet = false;
+  std::string html;  // also the table as one HTML page
 };
 
 void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basic, CommandContext& context) {
@@ -554,6 +571,10 @@ void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basi
   (void)WriteFileAtomic(out + "/report.md", md);
   (void)WriteJsonAtomic(out + "/report.json", results);
   std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), out.c_str(), out.c_str());
+  if (!o.html.empty()) {
+    Status written = WriteFileAtomic(o.html, TaskTableHtml(results, basic ? "ARO basic tasks" : "ARO task table"));
+    std::printf("%s\n", written ? ("html report: " + o.html).c_str() : written.error().c_str());
+  }
   int ok = 0;
   for (const auto& r : results) ok += r.value("success", false) ? 1 : 0;
   std::printf("bench_tasks_succeeded=%d\nbench_tasks_total=%zu\n", ok, results.size());
@@ -569,6 +590,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   tasks->add_option("--out", o->run.out, "Folder for the runs and the report (finished runs are reused)");
   tasks->add_flag("--quiet", o->quiet, "No status lines");
   tasks->add_flag("--report-only", o->run.report_only, "Report the runs in --out without starting any");
+  tasks->add_option("--html", o->html, "Also write the table as one HTML page with a thumbnail per row");
   tasks->add_option("--robot", o->run.only_robots,
                     "Run only this robot's rows (repeatable); the others are reported as they are");
   tasks->add_flag("--no-render", o->run.no_render, "Skip videos and keyframes");
@@ -611,6 +633,7 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   basic->add_option("--jobs", b->run.budget.jobs, "Training workers at once")->capture_default_str();
   basic->add_flag("--quiet", b->quiet, "No status lines");
   basic->add_flag("--report-only", b->run.report_only, "Report the runs in --out without starting any");
+  basic->add_option("--html", b->html, "Also write the table as one HTML page with a thumbnail per row");
   basic
       ->add_option("--robot", b->run.only_robots,
                    "Run only this robot's tasks (repeatable); the others are reported as they are")

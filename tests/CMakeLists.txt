@@ -12,8 +12,12 @@ target_compile_definitions(aro_test_support PRIVATE ARO_EXE_PATH="${CMAKE_BINARY
 add_library(aro_test_main STATIC support/test_main.cc)
 target_link_libraries(aro_test_main PUBLIC aro_test_support)
 
+# a small run directory written through the run store (GUI and report tests)
+add_library(aro_test_fixture STATIC support/fixture_run.cc)
+target_link_libraries(aro_test_fixture PUBLIC aro_loop aro_rl aro_run aro_video aro_sim aro_test_support)
+
 # one gtest executable per area, mirroring core/
-foreach(area common sim codegen rl llm run video render loop ui app)
+foreach(area common sim codegen rl llm run video render report loop ui app)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

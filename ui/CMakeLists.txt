@@ -6,11 +6,9 @@ find_package(glfw3 3.3 REQUIRED)
 find_package(OpenGL REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui>=1.86)
-find_path(DTL_INCLUDE_DIR dtl/dtl.hpp REQUIRED)
 
 add_library(aro_ui STATIC
   run_model.cc
-  text_diff.cc
   loop_controller.cc
   jobs.cc
   workbench.cc
@@ -18,8 +16,8 @@ add_library(aro_ui STATIC
   rollout_renderer.cc
   app.cc
 )
-target_include_directories(aro_ui PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${DTL_INCLUDE_DIR})
+target_include_directories(aro_ui PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro_ui
-  PUBLIC aro_loop aro_render aro_video aro_sim aro_llm aro_codegen PkgConfig::IMGUI
+  PUBLIC aro_report aro_loop aro_render aro_video aro_sim aro_llm aro_codegen PkgConfig::IMGUI
   PRIVATE glfw OpenGL::GL ${CMAKE_DL_LIBS})
 target_compile_options(aro_ui PRIVATE -Wall -Wextra -Wno-missing-field-initializers)

@@ -78,37 +78,6 @@ std::vector<std::string> JsonlTail::ReadNew() {
 // [SECTION] records, events, checks
 //-----------------------------------------------------------------------------
 
-void AddTrainingRecord(const nlohmann::json& r, TrainingCurves* curves) {
-  if (!r.is_object()) {
-    ++curves->bad_lines;
-    return;
-  }
-  std::string type = r.value("type", "");
-  double step = r.value("step", 0.0);
-  auto finite = [](const nlohmann::json& v) {
-    return v.is_number() && std::isfinite(v.get<double>());
-  };
-  if (type == "episode") {
-    if (finite(r["return"])) curves->episode_return.Add(step, r["return"].get<double>());
-    if (finite(r["length"])) curves->episode_length.Add(step, r["length"].get<double>());
-    if (r.contains("terms") && r["terms"].is_object())
-      for (auto& [name, v] : r["terms"].items())
-        if (finite(v)) curves->terms[name].Add(step, v.get<double>());
-  } else if (type == "log") {
-    for (const char* key : {"critic_loss", "actor_loss", "ent_coef", "ent_coef_loss", "entropy",
-                            "env_steps_per_s", "updates_per_s"})
-      if (r.contains(key) && finite(r[key])) curves->scalars[key].Add(step, r[key].get<double>());
-  } else if (type == "eval") {
-    if (r.contains("mean_return") && finite(r["mean_return"]))
-      curves->eval_return.Add(step, r["mean_return"].get<double>());
-  } else {
-    ++curves->bad_lines;
-    return;
-  }
-  curves->last_step = std::max(curves->last_step, static_cast<long long>(step));
-  ++curves->records;
-}
-
 std::vector<CodeNote> NotesFromCheck(const nlohmann::json& check) {
   std::vector<CodeNote> notes;
   if (!check.is_object()) return notes;

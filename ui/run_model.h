@@ -26,30 +26,10 @@
 #include "core/llm/transcript.h"
 #include "core/loop/events.h"
 #include "core/loop/loop.h"
+#include "core/report/training_curves.h"
 #include "core/run/run_store.h"
 
 namespace aro {
-
-// one curve: x in env steps
-struct Series {
-  std::vector<double> x, y;
-  void Add(double xv, double yv) {
-    x.push_back(xv);
-    y.push_back(yv);
-  }
-  bool empty() const { return x.empty(); }
-};
-
-// what train.jsonl holds, as curves
-struct TrainingCurves {
-  Series episode_return, episode_length;
-  std::map<std::string, Series> terms;    // per named reward term, per episode
-  Series eval_return;                     // mean return of each evaluation
-  std::map<std::string, Series> scalars;  // critic_loss, actor_loss, ent_coef, ...
-  long long last_step = 0;
-  int records = 0;
-  int bad_lines = 0;
-};
 
 // a compile diagnostic or screen issue next to its line
 struct CodeNote {
@@ -139,8 +119,6 @@ class JsonlTail {
   std::string partial_;
 };
 
-// Adds one train.jsonl record (RecordToJson's format) to the curves.
-void AddTrainingRecord(const nlohmann::json& record, TrainingCurves* curves);
 
 // Compile diagnostics and screen issues from a check.json, in either the
 // loop's form ({ok, stage, message}) or CheckResult::ToJson's.

@@ -29,7 +29,7 @@
 #include "ui/jobs.h"
 #include "ui/loop_controller.h"
 #include "ui/run_model.h"
-#include "ui/text_diff.h"
+#include "core/report/text_diff.h"
 
 namespace aro {
 

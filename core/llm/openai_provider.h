@@ -12,6 +12,7 @@
 #include <memory>
 #include <string>
 
+#include "core/common/text.h"
 #include "core/llm/provider.h"
 #include "core/llm/settings.h"
 
@@ -40,9 +41,6 @@ class OpenAiProvider : public LlmProvider {
 // Replaces every occurrence of `secret` (and anything shaped like an OpenAI
 // key, "sk-...") in `text` by "[redacted]".
 std::string RedactSecret(const std::string& text, const std::string& secret);
-
-// Standard base64 (for PNG data URLs).
-std::string Base64Encode(const std::string& bytes);
 
 }  // namespace aro
 

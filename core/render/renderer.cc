@@ -46,7 +46,38 @@ double DefaultDistance(const mjModel* m, int root, double* com_z) {
   return std::clamp(4.0 * radius, 2.5, 15.0);
 }
 
+// One texture period of a plane's 2D material along its local axis `k`, in
+// metres: mjr_render maps s = texrepeat / size * x / 2 over the plane's own
+// coordinates (texuniform: texrepeat * x / 2), so the pattern repeats every
+// 2 size / texrepeat (2 / texrepeat). Without a repeat: the grid spacing, or 1 m.
+double TexturePeriod(const mjvGeom& plane, int k) {
+  double repeat = plane.texrepeat[k];
+  if (plane.texid >= 0 && repeat > 0) {
+    return plane.texuniform ? 2.0 / repeat : 2.0 * plane.size[k] / repeat;
+  }
+  return plane.size[2] > 0 ? plane.size[2] : 1.0;
+}
+
 }  // namespace
+
+void KeepFloorUnderCamera(const double lookat[3], mjvScene* scene) {
+  for (int i = 0; i < scene->ngeom; ++i) {
+    mjvGeom& g = scene->geoms[i];
+    if (g.type != mjGEOM_PLANE || g.objtype != mjOBJ_GEOM) continue;
+    // a horizontal plane only (its normal, the matrix's third column, points
+    // up); walls and slopes stay where the model put them
+    if (g.mat[8] < 0.999f) continue;
+    for (int k = 0; k < 2; ++k) {
+      // the plane's local axis k is the matrix's column k
+      const double axis[3] = {g.mat[k], g.mat[3 + k], g.mat[6 + k]};
+      double along = 0;
+      for (int j = 0; j < 3; ++j) along += (lookat[j] - g.pos[j]) * axis[j];
+      const double period = TexturePeriod(g, k);
+      const double shift = std::round(along / period) * period;
+      for (int j = 0; j < 3; ++j) g.pos[j] = static_cast<float>(g.pos[j] + shift * axis[j]);
+    }
+  }
+}
 
 Result<std::unique_ptr<Renderer>> Renderer::Create(const mjModel* model,
                                                    const RenderOptions& options) {
@@ -134,6 +165,7 @@ Status Renderer::Render(mjData* data, const OverlayInfo* overlay, std::vector<ui
     camera_.lookat[2] = track_height_;
   }
   mjv_updateScene(model_, data, &option_, nullptr, &camera_, mjCAT_ALL, &scene_);
+  KeepFloorUnderCamera(camera_.lookat, &scene_);
   mjr_setBuffer(mjFB_OFFSCREEN, &render_context_);
   mjr_render(viewport, &scene_, &render_context_);
 

@@ -1,7 +1,7 @@
 // Offscreen MuJoCo renderer: MuJoCo's own visualization (mjv_updateScene,
 // mjr_render) into an offscreen framebuffer, with a camera that tracks the
-// robot's root body, the model's floor, sky and lights, optional overlay
-// text, and two quality presets.
+// robot's root body, the model's floor (kept under the robot), sky and
+// lights, optional overlay text, and two quality presets.
 //
 // Threads: a Renderer owns a GL context; create, use and destroy it on one
 // thread. Separate Renderers may live on separate threads.
@@ -59,6 +59,13 @@ struct OverlayInfo {
   double reward = 0;
   double total = 0;  // return so far
 };
+
+// Moves each horizontal plane of `scene` (MuJoCo's visual copy, never the
+// model) by whole texture periods so that it lies centred under `lookat`:
+// the ground pattern stays fixed in the world while a fast robot never runs
+// off the model's finite floor (HalfCheetah's 40 m plane lasts ~14 s at
+// 2.9 m/s). Physics, which treats planes as infinite, is untouched.
+void KeepFloorUnderCamera(const double lookat[3], mjvScene* scene);
 
 class Renderer {
  public:

@@ -245,12 +245,20 @@ std::string RunStore::EvaluatedPolicy(int it, int cand) const {
                              : EvaluatedPolicyRecord().policy;
 }
 
+std::vector<nlohmann::json> RunStore::ReadTrainLog(int it, int cand) const {
+  std::vector<nlohmann::json> records;
+  auto text = ReadIfPresent(paths_.candidate(it, cand).train_log());
+  if (!text) return records;
+  for (const std::string& line : SplitLines(*text)) {
+    if (line.empty()) continue;
+    records.push_back(nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false));
+  }
+  return records;
+}
+
 RewardTermHistory RunStore::ReadRewardTerms(int it, int cand) const {
   RewardTermHistory h;
-  auto text = ReadIfPresent(paths_.candidate(it, cand).train_log());
-  if (!text) return h;
-  for (const std::string& line : SplitLines(*text)) {
-    auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+  for (const nlohmann::json& j : ReadTrainLog(it, cand)) {
     if (!j.is_object() || j.value("type", "") != "eval") continue;
     h.checkpoints.push_back(j.value("step", 0LL));
     if (j.contains("terms") && j["terms"].is_object())

@@ -123,6 +123,9 @@ class RunStore {
   // the policy the evaluation episodes came from, relative to the candidate
   // folder (older runs: the last policy)
   std::string EvaluatedPolicy(int it, int cand) const;
+  // train/train.jsonl, a JSON value per line (unreadable lines: discarded
+  // values, for the reader to count)
+  std::vector<nlohmann::json> ReadTrainLog(int it, int cand) const;
   // per-term reward means at each periodic evaluation, from train.jsonl
   RewardTermHistory ReadRewardTerms(int it, int cand) const;
   Status WriteWorkerStderr(int it, int cand, const std::string& text) const;

@@ -8,6 +8,7 @@
 #include <dlfcn.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <string>
 
@@ -207,6 +208,99 @@ TEST(RendererTest, ParsesNames) {
   EXPECT_FALSE(ParseGlBackend("glx").ok());
   EXPECT_EQ(*ParseRenderQuality("full"), RenderQuality::kFull);
   EXPECT_FALSE(ParseRenderQuality("best").ok());
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// The hopper rendered with its root slid `x` metres forward (rootx is qpos 0).
+std::vector<uint8_t> HopperAt(double x) {
+  mjModel* m = RedHopper(false);
+  if (m == nullptr) return {};
+  mjData* d = mj_makeData(m);
+  d->qpos[0] = x;
+  mj_forward(m, d);
+  RenderOptions options;
+  options.width = kWidth;
+  options.height = kHeight;
+  options.gl = GlBackend::kOsmesa;
+  options.overlay = false;
+  std::vector<uint8_t> rgb;
+  auto renderer = Renderer::Create(m, options);
+  if (renderer.ok()) EXPECT_TRUE((*renderer)->Render(d, nullptr, &rgb).ok());
+  else ADD_FAILURE() << renderer.error();
+  renderer->reset();
+  mj_deleteData(d);
+  mj_deleteModel(m);
+  return rgb;
+}
+
+double MeanAbsDifference(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {
+  if (a.size() != b.size() || a.empty()) return 1e9;
+  double sum = 0;
+  for (size_t i = 0; i < a.size(); ++i) sum += std::abs(int(a[i]) - int(b[i]));
+  return sum / a.size();
+}
+
+// 1 km past the end of the model's 40 m floor the robot still stands on the
+// same checker pattern, in the same place relative to it: the frame is the
+// one it gets near the origin. Without the floor following, the lower half
+// would be empty sky.
+TEST(RendererTest, TheFloorStaysUnderAFarAwayRobot) {
+  if (MujocoGlBinding() == GlBackend::kEgl) GTEST_SKIP() << "MuJoCo is bound to EGL in this process";
+  if (!GlLibraryInstalled(GlBackend::kOsmesa)) GTEST_SKIP() << "osmesa: library not installed";
+  std::vector<uint8_t> home = HopperAt(0.37), far = HopperAt(1000.37), off = HopperAt(0.87);
+  if (const char* dump = std::getenv("ARO_TEST_DUMP")) {
+    (void)WritePng(std::string(dump) + "/floor_home.png", MakeImage(home.data(), kWidth, kHeight, true));
+    (void)WritePng(std::string(dump) + "/floor_far.png", MakeImage(far.data(), kWidth, kHeight, true));
+  }
+  EXPECT_LT(MeanAbsDifference(home, far), 1.0);
+  // and the test can tell floors apart: half a checker period away, the
+  // pattern under the robot differs
+  EXPECT_GT(MeanAbsDifference(home, off), 2.0);
+}
+
+// The floor moves in the scene only: the model the renderer was given and a
+// trajectory stepped between frames are bit for bit what they are without
+// rendering.
+TEST(RendererTest, TheMovingFloorLeavesPhysicsAlone) {
+  if (MujocoGlBinding() == GlBackend::kEgl) GTEST_SKIP() << "MuJoCo is bound to EGL in this process";
+  if (!GlLibraryInstalled(GlBackend::kOsmesa)) GTEST_SKIP() << "osmesa: library not installed";
+  auto trajectory = [](mjModel* m, Renderer* renderer) {
+    mjData* d = mj_makeData(m);
+    std::vector<double> qpos;
+    std::vector<uint8_t> rgb;
+    for (int t = 0; t < 60; ++t) {
+      for (int a = 0; a < m->nu; ++a) d->ctrl[a] = std::sin(0.3 * t + a);
+      mj_step(m, d);
+      if (renderer != nullptr) EXPECT_TRUE(renderer->Render(d, nullptr, &rgb).ok());
+      qpos.insert(qpos.end(), d->qpos, d->qpos + m->nq);
+    }
+    mj_deleteData(d);
+    return qpos;
+  };
+  auto model_bytes = [](const mjModel* m) {
+    std::vector<uint8_t> buffer(mj_sizeModel(m));
+    mj_saveModel(m, nullptr, buffer.data(), static_cast<int>(buffer.size()));
+    return buffer;
+  };
+  mjModel* m = RedHopper(false);
+  ASSERT_NE(m, nullptr);
+  const std::vector<uint8_t> before = model_bytes(m);
+  const std::vector<double> plain = trajectory(m, nullptr);
+  RenderOptions options;
+  options.width = kWidth;
+  options.height = kHeight;
+  options.gl = GlBackend::kOsmesa;
+  auto renderer = Renderer::Create(m, options);
+  ASSERT_TRUE(renderer.ok()) << renderer.error();
+  EXPECT_EQ(trajectory(m, renderer->get()), plain);
+  EXPECT_EQ(model_bytes(m), before);
+  renderer->reset();
+  mj_deleteModel(m);
 }
 
 }  // namespace

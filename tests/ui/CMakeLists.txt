@@ -6,14 +6,13 @@ if(NOT TARGET aro_ui)
 endif()
 add_executable(aro_ui_test
   test_main.cc
-  fixture_run.cc
   run_model_test.cc
   panels_test.cc
   controller_test.cc
   jobs_test.cc
   screenshot_test.cc
 )
-target_link_libraries(aro_ui_test PRIVATE aro_ui aro_test_support GTest::gtest)
+target_link_libraries(aro_ui_test PRIVATE aro_ui aro_test_fixture aro_test_support GTest::gtest)
 # loops started by the controller tests run aro_worker; the fixture's code is
 # checked by the smoke worker
 add_dependencies(aro_ui_test aro_worker aro_smoke_worker)

@@ -11,7 +11,7 @@
 
 #include "core/common/fs.h"
 #include "tests/support/test_support.h"
-#include "tests/ui/fixture_run.h"
+#include "tests/support/fixture_run.h"
 #include "ui/workbench.h"
 
 namespace aro {

@@ -16,7 +16,7 @@
 #include <set>
 
 #include "tests/support/test_support.h"
-#include "tests/ui/fixture_run.h"
+#include "tests/support/fixture_run.h"
 #include "ui/workbench.h"
 
 namespace aro {

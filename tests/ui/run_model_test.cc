@@ -10,8 +10,8 @@
 #include "core/common/fs.h"
 #include "core/run/run_store.h"
 #include "tests/support/test_support.h"
-#include "tests/ui/fixture_run.h"
-#include "ui/text_diff.h"
+#include "tests/support/fixture_run.h"
+#include "core/report/text_diff.h"
 
 namespace aro {
 namespace {

@@ -15,7 +15,7 @@
 #include "core/common/fs.h"
 #include "core/video/image.h"
 #include "tests/support/test_support.h"
-#include "tests/ui/fixture_run.h"
+#include "tests/support/fixture_run.h"
 #include "ui/workbench.h"
 
 namespace aro {

@@ -1,7 +1,8 @@
 // Line diff of two texts (libdtl's shortest edit script), for the Code
-// panel's "changes against the previous iteration". Any thread.
-#ifndef ARO_UI_TEXT_DIFF_H_
-#define ARO_UI_TEXT_DIFF_H_
+// panel's and the HTML report's "changes against the previous iteration".
+// Any thread.
+#ifndef ARO_CORE_REPORT_TEXT_DIFF_H_
+#define ARO_CORE_REPORT_TEXT_DIFF_H_
 
 #include <string>
 #include <vector>
@@ -23,4 +24,4 @@ std::vector<DiffLine> LineDiff(const std::string& old_text, const std::string& n
 
 }  // namespace aro
 
-#endif  // ARO_UI_TEXT_DIFF_H_
+#endif  // ARO_CORE_REPORT_TEXT_DIFF_H_

@@ -4,8 +4,8 @@
 // hopper episode (50 zero-action steps) and keyframes, a candidate whose
 // reward failed to compile, and an iteration still training. Its code is
 // real code against assets/api/aro_api.h (a test compiles it).
-#ifndef ARO_TESTS_UI_FIXTURE_RUN_H_
-#define ARO_TESTS_UI_FIXTURE_RUN_H_
+#ifndef ARO_TESTS_SUPPORT_FIXTURE_RUN_H_
+#define ARO_TESTS_SUPPORT_FIXTURE_RUN_H_
 
 #include <string>
 
@@ -26,4 +26,4 @@ Status WriteFixtureRun(const std::string& run_dir);
 
 }  // namespace aro::testing
 
-#endif  // ARO_TESTS_UI_FIXTURE_RUN_H_
+#endif  // ARO_TESTS_SUPPORT_FIXTURE_RUN_H_

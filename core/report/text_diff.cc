@@ -1,4 +1,4 @@
-#include "ui/text_diff.h"
+#include "core/report/text_diff.h"
 
 #include <dtl/dtl.hpp>
 

@@ -1,4 +1,4 @@
-#include "tests/ui/fixture_run.h"
+#include "tests/support/fixture_run.h"
 
 #include <cmath>
 #include <memory>
