@@ -25,6 +25,8 @@
 
 #include "ui/workbench.h"
 
+#include "core/report/svg_plot.h"
+
 namespace aro {
 
 namespace {
@@ -135,39 +137,37 @@ bool LogLinePasses(const std::string& filter, const std::string& line) {
   return !any_include || included;
 }
 
-PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines) {
-  PlotAxes axes;
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  for (const auto& l : lines) {
-    if (l.series == nullptr) continue;
-    for (size_t i = 0; i < l.series->x.size(); ++i) {
-      x0 = std::min(x0, l.series->x[i]);
-      x1 = std::max(x1, l.series->x[i]);
-      y0 = std::min(y0, l.series->y[i]);
-      y1 = std::max(y1, l.series->y[i]);
-    }
+namespace {
+
+// a legend entry per drawn line, left to right in the plot's top margin
+void DrawLegend(const std::vector<PlotLine>& lines, ImVec2 at, ImDrawList* draw) {
+  const float box = ImGui::GetFontSize() * 0.6f;
+  for (const PlotLine& l : lines) {
+    if (l.series == nullptr || l.series->empty()) continue;
+    const float mid = at.y + ImGui::GetFontSize() * 0.5f;
+    draw->AddRectFilled(ImVec2(at.x, mid - box / 2), ImVec2(at.x + box, mid + box / 2), l.rgba);
+    draw->AddText(ImVec2(at.x + box + 3, at.y), ImGui::GetColorU32(ImGuiCol_Text), l.label.c_str());
+    at.x += box + 3 + ImGui::CalcTextSize(l.label.c_str()).x + 10;
   }
-  if (x0 > x1) return axes;
-  axes.has_data = true;
-  if (x1 - x0 < 1e-12) x1 = x0 + 1;
-  if (y1 - y0 < 1e-12) {
-    y0 -= 0.5;
-    y1 += 0.5;
-  }
-  char label[96];
-  std::snprintf(label, sizeof(label), "%.4g .. %.4g", y0, y1);
-  axes.y_label = label;
-  std::snprintf(label, sizeof(label), "env steps %.0f .. %.0f", x0, x1);
-  axes.x_label = label;
-  double pad = (y1 - y0) * 0.05;
-  axes.x0 = x0;
-  axes.x1 = x1;
-  axes.y0 = y0 - pad;
-  axes.y1 = y1 + pad;
-  return axes;
 }
 
-void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size) {
+void DrawAxes(const PlotLayout& p, ImVec2 origin, ImDrawList* draw) {
+  const ImU32 grid = ImGui::GetColorU32(ImGuiCol_Border, 0.45f);
+  const ImU32 text = ImGui::GetColorU32(ImGuiCol_TextDisabled);
+  auto at = [origin](double x, double y) {
+    return ImVec2(origin.x + static_cast<float>(x), origin.y + static_cast<float>(y));
+  };
+  for (double y : p.y_grid) draw->AddLine(at(p.area.x0, y), at(p.area.x1, y), grid);
+  for (double x : p.x_grid) draw->AddLine(at(x, p.area.y0), at(x, p.area.y1), grid);
+  if (p.y_lo < 0 && p.y_hi > 0)
+    draw->AddLine(at(p.area.x0, p.ToY(0)), at(p.area.x1, p.ToY(0)), ImGui::GetColorU32(ImGuiCol_Border));
+  for (const auto* labels : {&p.x_labels, &p.y_labels})
+    for (const TickLabel& l : *labels) draw->AddText(at(l.box.x0, l.box.y0), text, l.text.c_str());
+}
+
+}  // namespace
+
+void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size, AxisUnit x_unit) {
   ImGui::PushID(title);
   ImGui::TextUnformatted(title);
   ImVec2 pos = ImGui::GetCursorScreenPos();
@@ -180,25 +180,25 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
   ImVec2 end(pos.x + size.x, pos.y + size.y);
   draw->AddRectFilled(pos, end, ImGui::GetColorU32(ImGuiCol_FrameBg));
 
-  const PlotAxes axes = ComputePlotAxes(lines);
-  if (!axes.has_data) {
+  const PlotScale scale = ScaleForLines(lines, x_unit);
+  if (!scale.has_data) {
     draw->AddText(ImVec2(pos.x + 6, pos.y + 6), ImGui::GetColorU32(ImGuiCol_TextDisabled),
                   "no data yet");
     ImGui::PopID();
     return;
   }
-  const double x0 = axes.x0, x1 = axes.x1, y0 = axes.y0, y1 = axes.y1;
-  const float left = 4, bottom = ImGui::GetFontSize() + 2;
-  ImVec2 a(pos.x + left, pos.y + 2), b(end.x - 4, end.y - bottom);
+  int drawn = 0;
+  for (const PlotLine& l : lines) drawn += l.series != nullptr && !l.series->empty();
+  const PlotLayout p = LayOutPlot(scale, size.x, size.y, ImGui::CalcTextSize("0").x,
+                                  ImGui::GetFontSize(), /*legend=*/drawn > 1);
+  DrawAxes(p, pos, draw);
+  if (drawn > 1) DrawLegend(lines, ImVec2(pos.x + static_cast<float>(p.area.x0), pos.y), draw);
+  const ImVec2 a(pos.x + static_cast<float>(p.area.x0), pos.y + static_cast<float>(p.area.y0));
+  const ImVec2 b(pos.x + static_cast<float>(p.area.x1), pos.y + static_cast<float>(p.area.y1));
   auto to_screen = [&](double x, double y) {
-    return ImVec2(static_cast<float>(a.x + (x - x0) / (x1 - x0) * (b.x - a.x)),
-                  static_cast<float>(b.y - (y - y0) / (y1 - y0) * (b.y - a.y)));
+    return ImVec2(pos.x + static_cast<float>(p.ToX(x)), pos.y + static_cast<float>(p.ToY(y)));
   };
-  // zero line when in range
-  if (y0 < 0 && y1 > 0) {
-    ImVec2 z0 = to_screen(x0, 0), z1 = to_screen(x1, 0);
-    draw->AddLine(z0, z1, ImGui::GetColorU32(ImGuiCol_Border));
-  }
+  const double x0 = p.x_lo, x1 = p.x_hi;
   std::vector<ImVec2> pts;
   for (const auto& l : lines) {
     if (l.series == nullptr || l.series->empty()) continue;
@@ -207,16 +207,13 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
     size_t n = s.x.size();
     size_t stride = std::max<size_t>(1, n / static_cast<size_t>(std::max(1.0f, b.x - a.x)));
     pts.clear();
-    for (size_t i = 0; i < n; i += stride) pts.push_back(to_screen(s.x[i], s.y[i]));
-    if (pts.size() == 1)
-      draw->AddCircleFilled(pts[0], 2.5f, l.color);
-    else
-      draw->AddPolyline(pts.data(), static_cast<int>(pts.size()), l.color, ImDrawFlags_None, 1.5f);
+    for (size_t i = 0; i < n; i += stride)
+      if (std::isfinite(s.x[i]) && std::isfinite(s.y[i])) pts.push_back(to_screen(s.x[i], s.y[i]));
+    if (pts.size() == 1 || x_unit == AxisUnit::kCount)
+      for (const ImVec2& q : pts) draw->AddCircleFilled(q, 2.5f, l.rgba);
+    if (pts.size() > 1)
+      draw->AddPolyline(pts.data(), static_cast<int>(pts.size()), l.rgba, ImDrawFlags_None, 1.5f);
   }
-  draw->AddText(ImVec2(a.x + 2, a.y), ImGui::GetColorU32(ImGuiCol_TextDisabled),
-                axes.y_label.c_str());
-  draw->AddText(ImVec2(a.x + 2, b.y + 1), ImGui::GetColorU32(ImGuiCol_TextDisabled),
-                axes.x_label.c_str());
 
   if (hovered) {
     double mx = x0 + (ImGui::GetIO().MousePos.x - a.x) / (b.x - a.x) * (x1 - x0);
@@ -229,9 +226,9 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
       auto it = std::lower_bound(s.x.begin(), s.x.end(), mx);
       size_t i = it == s.x.end() ? s.x.size() - 1 : static_cast<size_t>(it - s.x.begin());
       if (i > 0 && std::fabs(s.x[i - 1] - mx) < std::fabs(s.x[i] - mx)) --i;
-      ImGui::TextColored(ImGui::ColorConvertU32ToFloat4(l.color), "%s: %.5g at step %.0f", l.label,
-                         s.y[i], s.x[i]);
-      draw->AddCircleFilled(to_screen(s.x[i], s.y[i]), 3.5f, l.color);
+      ImGui::TextColored(ImGui::ColorConvertU32ToFloat4(l.rgba), "%s: %.5g at %s %.0f", l.label.c_str(),
+                         s.y[i], x_unit == AxisUnit::kCount ? "iteration" : "step", s.x[i]);
+      draw->AddCircleFilled(to_screen(s.x[i], s.y[i]), 3.5f, l.rgba);
     }
     ImGui::EndTooltip();
   }
@@ -1025,7 +1022,7 @@ void DrawTrainingPanel(WorkbenchState& s) {
   const CandidateView* c = NoCandidate(s);
   if (c == nullptr) return;
   const TrainingCurves& t = c->curves;
-  ImGui::Text("Iteration %d, candidate %d: %d records, last step %lld of %lld", c->iteration,
+  ImGui::Text("Iteration %d, candidate %d: %d records, last step %lld of %lld (x axes: env steps)", c->iteration,
               c->candidate, t.records, t.last_step, s.run.config.steps);
   if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
@@ -1047,9 +1044,28 @@ void DrawTrainingPanel(WorkbenchState& s) {
     std::vector<PlotLine> lines;
   };
   std::vector<Plot> plots;
-  plots.push_back({"episode return (blue) and evaluation mean return (orange)",
+  // every candidate of the run by iteration, and of this iteration over steps
+  std::map<int, Series> scores;
+  for (const IterationView& it : s.run.iterations)
+    for (const CandidateView& other : it.candidates)
+      if (other.score >= 0) scores[other.candidate].Add(it.index, other.score);
+  Plot across{"task_score of every candidate, by iteration", {}};
+  for (const auto& [cand, series] : scores)
+    across.lines.push_back({&series, "candidate " + std::to_string(cand), PaletteColor(cand)});
+  Plot overlay{"evaluation mean return, every candidate of iteration " + std::to_string(c->iteration), {}};
+  Plot overlay_score{"evaluation task_score, every candidate of iteration " + std::to_string(c->iteration), {}};
+  if (const IterationView* it = s.run.iteration(c->iteration))
+    for (const CandidateView& other : it->candidates) {
+      const std::string name = "candidate " + std::to_string(other.candidate);
+      overlay.lines.push_back({&other.curves.eval_return, name, PaletteColor(other.candidate)});
+      if (!other.curves.eval_task_score.empty())
+        overlay_score.lines.push_back({&other.curves.eval_task_score, name, PaletteColor(other.candidate)});
+    }
+  plots.push_back({"episode return and evaluation mean return",
                    {{&t.episode_return, "episode return", palette[0]},
                     {&t.eval_return, "eval return", palette[1]}}});
+  plots.push_back(std::move(overlay));
+  if (!overlay_score.lines.empty()) plots.push_back(std::move(overlay_score));
   plots.push_back({"episode length", {{&t.episode_length, "length", palette[2]}}});
   int k = 0;
   for (const auto& [name, series] : t.terms)
@@ -1072,6 +1088,7 @@ void DrawTrainingPanel(WorkbenchState& s) {
     PlotCurves(plots[i].title.c_str(), plots[i].lines, ImVec2(w, h));
     ImGui::EndGroup();
   }
+  PlotCurves(across.title.c_str(), across.lines, ImVec2(0, h), AxisUnit::kCount);
   ImGui::EndChild();
 }
 

@@ -24,12 +24,13 @@
 
 #include "core/llm/settings.h"
 #include "core/loop/loop.h"
+#include "core/report/plot_scale.h"
+#include "core/report/text_diff.h"
 #include "core/sim/episode.h"
 #include "core/video/image.h"
 #include "ui/jobs.h"
 #include "ui/loop_controller.h"
 #include "ui/run_model.h"
-#include "core/report/text_diff.h"
 
 namespace aro {
 
@@ -211,25 +212,12 @@ void ShowIterationsWindow(WorkbenchState& state, bool* p_open);
 void ShowPanelWindow(Panel panel, WorkbenchState& state, bool* p_open);
 void ShowHelpWindow(WorkbenchState& state, bool* p_open);
 
-// line plot of curves over env steps, with hover values
-struct PlotLine {
-  const Series* series;
-  const char* label;
-  ImU32 color;
-};
-void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size);
-
-// what PlotCurves draws its axes from, without ImGui: the range of every
-// point of every line; one x widens to [x, x + 1], a flat y to y +- 0.5, then
-// y gets 5% padding each side. The labels show the range before padding.
-struct PlotAxes {
-  bool has_data = false;  // false: no points ("no data yet")
-  double x0 = 0, x1 = 1;
-  double y0 = 0, y1 = 1;
-  std::string y_label;  // "lo .. hi"
-  std::string x_label;  // "env steps lo .. hi"
-};
-PlotAxes ComputePlotAxes(const std::vector<PlotLine>& lines);
+// Line plot of curves (x in env steps, or iterations with AxisUnit::kCount),
+// hover values; the axes, ticks and label places come from
+// core/report/plot_scale.h, as in the HTML report: tick labels in the margins,
+// a light grid, and a legend when several lines share the plot.
+void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size,
+                AxisUnit x_unit = AxisUnit::kSteps);
 
 // The log filter, "inc,-exc" (comma-separated, blanks trimmed, case-
 // sensitive): a line passes when it contains no excluded term and, if there

@@ -146,3 +146,32 @@ TEST_F(HtmlReportTest, TheNetLogCatchesAnExternalRequest) {
 
 }  // namespace
 }  // namespace aro
+
+namespace aro {
+namespace {
+
+TEST(TaskTableHtmlTest, ARowPerTaskWithItsOutcomeAndTheBestCandidatesKeyframes) {
+  const std::string root = testing::MakeTempDir("aro_table_html");
+  ASSERT_TRUE(testing::WriteFixtureRun(root + "/01-hopper").ok());
+  ASSERT_TRUE(RunStore(root + "/01-hopper").WriteBest(RunStore(root + "/01-hopper").Summarize()->iterations).ok());
+  nlohmann::json rows = nlohmann::json::array();
+  rows.push_back({{"robot", "hopper"}, {"task", "Move forward"}, {"run", root + "/01-hopper"}, {"success", true},
+                  {"final", {{"task_score", 0.42}}}, {"iterations", 2}, {"wall_s", 12.0}});
+  rows.push_back({{"robot", "humanoid"}, {"task", "Stand <still>"}, {"run", root + "/missing"},
+                  {"error", "not run yet"}});
+  const std::string html = TaskTableHtml(rows, "ARO task table");
+  EXPECT_NE(html.find("1 of 2 tasks satisfied"), std::string::npos);
+  EXPECT_NE(html.find("<td>Move forward</td><td>yes</td><td class=\"num\">0.420</td>"), std::string::npos);
+  EXPECT_NE(html.find("Stand &lt;still&gt;"), std::string::npos);
+  EXPECT_NE(html.find("not run yet"), std::string::npos);
+  // one thumbnail: the run that has keyframes
+  size_t thumbs = 0;
+  for (size_t at = html.find("data:image/png;base64,"); at != std::string::npos;
+       at = html.find("data:image/png;base64,", at + 1))
+    ++thumbs;
+  EXPECT_EQ(thumbs, 1u);
+  std::filesystem::remove_all(root);
+}
+
+}  // namespace
+}  // namespace aro

@@ -199,18 +199,6 @@ TEST_F(HeadlessFrameTest, PauseButtonQueuesThePauseAction) {
   EXPECT_EQ(s.actions[0].type, ActionType::kResume);
 }
 
-// the axes PlotCurves draws from: empty, single-point, flat and sloped series
-void ExpectAxes(const PlotAxes& a, double x0, double x1, double y0, double y1,
-                const std::string& y_label, const std::string& x_label) {
-  ASSERT_TRUE(a.has_data);
-  EXPECT_DOUBLE_EQ(a.x0, x0);
-  EXPECT_DOUBLE_EQ(a.x1, x1);
-  EXPECT_NEAR(a.y0, y0, 1e-12);
-  EXPECT_NEAR(a.y1, y1, 1e-12);
-  EXPECT_EQ(a.y_label, y_label);
-  EXPECT_EQ(a.x_label, x_label);
-}
-
 // exclusions work in any position ("cand 1,-render" once kept render lines)
 TEST(LogFilter, ExclusionsWinWhereverTheyStand) {
   const std::string render = "iter 0 cand 1 render: video written";
@@ -224,28 +212,6 @@ TEST(LogFilter, ExclusionsWinWhereverTheyStand) {
   EXPECT_TRUE(LogLinePasses("", render));
   EXPECT_TRUE(LogLinePasses("cand 0, cand 1", render));
   EXPECT_TRUE(LogLinePasses("-", render));
-}
-
-TEST(PlotCurves, AxesOfEmptySingleAndFlatSeries) {
-  const ImU32 c = IM_COL32_WHITE;
-  Series empty, one, flat, ramp;
-  one.Add(10, 1);
-  for (int i = 0; i < 5000; ++i) flat.Add(i, 3.0);
-  for (int i = 0; i <= 10; ++i) ramp.Add(100 * i, -2 + 0.4 * i);
-
-  // nothing to draw: no lines, no points, only a missing series
-  EXPECT_FALSE(ComputePlotAxes({}).has_data);
-  EXPECT_FALSE(ComputePlotAxes({{&empty, "e", c}}).has_data);
-  EXPECT_FALSE(ComputePlotAxes({{nullptr, "none", c}, {&empty, "e", c}}).has_data);
-  // one point: x widens to one step, y to +-0.5, then 5% padding each side
-  ExpectAxes(ComputePlotAxes({{&one, "o", c}, {nullptr, "none", c}}), 10, 11, 0.45, 1.55,
-             "0.5 .. 1.5", "env steps 10 .. 11");
-  // flat: the x range is the data's, y widens as for one point
-  ExpectAxes(ComputePlotAxes({{&flat, "f", c}}), 0, 4999, 2.45, 3.55, "2.5 .. 3.5",
-             "env steps 0 .. 4999");
-  // two lines: the union of their ranges, padded by 5% of the y span
-  ExpectAxes(ComputePlotAxes({{&ramp, "r", c}, {&one, "o", c}}), 0, 1000, -2.2, 2.2, "-2 .. 2",
-             "env steps 0 .. 1000");
 }
 
 // one plot alone in a window, hovered (the tooltip path) for two frames
