@@ -76,9 +76,10 @@ void LoopController::EditTask(const std::string& task) {
   Push(std::move(c));
 }
 
-void LoopController::EditSuggestions(const std::vector<std::string>& suggestions) {
+void LoopController::EditSuggestions(const std::vector<std::string>& suggestions, bool replace) {
   Command c{CommandType::kEditSuggestions};
   c.lines = suggestions;
+  c.flag = replace;
   Push(std::move(c));
 }
 

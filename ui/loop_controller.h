@@ -51,7 +51,8 @@ class LoopController {
   void Cancel();
   void ReplaceReward(const std::string& code);
   void EditTask(const std::string& task);
-  void EditSuggestions(const std::vector<std::string>& suggestions);
+  // for the next iteration to start: after the judge's, or (replace) instead
+  void EditSuggestions(const std::vector<std::string>& suggestions, bool replace = false);
   void OverrideVerdict(bool accept);
   // stops at the next safe point, killing workers, leaving the run resumable
   void RequestStop();

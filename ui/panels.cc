@@ -1361,12 +1361,41 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::InputTextMultiline("##suggestions_edit", &e.suggestions,
                             ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
   ImGui::SameLine();
+  ImGui::BeginGroup();
   if (ImGui::Button("Set suggestions")) {
     UiAction a{ActionType::kEditSuggestions};
     a.text = e.suggestions;
+    a.flag = e.suggestions_replace;
     s.Push(a);
   }
+  ImGui::Checkbox("instead of the judge's", &e.suggestions_replace);
+  ImGui::EndGroup();
+  ImGui::SameLine();
+  HelpMarker("Suggestions go to the next iteration that starts (its EE, RFG and EFG), after the judge's "
+             "suggestions or in their place. The Verdict panel of that iteration shows what it was given.");
   ImGui::EndDisabled();
+}
+
+}  // namespace
+
+namespace {
+
+// which suggestions the iteration's EE, RFG and EFG were given, and whose
+void DrawSuggestionsUsed(const IterationView& it) {
+  if (!it.suggestions || it.suggestions->used.empty()) return;
+  const SuggestionsRecord& r = *it.suggestions;
+  ImGui::Separator();
+  if (r.user.empty())
+    ImGui::Text("Iteration %d was given the judge's %zu suggestion(s):", it.index, r.judge.size());
+  else if (r.user_replaces)
+    ImGui::Text("Iteration %d was given your %zu suggestion(s) instead of the judge's %zu:", it.index,
+                r.user.size(), r.judge.size());
+  else
+    ImGui::Text("Iteration %d was given the judge's %zu suggestion(s) and then your %zu:", it.index,
+                r.judge.size(), r.user.size());
+  const size_t first_user = r.user_replaces ? 0 : r.judge.size();
+  for (size_t i = 0; i < r.used.size(); ++i)
+    ImGui::BulletText("%s%s", i >= first_user && !r.user.empty() ? "(yours) " : "", r.used[i].c_str());
 }
 
 }  // namespace
@@ -1387,6 +1416,7 @@ void DrawVerdictPanel(WorkbenchState& s) {
       ImGui::TextColored(kBusy, "(%s)", it->stage.c_str());
     }
   }
+  DrawSuggestionsUsed(*it);
   ImGui::Separator();
   if (const CandidateView* c = s.selected_candidate()) DrawCandidateMetrics(*c);
   ImGui::Separator();

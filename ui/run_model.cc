@@ -196,6 +196,7 @@ void RunModel::ReadIteration(int index, RunView* view) {
     it.eval_notes = NotesFromCheck(attempt.check_details);
   }
   it.verdict = store.ReadVerdict(index);
+  it.suggestions = store.ReadSuggestions(index);
 
   std::vector<int> cands = store.CandidateNumbers(index);
   int count = std::max(view->config.candidates, cands.empty() ? 0 : cands.back() + 1);

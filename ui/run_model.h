@@ -67,6 +67,7 @@ struct IterationView {
   std::string eval_code;
   std::vector<CodeNote> eval_notes;
   std::optional<VerdictRecord> verdict;
+  std::optional<SuggestionsRecord> suggestions;  // what its EE/RFG/EFG were given
   std::vector<CandidateView> candidates;
 };
 

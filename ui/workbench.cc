@@ -442,8 +442,9 @@ void Workbench::Apply(const UiAction& a) {
       return;
     case ActionType::kEditSuggestions:
       if (!RequireLoop("edit suggestions")) return;
-      controller_.EditSuggestions(a.lines.empty() ? Lines(a.text) : a.lines);
-      state_.notice = "suggestions queued for the next iteration";
+      controller_.EditSuggestions(a.lines.empty() ? Lines(a.text) : a.lines, a.flag);
+      state_.notice = a.flag ? "suggestions queued for the next iteration, in place of the judge's"
+                             : "suggestions queued for the next iteration, after the judge's";
       return;
     case ActionType::kOverrideVerdict:
       if (!RequireLoop("override verdict")) return;

@@ -152,6 +152,7 @@ struct LogPanelState {
 struct VerdictEdits {
   std::string task;
   std::string suggestions;  // one per line
+  bool suggestions_replace = false;  // instead of the judge's, not after them
   int loaded_for = -2;      // iteration the fields were filled from
 };
 

@@ -46,6 +46,7 @@ struct AroLoop::Impl {
     state.it = it;
     state.start_s = MonotonicSeconds();
     (void)MakeDirs(ctx.store.paths().iter(it));
+    ctx.StartSuggestions(it);
     WorkerPool pool(launcher.get(), ctx.config->jobs);
     ctx.launcher = launcher.get();
     ctx.pool = &pool;
@@ -66,7 +67,7 @@ struct AroLoop::Impl {
   void TakeFinished(int it, const VerdictRecord& verdict) {
     IterationSummary s = ctx.store.SummarizeIteration(it, ctx.config->candidates);
     ctx.done.push_back(s);
-    ctx.suggestions = s.suggestions;
+    ctx.judge_suggestions = s.suggestions;
     ctx.reward_reflection = verdict.reward_reflection;
     if (verdict.best_candidate >= 0)
       if (auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, verdict.best_candidate))
@@ -265,7 +266,7 @@ RunSummary AroLoop::Run() {
     (void)store.WriteBest(ctx.done);
     if (s.satisfied) return finish(RunStatus::kSatisfied);
     record_progress();
-    if (!s.suggestions.empty() || ctx.suggestions.empty()) ctx.suggestions = s.suggestions;
+    ctx.judge_suggestions = s.suggestions;
   }
   return finish(RunStatus::kNotSatisfied);
 }

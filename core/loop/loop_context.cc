@@ -48,12 +48,30 @@ void LoopContext::Apply(const Command& c) {
       spdlog::info("task changed to: {}", task);
       break;
     case CommandType::kEditSuggestions:
-      suggestions = c.lines;
+      user_suggestions = c.lines;
+      user_suggestions_replace = c.flag;
+      spdlog::info("{} suggestion(s) queued for the next iteration{}", c.lines.size(),
+                   c.flag ? ", replacing the judge's" : "");
       break;
     case CommandType::kOverrideVerdict:
       verdict_override = c.flag;
       break;
   }
+}
+
+void LoopContext::StartSuggestions(int it) {
+  if (auto recorded = store.ReadSuggestions(it)) {
+    suggestions = recorded->used;
+    return;
+  }
+  SuggestionsRecord record = SuggestionsRecord::Combine(
+      judge_suggestions, user_suggestions.value_or(std::vector<std::string>{}), user_suggestions_replace);
+  user_suggestions.reset();
+  suggestions = record.used;
+  if (Status s = store.WriteSuggestions(it, record); !s) spdlog::warn("suggestions.json: {}", s.error());
+  if (!record.user.empty())
+    spdlog::info("iteration {} uses {} suggestion(s) of yours{}", it, record.user.size(),
+                 record.user_replaces ? " instead of the judge's" : " after the judge's");
 }
 
 void LoopContext::SafePoint() {

@@ -41,7 +41,12 @@ struct LoopContext {
 
   // carried from one iteration to the next
   std::string task;
-  std::vector<std::string> suggestions;
+  std::vector<std::string> suggestions;        // what this iteration's EE/RFG/EFG see
+  std::vector<std::string> judge_suggestions;  // the last verdict's
+  // a person's, waiting for the next iteration to start (merged after the
+  // judge's, or replacing them)
+  std::optional<std::vector<std::string>> user_suggestions;
+  bool user_suggestions_replace = false;
   std::string reward_reflection;
   std::string previous_reward;           // the reward the last PE judged
   std::string user_reward;               // replaces the next training's reward
@@ -58,6 +63,10 @@ struct LoopContext {
   bool Stopping() const { return stop_requested->load(); }
   // Drains commands; while paused, waits here (the pool's workers are stopped).
   void SafePoint();
+  // Settles `suggestions` for iteration `it` as it starts: a resumed
+  // iteration keeps what it was given; otherwise the judge's and a person's
+  // waiting ones, recorded in suggestions.json.
+  void StartSuggestions(int it);
   // A module call through the recording provider, streaming deltas as events.
   ModuleCall Call(const std::string& module, int it, int cand, int attempt);
   // Publishes the exchange's outcome and passes the result on.

@@ -332,6 +332,30 @@ nlohmann::json VerdictRecord::ToJson() const {
   return j;
 }
 
+nlohmann::json SuggestionsRecord::ToJson() const {
+  return {{"judge", judge}, {"user", user}, {"user_replaces", user_replaces}, {"used", used}};
+}
+
+SuggestionsRecord SuggestionsRecord::FromJson(const nlohmann::json& j) {
+  SuggestionsRecord r;
+  Get(j, "judge", &r.judge);
+  Get(j, "user", &r.user);
+  Get(j, "user_replaces", &r.user_replaces);
+  Get(j, "used", &r.used);
+  return r;
+}
+
+SuggestionsRecord SuggestionsRecord::Combine(std::vector<std::string> judge, std::vector<std::string> user,
+                                             bool user_replaces) {
+  SuggestionsRecord r;
+  r.judge = std::move(judge);
+  r.user = std::move(user);
+  r.user_replaces = user_replaces && !r.user.empty();
+  if (!r.user_replaces) r.used = r.judge;
+  r.used.insert(r.used.end(), r.user.begin(), r.user.end());
+  return r;
+}
+
 VerdictRecord VerdictRecord::FromJson(const nlohmann::json& j) {
   VerdictRecord v;
   Get(j, "satisfied", &v.satisfied);

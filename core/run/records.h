@@ -171,6 +171,19 @@ struct VerdictRecord {
   static VerdictRecord FromJson(const nlohmann::json& j);
 };
 
+// suggestions.json: what this iteration's EE, RFG and EFG were given: the
+// previous verdict's suggestions, a person's (merged after them, or in their
+// place), and the list that was used
+struct SuggestionsRecord {
+  std::vector<std::string> judge, user, used;
+  bool user_replaces = false;
+  nlohmann::json ToJson() const;
+  static SuggestionsRecord FromJson(const nlohmann::json& j);
+  // `used` from the other fields
+  static SuggestionsRecord Combine(std::vector<std::string> judge, std::vector<std::string> user,
+                                   bool user_replaces);
+};
+
 // best.json: the best candidate over all iterations
 struct BestRecord {
   int iteration = -1, candidate = -1;

@@ -17,6 +17,7 @@
 //   RUN/iter_II/cand_CC/status.json   CandidateStatus (+reason)
 //   RUN/iter_II/cand_CC/video.mp4, keyframes.png
 //   RUN/iter_II/efg/attempt_AA/{eval.cpp,check.json}, RUN/iter_II/eval.cpp
+//   RUN/iter_II/suggestions.json      the suggestions the iteration was given
 //   RUN/iter_II/verdict.json          PE verdict (done marker of the iteration)
 #ifndef ARO_CORE_RUN_RUN_PATHS_H_
 #define ARO_CORE_RUN_RUN_PATHS_H_
@@ -88,6 +89,7 @@ class RunPaths {
   std::string eval_code(int i) const { return iter(i) + "/eval.cpp"; }
   std::string eval_library(int i) const { return iter(i) + "/eval.json"; }
   std::string verdict(int i) const { return iter(i) + "/verdict.json"; }
+  std::string suggestions(int i) const { return iter(i) + "/suggestions.json"; }
 
  private:
   std::string root_;

@@ -291,6 +291,16 @@ Status RunStore::WriteVerdict(int it, const VerdictRecord& verdict) const {
   return WriteJsonAtomic(paths_.verdict(it), verdict.ToJson());
 }
 
+std::optional<SuggestionsRecord> RunStore::ReadSuggestions(int it) const {
+  auto j = ReadJsonIfPresent(paths_.suggestions(it));
+  if (!j || !j->is_object()) return std::nullopt;
+  return SuggestionsRecord::FromJson(*j);
+}
+
+Status RunStore::WriteSuggestions(int it, const SuggestionsRecord& record) const {
+  return WriteJsonAtomic(paths_.suggestions(it), record.ToJson());
+}
+
 std::optional<BestRecord> RunStore::ReadBest() const {
   auto j = ReadJsonIfPresent(paths_.best());
   if (!j || !j->is_object()) return std::nullopt;

@@ -133,6 +133,8 @@ class RunStore {
   // iterations
   bool HasIteration(int it) const;
   std::optional<VerdictRecord> ReadVerdict(int it) const;
+  std::optional<SuggestionsRecord> ReadSuggestions(int it) const;
+  Status WriteSuggestions(int it, const SuggestionsRecord& record) const;
   Status WriteVerdict(int it, const VerdictRecord& verdict) const;
   std::optional<BestRecord> ReadBest() const;
   // best.json from the best iteration of `iterations` (PickBestIteration)

@@ -239,6 +239,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   add_keys(JobRecord().ToJson());
   add_keys(EvaluatedPolicyRecord().ToJson());
   add_keys(BestRecord().ToJson());
+  add_keys(SuggestionsRecord().ToJson());
   MetricsRecord m;
   m.episodes = {{{"task_score", 1}}};
   m.metrics = AggregateMetrics(m.episodes);
