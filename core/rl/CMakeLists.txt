@@ -1,6 +1,15 @@
 # aro_rl: SAC in LibTorch. LibTorch is linked PRIVATE and included only by
-# sac_agent.cc; every header here is torch-free.
+# sac_agent.cc and torchscript_export.cc; protobuf (TensorBoard's event
+# schema) only by event_file.cc. Every header here is torch- and protobuf-free.
 find_package(Torch REQUIRED)
+find_package(Protobuf 3.21 REQUIRED)
+
+# the generated code lands in build/core/rl/tb_event.pb.{h,cc}, included as
+# "core/rl/tb_event.pb.h"
+add_library(aro_tb_proto STATIC tb_event.proto)
+protobuf_generate(TARGET aro_tb_proto LANGUAGE cpp PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(aro_tb_proto PUBLIC ${CMAKE_BINARY_DIR})
+target_link_libraries(aro_tb_proto PUBLIC protobuf::libprotobuf)
 
 add_library(aro_rl STATIC
   sac_config.cc

@@ -58,6 +58,7 @@ nlohmann::json RecordToJson(const Record& record) {
          {"mean_length", Num(v->mean_length)},
          {"terms", TermsJson(v->terms)},
          {"wall_s", v->wall_s}};
+    if (std::isfinite(v->task_score)) j["task_score"] = v->task_score;
   }
   return j;
 }
@@ -106,6 +107,7 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     v.std_return = NumFrom(j, "std_return");
     v.mean_length = NumFrom(j, "mean_length");
     v.terms = TermsFrom(j.value("terms", nlohmann::json::object()));
+    v.task_score = NumFrom(j, "task_score");
     v.wall_s = wall;
     return Record(v);
   }

@@ -8,10 +8,13 @@
 //    "ent_coef":..,"ent_coef_loss":..,"entropy":..,"env_steps_per_s":..,
 //    "updates_per_s":..,"update_ms":..,"recent_return":..,"wall_s":T}
 //   {"type":"eval","step":S,"returns":[...],"lengths":[...],"mean_return":..,
-//    "std_return":..,"mean_length":..,"terms":{name: mean per episode},"wall_s":T}
+//    "std_return":..,"mean_length":..,"terms":{name: mean per episode},
+//    "task_score":.. (only when the candidate's evaluation function scored
+//    the round),"wall_s":T}
 #ifndef ARO_CORE_RL_RECORDS_H_
 #define ARO_CORE_RL_RECORDS_H_
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -54,6 +57,7 @@ struct EvalRecord {
   std::vector<int> lengths;
   double mean_return = 0, std_return = 0, mean_length = 0;
   NamedValues terms;  // mean over episodes of each term's episode sum
+  double task_score = std::nan("");  // NaN: no evaluation function scored this round
   double wall_s = 0;
 };
 

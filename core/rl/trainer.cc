@@ -13,6 +13,7 @@
 
 #include "core/common/binary_io.h"
 #include "core/common/fs.h"
+#include "core/rl/event_file.h"
 #include "core/rl/policy.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac_agent.h"
@@ -137,6 +138,14 @@ Status TruncateRecords(const std::string& path, int64_t step) {
   return WriteFileAtomic(path, kept);
 }
 
+// a fresh start keeps no TensorBoard curve of an earlier training
+void RemoveEventFiles(const std::string& dir) {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec))
+    if (entry.path().filename().string().rfind(kEventFilePrefix, 0) == 0)
+      std::filesystem::remove(entry.path(), ec);
+}
+
 PolicyInfo MakePolicyInfo(const SacConfig& c, const Env& env, int64_t step) {
   PolicyInfo info;
   info.obs_dim = env.obs_dim();
@@ -224,6 +233,7 @@ class SacTrainer::Impl {
   double log_eval_s_ = 0;  // evaluation time inside the log interval (excluded)
   Clock::time_point t_start_, log_t0_;
   Status write_status_ = Status::Ok();
+  std::unique_ptr<EventFileWriter> events_;  // TensorBoard scalars of the records
   std::vector<Record> emitted_;
   bool cancelled_ = false;
 };
@@ -285,6 +295,16 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
     if (!s.ok()) return s;
   } else {
     std::filesystem::remove(records_path_, ec);
+    RemoveEventFiles(opt_.out_dir);
+  }
+  // a new event file per process; after a resume it starts by telling
+  // TensorBoard to drop what the old files logged after the checkpoint
+  auto events = EventFileWriter::Create(opt_.out_dir);
+  if (!events) return Error{events.error()};
+  events_ = std::move(*events);
+  if (st_.step > 0) {
+    s = events_->WriteRestart(st_.step + 1);
+    if (!s.ok()) return s;
   }
   nlohmann::json cj = {{"sac", config_.ToJson()},
                        {"robot", RobotId(env_.spec())},
@@ -489,6 +509,7 @@ Status SacTrainer::Impl::Checkpoint() {
 void SacTrainer::Impl::Emit(const Record& r) {
   if (files_ && write_status_.ok())
     write_status_ = AppendLine(records_path_, RecordToJson(r).dump());
+  if (events_ && write_status_.ok()) write_status_ = events_->Write(r);
   if (opt_.listener) opt_.listener(r);
   emitted_.push_back(r);
 }

@@ -7,6 +7,10 @@
 // Run directory (when TrainOptions::out_dir is set):
 //   config.json  the SacConfig plus robot, obs_dim, act_dim
 //   train.jsonl  records (core/rl/records.h), appended as they happen
+//   events.out.tfevents.<secs>.<host>
+//                the same records as TensorBoard scalars (core/rl/event_file.h),
+//                a new file per process; a resumed one starts with a
+//                SessionLog START just after its checkpoint's step
 //   policy.bin   actor for rollouts (core/rl/policy.h), at checkpoints and end
 //   policy_best.bin, best_eval.json
 //                the actor at the evaluation with the highest mean return

@@ -3,9 +3,12 @@ add_executable(aro_rl_test
   rl_unit_test.cc
   sac_autograd_test.cc
   trainer_test.cc
+  event_file_test.cc
 )
-# torch only for the autograd reference in sac_autograd_test.cc
-target_link_libraries(aro_rl_test PRIVATE aro_rl aro_test_support aro_test_main torch)
+# torch only for the autograd reference in sac_autograd_test.cc, the event
+# proto for reading TensorBoard files back in event_file_test.cc
+target_link_libraries(aro_rl_test PRIVATE aro_rl aro_test_support aro_test_main torch
+                      aro_tb_proto)
 target_compile_options(aro_rl_test PRIVATE -Wall -Wextra)
 # all fast: the point-mass learning test takes about 4 s
 gtest_discover_tests(aro_rl_test PROPERTIES LABELS unit)
