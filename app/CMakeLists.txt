@@ -1,6 +1,6 @@
 # every cmd_*.cc registers its own subcommands (see command.h)
 file(GLOB ARO_COMMAND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cc)
-add_executable(aro main.cc ${ARO_COMMAND_SOURCES})
+add_executable(aro main.cc policy_source.cc ${ARO_COMMAND_SOURCES})
 target_include_directories(aro PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro PRIVATE aro_core CLI11::CLI11)
 if(TARGET aro_ui)

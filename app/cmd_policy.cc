@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include "app/command.h"
+#include "app/policy_source.h"
 #include "core/common/fs.h"
 #include "core/loop/worker_pool.h"
 #include "core/rl/policy.h"
@@ -26,64 +27,6 @@ namespace aro {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct PolicySource {
-  std::string file;      // the policy file
-  std::string robot;     // its robot identity (registry name or MJCF path)
-  bool trained_on_other_reward = false;  // a run's candidate: its own reward
-};
-
-// RUN/iter_II/cand_CC: the run folder and the two numbers, when `dir` is one
-bool ParseCandidateDir(const fs::path& dir, std::string* run, int* it, int* cand) {
-  const std::string c = dir.filename().string(), i = dir.parent_path().filename().string();
-  if (std::sscanf(c.c_str(), "cand_%d", cand) != 1 || std::sscanf(i.c_str(), "iter_%d", it) != 1)
-    return false;
-  *run = dir.parent_path().parent_path().string();
-  return FileExists(RunPaths(*run).run_json());
-}
-
-// The policy file a path names: itself; a training folder's policy.bin; a
-// run's best candidate's evaluated policy (best.json); a candidate's
-// evaluated policy (eval/policy.json); `aro train --reward`'s train/.
-Result<PolicySource> ResolvePolicy(const std::string& path) {
-  PolicySource source;
-  std::error_code ec;
-  const fs::path dir = fs::absolute(path, ec).lexically_normal();
-  const fs::path clean = dir.filename().empty() ? dir.parent_path() : dir;
-  std::string run;
-  int it = -1, cand = -1;
-  if (!fs::exists(clean, ec)) return MakeError(path + " does not exist");
-  if (!fs::is_directory(clean, ec)) {
-    source.file = clean.string();
-  } else if (FileExists(RunPaths(clean.string()).run_json())) {
-    auto store = RunStore::Open(clean.string());
-    if (!store) return Error{store.error()};
-    auto best = store->ReadBest();
-    if (!best || best->policy.empty())
-      return MakeError(path + " has no evaluated candidate yet (no best.json)");
-    std::fprintf(stderr, "run %s: best candidate, iteration %d candidate %d (task_score %.3f)\n",
-                 path.c_str(), best->iteration, best->candidate, best->task_score);
-    source.file = (clean / best->policy).string();
-    source.trained_on_other_reward = true;
-  } else if (ParseCandidateDir(clean, &run, &it, &cand)) {
-    source.file = (clean / RunStore(run).EvaluatedPolicy(it, cand)).string();
-    source.trained_on_other_reward = true;
-  } else if (FileExists(CandidatePaths(clean.string()).job())) {
-    source.file = CandidatePaths(clean.string()).train_dir() + "/" + kPolicyFile;
-    source.trained_on_other_reward = true;
-  } else {
-    source.file = (clean / kPolicyFile).string();
-  }
-  auto policy = Policy::Load(source.file);
-  if (!policy) return MakeError(policy.error() + " (is " + path + " a finished training?)");
-  source.robot = policy->info().robot;
-  if (source.trained_on_other_reward)
-    std::fprintf(stderr,
-                 "note: returns below are under %s's standard reward; the candidate's own reward "
-                 "runs only in its sandboxed worker\n",
-                 source.robot.c_str());
-  return source;
-}
 
 struct PolicyArgs {
   std::string policy;
@@ -108,6 +51,11 @@ std::unique_ptr<Env> PolicyEnv(const char* command, const PolicyArgs& a, PolicyS
   auto resolved = ResolvePolicy(a.policy);
   std::string error = resolved ? "" : resolved.error();
   if (resolved) {
+    if (resolved->trained_on_other_reward)
+      std::fprintf(stderr,
+                   "note: returns below are under %s's standard reward; the candidate's own "
+                   "reward runs only in its sandboxed worker\n",
+                   resolved->robot.c_str());
     auto env = Env::Create(resolved->robot);
     if (env) {
       *source = *resolved;

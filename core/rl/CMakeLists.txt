@@ -17,9 +17,11 @@ add_library(aro_rl STATIC
   sac_agent.cc
   policy.cc
   records.cc
+  event_file.cc
+  torchscript_export.cc
   trainer.cc
 )
 target_include_directories(aro_rl PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro_rl PUBLIC aro_common aro_sim nlohmann_json::nlohmann_json
-                      PRIVATE torch ${CMAKE_DL_LIBS})
+                      PRIVATE torch aro_tb_proto ${CMAKE_DL_LIBS})
 target_compile_options(aro_rl PRIVATE -Wall -Wextra)

@@ -95,5 +95,6 @@ void Policy::Act(const double* obs, bool deterministic, double* action) {
 
 void Policy::Seed(uint64_t seed) { impl_->rng.seed(seed); }
 const PolicyInfo& Policy::info() const { return impl_->info; }
+const float* Policy::params() const { return impl_->params.data(); }
 
 }  // namespace aro

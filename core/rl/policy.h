@@ -46,6 +46,8 @@ class Policy {
   void Seed(uint64_t seed);
 
   const PolicyInfo& info() const;
+  // the actor's parameters, ActorLayout order
+  const float* params() const;
   int obs_dim() const { return info().obs_dim; }
   int act_dim() const { return info().act_dim; }
 

@@ -711,6 +711,24 @@ TEST(CliTest, EvalAndRolloutOfARun) {
   EXPECT_NE(out.find("episode 0 return"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Exe() + " eval " + RunPaths(run).iter(0) + " >/dev/null 2>&1"), 2);
   EXPECT_EQ(RunCommand(Exe() + " rollout /nonexistent/policy.bin >/dev/null 2>&1"), 2);
+
+  // `aro export` takes the same addresses: the run's best candidate's and a
+  // candidate's evaluated policy (tests/app/export_test.cc runs the file)
+  const BestRecord best = *RunStore(run).ReadBest();
+  for (const std::string& source : {run, RunPaths(run).cand(0, 0)}) {
+    const std::string pt = run + ".export/policy.pt";
+    ASSERT_EQ(RunCapture(Exe() + " export " + source + " --out " + pt + " 2>/dev/null", &out), 0) << out;
+    EXPECT_NE(out.find(best.policy), std::string::npos) << out;
+    EXPECT_GT(fs::file_size(pt), 0u);
+    auto meta = ReadJson(run + ".export/policy.json");
+    ASSERT_TRUE(meta.ok()) << meta.error();
+    EXPECT_EQ((*meta)["robot"], "hopper");
+    EXPECT_EQ((*meta)["source"], (fs::path(run) / best.policy).string());
+    fs::remove_all(run + ".export");
+  }
+  EXPECT_EQ(RunCommand(Exe() + " export " + RunPaths(run).iter(0) + " --out " + run +
+                       ".x.pt >/dev/null 2>&1"),
+            2);
 }
 
 }  // namespace

@@ -14,6 +14,8 @@
 
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/rl/event_file.h"
+#include "core/rl/trainer.h"
 #include "core/run/run_lock.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -271,6 +273,10 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
     std::string name = fs::path(path).filename().string();
     EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
   }
+  // and every file the trainer writes into train/
+  for (const char* name : {kConfigFile, kRecordsFile, kPolicyFile, kBestPolicyFile, kBestEvalFile,
+                           kAgentFile, kEventFilePrefix})
+    EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
 }
 
 }  // namespace
