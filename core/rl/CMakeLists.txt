@@ -10,6 +10,11 @@ add_library(aro_tb_proto STATIC tb_event.proto)
 protobuf_generate(TARGET aro_tb_proto LANGUAGE cpp PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(aro_tb_proto PUBLIC ${CMAKE_BINARY_DIR})
 target_link_libraries(aro_tb_proto PUBLIC protobuf::libprotobuf)
+# the same schema for Python (tests/rl/read_event_files.py reads the files
+# with python3-protobuf): build/core/rl/tb_event_pb2.py
+protobuf_generate(LANGUAGE python OUT_VAR ARO_TB_PROTO_PY PROTOS tb_event.proto
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+add_custom_target(aro_tb_proto_py ALL DEPENDS ${ARO_TB_PROTO_PY})
 
 add_library(aro_rl STATIC
   sac_config.cc

@@ -10,5 +10,8 @@ add_executable(aro_rl_test
 target_link_libraries(aro_rl_test PRIVATE aro_rl aro_test_support aro_test_main torch
                       aro_tb_proto)
 target_compile_options(aro_rl_test PRIVATE -Wall -Wextra)
+add_dependencies(aro_rl_test aro_tb_proto_py)
+target_compile_definitions(aro_rl_test PRIVATE ARO_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                           ARO_TB_PROTO_PY_DIR="${CMAKE_BINARY_DIR}/core/rl")
 # all fast: the point-mass learning test takes about 4 s
 gtest_discover_tests(aro_rl_test PROPERTIES LABELS unit)

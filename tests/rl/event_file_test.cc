@@ -1,7 +1,8 @@
 // TensorBoard event files: CRC-32C against the standard test vectors, and a
 // training's event files read back with our own framing reader and proto
 // (every record's CRCs, the file version, decoded scalars equal to
-// train.jsonl), across a resume that re-runs steps.
+// train.jsonl), across a resume that re-runs steps; and once more by Python
+// (tests/rl/read_event_files.py) with python3-protobuf.
 #include "core/rl/event_file.h"
 
 #include <gtest/gtest.h>
@@ -265,6 +266,34 @@ TEST_F(EventFileTest, ResumeAppendsAFileAndDropsReRunSteps) {
   const std::vector<Point> expected = ExpectedScalars(out(), &records);
   EXPECT_EQ(Sorted(read), Sorted(expected));
   EXPECT_EQ(RecordStep(records.back()), 900);
+}
+
+// Debian's interpreter, where python3-protobuf installs
+std::string Python() { return fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3"; }
+
+// an independent reader (Python: its own framing and CRC-32C, the protobuf
+// runtime) sees the same curves, restarts included
+TEST_F(EventFileTest, PythonProtobufReadsTheSameScalars) {
+  if (std::system((Python() + " -c 'import google.protobuf' >/dev/null 2>&1").c_str()) != 0)
+    GTEST_SKIP() << "python3-protobuf is missing (scripts/packages.txt lists it)";
+  Train(600, /*resume=*/false);
+  Train(900, /*resume=*/true);
+  const std::string script = std::string(ARO_SOURCE_DIR) + "/tests/rl/read_event_files.py";
+  const std::string cmd = Python() + " " + script + " " + ARO_TB_PROTO_PY_DIR + " " + out() + " " +
+                          dir_ + "/python.json >" + dir_ + "/python.log 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadFile(dir_ + "/python.log").value();
+  auto py = ReadJson(dir_ + "/python.json");
+  ASSERT_TRUE(py.ok()) << py.error();
+  EXPECT_EQ((*py)["versions"], nlohmann::json({"brain.Event:2", "brain.Event:2"}));
+  EXPECT_EQ((*py)["restarts"], nlohmann::json({601}));
+  std::vector<Point> read;
+  for (const auto& p : (*py)["points"])
+    read.emplace_back(p[0].get<int64_t>(), p[1].get<std::string>(),
+                      static_cast<float>(p[2].get<double>()));
+  std::vector<Record> records;
+  const std::vector<Point> expected = ExpectedScalars(out(), &records);
+  EXPECT_GT(expected.size(), 100u);
+  EXPECT_EQ(Sorted(read), Sorted(expected));
 }
 
 TEST(EventFileWriterTest, TaskScoreOfAnEvaluationIsAScalar) {
