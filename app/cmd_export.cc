@@ -38,21 +38,22 @@ nlohmann::json ExportMetadata(const PolicySource& source, const Policy& policy, 
   const PolicyInfo& info = policy.info();
   std::vector<std::string> actuators;
   for (int i = 0; i < env.act_dim(); ++i) actuators.push_back(ActuatorName(env.model(), i));
-  return {{"format", 1},
-          {"robot", info.robot},
-          {"gym_id", env.spec().gym_id},
-          {"obs_dim", info.obs_dim},
-          {"act_dim", info.act_dim},
-          {"observation", env.spec().obs_labels},
-          {"actions", actuators},
-          {"action_low", info.action_low},
-          {"action_high", info.action_high},
-          {"hidden", info.hidden},
-          {"step", info.step},
-          {"source", source.file},
-          {"usage",
-           "policy = torch.jit.load(FILE.pt); action = policy(obs): obs is a float tensor [obs_dim] "
-           "or [N, obs_dim], action the deterministic action in the env's units, same dtype"}};
+  return {
+      {"format", 1},
+      {"robot", info.robot},
+      {"gym_id", env.spec().gym_id},
+      {"obs_dim", info.obs_dim},
+      {"act_dim", info.act_dim},
+      {"observation", env.spec().obs_labels},
+      {"actions", actuators},
+      {"action_low", info.action_low},
+      {"action_high", info.action_high},
+      {"hidden", info.hidden},
+      {"step", info.step},
+      {"source", source.file},
+      {"usage",
+       "policy = torch.jit.load(FILE.pt); action = policy(obs): obs is a float tensor [obs_dim] "
+       "or [N, obs_dim], action the deterministic action in the env's units, same dtype"}};
 }
 
 // FILE.pt -> FILE.json

@@ -13,8 +13,8 @@
 namespace aro {
 
 struct PolicySource {
-  std::string file;   // the policy file
-  std::string robot;  // its robot identity (registry name or MJCF path)
+  std::string file;                      // the policy file
+  std::string robot;                     // its robot identity (registry name or MJCF path)
   bool trained_on_other_reward = false;  // a run's candidate: its own reward
 };
 

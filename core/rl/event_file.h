@@ -60,7 +60,9 @@ class EventFileWriter {
   // at steps >= step (the steps a resumed training runs again)
   Status WriteRestart(int64_t step);
   // records of a training, as RecordScalars gives them
-  Status Write(const Record& record) { return WriteScalars(RecordStep(record), RecordScalars(record)); }
+  Status Write(const Record& record) {
+    return WriteScalars(RecordStep(record), RecordScalars(record));
+  }
 
   const std::string& path() const { return path_; }
 

@@ -27,7 +27,8 @@ def forward(self, obs: Tensor) -> Tensor:
 
 // a copy of rows x cols floats at params + offset
 torch::Tensor Slice(const float* params, size_t offset, int64_t rows, int64_t cols) {
-  std::vector<int64_t> shape = cols > 0 ? std::vector<int64_t>{rows, cols} : std::vector<int64_t>{rows};
+  std::vector<int64_t> shape =
+      cols > 0 ? std::vector<int64_t>{rows, cols} : std::vector<int64_t>{rows};
   return torch::from_blob(const_cast<float*>(params + offset), shape, torch::kFloat32).clone();
 }
 
@@ -37,7 +38,8 @@ torch::Tensor Doubles(const std::vector<double>& v) {
 
 }  // namespace
 
-Status ExportTorchScript(const Policy& policy, const std::string& metadata, const std::string& path) {
+Status ExportTorchScript(const Policy& policy, const std::string& metadata,
+                         const std::string& path) {
   const PolicyInfo& info = policy.info();
   const ActorLayout l(info.obs_dim, info.act_dim, info.hidden);
   const float* p = policy.params();

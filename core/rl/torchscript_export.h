@@ -21,7 +21,8 @@ inline constexpr char kTorchScriptMetadataFile[] = "aro_policy.json";
 
 // Writes the module to `path` (atomically); `metadata` is stored beside the
 // code as kTorchScriptMetadataFile.
-Status ExportTorchScript(const Policy& policy, const std::string& metadata, const std::string& path);
+Status ExportTorchScript(const Policy& policy, const std::string& metadata,
+                         const std::string& path);
 
 }  // namespace aro
 

@@ -59,7 +59,8 @@ TEST(ExportTest, TorchScriptActsAsThePolicyInPython) {
   const std::string train = dir + "/t";
   ASSERT_EQ(RunCommand(exe + " train hopper --steps 2000 --out " + train +
                        " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32 -q"
-                       " >" + dir + "/train.log 2>&1"),
+                       " >" +
+                       dir + "/train.log 2>&1"),
             0)
       << TextOf(dir + "/train.log");
   ASSERT_EQ(RunCommand(exe + " export " + train + " --out " + dir + "/out/policy.pt >" + dir +
@@ -107,9 +108,10 @@ TEST(ExportTest, TorchScriptActsAsThePolicyInPython) {
   auto py = ReadJson(dir + "/python.json");
   ASSERT_TRUE(py.ok()) << py.error();
   const double batch = MaxAbsDiff(actions, (*py)["batch"]);
-  std::printf("%zu observations: max |python - C++| %.3g (batch), %.3g (one by one), %.3g (float32)\n",
-              observations.size(), batch, MaxAbsDiff(actions, (*py)["single"]),
-              MaxAbsDiff(actions, (*py)["batch32"]));
+  std::printf(
+      "%zu observations: max |python - C++| %.3g (batch), %.3g (one by one), %.3g (float32)\n",
+      observations.size(), batch, MaxAbsDiff(actions, (*py)["single"]),
+      MaxAbsDiff(actions, (*py)["batch32"]));
   EXPECT_LT(batch, 1e-5);
   EXPECT_LT(MaxAbsDiff(actions, (*py)["single"]), 1e-5);
   EXPECT_LT(MaxAbsDiff(actions, (*py)["batch32"]), 1e-5);
@@ -141,7 +143,8 @@ TEST(ExportTest, TorchScriptActsAsThePolicyInPython) {
   EXPECT_EQ((*meta)["step"], 2000);
 
   // nothing to export
-  EXPECT_EQ(RunCommand(exe + " export " + dir + "/nothing --out " + dir + "/x.pt >/dev/null 2>&1"), 2);
+  EXPECT_EQ(RunCommand(exe + " export " + dir + "/nothing --out " + dir + "/x.pt >/dev/null 2>&1"),
+            2);
   EXPECT_FALSE(fs::exists(dir + "/x.pt"));
   fs::remove_all(dir);
 }

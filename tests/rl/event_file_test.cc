@@ -104,7 +104,8 @@ std::vector<Point> ReadScalars(const std::string& dir, std::vector<int64_t>* res
     if (events.empty()) continue;
     EXPECT_EQ(events[0].file_version(), "brain.Event:2") << file;
     EXPECT_GT(events[0].wall_time(), 1.6e9) << "seconds since the epoch";
-    const std::string named = kEventFilePrefix + std::to_string(static_cast<int64_t>(events[0].wall_time())) + ".";
+    const std::string named =
+        kEventFilePrefix + std::to_string(static_cast<int64_t>(events[0].wall_time())) + ".";
     EXPECT_EQ(fs::path(file).filename().string().rfind(named, 0), 0u)
         << file << " is named after its creation time and host";
     for (size_t i = 1; i < events.size(); ++i) {
@@ -312,7 +313,8 @@ TEST(EventFileWriterTest, TaskScoreOfAnEvaluationIsAScalar) {
   auto back = RecordFromJson(RecordToJson(Record(v)));
   ASSERT_TRUE(back.ok()) << back.error();
   EXPECT_EQ(std::get<EvalRecord>(*back).task_score, 0.75);
-  EXPECT_TRUE(std::isnan(std::get<EvalRecord>(*RecordFromJson(RecordToJson(EvalRecord()))).task_score));
+  EXPECT_TRUE(
+      std::isnan(std::get<EvalRecord>(*RecordFromJson(RecordToJson(EvalRecord()))).task_score));
 
   // two writers in one second get two files
   std::string dir = testing::MakeTempDir("aro_rl_writer");
