@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -647,6 +648,73 @@ TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {
   p.Update(progress(0, 1000, 100, 80));
   EXPECT_DOUBLE_EQ(p.steps_per_s(), 0);
   EXPECT_FALSE(p.eta_s().has_value());
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// Queues a person's suggestions when the first training starts, as the
+// workbench's "Set suggestions" does while iteration 0 trains.
+class SuggestingLauncher : public WorkerLauncher {
+ public:
+  SuggestingLauncher(CommandQueue* commands, std::vector<std::string> lines)
+      : commands_(commands), lines_(std::move(lines)) {}
+  Result<std::unique_ptr<Worker>> Launch(WorkerSpec spec, Worker::MessageCallback cb) override {
+    if (!sent_ && !spec.args.empty() && spec.args[0] == "train") {
+      commands_->Push(Command{CommandType::kEditSuggestions, "", lines_, false});
+      sent_ = true;
+    }
+    return local_.Launch(std::move(spec), std::move(cb));
+  }
+
+ private:
+  CommandQueue* commands_;
+  std::vector<std::string> lines_;
+  bool sent_ = false;
+  LocalLauncher local_;
+};
+
+std::string PromptText(const TranscriptEntry& e) { return e.messages.dump(); }
+
+// Suggestions set while iteration 0 trains are not iteration 0's (its EFG
+// comes later): iteration 1's EE, RFG and EFG get them, after the judge's.
+TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Move forward");
+  config.iterations = 2;
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  const std::string hint = "USER-HINT-7: keep the torso upright";
+  (*loop)->SetLauncher(std::make_unique<SuggestingLauncher>(&(*loop)->commands(), std::vector<std::string>{hint}));
+  Command reject{CommandType::kOverrideVerdict};
+  reject.flag = false;  // iteration 0 is not the end, whatever the PE says
+  (*loop)->commands().Push(reject);
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  ASSERT_EQ(s.iterations.size(), 2u);
+
+  RunStore store(dir);
+  auto first = store.ReadSuggestions(0), second = store.ReadSuggestions(1);
+  ASSERT_TRUE(first && second);
+  EXPECT_TRUE(first->user.empty());
+  EXPECT_EQ(second->user, std::vector<std::string>{hint});
+  const auto judge = store.ReadVerdict(0)->suggestions;
+  EXPECT_EQ(second->judge, judge);
+  ASSERT_EQ(second->used.size(), judge.size() + 1);
+  EXPECT_EQ(second->used.back(), hint);
+
+  auto transcript = ReadTranscript(store.paths().transcript());
+  ASSERT_TRUE(transcript.ok()) << transcript.error();
+  std::set<std::string> given;
+  for (const TranscriptEntry& e : *transcript) {
+    const bool has_hint = PromptText(e).find("USER-HINT-7") != std::string::npos;
+    if (e.tag.iteration == 0 && e.tag.module != "pe") EXPECT_FALSE(has_hint) << e.tag.module << " of iteration 0";
+    if (e.tag.iteration == 1 && has_hint) given.insert(e.tag.module);
+  }
+  EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
 }
 
 }  // namespace
