@@ -204,9 +204,10 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
                            c.status == CandidateStatus::kEvaluated ? "ok" : CandidateStatusName(c.status),
                            ScoreText(c.task_score));
     std::printf("%-5d %-40s %-10s %-14s\n", it.iteration, cands.c_str(), ScoreText(it.best_score).c_str(),
-                it.satisfied ? "satisfied" : "not satisfied");
+                !it.judged ? "not judged" : it.satisfied ? "satisfied" : "not satisfied");
   }
   std::printf("\nstatus:      %s\n", RunStatusName(s.status));
+  if (s.status == RunStatus::kStopped) std::printf("resume:      aro resume %s\n", run_dir.c_str());
   if (s.best_iteration >= 0) {
     std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
                 s.best_candidate, s.best_score);
@@ -283,8 +284,9 @@ RunSummary RunLoopInBatch(AroLoop& loop, bool quiet) {
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   g_running_loop.store(nullptr);
-  if (summary.status == RunStatus::kCancelled)
-    std::fprintf(stderr, "stopped; continue with: aro resume %s\n", loop.run_dir().c_str());
+  if (summary.status == RunStatus::kStopped || summary.status == RunStatus::kCancelled)
+    std::fprintf(stderr, "%s; continue with: aro resume %s\n", RunStatusName(summary.status),
+                 loop.run_dir().c_str());
   return summary;
 }
 

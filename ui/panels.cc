@@ -44,6 +44,7 @@ const ImVec4 kDim(0.60f, 0.60f, 0.60f, 1.0f);
 ImVec4 StatusColor(const std::string& status) {
   if (status == "evaluated" || status == "trained" || status == "satisfied") return kGood;
   if (status == "failed" || status == "cancelled") return kBad;
+  if (status == "stopped") return kWarn;
   if (status == "training" || status == "running") return kBusy;
   if (status == "interrupted" || status == "not_satisfied") return kWarn;
   return kDim;
@@ -261,7 +262,7 @@ void DrawMenuBar(WorkbenchState& s) {
       s.Push({ActionType::kPause});
     if (ImGui::MenuItem("Resume", "Space", false, live && s.run.paused))
       s.Push({ActionType::kResume});
-    if (ImGui::MenuItem("Cancel run", nullptr, false, live)) s.Push({ActionType::kCancel});
+    if (ImGui::MenuItem("Cancel run...", nullptr, false, live)) s.cancel_confirm = true;
     ImGui::Separator();
     const CandidateView* c = s.selected_candidate();
     if (ImGui::MenuItem("Export video of selected candidate", "Ctrl+E", false,
@@ -315,8 +316,38 @@ void DrawCloseDialog(WorkbenchState& s) {
         s.Push({ActionType::kStopAndQuit});
       }
       ImGui::SameLine();
-      if (ImGui::Button("Cancel") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+      if (ImGui::Button("Back to the workbench") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
         s.close_requested = false;
+        ImGui::CloseCurrentPopup();
+      }
+    }
+    ImGui::EndPopup();
+  }
+}
+
+// "Cancel run" asks first: it ends the run, which Pause or Stop would not
+void DrawCancelDialog(WorkbenchState& s) {
+  const char* kTitle = "Cancel the run?";
+  if (s.cancel_confirm && !ImGui::IsPopupOpen(kTitle)) ImGui::OpenPopup(kTitle);
+  ImGui::SetNextWindowPos(ImGui::GetMainViewport()->GetCenter(), ImGuiCond_Appearing,
+                          ImVec2(0.5f, 0.5f));
+  if (ImGui::BeginPopupModal(kTitle, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    if (!s.cancel_confirm || !s.loop_running) {
+      s.cancel_confirm = false;
+      ImGui::CloseCurrentPopup();
+    } else {
+      ImGui::Text("The loop ends %s at its next safe point; run.json records it as cancelled.",
+                  RunName(s).c_str());
+      ImGui::TextDisabled("To stop now and go on later, close the window and choose Stop and keep resumable.");
+      ImGui::Spacing();
+      if (ImGui::Button("Cancel the run")) {
+        s.Push({ActionType::kCancel});
+        s.cancel_confirm = false;
+        ImGui::CloseCurrentPopup();
+      }
+      ImGui::SameLine();
+      if (ImGui::Button("Keep running") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+        s.cancel_confirm = false;
         ImGui::CloseCurrentPopup();
       }
     }
@@ -338,7 +369,7 @@ void DrawToolbar(WorkbenchState& s) {
     if (ImGui::IsItemHovered())
       ImGui::SetTooltip("Space. The loop pauses at its next safe point; workers are stopped.");
     ImGui::SameLine();
-    if (ImGui::Button("Cancel run")) s.Push({ActionType::kCancel});
+    if (ImGui::Button("Cancel run...")) s.cancel_confirm = true;
     ImGui::SameLine();
   } else if (s.run.loaded) {
     ImGui::TextDisabled(s.live ? "finished" : "read-only");
@@ -368,6 +399,10 @@ void DrawToolbar(WorkbenchState& s) {
     ImGui::Text("%s", RunName(s).c_str());
     ImGui::SameLine();
     ImGui::TextColored(StatusColor(s.run.status), "%s", s.run.status.c_str());
+    if (s.run.status == "stopped" && !s.loop_running) {
+      ImGui::SameLine();
+      ImGui::TextDisabled("(resumable: aro resume %s, or New run > Continue here)", s.run.dir.c_str());
+    }
     if (!s.run.stage.empty()) {
       ImGui::SameLine();
       ImGui::TextColored(kBusy, "iteration %d: %s", s.run.stage_iteration, s.run.stage.c_str());
@@ -468,6 +503,7 @@ void ShowWorkbench(WorkbenchState& s) {
   if (s.request_tab == s.tab) s.request_tab = Panel::kCount;
   ImGui::EndChild();
   DrawCloseDialog(s);
+  DrawCancelDialog(s);
   ImGui::End();
 
   // while the quit dialog is up no other window may appear: ImGui 1.86

@@ -357,6 +357,12 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
       view->message = e.text;
       view->paused = false;
       view->stage.clear();
+      // nothing runs any more: no stage or progress outlives the loop (the
+      // rescan reads each candidate's final status)
+      for (IterationView& it : view->iterations) {
+        it.stage.clear();
+        for (CandidateView& c : it.candidates) c.progress_step = c.progress_total = 0, c.steps_per_s = 0;
+      }
       return true;
     case EventType::kError:
       if (e.iteration < 0 || e.stage.empty()) view->message = e.text;

@@ -175,6 +175,7 @@ struct WorkbenchState {
   bool loop_running = false;
   bool pause_requested = false;
   bool stopping = false;         // Stop and keep resumable: waiting for the loop
+  bool cancel_confirm = false;   // "Cancel run" asked: the confirmation is up
   bool close_requested = false;  // the window asked to close while running
   bool quit = false;             // the app should close now
   std::string notice;            // last error or hint, shown in the status bar

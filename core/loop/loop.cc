@@ -27,6 +27,7 @@ struct AroLoop::Impl {
     ctx.events = &loop->events_;
     ctx.commands = &loop->commands_;
     ctx.stop_requested = &loop->stop_requested_;
+    ctx.cancel_requested = &loop->cancel_requested_;
     ctx.paused = &loop->paused_;
   }
 
@@ -254,9 +255,9 @@ RunSummary AroLoop::Run() {
       continue;
     }
     ctx.SafePoint();
-    if (ctx.Stopping()) return finish(RunStatus::kCancelled);
+    if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
     if (Status s = impl_->RunIteration(it); !s) {
-      if (ctx.Stopping()) return finish(RunStatus::kCancelled);
+      if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
       summary.message = s.error();
       ctx.Emit(EventType::kError, it, -1, "", summary.message);
       return finish(RunStatus::kFailed);

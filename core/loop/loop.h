@@ -75,6 +75,7 @@ class AroLoop {
   EventBus events_;
   CommandQueue commands_;
   std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> cancel_requested_{false};  // the stop is a Cancel: the run ends cancelled
   std::atomic<bool> paused_{false};
 };
 

@@ -37,6 +37,7 @@ void LoopContext::Apply(const Command& c) {
       }
       break;
     case CommandType::kCancel:
+      cancel_requested->store(true);
       stop_requested->store(true);
       break;
     case CommandType::kReplaceReward:

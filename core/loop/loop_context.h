@@ -56,6 +56,7 @@ struct LoopContext {
   EventBus* events = nullptr;
   CommandQueue* commands = nullptr;
   std::atomic<bool>* stop_requested = nullptr;
+  std::atomic<bool>* cancel_requested = nullptr;
   std::atomic<bool>* paused = nullptr;
 
   void Emit(EventType type, int iteration, int candidate, const std::string& stage,

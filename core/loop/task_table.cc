@@ -127,7 +127,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
     const bool extend = existing && existing->status == RunStatus::kNotSatisfied &&
                         existing->config.iterations < config.iterations;
     if (existing && existing->status != RunStatus::kRunning &&
-        existing->status != RunStatus::kCancelled &&
+        existing->status != RunStatus::kCancelled && existing->status != RunStatus::kStopped &&
         !(extend && selected && !o.report_only && !stopped)) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
@@ -152,7 +152,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
       s = run(**loop);
       // run.json holds the wall time of every session of the run
       auto recorded = ReadRunSummary(dir);
-      if (s.status == RunStatus::kCancelled) {
+      if (s.status == RunStatus::kStopped || s.status == RunStatus::kCancelled) {
         results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
                                         "stopped (resumable)"));
         stopped = true;

@@ -27,7 +27,7 @@ struct EnumName {
 constexpr EnumName<RunStatus> kRunStatusNames[] = {
     {RunStatus::kRunning, "running"},   {RunStatus::kSatisfied, "satisfied"},
     {RunStatus::kNotSatisfied, "not_satisfied"}, {RunStatus::kFailed, "failed"},
-    {RunStatus::kCancelled, "cancelled"}};
+    {RunStatus::kCancelled, "cancelled"}, {RunStatus::kStopped, "stopped"}};
 
 constexpr EnumName<CandidateStatus> kCandidateStatusNames[] = {
     {CandidateStatus::kPending, "pending"},     {CandidateStatus::kTraining, "training"},

@@ -23,7 +23,10 @@ namespace aro {
 // run.json's "format": a reader refuses a newer one instead of misreading it
 constexpr int kRunFormatVersion = 1;
 
-enum class RunStatus { kRunning, kSatisfied, kNotSatisfied, kFailed, kCancelled };
+// kStopped: stopped on request (Ctrl-C, the workbench's Stop) or by the death
+// of its process, to be resumed; kCancelled: a person cancelled it (it can
+// still be resumed, but nobody asked for more)
+enum class RunStatus { kRunning, kSatisfied, kNotSatisfied, kFailed, kCancelled, kStopped };
 const char* RunStatusName(RunStatus status);
 std::optional<RunStatus> ParseRunStatus(std::string_view name);
 

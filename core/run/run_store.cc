@@ -386,7 +386,7 @@ RunStatus RunStore::LiveStatus(const RunRecord& run, std::string* why) const {
   if (why != nullptr)
     *why = "the process that ran it is gone (killed or crashed); continue with `aro resume " +
            root() + "`";
-  return RunStatus::kCancelled;
+  return RunStatus::kStopped;
 }
 
 Result<RunSummary> RunStore::Summarize() const {

@@ -150,7 +150,7 @@ class RunStore {
   // best_* fields of `summary` from its iterations
   void FillBest(RunSummary* summary) const;
   // run.json's status, except that a run recorded `running` whose driving
-  // process is gone (kill -9, SIGPIPE, a crash) reads as stopped (kCancelled:
+  // process is gone (kill -9, SIGPIPE, a crash) reads as stopped (kStopped:
   // resumable); `why` then says so
   RunStatus LiveStatus(const RunRecord& run, std::string* why = nullptr) const;
 

@@ -176,7 +176,7 @@ TEST(CliTest, CtrlCCheckpointsTrainingThenResume) {
   EXPECT_NE(TextOf(dir + ".log").find("aro resume"), std::string::npos);
   auto run = ReadJson(p.run_json());
   ASSERT_TRUE(run.ok());
-  EXPECT_EQ((*run)["status"], "cancelled");
+  EXPECT_EQ((*run)["status"], "stopped");
   ASSERT_TRUE(FileExists(p.train_dir(0, 0) + "/agent.ckpt"));
   // interrupted, as docs/run-format.md says: resume trains it on
   auto status = ReadJson(p.status(0, 0));
@@ -215,7 +215,7 @@ TEST(CliTest, OneProcessDrivesARun) {
   EXPECT_EQ(RunCommand(Exe() + " report --json " + dir + " > " + dir + ".report.json 2>&1"), 0);
   auto report = ReadJson(dir + ".report.json");
   ASSERT_TRUE(report.ok()) << TextOf(dir + ".report.json");
-  EXPECT_EQ((*report)["status"], "cancelled") << report->dump();
+  EXPECT_EQ((*report)["status"], "stopped") << report->dump();
   EXPECT_NE((*report)["message"].get<std::string>().find("aro resume"), std::string::npos);
   // one run_started in the event stream: the refused process wrote nothing
   int started = 0;
@@ -491,7 +491,7 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
   // reported with what it has judged: iteration 1's result and the best
   // score so far
   auto stopped = ReadJson(p.run_json()).value();
-  stopped["status"] = "cancelled";
+  stopped["status"] = "stopped";
   ASSERT_TRUE(WriteJsonAtomic(p.run_json(), stopped).ok());
   ASSERT_TRUE(fs::remove(p.verdict(2)));
   EXPECT_EQ(RunCommand(Exe() + " bench tasks " + table + " --out " + out +

@@ -187,7 +187,7 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
   runner.join();
   const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
   EXPECT_LT(took_s, 30.0) << "the loop waited for a stopped worker";
-  EXPECT_EQ(summary.status, RunStatus::kCancelled);
+  EXPECT_EQ(summary.status, RunStatus::kStopped);
   EXPECT_EQ(RunStore(dir).ReadCandidate(0, 0).status, CandidateStatus::kInterrupted);
   EXPECT_TRUE(FileExists(RunStore(dir).paths().train_dir(0, 0) + "/agent.ckpt"))
       << "the worker checkpointed before it exited";
@@ -715,6 +715,29 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
     if (e.tag.iteration == 1 && has_hint) given.insert(e.tag.module);
   }
   EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// Cancel (a person ends the run) and Stop (to go on later) end under their
+// own names; both stay resumable
+TEST(LoopTest, CancelEndsCancelledAndStopEndsStopped) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  (*loop)->commands().Push(Command{CommandType::kCancel});
+  EXPECT_EQ((*loop)->Run().status, RunStatus::kCancelled);
+  EXPECT_EQ(RunStore(dir).ReadRun()->status, RunStatus::kCancelled);
+  loop->reset();
+  auto again = AroLoop::Open(dir);
+  ASSERT_TRUE(again.ok()) << again.error();
+  (*again)->RequestStop();
+  EXPECT_EQ((*again)->Run().status, RunStatus::kStopped);
+  EXPECT_EQ(RunStore(dir).ReadRun()->status, RunStatus::kStopped);
 }
 
 }  // namespace

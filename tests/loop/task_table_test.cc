@@ -106,7 +106,7 @@ TEST_F(TaskTableTest, MoreIterationsContinueAnUnsatisfiedRun) {
 }
 
 TEST_F(TaskTableTest, AStoppedRowLeavesTheRestUnstarted) {
-  auto report = RunTaskTable(rows_, options_, llm_, Finish(RunStatus::kCancelled));
+  auto report = RunTaskTable(rows_, options_, llm_, Finish(RunStatus::kStopped));
   EXPECT_EQ(calls_, 1);
   EXPECT_EQ(report[0]["error"], "stopped (resumable)");
   EXPECT_EQ(report[1]["error"], "not run");

@@ -67,7 +67,7 @@ TEST(RecordsTest, StatusNamesRoundTrip) {
                  CandidateStatus::kEvaluated, CandidateStatus::kFailed})
     EXPECT_EQ(ParseCandidateStatus(CandidateStatusName(s)), s);
   for (auto s : {RunStatus::kRunning, RunStatus::kSatisfied, RunStatus::kNotSatisfied,
-                 RunStatus::kFailed, RunStatus::kCancelled})
+                 RunStatus::kFailed, RunStatus::kCancelled, RunStatus::kStopped})
     EXPECT_EQ(ParseRunStatus(RunStatusName(s)), s);
   EXPECT_FALSE(ParseCandidateStatus("score").has_value());
   EXPECT_TRUE(IsFinal(CandidateStatus::kFailed));
@@ -337,7 +337,7 @@ TEST_F(RunStoreTest, ARunningRunWithoutItsProcessReadsAsStopped) {
   }
   auto summary = store->Summarize();
   ASSERT_TRUE(summary.ok());
-  EXPECT_EQ(summary->status, RunStatus::kCancelled);
+  EXPECT_EQ(summary->status, RunStatus::kStopped);
   EXPECT_NE(summary->message.find("aro resume"), std::string::npos) << summary->message;
   EXPECT_EQ(store->ReadRun()->status, RunStatus::kRunning);  // the file is left as it is
 }

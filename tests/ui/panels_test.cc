@@ -278,3 +278,88 @@ TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
 
 }  // namespace
 }  // namespace aro
+
+namespace aro {
+namespace {
+
+class CancelConfirmTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ImGui::CreateContext();
+    ImGuiIO& io = ImGui::GetIO();
+    io.DisplaySize = ImVec2(1280, 800);
+    io.IniFilename = nullptr;
+    io.DeltaTime = 1.0f / 60.0f;
+    unsigned char* pixels = nullptr;
+    int w = 0, h = 0;
+    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+    io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
+    io.KeyMap[ImGuiKey_Escape] = 27;  // as a platform backend maps it
+    s_.run.loaded = true;
+    s_.loop_running = true;
+  }
+  void TearDown() override { ImGui::DestroyContext(); }
+  void Frame() {
+    ImGui::NewFrame();
+    ShowWorkbench(s_);
+    ImGui::Render();
+  }
+  // a press and release at (x, y), as a person clicks
+  void Click(float x, float y) {
+    ImGuiIO& io = ImGui::GetIO();
+    io.MousePos = ImVec2(x, y);
+    Frame();
+    io.MouseDown[0] = true;
+    Frame();
+    io.MouseDown[0] = false;
+    Frame();
+  }
+  bool CancelQueued() const {
+    for (const UiAction& a : s_.actions)
+      if (a.type == ActionType::kCancel) return true;
+    return false;
+  }
+  WorkbenchState s_;
+};
+
+// "Cancel run..." on the tool bar asks first; Escape keeps the run going,
+// and only the dialog's "Cancel the run" queues the cancel
+TEST_F(CancelConfirmTest, CancelRunAsksFirst) {
+  Frame();
+  const float bar_y = ImGui::GetFrameHeight() + ImGui::GetStyle().WindowPadding.y + 8;
+  for (float x = 4; x < 500 && !s_.cancel_confirm; x += 6) {
+    Click(x, bar_y);
+    s_.actions.erase(std::remove_if(s_.actions.begin(), s_.actions.end(),
+                                    [](const UiAction& a) { return a.type == ActionType::kPause; }),
+                     s_.actions.end());
+  }
+  ASSERT_TRUE(s_.cancel_confirm) << "no Cancel run... button on the tool bar";
+  EXPECT_FALSE(CancelQueued());
+  Frame();
+  ImGuiWindow* dialog = ImGui::FindWindowByName("Cancel the run?");
+  ASSERT_NE(dialog, nullptr);
+  EXPECT_TRUE(dialog->Active);
+
+  ImGuiIO& io = ImGui::GetIO();
+  io.KeysDown[ImGui::GetKeyIndex(ImGuiKey_Escape)] = true;
+  Frame();
+  io.KeysDown[ImGui::GetKeyIndex(ImGuiKey_Escape)] = false;
+  Frame();
+  EXPECT_FALSE(s_.cancel_confirm);
+  EXPECT_FALSE(CancelQueued());
+
+  // asked again, and confirmed: the leftmost button of the dialog
+  s_.cancel_confirm = true;
+  Frame();
+  Frame();
+  dialog = ImGui::FindWindowByName("Cancel the run?");
+  ASSERT_NE(dialog, nullptr);
+  const ImVec2 at = dialog->Pos, size = dialog->Size;
+  for (float y = at.y + ImGui::GetFrameHeight(); y < at.y + size.y && !CancelQueued() && s_.cancel_confirm; y += 4)
+    for (float x = at.x + 4; x < at.x + size.x * 0.3f && !CancelQueued() && s_.cancel_confirm; x += 8) Click(x, y);
+  EXPECT_TRUE(CancelQueued());
+  EXPECT_FALSE(s_.cancel_confirm);
+}
+
+}  // namespace
+}  // namespace aro
