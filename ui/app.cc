@@ -49,6 +49,21 @@ constexpr int kDefaultWidth = 1280, kDefaultHeight = 800;
 const char* kFont = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 const char* kMonoFont = "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf";
 
+}  // namespace
+
+const ImWchar* TextGlyphRanges() {
+  // Latin-1 (ImGui's default) and what compilers, LLM replies and metric
+  // names bring: typographic quotes and dashes (GCC quotes with U+2018/2019
+  // in a UTF-8 locale), Greek letters, arrows, maths, box drawing
+  static const ImWchar kRanges[] = {0x0020, 0x00FF, 0x0100, 0x017F, 0x0370, 0x03FF, 0x2000, 0x206F,
+                                    0x2190, 0x21FF, 0x2200, 0x22FF, 0x2500, 0x257F, 0};
+  return kRanges;
+}
+
+const char* TextFontPath() { return kFont; }
+
+namespace {
+
 void GlfwError(int code, const char* message) { spdlog::warn("glfw error {}: {}", code, message); }
 
 //-----------------------------------------------------------------------------
@@ -252,12 +267,17 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   ImGuiStyle& style = ImGui::GetStyle();
   style.FrameRounding = 3;
   style.ScaleAllSizes(scale);
+  // opaque: a pop-out or help window over the main one must not let its
+  // text show through
+  style.Colors[ImGuiCol_WindowBg].w = 1.0f;
+  style.Colors[ImGuiCol_PopupBg].w = 1.0f;
   ImFont* mono = nullptr;
   if (FileExists(kFont))
-    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale);
+    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale, nullptr, TextGlyphRanges());
   else
     io.Fonts->AddFontDefault();
-  if (FileExists(kMonoFont)) mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale);
+  if (FileExists(kMonoFont))
+    mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale, nullptr, TextGlyphRanges());
   ImGui_ImplGlfw_InitForOpenGL(window, true);
   ImGui_ImplOpenGL3_Init("#version 130");
   return mono;

@@ -7,6 +7,8 @@
 #ifndef ARO_UI_APP_H_
 #define ARO_UI_APP_H_
 
+#include <imgui.h>
+
 #include <string>
 
 namespace aro {
@@ -25,6 +27,11 @@ struct GuiOptions {
 // Returns the process exit code (0 ok, 3 no window could be opened, 1 a
 // screenshot could not be written).
 int RunGui(const GuiOptions& options);
+
+// The glyphs the workbench's fonts load (ImGui's default has Latin-1 only, so
+// a compiler's U+2018 quote was drawn as '?'), and the text font's file.
+const ImWchar* TextGlyphRanges();
+const char* TextFontPath();
 
 // $XDG_CONFIG_HOME/aro, else ~/.config/aro (created).
 std::string GuiConfigDir();

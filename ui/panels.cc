@@ -14,6 +14,7 @@
 // [SECTION] windows and help
 #include <fmt/format.h>
 #include <imgui.h>
+#include <imgui_internal.h>
 #include <imgui_stdlib.h>
 #include <spdlog/spdlog.h>
 
@@ -704,7 +705,8 @@ void DrawIterationsPanel(WorkbenchState& s) {
           ImGui::TableNextRow();
           ImGui::TableNextColumn();
           bool selected = s.sel_iteration == it.index && s.sel_candidate == c.candidate;
-          std::string label = fmt::format("cand {}##{}", c.candidate, c.candidate);
+          const bool best = s.run.best_iteration == it.index && s.run.best_candidate == c.candidate;
+          std::string label = fmt::format("cand {}{}##{}", c.candidate, best ? "  best" : "", c.candidate);
           if (ImGui::Selectable(label.c_str(), selected, ImGuiSelectableFlags_SpanAllColumns)) {
             s.sel_iteration = it.index;
             s.sel_candidate = c.candidate;
@@ -1000,13 +1002,28 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
 }
 
 // the last check's notes, each with the edited line it points at
+}  // namespace
+
+VisibleLines LinesInView(float scroll_y, float line_h, float height, int total) {
+  VisibleLines v;
+  if (total <= 0 || line_h <= 0) return v;
+  v.first = std::clamp(static_cast<int>(scroll_y / line_h) + 1, 1, total);
+  v.last = std::clamp(static_cast<int>((scroll_y + height) / line_h) + 1, v.first, total);
+  v.offset_y = ImGui::GetStyle().FramePadding.y + (v.first - 1) * line_h - scroll_y;
+  return v;
+}
+
+namespace {
+
 void DrawCheckNotes(const WorkbenchState& s) {
   const CodeEditorState& code = s.code;
   ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
   std::vector<std::string> lines = SplitLines(code.text);
   for (const CodeNote& n : code.check_notes) {
-    ImGui::TextColored(n.severity == "warning" ? kWarn : kBad, "line %d %s: %s", n.line,
-                       n.severity.c_str(), n.message.c_str());
+    // the whole message, wrapped: a compiler's are long
+    ImGui::PushStyleColor(ImGuiCol_Text, n.severity == "warning" ? kWarn : kBad);
+    ImGui::TextWrapped("line %d %s: %s", n.line, n.severity.c_str(), n.message.c_str());
+    ImGui::PopStyleColor();
     if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
       PushMono(s);
       ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
@@ -1024,10 +1041,35 @@ void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
                       : std::min(8.0f, static_cast<float>(code.check_notes.size()) + 1.0f) *
                             ImGui::GetTextLineHeightWithSpacing();
   PushMono(s);
+  const int total = static_cast<int>(SplitLines(code.text).size());
+  const float gutter = ImGui::CalcTextSize(std::to_string(std::max(total, 99)).c_str()).x +
+                       2 * ImGui::GetStyle().FramePadding.x;
+  const ImVec2 start = ImGui::GetCursorScreenPos();
+  ImGui::SetCursorScreenPos(ImVec2(start.x + gutter, start.y));
   ImGui::InputTextMultiline(
       "##reward_editor", &code.text,
       ImVec2(-1, std::max(100.0f, ImGui::GetContentRegionAvail().y - notes_h)),
       ImGuiInputTextFlags_AllowTabInput);
+  // the multiline field scrolls in a child window of its own, the last one
+  // this window made
+  const ImGuiWindow* field = ImGui::GetCurrentWindow()->DC.ChildWindows.empty()
+                                 ? nullptr
+                                 : ImGui::GetCurrentWindow()->DC.ChildWindows.back();
+  const float height = ImGui::GetItemRectSize().y - 2 * ImGui::GetStyle().FramePadding.y;
+  const VisibleLines shown = LinesInView(field != nullptr ? field->Scroll.y : 0, ImGui::GetTextLineHeight(),
+                                         height, total);
+  ImDrawList* draw = ImGui::GetWindowDrawList();
+  draw->PushClipRect(start, ImVec2(start.x + gutter, start.y + ImGui::GetItemRectSize().y), true);
+  for (int line = shown.first; line <= shown.last; ++line) {
+    bool noted = false;
+    for (const CodeNote& n : code.check_notes) noted = noted || n.line == line;
+    const std::string number = std::to_string(line);
+    const float x = start.x + gutter - ImGui::GetStyle().FramePadding.x - ImGui::CalcTextSize(number.c_str()).x;
+    draw->AddText(ImVec2(x, start.y + shown.offset_y + (line - shown.first) * ImGui::GetTextLineHeight()),
+                  ImGui::GetColorU32(noted ? kBad : ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled)),
+                  number.c_str());
+  }
+  draw->PopClipRect();
   PopMono(s);
   if (!code.check_notes.empty()) DrawCheckNotes(s);
 }
@@ -1346,11 +1388,32 @@ void DrawVerdict(const VerdictRecord& v, int iteration) {
 void DrawCandidateMetrics(const CandidateView& c) {
   ImGui::Text("Metrics of candidate %d over evaluation episodes", c.candidate);
   MetricsTable("metrics", c.metrics ? c.metrics->metrics : std::map<std::string, MetricStats>());
-  if (c.metrics && ImGui::TreeNode("reward terms during training")) {
+  if (c.metrics && !c.metrics->reward_terms.checkpoints.empty() &&
+      ImGui::TreeNode("reward terms during training")) {
+    // a term per row, a periodic evaluation per column, 4 significant digits;
+    // scrolls sideways instead of running off the edge
     const RewardTermHistory& rt = c.metrics->reward_terms;
-    ImGui::TextDisabled("checkpoints: %s", nlohmann::json(rt.checkpoints).dump().c_str());
-    for (const auto& [name, values] : rt.terms)
-      ImGui::BulletText("%s: %s", name.c_str(), nlohmann::json(values).dump().c_str());
+    const int columns = static_cast<int>(rt.checkpoints.size()) + 1;
+    if (columns <= 64 && ImGui::BeginTable("reward_terms", columns,
+                                           ImGuiTableFlags_Borders | ImGuiTableFlags_ScrollX |
+                                               ImGuiTableFlags_SizingFixedFit,
+                                           ImVec2(0, ImGui::GetTextLineHeightWithSpacing() * (rt.terms.size() + 2.5f)))) {
+      ImGui::TableSetupScrollFreeze(1, 0);
+      ImGui::TableSetupColumn("term (mean per episode) at step");
+      for (long long step : rt.checkpoints)
+        ImGui::TableSetupColumn(std::to_string(step).c_str());
+      ImGui::TableHeadersRow();
+      for (const auto& [name, values] : rt.terms) {
+        ImGui::TableNextRow();
+        ImGui::TableNextColumn();
+        ImGui::TextUnformatted(name.c_str());
+        for (double v : values) {
+          ImGui::TableNextColumn();
+          ImGui::Text("%.4g", v);
+        }
+      }
+      ImGui::EndTable();
+    }
     ImGui::TreePop();
   }
 }

@@ -164,6 +164,9 @@ void RunModel::Rescan(RunView* view) {
   view->completion_tokens = static_cast<int>(run->completion_tokens);
 
   for (int i = 0; store.HasIteration(i); ++i) ReadIteration(i, view);
+  const auto best = store.ReadBest();
+  view->best_iteration = best ? best->iteration : -1;
+  view->best_candidate = best ? best->candidate : -1;
 
   for (const std::string& line : transcript_tail_.ReadNew()) {
     auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);

@@ -93,6 +93,7 @@ struct RunView {
   std::vector<LiveStream> streams;
   std::vector<Event> events;  // notable events (no deltas, no progress), capped
   int prompt_tokens = 0, completion_tokens = 0;
+  int best_iteration = -1, best_candidate = -1;  // best.json: the run's output so far
   bool live = false;    // events come from an in-process loop
   bool paused = false;  // the loop said kPaused (and not kResumed since)
   std::string stage;    // latest stage started

@@ -221,6 +221,15 @@ void ShowHelpWindow(WorkbenchState& state, bool* p_open);
 void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size,
                 AxisUnit x_unit = AxisUnit::kSteps);
 
+// The reward editor's line numbers: the 1-based lines a field scrolled by
+// `scroll_y` shows in `height` pixels, and where the first one sits below
+// the field's top (in the field's frame padding).
+struct VisibleLines {
+  int first = 1, last = 0;  // last < first: none
+  float offset_y = 0;
+};
+VisibleLines LinesInView(float scroll_y, float line_h, float height, int total);
+
 // The log filter, "inc,-exc" (comma-separated, blanks trimmed, case-
 // sensitive): a line passes when it contains no excluded term and, if there
 // are included terms, at least one of them. Exclusions win wherever they

@@ -17,6 +17,7 @@
 
 #include "tests/support/test_support.h"
 #include "tests/support/fixture_run.h"
+#include "ui/app.h"
 #include "ui/workbench.h"
 
 namespace aro {
@@ -359,6 +360,46 @@ TEST_F(CancelConfirmTest, CancelRunAsksFirst) {
     for (float x = at.x + 4; x < at.x + size.x * 0.3f && !CancelQueued() && s_.cancel_confirm; x += 8) Click(x, y);
   EXPECT_TRUE(CancelQueued());
   EXPECT_FALSE(s_.cancel_confirm);
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// the editor's line numbers follow its scroll: a 40-line reward scrolled by
+// 10.5 lines in a 12-line field shows lines 11 to 23, the first one half up
+TEST(RewardEditor, LineNumbersFollowTheScroll) {
+  ImGui::CreateContext();
+  const float h = 10;
+  VisibleLines v = LinesInView(0, h, 12 * h, 40);
+  EXPECT_EQ(v.first, 1);
+  EXPECT_EQ(v.last, 13);
+  v = LinesInView(10.5f * h, h, 12 * h, 40);
+  EXPECT_EQ(v.first, 11);
+  EXPECT_EQ(v.last, 23);
+  EXPECT_NEAR(v.offset_y, ImGui::GetStyle().FramePadding.y - 0.5f * h, 1e-4);
+  v = LinesInView(35 * h, h, 12 * h, 40);
+  EXPECT_EQ(v.last, 40);
+  EXPECT_GT(LinesInView(0, h, 100, 0).first, LinesInView(0, h, 100, 0).last);  // none
+  ImGui::DestroyContext();
+}
+
+// the workbench's font has the glyphs GCC quotes with (U+2018, U+2019) and
+// the dashes LLM replies use, not only ImGui's Latin-1 default
+TEST(WorkbenchFont, LoadsTypographicQuotes) {
+  if (!std::filesystem::exists(TextFontPath())) GTEST_FAIL() << "fonts-dejavu-core is in scripts/packages.txt";
+  ImGui::CreateContext();
+  ImFontAtlas* atlas = ImGui::GetIO().Fonts;
+  ImFont* font = atlas->AddFontFromFileTTF(TextFontPath(), 15.0f, nullptr, TextGlyphRanges());
+  ASSERT_NE(font, nullptr);
+  unsigned char* pixels = nullptr;
+  int w = 0, hgt = 0;
+  atlas->GetTexDataAsRGBA32(&pixels, &w, &hgt);
+  for (ImWchar c : {ImWchar(0x2018), ImWchar(0x2019), ImWchar(0x2014), ImWchar(0x03B1), ImWchar('a')})
+    EXPECT_NE(font->FindGlyphNoFallback(c), nullptr) << std::hex << int(c);
+  ImGui::DestroyContext();
 }
 
 }  // namespace
