@@ -404,7 +404,7 @@ void DrawToolbar(WorkbenchState& s) {
       ImGui::SameLine();
       ImGui::TextDisabled("(resumable: aro resume %s, or New run > Continue here)", s.run.dir.c_str());
     }
-    if (!s.run.stage.empty()) {
+    if (!s.run.stage.empty() && s.run.status == "running") {
       ImGui::SameLine();
       ImGui::TextColored(kBusy, "iteration %d: %s", s.run.stage_iteration, s.run.stage.c_str());
     }
@@ -690,7 +690,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
       verdict = sat ? "satisfied" : "not satisfied";
       if (it.verdict->overridden) verdict += " (overridden)";
       color = sat ? kGood : kWarn;
-    } else if (!it.stage.empty()) {
+    } else if (!it.stage.empty() && s.run.status == "running") {
       verdict = it.stage;
       color = kBusy;
     }
@@ -720,8 +720,12 @@ void DrawIterationsPanel(WorkbenchState& s) {
             ImGui::EndTooltip();
           }
           ImGui::TableNextColumn();
-          ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
-                             CandidateStatusName(c.status));
+          // with no process driving the run, what was training when it
+          // stopped is interrupted (resume trains it on from its checkpoint)
+          const CandidateStatus shown = c.status == CandidateStatus::kTraining && s.run.status != "running"
+                                            ? CandidateStatus::kInterrupted
+                                            : c.status;
+          ImGui::TextColored(StatusColor(CandidateStatusName(shown)), "%s", CandidateStatusName(shown));
           ImGui::TableNextColumn();
           if (c.score >= 0)
             ImGui::Text("%.3f", c.score);
@@ -1460,15 +1464,13 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::InputTextMultiline("##suggestions_edit", &e.suggestions,
                             ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
   ImGui::SameLine();
-  ImGui::BeginGroup();
   if (ImGui::Button("Set suggestions")) {
     UiAction a{ActionType::kEditSuggestions};
     a.text = e.suggestions;
     a.flag = e.suggestions_replace;
     s.Push(a);
   }
-  ImGui::Checkbox("instead of the judge's", &e.suggestions_replace);
-  ImGui::EndGroup();
+  ImGui::Checkbox("use them instead of the judge's suggestions (else: after them)", &e.suggestions_replace);
   ImGui::SameLine();
   HelpMarker("Suggestions go to the next iteration that starts (its EE, RFG and EFG), after the judge's "
              "suggestions or in their place. The Verdict panel of that iteration shows what it was given.");
