@@ -409,6 +409,8 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
   bool shots = !options.screenshot_dir.empty();
   WorkbenchOptions wopts;
   wopts.aro_program = options.aro_program;
+  // screenshots show the defaults, never a person's last choices
+  if (!shots) wopts.config_dir = fs::path(size_path).parent_path().string();
   Workbench bench(wopts);
   WorkbenchState& s = bench.state();
   s.mono = mono;

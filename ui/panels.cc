@@ -417,7 +417,8 @@ void DrawToolbar(WorkbenchState& s) {
       ImGui::SameLine();
       float f = static_cast<float>(c->progress_step) / static_cast<float>(c->progress_total);
       std::string overlay =
-          fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
+          s.run.paused ? fmt::format("{}/{} steps, paused", c->progress_step, c->progress_total)
+                       : fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
       ImGui::ProgressBar(std::clamp(f, 0.0f, 1.0f), ImVec2(ImGui::GetFontSize() * 16, 0),
                          overlay.c_str());
     }
@@ -1108,7 +1109,11 @@ void DrawTrainingPanel(WorkbenchState& s) {
               c->candidate, t.records, t.last_step, s.run.config.steps);
   if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
-    ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
+    // a paused worker makes no steps: its last rate would read as frozen
+    if (s.run.paused)
+      ImGui::TextColored(kWarn, "paused");
+    else
+      ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
   }
   if (t.bad_lines > 0) {
     ImGui::SameLine();

@@ -99,6 +99,39 @@ Workbench::Workbench(WorkbenchOptions options)
   else
     spdlog::warn("LLM settings: {} (using defaults)", llm.error());
   state_.new_run.run_dir = (fs::current_path() / "runs" / ("gui-" + Timestamp())).string();
+  LoadNewRunForm();
+}
+
+// The form's choices, not its LLM settings (those come from the config file
+// and the environment, as for `aro run`) nor its run folder (a fresh one each time).
+void Workbench::SaveNewRunForm() const {
+  if (options_.config_dir.empty()) return;
+  const NewRunForm& f = state_.new_run;
+  nlohmann::json j{{"robot", f.robot_index >= 0 && f.robot_index < static_cast<int>(f.robots.size())
+                                 ? f.robots[f.robot_index]
+                                 : ""},
+                   {"use_file", f.use_file}, {"mjcf_path", f.mjcf_path}, {"task", f.task},
+                   {"iterations", f.iterations}, {"steps", f.steps}, {"candidates", f.candidates},
+                   {"jobs", f.jobs}, {"eval_episodes", f.eval_episodes}};
+  if (Status s = WriteJsonAtomic(options_.config_dir + "/new_run.json", j); !s)
+    spdlog::warn("new_run.json: {}", s.error());
+}
+
+void Workbench::LoadNewRunForm() {
+  if (options_.config_dir.empty()) return;
+  auto j = ReadJson(options_.config_dir + "/new_run.json");
+  if (!j.ok() || !j->is_object()) return;
+  NewRunForm& f = state_.new_run;
+  auto robot = std::find(f.robots.begin(), f.robots.end(), j->value("robot", ""));
+  if (robot != f.robots.end()) f.robot_index = static_cast<int>(robot - f.robots.begin());
+  f.use_file = j->value("use_file", f.use_file);
+  f.mjcf_path = j->value("mjcf_path", f.mjcf_path);
+  f.task = j->value("task", f.task);
+  f.iterations = j->value("iterations", f.iterations);
+  f.steps = j->value("steps", f.steps);
+  f.candidates = j->value("candidates", f.candidates);
+  f.jobs = j->value("jobs", f.jobs);
+  f.eval_episodes = j->value("eval_episodes", f.eval_episodes);
 }
 
 Workbench::~Workbench() = default;
@@ -164,6 +197,15 @@ void Workbench::Tick(double now_s) {
                                       last->verdict->satisfied ? "accepted" : "rejected")
                         : std::string();
     verdicts_at_override_ = -1;
+  }
+  if (!queued_reward_.empty()) {
+    // the edit reached a candidate: say which, instead of "queued"
+    for (const IterationView& it : state_.run.iterations)
+      for (const CandidateView& c : it.candidates)
+        if (c.reward_code == queued_reward_ && c.status != CandidateStatus::kPending) {
+          state_.code.notice = fmt::format("your reward trains as iteration {}, candidate {}", it.index, c.candidate);
+          queued_reward_.clear();
+        }
   }
   state_.live = same_run;
   state_.loop_running = same_run && controller_.running();
@@ -330,6 +372,7 @@ void Workbench::AttachLive(const std::string& dir) {
 }
 
 void Workbench::StartRun(const UiAction& a) {
+  SaveNewRunForm();
   std::string dir = a.path.empty() ? state_.new_run.run_dir : a.path;
   Status s = controller_.Start(dir, a.config, a.llm);
   if (!s.ok()) {
@@ -433,6 +476,7 @@ void Workbench::Apply(const UiAction& a) {
     case ActionType::kTrainReward:
       if (!RequireLoop("train edited reward")) return;
       controller_.ReplaceReward(a.text);
+      queued_reward_ = a.text;
       state_.code.notice = "queued: the loop trains it as candidate 0 of the next iteration";
       return;
     case ActionType::kEditTask:

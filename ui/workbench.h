@@ -247,6 +247,9 @@ struct WorkbenchOptions {
   // where the reward check writes its files (empty: $TMPDIR/aro-gui-<pid>)
   std::string scratch_dir;
   double poll_s = 0.5;
+  // where the New run form keeps its values between runs and sessions
+  // (new_run.json; empty: nowhere)
+  std::string config_dir;
 };
 
 class Workbench {
@@ -278,6 +281,9 @@ class Workbench {
   void UpdateJobs();
   std::string ScratchDir();
 
+  void SaveNewRunForm() const;
+  void LoadNewRunForm();
+
   WorkbenchOptions options_;
   WorkbenchState state_;
   RunModel model_;
@@ -288,6 +294,8 @@ class Workbench {
   // verdicts on disk when an override was queued (-1: none pending), so its
   // notice goes once the next verdict has used it
   int verdicts_at_override_ = -1;
+  // the edited reward sent to the loop, until a candidate trains it
+  std::string queued_reward_;
 };
 
 }  // namespace aro

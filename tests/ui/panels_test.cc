@@ -404,3 +404,42 @@ TEST(WorkbenchFont, LoadsTypographicQuotes) {
 
 }  // namespace
 }  // namespace aro
+
+namespace aro {
+namespace {
+
+// the New run form comes back with what was started last, in a new session
+TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
+  const std::string config = testing::MakeTempDir("aro_ui_config");
+  {
+    WorkbenchOptions o;
+    o.config_dir = config;
+    Workbench bench(o);
+    NewRunForm& f = bench.state().new_run;
+    ASSERT_GT(f.robots.size(), 1u);
+    f.robot_index = 1;
+    f.task = "Walk backward slowly";
+    f.steps = 12345;
+    f.candidates = 3;
+    UiAction start{ActionType::kStartRun};
+    start.path = config + "/runs/r";
+    start.config.robot = "no-such-robot";  // the start fails: the values are kept anyway
+    start.config.task = f.task;
+    bench.state().Push(start);
+    bench.Tick(0);
+  }
+  WorkbenchOptions o;
+  o.config_dir = config;
+  Workbench again(o);
+  const NewRunForm& f = again.state().new_run;
+  EXPECT_EQ(f.robot_index, 1);
+  EXPECT_EQ(f.task, "Walk backward slowly");
+  EXPECT_EQ(f.steps, 12345);
+  EXPECT_EQ(f.candidates, 3);
+  Workbench without;  // no config folder: the defaults
+  EXPECT_NE(without.state().new_run.task, "Walk backward slowly");
+  std::filesystem::remove_all(config);
+}
+
+}  // namespace
+}  // namespace aro
