@@ -427,7 +427,15 @@ void DrawToolbar(WorkbenchState& s) {
   }
   if (!s.notice.empty()) {
     ImGui::SameLine();
-    ImGui::TextColored(kWarn, "%s", s.notice.c_str());
+    // the whole notice: on the tool bar when it fits, else wrapped below it
+    const float dismiss = ImGui::GetFrameHeight() + ImGui::GetStyle().ItemSpacing.x;
+    if (ImGui::CalcTextSize(s.notice.c_str()).x + dismiss > ImGui::GetContentRegionAvail().x) ImGui::NewLine();
+    if (ImGui::SmallButton("x##notice")) s.notice.clear();
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("Dismiss this notice");
+    ImGui::SameLine();
+    ImGui::PushStyleColor(ImGuiCol_Text, kWarn);
+    ImGui::TextWrapped("%s", s.notice.c_str());
+    ImGui::PopStyleColor();
   }
 }
 

@@ -443,3 +443,39 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
 
 }  // namespace
 }  // namespace aro
+
+namespace aro {
+namespace {
+
+// a long notice is shown whole: wrapped inside the window, not cut at its edge
+TEST(ToolbarNotice, ALongNoticeWrapsInsideTheWindow) {
+  ImGui::CreateContext();
+  ImGuiIO& io = ImGui::GetIO();
+  io.DisplaySize = ImVec2(800, 300);
+  io.IniFilename = nullptr;
+  unsigned char* pixels = nullptr;
+  int w = 0, h = 0;
+  io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+  WorkbenchState s;
+  s.notice = "/tmp/some/long/folder/name/that/is/not/a/run: no readable run.json in it; still showing "
+             "/home/user/runs/gui-20261215-123456 with its three iterations and six candidates";
+  float right = 0, limit = 0, height = 0;
+  for (int f = 0; f < 2; ++f) {
+    ImGui::NewFrame();
+    ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::SetNextWindowSize(ImVec2(600, 200));
+    ImGui::Begin("bar", nullptr, ImGuiWindowFlags_NoDecoration);
+    DrawToolbar(s);
+    right = ImGui::GetItemRectMax().x;
+    height = ImGui::GetItemRectSize().y;
+    limit = ImGui::GetWindowPos().x + ImGui::GetWindowContentRegionMax().x;
+    ImGui::End();
+    ImGui::Render();
+  }
+  EXPECT_LE(right, limit + 1);
+  EXPECT_GT(height, ImGui::GetTextLineHeight() * 1.5f) << "the notice should wrap onto a second line";
+  ImGui::DestroyContext();
+}
+
+}  // namespace
+}  // namespace aro
