@@ -1242,12 +1242,15 @@ void DrawPlayback(RolloutState& r) {
     r.cursor = step;
     r.playing = false;
   }
+  // the header describes the frame on screen, which the renderer's thread
+  // delivers a few states behind a playing cursor, so both read the same
+  const int shown = r.frame.id != nullptr && r.frame_state >= 0 ? std::min(r.frame_state, states - 1) : step;
   double ret = 0;
-  for (int i = 0; i < step && i < static_cast<int>(r.episode.reward.size()); ++i)
+  for (int i = 0; i < shown && i < static_cast<int>(r.episode.reward.size()); ++i)
     ret += r.episode.reward[i];
-  ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", step * r.episode.dt,
-              step, r.episode.length(),
-              step > 0 && step <= (int)r.episode.reward.size() ? r.episode.reward[step - 1] : 0.0,
+  ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", shown * r.episode.dt,
+              shown, r.episode.length(),
+              shown > 0 && shown <= (int)r.episode.reward.size() ? r.episode.reward[shown - 1] : 0.0,
               ret, r.episode.terminated ? "(terminated)" : "");
 }
 
