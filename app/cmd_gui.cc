@@ -19,6 +19,11 @@ void SetUpGui(CLI::App& root, CommandContext& context) {
                   "Run folder to open (finished: read-only; being written: followed live)");
   cmd->add_option("--screenshot-dir", opt->screenshot_dir,
                   "Test mode: after --frames frames, write one PNG per panel here and exit");
+  cmd->add_option("--state-file", opt->state_file,
+                  "Write what the window shows (panel, notice, run, popups, where the main buttons are) "
+                  "as JSON to FILE a few times a second, for scripts and GUI tests");
+  cmd->add_flag("--continue", opt->run_loop,
+                "Drive the run's loop in this window (as New run > Continue here): resume a stopped run");
   cmd->add_option("--frames", opt->frames, "Frames to render before the screenshots")
       ->check(CLI::Range(1, 100000));
   cmd->add_option("--width", opt->width, "Window width (default: the saved size, else 1280)")

@@ -10,6 +10,7 @@
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl3.h>
 #include <imgui.h>
+#include <imgui_internal.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -98,11 +99,28 @@ void HandleShortcuts(WorkbenchState& s) {
   ImGuiIO& io = ImGui::GetIO();
   if (ImGui::IsKeyPressed(GLFW_KEY_F1, false)) s.show_help = !s.show_help;
   // Space only when no text field takes the key
-  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false) &&
-      s.loop_running) {
-    s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
+  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) {
+    if (s.loop_running)
+      s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
+    else
+      s.notice = s.run.loaded ? "Space pauses a loop this window drives; " + s.run.dir + " is " + s.run.status +
+                                    " and read-only here (New run > Continue here drives it)"
+                              : "Space pauses a running loop: open or start a run first";
   }
+  // Escape closes an open menu (modal dialogs handle it themselves)
+  ImGuiContext& g = *ImGui::GetCurrentContext();
+  if (ImGui::IsKeyPressed(GLFW_KEY_ESCAPE, false) && !g.OpenPopupStack.empty() &&
+      g.OpenPopupStack.back().Window != nullptr &&
+      !(g.OpenPopupStack.back().Window->Flags & ImGuiWindowFlags_Modal))
+    ImGui::ClosePopupToLevel(0, true);
   if (!io.KeyCtrl) return;
+  // Ctrl+Q: as File > Quit (a running loop asks first)
+  if (ImGui::IsKeyPressed(GLFW_KEY_Q, false)) {
+    if (s.loop_running)
+      s.close_requested = true;
+    else
+      s.quit = true;
+  }
   if (ImGui::IsKeyPressed(GLFW_KEY_R, false) && s.code.editing &&
       s.code.check_state != JobState::kRunning) {
     UiAction a{ActionType::kCheckReward};
@@ -420,6 +438,7 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
   ShotPlan plan;
   if (shots) plan = MakeShotPlan(options.screenshot_dir, s);
   int frame = 0;
+  double state_written_s = -1;
   while (!ShouldLeave(window, s)) {
     if (shots)
       glfwPollEvents();
@@ -428,6 +447,10 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
     bench.Tick(glfwGetTime());
     if (s.quit) break;
     bool frame_drawn = DrawFrame(window, s, renderer.get(), &asked);
+    if (!options.state_file.empty() && glfwGetTime() - state_written_s > 0.2) {
+      (void)WriteJsonAtomic(options.state_file, WindowStateJson(s));
+      state_written_s = glfwGetTime();
+    }
     if (shots && ++frame > options.frames &&
         !StepShots(window, options.screenshot_dir, frame_drawn, s, &plan))
       break;

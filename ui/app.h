@@ -22,6 +22,9 @@ struct GuiOptions {
   int frames = 10;
   int width = 0, height = 0;  // 0: the saved size, else 1280x800
   std::string aro_program;    // for smoke tests and exports (empty: this executable)
+  // writes what the window shows as JSON (WindowStateJson) a few times a
+  // second, for scripts and the GUI tests that drive the window
+  std::string state_file;
 };
 
 // Returns the process exit code (0 ok, 3 no window could be opened, 1 a

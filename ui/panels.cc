@@ -243,6 +243,12 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
 
 namespace {
 
+// remembers where the last item (a button) is, under `name`
+void MarkButton(WorkbenchState& s, const char* name) {
+  const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
+  s.buttons[name] = {a.x, a.y, b.x, b.y};
+}
+
 void DrawMenuBar(WorkbenchState& s) {
   if (!ImGui::BeginMenuBar()) return;
   if (ImGui::BeginMenu("File")) {
@@ -316,8 +322,11 @@ void DrawCloseDialog(WorkbenchState& s) {
       if (ImGui::Button("Stop and keep resumable")) {
         s.Push({ActionType::kStopAndQuit});
       }
+      MarkButton(s, "close_dialog.stop");
       ImGui::SameLine();
-      if (ImGui::Button("Back to the workbench") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+      const bool back = ImGui::Button("Back to the workbench");
+      MarkButton(s, "close_dialog.back");
+      if (back || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
         s.close_requested = false;
         ImGui::CloseCurrentPopup();
       }
@@ -346,8 +355,11 @@ void DrawCancelDialog(WorkbenchState& s) {
         s.cancel_confirm = false;
         ImGui::CloseCurrentPopup();
       }
+      MarkButton(s, "cancel_dialog.confirm");
       ImGui::SameLine();
-      if (ImGui::Button("Keep running") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+      const bool keep = ImGui::Button("Keep running");
+      MarkButton(s, "cancel_dialog.keep");
+      if (keep || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
         s.cancel_confirm = false;
         ImGui::CloseCurrentPopup();
       }
@@ -367,10 +379,12 @@ void DrawToolbar(WorkbenchState& s) {
       if (ImGui::Button(s.pause_requested ? "Pausing..." : "Pause")) s.Push({ActionType::kPause});
       ImGui::EndDisabled();
     }
+    MarkButton(s, "toolbar.pause");
     if (ImGui::IsItemHovered())
       ImGui::SetTooltip("Space. The loop pauses at its next safe point; workers are stopped.");
     ImGui::SameLine();
     if (ImGui::Button("Cancel run...")) s.cancel_confirm = true;
+    MarkButton(s, "toolbar.cancel");
     ImGui::SameLine();
   } else if (s.run.loaded) {
     ImGui::TextDisabled(s.live ? "finished" : "read-only");
@@ -468,6 +482,7 @@ void DrawPanel(Panel panel, WorkbenchState& s) {
 }
 
 void ShowWorkbench(WorkbenchState& s) {
+  s.buttons.clear();
   const ImGuiViewport* vp = ImGui::GetMainViewport();
   ImGui::SetNextWindowPos(vp->WorkPos);
   ImGui::SetNextWindowSize(vp->WorkSize);
@@ -1622,7 +1637,8 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
                              {"Ctrl+E", "export the selected candidate's video"},
                              {"Ctrl+1 .. Ctrl+7", "switch panel"},
                              {"F1", "this help"},
-                             {"Esc", "close this help / the dialog"},
+                             {"Ctrl+Q", "quit (a running loop asks: stop and keep resumable, or stay)"},
+                             {"Esc", "close a menu, this help or a dialog"},
                              {"drag / wheel", "orbit / zoom the rollout camera"}};
     for (auto& k : keys) {
       ImGui::TableNextRow();
@@ -1645,6 +1661,30 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
       "filterable.");
   if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) *p_open = false;
   ImGui::End();
+}
+
+}  // namespace aro
+
+namespace aro {
+
+nlohmann::json WindowStateJson(const WorkbenchState& s) {
+  nlohmann::json popups = nlohmann::json::array();
+  if (ImGuiContext* g = ImGui::GetCurrentContext())
+    for (const ImGuiPopupData& p : g->OpenPopupStack)
+      if (p.Window != nullptr) popups.push_back(p.Window->Name);
+  return {{"panel", PanelSlug(s.tab)},
+          {"notice", s.notice},
+          {"run", s.run.loaded ? s.run.dir : ""},
+          {"status", s.run.status},
+          {"paused", s.run.paused},
+          {"loop_running", s.loop_running},
+          {"selected", {{"iteration", s.sel_iteration}, {"candidate", s.sel_candidate}}},
+          {"popups", popups},
+          {"cancel_confirm", s.cancel_confirm},
+          {"close_requested", s.close_requested},
+          {"stopping", s.stopping},
+          {"help", s.show_help},
+          {"buttons", s.buttons}};
 }
 
 }  // namespace aro

@@ -17,6 +17,8 @@
 
 #include <imgui.h>
 
+#include <array>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -180,6 +182,10 @@ struct WorkbenchState {
   bool quit = false;             // the app should close now
   std::string notice;            // last error or hint, shown in the status bar
   std::vector<UiAction> actions;
+  // screen rectangles {x0, y0, x1, y1} of the main buttons drawn this frame,
+  // by name ("toolbar.pause", "cancel_dialog.confirm", ...): WindowStateJson
+  // tells scripts and the GUI tests where to click
+  std::map<std::string, std::array<float, 4>> buttons;
   ImFont* mono = nullptr;  // code font (null: ImGui's default)
   double now = 0;
 
@@ -220,6 +226,11 @@ void ShowHelpWindow(WorkbenchState& state, bool* p_open);
 // a light grid, and a legend when several lines share the plot.
 void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size,
                 AxisUnit x_unit = AxisUnit::kSteps);
+
+// What the window shows, for scripts and the tests that drive it: the panel,
+// the notice, the run and its status, the selection, the open popups and
+// menus by name, dialogs waiting for an answer. Call after a frame.
+nlohmann::json WindowStateJson(const WorkbenchState& state);
 
 // The reward editor's line numbers: the 1-based lines a field scrolled by
 // `scroll_y` shows in `height` pixels, and where the first one sits below

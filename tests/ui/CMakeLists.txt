@@ -11,6 +11,7 @@ add_executable(aro_ui_test
   controller_test.cc
   jobs_test.cc
   screenshot_test.cc
+  gui_drive_test.cc
 )
 target_link_libraries(aro_ui_test PRIVATE aro_ui aro_test_fixture aro_test_support GTest::gtest)
 # loops started by the controller tests run aro_worker; the fixture's code is
@@ -22,7 +23,7 @@ target_compile_options(aro_ui_test PRIVATE -UNDEBUG)
 target_compile_definitions(aro_ui_test PRIVATE
   ARO_SCREENSHOT_DIR="${CMAKE_BINARY_DIR}/screenshots")
 set(ARO_UI_TEST_ENV "ARO_ASSETS=${CMAKE_SOURCE_DIR}/assets;OMP_NUM_THREADS=1")
-gtest_discover_tests(aro_ui_test TEST_FILTER "-GuiScreenshots.*"
+gtest_discover_tests(aro_ui_test TEST_FILTER "-GuiScreenshots.*:GuiDrive.*"
                      PROPERTIES LABELS unit ENVIRONMENT "${ARO_UI_TEST_ENV}")
-gtest_discover_tests(aro_ui_test TEST_FILTER "GuiScreenshots.*"
+gtest_discover_tests(aro_ui_test TEST_FILTER "GuiScreenshots.*:GuiDrive.*"
                      PROPERTIES LABELS gui ENVIRONMENT "${ARO_UI_TEST_ENV}")

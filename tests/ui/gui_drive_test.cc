@@ -1,0 +1,233 @@
+// The real workbench under Xvfb, driven like a person with xdotool: clicks
+// held about 150 ms, keys, the window's own dialogs. The window says what it
+// shows through `aro gui --state-file` (WindowStateJson), which is also
+// where it says its buttons are; run.json says what the loop did.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/common/fs.h"
+#include "core/loop/loop.h"
+#include "core/run/run_store.h"
+#include "tests/support/fixture_run.h"
+#include "tests/support/test_support.h"
+#include "tests/support/tiny_run.h"
+
+namespace aro {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// Starts `argv` with extra environment; returns its pid.
+pid_t Spawn(const std::vector<std::string>& argv, const std::vector<std::string>& env,
+            const std::string& log) {
+  pid_t pid = fork();
+  if (pid == 0) {
+    setpgid(0, 0);
+    for (const std::string& e : env) putenv(const_cast<char*>(e.c_str()));
+    FILE* out = freopen(log.c_str(), "w", stdout);
+    (void)out;
+    dup2(1, 2);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    execvp(args[0], args.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+// One X display (Xvfb), the workbench on it, and xdotool to drive it.
+class GuiSession {
+ public:
+  bool Start(const std::vector<std::string>& gui_args, std::string* why) {
+    if (!fs::exists("/usr/bin/Xvfb") || !fs::exists("/usr/bin/xdotool")) {
+      *why = "Xvfb or xdotool is missing (packages xvfb and xdotool are in scripts/packages.txt)";
+      return false;
+    }
+    tmp_ = testing::MakeTempDir("aro_gui_drive");
+    for (display_ = 70 + getpid() % 20; fs::exists("/tmp/.X11-unix/X" + std::to_string(display_)); ++display_) {
+    }
+    const std::string d = ":" + std::to_string(display_);
+    xvfb_ = Spawn({"Xvfb", d, "-screen", "0", "1280x800x24", "-nolisten", "tcp"}, {}, tmp_ + "/xvfb.log");
+    if (!WaitFor([&] { return fs::exists("/tmp/.X11-unix/X" + std::to_string(display_)); }, 20)) {
+      *why = "Xvfb did not start";
+      return false;
+    }
+    state_file_ = tmp_ + "/state.json";
+    std::vector<std::string> argv = {testing::AroExecutable(), "gui"};
+    argv.insert(argv.end(), gui_args.begin(), gui_args.end());
+    argv.insert(argv.end(), {"--state-file", state_file_, "--width", "1280", "--height", "800"});
+    gui_ = Spawn(argv, {"DISPLAY=" + d, "XDG_CONFIG_HOME=" + tmp_ + "/config"}, tmp_ + "/gui.log");
+    if (!WaitFor([&] { return State().contains("panel"); }, 30)) {
+      auto log = ReadFile(tmp_ + "/gui.log");
+      *why = "the workbench wrote no state: " + (log.ok() ? *log : std::string());
+      return false;
+    }
+    return true;
+  }
+  ~GuiSession() {
+    for (pid_t pid : {gui_, xvfb_})
+      if (pid > 0) {
+        kill(-pid, SIGKILL);
+        waitpid(pid, nullptr, 0);
+      }
+    if (!tmp_.empty()) fs::remove_all(tmp_);
+  }
+
+  nlohmann::json State() const {
+    auto j = ReadJson(state_file_);
+    return j.ok() && j->is_object() ? *j : nlohmann::json::object();
+  }
+  static bool WaitFor(const std::function<bool()>& done, double seconds) {
+    const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+    while (Clock::now() < end) {
+      if (done()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return done();
+  }
+  bool StateSays(const std::function<bool(const nlohmann::json&)>& test, double seconds = 20) const {
+    return WaitFor([&] { return test(State()); }, seconds);
+  }
+  int Xdotool(const std::string& args) const {
+    const std::string cmd = "DISPLAY=:" + std::to_string(display_) + " xdotool " + args + " >/dev/null 2>&1";
+    return std::system(cmd.c_str());
+  }
+  // a press held 150 ms and a release, as a person clicks
+  void Click(float x, float y) const {
+    Xdotool("mousemove --sync " + std::to_string(int(x)) + " " + std::to_string(int(y)));
+    Xdotool("mousedown 1");
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    Xdotool("mouseup 1");
+  }
+  // the middle of a button the window reported
+  bool ClickButton(const std::string& name, double wait_s = 20) const {
+    if (!StateSays([&](const nlohmann::json& s) { return s["buttons"].contains(name); }, wait_s)) return false;
+    // a dialog that just opened sizes itself over its first frames: take the
+    // place once it holds still
+    nlohmann::json box = State()["buttons"][name];
+    for (int i = 0; i < 20; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      nlohmann::json now = State()["buttons"].value(name, nlohmann::json());
+      if (now == box) break;
+      box = now;
+    }
+    if (!box.is_array()) return false;
+    Click((box[0].get<float>() + box[2].get<float>()) / 2, (box[1].get<float>() + box[3].get<float>()) / 2);
+    return true;
+  }
+  void Key(const std::string& key) const { Xdotool("key --delay 150 " + key); }
+  bool GuiExited(double seconds) {
+    return WaitFor([&] { return waitpid(gui_, nullptr, WNOHANG) == gui_ ? (gui_ = -1, true) : gui_ < 0; }, seconds);
+  }
+  const std::string& tmp() const { return tmp_; }
+
+ private:
+  std::string tmp_, state_file_;
+  int display_ = 0;
+  pid_t xvfb_ = -1, gui_ = -1;
+};
+
+// A run folder with run.json only, whose single candidate trains far longer
+// than the test: the loop is busy whenever the test acts.
+std::string LongRun(const std::string& root) {
+  const std::string dir = root + "/live";
+  RunConfig c = testing::TinyRunConfig("hopper", "Stand still");
+  c.steps = 500000;
+  auto loop = AroLoop::Create(dir, c, testing::RulesLlm());
+  EXPECT_TRUE(loop.ok()) << loop.error();
+  return dir;
+}
+
+bool Has(const nlohmann::json& list, const std::string& text) {
+  for (const auto& item : list)
+    if (item.is_string() && item.get<std::string>().find(text) != std::string::npos) return true;
+  return false;
+}
+
+// a finished run, read-only: Escape closes an open menu, and Space says why
+// it does nothing instead of nothing
+TEST(GuiDrive, EscapeClosesAMenuAndSpaceOnAReadOnlyRunSaysWhy) {
+  const std::string root = testing::MakeTempDir("aro_gui_fixture");
+  ASSERT_TRUE(testing::WriteFixtureRun(root + "/run").ok());
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({root + "/run"}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("run", "").empty(); }));
+  gui.Click(63, 10);  // the menu bar's "Run"
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return Has(s["popups"], "##Menu"); }))
+      << gui.State().dump();
+  gui.Key("Escape");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s["popups"].empty(); })) << gui.State().dump();
+  gui.Key("space");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s.value("notice", "").find("Space pauses a loop this window drives") != std::string::npos;
+  })) << gui.State().dump();
+  fs::remove_all(root);
+}
+
+// Pause with the tool bar, then Cancel run: it asks first; confirmed, the
+// loop ends at once (workers continued and stopped) and run.json says
+// cancelled
+TEST(GuiDrive, PauseThenCancelAsksAndEndsCancelled) {
+  const std::string root = testing::MakeTempDir("aro_gui_live");
+  const std::string run = LongRun(root);
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60))
+      << gui.State().dump();
+  ASSERT_TRUE(gui.ClickButton("toolbar.pause"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 60))
+      << gui.State().dump();
+  ASSERT_TRUE(gui.ClickButton("toolbar.cancel"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("cancel_confirm", false); }));
+  EXPECT_TRUE(gui.State().value("loop_running", false)) << "asking must not cancel";
+  const auto asked = Clock::now();
+  ASSERT_TRUE(gui.ClickButton("cancel_dialog.confirm"));
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("loop_running", true); }, 30))
+      << gui.State().dump();
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - asked).count(), 15.0);
+  EXPECT_EQ(RunStore(run).ReadRun()->status, RunStatus::kCancelled);
+  fs::remove_all(root);
+}
+
+// Paused, then Ctrl+Q: the window asks; "Stop and keep resumable" returns
+// within seconds (the paused worker is continued and checkpoints) and the run
+// is stopped, resumable
+TEST(GuiDrive, QuitWhilePausedStopsPromptlyAndStaysResumable) {
+  const std::string root = testing::MakeTempDir("aro_gui_live");
+  const std::string run = LongRun(root);
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60));
+  // training has begun before the pause, so there is a worker to stop
+  ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 60));
+  gui.Key("space");
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 60))
+      << gui.State().dump();
+  gui.Key("ctrl+q");
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("close_requested", false); }));
+  const auto asked = Clock::now();
+  ASSERT_TRUE(gui.ClickButton("close_dialog.stop"));
+  EXPECT_TRUE(gui.GuiExited(30)) << "the window did not close";
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - asked).count(), 15.0);
+  EXPECT_EQ(RunStore(run).ReadRun()->status, RunStatus::kStopped);
+  EXPECT_EQ(RunStore(run).ReadCandidate(0, 0).status, CandidateStatus::kInterrupted);
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace aro
