@@ -9,7 +9,8 @@
 // Commands (pause, resume, cancel, user-edited reward, task or suggestions,
 // verdict override) go into a CommandQueue from any thread; the loop drains
 // it at safe points: between stages, between LLM calls, and while it waits
-// on training workers.
+// on training workers. Other processes send the same commands through
+// RUN/commands.jsonl, drained at the same safe points (LoopContext).
 #ifndef ARO_CORE_LOOP_EVENTS_H_
 #define ARO_CORE_LOOP_EVENTS_H_
 
@@ -24,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/run/event.h"
+#include "core/run/records.h"
 
 namespace aro {
 
@@ -58,23 +60,7 @@ class EventLog {
   size_t capacity_;
 };
 
-enum class CommandType {
-  kPause,
-  kResume,
-  kCancel,
-  kReplaceReward,     // text: reward code for the next training
-  kEditTask,          // text: the new task sentence
-  kEditSuggestions,   // lines: suggestions for the next iteration
-  kOverrideVerdict,   // flag: accept (true) or reject (false) the last verdict
-};
-
-struct Command {
-  CommandType type;
-  std::string text;
-  std::vector<std::string> lines;
-  bool flag = false;
-};
-
+// Command and CommandType: core/run/records.h (commands.jsonl uses the same record)
 class CommandQueue {
  public:
   void Push(Command command);

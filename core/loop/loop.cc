@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "core/codegen/worker.h"
@@ -126,6 +127,10 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   loop->llm_ = llm_override ? *llm_override : run->llm;
   auto impl = std::make_unique<Impl>(loop.get(), *store, std::move(lock).value());
   LoopContext& ctx = impl->ctx;
+  // commands an earlier loop acknowledged are not applied again; what was
+  // sent before this process took the lock is older than this session
+  ctx.command_offset = store->DrainedCommandOffset();
+  ctx.session_offset = store->CommandsSize();
   auto robot = FindRobot(loop->config_.robot);
   if (!robot) return MakeError(robot.error());
   ctx.robot = *robot;
@@ -241,6 +246,8 @@ RunSummary AroLoop::Run() {
       summary.prompt_tokens = r.prompt_tokens;
       summary.completion_tokens = r.completion_tokens;
     });
+    ctx.RefuseCommandsLeft(fmt::format("the run ended ({}) before a safe point took it",
+                                       RunStatusName(status)));
     ctx.Emit(EventType::kRunFinished, -1, -1, "", summary.message,
              {{"status", RunStatusName(status)}, {"best_score", summary.best_score}});
     events_.Unsubscribe(sub);

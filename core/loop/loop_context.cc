@@ -75,9 +75,56 @@ void LoopContext::StartSuggestions(int it) {
                  record.user_replaces ? " instead of the judge's" : " after the judge's");
 }
 
+std::string LoopContext::Refusal(const Command& c, bool before_this_session) const {
+  const bool control = c.type == CommandType::kPause || c.type == CommandType::kResume ||
+                       c.type == CommandType::kCancel;
+  // a pause meant for a loop that is gone must not stop the next one
+  if (control && before_this_session)
+    return "sent before this loop took the run (no loop took it then)";
+  auto blank = [](const std::string& t) { return t.find_first_not_of(" \t\n") == std::string::npos; };
+  switch (c.type) {
+    case CommandType::kPause:
+      return paused->load() ? "already paused" : "";
+    case CommandType::kResume:
+      return paused->load() ? "" : "not paused";
+    case CommandType::kCancel:
+      return Stopping() ? "already stopping" : "";
+    case CommandType::kReplaceReward:
+      return blank(c.text) ? "the reward code is empty" : "";
+    case CommandType::kEditTask:
+      return blank(c.text) ? "the task is empty" : "";
+    case CommandType::kEditSuggestions:
+    case CommandType::kOverrideVerdict:
+      return "";
+  }
+  return "unknown command";
+}
+
+void LoopContext::DrainCommandFile(const std::string* refuse_all) {
+  if (store.CommandsSize() <= command_offset) return;
+  for (const QueuedCommand& q : store.ReadCommands(command_offset)) {
+    std::string refusal = !q.command   ? q.error
+                          : refuse_all ? *refuse_all
+                                       : Refusal(*q.command, q.end <= session_offset);
+    if (refusal.empty()) Apply(*q.command);
+    CommandAck ack;
+    ack.id = q.id;
+    ack.command = q.command ? CommandTypeName(q.command->type) : "?";
+    ack.taken = refusal.empty();
+    ack.reason = refusal;
+    ack.offset = q.end;
+    command_offset = q.end;
+    spdlog::info("command {} {} from {}: {}", ack.command, ack.id,
+                 q.command ? q.command->origin : "?", ack.taken ? "taken" : "refused: " + refusal);
+    Emit(ack.taken ? EventType::kCommandTaken : EventType::kCommandRefused, -1, -1, "", refusal,
+         ack.ToJson());
+  }
+}
+
 void LoopContext::SafePoint() {
   while (true) {
     while (auto c = commands->TryPop()) Apply(*c);
+    DrainCommandFile();
     if (!paused->load() || Stopping()) return;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }

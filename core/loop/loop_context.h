@@ -58,16 +58,25 @@ struct LoopContext {
   std::atomic<bool>* stop_requested = nullptr;
   std::atomic<bool>* cancel_requested = nullptr;
   std::atomic<bool>* paused = nullptr;
+  // commands.jsonl is drained up to command_offset; a line that ends at or
+  // before session_offset was sent before this loop took the run
+  uint64_t command_offset = 0;
+  uint64_t session_offset = 0;
 
   void Emit(EventType type, int iteration, int candidate, const std::string& stage,
             const std::string& text = "", nlohmann::json data = nullptr) const;
   bool Stopping() const { return stop_requested->load(); }
-  // Drains commands; while paused, waits here (the pool's workers are stopped).
+  // Drains commands (the in-process queue, then commands.jsonl, each line
+  // acknowledged in the event stream); while paused, waits here (the pool's
+  // workers are stopped).
   void SafePoint();
   // Settles `suggestions` for iteration `it` as it starts: a resumed
   // iteration keeps what it was given; otherwise the judge's and a person's
   // waiting ones, recorded in suggestions.json.
   void StartSuggestions(int it);
+  // As the run ends: refuses what is left in commands.jsonl with `reason`,
+  // so no sender waits for a loop that is gone.
+  void RefuseCommandsLeft(const std::string& reason) { DrainCommandFile(&reason); }
   // A module call through the recording provider, streaming deltas as events.
   ModuleCall Call(const std::string& module, int it, int cand, int attempt);
   // Publishes the exchange's outcome and passes the result on.
@@ -86,6 +95,9 @@ struct LoopContext {
 
  private:
   void Apply(const Command& command);
+  void DrainCommandFile(const std::string* refuse_all = nullptr);
+  // why a command of commands.jsonl is not applied ("" when it is)
+  std::string Refusal(const Command& command, bool before_this_session) const;
 };
 
 }  // namespace aro

@@ -48,6 +48,15 @@ std::optional<Enum> Parse(const EnumName<Enum> (&names)[N], std::string_view nam
   return std::nullopt;
 }
 
+constexpr EnumName<CommandType> kCommandTypeNames[] = {
+    {CommandType::kPause, "pause"},
+    {CommandType::kResume, "resume"},
+    {CommandType::kCancel, "cancel"},
+    {CommandType::kReplaceReward, "reward"},
+    {CommandType::kEditTask, "task"},
+    {CommandType::kEditSuggestions, "suggestions"},
+    {CommandType::kOverrideVerdict, "verdict"}};
+
 }  // namespace
 
 const char* RunStatusName(RunStatus status) { return NameOf(kRunStatusNames, status); }
@@ -388,6 +397,68 @@ BestRecord BestRecord::FromJson(const nlohmann::json& j) {
   Get(j, "dir", &b.dir);
   Get(j, "policy", &b.policy);
   return b;
+}
+
+const char* CommandTypeName(CommandType type) { return NameOf(kCommandTypeNames, type); }
+std::optional<CommandType> ParseCommandType(std::string_view name) {
+  return Parse(kCommandTypeNames, name);
+}
+
+nlohmann::json Command::ToJson() const {
+  nlohmann::json j{{"id", id}, {"type", CommandTypeName(type)}, {"time", time}, {"origin", origin}};
+  switch (type) {
+    case CommandType::kReplaceReward:
+    case CommandType::kEditTask:
+      j["text"] = text;
+      break;
+    case CommandType::kEditSuggestions:
+      j["lines"] = lines;
+      j["replace"] = flag;
+      break;
+    case CommandType::kOverrideVerdict:
+      j["accept"] = flag;
+      break;
+    default:
+      break;
+  }
+  return j;
+}
+
+std::optional<Command> Command::FromJson(const nlohmann::json& j) {
+  if (!j.is_object() || !j.contains("type") || !j["type"].is_string()) return std::nullopt;
+  auto type = ParseCommandType(j["type"].get<std::string>());
+  if (!type) return std::nullopt;
+  Command c;
+  c.type = *type;
+  Get(j, "id", &c.id);
+  Get(j, "origin", &c.origin);
+  Get(j, "time", &c.time);
+  Get(j, "text", &c.text);
+  Get(j, "lines", &c.lines);
+  Get(j, c.type == CommandType::kEditSuggestions ? "replace" : "accept", &c.flag);
+  // an edit without its content is no command (a reject by mistake would be worse)
+  if ((c.type == CommandType::kReplaceReward || c.type == CommandType::kEditTask) &&
+      !j.contains("text"))
+    return std::nullopt;
+  if (c.type == CommandType::kOverrideVerdict && !(j.contains("accept") && j["accept"].is_boolean()))
+    return std::nullopt;
+  return c;
+}
+
+nlohmann::json CommandAck::ToJson() const {
+  nlohmann::json j{{"id", id}, {"command", command}, {"taken", taken}, {"offset", offset}};
+  if (!reason.empty()) j["reason"] = reason;
+  return j;
+}
+
+CommandAck CommandAck::FromJson(const nlohmann::json& j) {
+  CommandAck a;
+  Get(j, "id", &a.id);
+  Get(j, "command", &a.command);
+  Get(j, "taken", &a.taken);
+  Get(j, "reason", &a.reason);
+  Get(j, "offset", &a.offset);
+  return a;
 }
 
 }  // namespace aro

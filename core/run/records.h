@@ -187,6 +187,53 @@ struct SuggestionsRecord {
                                    bool user_replaces);
 };
 
+// A command into a running loop (pause, resume, cancel, and edits for what
+// comes next). The workbench that runs the loop queues them in process
+// (core/loop/events.h); any other process appends them to
+// RUN/commands.jsonl (RunStore::AppendCommand), which the loop drains at
+// its safe points and acknowledges in events.jsonl (CommandAck).
+enum class CommandType {
+  kPause,
+  kResume,
+  kCancel,
+  kReplaceReward,    // text: reward code for the next training
+  kEditTask,         // text: the new task sentence
+  kEditSuggestions,  // lines: suggestions for the next iteration; flag: in place of the judge's
+  kOverrideVerdict,  // flag: accept (true) or reject (false) the next verdict
+};
+// "pause", "resume", "cancel", "reward", "task", "suggestions", "verdict"
+const char* CommandTypeName(CommandType type);
+std::optional<CommandType> ParseCommandType(std::string_view name);
+
+// one line of commands.jsonl
+struct Command {
+  CommandType type = CommandType::kPause;
+  std::string text;
+  std::vector<std::string> lines;
+  bool flag = false;
+  // set by RunStore::AppendCommand: the acknowledgement names the id
+  std::string id;
+  std::string origin;  // who sent it ("aro control, pid 12 on host")
+  std::string time;    // ISO 8601, UTC
+  nlohmann::json ToJson() const;
+  // nullopt when `j` is no command (unknown type, missing fields)
+  static std::optional<Command> FromJson(const nlohmann::json& j);
+};
+
+// The data of a command_taken / command_refused event: the loop applied
+// the command (or will, for edits of what comes next) or refused it.
+// `offset` is where the command's line ends in commands.jsonl: a later
+// loop drains the file from the last acknowledged offset on.
+struct CommandAck {
+  std::string id;
+  std::string command;  // CommandTypeName, or "?" for a line that is no command
+  bool taken = false;
+  std::string reason;   // why it was refused
+  uint64_t offset = 0;
+  nlohmann::json ToJson() const;
+  static CommandAck FromJson(const nlohmann::json& j);
+};
+
 // best.json: the best candidate over all iterations
 struct BestRecord {
   int iteration = -1, candidate = -1;

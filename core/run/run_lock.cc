@@ -54,6 +54,8 @@ std::string RunLockHolder::Describe() const {
   return out;
 }
 
+std::string ThisProcessName() { return fmt::format("pid {} on {}", getpid(), HostName()); }
+
 std::string ThisCommandLine() {
   std::ifstream in("/proc/self/cmdline", std::ios::binary);
   std::string raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

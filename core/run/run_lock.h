@@ -46,6 +46,8 @@ class RunLock {
 
 // The command line of this process, for RunLockHolder::command.
 std::string ThisCommandLine();
+// "pid 1234 on host": this process, as a Command's origin names it
+std::string ThisProcessName();
 
 }  // namespace aro
 

@@ -6,6 +6,7 @@
 //   RUN/run.json                      config, status, best pointer
 //   RUN/transcript.jsonl              every LLM exchange
 //   RUN/events.jsonl                  the event stream (for attaching GUIs)
+//   RUN/commands.jsonl                commands from other processes (aro control)
 //   RUN/best.json                     the best candidate over all iterations
 //   RUN/iter_II/env_description.md    EE output
 //   RUN/iter_II/cand_CC/rfg/attempt_AA/{reward.cpp,check.json}
@@ -66,6 +67,7 @@ class RunPaths {
   std::string run_json() const { return root_ + "/run.json"; }
   std::string transcript() const { return root_ + "/transcript.jsonl"; }
   std::string events() const { return root_ + "/events.jsonl"; }
+  std::string commands() const { return root_ + "/commands.jsonl"; }
   std::string best() const { return root_ + "/best.json"; }
   std::string iter(int i) const { return fmt::format("{}/iter_{:02d}", root_, i); }
   std::string env_description(int i) const { return iter(i) + "/env_description.md"; }

@@ -5,6 +5,12 @@
 #include <cmath>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <random>
+
+#include <fmt/format.h>
+#include <unistd.h>
 
 #include "core/common/fs.h"
 #include "core/common/text.h"
@@ -325,6 +331,97 @@ Status RunStore::WriteBest(const std::vector<IterationSummary>& iterations) cons
 
 Status RunStore::AppendEvent(const Event& event) const {
   return AppendLine(paths_.events(), event.ToJson().dump());
+}
+
+namespace {
+
+uint64_t SizeOf(const std::string& path) {
+  std::error_code ec;
+  auto size = fs::file_size(path, ec);
+  return ec ? 0 : static_cast<uint64_t>(size);
+}
+
+// the complete lines of `path` from byte `offset` on, each with the offset
+// just past it
+std::vector<std::pair<std::string, uint64_t>> LinesFrom(const std::string& path, uint64_t offset) {
+  std::vector<std::pair<std::string, uint64_t>> lines;
+  const uint64_t size = SizeOf(path);
+  if (size <= offset) return lines;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return lines;
+  in.seekg(static_cast<std::streamoff>(offset));
+  std::string chunk(size - offset, '\0');
+  in.read(chunk.data(), static_cast<std::streamsize>(chunk.size()));
+  chunk.resize(static_cast<size_t>(in.gcount()));
+  size_t start = 0;
+  for (size_t nl; (nl = chunk.find('\n', start)) != std::string::npos; start = nl + 1)
+    if (nl > start) lines.emplace_back(chunk.substr(start, nl - start), offset + nl + 1);
+  return lines;
+}
+
+// 16 hex digits, unique enough across the processes and hosts of one run
+std::string NewCommandId() {
+  static std::mt19937_64 rng(std::random_device{}() ^
+                             (static_cast<uint64_t>(::getpid()) << 32) ^
+                             static_cast<uint64_t>(std::time(nullptr)));
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  return fmt::format("{:016x}", rng());
+}
+
+}  // namespace
+
+std::vector<Event> RunStore::ReadEventsFrom(uint64_t offset, uint64_t* end) const {
+  std::vector<Event> events;
+  if (end != nullptr) *end = offset;
+  for (auto& [line, after] : LinesFrom(paths_.events(), offset)) {
+    auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (auto e = Event::FromJson(j)) events.push_back(std::move(*e));
+    if (end != nullptr) *end = after;
+  }
+  return events;
+}
+
+uint64_t RunStore::EventsSize() const { return SizeOf(paths_.events()); }
+
+Result<Command> RunStore::AppendCommand(Command command) const {
+  if (command.id.empty()) command.id = NewCommandId();
+  if (command.time.empty()) command.time = NowIso();
+  if (Status s = AppendLine(paths_.commands(), command.ToJson().dump()); !s)
+    return MakeError(s.error());
+  return command;
+}
+
+std::vector<QueuedCommand> RunStore::ReadCommands(uint64_t offset) const {
+  std::vector<QueuedCommand> out;
+  for (auto& [line, after] : LinesFrom(paths_.commands(), offset)) {
+    QueuedCommand q;
+    q.end = after;
+    auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (j.is_object() && j.contains("id") && j["id"].is_string()) q.id = j["id"];
+    q.command = Command::FromJson(j);
+    if (!q.command)
+      q.error = j.is_object() ? "not a command this aro knows: " + line.substr(0, 120)
+                              : "not a JSON object: " + line.substr(0, 120);
+    out.push_back(std::move(q));
+  }
+  return out;
+}
+
+uint64_t RunStore::CommandsSize() const { return SizeOf(paths_.commands()); }
+
+std::vector<CommandAck> RunStore::ReadCommandAcks() const {
+  std::vector<CommandAck> acks;
+  for (const Event& e : ReadEvents())
+    if (e.type == EventType::kCommandTaken || e.type == EventType::kCommandRefused)
+      acks.push_back(CommandAck::FromJson(e.data));
+  return acks;
+}
+
+uint64_t RunStore::DrainedCommandOffset() const {
+  uint64_t drained = 0;
+  for (const CommandAck& a : ReadCommandAcks()) drained = std::max(drained, a.offset);
+  return drained;
 }
 
 std::vector<Event> RunStore::ReadEvents() const {

@@ -66,6 +66,15 @@ struct RunSummary {
 // Returns the index into `iterations`, or -1 if none has a scored candidate.
 int PickBestIteration(const std::vector<IterationSummary>& iterations);
 
+// A line of commands.jsonl as the loop drains it: the command, or why the
+// line is none; `end` is the byte offset just past the line.
+struct QueuedCommand {
+  std::optional<Command> command;
+  std::string error;
+  std::string id;  // the line's id even when it is no command
+  uint64_t end = 0;
+};
+
 // One attempt at generated code as it lies in its attempt folder.
 struct CodeAttempt {
   std::string dir;
@@ -143,6 +152,24 @@ class RunStore {
   // events.jsonl
   Status AppendEvent(const Event& event) const;
   std::vector<Event> ReadEvents() const;
+  // the events from byte `offset` on (complete lines); *end: where they stop
+  std::vector<Event> ReadEventsFrom(uint64_t offset, uint64_t* end) const;
+  uint64_t EventsSize() const;
+
+  // commands.jsonl: commands from other processes, appended with one
+  // O_APPEND write each, so concurrent senders never interleave lines (on a
+  // local filesystem; NFS does not promise O_APPEND). Fills in an id and
+  // the time when they are empty; returns the command as written.
+  Result<Command> AppendCommand(Command command) const;
+  // the complete lines from byte `offset` on (a line still being written
+  // waits for its newline)
+  std::vector<QueuedCommand> ReadCommands(uint64_t offset) const;
+  uint64_t CommandsSize() const;
+  // acknowledgements (command_taken, command_refused events), oldest first
+  std::vector<CommandAck> ReadCommandAcks() const;
+  // how far the loops of this run drained commands.jsonl: the end of the
+  // last acknowledged line (0: none)
+  uint64_t DrainedCommandOffset() const;
 
   // summaries for reports, resume and the bench table
   IterationSummary SummarizeIteration(int it, int candidates) const;

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <set>
 
 #include "core/common/fs.h"
@@ -252,6 +253,19 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   run.updated = "t";
   run.message = "m";
   add_keys(run.ToJson());
+  for (CommandType type : {CommandType::kReplaceReward, CommandType::kEditSuggestions,
+                           CommandType::kOverrideVerdict})
+    add_keys(Command{type}.ToJson());
+  CommandAck ack;
+  ack.reason = "r";
+  add_keys(ack.ToJson());
+  for (CommandType type : {CommandType::kPause, CommandType::kResume, CommandType::kCancel,
+                           CommandType::kReplaceReward, CommandType::kEditTask,
+                           CommandType::kEditSuggestions, CommandType::kOverrideVerdict})
+    EXPECT_NE(doc->find(std::string("`") + CommandTypeName(type) + "`"), std::string::npos)
+        << "undocumented command: " << CommandTypeName(type);
+  for (EventType type : {EventType::kCommandTaken, EventType::kCommandRefused})
+    EXPECT_NE(doc->find(EventTypeName(type)), std::string::npos) << EventTypeName(type);
   add_keys(run.config.ToJson());
   add_keys(LlmSettingsToJson(LlmSettings()));
   for (const auto& k : keys) EXPECT_NE(doc->find(k), std::string::npos) << "undocumented key: " << k;
@@ -267,6 +281,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   CandidatePaths cand = paths.candidate(0, 0);
   for (const std::string& path :
        {paths.run_json(), paths.transcript(), paths.events(), paths.best(), paths.root() + "/lock",
+        paths.commands(),
         paths.env_description(0), paths.eval_code(0), paths.eval_library(0), paths.verdict(0),
         cand.reward(), cand.reward_library(), cand.job(), cand.train_log(), cand.episode(0),
         cand.evaluated_policy(), cand.metrics(), cand.status(), cand.video(), cand.keyframes(),
@@ -340,6 +355,105 @@ TEST_F(RunStoreTest, ARunningRunWithoutItsProcessReadsAsStopped) {
   EXPECT_EQ(summary->status, RunStatus::kStopped);
   EXPECT_NE(summary->message.find("aro resume"), std::string::npos) << summary->message;
   EXPECT_EQ(store->ReadRun()->status, RunStatus::kRunning);  // the file is left as it is
+}
+
+TEST(RecordsTest, CommandsRoundTripAndAnEditNeedsItsContent) {
+  Command c{CommandType::kEditSuggestions};
+  c.lines = {"a", "b"};
+  c.id = "abc";
+  c.origin = "test";
+  c.time = "t";
+  auto back = Command::FromJson(c.ToJson());
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(back->type, CommandType::kEditSuggestions);
+  EXPECT_EQ(back->lines, c.lines);
+  EXPECT_EQ(back->id, "abc");
+  EXPECT_EQ(back->origin, "test");
+  Command v{CommandType::kOverrideVerdict};
+  v.flag = true;
+  EXPECT_TRUE(Command::FromJson(v.ToJson())->flag);
+  // a verdict without its answer, a task without text: no command
+  EXPECT_FALSE(Command::FromJson({{"type", "verdict"}}).has_value());
+  EXPECT_FALSE(Command::FromJson({{"type", "task"}}).has_value());
+  EXPECT_FALSE(Command::FromJson({{"type", "explode"}}).has_value());
+  EXPECT_FALSE(Command::FromJson(nlohmann::json::array()).has_value());
+  CommandAck ack{"abc", "pause", false, "already paused", 42};
+  CommandAck ack_back = CommandAck::FromJson(ack.ToJson());
+  EXPECT_EQ(ack_back.id, "abc");
+  EXPECT_FALSE(ack_back.taken);
+  EXPECT_EQ(ack_back.reason, "already paused");
+  EXPECT_EQ(ack_back.offset, 42u);
+}
+
+// senders in several processes at once: every line whole, every id unique;
+// a line still being written waits for its newline; the drained offset is
+// the end of the last acknowledged line
+TEST_F(RunStoreTest, CommandsAppendWholeLinesAndDrainFromAnOffset) {
+  auto store = RunStore::Create(dir_, RunRecord());
+  ASSERT_TRUE(store.ok());
+  constexpr int kSenders = 4, kEach = 40;
+  std::vector<pid_t> children;
+  for (int k = 0; k < kSenders; ++k) {
+    pid_t child = fork();
+    if (child == 0) {
+      Command c{CommandType::kReplaceReward};
+      c.text = std::string(3000, static_cast<char>('a' + k));  // long lines tear first
+      for (int i = 0; i < kEach; ++i)
+        if (!store->AppendCommand(c).ok()) _exit(1);
+      _exit(0);
+    }
+    children.push_back(child);
+  }
+  for (pid_t child : children) {
+    int status = 0;
+    waitpid(child, &status, 0);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  }
+  auto lines = store->ReadCommands(0);
+  ASSERT_EQ(lines.size(), static_cast<size_t>(kSenders * kEach));
+  std::set<std::string> ids;
+  uint64_t last_end = 0;
+  for (const QueuedCommand& q : lines) {
+    ASSERT_TRUE(q.command.has_value()) << q.error;
+    EXPECT_EQ(q.command->text.size(), 3000u);
+    EXPECT_EQ(q.command->text.find_first_not_of(q.command->text[0]), std::string::npos);
+    ids.insert(q.id);
+    EXPECT_GT(q.end, last_end);
+    last_end = q.end;
+  }
+  EXPECT_EQ(ids.size(), lines.size());
+  EXPECT_EQ(last_end, store->CommandsSize());
+
+  // half a line: not read until its newline arrives
+  {
+    std::ofstream out(store->paths().commands(), std::ios::app);
+    out << R"({"id":"half","type":"pau)";
+  }
+  EXPECT_TRUE(store->ReadCommands(last_end).empty());
+  {
+    std::ofstream out(store->paths().commands(), std::ios::app);
+    out << "se\"}\n{oops\n";
+  }
+  auto more = store->ReadCommands(last_end);
+  ASSERT_EQ(more.size(), 2u);
+  ASSERT_TRUE(more[0].command.has_value());
+  EXPECT_EQ(more[0].command->type, CommandType::kPause);
+  EXPECT_EQ(more[0].id, "half");
+  EXPECT_FALSE(more[1].command.has_value());
+  EXPECT_NE(more[1].error.find("not a JSON object"), std::string::npos) << more[1].error;
+
+  EXPECT_EQ(store->DrainedCommandOffset(), 0u);
+  Event taken;
+  taken.type = EventType::kCommandTaken;
+  taken.data = CommandAck{"half", "pause", true, "", more[0].end}.ToJson();
+  ASSERT_TRUE(store->AppendEvent(taken).ok());
+  EXPECT_EQ(store->DrainedCommandOffset(), more[0].end);
+  ASSERT_EQ(store->ReadCommands(store->DrainedCommandOffset()).size(), 1u);
+  uint64_t end = 0;
+  auto events = store->ReadEventsFrom(0, &end);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(end, store->EventsSize());
+  EXPECT_TRUE(store->ReadEventsFrom(end, &end).empty());
 }
 
 }  // namespace
