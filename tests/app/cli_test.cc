@@ -223,6 +223,85 @@ TEST(CliTest, OneProcessDrivesARun) {
   EXPECT_EQ(started, 1);
 }
 
+// output of a command and its exit code
+struct Ran {
+  int rc;
+  std::string out;
+};
+Ran RunCaptured(const std::string& cmd, const std::string& log) {
+  int rc = RunCommand(cmd + " > " + log + " 2>&1");
+  return {rc, TextOf(log)};
+}
+
+// suspend and resume through a command from outside: a background `aro run
+// --no-gui` is paused, resumed and cancelled with `aro control`, each taken
+// and acknowledged in events.jsonl; the cancelled run is resumable, a pause
+// without a driver is refused, and an edit sent then waits for `aro resume`
+TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  pid_t pid = StartTinyStandRun(dir, 8000, 0);
+  ASSERT_GE(pid, 0);
+  RunPaths p(dir);
+  ASSERT_TRUE(WaitUntil([&] { return FileExists(p.train_dir(0, 0) + "/train.jsonl"); }))
+      << TextOf(dir + ".log");
+  const std::string control = Exe() + " control " + dir + " ";
+  Ran paused = RunCaptured(control + "pause", dir + ".c1");
+  EXPECT_EQ(paused.rc, 0) << paused.out;
+  EXPECT_NE(paused.out.find("sent to pid " + std::to_string(pid)), std::string::npos) << paused.out;
+  EXPECT_NE(paused.out.find("taken"), std::string::npos) << paused.out;
+  Ran again = RunCaptured(control + "pause", dir + ".c2");
+  EXPECT_EQ(again.rc, 1) << again.out;
+  EXPECT_NE(again.out.find("refused: already paused"), std::string::npos) << again.out;
+  Ran status = RunCaptured(control + "status", dir + ".c3");
+  EXPECT_EQ(status.rc, 0);
+  EXPECT_NE(status.out.find("running (paused)"), std::string::npos) << status.out;
+  EXPECT_NE(status.out.find("driven by:  pid " + std::to_string(pid)), std::string::npos)
+      << status.out;
+  // paused: training makes no progress
+  const std::string train_before = TextOf(p.train_dir(0, 0) + "/train.jsonl");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(TextOf(p.train_dir(0, 0) + "/train.jsonl"), train_before);
+  Ran resumed = RunCaptured(control + "resume", dir + ".c4");
+  EXPECT_EQ(resumed.rc, 0) << resumed.out;
+  Ran cancelled = RunCaptured(control + "cancel", dir + ".c5");
+  EXPECT_EQ(cancelled.rc, 0) << cancelled.out;
+  int wstatus = 0;
+  waitpid(pid, &wstatus, 0);
+  ASSERT_TRUE(WIFEXITED(wstatus));
+  EXPECT_EQ(WEXITSTATUS(wstatus), 1) << TextOf(dir + ".log");  // stopped, resumable
+  EXPECT_NE(TextOf(dir + ".log").find("aro resume"), std::string::npos);
+  EXPECT_EQ(ReadJson(p.run_json()).value()["status"], "cancelled");
+  // the acknowledgements, in order, with the pause and resume they caused
+  std::vector<std::string> seen;
+  for (const Event& e : RunStore(dir).ReadEvents()) {
+    if (e.type == EventType::kCommandTaken) seen.push_back("taken " + e.data.value("command", ""));
+    if (e.type == EventType::kCommandRefused) seen.push_back("refused " + e.data.value("command", ""));
+    if (e.type == EventType::kPaused) seen.push_back("paused");
+    if (e.type == EventType::kResumed) seen.push_back("resumed");
+  }
+  EXPECT_EQ(seen, (std::vector<std::string>{"paused", "taken pause", "refused pause", "resumed",
+                                            "taken resume", "taken cancel"}));
+
+  // nothing drives it now: pause is refused at once, an edit is queued
+  Ran orphan = RunCaptured(control + "pause", dir + ".c6");
+  EXPECT_EQ(orphan.rc, 2) << orphan.out;
+  EXPECT_NE(orphan.out.find("no process drives"), std::string::npos) << orphan.out;
+  Ran queued = RunCaptured(control + "task 'Stand still on the spot'", dir + ".c7");
+  EXPECT_EQ(queued.rc, 0) << queued.out;
+  EXPECT_NE(queued.out.find("queued"), std::string::npos) << queued.out;
+  EXPECT_NE(RunCaptured(control + "status", dir + ".c8").out.find("1 command(s) not yet taken"),
+            std::string::npos);
+  EXPECT_EQ(RunCommand(control + "verdict maybe > /dev/null 2>&1"), 2);
+  // resumed: the edit is taken, the task changes
+  Ran resume = RunCaptured(Exe() + " resume --quiet " + dir, dir + ".resume.log");
+  EXPECT_TRUE(resume.rc == 0 || resume.rc == 1) << resume.out;
+  int taken_task = 0;
+  for (const Event& e : RunStore(dir).ReadEvents())
+    taken_task += e.type == EventType::kCommandTaken && e.data.value("command", "") == "task";
+  EXPECT_EQ(taken_task, 1);
+  EXPECT_EQ(RunStore(dir).ReadRun()->task, "Stand still on the spot");
+}
+
 // a finished tiny run through `aro report --json`, `aro resume` and `aro runs`
 TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
   std::string parent = testing::MakeTempDir("aro_runs");

@@ -14,6 +14,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -191,6 +193,95 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
   EXPECT_EQ(RunStore(dir).ReadCandidate(0, 0).status, CandidateStatus::kInterrupted);
   EXPECT_TRUE(FileExists(RunStore(dir).paths().train_dir(0, 0) + "/agent.ckpt"))
       << "the worker checkpointed before it exited";
+}
+
+// Commands through RUN/commands.jsonl, as `aro control` sends them: taken
+// at safe points and acknowledged once each; a refused one says why; a
+// cancel leaves the run resumable; the resumed loop applies nothing twice,
+// refuses a pause sent while no loop ran, and takes an edit sent then
+TEST(LoopTest, CommandsFromTheFileAreTakenOnceAndAcknowledged) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still");
+  config.steps = 200000;
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  const RunStore store(dir);
+  std::atomic<bool> training{false};
+  (*loop)->events().Subscribe([&](const Event& e) {
+    if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) training = true;
+  });
+  RunSummary summary;
+  std::thread runner([&] { summary = (*loop)->Run(); });
+  auto wait = [](const std::function<bool()>& done) {
+    for (int i = 0; i < 1200 && !done(); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    return done();
+  };
+  auto ack_of = [&](const std::string& id) -> std::optional<CommandAck> {
+    for (const CommandAck& a : store.ReadCommandAcks())
+      if (a.id == id) return a;
+    return std::nullopt;
+  };
+  auto send = [&](Command c) {
+    auto sent = store.AppendCommand(std::move(c));
+    EXPECT_TRUE(sent.ok()) << sent.error();
+    return sent.ok() ? sent->id : std::string();
+  };
+  ASSERT_TRUE(wait([&] { return training.load(); }));
+  const std::string pause = send({CommandType::kPause});
+  ASSERT_TRUE(wait([&] { return ack_of(pause).has_value(); }));
+  EXPECT_TRUE(ack_of(pause)->taken);
+  EXPECT_TRUE((*loop)->paused());
+  const std::string again = send({CommandType::kPause});
+  Command empty_task{CommandType::kEditTask};
+  const std::string bad = send(empty_task);
+  ASSERT_TRUE(AppendLine(store.paths().commands(), R"({"id":"junk","type":"explode"})").ok());
+  ASSERT_TRUE(wait([&] { return ack_of("junk").has_value(); }));
+  EXPECT_EQ(ack_of(again)->reason, "already paused");
+  EXPECT_FALSE(ack_of(bad)->taken);
+  EXPECT_NE(ack_of("junk")->reason.find("not a command"), std::string::npos);
+  const std::string resume = send({CommandType::kResume});
+  ASSERT_TRUE(wait([&] { return ack_of(resume).has_value(); }));
+  EXPECT_TRUE(ack_of(resume)->taken);
+  EXPECT_FALSE((*loop)->paused());
+  const std::string cancel = send({CommandType::kCancel});
+  runner.join();
+  EXPECT_EQ(summary.status, RunStatus::kCancelled);
+  ASSERT_TRUE(ack_of(cancel).has_value());
+  EXPECT_TRUE(ack_of(cancel)->taken);
+  // the paused/resumed events follow the commands in the stream
+  bool paused_event = false, resumed_event = false;
+  for (const Event& e : store.ReadEvents()) {
+    paused_event |= e.type == EventType::kPaused;
+    resumed_event |= e.type == EventType::kResumed;
+  }
+  EXPECT_TRUE(paused_event && resumed_event);
+  loop->reset();
+
+  // sent while no loop drives the run, then resumed
+  const std::string stale = send({CommandType::kPause});
+  Command suggestions{CommandType::kEditSuggestions};
+  suggestions.lines = {"keep the torso upright"};
+  const std::string edit = send(suggestions);
+  auto resumed = AroLoop::Open(dir);
+  ASSERT_TRUE(resumed.ok()) << resumed.error();
+  AroLoop* raw = resumed->get();
+  (*resumed)->events().Subscribe([raw, &edit](const Event& e) {
+    if (e.type == EventType::kCommandTaken && e.data.value("id", "") == edit) raw->RequestStop();
+  });
+  RunSummary second = (*resumed)->Run();
+  EXPECT_EQ(second.status, RunStatus::kCancelled);
+  ASSERT_TRUE(ack_of(stale).has_value());
+  EXPECT_FALSE(ack_of(stale)->taken);
+  EXPECT_NE(ack_of(stale)->reason.find("before this loop"), std::string::npos);
+  ASSERT_TRUE(ack_of(edit).has_value());
+  EXPECT_TRUE(ack_of(edit)->taken);
+  // every line acknowledged exactly once over both sessions
+  std::map<std::string, int> count;
+  for (const CommandAck& a : store.ReadCommandAcks()) ++count[a.id];
+  EXPECT_EQ(count.size(), store.ReadCommands(0).size());
+  for (const auto& [id, n] : count) EXPECT_EQ(n, 1) << id;
+  EXPECT_EQ(store.DrainedCommandOffset(), store.CommandsSize());
 }
 
 // a verdict override that agrees with the PE is no override: one of the two
