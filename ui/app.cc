@@ -99,14 +99,8 @@ void HandleShortcuts(WorkbenchState& s) {
   ImGuiIO& io = ImGui::GetIO();
   if (ImGui::IsKeyPressed(GLFW_KEY_F1, false)) s.show_help = !s.show_help;
   // Space only when no text field takes the key
-  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) {
-    if (s.loop_running)
-      s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
-    else
-      s.notice = s.run.loaded ? "Space pauses a loop this window drives; " + s.run.dir + " is " + s.run.status +
-                                    " and read-only here (New run > Continue here drives it)"
-                              : "Space pauses a running loop: open or start a run first";
-  }
+  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false))
+    PressSpace(s);
   // Escape closes an open menu (modal dialogs handle it themselves)
   ImGuiContext& g = *ImGui::GetCurrentContext();
   if (ImGui::IsKeyPressed(GLFW_KEY_ESCAPE, false) && !g.OpenPopupStack.empty() &&

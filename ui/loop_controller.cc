@@ -56,37 +56,37 @@ Status LoopController::Launch(Result<std::unique_ptr<AroLoop>> loop, const std::
   return Status::Ok();
 }
 
-void LoopController::Push(Command command) {
+void LoopController::Send(Command command) {
   if (loop_ != nullptr) loop_->commands().Push(std::move(command));
 }
 
-void LoopController::Pause() { Push({CommandType::kPause}); }
-void LoopController::Resume() { Push({CommandType::kResume}); }
-void LoopController::Cancel() { Push({CommandType::kCancel}); }
+void LoopController::Pause() { Send({CommandType::kPause}); }
+void LoopController::Resume() { Send({CommandType::kResume}); }
+void LoopController::Cancel() { Send({CommandType::kCancel}); }
 
 void LoopController::ReplaceReward(const std::string& code) {
   Command c{CommandType::kReplaceReward};
   c.text = code;
-  Push(std::move(c));
+  Send(std::move(c));
 }
 
 void LoopController::EditTask(const std::string& task) {
   Command c{CommandType::kEditTask};
   c.text = task;
-  Push(std::move(c));
+  Send(std::move(c));
 }
 
 void LoopController::EditSuggestions(const std::vector<std::string>& suggestions, bool replace) {
   Command c{CommandType::kEditSuggestions};
   c.lines = suggestions;
   c.flag = replace;
-  Push(std::move(c));
+  Send(std::move(c));
 }
 
 void LoopController::OverrideVerdict(bool accept) {
   Command c{CommandType::kOverrideVerdict};
   c.flag = accept;
-  Push(std::move(c));
+  Send(std::move(c));
 }
 
 void LoopController::RequestStop() {

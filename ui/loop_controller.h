@@ -54,6 +54,8 @@ class LoopController {
   // for the next iteration to start: after the judge's, or (replace) instead
   void EditSuggestions(const std::vector<std::string>& suggestions, bool replace = false);
   void OverrideVerdict(bool accept);
+  // any of the above as a Command
+  void Send(Command command);
   // stops at the next safe point, killing workers, leaving the run resumable
   void RequestStop();
   // waits for the job thread (after RequestStop or Cancel)
@@ -64,7 +66,6 @@ class LoopController {
 
  private:
   Status Launch(Result<std::unique_ptr<AroLoop>> loop, const std::string& run_dir);
-  void Push(Command command);
 
   std::unique_ptr<AroLoop> loop_;
   std::unique_ptr<EventLog> log_;

@@ -264,7 +264,7 @@ void DrawMenuBar(WorkbenchState& s) {
     ImGui::EndMenu();
   }
   if (ImGui::BeginMenu("Run")) {
-    bool live = s.loop_running;
+    bool live = s.steerable();
     if (ImGui::MenuItem("Pause", "Space", false, live && !s.run.paused))
       s.Push({ActionType::kPause});
     if (ImGui::MenuItem("Resume", "Space", false, live && s.run.paused))
@@ -370,8 +370,34 @@ void DrawCancelDialog(WorkbenchState& s) {
 
 }  // namespace
 
+namespace {
+
+// "driven by pid N on HOST: following", and what became of the last command
+void DrawFollowing(const WorkbenchState& s) {
+  const RunLockHolder& d = *s.driver;
+  ImGui::TextColored(kBusy, "driven by pid %d on %s: following", d.pid,
+                     d.host.empty() ? "?" : d.host.c_str());
+  if (ImGui::IsItemHovered())
+    ImGui::SetTooltip(
+        "%s\nAnother process drives this run. Pause, Resume, Cancel and the edits go to it\n"
+        "through RUN/commands.jsonl; it takes them at its next safe point and says so in\n"
+        "RUN/events.jsonl (also: aro control RUN status).",
+        d.Describe().c_str());
+  ImGui::SameLine();
+  if (!s.sent.empty()) {
+    const SentCommand& last = s.sent.back();
+    ImVec4 color = last.state == SentCommand::State::kTaken     ? kGood
+                   : last.state == SentCommand::State::kRefused ? kBad
+                                                                : kDim;
+    ImGui::TextColored(color, "%s", last.Describe().c_str());
+    ImGui::SameLine();
+  }
+}
+
+}  // namespace
+
 void DrawToolbar(WorkbenchState& s) {
-  if (s.loop_running) {
+  if (s.steerable()) {
     if (s.run.paused) {
       if (ImGui::Button("Resume")) s.Push({ActionType::kResume});
     } else {
@@ -386,12 +412,13 @@ void DrawToolbar(WorkbenchState& s) {
     if (ImGui::Button("Cancel run...")) s.cancel_confirm = true;
     MarkButton(s, "toolbar.cancel");
     ImGui::SameLine();
+    if (s.following()) DrawFollowing(s);
   } else if (s.run.loaded) {
     ImGui::TextDisabled(s.live ? "finished" : "read-only");
     if (ImGui::IsItemHovered())
       ImGui::SetTooltip(
-          "This window shows the run folder; a batch process writing it is followed live.\n"
-          "Pause, edits and overrides need a run started (or continued) from this window.");
+          "No process drives this run now. A run another process drives is followed live\n"
+          "and steered through its command file; Continue here resumes a stopped one.");
     ImGui::SameLine();
   }
   const CandidateView* c = s.selected_candidate();
@@ -1009,15 +1036,15 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
   }
   ImGui::EndDisabled();
   ImGui::SameLine();
-  ImGui::BeginDisabled(!s.loop_running);
+  ImGui::BeginDisabled(!s.steerable());
   if (ImGui::Button("Train as next candidate")) {
     UiAction a{ActionType::kTrainReward};
     a.text = code.text;
     s.Push(a);
   }
   ImGui::EndDisabled();
-  if (!s.loop_running && ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
-    ImGui::SetTooltip("needs a run started or continued in this window");
+  if (!s.steerable() && ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
+    ImGui::SetTooltip("needs a loop: a run started or continued here, or one another process drives");
   ImGui::SameLine();
   if (ImGui::Button("Revert")) code.text = c.reward_code;
   ImGui::SameLine();
@@ -1456,9 +1483,12 @@ void DrawCandidateMetrics(const CandidateView& c) {
 // overrides and edits for the next iteration (live runs only)
 void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::TextUnformatted("Steer the next iteration");
-  if (!s.loop_running) {
+  if (!s.steerable()) {
     ImGui::SameLine();
-    ImGui::TextDisabled("(needs a run started or continued in this window)");
+    ImGui::TextDisabled("(needs a loop: this window's, or the process that drives the run)");
+  } else if (s.following()) {
+    ImGui::SameLine();
+    ImGui::TextDisabled("(sent to pid %d through the command file)", s.driver->pid);
   }
   VerdictEdits& e = s.edits;
   if (e.loaded_for != it.index) {
@@ -1468,7 +1498,7 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
     if (it.verdict)
       for (const auto& sug : it.verdict->suggestions) e.suggestions += sug + "\n";
   }
-  ImGui::BeginDisabled(!s.loop_running);
+  ImGui::BeginDisabled(!s.steerable());
   if (ImGui::Button("Accept next verdict")) {
     UiAction a{ActionType::kOverrideVerdict};
     a.flag = true;

@@ -209,11 +209,11 @@ void RunModel::ReadIteration(int index, RunView* view) {
     cand.iteration = index;
     cand.candidate = c;
     cand.dir = store.paths().cand(index, c);
-    ReadCandidate(store, &cand);
+    ReadCandidate(store, view->config.steps, &cand);
   }
 }
 
-void RunModel::ReadCandidate(const RunStore& store, CandidateView* c) {
+void RunModel::ReadCandidate(const RunStore& store, long long steps, CandidateView* c) {
   const RunPaths& paths = store.paths();
   const int i = c->iteration, k = c->candidate;
   if (FileExists(paths.status(i, k))) {
@@ -261,6 +261,15 @@ void RunModel::ReadCandidate(const RunStore& store, CandidateView* c) {
       continue;
     }
     AddTrainingRecord(j, &c->curves);
+  }
+  // events.jsonl leaves training progress out, so a followed run has none:
+  // train.jsonl says how far each candidate got
+  if (c->status == CandidateStatus::kTraining && c->curves.last_step > c->progress_step) {
+    c->progress_step = c->curves.last_step;
+    c->progress_total = std::max(c->progress_total, steps);
+    auto rate = c->curves.scalars.find("env_steps_per_s");
+    if (rate != c->curves.scalars.end() && !rate->second.empty())
+      c->steps_per_s = rate->second.y.back();
   }
 
   c->episodes = store.EpisodeFiles(i, k);
@@ -370,6 +379,12 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
     case EventType::kError:
       if (e.iteration < 0 || e.stage.empty()) view->message = e.text;
       return false;
+    case EventType::kCommandTaken:
+    case EventType::kCommandRefused: {
+      CommandAck ack = CommandAck::FromJson(e.data);
+      view->command_acks[ack.id] = ack;
+      return false;
+    }
     default:
       return true;
   }

@@ -99,6 +99,8 @@ struct RunView {
   std::string stage;    // latest stage started
   int stage_iteration = -1;
   uint64_t generation = 0;  // bumped whenever files were re-read
+  // acknowledgements of commands.jsonl lines, by command id
+  std::map<std::string, CommandAck> command_acks;
 
   const IterationView* iteration(int i) const;
   const CandidateView* candidate(int i, int c) const;
@@ -141,7 +143,7 @@ class RunModel {
  private:
   void Rescan(RunView* view);
   void ReadIteration(int index, RunView* view);
-  void ReadCandidate(const RunStore& store, CandidateView* c);
+  void ReadCandidate(const RunStore& store, long long steps, CandidateView* c);
   void ApplyEvent(const Event& e, RunView* view);
 
   std::string dir_;

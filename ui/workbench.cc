@@ -68,6 +68,28 @@ const char* PanelSlug(Panel panel) {
   return "unknown";
 }
 
+std::string SentCommand::Describe() const {
+  switch (state) {
+    case State::kSent:
+      return fmt::format("{}: sent", CommandTypeName(type));
+    case State::kTaken:
+      return fmt::format("{}: taken", CommandTypeName(type));
+    case State::kRefused:
+      return fmt::format("{}: refused ({})", CommandTypeName(type), reason);
+  }
+  return "?";
+}
+
+void PressSpace(WorkbenchState& s) {
+  if (s.steerable())
+    s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
+  else
+    s.notice = s.run.loaded ? "Space pauses a loop this window drives or follows; " + s.run.dir +
+                                  " is " + s.run.status +
+                                  " and read-only here (New run > Continue here drives it)"
+                            : "Space pauses a running loop: open or start a run first";
+}
+
 namespace {
 
 std::string Timestamp() {
@@ -148,6 +170,9 @@ void Workbench::Open(const std::string& run_dir) {
   state_.rollout.loaded = false;
   state_.rollout.episode_index = 0;
   state_.new_run.open_dir = run_dir;
+  state_.driver.reset();
+  state_.sent.clear();
+  driver_checked_ = -1e300;
   if (!state_.run.loaded) {
     state_.notice = state_.run.error;
   } else {
@@ -187,6 +212,7 @@ void Workbench::Tick(double now_s) {
     attached_live_ = true;
   }
   model_.Update(&state_.run, now_s);
+  UpdateDriver(now_s, same_run);
   if (verdicts_at_override_ >= 0 && JudgedIterations(state_.run) > verdicts_at_override_) {
     // the override was used: say what it did instead of what it will do
     const IterationView* last = nullptr;
@@ -209,7 +235,7 @@ void Workbench::Tick(double now_s) {
   }
   state_.live = same_run;
   state_.loop_running = same_run && controller_.running();
-  if (state_.run.paused || !state_.loop_running) state_.pause_requested = false;
+  if (state_.run.paused || !state_.steerable()) state_.pause_requested = false;
   if (state_.stopping && !controller_.running()) {
     controller_.Join();
     state_.quit = true;
@@ -224,6 +250,28 @@ void Workbench::Tick(double now_s) {
   FollowSelection();
   UpdateLog();
   UpdateRollout();
+}
+
+void Workbench::UpdateDriver(double now_s, bool same_run) {
+  if (now_s - driver_checked_ >= options_.poll_s) {
+    driver_checked_ = now_s;
+    const bool was_following = state_.following();
+    // this window's own loop holds the lock too: that one is steered in process
+    if (state_.run.loaded && !(same_run && controller_.running()))
+      state_.driver = RunLock::Holder(state_.run.dir);
+    else
+      state_.driver.reset();
+    // a driver that died paused says nothing more: the run is not paused now
+    if (was_following && !state_.following() && !state_.loop_running) state_.run.paused = false;
+  }
+  for (SentCommand& c : state_.sent) {
+    if (c.state != SentCommand::State::kSent) continue;
+    auto ack = state_.run.command_acks.find(c.id);
+    if (ack == state_.run.command_acks.end()) continue;
+    c.state = ack->second.taken ? SentCommand::State::kTaken : SentCommand::State::kRefused;
+    c.reason = ack->second.reason;
+    if (c.type == CommandType::kPause && !ack->second.taken) state_.pause_requested = false;
+  }
 }
 
 void Workbench::FollowSelection() {
@@ -359,10 +407,29 @@ void Workbench::UpdateJobs() {
 // [SECTION] actions
 //-----------------------------------------------------------------------------
 
-bool Workbench::RequireLoop(const char* what) {
-  if (state_.loop_running) return true;
-  state_.notice = std::string(what) + ": no loop runs in this window (open runs are read-only)";
-  return false;
+bool Workbench::Steer(Command command, const char* what) {
+  if (state_.loop_running) {
+    controller_.Send(std::move(command));
+    return true;
+  }
+  if (!state_.following()) {
+    state_.notice = std::string(what) +
+                    ": no loop runs in this window and no process drives this run (read-only)";
+    return false;
+  }
+  command.origin = "workbench, " + ThisProcessName();
+  auto sent = RunStore(state_.run.dir).AppendCommand(std::move(command));
+  if (!sent) {
+    state_.notice = std::string(what) + ": cannot send: " + sent.error();
+    return false;
+  }
+  SentCommand c;
+  c.id = sent->id;
+  c.type = sent->type;
+  state_.sent.push_back(c);
+  constexpr size_t kKeep = 20;
+  if (state_.sent.size() > kKeep) state_.sent.erase(state_.sent.begin());
+  return true;
 }
 
 void Workbench::AttachLive(const std::string& dir) {
@@ -389,6 +456,15 @@ void Workbench::StartRun(const UiAction& a) {
 void Workbench::ContinueRun(const std::string& dir) {
   Status s = controller_.Continue(dir);
   if (!s.ok()) {
+    if (auto holder = RunLock::Holder(dir)) {
+      // a second loop is refused; following the first one is what can be done
+      if (model_.dir() != dir || !state_.run.loaded) Open(dir);
+      state_.notice = fmt::format(
+          "driven by pid {} on {}: following it here; Pause, Resume, Cancel and the edits go "
+          "to it through the run's command file",
+          holder->pid, holder->host.empty() ? "?" : holder->host);
+      return;
+    }
     state_.notice = "cannot continue: " + s.error();
     return;
   }
@@ -452,15 +528,13 @@ void Workbench::Apply(const UiAction& a) {
       ContinueRun(a.path);
       return;
     case ActionType::kPause:
-      if (!RequireLoop("pause")) return;
-      controller_.Pause();
-      state_.pause_requested = true;
+      if (Steer({CommandType::kPause}, "pause")) state_.pause_requested = true;
       return;
     case ActionType::kResume:
-      if (RequireLoop("resume")) controller_.Resume();
+      Steer({CommandType::kResume}, "resume");
       return;
     case ActionType::kCancel:
-      if (RequireLoop("cancel")) controller_.Cancel();
+      Steer({CommandType::kCancel}, "cancel");
       return;
     case ActionType::kStopAndQuit:
       if (controller_.running()) {
@@ -473,30 +547,42 @@ void Workbench::Apply(const UiAction& a) {
     case ActionType::kCheckReward:
       StartRewardCheck(a.text);
       return;
-    case ActionType::kTrainReward:
-      if (!RequireLoop("train edited reward")) return;
-      controller_.ReplaceReward(a.text);
+    case ActionType::kTrainReward: {
+      Command c{CommandType::kReplaceReward};
+      c.text = a.text;
+      if (!Steer(std::move(c), "train edited reward")) return;
       queued_reward_ = a.text;
-      state_.code.notice = "queued: the loop trains it as candidate 0 of the next iteration";
+      state_.code.notice = state_.loop_running
+                               ? "queued: the loop trains it as candidate 0 of the next iteration"
+                               : "sent to the driving process: it trains it as candidate 0 of the "
+                                 "next iteration once taken (see the tool bar)";
       return;
-    case ActionType::kEditTask:
-      if (!RequireLoop("edit task")) return;
-      controller_.EditTask(a.text);
+    }
+    case ActionType::kEditTask: {
+      Command c{CommandType::kEditTask};
+      c.text = a.text;
+      if (!Steer(std::move(c), "edit task")) return;
       state_.notice = "task change queued for the next iteration";
       return;
-    case ActionType::kEditSuggestions:
-      if (!RequireLoop("edit suggestions")) return;
-      controller_.EditSuggestions(a.lines.empty() ? Lines(a.text) : a.lines, a.flag);
+    }
+    case ActionType::kEditSuggestions: {
+      Command c{CommandType::kEditSuggestions};
+      c.lines = a.lines.empty() ? Lines(a.text) : a.lines;
+      c.flag = a.flag;
+      if (!Steer(std::move(c), "edit suggestions")) return;
       state_.notice = a.flag ? "suggestions queued for the next iteration, in place of the judge's"
                              : "suggestions queued for the next iteration, after the judge's";
       return;
-    case ActionType::kOverrideVerdict:
-      if (!RequireLoop("override verdict")) return;
-      controller_.OverrideVerdict(a.flag);
+    }
+    case ActionType::kOverrideVerdict: {
+      Command c{CommandType::kOverrideVerdict};
+      c.flag = a.flag;
+      if (!Steer(std::move(c), "override verdict")) return;
       verdicts_at_override_ = JudgedIterations(state_.run);
       state_.notice = a.flag ? "the next PE verdict will be overridden: accept"
                              : "the next PE verdict will be overridden: reject";
       return;
+    }
     case ActionType::kExportVideo:
       StartVideoExport(a.iteration, a.candidate, a.path);
       return;

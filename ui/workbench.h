@@ -20,6 +20,7 @@
 #include <array>
 #include <map>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -28,6 +29,7 @@
 #include "core/loop/loop.h"
 #include "core/report/plot_scale.h"
 #include "core/report/text_diff.h"
+#include "core/run/run_lock.h"
 #include "core/sim/episode.h"
 #include "core/video/image.h"
 #include "ui/jobs.h"
@@ -158,6 +160,17 @@ struct VerdictEdits {
   int loaded_for = -2;      // iteration the fields were filled from
 };
 
+// a command this window sent through the run's command file, and what the
+// loop said of it (its acknowledgement in events.jsonl)
+struct SentCommand {
+  enum class State { kSent, kTaken, kRefused };
+  std::string id;
+  CommandType type = CommandType::kPause;
+  State state = State::kSent;
+  std::string reason;  // why it was refused
+  std::string Describe() const;  // "pause: sent", "task: refused (the task is empty)"
+};
+
 struct WorkbenchState {
   RunView run;
   int sel_iteration = -1, sel_candidate = -1;
@@ -175,6 +188,10 @@ struct WorkbenchState {
   VerdictEdits edits;
   bool live = false;  // an in-process loop owns this run
   bool loop_running = false;
+  // the process driving the open run when it is not this window's loop: the
+  // window follows it and steers it through the run's command file
+  std::optional<RunLockHolder> driver;
+  std::vector<SentCommand> sent;  // oldest first, the last few
   bool pause_requested = false;
   bool stopping = false;         // Stop and keep resumable: waiting for the loop
   bool cancel_confirm = false;   // "Cancel run" asked: the confirmation is up
@@ -194,7 +211,15 @@ struct WorkbenchState {
     return run.candidate(sel_iteration, sel_candidate);
   }
   void Push(UiAction action) { actions.push_back(std::move(action)); }
+  bool following() const { return driver.has_value(); }
+  // pause, resume, cancel and the edits reach a loop: this window's, or the
+  // driving process's through the command file
+  bool steerable() const { return loop_running || following(); }
 };
+
+// Space: pause or resume the loop that can be steered; without one, a notice
+// says why nothing happens.
+void PressSpace(WorkbenchState& state);
 
 //-----------------------------------------------------------------------------
 // panels (drawing functions over the state; GUI thread, inside a frame)
@@ -280,7 +305,12 @@ class Workbench {
  private:
   void Apply(const UiAction& action);
   // Apply's longer cases
-  bool RequireLoop(const char* what);  // false, with a notice, when no loop runs here
+  // sends `command` to this window's loop, else through the command file to
+  // the process driving the run; false, with a notice, when neither exists
+  bool Steer(Command command, const char* what);
+  // the lock holder of the open run (at most every poll_s), and what became
+  // of the commands sent to it
+  void UpdateDriver(double now_s, bool same_run);
   void AttachLive(const std::string& dir);
   void StartRun(const UiAction& action);
   void ContinueRun(const std::string& dir);
@@ -302,6 +332,7 @@ class Workbench {
   BackgroundJob check_job_;
   BackgroundJob export_job_;
   bool attached_live_ = false;
+  double driver_checked_ = -1e300;
   // verdicts on disk when an override was queued (-1: none pending), so its
   // notice goes once the next verdict has used it
   int verdicts_at_override_ = -1;

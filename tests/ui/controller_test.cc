@@ -9,7 +9,10 @@
 #include <filesystem>
 #include <thread>
 
+#include <unistd.h>
+
 #include "core/common/fs.h"
+#include "core/loop/loop.h"
 #include "tests/support/test_support.h"
 #include "tests/support/fixture_run.h"
 #include "ui/workbench.h"
@@ -225,6 +228,94 @@ TEST(WorkbenchOpenTest, AFolderThatIsNotARunKeepsTheOpenRun) {
   bench.state().Push(reopen);
   bench.Tick(0);
   EXPECT_TRUE(bench.state().notice.empty()) << bench.state().notice;
+}
+
+// A run another process drives (here: a loop on a thread of this process,
+// holding the run's lock as `aro run` would): the workbench says who drives
+// it and follows it, shows training progress from the files, and its Pause,
+// Space, edits and Cancel go through the command file, each shown as sent,
+// then taken or refused from the loop's acknowledgements
+TEST(WorkbenchFollowTest, SteersARunDrivenElsewhereThroughTheCommandFile) {
+  std::string dir = testing::MakeTempDir("aro_ui_follow");
+  RunConfig config;
+  config.robot = "hopper";
+  config.task = "Stand still and keep balance without falling.";
+  config.iterations = 1;
+  config.candidates = 1;
+  config.jobs = 1;
+  config.steps = 200000;
+  config.eval_episodes = 1;
+  config.render = false;
+  config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};
+  LlmSettings llm;
+  llm.provider = "rules";
+  auto loop = AroLoop::Create(dir + "/run", config, llm);
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary summary;
+  std::thread driver([&] { summary = (*loop)->Run(); });
+
+  WorkbenchOptions options;
+  options.poll_s = 0.05;
+  Workbench bench(options);
+  WorkbenchState& s = bench.state();
+  bench.Open(dir + "/run");
+  ASSERT_TRUE(TickUntil(bench, [&] { return s.following(); }, 10));
+  EXPECT_EQ(s.driver->pid, getpid());
+  EXPECT_FALSE(s.loop_running);
+  EXPECT_TRUE(s.steerable());
+  // "Continue here" starts no second loop: it says who drives the run
+  UiAction here{ActionType::kContinueRun};
+  here.path = dir + "/run";
+  s.Push(here);
+  bench.Tick(100);
+  EXPECT_NE(s.notice.find("driven by pid " + std::to_string(getpid())), std::string::npos)
+      << s.notice;
+  EXPECT_FALSE(bench.controller().has_loop());
+  // per-candidate progress from train.jsonl, without progress events
+  ASSERT_TRUE(TickUntil(bench, [&] {
+    const CandidateView* c = s.run.candidate(0, 0);
+    return c != nullptr && c->status == CandidateStatus::kTraining && c->progress_step > 0;
+  }, 60));
+  EXPECT_EQ(s.run.candidate(0, 0)->progress_total, 200000);
+
+  s.Push({ActionType::kPause});
+  bench.Tick(200);
+  ASSERT_EQ(s.sent.size(), 1u);
+  EXPECT_EQ(s.sent[0].Describe(), "pause: sent");
+  EXPECT_TRUE(s.pause_requested);
+  ASSERT_TRUE(TickUntil(bench, [&] { return s.run.paused; }, 30));
+  ASSERT_TRUE(TickUntil(bench, [&] { return s.sent[0].state != SentCommand::State::kSent; }, 10));
+  EXPECT_EQ(s.sent[0].Describe(), "pause: taken");
+  EXPECT_TRUE((*loop)->paused());
+  // an empty task is refused, and the window says why
+  UiAction blank{ActionType::kEditTask};
+  blank.text = " ";
+  s.Push(blank);
+  bench.Tick(300);
+  ASSERT_TRUE(TickUntil(bench, [&] { return s.sent.back().state != SentCommand::State::kSent; }, 10));
+  EXPECT_EQ(s.sent.back().Describe(), "task: refused (the task is empty)");
+  // Space while paused: resume, through the same file
+  PressSpace(s);
+  bench.Tick(400);
+  ASSERT_TRUE(TickUntil(bench, [&] { return !s.run.paused; }, 30));
+  EXPECT_EQ(s.sent.back().type, CommandType::kResume);
+  ASSERT_TRUE(TickUntil(bench, [&] { return s.sent.back().state == SentCommand::State::kTaken; }, 10));
+  s.Push({ActionType::kCancel});
+  bench.Tick(500);
+  driver.join();
+  EXPECT_EQ(summary.status, RunStatus::kCancelled);
+  loop->reset();  // the driving "process" lets go of the run
+  ASSERT_TRUE(TickUntil(bench, [&] { return !s.following(); }, 10));
+  EXPECT_EQ(s.sent.back().Describe(), "cancel: taken");
+  EXPECT_FALSE(s.steerable());
+  // nothing to steer now: Space says so instead of doing nothing
+  PressSpace(s);
+  EXPECT_TRUE(s.actions.empty());
+  EXPECT_NE(s.notice.find("read-only here"), std::string::npos) << s.notice;
+  s.Push({ActionType::kPause});
+  bench.Tick(1e6);
+  EXPECT_NE(s.notice.find("no loop"), std::string::npos) << s.notice;
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

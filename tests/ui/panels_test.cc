@@ -145,6 +145,32 @@ TEST_F(HeadlessFrameTest, DrawsVariantsPopOutsAndHelp) {
       EXPECT_EQ(ImGui::GetCurrentContext()->CurrentWindowStack.Size, 0);
     }
   }
+  // following a run another process drives: the same controls, who drives
+  // it, and what became of the last command sent to it
+  RunLockHolder holder;
+  holder.pid = 4242;
+  holder.host = "node7";
+  holder.command = "aro run --no-gui";
+  for (int i = 0; i < kPanelCount; ++i) {
+    s.request_tab = static_cast<Panel>(i);
+    for (int f = 0; f < 3; ++f) {
+      s.loop_running = false;
+      s.driver = holder;
+      s.run.paused = f == 1;
+      s.sent.clear();
+      if (f > 0) s.sent.push_back({"a", CommandType::kPause, SentCommand::State::kTaken, ""});
+      if (f > 1)
+        s.sent.push_back(
+            {"b", CommandType::kEditTask, SentCommand::State::kRefused, "the task is empty"});
+      ImGui::NewFrame();
+      ShowWorkbench(s);
+      ImGui::Render();
+      EXPECT_EQ(ImGui::GetCurrentContext()->CurrentWindowStack.Size, 0);
+    }
+  }
+  EXPECT_EQ(s.sent.back().Describe(), "task: refused (the task is empty)");
+  s.driver.reset();
+  s.sent.clear();
   // the actions were only queued; applied without a loop they are refused
   s.Push({ActionType::kPause});
   bench.Tick(t += 0.016);
@@ -198,6 +224,16 @@ TEST_F(HeadlessFrameTest, PauseButtonQueuesThePauseAction) {
   frame(false);
   ASSERT_EQ(s.actions.size(), 1u);
   EXPECT_EQ(s.actions[0].type, ActionType::kResume);
+  // following a run another process drives: the button is there too
+  s.actions.clear();
+  s.loop_running = false;
+  s.run.paused = false;
+  s.driver = RunLockHolder{4242, "node7", "aro run", ""};
+  frame(false);
+  frame(true);
+  frame(false);
+  ASSERT_EQ(s.actions.size(), 1u);
+  EXPECT_EQ(s.actions[0].type, ActionType::kPause);
 }
 
 // exclusions work in any position ("cand 1,-render" once kept render lines)
