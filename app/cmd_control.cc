@@ -3,6 +3,7 @@
 // machine sharing the filesystem) through RUN/commands.jsonl. The loop takes
 // each command at its next safe point and acknowledges it in events.jsonl;
 // this command waits for that acknowledgement and says what it was.
+#include <fmt/format.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -13,8 +14,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <fmt/format.h>
 
 #include "app/command.h"
 #include "core/common/fs.h"
@@ -31,8 +30,8 @@ struct ControlOptions {
   double wait_s = 30;
 };
 
-const char* kActions[] = {"pause", "resume", "cancel", "reward", "task",
-                          "suggestions", "verdict", "status"};
+const char* kActions[] = {"pause", "resume",      "cancel",  "reward",
+                          "task",  "suggestions", "verdict", "status"};
 
 std::string Joined(const std::vector<std::string>& words) {
   std::string out;
@@ -135,8 +134,7 @@ std::optional<CommandAck> WaitForAck(const RunStore& store, const std::string& i
         CommandAck ack = CommandAck::FromJson(e.data);
         if (ack.id == id) return ack;
       }
-    double waited =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (waited >= wait_s) return std::nullopt;
     if (!RunLock::Holder(store.root())) {
       // the loop ended without a word about it (killed): one last look
@@ -201,13 +199,15 @@ int Control(const ControlOptions& o) {
     return 1;
   }
   if (gone)
-    std::printf("%s %s: the driving process ended without taking it (killed?); `aro resume %s` "
-                "refuses a pause, resume or cancel sent to an earlier loop, and takes an edit\n",
-                o.action.c_str(), sent->id.c_str(), o.run.c_str());
+    std::printf(
+        "%s %s: the driving process ended without taking it (killed?); `aro resume %s` "
+        "refuses a pause, resume or cancel sent to an earlier loop, and takes an edit\n",
+        o.action.c_str(), sent->id.c_str(), o.run.c_str());
   else
-    std::printf("%s %s not taken within %.0f s: the loop takes commands at its safe points "
-                "(between stages and LLM calls, while training); `aro control %s status` shows it\n",
-                o.action.c_str(), sent->id.c_str(), o.wait_s, o.run.c_str());
+    std::printf(
+        "%s %s not taken within %.0f s: the loop takes commands at its safe points "
+        "(between stages and LLM calls, while training); `aro control %s status` shows it\n",
+        o.action.c_str(), sent->id.c_str(), o.wait_s, o.run.c_str());
   return 1;
 }
 

@@ -81,7 +81,9 @@ std::string LoopContext::Refusal(const Command& c, bool before_this_session) con
   // a pause meant for a loop that is gone must not stop the next one
   if (control && before_this_session)
     return "sent before this loop took the run (no loop took it then)";
-  auto blank = [](const std::string& t) { return t.find_first_not_of(" \t\n") == std::string::npos; };
+  auto blank = [](const std::string& t) {
+    return t.find_first_not_of(" \t\n") == std::string::npos;
+  };
   switch (c.type) {
     case CommandType::kPause:
       return paused->load() ? "already paused" : "";
@@ -101,7 +103,13 @@ std::string LoopContext::Refusal(const Command& c, bool before_this_session) con
 }
 
 void LoopContext::DrainCommandFile(const std::string* refuse_all) {
-  if (store.CommandsSize() <= command_offset) return;
+  const uint64_t size = store.CommandsSize();
+  if (size < command_offset) {
+    // the file was removed or replaced: what it holds now is all new
+    spdlog::warn("{} shrank: reading it again from the start", store.paths().commands());
+    command_offset = session_offset = 0;
+  }
+  if (size <= command_offset) return;
   for (const QueuedCommand& q : store.ReadCommands(command_offset)) {
     std::string refusal = !q.command   ? q.error
                           : refuse_all ? *refuse_all
