@@ -124,8 +124,9 @@ void LoopContext::DrainCommandFile(const std::string* refuse_all) {
     command_offset = q.end;
     spdlog::info("command {} {} from {}: {}", ack.command, ack.id,
                  q.command ? q.command->origin : "?", ack.taken ? "taken" : "refused: " + refusal);
-    Emit(ack.taken ? EventType::kCommandTaken : EventType::kCommandRefused, -1, -1, "", refusal,
-         ack.ToJson());
+    const std::string from = "from " + (q.command ? q.command->origin : std::string("?"));
+    Emit(ack.taken ? EventType::kCommandTaken : EventType::kCommandRefused, -1, -1, "",
+         ack.taken ? from : refusal + " (" + from + ")", ack.ToJson());
   }
 }
 

@@ -28,8 +28,8 @@ enum class EventType {
   kResumed,
   kError,           // text: message
   kRunFinished,     // data: {"status", "best"}
-  kCommandTaken,    // data: CommandAck::ToJson (a command of commands.jsonl applied)
-  kCommandRefused,  // data: CommandAck::ToJson, with its reason (also in text)
+  kCommandTaken,    // data: CommandAck::ToJson (a command of commands.jsonl applied); text: its origin
+  kCommandRefused,  // data: CommandAck::ToJson, with its reason; text: reason and origin
 };
 
 const char* EventTypeName(EventType type);

@@ -274,7 +274,10 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
   // the acknowledgements, in order, with the pause and resume they caused
   std::vector<std::string> seen;
   for (const Event& e : RunStore(dir).ReadEvents()) {
-    if (e.type == EventType::kCommandTaken) seen.push_back("taken " + e.data.value("command", ""));
+    if (e.type == EventType::kCommandTaken) {
+      seen.push_back("taken " + e.data.value("command", ""));
+      EXPECT_NE(e.text.find("from aro control, pid"), std::string::npos) << e.text;
+    }
     if (e.type == EventType::kCommandRefused) seen.push_back("refused " + e.data.value("command", ""));
     if (e.type == EventType::kPaused) seen.push_back("paused");
     if (e.type == EventType::kResumed) seen.push_back("resumed");
@@ -292,6 +295,7 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
   EXPECT_NE(RunCaptured(control + "status", dir + ".c8").out.find("1 command(s) not yet taken"),
             std::string::npos);
   EXPECT_EQ(RunCommand(control + "verdict maybe > /dev/null 2>&1"), 2);
+  EXPECT_EQ(RunCommand(control + "reward /no/such/reward.cpp > /dev/null 2>&1"), 2);
   // resumed: the edit is taken, the task changes
   Ran resume = RunCaptured(Exe() + " resume --quiet " + dir, dir + ".resume.log");
   EXPECT_TRUE(resume.rc == 0 || resume.rc == 1) << resume.out;
