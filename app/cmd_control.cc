@@ -148,6 +148,34 @@ std::optional<CommandAck> WaitForAck(const RunStore& store, const std::string& i
   }
 }
 
+// waits for the command's acknowledgement and says what it was
+int ReportOutcome(const ControlOptions& o, const RunStore& store, const std::string& id,
+                  uint64_t events_from) {
+  bool gone = false;
+  auto ack = WaitForAck(store, id, events_from, o.wait_s, &gone);
+  const char* what = o.action.c_str();
+  if (ack && ack->taken) {
+    std::printf("%s %s taken\n", what, id.c_str());
+    return 0;
+  }
+  if (ack) {
+    std::printf("%s %s refused: %s\n", what, id.c_str(), ack->reason.c_str());
+    return 1;
+  }
+  if (gone)
+    std::printf(
+        "%s %s: the driving process ended without taking it (killed?); `aro resume %s` "
+        "refuses a pause, resume or cancel sent to an earlier loop, and takes an edit\n",
+        what, id.c_str(), o.run.c_str());
+  else
+    std::printf(
+        "%s %s not taken within %.0f s: the loop takes commands at its safe points "
+        "(between stages and LLM calls, while training); `aro control %s status` shows "
+        "it\n",
+        what, id.c_str(), o.wait_s, o.run.c_str());
+  return 1;
+}
+
 int Control(const ControlOptions& o) {
   auto store = RunStore::Open(o.run);
   if (!store) {
@@ -162,10 +190,7 @@ int Control(const ControlOptions& o) {
     return 2;
   }
   auto holder = RunLock::Holder(store->root());
-  const bool control = command->type == CommandType::kPause ||
-                       command->type == CommandType::kResume ||
-                       command->type == CommandType::kCancel;
-  if (!holder && control) {
+  if (!holder && IsLoopControl(command->type)) {
     std::fprintf(stderr,
                  "aro control: no process drives %s (status %s): there is nothing to %s. "
                  "Continue it with `aro resume %s`\n",
@@ -188,27 +213,7 @@ int Control(const ControlOptions& o) {
   std::printf("%s %s sent to pid %d on %s\n", o.action.c_str(), sent->id.c_str(), holder->pid,
               holder->host.c_str());
   if (o.wait_s <= 0) return 0;
-  bool gone = false;
-  auto ack = WaitForAck(*store, sent->id, events_from, o.wait_s, &gone);
-  if (ack && ack->taken) {
-    std::printf("%s %s taken\n", o.action.c_str(), sent->id.c_str());
-    return 0;
-  }
-  if (ack) {
-    std::printf("%s %s refused: %s\n", o.action.c_str(), sent->id.c_str(), ack->reason.c_str());
-    return 1;
-  }
-  if (gone)
-    std::printf(
-        "%s %s: the driving process ended without taking it (killed?); `aro resume %s` "
-        "refuses a pause, resume or cancel sent to an earlier loop, and takes an edit\n",
-        o.action.c_str(), sent->id.c_str(), o.run.c_str());
-  else
-    std::printf(
-        "%s %s not taken within %.0f s: the loop takes commands at its safe points "
-        "(between stages and LLM calls, while training); `aro control %s status` shows it\n",
-        o.action.c_str(), sent->id.c_str(), o.wait_s, o.run.c_str());
-  return 1;
+  return ReportOutcome(o, *store, sent->id, events_from);
 }
 
 void SetUpControl(CLI::App& root, CommandContext& context) {

@@ -76,10 +76,8 @@ void LoopContext::StartSuggestions(int it) {
 }
 
 std::string LoopContext::Refusal(const Command& c, bool before_this_session) const {
-  const bool control = c.type == CommandType::kPause || c.type == CommandType::kResume ||
-                       c.type == CommandType::kCancel;
   // a pause meant for a loop that is gone must not stop the next one
-  if (control && before_this_session)
+  if (IsLoopControl(c.type) && before_this_session)
     return "sent before this loop took the run (no loop took it then)";
   auto blank = [](const std::string& t) {
     return t.find_first_not_of(" \t\n") == std::string::npos;

@@ -404,6 +404,11 @@ std::optional<CommandType> ParseCommandType(std::string_view name) {
   return Parse(kCommandTypeNames, name);
 }
 
+bool IsLoopControl(CommandType type) {
+  return type == CommandType::kPause || type == CommandType::kResume ||
+         type == CommandType::kCancel;
+}
+
 nlohmann::json Command::ToJson() const {
   nlohmann::json j{{"id", id}, {"type", CommandTypeName(type)}, {"time", time}, {"origin", origin}};
   switch (type) {

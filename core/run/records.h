@@ -204,6 +204,9 @@ enum class CommandType {
 // "pause", "resume", "cancel", "reward", "task", "suggestions", "verdict"
 const char* CommandTypeName(CommandType type);
 std::optional<CommandType> ParseCommandType(std::string_view name);
+// pause, resume, cancel: meant for the loop running when sent, never for a
+// later one (edits of what comes next are)
+bool IsLoopControl(CommandType type);
 
 // one line of commands.jsonl
 struct Command {
