@@ -28,6 +28,7 @@ struct ControlOptions {
   std::string action;
   std::vector<std::string> args;
   double wait_s = 30;
+  bool replace = false;  // suggestions in place of the judge's
 };
 
 const char* kActions[] = {"pause", "resume",      "cancel",  "reward",
@@ -72,6 +73,7 @@ Result<Command> CommandFor(const ControlOptions& o) {
   if (o.action == "suggestions") {
     c.type = CommandType::kEditSuggestions;
     c.lines = o.args;
+    c.flag = o.replace;
     return c;
   }
   if (o.action == "verdict") {
@@ -228,8 +230,10 @@ void SetUpControl(CLI::App& root, CommandContext& context) {
       ->check(CLI::IsMember(std::vector<std::string>(std::begin(kActions), std::end(kActions))));
   cmd->add_option("args", o->args,
                   "reward: a file of reward code (- for stdin); task: the new sentence; "
-                  "suggestions: one argument per suggestion (none clears them); verdict: accept "
+                  "suggestions: one argument per suggestion; verdict: accept "
                   "or reject");
+  cmd->add_flag("--replace", o->replace,
+                "suggestions: use them in place of the judge's (default: after them)");
   cmd->add_option("--wait", o->wait_s,
                   "Seconds to wait for the loop to take or refuse the command (0: do not wait)")
       ->capture_default_str();

@@ -360,6 +360,7 @@ TEST_F(RunStoreTest, ARunningRunWithoutItsProcessReadsAsStopped) {
 TEST(RecordsTest, CommandsRoundTripAndAnEditNeedsItsContent) {
   Command c{CommandType::kEditSuggestions};
   c.lines = {"a", "b"};
+  c.flag = true;  // in place of the judge's
   c.id = "abc";
   c.origin = "test";
   c.time = "t";
@@ -367,6 +368,7 @@ TEST(RecordsTest, CommandsRoundTripAndAnEditNeedsItsContent) {
   ASSERT_TRUE(back.has_value());
   EXPECT_EQ(back->type, CommandType::kEditSuggestions);
   EXPECT_EQ(back->lines, c.lines);
+  EXPECT_TRUE(back->flag);
   EXPECT_EQ(back->id, "abc");
   EXPECT_EQ(back->origin, "test");
   Command v{CommandType::kOverrideVerdict};
