@@ -359,13 +359,19 @@ std::vector<std::pair<std::string, uint64_t>> LinesFrom(const std::string& path,
   return lines;
 }
 
-// 16 hex digits, unique enough across the processes and hosts of one run
+// 16 hex digits, unique enough across the processes and hosts of one run;
+// seeded again in a forked child, which would otherwise repeat its parent
 std::string NewCommandId() {
-  static std::mt19937_64 rng(std::random_device{}() ^
-                             (static_cast<uint64_t>(::getpid()) << 32) ^
-                             static_cast<uint64_t>(std::time(nullptr)));
   static std::mutex mutex;
+  static std::mt19937_64 rng;
+  static pid_t seeded_for = 0;
   std::lock_guard<std::mutex> lock(mutex);
+  if (seeded_for != ::getpid()) {
+    seeded_for = ::getpid();
+    std::random_device device;
+    rng.seed((static_cast<uint64_t>(device()) << 32) ^ device() ^
+             (static_cast<uint64_t>(seeded_for) << 20) ^ static_cast<uint64_t>(std::time(nullptr)));
+  }
   return fmt::format("{:016x}", rng());
 }
 

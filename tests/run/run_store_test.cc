@@ -394,6 +394,10 @@ TEST_F(RunStoreTest, CommandsAppendWholeLinesAndDrainFromAnOffset) {
   auto store = RunStore::Create(dir_, RunRecord());
   ASSERT_TRUE(store.ok());
   constexpr int kSenders = 4, kEach = 40;
+  // the parent's id generator is in use before it forks: children must not repeat it
+  Command first{CommandType::kCancel};
+  ASSERT_TRUE(store->AppendCommand(first).ok());
+  const uint64_t start = store->CommandsSize();
   std::vector<pid_t> children;
   for (int k = 0; k < kSenders; ++k) {
     pid_t child = fork();
@@ -411,10 +415,10 @@ TEST_F(RunStoreTest, CommandsAppendWholeLinesAndDrainFromAnOffset) {
     waitpid(child, &status, 0);
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   }
-  auto lines = store->ReadCommands(0);
+  auto lines = store->ReadCommands(start);
   ASSERT_EQ(lines.size(), static_cast<size_t>(kSenders * kEach));
-  std::set<std::string> ids;
-  uint64_t last_end = 0;
+  std::set<std::string> ids{store->ReadCommands(0).front().id};
+  uint64_t last_end = start;
   for (const QueuedCommand& q : lines) {
     ASSERT_TRUE(q.command.has_value()) << q.error;
     EXPECT_EQ(q.command->text.size(), 3000u);
@@ -423,7 +427,7 @@ TEST_F(RunStoreTest, CommandsAppendWholeLinesAndDrainFromAnOffset) {
     EXPECT_GT(q.end, last_end);
     last_end = q.end;
   }
-  EXPECT_EQ(ids.size(), lines.size());
+  EXPECT_EQ(ids.size(), lines.size() + 1);
   EXPECT_EQ(last_end, store->CommandsSize());
 
   // half a line: not read until its newline arrives
