@@ -256,8 +256,9 @@ void Workbench::UpdateDriver(double now_s, bool same_run) {
   if (now_s - driver_checked_ >= options_.poll_s) {
     driver_checked_ = now_s;
     const bool was_following = state_.following();
-    // this window's own loop holds the lock too: that one is steered in process
-    if (state_.run.loaded && !(same_run && controller_.running()))
+    // this window's own loop holds the lock too, running or finished: that
+    // one is steered in process
+    if (state_.run.loaded && !(same_run && controller_.has_loop()))
       state_.driver = RunLock::Holder(state_.run.dir);
     else
       state_.driver.reset();

@@ -101,6 +101,11 @@ TEST(LoopControllerTest, PauseFromTheGuiReachesTheLoopAtItsNextSafePoint) {
   EXPECT_NE(summary->status, RunStatus::kRunning);
   EXPECT_NE(summary->status, RunStatus::kFailed) << summary->message;
   EXPECT_TRUE(Saw(log, EventType::kRunFinished));
+  // the finished loop still holds the run's lock: that is this window, not a
+  // process to follow
+  TickUntil(bench, [] { return false; }, 0.6);  // past a poll
+  EXPECT_FALSE(bench.state().following());
+  EXPECT_FALSE(bench.state().steerable());
   auto run = ReadJson(dir + "/run/run.json");
   ASSERT_TRUE(run.ok());
   EXPECT_NE(run->value("status", ""), "running");
