@@ -342,7 +342,7 @@ void DrawCancelDialog(WorkbenchState& s) {
   ImGui::SetNextWindowPos(ImGui::GetMainViewport()->GetCenter(), ImGuiCond_Appearing,
                           ImVec2(0.5f, 0.5f));
   if (ImGui::BeginPopupModal(kTitle, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
-    if (!s.cancel_confirm || !s.loop_running) {
+    if (!s.cancel_confirm || !s.steerable()) {
       s.cancel_confirm = false;
       ImGui::CloseCurrentPopup();
     } else {

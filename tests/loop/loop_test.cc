@@ -270,7 +270,7 @@ TEST(LoopTest, CommandsFromTheFileAreTakenOnceAndAcknowledged) {
     if (e.type == EventType::kCommandTaken && e.data.value("id", "") == edit) raw->RequestStop();
   });
   RunSummary second = (*resumed)->Run();
-  EXPECT_EQ(second.status, RunStatus::kCancelled);
+  EXPECT_EQ(second.status, RunStatus::kStopped);
   ASSERT_TRUE(ack_of(stale).has_value());
   EXPECT_FALSE(ack_of(stale)->taken);
   EXPECT_NE(ack_of(stale)->reason.find("before this loop"), std::string::npos);

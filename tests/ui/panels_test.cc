@@ -398,6 +398,24 @@ TEST_F(CancelConfirmTest, CancelRunAsksFirst) {
   EXPECT_FALSE(s_.cancel_confirm);
 }
 
+// following a run another process drives: the dialog asks and confirms the
+// same way (the cancel then goes through the command file)
+TEST_F(CancelConfirmTest, CancelOfAFollowedRunAsksToo) {
+  s_.loop_running = false;
+  s_.driver = RunLockHolder{4242, "node7", "aro run", ""};
+  s_.cancel_confirm = true;
+  Frame();
+  Frame();
+  ImGuiWindow* dialog = ImGui::FindWindowByName("Cancel the run?");
+  ASSERT_NE(dialog, nullptr);
+  EXPECT_TRUE(dialog->Active);
+  EXPECT_TRUE(s_.cancel_confirm) << "the dialog closed itself: no loop in this window";
+  const ImVec2 at = dialog->Pos, size = dialog->Size;
+  for (float y = at.y + ImGui::GetFrameHeight(); y < at.y + size.y && !CancelQueued() && s_.cancel_confirm; y += 4)
+    for (float x = at.x + 4; x < at.x + size.x * 0.3f && !CancelQueued() && s_.cancel_confirm; x += 8) Click(x, y);
+  EXPECT_TRUE(CancelQueued());
+}
+
 }  // namespace
 }  // namespace aro
 
