@@ -21,6 +21,7 @@
 
 #include "app/command.h"
 #include "app/llm_options.h"
+#include "app/worker_options.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/loop/loop.h"
@@ -36,7 +37,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::atomic<AroLoop*> g_running_loop{nullptr};
+// the loops this process runs (bench rows may run several at once)
+constexpr int kMaxLoops = 64;
+std::atomic<AroLoop*> g_running_loops[kMaxLoops];
 
 std::atomic<int> g_interrupts{0};
 
@@ -51,8 +54,45 @@ void OnInterrupt(int) {
   static const char kMessage[] =
       "\nstopping: training workers save a checkpoint first (Ctrl-C again to quit at once)\n";
   (void)!write(2, kMessage, sizeof(kMessage) - 1);
-  if (AroLoop* loop = g_running_loop.load()) loop->RequestStop();
+  for (auto& slot : g_running_loops)
+    if (AroLoop* loop = slot.load()) loop->RequestStop();
 }
+
+// Ctrl-C stops every loop of this process while one runs: the handler is
+// installed by the first and restored after the last.
+class InterruptScope {
+ public:
+  explicit InterruptScope(AroLoop* loop) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto& s : g_running_loops) {
+      AroLoop* none = nullptr;
+      if (s.compare_exchange_strong(none, loop)) {
+        slot_ = &s;
+        break;
+      }
+    }
+    if (count_++ > 0) return;
+    g_interrupts.store(0);
+    struct sigaction sa {};
+    sa.sa_handler = OnInterrupt;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~InterruptScope() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (slot_ != nullptr) slot_->store(nullptr);
+    if (--count_ > 0) return;
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+
+ private:
+  std::atomic<AroLoop*>* slot_ = nullptr;
+  static inline std::mutex mutex_;
+  static inline int count_ = 0;
+  static inline struct sigaction old_int_ {}, old_term_ {};
+};
 
 std::string DefaultRunDir(const std::string& robot, const std::string& task) {
   std::time_t t = std::time(nullptr);
@@ -80,7 +120,9 @@ std::string DefaultRunDir(const std::string& robot, const std::string& task) {
 // One live status line per stage; a progress bar with ETA during training.
 class StatusPrinter {
  public:
-  explicit StatusPrinter(long long total_steps) : total_(total_steps), tty_(isatty(2)) {}
+  // `prefix` starts every line (bench rows that run at once); no live bar then
+  explicit StatusPrinter(long long total_steps, std::string prefix = "")
+      : total_(total_steps), tty_(prefix.empty() && isatty(2)), prefix_(std::move(prefix)) {}
 
   void OnEvent(const Event& e) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -149,6 +191,16 @@ class StatusPrinter {
       case EventType::kError:
         Line(fmt::format("error: {}", e.text));
         break;
+      case EventType::kWorkerJob: {
+        // a Slurm job's way through the queue: submitted, pending, running
+        std::string reason = e.data.value("reason", "");
+        int submission = e.data.value("submission", 1);
+        Line(fmt::format("iter {} candidate {} {} job {} {}{}{}", e.iteration, e.candidate,
+                         e.data.value("work", "worker"), e.data.value("job_id", ""),
+                         e.data.value("state", ""), reason.empty() ? "" : " (" + reason + ")",
+                         submission > 1 ? fmt::format(", resubmission {}", submission - 1) : ""));
+        break;
+      }
       case EventType::kPaused:
         Line("paused");
         break;
@@ -181,12 +233,13 @@ class StatusPrinter {
   void Line(const std::string& text) {
     if (bar_) std::fprintf(stderr, "\n");
     bar_ = false;
-    std::fprintf(stderr, "%s\n", text.c_str());
+    std::fprintf(stderr, "%s%s\n", prefix_.c_str(), text.c_str());
   }
 
   std::mutex mutex_;
   long long total_;
   bool tty_;
+  std::string prefix_;
   bool bar_ = false;
   double last_bar_ = -1e9;
   TrainingProgress progress_;
@@ -267,21 +320,14 @@ int ExitCodeFor(const RunSummary& s) {
 }
 
 // Runs a loop in this thread with the batch status printer and Ctrl-C.
-RunSummary RunLoopInBatch(AroLoop& loop, bool quiet) {
-  StatusPrinter printer(loop.config().steps);
+RunSummary RunLoopInBatch(AroLoop& loop, bool quiet, const std::string& prefix = "") {
+  StatusPrinter printer(loop.config().steps, prefix);
   if (!quiet) loop.events().Subscribe([&printer](const Event& e) { printer.OnEvent(e); });
-  g_running_loop.store(&loop);
-  g_interrupts.store(0);
-  struct sigaction sa {};
-  sa.sa_handler = OnInterrupt;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction old_int {}, old_term {};
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  RunSummary summary = loop.Run();
-  sigaction(SIGINT, &old_int, nullptr);
-  sigaction(SIGTERM, &old_term, nullptr);
-  g_running_loop.store(nullptr);
+  RunSummary summary;
+  {
+    InterruptScope interrupts(&loop);
+    summary = loop.Run();
+  }
   if (summary.status == RunStatus::kCancelled)
     std::fprintf(stderr, "stopped; continue with: aro resume %s\n", loop.run_dir().c_str());
   return summary;
@@ -294,6 +340,7 @@ struct RunOptions {
   bool quiet = false;
   bool no_render = false;
   LlmOverrides llm;
+  WorkerOverrides workers;
 };
 
 void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
@@ -339,6 +386,7 @@ void SetUpRun(CLI::App& root, CommandContext& context) {
   cmd->add_flag("--quiet", o->quiet, "No status lines");
   cmd->add_flag("--no-render", o->no_render, "Skip videos and keyframes");
   AddBudgetOptions(cmd, &o->config);
+  AddWorkerOptions(cmd, &o->workers);
   AddLlmOptions(cmd, &o->llm);
   cmd->footer(
       "Exit code: 0 satisfied, 1 not satisfied (or stopped: resumable with `aro resume`), "
@@ -351,6 +399,11 @@ void SetUpRun(CLI::App& root, CommandContext& context) {
       return;
     }
     o->config.render = !o->no_render;
+    if (Status s = ResolveWorkerOptions(o->workers, o->llm, /*use_file=*/true, &o->config); !s) {
+      std::fprintf(stderr, "aro run: %s\n", s.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
     std::string dir = o->out.empty() ? DefaultRunDir(o->config.robot, o->config.task) : o->out;
     auto loop = AroLoop::Create(dir, o->config, *llm);
     if (!loop) {
@@ -400,15 +453,21 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
   cmd->add_option("--steps", *steps,
                   "Raise the SAC steps per candidate: candidates still training continue to it")
       ->check(CLI::Range(100LL, 100000000LL));
+  auto* workers = new WorkerOverrides();
+  auto* worker_flags = new CLI::App();
+  AddWorkerOptions(cmd, workers);
+  AddWorkerOptions(worker_flags, workers);  // only to know their names
   AddLlmOptions(cmd, llm);
-  cmd->callback([&context, dir, quiet, llm, cmd, iterations, steps] {
+  cmd->callback([&context, dir, quiet, llm, cmd, iterations, steps, workers, worker_flags] {
     std::unique_ptr<LlmSettings> override_settings;
     // LLM flags given on the command line replace the recorded ones
     bool any_flag = false;
-    for (const auto* opt : cmd->get_options())
-      if (opt->count() > 0 && opt->get_name() != "run" && opt->get_name() != "--quiet" &&
-          opt->get_name() != "--iterations" && opt->get_name() != "--steps")
+    for (const auto* opt : cmd->get_options()) {
+      const std::string& name = opt->get_name();
+      if (opt->count() > 0 && name != "run" && name != "--quiet" && name != "--iterations" &&
+          name != "--steps" && worker_flags->get_option_no_throw(name) == nullptr)
         any_flag = true;
+    }
     if (any_flag) {
       auto resolved = ResolveLlmOptions(*llm);
       if (!resolved) {
@@ -446,6 +505,12 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
     }
     Status extended = (*loop)->ExtendIterations(*iterations);
     if (extended) extended = (*loop)->ExtendSteps(*steps);
+    // worker flags move the run (a recorded backend is kept otherwise)
+    if (extended && workers->any()) {
+      RunConfig config = (*loop)->config();
+      extended = ResolveWorkerOptions(*workers, *llm, /*use_file=*/false, &config);
+      if (extended) extended = (*loop)->SetBackend(config.backend, config.slurm);
+    }
     if (!extended) {
       std::fprintf(stderr, "aro resume: %s\n", extended.error().c_str());
       context.exit_code = 2;
@@ -535,17 +600,47 @@ void SetUpRuns(CLI::App& root, CommandContext& context) {
 // benchmark tables
 //-----------------------------------------------------------------------------
 
-// each row's loop in this thread, with the status lines and Ctrl-C
-RunRowFunction BatchRowRunner(bool quiet) {
-  return [quiet](AroLoop& loop) { return RunLoopInBatch(loop, quiet); };
+// each row's loop in the calling thread, with the status lines and Ctrl-C;
+// rows that run at once prefix their lines with the row's folder number
+RunRowFunction BatchRowRunner(bool quiet, bool parallel) {
+  return [quiet, parallel](AroLoop& loop) {
+    std::string prefix = parallel ? "[" + fs::path(loop.run_dir()).filename().string().substr(0, 2) + "] " : "";
+    return RunLoopInBatch(loop, quiet, prefix);
+  };
 }
 
 struct BenchOptions {
   std::string table;
   TaskTableOptions run;
   LlmOverrides llm;
+  WorkerOverrides workers;
   bool quiet = false;
 };
+
+void AddTableOptions(CLI::App* cmd, BenchOptions* o) {
+  AddWorkerOptions(cmd, &o->workers);
+  cmd->add_option("--parallel-rows", o->run.parallel_rows,
+                  "Rows whose loops run at once (each row's workers as jobs with --backend slurm)")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+}
+
+// the table's rows, its LLM settings and where workers run; false after an error
+bool ResolveTable(const char* name, const std::string& table, BenchOptions* o, LlmSettings* llm,
+                  std::vector<TaskRow>* rows, CommandContext& context) {
+  auto read = ReadTaskTable(table);
+  auto resolved = ResolveLlmOptions(o->llm);
+  Status workers = ResolveWorkerOptions(o->workers, o->llm, /*use_file=*/true, &o->run.budget);
+  if (!read || !resolved || !workers) {
+    std::fprintf(stderr, "aro bench %s: %s\n", name,
+                 (!read ? read.error() : !resolved ? resolved.error() : workers.error()).c_str());
+    context.exit_code = 2;
+    return false;
+  }
+  *rows = std::move(read).value();
+  *llm = std::move(resolved).value();
+  return true;
+}
 
 void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basic, CommandContext& context) {
   std::string md = TaskMarkdown(results);
@@ -573,16 +668,14 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
                     "Run only this robot's rows (repeatable); the others are reported as they are");
   tasks->add_flag("--no-render", o->run.no_render, "Skip videos and keyframes");
   AddBudgetOptions(tasks, &o->run.budget);
+  AddTableOptions(tasks, o);
   AddLlmOptions(tasks, &o->llm);
   tasks->callback([&context, o] {
-    auto rows = ReadTaskTable(o->table);
-    auto llm = ResolveLlmOptions(o->llm);
-    if (!rows || !llm) {
-      std::fprintf(stderr, "aro bench tasks: %s\n", (!rows ? rows.error() : llm.error()).c_str());
-      context.exit_code = 2;
-      return;
-    }
-    FinishBench(RunTaskTable(*rows, o->run, *llm, BatchRowRunner(o->quiet)), *o, false, context);
+    std::vector<TaskRow> rows;
+    LlmSettings llm;
+    if (!ResolveTable("tasks", o->table, o, &llm, &rows, context)) return;
+    FinishBench(RunTaskTable(rows, o->run, llm, BatchRowRunner(o->quiet, o->run.parallel_rows > 1)), *o,
+                false, context);
   });
 
   auto* basic = bench->add_subcommand(
@@ -616,17 +709,15 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
                    "Run only this robot's tasks (repeatable); the others are reported as they are")
       ->check(CLI::IsMember(RobotNames()));
   basic->add_flag("--no-render", b->run.no_render, "Skip videos and keyframes");
+  AddTableOptions(basic, b);
   AddLlmOptions(basic, &b->llm);
   basic->callback([&context, b, steps] {
     b->run.steps_per_robot = *steps;
-    auto rows = ReadTaskTable(AssetPath("tasks/basic.tsv"));
-    auto llm = ResolveLlmOptions(b->llm);
-    if (!rows || !llm) {
-      std::fprintf(stderr, "aro bench basic: %s\n", (!rows ? rows.error() : llm.error()).c_str());
-      context.exit_code = 2;
-      return;
-    }
-    FinishBench(RunTaskTable(*rows, b->run, *llm, BatchRowRunner(b->quiet)), *b, true, context);
+    std::vector<TaskRow> rows;
+    LlmSettings llm;
+    if (!ResolveTable("basic", AssetPath("tasks/basic.tsv"), b, &llm, &rows, context)) return;
+    FinishBench(RunTaskTable(rows, b->run, llm, BatchRowRunner(b->quiet, b->run.parallel_rows > 1)), *b,
+                true, context);
   });
 }
 

@@ -13,7 +13,7 @@ add_library(aro_test_main STATIC support/test_main.cc)
 target_link_libraries(aro_test_main PUBLIC aro_test_support)
 
 # one gtest executable per area, mirroring core/
-foreach(area common sim codegen rl llm run video render loop ui app)
+foreach(area common sim codegen rl llm run video render loop ui app slurm)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

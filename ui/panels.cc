@@ -388,6 +388,11 @@ void DrawToolbar(WorkbenchState& s) {
       ImGui::ProgressBar(std::clamp(f, 0.0f, 1.0f), ImVec2(ImGui::GetFontSize() * 16, 0),
                          overlay.c_str());
     }
+    // where its Slurm job is: waiting in the queue, running, suspended
+    if (c != nullptr && !c->job.empty() && c->status == CandidateStatus::kTraining) {
+      ImGui::SameLine();
+      ImGui::TextColored(c->job_state == "RUNNING" ? kBusy : kWarn, "%s", c->job.c_str());
+    }
   } else {
     ImGui::TextDisabled("no run open");
   }
@@ -687,6 +692,10 @@ void DrawIterationsPanel(WorkbenchState& s) {
           ImGui::TableNextColumn();
           ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
                              CandidateStatusName(c.status));
+          if (c.status == CandidateStatus::kTraining && !c.job_state.empty() && c.job_state != "RUNNING") {
+            ImGui::SameLine();
+            ImGui::TextColored(kWarn, "(%s)", c.job_state.c_str());
+          }
           ImGui::TableNextColumn();
           if (c.score >= 0)
             ImGui::Text("%.3f", c.score);

@@ -12,6 +12,8 @@
 #include <regex>
 #include <utility>
 
+#include <fmt/format.h>
+
 #include "core/common/fs.h"
 
 namespace aro {
@@ -352,6 +354,16 @@ void SetCandidateStatus(const Event& e, RunView* view) {
   }
 }
 
+void SetWorkerJob(const Event& e, RunView* view) {
+  if (CandidateView* c = MutableCandidate(view, e.iteration, e.candidate);
+      c != nullptr && e.data.is_object()) {
+    const std::string reason = e.data.value("reason", "");
+    c->job_state = e.data.value("state", "");
+    c->job = fmt::format("{} job {} {}{}", e.data.value("backend", ""), e.data.value("job_id", ""),
+                         c->job_state, reason.empty() ? "" : " (" + reason + ")");
+  }
+}
+
 // an event the log keeps; returns whether the files should be re-read now
 bool ApplyNotableEvent(const Event& e, RunView* view) {
   switch (e.type) {
@@ -376,6 +388,9 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
     case EventType::kCandidateStatus:
       SetCandidateStatus(e, view);
       return true;
+    case EventType::kWorkerJob:
+      SetWorkerJob(e, view);
+      return false;
     case EventType::kPaused:
       view->paused = true;
       return false;

@@ -78,6 +78,9 @@ struct CandidateView {
   // live training progress (events)
   long long progress_step = 0, progress_total = 0;
   double steps_per_s = 0;
+  // the training worker's Slurm job (worker_job events): its state
+  // (PENDING, RUNNING, SUSPENDED...) and "job 42 PENDING (Resources)"
+  std::string job_state, job;
 };
 
 struct IterationView {

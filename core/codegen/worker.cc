@@ -91,7 +91,9 @@ std::string SignalMeaning(int sig) {
 
 std::string WorkerExit::Describe() const {
   std::string s;
-  if (timed_out) {
+  if (!scheduler.empty()) {
+    s = scheduler;
+  } else if (timed_out) {
     s = "timed out after " + std::to_string(static_cast<int>(seconds + 0.5)) +
         " s (wall clock) and was killed: an endless loop or far too slow code";
   } else if (killed) {
@@ -114,9 +116,31 @@ std::string WorkerExit::Describe() const {
 }
 
 nlohmann::json WorkerExit::ToJson() const {
-  return {{"exited", exited},       {"exit_code", exit_code}, {"signal", signal_name},
+  nlohmann::json j = {{"exited", exited},       {"exit_code", exit_code}, {"signal", signal_name},
           {"timed_out", timed_out}, {"killed", killed},       {"seconds", seconds},
           {"violation", violation}, {"stderr_tail", stderr_tail}, {"description", Describe()}};
+  if (!scheduler.empty()) j["scheduler"] = scheduler;
+  return j;
+}
+
+WorkerExit WorkerExit::FromJson(const nlohmann::json& j) {
+  WorkerExit e;
+  if (!j.is_object()) return e;
+  e.exited = j.value("exited", false);
+  e.exit_code = j.value("exit_code", -1);
+  e.signal_name = j.value("signal", "");
+  for (int sig = 1; sig < 65 && !e.signal_name.empty(); ++sig)
+    if (SignalName(sig) == e.signal_name) {
+      e.signal = sig;
+      break;
+    }
+  e.timed_out = j.value("timed_out", false);
+  e.killed = j.value("killed", false);
+  e.seconds = j.value("seconds", 0.0);
+  e.violation = j.value("violation", "");
+  e.scheduler = j.value("scheduler", "");
+  e.stderr_tail = j.value("stderr_tail", std::vector<std::string>{});
+  return e;
 }
 
 ChildChannel ChildChannel::FromEnvironment() {

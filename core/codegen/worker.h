@@ -82,10 +82,13 @@ struct WorkerExit {
   double seconds = 0;       // wall time from start to exit
   std::vector<std::string> stderr_tail;
   std::string violation;    // sandbox violation message, if the child reported one
+  std::string scheduler;    // how a batch job ended, when the scheduler says (Slurm)
   bool ok() const { return exited && exit_code == 0; }
   // one line: "killed by SIGSEGV (invalid memory access)" etc.
   std::string Describe() const;
   nlohmann::json ToJson() const;
+  // the inverse of ToJson (a Slurm job's exit record, core/loop/slurm.h)
+  static WorkerExit FromJson(const nlohmann::json& j);
 };
 
 // "SIGSEGV" and a short explanation for `signal`.

@@ -9,6 +9,7 @@ add_library(aro_loop STATIC
   stages_train.cc
   stages_judge.cc
   worker_pool.cc
+  slurm.cc
   workers.cc
   worker_entry.cc
   task_table.cc

@@ -11,6 +11,7 @@
 #include "core/common/fs.h"
 #include "core/llm/transcript.h"
 #include "core/loop/loop_context.h"
+#include "core/loop/slurm.h"
 #include "core/loop/stages.h"
 #include "core/rl/sac_config.h"
 #include "core/run/run_lock.h"
@@ -38,7 +39,19 @@ struct AroLoop::Impl {
   std::unique_ptr<RecordingProvider> recording;
   std::unique_ptr<PromptLibrary> prompts;
   std::unique_ptr<WorkerLauncher> launcher = std::make_unique<LocalLauncher>();
+  bool launcher_set = false;  // by SetLauncher: the config's backend does not apply
+  bool launcher_ready = false;
   std::vector<std::unique_ptr<Stage>> stages = MakeIterationStages();
+
+  // The config's launcher, checked once per session before its first worker.
+  Status PrepareLauncher() {
+    if (launcher_ready) return Status::Ok();
+    if (!launcher_set && ctx.config->backend == WorkerBackend::kSlurm)
+      launcher = std::make_unique<SlurmLauncher>(ctx.config->slurm, ctx.store.root());
+    if (Status s = launcher->Prepare(); !s) return s;
+    launcher_ready = true;
+    return Status::Ok();
+  }
 
   // Runs the stages of iteration `it` that the store does not show as done.
   Status RunIteration(int it) {
@@ -150,6 +163,16 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
 
 void AroLoop::SetLauncher(std::unique_ptr<WorkerLauncher> launcher) {
   impl_->launcher = std::move(launcher);
+  impl_->launcher_set = true;
+  impl_->launcher_ready = false;
+}
+
+Status AroLoop::SetBackend(WorkerBackend backend, const SlurmSettings& slurm) {
+  RunConfig changed = config_;
+  changed.backend = backend;
+  changed.slurm = slurm;
+  impl_->launcher_ready = false;
+  return RecordConfig(changed);
 }
 
 Status AroLoop::ExtendIterations(int iterations) {
@@ -254,6 +277,11 @@ RunSummary AroLoop::Run() {
     }
     ctx.SafePoint();
     if (ctx.Stopping()) return finish(RunStatus::kCancelled);
+    if (Status s = impl_->PrepareLauncher(); !s) {
+      summary.message = s.error();
+      ctx.Emit(EventType::kError, it, -1, "", summary.message);
+      return finish(RunStatus::kFailed);
+    }
     if (Status s = impl_->RunIteration(it); !s) {
       if (ctx.Stopping()) return finish(RunStatus::kCancelled);
       summary.message = s.error();

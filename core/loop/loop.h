@@ -50,6 +50,11 @@ class AroLoop {
   // failed. Finished stages found on disk are not redone.
   RunSummary Run();
 
+  // Where workers run from now on (run.json records it): `aro resume
+  // --backend`. Without a launcher set by SetLauncher, Run starts them
+  // locally or as Slurm jobs (core/loop/slurm.h) as the config says.
+  Status SetBackend(WorkerBackend backend, const SlurmSettings& slurm);
+
   // Replaces how workers are started (before Run; tests).
   void SetLauncher(std::unique_ptr<WorkerLauncher> launcher);
 

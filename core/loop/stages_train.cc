@@ -42,6 +42,9 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   job.eval_episodes = config.eval_episodes;
   job.policy = config.best_checkpoint ? "best" : "last";
   job.threads = 1;
+  job.backend = WorkerBackendName(config.backend);
+  // a resumed candidate keeps the ids of its earlier jobs
+  if (auto earlier = ctx.store.ReadJob(it, c)) job.slurm_jobs = earlier->slurm_jobs;
   return job;
 }
 
@@ -72,6 +75,18 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
     if (type == "progress") ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
     else if (type == "error") said->error = m.value("message", "");
     else if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
+  };
+  job.on_state = [&ctx, it, c](const RunningWorker::State& s) {
+    ctx.Emit(EventType::kWorkerJob, it, c, "train", s.state,
+             {{"backend", s.backend}, {"job_id", s.job_id}, {"state", s.state},
+              {"reason", s.reason}, {"submission", s.submission}, {"work", "train"}});
+    // job.json lists every submission: which job trained which steps
+    if (auto record = ctx.store.ReadJob(it, c);
+        record && std::find(record->slurm_jobs.begin(), record->slurm_jobs.end(), s.job_id) ==
+                      record->slurm_jobs.end()) {
+      record->slurm_jobs.push_back(s.job_id);
+      (void)ctx.store.WriteJob(it, c, *record);
+    }
   };
   job.on_start = [&ctx, it, c](bool started, const std::string& error) {
     if (started) ctx.SetStatus(it, c, CandidateStatus::kTraining);

@@ -4,9 +4,12 @@
 #include "core/loop/task_table.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <cstdio>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include <fmt/format.h>
 
@@ -96,13 +99,31 @@ Result<std::vector<TaskRow>> ReadTaskTable(const std::string& path) {
 // [SECTION] running and reporting rows
 //-----------------------------------------------------------------------------
 
-// Runs (or resumes, or just reads) every task's run; returns the report JSON.
-nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOptions& o,
-                            const LlmSettings& llm, const RunRowFunction& run) {
-  nlohmann::json results = nlohmann::json::array();
-  bool stopped = false;  // after Ctrl-C the remaining rows are only reported
-  for (size_t i = 0; i < rows.size(); ++i) {
-    const TaskRow& row = rows[i];
+namespace {
+
+// What one row needs from the table's run: its options, the LLM, the row
+// runner, and what the rows share (a stop after Ctrl-C, one loop opening at
+// a time: opening loads the robot's model).
+struct TableRun {
+  TableRun(const std::vector<TaskRow>& r, const TaskTableOptions& options, const LlmSettings& l,
+           const RunRowFunction& f)
+      : rows(r), o(options), llm(l), run(f) {}
+  const std::vector<TaskRow>& rows;
+  const TaskTableOptions& o;
+  const LlmSettings& llm;
+  const RunRowFunction& run;
+  std::atomic<bool> stopped{false};
+  std::mutex open_mutex;
+};
+
+// The report row of row i, after running it if it needs to run.
+nlohmann::json RunRow(TableRun& t, size_t i) {
+  const TaskRow& row = t.rows[i];
+  const TaskTableOptions& o = t.o;
+  const LlmSettings& llm = t.llm;
+  const bool stopped = t.stopped.load();
+  nlohmann::json results = nlohmann::json::array();  // the one row, once known
+  {
     std::string dir = fmt::format("{}/{:02d}-{}-{}", o.out, i, row.robot, Slug(row.task));
     RunConfig config = o.budget;
     config.robot = row.robot;
@@ -113,9 +134,10 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
         o.only_robots.empty() ||
         std::find(o.only_robots.begin(), o.only_robots.end(), row.robot) != o.only_robots.end();
     if (selected && !o.report_only && !stopped)
-      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, rows.size(), row.robot.c_str(),
+      std::fprintf(stderr, "== task %zu/%zu: %s: %s\n", i + 1, t.rows.size(), row.robot.c_str(),
                    row.task.c_str());
     RunSummary s;
+    std::unique_lock<std::mutex> opening(t.open_mutex);
     auto existing = ReadRunSummary(dir);
     // the budget a run was made with (its run.json), which is what the report
     // shows: finished runs are reused whatever budget is asked for now
@@ -133,7 +155,7 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
     } else if (o.report_only || !selected || stopped) {
       results.push_back(UnfinishedRow(row, dir, budget, existing ? &*existing : nullptr,
                                       existing ? "unfinished (resumable)" : "not run"));
-      continue;
+      return results[0];
     } else {
       auto loop = existing ? AroLoop::Open(dir) : AroLoop::Create(dir, config, llm);
       if (loop && extend) {
@@ -147,16 +169,17 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
       }
       if (!loop) {
         results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
-        continue;
+        return results[0];
       }
-      s = run(**loop);
+      opening.unlock();
+      s = t.run(**loop);
       // run.json holds the wall time of every session of the run
       auto recorded = ReadRunSummary(dir);
       if (s.status == RunStatus::kCancelled) {
         results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
                                         "stopped (resumable)"));
-        stopped = true;
-        continue;
+        t.stopped.store(true);
+        return results[0];
       }
       if (recorded) s.wall_s = recorded->wall_s;
     }
@@ -178,6 +201,29 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
                        {"tokens", s.prompt_tokens + s.completion_tokens},
                        {"message", s.message}});
   }
+  return results[0];
+}
+
+}  // namespace
+
+nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOptions& o,
+                            const LlmSettings& llm, const RunRowFunction& run) {
+  TableRun t(rows, o, llm, run);
+  std::vector<nlohmann::json> out(rows.size());
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t i; (i = next.fetch_add(1)) < rows.size();) out[i] = RunRow(t, i);
+  };
+  const int threads = std::clamp<int>(o.parallel_rows, 1, static_cast<int>(std::max<size_t>(rows.size(), 1)));
+  if (threads == 1) {
+    work();
+  } else {
+    std::vector<std::thread> pool;
+    for (int k = 0; k < threads; ++k) pool.emplace_back(work);
+    for (auto& th : pool) th.join();
+  }
+  nlohmann::json results = nlohmann::json::array();
+  for (auto& r : out) results.push_back(std::move(r));
   return results;
 }
 

@@ -34,13 +34,16 @@ struct TaskTableOptions {
   std::vector<std::string> only_robots;  // run these rows; report the others as they are
   bool report_only = false;  // read the runs that exist, start none
   bool no_render = false;
+  int parallel_rows = 1;     // rows whose loops run at once, each in its own thread
 };
 
 // Runs one row's loop to its end (the batch front end: status lines, Ctrl-C).
+// With parallel_rows > 1 it is called from several threads at once.
 using RunRowFunction = std::function<RunSummary(AroLoop& loop)>;
 
-// Runs (or resumes, or just reads) every row; returns the report's JSON
-// rows. After a row comes back cancelled (Ctrl-C) the rest are only read.
+// Runs (or resumes, or just reads) every row, up to parallel_rows at once;
+// returns the report's JSON rows in table order. After a row comes back
+// cancelled (Ctrl-C) the rows not started yet are only read.
 nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOptions& options,
                             const LlmSettings& llm, const RunRowFunction& run);
 

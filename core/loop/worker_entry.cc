@@ -8,6 +8,7 @@
 
 #include "core/codegen/smoke.h"
 #include "core/codegen/worker.h"
+#include "core/loop/slurm.h"
 #include "core/loop/workers.h"
 #include "core/render/episode_video.h"
 
@@ -19,7 +20,7 @@ int Usage(const std::string& why) {
                "aro_worker: %s\n"
                "usage: aro_worker train --dir CAND | evaluate REQUEST | "
                "render EPISODE --out MP4 [--keyframes PNG] [--quality fast|full] | "
-               "smoke REQUEST | ping\n"
+               "smoke REQUEST | ping | job SPEC\n"
                "(started by the ARO loop; not for direct use)\n",
                why.c_str());
   return 2;
@@ -77,6 +78,11 @@ int WorkerMain(int argc, char** argv) {
   if (work == "train") return Train(args);
   if (work == "evaluate") return Evaluate(args);
   if (work == "render") return Render(args);
+  // a Slurm job's main process (core/loop/slurm.h)
+  if (work == "job") {
+    if (args.size() != 1) return Usage("job needs one spec file");
+    return RunSlurmJob(args[0]);
+  }
   if (work == "smoke" || work == "ping") {
     // SmokeWorkerMain reads argv as `PROGRAM worker smoke|ping [REQUEST]`
     std::vector<std::string> shifted = {argv[0], "worker"};

@@ -29,6 +29,21 @@ Result<std::unique_ptr<Worker>> LocalLauncher::Launch(WorkerSpec spec,
   return Worker::Start(std::move(spec), std::move(on_message));
 }
 
+Result<std::unique_ptr<RunningWorker>> WorkerLauncher::Start(WorkerSpec spec,
+                                                             Worker::MessageCallback on_message) {
+  auto worker = Launch(std::move(spec), std::move(on_message));
+  if (!worker) return MakeError(worker.error());
+  return std::unique_ptr<RunningWorker>(new LocalRunningWorker(std::move(worker).value()));
+}
+
+void LocalRunningWorker::Pause() {
+  if (worker_->running()) ::kill(-worker_->pid(), SIGSTOP);
+}
+
+void LocalRunningWorker::Resume() {
+  if (worker_->running()) ::kill(-worker_->pid(), SIGCONT);
+}
+
 Status RenderInWorker(WorkerLauncher& launcher, const std::string& episode_file,
                       const std::string& video, const std::string& keyframes,
                       const std::string& quality) {
@@ -36,7 +51,7 @@ Status RenderInWorker(WorkerLauncher& launcher, const std::string& episode_file,
   spec.args = {"render", episode_file, "--out", video, "--quality", quality};
   if (!keyframes.empty()) spec.args.insert(spec.args.end(), {"--keyframes", keyframes});
   spec.timeout_s = 600;
-  auto worker = launcher.Launch(std::move(spec), {});
+  auto worker = launcher.Start(std::move(spec), {});
   if (!worker) return Status(MakeError(worker.error()));
   const WorkerExit& exit = (*worker)->Wait();
   if (exit.ok()) return Status::Ok();
@@ -67,11 +82,12 @@ WorkerPool::~WorkerPool() {
 void WorkerPool::StartQueued() {
   while (next_ < queue_.size() && static_cast<int>(running_.size()) < max_running_) {
     Job job = std::move(queue_[next_++]);
-    auto worker = launcher_->Launch(job.spec, job.on_message);
+    auto worker = launcher_->Start(job.spec, job.on_message);
     if (!worker) {
       if (job.on_start) job.on_start(false, worker.error());
       continue;
     }
+    if (job.on_state) (*worker)->SetStateCallback(job.on_state);
     if (job.on_start) job.on_start(true, "");
     auto r = std::make_unique<Running>();
     r->job = std::move(job);
@@ -97,7 +113,7 @@ void WorkerPool::StopAll(double grace_s) {
   // resumed run repeats no steps; a stopped (paused) child must continue to
   // see the signal
   for (auto& r : running_) {
-    if (paused_) ::kill(-r->worker->pid(), SIGCONT);
+    if (paused_) r->worker->Resume();
     r->worker->Terminate();
   }
   paused_ = false;
@@ -135,23 +151,33 @@ bool WorkerPool::RunAll(const std::function<void()>& safe_point,
   return true;
 }
 
-Result<std::unique_ptr<Worker>> WorkerPool::RunOne(WorkerSpec spec) {
-  auto worker = launcher_->Launch(std::move(spec), {});
+Result<std::unique_ptr<RunningWorker>> WorkerPool::RunOne(WorkerSpec spec,
+                                                          const std::function<void()>& safe_point) {
+  auto worker = launcher_->Start(std::move(spec), {});
   if (!worker) return MakeError(worker.error());
-  (*worker)->Wait();
+  if (!safe_point) {
+    (*worker)->Wait();
+    return worker;
+  }
+  one_ = worker->get();
+  if (paused_) one_->Pause();
+  while ((*worker)->Poll(50)) safe_point();
+  one_ = nullptr;
   return worker;
 }
 
 void WorkerPool::Pause() {
   if (paused_) return;
   paused_ = true;
-  for (auto& r : running_) ::kill(-r->worker->pid(), SIGSTOP);
+  for (auto& r : running_) r->worker->Pause();
+  if (one_ != nullptr) one_->Pause();
 }
 
 void WorkerPool::Resume() {
   if (!paused_) return;
   paused_ = false;
-  for (auto& r : running_) ::kill(-r->worker->pid(), SIGCONT);
+  for (auto& r : running_) r->worker->Resume();
+  if (one_ != nullptr) one_->Resume();
 }
 
 }  // namespace aro

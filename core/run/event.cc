@@ -18,6 +18,7 @@ const char* EventTypeName(EventType type) {
     case EventType::kPaused: return "paused";
     case EventType::kResumed: return "resumed";
     case EventType::kError: return "error";
+    case EventType::kWorkerJob: return "worker_job";
     case EventType::kRunFinished: return "run_finished";
   }
   return "?";

@@ -27,6 +27,7 @@ enum class EventType {
   kPaused,
   kResumed,
   kError,           // text: message
+  kWorkerJob,       // data: {"backend", "job_id", "state", "reason", "submission", "work"}
   kRunFinished,     // data: {"status", "best"}
 };
 

@@ -75,6 +75,32 @@ const char* CodeFileName(CodeKind kind) {
 // run.json
 //-----------------------------------------------------------------------------
 
+const char* WorkerBackendName(WorkerBackend backend) {
+  return backend == WorkerBackend::kSlurm ? "slurm" : "local";
+}
+
+std::optional<WorkerBackend> ParseWorkerBackend(std::string_view name) {
+  if (name == "local") return WorkerBackend::kLocal;
+  if (name == "slurm") return WorkerBackend::kSlurm;
+  return std::nullopt;
+}
+
+nlohmann::json SlurmSettings::ToJson() const {
+  return {{"partition", partition}, {"account", account}, {"qos", qos},
+          {"sbatch_args", sbatch_args}, {"retries", retries}, {"worker", worker}};
+}
+
+SlurmSettings SlurmSettings::FromJson(const nlohmann::json& j) {
+  SlurmSettings s;
+  Get(j, "partition", &s.partition);
+  Get(j, "account", &s.account);
+  Get(j, "qos", &s.qos);
+  Get(j, "sbatch_args", &s.sbatch_args);
+  Get(j, "retries", &s.retries);
+  Get(j, "worker", &s.worker);
+  return s;
+}
+
 nlohmann::json RunConfig::ToJson() const {
   return {{"robot", robot},
           {"task", task},
@@ -90,7 +116,9 @@ nlohmann::json RunConfig::ToJson() const {
           {"render", render},
           {"render_quality", render_quality},
           {"keyframes_to_pe", keyframes_to_pe},
-          {"best_checkpoint", best_checkpoint}};
+          {"best_checkpoint", best_checkpoint},
+          {"backend", WorkerBackendName(backend)},
+          {"slurm", slurm.ToJson()}};
 }
 
 RunConfig RunConfig::FromJson(const nlohmann::json& j) {
@@ -112,6 +140,10 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   // runs made before the option existed evaluated the last policy
   c.best_checkpoint = false;
   Get(j, "best_checkpoint", &c.best_checkpoint);
+  std::string backend;
+  Get(j, "backend", &backend);
+  c.backend = ParseWorkerBackend(backend).value_or(WorkerBackend::kLocal);
+  if (j.is_object() && j.contains("slurm")) c.slurm = SlurmSettings::FromJson(j["slurm"]);
   return c;
 }
 
@@ -190,7 +222,7 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
 nlohmann::json JobRecord::ToJson() const {
   return {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
-          {"policy", policy}, {"threads", threads}};
+          {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs}};
 }
 
 JobRecord JobRecord::FromJson(const nlohmann::json& j) {
@@ -204,6 +236,8 @@ JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   Get(j, "eval_episodes", &r.eval_episodes);
   Get(j, "policy", &r.policy);
   Get(j, "threads", &r.threads);
+  Get(j, "backend", &r.backend);
+  Get(j, "slurm_jobs", &r.slurm_jobs);
   return r;
 }
 

@@ -38,6 +38,22 @@ bool IsFinal(CandidateStatus status);
 const char* CodeModuleName(CodeKind kind);   // "rfg" | "efg"
 const char* CodeFileName(CodeKind kind);     // "reward.cpp" | "eval.cpp"
 
+// Where the loop's workers run: local children, or Slurm batch jobs
+// (core/loop/slurm.h, docs/cluster.md).
+enum class WorkerBackend { kLocal, kSlurm };
+const char* WorkerBackendName(WorkerBackend backend);
+std::optional<WorkerBackend> ParseWorkerBackend(std::string_view name);
+
+// The sbatch options of a run with the Slurm backend (run.json "config"."slurm").
+struct SlurmSettings {
+  std::string partition, account, qos;  // empty: the cluster's default
+  std::vector<std::string> sbatch_args;  // passed to sbatch as they are
+  int retries = 2;       // resubmissions of a job lost to the cluster (node, preemption, time)
+  std::string worker;    // aro_worker as the nodes see it; empty: the one next to aro
+  nlohmann::json ToJson() const;
+  static SlurmSettings FromJson(const nlohmann::json& j);
+};
+
 // The loop's settings (run.json "config").
 struct RunConfig {
   std::string robot;
@@ -57,6 +73,8 @@ struct RunConfig {
   // evaluate each candidate's best periodic-evaluation policy (policy_best.bin)
   // rather than its last one
   bool best_checkpoint = true;
+  WorkerBackend backend = WorkerBackend::kLocal;
+  SlurmSettings slurm;
   nlohmann::json ToJson() const;
   static RunConfig FromJson(const nlohmann::json& j);
 };
@@ -114,6 +132,8 @@ struct JobRecord {
   int eval_episodes = 3;
   std::string policy = "best";  // best | last: the policy whose episodes are recorded
   int threads = 1;
+  std::string backend = "local";        // WorkerBackendName of where it trained
+  std::vector<std::string> slurm_jobs;  // its Slurm job ids, one per submission
   nlohmann::json ToJson() const;
   static JobRecord FromJson(const nlohmann::json& j);
 };

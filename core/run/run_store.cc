@@ -217,6 +217,12 @@ Status RunStore::WriteJob(int it, int cand, const JobRecord& job) const {
   return WriteJsonAtomic(paths_.job(it, cand), job.ToJson());
 }
 
+std::optional<JobRecord> RunStore::ReadJob(int it, int cand) const {
+  auto j = ReadJsonIfPresent(paths_.job(it, cand));
+  if (!j || !j->is_object()) return std::nullopt;
+  return JobRecord::FromJson(*j);
+}
+
 std::optional<MetricsRecord> RunStore::ReadMetrics(int it, int cand) const {
   auto j = ReadJsonIfPresent(paths_.metrics(it, cand));
   if (!j || !j->is_object()) return std::nullopt;

@@ -117,6 +117,7 @@ class RunStore {
   CandidateState ReadCandidate(int it, int cand) const;
   Status WriteCandidate(int it, int cand, const CandidateState& state) const;
   Status WriteJob(int it, int cand, const JobRecord& job) const;
+  std::optional<JobRecord> ReadJob(int it, int cand) const;
   std::optional<MetricsRecord> ReadMetrics(int it, int cand) const;
   Status WriteMetrics(int it, int cand, const MetricsRecord& metrics) const;
   std::vector<std::string> EpisodeFiles(int it, int cand) const;  // sorted

@@ -250,6 +250,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   run.message = "m";
   add_keys(run.ToJson());
   add_keys(run.config.ToJson());
+  add_keys(run.config.slurm.ToJson());
   add_keys(LlmSettingsToJson(LlmSettings()));
   for (const auto& k : keys) EXPECT_NE(doc->find(k), std::string::npos) << "undocumented key: " << k;
   for (const char* name : {"status", "reason", "task_score"})
