@@ -639,6 +639,7 @@ bool ResolveTable(const char* name, const std::string& table, BenchOptions* o, L
   }
   *rows = std::move(read).value();
   *llm = std::move(resolved).value();
+  o->run.move_backend = o->workers.any();
   return true;
 }
 

@@ -167,6 +167,10 @@ nlohmann::json RunRow(TableRun& t, size_t i) {
         if (Status raised = (*loop)->ExtendSteps(config.steps); !raised)
           loop = Error{raised.error()};
       }
+      if (loop && existing && o.move_backend) {
+        if (Status moved = (*loop)->SetBackend(config.backend, config.slurm); !moved)
+          loop = Error{moved.error()};
+      }
       if (!loop) {
         results.push_back({{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"error", loop.error()}});
         return results[0];

@@ -35,6 +35,9 @@ struct TaskTableOptions {
   bool report_only = false;  // read the runs that exist, start none
   bool no_render = false;
   int parallel_rows = 1;     // rows whose loops run at once, each in its own thread
+  // unfinished runs go on with budget.backend and budget.slurm (worker
+  // flags given now); otherwise each keeps the backend it was made with
+  bool move_backend = false;
 };
 
 // Runs one row's loop to its end (the batch front end: status lines, Ctrl-C).

@@ -306,5 +306,29 @@ TEST(SlurmTest, ARunDirectoryTheJobsCannotSeeIsAClearError) {
   EXPECT_NE(out->find("storage every node shares"), std::string::npos) << *out;
 }
 
+// the config file's "backend" and "slurm" keys choose the backend and reach
+// sbatch (a partition the cluster lacks is refused, and the run says so)
+TEST(SlurmTest, TheConfigFileChoosesTheBackendAndItsOptions) {
+  const std::string base = testing::MakeTempDir("aro_slurm");
+  ASSERT_TRUE(WriteJsonAtomic(base + "/config.json",
+                              {{"llm", {{"provider", "rules"}}},
+                               {"backend", "slurm"},
+                               {"slurm", {{"partition", "nosuchpartition"}}}})
+                  .ok());
+  const std::string command = testing::AroExecutable() +
+                              " run --robot hopper --task \"Stand still\" --no-gui --iterations 1 "
+                              "--candidates 1 --steps 1000 --no-render --llm-config " +
+                              base + "/config.json --out " + base + "/run > " + base + "/out.txt 2>&1";
+  int rc = std::system(command.c_str());
+  auto out = ReadFile(base + "/out.txt");
+  ASSERT_TRUE(out.ok());
+  EXPECT_EQ(WEXITSTATUS(rc), 3) << *out;
+  EXPECT_NE(out->find("nosuchpartition"), std::string::npos) << *out;
+  auto run = RunStore(base + "/run").ReadRun();
+  ASSERT_TRUE(run.ok()) << run.error();
+  EXPECT_EQ(run->config.backend, WorkerBackend::kSlurm);
+  EXPECT_EQ(run->config.slurm.partition, "nosuchpartition");
+}
+
 }  // namespace
 }  // namespace aro
