@@ -420,7 +420,12 @@ class SlurmWorker : public RunningWorker {
                       ((exit.exited && exit.exit_code == kTrainStoppedExit) ||
                        exit.signal == SIGKILL || exit.signal == SIGTERM);
     SetState("COMPLETED", "");
-    if (lost && Resubmit(exit.Describe())) return;
+    const std::string why = exit.signal == SIGKILL ? "its worker was killed by SIGKILL"
+                            : exit.signal == SIGTERM
+                                ? "its worker got a SIGTERM the loop did not send"
+                                : "its worker was stopped by a SIGTERM the loop did not send "
+                                  "(preemption, a node going down, the time limit) and checkpointed";
+    if (lost && Resubmit(why)) return;
     Finish(std::move(exit));
   }
 
@@ -461,8 +466,9 @@ class SlurmWorker : public RunningWorker {
   bool Resubmit(const std::string& why) {
     if (retries_left_ <= 0) return false;
     --retries_left_;
-    spdlog::warn("{}: {}; resubmitting ({} more retr{} left)", script_, why, retries_left_,
-                 retries_left_ == 1 ? "y" : "ies");
+    spdlog::warn("Slurm job {} of {} was lost ({}); resubmitting, to resume from its checkpoint "
+                 "({} more retr{} left)",
+                 job_id_, dir_, why, retries_left_, retries_left_ == 1 ? "y" : "ies");
     const bool was_paused = paused_;
     paused_ = false;
     if (Status s = SubmitJob(); !s) {

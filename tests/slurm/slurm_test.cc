@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
+
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -208,6 +210,83 @@ TEST(SlurmTest, AKilledTrainingProcessIsResubmittedAndResumes) {
   EXPECT_GE(first2, 500) << "the second job started from scratch";
   EXPECT_LT(first2, config.steps);
   EXPECT_EQ(last2, config.steps);
+}
+
+// a node that fails under a running job: the loop resubmits it, the new job
+// waits until the node is back, then the candidate finishes from its checkpoint
+TEST(SlurmTest, AJobLostToANodeFailureIsResubmitted) {
+  const std::string dir = testing::MakeTempDir("aro_slurm") + "/run";
+  RunConfig config = SlurmConfig(1, 6000);
+  auto loop = AroLoop::Create(dir, config, testing::RulesLlm());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s;
+  std::thread runner([&] { s = (*loop)->Run(); });
+  RunStore store(dir);
+  const std::string cand = store.paths().cand(0, 0);
+  bool checkpointed = WaitFor([&] { return FileExists(cand + "/train/agent.ckpt"); }, 120);
+  if (checkpointed)
+    RunCommand({"scontrol", "update", "nodename=localhost", "state=down", "reason=aro-test"});
+  auto submissions = [&] {
+    auto job = store.ReadJob(0, 0);
+    return job ? job->slurm_jobs.size() : 0u;
+  };
+  bool resubmitted = checkpointed && WaitFor([&] { return submissions() >= 2; }, 60);
+  RunCommand({"scontrol", "update", "nodename=localhost", "state=resume"});
+  runner.join();
+  ASSERT_TRUE(checkpointed);
+  EXPECT_TRUE(resubmitted);
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated)
+      << store.ReadCandidate(0, 0).reason;
+  auto job = store.ReadJob(0, 0);
+  ASSERT_TRUE(job.has_value());
+  auto [first2, last2] = ProgressSteps(cand + "/slurm-" + job->slurm_jobs.back() + ".out");
+  EXPECT_GE(first2, 500) << "the resubmitted job started from scratch";
+  EXPECT_EQ(last2, config.steps);
+}
+
+// the loop killed with -9 leaves its job running; the next session cancels
+// it before it submits its own, so no candidate trains in two jobs
+TEST(SlurmTest, ANewSessionCancelsTheJobsAKilledOneLeft) {
+  const std::string base = testing::MakeTempDir("aro_slurm");
+  const std::string dir = base + "/run";
+  const std::string command =
+      testing::AroExecutable() + " run --robot hopper --task \"Stand still\" --llm rules --no-gui " +
+      "--iterations 1 --candidates 1 --steps 200000 --no-render --backend slurm --out " + dir +
+      " > " + base + "/out.txt 2>&1 & echo $! > " + base + "/pid";
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  RunStore store(dir);
+  auto first_job = [&] {
+    auto job = store.ReadJob(0, 0);
+    return job && !job->slurm_jobs.empty() ? job->slurm_jobs.front() : std::string();
+  };
+  bool running = WaitFor([&] { return !first_job().empty() && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl"); }, 120);
+  auto pid = ReadFile(base + "/pid");
+  ASSERT_TRUE(pid.ok());
+  ::kill(std::stoi(*pid), SIGKILL);
+  ASSERT_TRUE(running) << *ReadFile(base + "/out.txt");
+  const std::string old_job = first_job();
+  // the lock goes with the process
+  ASSERT_TRUE(WaitFor([&] { return AroLoop::Open(dir).ok(); }, 10));
+  auto ids = JobsOfRun(dir);
+  EXPECT_EQ(ids, std::vector<std::string>{old_job}) << "the job should outlive the killed loop";
+
+  auto loop = AroLoop::Open(dir);
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s;
+  std::thread runner([&] { s = (*loop)->Run(); });
+  bool second = WaitFor([&] {
+    auto job = store.ReadJob(0, 0);
+    return job && job->slurm_jobs.size() >= 2;
+  }, 60);
+  // by the time the new job exists, the old one is gone
+  auto now = JobsOfRun(dir);
+  (*loop)->RequestStop();
+  runner.join();
+  EXPECT_TRUE(second);
+  EXPECT_EQ(std::count(now.begin(), now.end(), old_job), 0) << "the old job still runs";
+  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_TRUE(WaitFor([&] { return JobsOfRun(dir).empty(); }, 15));
 }
 
 // pause suspends the running job and resume continues it; cancel stops it,
