@@ -367,7 +367,8 @@ class SlurmWorker : public RunningWorker {
   }
 
   void SetState(const std::string& state, const std::string& reason) {
-    if (state == state_ && reason == reason_) return;
+    // a reason that only goes away ("submitted", then none) is no news
+    if (state == state_ && (reason == reason_ || reason.empty())) return;
     state_ = state;
     reason_ = reason;
     if (on_state_) on_state_(CurrentState());
@@ -602,7 +603,8 @@ Status SlurmLauncher::Prepare() {
   CommandOutput out = RunCommand(argv);
   std::string id = Trim(out.out.substr(0, out.out.find(';')));
   if (out.code != 0 || id.empty() || id.find_first_not_of("0123456789") != std::string::npos)
-    return MakeError("sbatch failed: " + Trim(out.out));
+    return MakeError("sbatch refused the job that checks the run directory (with this run's "
+                     "partition, account, QOS and sbatch arguments): " + Trim(out.out));
   auto info = WaitForJob(id, 300);
   if (!info) {
     RunCommand({"scancel", id});

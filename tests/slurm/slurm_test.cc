@@ -172,6 +172,12 @@ TEST(SlurmTest, TwoCandidateRunCompletesWithTheLocalLayout) {
     const std::string cand = store.paths().cand(0, c);
     EXPECT_TRUE(FileExists(cand + "/slurm-" + job->slurm_jobs[0] + ".out"));
     EXPECT_TRUE(FileExists(cand + "/slurm-" + job->slurm_jobs[0] + ".exit.json"));
+    // on the node the worker runs in the same sandbox as a local one
+    auto spec = ReadJson(cand + "/slurm-train.json");
+    ASSERT_TRUE(spec.ok()) << spec.error();
+    EXPECT_TRUE((*spec)["sandbox"].get<bool>());
+    EXPECT_EQ((*spec)["sandbox_options"].value("writable_dir", ""), fs::absolute(cand).string());
+    EXPECT_TRUE((*spec)["sandbox_options"].value("seccomp", false));
   }
   bool running = false;
   for (const Event& e : jobs) running = running || e.data.value("state", "") == "RUNNING";
