@@ -14,6 +14,8 @@
 
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/rl/event_file.h"
+#include "core/rl/trainer.h"
 #include "core/run/run_lock.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -239,6 +241,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   add_keys(JobRecord().ToJson());
   add_keys(EvaluatedPolicyRecord().ToJson());
   add_keys(BestRecord().ToJson());
+  add_keys(SuggestionsRecord().ToJson());
   MetricsRecord m;
   m.episodes = {{{"task_score", 1}}};
   m.metrics = AggregateMetrics(m.episodes);
@@ -272,6 +275,10 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
     std::string name = fs::path(path).filename().string();
     EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
   }
+  // and every file the trainer writes into train/
+  for (const char* name : {kConfigFile, kRecordsFile, kPolicyFile, kBestPolicyFile, kBestEvalFile,
+                           kAgentFile, kEventFilePrefix})
+    EXPECT_NE(doc->find(name), std::string::npos) << "undocumented file: " << name;
 }
 
 }  // namespace
