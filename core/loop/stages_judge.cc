@@ -78,9 +78,16 @@ Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval
   WorkerLimits limits;
   limits.cpu_seconds = 120;
   limits.timeout_s = 180;
-  auto worker = ctx.pool->RunOne(SandboxedWorkerSpec({"evaluate", request.dump()}, dir, limits));
+  WorkerSpec spec = SandboxedWorkerSpec({"evaluate", request.dump()}, dir, limits);
+  // a job may wait long in a cluster's queue: it pauses with the run and a
+  // stop cancels it (a local evaluation is short and runs to its end)
+  auto worker = ctx.config->backend == WorkerBackend::kSlurm
+                    ? ctx.pool->RunOne(std::move(spec), [&ctx] { ctx.SafePoint(); },
+                                       [&ctx] { return ctx.Stopping(); })
+                    : ctx.pool->RunOne(std::move(spec));
   if (!worker) return MakeError(worker.error());
   const WorkerExit& exit = (*worker)->exit();
+  if (exit.killed && ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
   for (const auto& m : (*worker)->messages()) {
     if (m.value("type", "") == "result") return MetricsRecord::FromJson(m);
     if (m.value("type", "") == "error") return MakeError(m.value("message", "evaluation failed"));
@@ -115,6 +122,7 @@ class EvaluateStage : public Stage {
     }
     auto metrics = EvaluateEpisodes(ctx, state.eval.library, files, ctx.store.paths().cand(it, c));
     if (!metrics) {
+      if (metrics.code() == ErrorCode::kCancelled) return;  // stopped: resume evaluates it
       ctx.SetStatus(it, c, CandidateStatus::kFailed, "evaluation function failed: " + metrics.error());
       return;
     }

@@ -152,7 +152,8 @@ bool WorkerPool::RunAll(const std::function<void()>& safe_point,
 }
 
 Result<std::unique_ptr<RunningWorker>> WorkerPool::RunOne(WorkerSpec spec,
-                                                          const std::function<void()>& safe_point) {
+                                                          const std::function<void()>& safe_point,
+                                                          const std::function<bool()>& stopping) {
   auto worker = launcher_->Start(std::move(spec), {});
   if (!worker) return MakeError(worker.error());
   if (!safe_point) {
@@ -161,7 +162,14 @@ Result<std::unique_ptr<RunningWorker>> WorkerPool::RunOne(WorkerSpec spec,
   }
   one_ = worker->get();
   if (paused_) one_->Pause();
-  while ((*worker)->Poll(50)) safe_point();
+  while ((*worker)->Poll(50)) {
+    safe_point();
+    if (stopping && stopping()) {
+      if (paused_) one_->Resume();
+      one_->Kill();
+      one_->Wait();
+    }
+  }
   one_ = nullptr;
   return worker;
 }

@@ -140,10 +140,12 @@ class WorkerPool {
   // checkpoint, then SIGKILL) and returns false. True when all ended.
   bool RunAll(const std::function<void()>& safe_point, const std::function<bool()>& stopping,
               double grace_s);
-  // Runs one worker to its end (evaluation, rendering); it is paused and
-  // resumed with the pool's, and `safe_point` is called while it runs.
+  // Runs one worker to its end (evaluation). With `safe_point`, it is
+  // called while the worker runs, the worker pauses and resumes with the
+  // pool, and it is killed when `stopping` turns true.
   Result<std::unique_ptr<RunningWorker>> RunOne(WorkerSpec spec,
-                                                const std::function<void()>& safe_point = {});
+                                                const std::function<void()>& safe_point = {},
+                                                const std::function<bool()>& stopping = {});
 
   void Pause();   // stops the running workers (SIGSTOP, or a Slurm suspend)
   void Resume();  // continues them

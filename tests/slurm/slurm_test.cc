@@ -343,6 +343,45 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
   EXPECT_TRUE(WaitFor([&] { return JobsOfRun(dir).empty(); }, 15)) << "jobs left in squeue";
 }
 
+// a stop while the evaluation job waits in the queue (the node drained
+// after training started) cancels it; the candidate stays trained, so
+// resume evaluates it
+TEST(SlurmTest, AStopCancelsAPendingEvaluationJob) {
+  const std::string dir = testing::MakeTempDir("aro_slurm") + "/run";
+  auto loop = AroLoop::Create(dir, SlurmConfig(1, 3000), testing::RulesLlm());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  std::mutex mutex;
+  std::vector<std::string> states;
+  (*loop)->events().Subscribe([&](const Event& e) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (e.type == EventType::kWorkerJob) states.push_back(e.data.value("state", ""));
+  });
+  RunSummary s;
+  std::thread runner([&] { s = (*loop)->Run(); });
+  RunStore store(dir);
+  bool training = WaitFor([&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    return std::find(states.begin(), states.end(), "RUNNING") != states.end();
+  }, 120);
+  RunCommand({"scontrol", "update", "nodename=localhost", "state=drain", "reason=aro-test"});
+  // the evaluation job waits behind the drained node
+  bool waiting = training && WaitFor([&] {
+    if (store.ReadCandidate(0, 0).status != CandidateStatus::kTrained) return false;
+    for (const auto& id : JobsOfRun(dir))
+      if (RunCommand({"squeue", "-h", "-j", id, "-o", "%T"}).out.rfind("PENDING", 0) == 0) return true;
+    return false;
+  }, 120);
+  (*loop)->RequestStop();
+  runner.join();
+  bool cleared = WaitFor([&] { return JobsOfRun(dir).empty(); }, 15);
+  RunCommand({"scontrol", "update", "nodename=localhost", "state=resume"});
+  EXPECT_TRUE(training);
+  EXPECT_TRUE(waiting);
+  EXPECT_TRUE(cleared) << "the pending evaluation job is still queued";
+  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kTrained);
+}
+
 // two rows of a table at once, each row's workers as jobs
 TEST(SlurmTest, TwoTableRowsRunInParallel) {
   TaskTableOptions o;
