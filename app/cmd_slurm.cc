@@ -30,8 +30,9 @@ struct SlurmBenchOptions {
 // seconds from sbatch to RUNNING in squeue, for one small job
 Result<double> SubmitToRunning() {
   const double t0 = MonotonicSeconds();
-  CommandOutput out = RunCommand({"sbatch", "--parsable", "--job-name=aro-bench-latency", "--mem=64",
-                                  "--time=2", "--output=/dev/null", "--chdir=/", "--wrap=sleep 5"});
+  CommandOutput out =
+      RunCommand({"sbatch", "--parsable", "--job-name=aro-bench-latency", "--mem=64", "--time=2",
+                  "--output=/dev/null", "--chdir=/", "--wrap=sleep 5"});
   std::string id = out.out.substr(0, out.out.find_first_of(";\n"));
   if (out.code != 0 || id.empty()) return MakeError("sbatch failed: " + out.out);
   double latency = -1;
@@ -77,8 +78,10 @@ void SetUpBenchSlurm(CLI::App& root, CommandContext& context) {
       "slurm", "Slurm backend overhead: submit-to-running latency and a tiny run, local vs jobs");
   auto* o = new SlurmBenchOptions();
   cmd->add_option("--jobs", o->jobs, "Jobs whose start latency is measured")->capture_default_str();
-  cmd->add_option("--candidates", o->candidates, "Candidates of the tiny run")->capture_default_str();
-  cmd->add_option("--steps", o->steps, "SAC steps per candidate of the tiny run")->capture_default_str();
+  cmd->add_option("--candidates", o->candidates, "Candidates of the tiny run")
+      ->capture_default_str();
+  cmd->add_option("--steps", o->steps, "SAC steps per candidate of the tiny run")
+      ->capture_default_str();
   cmd->footer("Needs a running Slurm, e.g. scripts/slurm-local start.");
   cmd->callback([&context, o] {
     std::vector<double> latencies;
@@ -108,10 +111,12 @@ void SetUpBenchSlurm(CLI::App& root, CommandContext& context) {
     const double per_candidate = (*slurm - *local) / o->candidates;
     std::printf("slurm_submit_to_running_s_mean=%.3f\n", mean);
     std::printf("slurm_submit_to_running_s_max=%.3f\n", latencies.back());
-    std::printf("slurm_tiny_run_candidates=%d\nslurm_tiny_run_steps=%lld\n", o->candidates, o->steps);
+    std::printf("slurm_tiny_run_candidates=%d\nslurm_tiny_run_steps=%lld\n", o->candidates,
+                o->steps);
     std::printf("slurm_tiny_run_local_s=%.2f\nslurm_tiny_run_slurm_s=%.2f\n", *local, *slurm);
     std::printf("slurm_overhead_per_candidate_s=%.2f\n", per_candidate);
-    std::printf("slurm_overhead_target_s=5\nslurm_overhead_within_target=%d\n", per_candidate < 5 ? 1 : 0);
+    std::printf("slurm_overhead_target_s=5\nslurm_overhead_within_target=%d\n",
+                per_candidate < 5 ? 1 : 0);
   });
 }
 

@@ -9,7 +9,8 @@ namespace {
 template <typename T>
 void AddOptional(CLI::App* cmd, const std::string& name, std::optional<T>* target,
                  const std::string& help) {
-  cmd->add_option_function<T>(name, [target](const T& v) { *target = v; }, help);
+  cmd->add_option_function<T>(
+      name, [target](const T& v) { *target = v; }, help);
 }
 
 // the config file the LLM settings come from (docs/llm.md), if there is one
@@ -49,12 +50,15 @@ Status ResolveWorkerOptions(const WorkerOverrides& o, const LlmOverrides& llm, b
       auto j = ReadJson(*path);
       if (!j) return Status(MakeError("config " + *path + ": " + j.error()));
       if (j->is_object() && j->contains("backend")) {
-        auto backend = ParseWorkerBackend((*j)["backend"].is_string() ? (*j)["backend"].get<std::string>() : "");
-        if (!backend) return Status(MakeError("config " + *path + ": \"backend\" is local or slurm"));
+        auto backend = ParseWorkerBackend(
+            (*j)["backend"].is_string() ? (*j)["backend"].get<std::string>() : "");
+        if (!backend)
+          return Status(MakeError("config " + *path + ": \"backend\" is local or slurm"));
         config->backend = *backend;
       }
       if (j->is_object() && j->contains("slurm")) {
-        if (!(*j)["slurm"].is_object()) return Status(MakeError("config " + *path + ": \"slurm\" must be an object"));
+        if (!(*j)["slurm"].is_object())
+          return Status(MakeError("config " + *path + ": \"slurm\" must be an object"));
         config->slurm = SlurmSettings::FromJson((*j)["slurm"]);
       }
     }

@@ -7,11 +7,10 @@
 #ifndef ARO_APP_WORKER_OPTIONS_H_
 #define ARO_APP_WORKER_OPTIONS_H_
 
+#include <CLI/CLI.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "core/common/result.h"
 #include "core/llm/settings.h"
@@ -33,8 +32,8 @@ void AddWorkerOptions(CLI::App* cmd, WorkerOverrides* overrides);
 
 // Sets config->backend and config->slurm: the flags over `config_file`'s keys
 // (when `use_file`) over what *config holds.
-Status ResolveWorkerOptions(const WorkerOverrides& overrides, const LlmOverrides& llm, bool use_file,
-                            RunConfig* config);
+Status ResolveWorkerOptions(const WorkerOverrides& overrides, const LlmOverrides& llm,
+                            bool use_file, RunConfig* config);
 
 }  // namespace aro
 

@@ -5,9 +5,11 @@
 #include "core/loop/slurm.h"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <spdlog/spdlog.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -15,17 +17,14 @@
 #include <atomic>
 #include <cerrno>
 #include <cmath>
-#include <cstring>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <deque>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
-
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include "core/common/fs.h"
 #include "core/common/paths.h"
@@ -94,15 +93,17 @@ std::string ShellQuote(const std::string& s) {
 }
 
 void SleepMs(int ms) {
-  struct timespec ts {ms / 1000, (ms % 1000) * 1000000L};
+  struct timespec ts {
+    ms / 1000, (ms % 1000) * 1000000L
+  };
   nanosleep(&ts, nullptr);
 }
 
 // states in which a job still holds (or waits for) its resources
 bool InQueue(const std::string& state) {
   static const std::set<std::string> active = {
-      "PENDING",    "RUNNING",   "SUSPENDED", "COMPLETING", "CONFIGURING", "REQUEUED",
-      "REQUEUE_HOLD", "REQUEUE_FED", "RESIZING", "SIGNALING", "STAGE_OUT", "STOPPED"};
+      "PENDING",      "RUNNING",     "SUSPENDED", "COMPLETING", "CONFIGURING", "REQUEUED",
+      "REQUEUE_HOLD", "REQUEUE_FED", "RESIZING",  "SIGNALING",  "STAGE_OUT",   "STOPPED"};
   return active.count(state) > 0;
 }
 
@@ -136,9 +137,12 @@ SlurmJobInfo ParseScontrolJob(const std::string& text) {
     size_t eq = field.find('=');
     if (eq == std::string::npos) continue;
     std::string key = field.substr(0, eq), value = field.substr(eq + 1);
-    if (key == "JobState") info.state = value;
-    else if (key == "Reason") info.reason = value;
-    else if (key == "NodeList") info.node = value;
+    if (key == "JobState")
+      info.state = value;
+    else if (key == "Reason")
+      info.reason = value;
+    else if (key == "NodeList")
+      info.node = value;
     else if (key == "ExitCode") {
       size_t colon = value.find(':');
       info.exit_code = std::atoi(value.substr(0, colon).c_str());
@@ -191,8 +195,10 @@ std::string JobName(const std::string& run_dir, const std::string& dir, const st
   if (!ec && !rel.empty() && rel.native()[0] != '.') {
     for (const auto& part : rel) {
       std::string p = part.string();
-      if (p.rfind("iter_", 0) == 0) where += "-i" + p.substr(5);
-      else if (p.rfind("cand_", 0) == 0) where += "-c" + p.substr(5);
+      if (p.rfind("iter_", 0) == 0)
+        where += "-i" + p.substr(5);
+      else if (p.rfind("cand_", 0) == 0)
+        where += "-c" + p.substr(5);
     }
   }
   return "aro-" + run + where + "-" + work;
@@ -201,7 +207,8 @@ std::string JobName(const std::string& run_dir, const std::string& dir, const st
 // The folder of a worker's files: its sandbox folder, its working folder,
 // or (rendering) the folder of the video it writes.
 std::string JobDir(const WorkerSpec& spec) {
-  if (spec.sandbox && !spec.sandbox_options.writable_dir.empty()) return spec.sandbox_options.writable_dir;
+  if (spec.sandbox && !spec.sandbox_options.writable_dir.empty())
+    return spec.sandbox_options.writable_dir;
   if (!spec.cwd.empty()) return fs::absolute(spec.cwd).string();
   for (size_t i = 0; i + 1 < spec.args.size(); ++i)
     if (spec.args[i] == "--out") return fs::absolute(spec.args[i + 1]).parent_path().string();
@@ -220,9 +227,13 @@ nlohmann::json JobSpecJson(const WorkerSpec& spec) {
                           (i == 1 && args[0] == "render");
     if (path_arg && !args[i].empty()) args[i] = fs::absolute(args[i]).string();
   }
-  return {{"program", spec.program}, {"args", args}, {"env", env},
-          {"sandbox", spec.sandbox}, {"sandbox_options", spec.sandbox_options.ToJson()},
-          {"timeout_s", spec.timeout_s}, {"stderr_lines", spec.stderr_lines}};
+  return {{"program", spec.program},
+          {"args", args},
+          {"env", env},
+          {"sandbox", spec.sandbox},
+          {"sandbox_options", spec.sandbox_options.ToJson()},
+          {"timeout_s", spec.timeout_s},
+          {"stderr_lines", spec.stderr_lines}};
 }
 
 //-----------------------------------------------------------------------------
@@ -335,7 +346,8 @@ class SlurmWorker : public RunningWorker {
     }
     // suspend is an operator's right on many clusters; a user may signal
     suspended_ = RunCommand({"scontrol", "suspend", job_id_}).code == 0;
-    if (!suspended_) stop_signalled_ = RunCommand({"scancel", "--full", "--signal=STOP", job_id_}).code == 0;
+    if (!suspended_)
+      stop_signalled_ = RunCommand({"scancel", "--full", "--signal=STOP", job_id_}).code == 0;
   }
 
   void Resume() override {
@@ -393,7 +405,8 @@ class SlurmWorker : public RunningWorker {
     ReadOutput(false);
     if (FileExists(ExitFile())) return EndedWithRecord();
     const double now = MonotonicSeconds();
-    if (stop_requested_ && !killed_ && term_sent_ > 0 && now - term_sent_ > 3 && !paused_) SignalTerm();
+    if (stop_requested_ && !killed_ && term_sent_ > 0 && now - term_sent_ > 3 && !paused_)
+      SignalTerm();
     // a waiting job is checked more often: its start is what the user waits for
     if (now - last_check_ < (state_ == "PENDING" ? 0.25 : 1.0)) return;
     last_check_ = now;
@@ -421,11 +434,12 @@ class SlurmWorker : public RunningWorker {
                       ((exit.exited && exit.exit_code == kTrainStoppedExit) ||
                        exit.signal == SIGKILL || exit.signal == SIGTERM);
     SetState("COMPLETED", "");
-    const std::string why = exit.signal == SIGKILL ? "its worker was killed by SIGKILL"
-                            : exit.signal == SIGTERM
-                                ? "its worker got a SIGTERM the loop did not send"
-                                : "its worker was stopped by a SIGTERM the loop did not send "
-                                  "(preemption, a node going down, the time limit) and checkpointed";
+    const std::string why =
+        exit.signal == SIGKILL ? "its worker was killed by SIGKILL"
+        : exit.signal == SIGTERM
+            ? "its worker got a SIGTERM the loop did not send"
+            : "its worker was stopped by a SIGTERM the loop did not send "
+              "(preemption, a node going down, the time limit) and checkpointed";
     if (lost && Resubmit(why)) return;
     Finish(std::move(exit));
   }
@@ -433,7 +447,8 @@ class SlurmWorker : public RunningWorker {
   // The job left the queue without an exit record: the wrapper never ran
   // or was killed; scontrol says how (while it remembers the job).
   void EndedWithoutRecord() {
-    SlurmJobInfo info = ParseScontrolJob(RunCommand({"scontrol", "show", "job", "-o", job_id_}).out);
+    SlurmJobInfo info =
+        ParseScontrolJob(RunCommand({"scontrol", "show", "job", "-o", job_id_}).out);
     ReadOutput(true);
     const std::string state = info.state.empty() ? "ENDED" : info.state;
     SetState(state, info.reason == "None" ? "" : info.reason);
@@ -451,8 +466,10 @@ class SlurmWorker : public RunningWorker {
     }
     std::string what = fmt::format("Slurm job {} ended {}", job_id_, state);
     if (!info.reason.empty() && info.reason != "None") what += " (" + info.reason + ")";
-    if (info.exit_signal != 0) what += " by " + exit.signal_name;
-    else if (info.exit_code != 0) what += fmt::format(" with exit code {}", info.exit_code);
+    if (info.exit_signal != 0)
+      what += " by " + exit.signal_name;
+    else if (info.exit_code != 0)
+      what += fmt::format(" with exit code {}", info.exit_code);
     if (!info.node.empty() && info.node != "(null)") what += " on " + info.node;
     what += " without an exit record; see " + dir_ + "/slurm-" + job_id_ + ".err";
     if (state == "FAILED" && info.exit_signal == 0)
@@ -467,9 +484,10 @@ class SlurmWorker : public RunningWorker {
   bool Resubmit(const std::string& why) {
     if (retries_left_ <= 0) return false;
     --retries_left_;
-    spdlog::warn("Slurm job {} of {} was lost ({}); resubmitting, to resume from its checkpoint "
-                 "({} more retr{} left)",
-                 job_id_, dir_, why, retries_left_, retries_left_ == 1 ? "y" : "ies");
+    spdlog::warn(
+        "Slurm job {} of {} was lost ({}); resubmitting, to resume from its checkpoint "
+        "({} more retr{} left)",
+        job_id_, dir_, why, retries_left_, retries_left_ == 1 ? "y" : "ies");
     const bool was_paused = paused_;
     paused_ = false;
     if (Status s = SubmitJob(); !s) {
@@ -510,7 +528,8 @@ Result<SlurmJobInfo> WaitForJob(const std::string& job_id, double timeout_s) {
   while (MonotonicSeconds() < deadline) {
     auto [state, reason] = QueueState(job_id);
     if (state != "?" && (state.empty() || !InQueue(state) || state == "COMPLETING")) {
-      SlurmJobInfo info = ParseScontrolJob(RunCommand({"scontrol", "show", "job", "-o", job_id}).out);
+      SlurmJobInfo info =
+          ParseScontrolJob(RunCommand({"scontrol", "show", "job", "-o", job_id}).out);
       if (info.state != "COMPLETING") return info;
     }
     SleepMs(100);
@@ -537,14 +556,16 @@ Result<std::unique_ptr<RunningWorker>> SlurmLauncher::Start(WorkerSpec spec,
                                                             Worker::MessageCallback on_message) {
   if (spec.entry) return MakeError("the Slurm backend cannot run a function in a job");
   const std::string dir = JobDir(spec);
-  if (dir.empty()) return MakeError("a Slurm job needs a folder for its files (no --out, sandbox or cwd)");
+  if (dir.empty())
+    return MakeError("a Slurm job needs a folder for its files (no --out, sandbox or cwd)");
   if (Status s = MakeDirs(dir); !s) return MakeError(s.error());
   const std::string work = spec.args.empty() ? "worker" : spec.args[0];
   const std::string spec_file = dir + "/slurm-" + work + ".json";
   const std::string script = dir + "/slurm-" + work + ".sh";
   std::string worker = settings_.worker.empty() ? WorkerProgram() : settings_.worker;
   if (settings_.worker.empty() && !FileExists(worker))
-    return MakeError("the worker executable " + worker + " is missing (build the aro_worker target)");
+    return MakeError("the worker executable " + worker +
+                     " is missing (build the aro_worker target)");
   // named in the spec: on the node $ARO_EXE (tests) must not pick the program
   if (spec.program.empty()) spec.program = worker;
   if (Status s = WriteJsonAtomic(spec_file, JobSpecJson(spec)); !s) return MakeError(s.error());
@@ -561,11 +582,12 @@ Result<std::unique_ptr<RunningWorker>> SlurmLauncher::Start(WorkerSpec spec,
   request.memory_mb = spec.sandbox ? spec.sandbox_options.memory_mb : SandboxOptions().memory_mb;
   if (request.memory_mb <= 0) request.memory_mb = SandboxOptions().memory_mb;
   // the worker's own wall clock ends it first; Slurm's limit is the backstop
-  if (spec.timeout_s > 0) request.time_minutes = static_cast<int>(std::ceil((spec.timeout_s * 1.1 + 120) / 60));
+  if (spec.timeout_s > 0)
+    request.time_minutes = static_cast<int>(std::ceil((spec.timeout_s * 1.1 + 120) / 60));
   request.comment = "aro:" + run_dir_;
-  auto job = std::make_unique<SlurmWorker>(SbatchArguments(request, settings_), script, dir,
-                                           settings_.retries, std::move(on_message),
-                                           spec.stderr_lines);
+  auto job =
+      std::make_unique<SlurmWorker>(SbatchArguments(request, settings_), script, dir,
+                                    settings_.retries, std::move(on_message), spec.stderr_lines);
   if (Status s = job->SubmitJob(); !s) return MakeError(s.error());
   return std::unique_ptr<RunningWorker>(std::move(job));
 }
@@ -597,24 +619,30 @@ Status SlurmLauncher::Prepare() {
   probe.memory_mb = 64;
   probe.time_minutes = 2;
   std::vector<std::string> argv = SbatchArguments(probe, settings_);
-  for (const char* a : {"--chdir=/", "--output=/dev/null", "--error=/dev/null"}) argv.insert(argv.begin() + 2, a);
-  const std::string check = "test -r " + ShellQuote(run_dir_ + "/run.json") + " && test -w " + ShellQuote(run_dir_);
+  for (const char* a : {"--chdir=/", "--output=/dev/null", "--error=/dev/null"})
+    argv.insert(argv.begin() + 2, a);
+  const std::string check =
+      "test -r " + ShellQuote(run_dir_ + "/run.json") + " && test -w " + ShellQuote(run_dir_);
   argv.push_back("--wrap=" + check);
   CommandOutput out = RunCommand(argv);
   std::string id = Trim(out.out.substr(0, out.out.find(';')));
   if (out.code != 0 || id.empty() || id.find_first_not_of("0123456789") != std::string::npos)
-    return MakeError("sbatch refused the job that checks the run directory (with this run's "
-                     "partition, account, QOS and sbatch arguments): " + Trim(out.out));
+    return MakeError(
+        "sbatch refused the job that checks the run directory (with this run's "
+        "partition, account, QOS and sbatch arguments): " +
+        Trim(out.out));
   auto info = WaitForJob(id, 300);
   if (!info) {
     RunCommand({"scancel", id});
     return MakeError(info.error() + ": the check that jobs see the run directory did not run");
   }
   if (info->state != "COMPLETED" || info->exit_code != 0)
-    return MakeError(fmt::format(
-        "a Slurm job on {} cannot see the run directory {} (the check job {} ended {}): put the run "
-        "on storage every node shares (--out on a shared filesystem; docs/cluster.md)",
-        info->node.empty() ? "its node" : info->node, run_dir_, id, info->state.empty() ? "?" : info->state));
+    return MakeError(
+        fmt::format("a Slurm job on {} cannot see the run directory {} (the check job {} ended "
+                    "{}): put the run "
+                    "on storage every node shares (--out on a shared filesystem; docs/cluster.md)",
+                    info->node.empty() ? "its node" : info->node, run_dir_, id,
+                    info->state.empty() ? "?" : info->state));
   return Status::Ok();
 }
 
@@ -632,7 +660,8 @@ void OnJobStop(int) { g_job_stop.store(true); }
 int RunSlurmJob(const std::string& spec_file) {
   auto j = ReadJson(spec_file);
   if (!j) {
-    std::fprintf(stderr, "aro_worker job: %s (is the run on storage this node shares?)\n", j.error().c_str());
+    std::fprintf(stderr, "aro_worker job: %s (is the run on storage this node shares?)\n",
+                 j.error().c_str());
     return 2;
   }
   WorkerSpec spec;
@@ -643,9 +672,11 @@ int RunSlurmJob(const std::string& spec_file) {
   }
   spec.args = j->value("args", std::vector<std::string>{});
   for (const auto& kv : j->value("env", nlohmann::json::array()))
-    if (kv.is_array() && kv.size() == 2) spec.env.emplace_back(kv[0].get<std::string>(), kv[1].get<std::string>());
+    if (kv.is_array() && kv.size() == 2)
+      spec.env.emplace_back(kv[0].get<std::string>(), kv[1].get<std::string>());
   spec.sandbox = j->value("sandbox", false);
-  if (j->contains("sandbox_options")) spec.sandbox_options = SandboxOptions::FromJson((*j)["sandbox_options"]);
+  if (j->contains("sandbox_options"))
+    spec.sandbox_options = SandboxOptions::FromJson((*j)["sandbox_options"]);
   spec.timeout_s = j->value("timeout_s", 0.0);
   spec.stderr_lines = j->value("stderr_lines", 40);
   spec.on_stderr = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
@@ -656,12 +687,13 @@ int RunSlurmJob(const std::string& spec_file) {
   sigemptyset(&stop.sa_mask);
   sigaction(SIGTERM, &stop, nullptr);
   auto worker = Worker::Start(std::move(spec), [](const nlohmann::json& m) {
-    std::fprintf(stdout, "%s\n", m.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+    std::fprintf(stdout, "%s\n",
+                 m.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
     std::fflush(stdout);
   });
   const char* job_id = std::getenv("SLURM_JOB_ID");
-  const std::string exit_file =
-      fs::path(spec_file).parent_path().string() + "/slurm-" + (job_id ? job_id : "0") + ".exit.json";
+  const std::string exit_file = fs::path(spec_file).parent_path().string() + "/slurm-" +
+                                (job_id ? job_id : "0") + ".exit.json";
   if (!worker) {
     std::fprintf(stderr, "aro_worker job: %s\n", worker.error().c_str());
     WorkerExit failed;

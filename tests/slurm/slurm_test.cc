@@ -9,7 +9,6 @@
 #include <signal.h>
 
 #include <algorithm>
-
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -166,7 +165,8 @@ TEST(SlurmTest, TwoCandidateRunCompletesWithTheLocalLayout) {
   RunStore store(base + "/slurm");
   EXPECT_EQ(store.ReadRun()->config.backend, WorkerBackend::kSlurm);
   for (int c = 0; c < 2; ++c) {
-    EXPECT_EQ(store.ReadCandidate(0, c).status, RunStore(base + "/local").ReadCandidate(0, c).status);
+    EXPECT_EQ(store.ReadCandidate(0, c).status,
+              RunStore(base + "/local").ReadCandidate(0, c).status);
     auto job = store.ReadJob(0, c);
     ASSERT_TRUE(job.has_value());
     EXPECT_EQ(job->backend, "slurm");
@@ -260,7 +260,8 @@ TEST(SlurmTest, ANewSessionCancelsTheJobsAKilledOneLeft) {
   const std::string base = testing::MakeTempDir("aro_slurm");
   const std::string dir = base + "/run";
   const std::string command =
-      testing::AroExecutable() + " run --robot hopper --task \"Stand still\" --llm rules --no-gui " +
+      testing::AroExecutable() +
+      " run --robot hopper --task \"Stand still\" --llm rules --no-gui " +
       "--iterations 1 --candidates 1 --steps 200000 --no-render --backend slurm --out " + dir +
       " > " + base + "/out.txt 2>&1 & echo $! > " + base + "/pid";
   ASSERT_EQ(std::system(command.c_str()), 0);
@@ -269,7 +270,11 @@ TEST(SlurmTest, ANewSessionCancelsTheJobsAKilledOneLeft) {
     auto job = store.ReadJob(0, 0);
     return job && !job->slurm_jobs.empty() ? job->slurm_jobs.front() : std::string();
   };
-  bool running = WaitFor([&] { return !first_job().empty() && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl"); }, 120);
+  bool running = WaitFor(
+      [&] {
+        return !first_job().empty() && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl");
+      },
+      120);
   auto pid = ReadFile(base + "/pid");
   ASSERT_TRUE(pid.ok());
   ::kill(std::stoi(*pid), SIGKILL);
@@ -284,10 +289,12 @@ TEST(SlurmTest, ANewSessionCancelsTheJobsAKilledOneLeft) {
   ASSERT_TRUE(loop.ok()) << loop.error();
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
-  bool second = WaitFor([&] {
-    auto job = store.ReadJob(0, 0);
-    return job && job->slurm_jobs.size() >= 2;
-  }, 60);
+  bool second = WaitFor(
+      [&] {
+        auto job = store.ReadJob(0, 0);
+        return job && job->slurm_jobs.size() >= 2;
+      },
+      60);
   // by the time the new job exists, the old one is gone
   auto now = JobsOfRun(dir);
   (*loop)->RequestStop();
@@ -323,7 +330,11 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
     std::string out = RunCommand({"squeue", "-h", "-j", ids[0], "-o", "%T"}).out;
     return out.substr(0, out.find('\n'));
   };
-  bool ran = WaitFor([&] { return seen("RUNNING") && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl"); }, 120);
+  bool ran = WaitFor(
+      [&] {
+        return seen("RUNNING") && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl");
+      },
+      120);
   bool suspended = false, continued = false;
   if (ran) {
     (*loop)->commands().Push(Command{CommandType::kPause});
@@ -359,18 +370,25 @@ TEST(SlurmTest, AStopCancelsAPendingEvaluationJob) {
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
   RunStore store(dir);
-  bool training = WaitFor([&] {
-    std::lock_guard<std::mutex> lock(mutex);
-    return std::find(states.begin(), states.end(), "RUNNING") != states.end();
-  }, 120);
+  bool training = WaitFor(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex);
+        return std::find(states.begin(), states.end(), "RUNNING") != states.end();
+      },
+      120);
   RunCommand({"scontrol", "update", "nodename=localhost", "state=drain", "reason=aro-test"});
   // the evaluation job waits behind the drained node
-  bool waiting = training && WaitFor([&] {
-    if (store.ReadCandidate(0, 0).status != CandidateStatus::kTrained) return false;
-    for (const auto& id : JobsOfRun(dir))
-      if (RunCommand({"squeue", "-h", "-j", id, "-o", "%T"}).out.rfind("PENDING", 0) == 0) return true;
-    return false;
-  }, 120);
+  bool waiting =
+      training &&
+      WaitFor(
+          [&] {
+            if (store.ReadCandidate(0, 0).status != CandidateStatus::kTrained) return false;
+            for (const auto& id : JobsOfRun(dir))
+              if (RunCommand({"squeue", "-h", "-j", id, "-o", "%T"}).out.rfind("PENDING", 0) == 0)
+                return true;
+            return false;
+          },
+          120);
   (*loop)->RequestStop();
   runner.join();
   bool cleared = WaitFor([&] { return JobsOfRun(dir).empty(); }, 15);
@@ -422,7 +440,8 @@ TEST(SlurmTest, ARunDirectoryTheJobsCannotSeeIsAClearError) {
   const std::string log = testing::MakeTempDir("aro_slurm") + "/out.txt";
   const std::string command =
       "unshare -m sh -c 'mount --make-rprivate / && mount -t tmpfs none " + hidden + " && " +
-      testing::AroExecutable() + " run --robot hopper --task \"Stand still\" --llm rules --no-gui " +
+      testing::AroExecutable() +
+      " run --robot hopper --task \"Stand still\" --llm rules --no-gui " +
       "--iterations 1 --candidates 1 --steps 1000 --no-render --backend slurm --out " + hidden +
       "/run' > " + log + " 2>&1";
   int rc = std::system(command.c_str());
@@ -437,15 +456,16 @@ TEST(SlurmTest, ARunDirectoryTheJobsCannotSeeIsAClearError) {
 // sbatch (a partition the cluster lacks is refused, and the run says so)
 TEST(SlurmTest, TheConfigFileChoosesTheBackendAndItsOptions) {
   const std::string base = testing::MakeTempDir("aro_slurm");
-  ASSERT_TRUE(WriteJsonAtomic(base + "/config.json",
-                              {{"llm", {{"provider", "rules"}}},
-                               {"backend", "slurm"},
-                               {"slurm", {{"partition", "nosuchpartition"}}}})
-                  .ok());
+  ASSERT_TRUE(
+      WriteJsonAtomic(base + "/config.json", {{"llm", {{"provider", "rules"}}},
+                                              {"backend", "slurm"},
+                                              {"slurm", {{"partition", "nosuchpartition"}}}})
+          .ok());
   const std::string command = testing::AroExecutable() +
                               " run --robot hopper --task \"Stand still\" --no-gui --iterations 1 "
                               "--candidates 1 --steps 1000 --no-render --llm-config " +
-                              base + "/config.json --out " + base + "/run > " + base + "/out.txt 2>&1";
+                              base + "/config.json --out " + base + "/run > " + base +
+                              "/out.txt 2>&1";
   int rc = std::system(command.c_str());
   auto out = ReadFile(base + "/out.txt");
   ASSERT_TRUE(out.ok());
