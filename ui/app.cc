@@ -10,6 +10,7 @@
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl3.h>
 #include <imgui.h>
+#include <imgui_internal.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -49,6 +50,21 @@ constexpr int kDefaultWidth = 1280, kDefaultHeight = 800;
 const char* kFont = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 const char* kMonoFont = "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf";
 
+}  // namespace
+
+const ImWchar* TextGlyphRanges() {
+  // Latin-1 (ImGui's default) and what compilers, LLM replies and metric
+  // names bring: typographic quotes and dashes (GCC quotes with U+2018/2019
+  // in a UTF-8 locale), Greek letters, arrows, maths, box drawing
+  static const ImWchar kRanges[] = {0x0020, 0x00FF, 0x0100, 0x017F, 0x0370, 0x03FF, 0x2000, 0x206F,
+                                    0x2190, 0x21FF, 0x2200, 0x22FF, 0x2500, 0x257F, 0};
+  return kRanges;
+}
+
+const char* TextFontPath() { return kFont; }
+
+namespace {
+
 void GlfwError(int code, const char* message) { spdlog::warn("glfw error {}: {}", code, message); }
 
 //-----------------------------------------------------------------------------
@@ -83,11 +99,28 @@ void HandleShortcuts(WorkbenchState& s) {
   ImGuiIO& io = ImGui::GetIO();
   if (ImGui::IsKeyPressed(GLFW_KEY_F1, false)) s.show_help = !s.show_help;
   // Space only when no text field takes the key
-  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false) &&
-      s.loop_running) {
-    s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
+  if (!io.WantTextInput && !io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) {
+    if (s.loop_running)
+      s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
+    else
+      s.notice = s.run.loaded ? "Space pauses a loop this window drives; " + s.run.dir + " is " + s.run.status +
+                                    " and read-only here (New run > Continue here drives it)"
+                              : "Space pauses a running loop: open or start a run first";
   }
+  // Escape closes an open menu (modal dialogs handle it themselves)
+  ImGuiContext& g = *ImGui::GetCurrentContext();
+  if (ImGui::IsKeyPressed(GLFW_KEY_ESCAPE, false) && !g.OpenPopupStack.empty() &&
+      g.OpenPopupStack.back().Window != nullptr &&
+      !(g.OpenPopupStack.back().Window->Flags & ImGuiWindowFlags_Modal))
+    ImGui::ClosePopupToLevel(0, true);
   if (!io.KeyCtrl) return;
+  // Ctrl+Q: as File > Quit (a running loop asks first)
+  if (ImGui::IsKeyPressed(GLFW_KEY_Q, false)) {
+    if (s.loop_running)
+      s.close_requested = true;
+    else
+      s.quit = true;
+  }
   if (ImGui::IsKeyPressed(GLFW_KEY_R, false) && s.code.editing &&
       s.code.check_state != JobState::kRunning) {
     UiAction a{ActionType::kCheckReward};
@@ -252,12 +285,17 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   ImGuiStyle& style = ImGui::GetStyle();
   style.FrameRounding = 3;
   style.ScaleAllSizes(scale);
+  // opaque: a pop-out or help window over the main one must not let its
+  // text show through
+  style.Colors[ImGuiCol_WindowBg].w = 1.0f;
+  style.Colors[ImGuiCol_PopupBg].w = 1.0f;
   ImFont* mono = nullptr;
   if (FileExists(kFont))
-    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale);
+    io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale, nullptr, TextGlyphRanges());
   else
     io.Fonts->AddFontDefault();
-  if (FileExists(kMonoFont)) mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale);
+  if (FileExists(kMonoFont))
+    mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale, nullptr, TextGlyphRanges());
   ImGui_ImplGlfw_InitForOpenGL(window, true);
   ImGui_ImplOpenGL3_Init("#version 130");
   return mono;
@@ -389,6 +427,8 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
   bool shots = !options.screenshot_dir.empty();
   WorkbenchOptions wopts;
   wopts.aro_program = options.aro_program;
+  // screenshots show the defaults, never a person's last choices
+  if (!shots) wopts.config_dir = fs::path(size_path).parent_path().string();
   Workbench bench(wopts);
   WorkbenchState& s = bench.state();
   s.mono = mono;
@@ -398,6 +438,7 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
   ShotPlan plan;
   if (shots) plan = MakeShotPlan(options.screenshot_dir, s);
   int frame = 0;
+  double state_written_s = -1;
   while (!ShouldLeave(window, s)) {
     if (shots)
       glfwPollEvents();
@@ -406,6 +447,10 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
     bench.Tick(glfwGetTime());
     if (s.quit) break;
     bool frame_drawn = DrawFrame(window, s, renderer.get(), &asked);
+    if (!options.state_file.empty() && glfwGetTime() - state_written_s > 0.2) {
+      (void)WriteJsonAtomic(options.state_file, WindowStateJson(s));
+      state_written_s = glfwGetTime();
+    }
     if (shots && ++frame > options.frames &&
         !StepShots(window, options.screenshot_dir, frame_drawn, s, &plan))
       break;

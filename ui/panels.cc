@@ -14,6 +14,7 @@
 // [SECTION] windows and help
 #include <fmt/format.h>
 #include <imgui.h>
+#include <imgui_internal.h>
 #include <imgui_stdlib.h>
 #include <spdlog/spdlog.h>
 
@@ -44,6 +45,7 @@ const ImVec4 kDim(0.60f, 0.60f, 0.60f, 1.0f);
 ImVec4 StatusColor(const std::string& status) {
   if (status == "evaluated" || status == "trained" || status == "satisfied") return kGood;
   if (status == "failed" || status == "cancelled") return kBad;
+  if (status == "stopped") return kWarn;
   if (status == "training" || status == "running") return kBusy;
   if (status == "interrupted" || status == "not_satisfied") return kWarn;
   return kDim;
@@ -241,6 +243,12 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
 
 namespace {
 
+// remembers where the last item (a button) is, under `name`
+void MarkButton(WorkbenchState& s, const char* name) {
+  const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
+  s.buttons[name] = {a.x, a.y, b.x, b.y};
+}
+
 void DrawMenuBar(WorkbenchState& s) {
   if (!ImGui::BeginMenuBar()) return;
   if (ImGui::BeginMenu("File")) {
@@ -261,7 +269,7 @@ void DrawMenuBar(WorkbenchState& s) {
       s.Push({ActionType::kPause});
     if (ImGui::MenuItem("Resume", "Space", false, live && s.run.paused))
       s.Push({ActionType::kResume});
-    if (ImGui::MenuItem("Cancel run", nullptr, false, live)) s.Push({ActionType::kCancel});
+    if (ImGui::MenuItem("Cancel run...", nullptr, false, live)) s.cancel_confirm = true;
     ImGui::Separator();
     const CandidateView* c = s.selected_candidate();
     if (ImGui::MenuItem("Export video of selected candidate", "Ctrl+E", false,
@@ -314,9 +322,45 @@ void DrawCloseDialog(WorkbenchState& s) {
       if (ImGui::Button("Stop and keep resumable")) {
         s.Push({ActionType::kStopAndQuit});
       }
+      MarkButton(s, "close_dialog.stop");
       ImGui::SameLine();
-      if (ImGui::Button("Cancel") || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+      const bool back = ImGui::Button("Back to the workbench");
+      MarkButton(s, "close_dialog.back");
+      if (back || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
         s.close_requested = false;
+        ImGui::CloseCurrentPopup();
+      }
+    }
+    ImGui::EndPopup();
+  }
+}
+
+// "Cancel run" asks first: it ends the run, which Pause or Stop would not
+void DrawCancelDialog(WorkbenchState& s) {
+  const char* kTitle = "Cancel the run?";
+  if (s.cancel_confirm && !ImGui::IsPopupOpen(kTitle)) ImGui::OpenPopup(kTitle);
+  ImGui::SetNextWindowPos(ImGui::GetMainViewport()->GetCenter(), ImGuiCond_Appearing,
+                          ImVec2(0.5f, 0.5f));
+  if (ImGui::BeginPopupModal(kTitle, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    if (!s.cancel_confirm || !s.loop_running) {
+      s.cancel_confirm = false;
+      ImGui::CloseCurrentPopup();
+    } else {
+      ImGui::Text("The loop ends %s at its next safe point; run.json records it as cancelled.",
+                  RunName(s).c_str());
+      ImGui::TextDisabled("To stop now and go on later, close the window and choose Stop and keep resumable.");
+      ImGui::Spacing();
+      if (ImGui::Button("Cancel the run")) {
+        s.Push({ActionType::kCancel});
+        s.cancel_confirm = false;
+        ImGui::CloseCurrentPopup();
+      }
+      MarkButton(s, "cancel_dialog.confirm");
+      ImGui::SameLine();
+      const bool keep = ImGui::Button("Keep running");
+      MarkButton(s, "cancel_dialog.keep");
+      if (keep || ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) {
+        s.cancel_confirm = false;
         ImGui::CloseCurrentPopup();
       }
     }
@@ -335,10 +379,12 @@ void DrawToolbar(WorkbenchState& s) {
       if (ImGui::Button(s.pause_requested ? "Pausing..." : "Pause")) s.Push({ActionType::kPause});
       ImGui::EndDisabled();
     }
+    MarkButton(s, "toolbar.pause");
     if (ImGui::IsItemHovered())
       ImGui::SetTooltip("Space. The loop pauses at its next safe point; workers are stopped.");
     ImGui::SameLine();
-    if (ImGui::Button("Cancel run")) s.Push({ActionType::kCancel});
+    if (ImGui::Button("Cancel run...")) s.cancel_confirm = true;
+    MarkButton(s, "toolbar.cancel");
     ImGui::SameLine();
   } else if (s.run.loaded) {
     ImGui::TextDisabled(s.live ? "finished" : "read-only");
@@ -368,7 +414,11 @@ void DrawToolbar(WorkbenchState& s) {
     ImGui::Text("%s", RunName(s).c_str());
     ImGui::SameLine();
     ImGui::TextColored(StatusColor(s.run.status), "%s", s.run.status.c_str());
-    if (!s.run.stage.empty()) {
+    if (s.run.status == "stopped" && !s.loop_running) {
+      ImGui::SameLine();
+      ImGui::TextDisabled("(resumable: aro resume %s, or New run > Continue here)", s.run.dir.c_str());
+    }
+    if (!s.run.stage.empty() && s.run.status == "running") {
       ImGui::SameLine();
       ImGui::TextColored(kBusy, "iteration %d: %s", s.run.stage_iteration, s.run.stage.c_str());
     }
@@ -381,7 +431,8 @@ void DrawToolbar(WorkbenchState& s) {
       ImGui::SameLine();
       float f = static_cast<float>(c->progress_step) / static_cast<float>(c->progress_total);
       std::string overlay =
-          fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
+          s.run.paused ? fmt::format("{}/{} steps, paused", c->progress_step, c->progress_total)
+                       : fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
       ImGui::ProgressBar(std::clamp(f, 0.0f, 1.0f), ImVec2(ImGui::GetFontSize() * 16, 0),
                          overlay.c_str());
     }
@@ -395,7 +446,15 @@ void DrawToolbar(WorkbenchState& s) {
   }
   if (!s.notice.empty()) {
     ImGui::SameLine();
-    ImGui::TextColored(kWarn, "%s", s.notice.c_str());
+    // the whole notice: on the tool bar when it fits, else wrapped below it
+    const float dismiss = ImGui::GetFrameHeight() + ImGui::GetStyle().ItemSpacing.x;
+    if (ImGui::CalcTextSize(s.notice.c_str()).x + dismiss > ImGui::GetContentRegionAvail().x) ImGui::NewLine();
+    if (ImGui::SmallButton("x##notice")) s.notice.clear();
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("Dismiss this notice");
+    ImGui::SameLine();
+    ImGui::PushStyleColor(ImGuiCol_Text, kWarn);
+    ImGui::TextWrapped("%s", s.notice.c_str());
+    ImGui::PopStyleColor();
   }
 }
 
@@ -428,6 +487,7 @@ void DrawPanel(Panel panel, WorkbenchState& s) {
 }
 
 void ShowWorkbench(WorkbenchState& s) {
+  s.buttons.clear();
   const ImGuiViewport* vp = ImGui::GetMainViewport();
   ImGui::SetNextWindowPos(vp->WorkPos);
   ImGui::SetNextWindowSize(vp->WorkSize);
@@ -473,6 +533,7 @@ void ShowWorkbench(WorkbenchState& s) {
   if (s.request_tab == s.tab) s.request_tab = Panel::kCount;
   ImGui::EndChild();
   DrawCloseDialog(s);
+  DrawCancelDialog(s);
   ImGui::End();
 
   // while the quit dialog is up no other window may appear: ImGui 1.86
@@ -658,7 +719,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
       verdict = sat ? "satisfied" : "not satisfied";
       if (it.verdict->overridden) verdict += " (overridden)";
       color = sat ? kGood : kWarn;
-    } else if (!it.stage.empty()) {
+    } else if (!it.stage.empty() && s.run.status == "running") {
       verdict = it.stage;
       color = kBusy;
     }
@@ -673,7 +734,8 @@ void DrawIterationsPanel(WorkbenchState& s) {
           ImGui::TableNextRow();
           ImGui::TableNextColumn();
           bool selected = s.sel_iteration == it.index && s.sel_candidate == c.candidate;
-          std::string label = fmt::format("cand {}##{}", c.candidate, c.candidate);
+          const bool best = s.run.best_iteration == it.index && s.run.best_candidate == c.candidate;
+          std::string label = fmt::format("cand {}{}##{}", c.candidate, best ? "  best" : "", c.candidate);
           if (ImGui::Selectable(label.c_str(), selected, ImGuiSelectableFlags_SpanAllColumns)) {
             s.sel_iteration = it.index;
             s.sel_candidate = c.candidate;
@@ -687,9 +749,13 @@ void DrawIterationsPanel(WorkbenchState& s) {
             ImGui::EndTooltip();
           }
           ImGui::TableNextColumn();
-          ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
-                             CandidateStatusName(c.status));
-          if (c.status == CandidateStatus::kTraining && !c.job_state.empty() && c.job_state != "RUNNING") {
+          // with no process driving the run, what was training when it
+          // stopped is interrupted (resume trains it on from its checkpoint)
+          const CandidateStatus shown = c.status == CandidateStatus::kTraining && s.run.status != "running"
+                                            ? CandidateStatus::kInterrupted
+                                            : c.status;
+          ImGui::TextColored(StatusColor(CandidateStatusName(shown)), "%s", CandidateStatusName(shown));
+          if (shown == CandidateStatus::kTraining && !c.job_state.empty() && c.job_state != "RUNNING") {
             ImGui::SameLine();
             ImGui::TextColored(kWarn, "(%s)", c.job_state.c_str());
           }
@@ -973,13 +1039,28 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
 }
 
 // the last check's notes, each with the edited line it points at
+}  // namespace
+
+VisibleLines LinesInView(float scroll_y, float line_h, float height, int total) {
+  VisibleLines v;
+  if (total <= 0 || line_h <= 0) return v;
+  v.first = std::clamp(static_cast<int>(scroll_y / line_h) + 1, 1, total);
+  v.last = std::clamp(static_cast<int>((scroll_y + height) / line_h) + 1, v.first, total);
+  v.offset_y = ImGui::GetStyle().FramePadding.y + (v.first - 1) * line_h - scroll_y;
+  return v;
+}
+
+namespace {
+
 void DrawCheckNotes(const WorkbenchState& s) {
   const CodeEditorState& code = s.code;
   ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
   std::vector<std::string> lines = SplitLines(code.text);
   for (const CodeNote& n : code.check_notes) {
-    ImGui::TextColored(n.severity == "warning" ? kWarn : kBad, "line %d %s: %s", n.line,
-                       n.severity.c_str(), n.message.c_str());
+    // the whole message, wrapped: a compiler's are long
+    ImGui::PushStyleColor(ImGuiCol_Text, n.severity == "warning" ? kWarn : kBad);
+    ImGui::TextWrapped("line %d %s: %s", n.line, n.severity.c_str(), n.message.c_str());
+    ImGui::PopStyleColor();
     if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
       PushMono(s);
       ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
@@ -997,10 +1078,35 @@ void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
                       : std::min(8.0f, static_cast<float>(code.check_notes.size()) + 1.0f) *
                             ImGui::GetTextLineHeightWithSpacing();
   PushMono(s);
+  const int total = static_cast<int>(SplitLines(code.text).size());
+  const float gutter = ImGui::CalcTextSize(std::to_string(std::max(total, 99)).c_str()).x +
+                       2 * ImGui::GetStyle().FramePadding.x;
+  const ImVec2 start = ImGui::GetCursorScreenPos();
+  ImGui::SetCursorScreenPos(ImVec2(start.x + gutter, start.y));
   ImGui::InputTextMultiline(
       "##reward_editor", &code.text,
       ImVec2(-1, std::max(100.0f, ImGui::GetContentRegionAvail().y - notes_h)),
       ImGuiInputTextFlags_AllowTabInput);
+  // the multiline field scrolls in a child window of its own, the last one
+  // this window made
+  const ImGuiWindow* field = ImGui::GetCurrentWindow()->DC.ChildWindows.empty()
+                                 ? nullptr
+                                 : ImGui::GetCurrentWindow()->DC.ChildWindows.back();
+  const float height = ImGui::GetItemRectSize().y - 2 * ImGui::GetStyle().FramePadding.y;
+  const VisibleLines shown = LinesInView(field != nullptr ? field->Scroll.y : 0, ImGui::GetTextLineHeight(),
+                                         height, total);
+  ImDrawList* draw = ImGui::GetWindowDrawList();
+  draw->PushClipRect(start, ImVec2(start.x + gutter, start.y + ImGui::GetItemRectSize().y), true);
+  for (int line = shown.first; line <= shown.last; ++line) {
+    bool noted = false;
+    for (const CodeNote& n : code.check_notes) noted = noted || n.line == line;
+    const std::string number = std::to_string(line);
+    const float x = start.x + gutter - ImGui::GetStyle().FramePadding.x - ImGui::CalcTextSize(number.c_str()).x;
+    draw->AddText(ImVec2(x, start.y + shown.offset_y + (line - shown.first) * ImGui::GetTextLineHeight()),
+                  ImGui::GetColorU32(noted ? kBad : ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled)),
+                  number.c_str());
+  }
+  draw->PopClipRect();
   PopMono(s);
   if (!code.check_notes.empty()) DrawCheckNotes(s);
 }
@@ -1035,7 +1141,11 @@ void DrawTrainingPanel(WorkbenchState& s) {
               c->candidate, t.records, t.last_step, s.run.config.steps);
   if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
-    ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
+    // a paused worker makes no steps: its last rate would read as frozen
+    if (s.run.paused)
+      ImGui::TextColored(kWarn, "paused");
+    else
+      ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
   }
   if (t.bad_lines > 0) {
     ImGui::SameLine();
@@ -1156,12 +1266,15 @@ void DrawPlayback(RolloutState& r) {
     r.cursor = step;
     r.playing = false;
   }
+  // the header describes the frame on screen, which the renderer's thread
+  // delivers a few states behind a playing cursor, so both read the same
+  const int shown = r.frame.id != nullptr && r.frame_state >= 0 ? std::min(r.frame_state, states - 1) : step;
   double ret = 0;
-  for (int i = 0; i < step && i < static_cast<int>(r.episode.reward.size()); ++i)
+  for (int i = 0; i < shown && i < static_cast<int>(r.episode.reward.size()); ++i)
     ret += r.episode.reward[i];
-  ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", step * r.episode.dt,
-              step, r.episode.length(),
-              step > 0 && step <= (int)r.episode.reward.size() ? r.episode.reward[step - 1] : 0.0,
+  ImGui::Text("t = %.2f s   step %d / %d   reward %.3f   return %.2f   %s", shown * r.episode.dt,
+              shown, r.episode.length(),
+              shown > 0 && shown <= (int)r.episode.reward.size() ? r.episode.reward[shown - 1] : 0.0,
               ret, r.episode.terminated ? "(terminated)" : "");
 }
 
@@ -1319,11 +1432,32 @@ void DrawVerdict(const VerdictRecord& v, int iteration) {
 void DrawCandidateMetrics(const CandidateView& c) {
   ImGui::Text("Metrics of candidate %d over evaluation episodes", c.candidate);
   MetricsTable("metrics", c.metrics ? c.metrics->metrics : std::map<std::string, MetricStats>());
-  if (c.metrics && ImGui::TreeNode("reward terms during training")) {
+  if (c.metrics && !c.metrics->reward_terms.checkpoints.empty() &&
+      ImGui::TreeNode("reward terms during training")) {
+    // a term per row, a periodic evaluation per column, 4 significant digits;
+    // scrolls sideways instead of running off the edge
     const RewardTermHistory& rt = c.metrics->reward_terms;
-    ImGui::TextDisabled("checkpoints: %s", nlohmann::json(rt.checkpoints).dump().c_str());
-    for (const auto& [name, values] : rt.terms)
-      ImGui::BulletText("%s: %s", name.c_str(), nlohmann::json(values).dump().c_str());
+    const int columns = static_cast<int>(rt.checkpoints.size()) + 1;
+    if (columns <= 64 && ImGui::BeginTable("reward_terms", columns,
+                                           ImGuiTableFlags_Borders | ImGuiTableFlags_ScrollX |
+                                               ImGuiTableFlags_SizingFixedFit,
+                                           ImVec2(0, ImGui::GetTextLineHeightWithSpacing() * (rt.terms.size() + 2.5f)))) {
+      ImGui::TableSetupScrollFreeze(1, 0);
+      ImGui::TableSetupColumn("term (mean per episode) at step");
+      for (long long step : rt.checkpoints)
+        ImGui::TableSetupColumn(std::to_string(step).c_str());
+      ImGui::TableHeadersRow();
+      for (const auto& [name, values] : rt.terms) {
+        ImGui::TableNextRow();
+        ImGui::TableNextColumn();
+        ImGui::TextUnformatted(name.c_str());
+        for (double v : values) {
+          ImGui::TableNextColumn();
+          ImGui::Text("%.4g", v);
+        }
+      }
+      ImGui::EndTable();
+    }
     ImGui::TreePop();
   }
 }
@@ -1370,15 +1504,13 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::InputTextMultiline("##suggestions_edit", &e.suggestions,
                             ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
   ImGui::SameLine();
-  ImGui::BeginGroup();
   if (ImGui::Button("Set suggestions")) {
     UiAction a{ActionType::kEditSuggestions};
     a.text = e.suggestions;
     a.flag = e.suggestions_replace;
     s.Push(a);
   }
-  ImGui::Checkbox("instead of the judge's", &e.suggestions_replace);
-  ImGui::EndGroup();
+  ImGui::Checkbox("use them instead of the judge's suggestions (else: after them)", &e.suggestions_replace);
   ImGui::SameLine();
   HelpMarker("Suggestions go to the next iteration that starts (its EE, RFG and EFG), after the judge's "
              "suggestions or in their place. The Verdict panel of that iteration shows what it was given.");
@@ -1514,7 +1646,8 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
                              {"Ctrl+E", "export the selected candidate's video"},
                              {"Ctrl+1 .. Ctrl+7", "switch panel"},
                              {"F1", "this help"},
-                             {"Esc", "close this help / the dialog"},
+                             {"Ctrl+Q", "quit (a running loop asks: stop and keep resumable, or stay)"},
+                             {"Esc", "close a menu, this help or a dialog"},
                              {"drag / wheel", "orbit / zoom the rollout camera"}};
     for (auto& k : keys) {
       ImGui::TableNextRow();
@@ -1537,6 +1670,30 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
       "filterable.");
   if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape))) *p_open = false;
   ImGui::End();
+}
+
+}  // namespace aro
+
+namespace aro {
+
+nlohmann::json WindowStateJson(const WorkbenchState& s) {
+  nlohmann::json popups = nlohmann::json::array();
+  if (ImGuiContext* g = ImGui::GetCurrentContext())
+    for (const ImGuiPopupData& p : g->OpenPopupStack)
+      if (p.Window != nullptr) popups.push_back(p.Window->Name);
+  return {{"panel", PanelSlug(s.tab)},
+          {"notice", s.notice},
+          {"run", s.run.loaded ? s.run.dir : ""},
+          {"status", s.run.status},
+          {"paused", s.run.paused},
+          {"loop_running", s.loop_running},
+          {"selected", {{"iteration", s.sel_iteration}, {"candidate", s.sel_candidate}}},
+          {"popups", popups},
+          {"cancel_confirm", s.cancel_confirm},
+          {"close_requested", s.close_requested},
+          {"stopping", s.stopping},
+          {"help", s.show_help},
+          {"buttons", s.buttons}};
 }
 
 }  // namespace aro

@@ -166,6 +166,9 @@ void RunModel::Rescan(RunView* view) {
   view->completion_tokens = static_cast<int>(run->completion_tokens);
 
   for (int i = 0; store.HasIteration(i); ++i) ReadIteration(i, view);
+  const auto best = store.ReadBest();
+  view->best_iteration = best ? best->iteration : -1;
+  view->best_candidate = best ? best->candidate : -1;
 
   for (const std::string& line : transcript_tail_.ReadNew()) {
     auto j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
@@ -372,6 +375,12 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
       view->message = e.text;
       view->paused = false;
       view->stage.clear();
+      // nothing runs any more: no stage or progress outlives the loop (the
+      // rescan reads each candidate's final status)
+      for (IterationView& it : view->iterations) {
+        it.stage.clear();
+        for (CandidateView& c : it.candidates) c.progress_step = c.progress_total = 0, c.steps_per_s = 0;
+      }
       return true;
     case EventType::kError:
       if (e.iteration < 0 || e.stage.empty()) view->message = e.text;

@@ -17,6 +17,8 @@
 
 #include <imgui.h>
 
+#include <array>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -175,10 +177,15 @@ struct WorkbenchState {
   bool loop_running = false;
   bool pause_requested = false;
   bool stopping = false;         // Stop and keep resumable: waiting for the loop
+  bool cancel_confirm = false;   // "Cancel run" asked: the confirmation is up
   bool close_requested = false;  // the window asked to close while running
   bool quit = false;             // the app should close now
   std::string notice;            // last error or hint, shown in the status bar
   std::vector<UiAction> actions;
+  // screen rectangles {x0, y0, x1, y1} of the main buttons drawn this frame,
+  // by name ("toolbar.pause", "cancel_dialog.confirm", ...): WindowStateJson
+  // tells scripts and the GUI tests where to click
+  std::map<std::string, std::array<float, 4>> buttons;
   ImFont* mono = nullptr;  // code font (null: ImGui's default)
   double now = 0;
 
@@ -220,6 +227,20 @@ void ShowHelpWindow(WorkbenchState& state, bool* p_open);
 void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 size,
                 AxisUnit x_unit = AxisUnit::kSteps);
 
+// What the window shows, for scripts and the tests that drive it: the panel,
+// the notice, the run and its status, the selection, the open popups and
+// menus by name, dialogs waiting for an answer. Call after a frame.
+nlohmann::json WindowStateJson(const WorkbenchState& state);
+
+// The reward editor's line numbers: the 1-based lines a field scrolled by
+// `scroll_y` shows in `height` pixels, and where the first one sits below
+// the field's top (in the field's frame padding).
+struct VisibleLines {
+  int first = 1, last = 0;  // last < first: none
+  float offset_y = 0;
+};
+VisibleLines LinesInView(float scroll_y, float line_h, float height, int total);
+
 // The log filter, "inc,-exc" (comma-separated, blanks trimmed, case-
 // sensitive): a line passes when it contains no excluded term and, if there
 // are included terms, at least one of them. Exclusions win wherever they
@@ -237,6 +258,9 @@ struct WorkbenchOptions {
   // where the reward check writes its files (empty: $TMPDIR/aro-gui-<pid>)
   std::string scratch_dir;
   double poll_s = 0.5;
+  // where the New run form keeps its values between runs and sessions
+  // (new_run.json; empty: nowhere)
+  std::string config_dir;
 };
 
 class Workbench {
@@ -268,6 +292,9 @@ class Workbench {
   void UpdateJobs();
   std::string ScratchDir();
 
+  void SaveNewRunForm() const;
+  void LoadNewRunForm();
+
   WorkbenchOptions options_;
   WorkbenchState state_;
   RunModel model_;
@@ -278,6 +305,8 @@ class Workbench {
   // verdicts on disk when an override was queued (-1: none pending), so its
   // notice goes once the next verdict has used it
   int verdicts_at_override_ = -1;
+  // the edited reward sent to the loop, until a candidate trains it
+  std::string queued_reward_;
 };
 
 }  // namespace aro

@@ -28,6 +28,7 @@ struct AroLoop::Impl {
     ctx.events = &loop->events_;
     ctx.commands = &loop->commands_;
     ctx.stop_requested = &loop->stop_requested_;
+    ctx.cancel_requested = &loop->cancel_requested_;
     ctx.paused = &loop->paused_;
   }
 
@@ -277,14 +278,14 @@ RunSummary AroLoop::Run() {
       continue;
     }
     ctx.SafePoint();
-    if (ctx.Stopping()) return finish(RunStatus::kCancelled);
+    if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
     if (Status s = impl_->PrepareLauncher(); !s) {
       summary.message = s.error();
       ctx.Emit(EventType::kError, it, -1, "", summary.message);
       return finish(RunStatus::kFailed);
     }
     if (Status s = impl_->RunIteration(it); !s) {
-      if (ctx.Stopping()) return finish(RunStatus::kCancelled);
+      if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
       summary.message = s.error();
       ctx.Emit(EventType::kError, it, -1, "", summary.message);
       return finish(RunStatus::kFailed);

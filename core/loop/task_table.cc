@@ -149,7 +149,7 @@ nlohmann::json RunRow(TableRun& t, size_t i) {
     const bool extend = existing && existing->status == RunStatus::kNotSatisfied &&
                         existing->config.iterations < config.iterations;
     if (existing && existing->status != RunStatus::kRunning &&
-        existing->status != RunStatus::kCancelled &&
+        existing->status != RunStatus::kCancelled && existing->status != RunStatus::kStopped &&
         !(extend && selected && !o.report_only && !stopped)) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
@@ -179,7 +179,7 @@ nlohmann::json RunRow(TableRun& t, size_t i) {
       s = t.run(**loop);
       // run.json holds the wall time of every session of the run
       auto recorded = ReadRunSummary(dir);
-      if (s.status == RunStatus::kCancelled) {
+      if (s.status == RunStatus::kStopped || s.status == RunStatus::kCancelled) {
         results.push_back(UnfinishedRow(row, dir, budget, recorded ? &*recorded : nullptr,
                                         "stopped (resumable)"));
         t.stopped.store(true);

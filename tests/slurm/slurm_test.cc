@@ -301,7 +301,7 @@ TEST(SlurmTest, ANewSessionCancelsTheJobsAKilledOneLeft) {
   runner.join();
   EXPECT_TRUE(second);
   EXPECT_EQ(std::count(now.begin(), now.end(), old_job), 0) << "the old job still runs";
-  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_EQ(s.status, RunStatus::kStopped) << s.message;
   EXPECT_TRUE(WaitFor([&] { return JobsOfRun(dir).empty(); }, 15));
 }
 
@@ -347,7 +347,7 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
   EXPECT_TRUE(ran);
   EXPECT_TRUE(suspended);
   EXPECT_TRUE(continued);
-  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_EQ(s.status, RunStatus::kStopped) << s.message;
   EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kInterrupted);
   // SIGTERM reached the worker through scancel: it checkpointed
   EXPECT_TRUE(FileExists(store.paths().cand(0, 0) + "/train/agent.ckpt"));
@@ -396,7 +396,7 @@ TEST(SlurmTest, AStopCancelsAPendingEvaluationJob) {
   EXPECT_TRUE(training);
   EXPECT_TRUE(waiting);
   EXPECT_TRUE(cleared) << "the pending evaluation job is still queued";
-  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_EQ(s.status, RunStatus::kStopped) << s.message;
   EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kTrained);
 }
 

@@ -17,6 +17,7 @@
 
 #include "tests/support/test_support.h"
 #include "tests/support/fixture_run.h"
+#include "ui/app.h"
 #include "ui/workbench.h"
 
 namespace aro {
@@ -274,6 +275,206 @@ TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
   EXPECT_TRUE(f.all_finite);
   EXPECT_TRUE(f.tooltip);
   EXPECT_GT(f.vertices, e.vertices);
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+class CancelConfirmTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ImGui::CreateContext();
+    ImGuiIO& io = ImGui::GetIO();
+    io.DisplaySize = ImVec2(1280, 800);
+    io.IniFilename = nullptr;
+    io.DeltaTime = 1.0f / 60.0f;
+    unsigned char* pixels = nullptr;
+    int w = 0, h = 0;
+    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+    io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
+    io.KeyMap[ImGuiKey_Escape] = 27;  // as a platform backend maps it
+    s_.run.loaded = true;
+    s_.loop_running = true;
+  }
+  void TearDown() override { ImGui::DestroyContext(); }
+  void Frame() {
+    ImGui::NewFrame();
+    ShowWorkbench(s_);
+    ImGui::Render();
+  }
+  // a press and release at (x, y), as a person clicks
+  void Click(float x, float y) {
+    ImGuiIO& io = ImGui::GetIO();
+    io.MousePos = ImVec2(x, y);
+    Frame();
+    io.MouseDown[0] = true;
+    Frame();
+    io.MouseDown[0] = false;
+    Frame();
+  }
+  bool CancelQueued() const {
+    for (const UiAction& a : s_.actions)
+      if (a.type == ActionType::kCancel) return true;
+    return false;
+  }
+  WorkbenchState s_;
+};
+
+// "Cancel run..." on the tool bar asks first; Escape keeps the run going,
+// and only the dialog's "Cancel the run" queues the cancel
+TEST_F(CancelConfirmTest, CancelRunAsksFirst) {
+  Frame();
+  const float bar_y = ImGui::GetFrameHeight() + ImGui::GetStyle().WindowPadding.y + 8;
+  for (float x = 4; x < 500 && !s_.cancel_confirm; x += 6) {
+    Click(x, bar_y);
+    s_.actions.erase(std::remove_if(s_.actions.begin(), s_.actions.end(),
+                                    [](const UiAction& a) { return a.type == ActionType::kPause; }),
+                     s_.actions.end());
+  }
+  ASSERT_TRUE(s_.cancel_confirm) << "no Cancel run... button on the tool bar";
+  EXPECT_FALSE(CancelQueued());
+  Frame();
+  ImGuiWindow* dialog = ImGui::FindWindowByName("Cancel the run?");
+  ASSERT_NE(dialog, nullptr);
+  EXPECT_TRUE(dialog->Active);
+
+  ImGuiIO& io = ImGui::GetIO();
+  io.KeysDown[ImGui::GetKeyIndex(ImGuiKey_Escape)] = true;
+  Frame();
+  io.KeysDown[ImGui::GetKeyIndex(ImGuiKey_Escape)] = false;
+  Frame();
+  EXPECT_FALSE(s_.cancel_confirm);
+  EXPECT_FALSE(CancelQueued());
+
+  // asked again, and confirmed: the leftmost button of the dialog
+  s_.cancel_confirm = true;
+  Frame();
+  Frame();
+  dialog = ImGui::FindWindowByName("Cancel the run?");
+  ASSERT_NE(dialog, nullptr);
+  const ImVec2 at = dialog->Pos, size = dialog->Size;
+  for (float y = at.y + ImGui::GetFrameHeight(); y < at.y + size.y && !CancelQueued() && s_.cancel_confirm; y += 4)
+    for (float x = at.x + 4; x < at.x + size.x * 0.3f && !CancelQueued() && s_.cancel_confirm; x += 8) Click(x, y);
+  EXPECT_TRUE(CancelQueued());
+  EXPECT_FALSE(s_.cancel_confirm);
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// the editor's line numbers follow its scroll: a 40-line reward scrolled by
+// 10.5 lines in a 12-line field shows lines 11 to 23, the first one half up
+TEST(RewardEditor, LineNumbersFollowTheScroll) {
+  ImGui::CreateContext();
+  const float h = 10;
+  VisibleLines v = LinesInView(0, h, 12 * h, 40);
+  EXPECT_EQ(v.first, 1);
+  EXPECT_EQ(v.last, 13);
+  v = LinesInView(10.5f * h, h, 12 * h, 40);
+  EXPECT_EQ(v.first, 11);
+  EXPECT_EQ(v.last, 23);
+  EXPECT_NEAR(v.offset_y, ImGui::GetStyle().FramePadding.y - 0.5f * h, 1e-4);
+  v = LinesInView(35 * h, h, 12 * h, 40);
+  EXPECT_EQ(v.last, 40);
+  EXPECT_GT(LinesInView(0, h, 100, 0).first, LinesInView(0, h, 100, 0).last);  // none
+  ImGui::DestroyContext();
+}
+
+// the workbench's font has the glyphs GCC quotes with (U+2018, U+2019) and
+// the dashes LLM replies use, not only ImGui's Latin-1 default
+TEST(WorkbenchFont, LoadsTypographicQuotes) {
+  if (!std::filesystem::exists(TextFontPath())) GTEST_FAIL() << "fonts-dejavu-core is in scripts/packages.txt";
+  ImGui::CreateContext();
+  ImFontAtlas* atlas = ImGui::GetIO().Fonts;
+  ImFont* font = atlas->AddFontFromFileTTF(TextFontPath(), 15.0f, nullptr, TextGlyphRanges());
+  ASSERT_NE(font, nullptr);
+  unsigned char* pixels = nullptr;
+  int w = 0, hgt = 0;
+  atlas->GetTexDataAsRGBA32(&pixels, &w, &hgt);
+  for (ImWchar c : {ImWchar(0x2018), ImWchar(0x2019), ImWchar(0x2014), ImWchar(0x03B1), ImWchar('a')})
+    EXPECT_NE(font->FindGlyphNoFallback(c), nullptr) << std::hex << int(c);
+  ImGui::DestroyContext();
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// the New run form comes back with what was started last, in a new session
+TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
+  const std::string config = testing::MakeTempDir("aro_ui_config");
+  {
+    WorkbenchOptions o;
+    o.config_dir = config;
+    Workbench bench(o);
+    NewRunForm& f = bench.state().new_run;
+    ASSERT_GT(f.robots.size(), 1u);
+    f.robot_index = 1;
+    f.task = "Walk backward slowly";
+    f.steps = 12345;
+    f.candidates = 3;
+    UiAction start{ActionType::kStartRun};
+    start.path = config + "/runs/r";
+    start.config.robot = "no-such-robot";  // the start fails: the values are kept anyway
+    start.config.task = f.task;
+    bench.state().Push(start);
+    bench.Tick(0);
+  }
+  WorkbenchOptions o;
+  o.config_dir = config;
+  Workbench again(o);
+  const NewRunForm& f = again.state().new_run;
+  EXPECT_EQ(f.robot_index, 1);
+  EXPECT_EQ(f.task, "Walk backward slowly");
+  EXPECT_EQ(f.steps, 12345);
+  EXPECT_EQ(f.candidates, 3);
+  Workbench without;  // no config folder: the defaults
+  EXPECT_NE(without.state().new_run.task, "Walk backward slowly");
+  std::filesystem::remove_all(config);
+}
+
+}  // namespace
+}  // namespace aro
+
+namespace aro {
+namespace {
+
+// a long notice is shown whole: wrapped inside the window, not cut at its edge
+TEST(ToolbarNotice, ALongNoticeWrapsInsideTheWindow) {
+  ImGui::CreateContext();
+  ImGuiIO& io = ImGui::GetIO();
+  io.DisplaySize = ImVec2(800, 300);
+  io.IniFilename = nullptr;
+  unsigned char* pixels = nullptr;
+  int w = 0, h = 0;
+  io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+  WorkbenchState s;
+  s.notice = "/tmp/some/long/folder/name/that/is/not/a/run: no readable run.json in it; still showing "
+             "/home/user/runs/gui-20261215-123456 with its three iterations and six candidates";
+  float right = 0, limit = 0, height = 0;
+  for (int f = 0; f < 2; ++f) {
+    ImGui::NewFrame();
+    ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::SetNextWindowSize(ImVec2(600, 200));
+    ImGui::Begin("bar", nullptr, ImGuiWindowFlags_NoDecoration);
+    DrawToolbar(s);
+    right = ImGui::GetItemRectMax().x;
+    height = ImGui::GetItemRectSize().y;
+    limit = ImGui::GetWindowPos().x + ImGui::GetWindowContentRegionMax().x;
+    ImGui::End();
+    ImGui::Render();
+  }
+  EXPECT_LE(right, limit + 1);
+  EXPECT_GT(height, ImGui::GetTextLineHeight() * 1.5f) << "the notice should wrap onto a second line";
+  ImGui::DestroyContext();
 }
 
 }  // namespace
