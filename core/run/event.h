@@ -27,6 +27,7 @@ enum class EventType {
   kPaused,
   kResumed,
   kError,           // text: message
+  kWorkerJob,       // data: {"backend", "job_id", "state", "reason", "submission", "work"}
   kRunFinished,     // data: {"status", "best"}
   kCommandTaken,    // data: CommandAck::ToJson (a command of commands.jsonl applied); text: its origin
   kCommandRefused,  // data: CommandAck::ToJson, with its reason; text: reason and origin

@@ -267,6 +267,7 @@ TEST(RunFormatDocTest, NamesEveryFileAndKey) {
   for (EventType type : {EventType::kCommandTaken, EventType::kCommandRefused})
     EXPECT_NE(doc->find(EventTypeName(type)), std::string::npos) << EventTypeName(type);
   add_keys(run.config.ToJson());
+  add_keys(run.config.slurm.ToJson());
   add_keys(LlmSettingsToJson(LlmSettings()));
   for (const auto& k : keys) EXPECT_NE(doc->find(k), std::string::npos) << "undocumented key: " << k;
   for (const char* name : {"status", "reason", "task_score"})
