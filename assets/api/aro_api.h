@@ -36,7 +36,10 @@
 //   }
 //
 //   One metric must be "task_score", in [0, 1], 1 meaning the task is fully
-//   achieved; it ranks candidates. The host aggregates each metric over all
+//   achieved; it ranks candidates. "success" (1: this episode does the task,
+//   0: not) is optional: the same function scores every periodic evaluation
+//   during training, and when every episode succeeds in two evaluations in a
+//   row training stops early. The host aggregates each metric over all
 //   episodes (mean, std, min, max).
 //
 // CONVENTIONS. Units are SI; z is up; x is the robot's forward direction.

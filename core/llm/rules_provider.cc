@@ -682,6 +682,31 @@ std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
   return out;
 }
 
+// The C++ condition under which one episode does the task: the checks the
+// rules PE applies to the means, applied to this episode's own values.
+std::string SuccessCondition(const TaskSpec& task, const TaskTargets& t) {
+  std::string done;
+  switch (task.skill) {
+    case Skill::kForward:
+    case Skill::kBackward:
+      done = t.speed_tolerance > 0 ? "std::fabs(v - kTargetSpeed) <= kSpeedTolerance" : "v >= kTargetSpeed";
+      break;
+    case Skill::kStand:
+    case Skill::kHop:
+      done = "std::fabs(distance) <= kMaxDrift";
+      break;
+    case Skill::kJump:
+      done = "z_max - z0 >= kTargetGain";
+      break;
+    case Skill::kHeight:
+      done = "height_error_sum / n <= kHeightTolerance";
+      break;
+  }
+  if (Hops(task)) done += " && hops / duration >= kMinHopRate";
+  if (t.must_not_fall) done += " && !fell";
+  return "(" + done + ")";
+}
+
 std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) {
   const RulesDefaults p = RulesFor(robot);
   TaskTargets t = TargetsFor(task, robot);
@@ -795,6 +820,8 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
                          "kHeightTolerance){});\n", alive_factor);
       break;
   }
+  out += "  // this episode does the task: what the judge checks, per episode\n";
+  out += fmt::format("  m.set(\"success\", {} ? 1.0 : 0.0);\n", SuccessCondition(task, t));
   out += "}\n";
   return out;
 }

@@ -156,6 +156,9 @@ void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std:
   state.reason = reason;
   state.task_score = task_score;
   state.time = NowIso();
+  // how its training ended stays with the candidate through evaluation
+  if (status != CandidateStatus::kPending && status != CandidateStatus::kTraining)
+    state.stopped_early = store.ReadCandidate(it, cand).stopped_early;
   (void)store.WriteCandidate(it, cand, state);
   Emit(EventType::kCandidateStatus, it, cand, "", reason, state.ToJson());
 }

@@ -243,15 +243,19 @@ class EfgStage : public Stage {
       state.eval = *eval;
       return true;
     }
-    return CandidatesWithStatus(ctx, state, CandidateStatus::kTrained).empty();
+    // nothing to evaluate: every candidate failed already
+    for (int c : state.candidates)
+      if (ctx.StatusOf(state.it, c) != CandidateStatus::kFailed) return false;
+    return true;
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "efg");
     auto gen = GenerateWithRepair(ctx, CodeKind::kEval, state.it, -1, state.description);
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     if (!gen) {
+      // without an evaluation function nothing can be judged: no training
       for (int c : state.candidates)
-        if (ctx.StatusOf(state.it, c) == CandidateStatus::kTrained)
+        if (ctx.StatusOf(state.it, c) != CandidateStatus::kFailed)
           ctx.SetStatus(state.it, c, CandidateStatus::kFailed, "no evaluation function: " + gen.error());
     } else {
       state.eval = *gen;

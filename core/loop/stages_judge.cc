@@ -264,8 +264,10 @@ std::vector<std::unique_ptr<Stage>> MakeIterationStages() {
   std::vector<std::unique_ptr<Stage>> stages;
   stages.push_back(MakeEeStage());
   stages.push_back(MakeRfgStage());
-  stages.push_back(MakeTrainStage());
+  // the evaluation function needs the task, not a policy: written before
+  // training, it scores every periodic evaluation (early stops, the kept policy)
   stages.push_back(MakeEfgStage());
+  stages.push_back(MakeTrainStage());
   stages.push_back(std::make_unique<EvaluateStage>());
   stages.push_back(std::make_unique<RenderStage>());
   stages.push_back(std::make_unique<PeStage>());

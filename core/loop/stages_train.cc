@@ -2,6 +2,7 @@
 // config.jobs at once, through the loop's WorkerPool.
 #include <algorithm>
 #include <filesystem>
+#include <optional>
 
 #include <spdlog/spdlog.h>
 
@@ -36,6 +37,9 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   job.robot_hash = RobotFileHash(ctx.robot);
   auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
   job.reward_library = reward ? reward->library : "";
+  // EFG ran before training: the task's score of every periodic evaluation
+  auto eval = ctx.store.ReadAccepted(CodeKind::kEval, it, -1);
+  job.eval_library = eval ? eval->library : "";
   job.steps = config.steps;
   job.seed = config.seed + 1000ull * it + c;
   job.sac_overrides = config.sac_overrides;
@@ -64,6 +68,7 @@ WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
 // What a candidate's worker said, kept until it ends.
 struct TrainingWorkerState {
   std::string error;
+  std::optional<EarlyStop> stopped_early;
 };
 
 WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
@@ -74,6 +79,11 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
     const std::string type = m.value("type", "");
     if (type == "progress") ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
     else if (type == "error") said->error = m.value("message", "");
+    else if (type == "done" && m.contains("stopped_early"))
+      said->stopped_early = EarlyStop{m["stopped_early"].value("reason", ""), m["stopped_early"].value("step", 0LL)};
+    if (type == "done" && m.contains("scoring_error"))
+      spdlog::warn("iteration {} candidate {}: task scoring during training stopped: {}", it, c,
+                   m.value("scoring_error", ""));
     else if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
   };
   job.on_state = [&ctx, it, c](const RunningWorker::State& s) {
@@ -94,6 +104,14 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
   };
   job.on_exit = [&ctx, it, c, said](const WorkerExit& exit, bool stopped) {
     if (exit.ok()) {
+      if (said->stopped_early) {
+        // recorded first: SetStatus keeps it from here on
+        CandidateState state = ctx.store.ReadCandidate(it, c);
+        state.stopped_early = said->stopped_early;
+        (void)ctx.store.WriteCandidate(it, c, state);
+        spdlog::info("iteration {} candidate {} stopped early at step {}: {}", it, c,
+                     said->stopped_early->step, said->stopped_early->reason);
+      }
       ctx.SetStatus(it, c, CandidateStatus::kTrained);
     } else if (stopped) {
       // interrupted, not failed: resume retrains it from its checkpoint

@@ -80,6 +80,60 @@ Result<SacConfig> TrainConfig(const JobRecord& job) {
   return config;
 }
 
+// One episode's metrics under the evaluation function, task_score clamped
+// to [0, 1], plus the episode's return and length; `what` names the episode
+// in errors.
+Result<std::map<std::string, double>> EpisodeMetrics(const mjModel* model, GeneratedCode& code,
+                                                     const RecordedEpisode& ep, const std::string& robot,
+                                                     const std::string& what) {
+  auto view = EpisodeView::Create(model, ep);
+  if (!view) return MakeError(view.error());
+  Metrics m;
+  code.evaluate()((*view)->episode(), m);
+  if (!(*view)->lookup()->unknown_names().empty())
+    return MakeError("the evaluation function asked for names the model lacks: " +
+                     fmt::format("{}", fmt::join((*view)->lookup()->unknown_names(), ", ")));
+  std::map<std::string, double> row;
+  for (int i = 0; i < m.count(); ++i) {
+    double v = m.value(i);
+    if (!std::isfinite(v)) {
+      std::string message = fmt::format("metric '{}' is not finite on {}", m.name(i), what);
+      // an out-of-range read gives NaN: name it
+      if (const BadAccess* b = (*view)->bad_access()) message += ": " + DescribeBadAccess(*b, "eval.cpp", robot);
+      return MakeError(message);
+    }
+    row[m.name(i)] = v;
+  }
+  auto score = row.find("task_score");
+  if (score == row.end()) return MakeError("the evaluation function did not set task_score");
+  score->second = std::clamp(score->second, 0.0, 1.0);
+  row["return"] = ep.total_return();
+  row["length"] = ep.length();
+  return row;
+}
+
+// The task's score of a periodic evaluation's episodes: mean task_score, and
+// how many episodes set success to 1 (-1 when an episode did not set it).
+EpisodeScorer TaskScorer(const mjModel* model, GeneratedCode* code, const std::string& robot) {
+  return [model, code, robot](const std::vector<RecordedEpisode>& episodes) -> Result<TaskEvaluation> {
+    TaskEvaluation t;
+    double sum = 0;
+    int successes = 0;
+    bool reported = true;
+    for (const RecordedEpisode& ep : episodes) {
+      auto row = EpisodeMetrics(model, *code, ep, robot, "a training evaluation episode");
+      if (!row) return MakeError(row.error());
+      sum += row->at("task_score");
+      auto success = row->find("success");
+      reported = reported && success != row->end();
+      if (success != row->end() && success->second >= 0.5) ++successes;
+    }
+    t.task_score = episodes.empty() ? 0 : sum / episodes.size();
+    t.successes = reported ? successes : -1;
+    return t;
+  };
+}
+
 }  // namespace
 
 int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
@@ -100,6 +154,18 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
                                 " changed since the run started (its checksum differs)");
   auto code = GeneratedCode::Load(job.reward_library, CodeKind::kReward);
   if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
+
+  // the task's evaluation function scores every periodic evaluation
+  std::unique_ptr<GeneratedCode> eval_code;
+  std::unique_ptr<mjModel, void (*)(mjModel*)> eval_model(nullptr, mj_deleteModel);
+  if (!job.eval_library.empty()) {
+    auto loaded = GeneratedCode::Load(job.eval_library, CodeKind::kEval);
+    if (!loaded) return Fail(channel, 2, "cannot load the evaluation library: " + loaded.error());
+    eval_code = std::move(loaded).value();
+    auto model = LoadModel((*env)->spec().mjcf_path);
+    if (!model) return Fail(channel, 2, model.error());
+    eval_model.reset(*model);
+  }
 
   auto config = TrainConfig(job);
   if (!config) return Fail(channel, 2, config.error());
@@ -150,6 +216,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   (*env)->SetReward(options.reward);
   if (options.termination) (*env)->SetTermination(options.termination);
   options.cancel = &g_stop_training;
+  if (eval_code) options.score_episodes = TaskScorer(eval_model.get(), eval_code.get(), (*env)->spec().name);
   auto trained = Train(*config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   if (trained->cancelled) {
@@ -175,7 +242,11 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (std::isfinite(trained->best_eval_return)) used.best_eval_return = trained->best_eval_return;
   used.steps = trained->steps;
   (void)WriteJsonAtomic(paths.evaluated_policy(), used.ToJson());
-  channel.Send({{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}});
+  nlohmann::json done{{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}};
+  if (trained->stopped_early)
+    done["stopped_early"] = {{"reason", trained->stop_reason}, {"step", trained->steps}};
+  if (!trained->scoring_error.empty()) done["scoring_error"] = trained->scoring_error;
+  channel.Send(done);
   return 0;
 }
 
@@ -191,31 +262,9 @@ int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
   for (const auto& file : request.value("episodes", std::vector<std::string>{})) {
     auto ep = LoadEpisode(file);
     if (!ep) return Fail(channel, 2, ep.error());
-    auto view = EpisodeView::Create(*model, *ep);
-    if (!view) return Fail(channel, 2, view.error());
-    Metrics m;
-    (*code)->evaluate()((*view)->episode(), m);
-    if (!(*view)->lookup()->unknown_names().empty())
-      return Fail(channel, 5, "the evaluation function asked for names the model lacks: " +
-                                  fmt::format("{}", fmt::join((*view)->lookup()->unknown_names(), ", ")));
-    std::map<std::string, double> row;
-    for (int i = 0; i < m.count(); ++i) {
-      double v = m.value(i);
-      if (!std::isfinite(v)) {
-        std::string message = fmt::format("metric '{}' is not finite on {}", m.name(i), file);
-        // an out-of-range read gives NaN: name it
-        if (const BadAccess* b = (*view)->bad_access())
-          message += ": " + DescribeBadAccess(*b, "eval.cpp", spec->name);
-        return Fail(channel, 5, message);
-      }
-      row[m.name(i)] = v;
-    }
-    auto score = row.find("task_score");
-    if (score == row.end()) return Fail(channel, 5, "the evaluation function did not set task_score");
-    score->second = std::clamp(score->second, 0.0, 1.0);
-    row["return"] = ep->total_return();
-    row["length"] = ep->length();
-    result.episodes.push_back(std::move(row));
+    auto row = EpisodeMetrics(*model, **code, *ep, spec->name, file);
+    if (!row) return Fail(channel, 5, row.error());
+    result.episodes.push_back(std::move(row).value());
   }
   mj_deleteModel(*model);
   result.metrics = AggregateMetrics(result.episodes);

@@ -59,6 +59,7 @@ nlohmann::json RecordToJson(const Record& record) {
          {"terms", TermsJson(v->terms)},
          {"wall_s", v->wall_s}};
     if (std::isfinite(v->task_score)) j["task_score"] = v->task_score;
+    if (v->successes >= 0) j["successes"] = v->successes;
   }
   return j;
 }
@@ -108,6 +109,7 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     v.mean_length = NumFrom(j, "mean_length");
     v.terms = TermsFrom(j.value("terms", nlohmann::json::object()));
     v.task_score = NumFrom(j, "task_score");
+    v.successes = j.value("successes", -1);
     v.wall_s = wall;
     return Record(v);
   }

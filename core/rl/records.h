@@ -9,8 +9,9 @@
 //    "updates_per_s":..,"update_ms":..,"recent_return":..,"wall_s":T}
 //   {"type":"eval","step":S,"returns":[...],"lengths":[...],"mean_return":..,
 //    "std_return":..,"mean_length":..,"terms":{name: mean per episode},
-//    "task_score":.. (only when the candidate's evaluation function scored
-//    the round),"wall_s":T}
+//    "task_score":.., "successes":.. (only when the candidate's evaluation
+//    function scored the round: mean task_score, episodes with success 1),
+//    "wall_s":T}
 #ifndef ARO_CORE_RL_RECORDS_H_
 #define ARO_CORE_RL_RECORDS_H_
 
@@ -58,6 +59,7 @@ struct EvalRecord {
   double mean_return = 0, std_return = 0, mean_length = 0;
   NamedValues terms;  // mean over episodes of each term's episode sum
   double task_score = std::nan("");  // NaN: no evaluation function scored this round
+  int successes = -1;  // episodes whose "success" metric was 1; -1: not reported
   double wall_s = 0;
 };
 

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <memory>
 #include <random>
+
+#include <fmt/format.h>
 #include <sstream>
 
 #include "core/common/binary_io.h"
@@ -183,6 +185,23 @@ void SummarizeEval(NamedSums term_sums, EvalRecord* rec) {
 
 }  // namespace
 
+// Feeds one episode to two sinks: the term totals and the recorder.
+class BothSinks final : public EpisodeSink {
+ public:
+  BothSinks(EpisodeSink* a, EpisodeSink* b) : a_(a), b_(b) {}
+  void OnReset(const Env& env) override {
+    a_->OnReset(env);
+    b_->OnReset(env);
+  }
+  void OnStep(const Env& env, const double* action, const StepOutcome& outcome) override {
+    a_->OnStep(env, action, outcome);
+    b_->OnStep(env, action, outcome);
+  }
+
+ private:
+  EpisodeSink *a_, *b_;
+};
+
 class SacTrainer::Impl {
  public:
   Impl(const SacConfig& config, Env& env, const TrainOptions& opt);
@@ -191,7 +210,7 @@ class SacTrainer::Impl {
   Result<std::vector<Record>> Step();
   Result<EvalRecord> Evaluate();
   Status Checkpoint();
-  bool finished() const { return cancelled_ || st_.step >= config_.total_steps; }
+  bool finished() const { return cancelled_ || stopped_early_ || st_.step >= config_.total_steps; }
   TrainResult result() const;
 
  private:
@@ -236,6 +255,11 @@ class SacTrainer::Impl {
   std::unique_ptr<EventFileWriter> events_;  // TensorBoard scalars of the records
   std::vector<Record> emitted_;
   bool cancelled_ = false;
+  bool stopped_early_ = false;
+  int successful_evals_ = 0;  // in a row
+  bool scoring_ = false;      // opt_.score_episodes works
+  void ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec);
+  bool Better(const EvalRecord& rec) const;
 };
 
 SacTrainer::Impl::Impl(const SacConfig& config, Env& env, const TrainOptions& opt)
@@ -261,6 +285,8 @@ SacTrainer::Impl::Impl(const SacConfig& config, Env& env, const TrainOptions& op
       obs_(obs_dim_) {
   best_.last_eval_return = std::nan("");
   best_.best_eval_return = std::nan("");
+  best_.best_eval_task_score = std::nan("");
+  scoring_ = static_cast<bool>(opt.score_episodes);
 }
 
 Status SacTrainer::Impl::Init() {
@@ -318,6 +344,7 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
     if (auto best = ReadJson(best_eval_path_); best.ok() && FileExists(best_policy_path_)) {
       best_.best_eval_return = best->value("mean_return", std::nan(""));
       best_.best_eval_step = best->value("step", int64_t{-1});
+      best_.best_eval_task_score = best->value("task_score", std::nan(""));
     }
   } else {
     // a fresh start keeps nothing of an earlier training: a stale
@@ -463,16 +490,21 @@ Result<EvalRecord> SacTrainer::Impl::Evaluate() {
   EvalRecord rec;
   rec.step = st_.step;
   TermTotals terms;
+  EpisodeRecorder recorder;
+  BothSinks sinks(&terms, &recorder);
   NamedSums term_sums;
+  std::vector<RecordedEpisode> episodes;
   for (int k = 0; k < config_.eval_episodes; ++k) {
-    RolloutResult ep =
-        Rollout(*eval_env_, actor, EvalSeed(config_.seed, st_.eval_rounds, k), &terms, limits);
+    RolloutResult ep = Rollout(*eval_env_, actor, EvalSeed(config_.seed, st_.eval_rounds, k),
+                               scoring_ ? static_cast<EpisodeSink*>(&sinks) : &terms, limits);
     rec.returns.push_back(ep.ret);
     rec.lengths.push_back(ep.length);
     for (const auto& [name, v] : terms.sums()) AddNamed(name, v, &term_sums);
+    if (scoring_) episodes.push_back(recorder.TakeEpisode());
   }
   ++st_.eval_rounds;
   SummarizeEval(std::move(term_sums), &rec);
+  if (scoring_) ScoreRound(std::move(episodes), &rec);
   rec.wall_s = Wall();
   best_.last_eval_return = rec.mean_return;
   Status s = KeepIfBest(rec);
@@ -481,18 +513,53 @@ Result<EvalRecord> SacTrainer::Impl::Evaluate() {
   return rec;
 }
 
+// The task's own score of the round's episodes, and whether the task is done:
+// every episode succeeded, `stop_after_successes` rounds in a row.
+void SacTrainer::Impl::ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec) {
+  auto scored = opt_.score_episodes(episodes);
+  if (!scored) {
+    scoring_ = false;
+    best_.scoring_error = scored.error();
+    return;
+  }
+  rec->task_score = scored->task_score;
+  rec->successes = scored->successes;
+  const bool all = scored->successes >= 0 && scored->successes == static_cast<int>(episodes.size()) &&
+                   !episodes.empty();
+  successful_evals_ = all ? successful_evals_ + 1 : 0;
+  if (opt_.stop_after_successes > 0 && successful_evals_ >= opt_.stop_after_successes) {
+    stopped_early_ = true;
+    best_.stop_reason = fmt::format("every evaluation episode did the task in {} evaluations in a row",
+                                    successful_evals_);
+  }
+}
+
+// with task scores: the higher task_score, then the higher return; else the
+// higher return
+bool SacTrainer::Impl::Better(const EvalRecord& rec) const {
+  if (!std::isfinite(rec.mean_return)) return false;
+  if (std::isfinite(rec.task_score)) {
+    if (!std::isfinite(best_.best_eval_task_score)) return true;
+    if (rec.task_score > best_.best_eval_task_score + 1e-9) return true;
+    if (rec.task_score < best_.best_eval_task_score - 1e-9) return false;
+  }
+  return !std::isfinite(best_.best_eval_return) || rec.mean_return > best_.best_eval_return;
+}
+
 // the best evaluation's actor is kept, as SB3's EvalCallback keeps best_model
+// (by the task's score when the evaluation function scored the rounds)
 Status SacTrainer::Impl::KeepIfBest(const EvalRecord& rec) {
-  if (!std::isfinite(rec.mean_return) ||
-      (std::isfinite(best_.best_eval_return) && rec.mean_return <= best_.best_eval_return))
-    return Status::Ok();
+  if (!Better(rec)) return Status::Ok();
   best_.best_eval_return = rec.mean_return;
+  best_.best_eval_task_score = rec.task_score;
   best_.best_eval_step = rec.step;
   if (!files_) return Status::Ok();
   Status s = Policy::Save(best_policy_path_, MakePolicyInfo(config_, env_, st_.step),
                           agent_.actor_params());
   if (!s.ok()) return s;
-  return WriteJsonAtomic(best_eval_path_, {{"step", rec.step}, {"mean_return", rec.mean_return}});
+  nlohmann::json best{{"step", rec.step}, {"mean_return", rec.mean_return}};
+  if (std::isfinite(rec.task_score)) best["task_score"] = rec.task_score;
+  return WriteJsonAtomic(best_eval_path_, best);
 }
 
 Status SacTrainer::Impl::Checkpoint() {
@@ -517,6 +584,7 @@ void SacTrainer::Impl::Emit(const Record& r) {
 TrainResult SacTrainer::Impl::result() const {
   TrainResult r = best_;
   r.cancelled = cancelled_;
+  r.stopped_early = stopped_early_;
   r.steps = st_.step;
   r.episodes = st_.episodes;
   r.updates = agent_.num_updates();

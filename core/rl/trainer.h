@@ -49,6 +49,13 @@
 
 namespace aro {
 
+// Task metrics of one periodic evaluation, from the run's evaluation function
+struct TaskEvaluation {
+  double task_score = 0;  // mean over the episodes
+  int successes = -1;     // episodes whose "success" metric is 1; -1: none reported
+};
+using EpisodeScorer = std::function<Result<TaskEvaluation>(const std::vector<RecordedEpisode>&)>;
+
 struct TrainOptions {
   std::string out_dir;  // empty: no files
   // resume from out_dir/agent.ckpt when it exists (records after the
@@ -62,6 +69,15 @@ struct TrainOptions {
   // and the robot's standard reward for evaluation)
   RewardFunction reward;
   TerminationFunction termination;
+  // When set, every periodic evaluation records its episodes and scores them
+  // with the task's evaluation function: eval records carry task_score and
+  // successes, the kept policy (policy_best.bin) is the evaluation with the
+  // best task_score (ties within 1e-9: the higher return), and training ends
+  // early once `stop_after_successes` evaluations in a row had every episode
+  // succeed (0: never). A scorer error turns scoring off for the rest of the
+  // run (the error is in TrainResult::scoring_error).
+  EpisodeScorer score_episodes;
+  int stop_after_successes = 2;
 };
 
 struct TrainResult {
@@ -73,6 +89,10 @@ struct TrainResult {
   double last_eval_return = 0;  // NaN when no evaluation ran
   double best_eval_return = 0;  // NaN when no evaluation ran
   int64_t best_eval_step = -1;  // -1 when no evaluation ran
+  double best_eval_task_score = 0;  // NaN when no evaluation was scored
+  bool stopped_early = false;   // the task was done before the budget ran out
+  std::string stop_reason;
+  std::string scoring_error;    // why task scoring stopped, if it did
 };
 
 // The training loop as an object, one env step at a time. Train runs it to

@@ -201,6 +201,7 @@ RunRecord RunRecord::FromJson(const nlohmann::json& j) {
 nlohmann::json CandidateState::ToJson() const {
   nlohmann::json j{{"status", CandidateStatusName(status)}, {"reason", reason}, {"time", time}};
   if (task_score >= 0) j["task_score"] = task_score;
+  if (stopped_early) j["stopped_early"] = {{"reason", stopped_early->reason}, {"step", stopped_early->step}};
   return j;
 }
 
@@ -212,6 +213,12 @@ CandidateState CandidateState::FromJson(const nlohmann::json& j) {
   Get(j, "reason", &s.reason);
   Get(j, "task_score", &s.task_score);
   Get(j, "time", &s.time);
+  if (j.contains("stopped_early") && j["stopped_early"].is_object()) {
+    EarlyStop e;
+    Get(j["stopped_early"], "reason", &e.reason);
+    Get(j["stopped_early"], "step", &e.step);
+    s.stopped_early = e;
+  }
   return s;
 }
 
@@ -231,7 +238,8 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
 nlohmann::json JobRecord::ToJson() const {
   return {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
-          {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs}};
+          {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs},
+          {"eval_library", eval_library}};
 }
 
 JobRecord JobRecord::FromJson(const nlohmann::json& j) {
@@ -247,6 +255,7 @@ JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   Get(j, "threads", &r.threads);
   Get(j, "backend", &r.backend);
   Get(j, "slurm_jobs", &r.slurm_jobs);
+  Get(j, "eval_library", &r.eval_library);
   return r;
 }
 

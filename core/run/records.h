@@ -99,11 +99,18 @@ struct RunRecord {
 };
 
 // status.json
+// why a candidate's training ended before its budget
+struct EarlyStop {
+  std::string reason;
+  long long step = 0;
+};
+
 struct CandidateState {
   CandidateStatus status = CandidateStatus::kPending;
   std::string reason;
   double task_score = -1;  // set once evaluated
   std::string time;
+  std::optional<EarlyStop> stopped_early;
   nlohmann::json ToJson() const;
   static CandidateState FromJson(const nlohmann::json& j);
 };
@@ -129,6 +136,9 @@ struct JobRecord {
   std::string robot;        // RobotIdentity: a registry name or an absolute MJCF path
   std::string robot_hash;   // RobotFileHash when the job was written
   std::string reward_library;
+  // the iteration's evaluation function: task metrics of every periodic
+  // evaluation during training (empty: none, returns only)
+  std::string eval_library;
   long long steps = 30000;
   unsigned long long seed = 0;
   std::vector<std::string> sac_overrides;

@@ -833,3 +833,38 @@ TEST(LoopTest, CancelEndsCancelledAndStopEndsStopped) {
 
 }  // namespace
 }  // namespace aro
+
+namespace aro {
+namespace {
+
+// EFG runs before training, and every periodic evaluation during training
+// carries the task's score (the rules provider's evaluation sets success too)
+TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  RunStore store(dir);
+  std::vector<std::string> stages;
+  for (const Event& e : store.ReadEvents())
+    if (e.type == EventType::kStageStarted && e.stage.find('_') == std::string::npos) stages.push_back(e.stage);
+  ASSERT_GE(stages.size(), 4u);
+  EXPECT_EQ(std::vector<std::string>(stages.begin(), stages.begin() + 4),
+            (std::vector<std::string>{"ee", "rfg", "efg", "train"}));
+  auto job = ReadJson(store.paths().job(0, 0));
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ((*job)["eval_library"], store.ReadAccepted(CodeKind::kEval, 0, -1)->library);
+  int scored = 0;
+  for (const nlohmann::json& r : store.ReadTrainLog(0, 0))
+    if (r.value("type", "") == "eval") {
+      EXPECT_TRUE(r.contains("task_score")) << r.dump();
+      EXPECT_TRUE(r.contains("successes")) << r.dump();
+      ++scored;
+    }
+  EXPECT_GE(scored, 1);
+  EXPECT_NE(store.ReadAccepted(CodeKind::kEval, 0, -1)->code.find("m.set(\"success\""), std::string::npos);
+}
+
+}  // namespace
+}  // namespace aro

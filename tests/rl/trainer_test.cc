@@ -258,5 +258,78 @@ TEST_F(PointMassTest, ShortTrainingEvaluatesAtTheEnd) {
   EXPECT_EQ(r->best_eval_step, eval_steps[best - evals.begin()]);
 }
 
+// The task's scorer during training: every evaluation carries its
+// task_score; two evaluations in a row where every episode succeeded end the
+// training early; the kept policy is the best task_score's, not the best
+// return's.
+TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
+  SacConfig c = Config();
+  c.total_steps = 5000;
+  c.eval_interval = 500;
+  std::vector<Record> records;
+  TrainOptions o = Options(&records);
+  o.out_dir = dir_ + "/scored";
+  // a synthetic curve: scores 0.2, 0.9, 0.5, 0.9, ...; success from the
+  // fourth evaluation on (stop after the fifth)
+  int round = 0;
+  const std::vector<double> scores = {0.2, 0.9, 0.5, 0.9, 0.6, 0.6, 0.6};
+  std::vector<size_t> episodes_seen;
+  o.score_episodes = [&](const std::vector<RecordedEpisode>& eps) -> Result<TaskEvaluation> {
+    episodes_seen.push_back(eps.size());
+    for (const RecordedEpisode& e : eps) EXPECT_GT(e.length(), 0);
+    TaskEvaluation t;
+    t.task_score = scores[std::min<size_t>(round, scores.size() - 1)];
+    t.successes = round >= 3 ? static_cast<int>(eps.size()) : 0;
+    ++round;
+    return t;
+  };
+  auto env = MakeEnv();
+  auto r = Train(c, *env, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  EXPECT_TRUE(r->stopped_early);
+  EXPECT_NE(r->stop_reason.find("2 evaluations in a row"), std::string::npos) << r->stop_reason;
+  EXPECT_EQ(r->steps, 2500) << "stops at the fifth evaluation (step 2500), not at 5000";
+  EXPECT_EQ(episodes_seen, std::vector<size_t>(5, 2));
+  std::vector<double> task_scores;
+  std::vector<int> successes;
+  for (const auto& rec : records)
+    if (auto* e = std::get_if<EvalRecord>(&rec)) {
+      task_scores.push_back(e->task_score);
+      successes.push_back(e->successes);
+    }
+  EXPECT_EQ(task_scores, (std::vector<double>{0.2, 0.9, 0.5, 0.9, 0.6}));
+  EXPECT_EQ(successes, (std::vector<int>{0, 0, 0, 2, 2}));
+  // the best task_score is 0.9 twice (steps 1000 and 2000): the tie goes to
+  // the higher return of the two
+  std::vector<double> evals = EvalReturns(records);
+  const int64_t expected = evals[3] > evals[1] ? 2000 : 1000;
+  EXPECT_EQ(r->best_eval_step, expected);
+  EXPECT_DOUBLE_EQ(r->best_eval_task_score, 0.9);
+  auto best_eval = ReadJson(dir_ + "/scored/" + kBestEvalFile);
+  ASSERT_TRUE(best_eval.ok());
+  EXPECT_DOUBLE_EQ((*best_eval)["task_score"].get<double>(), 0.9);
+  // in train.jsonl too
+  auto text = ReadFile(dir_ + "/scored/train.jsonl");
+  ASSERT_TRUE(text.ok());
+  EXPECT_NE(text->find("\"task_score\":0.9"), std::string::npos);
+  EXPECT_NE(text->find("\"successes\":2"), std::string::npos);
+}
+
+// A scorer that fails turns scoring off, and training goes on to its budget.
+TEST_F(PointMassTest, AFailingScorerEndsScoringNotTraining) {
+  SacConfig c = Config();
+  std::vector<Record> records;
+  TrainOptions o = Options(&records);
+  o.score_episodes = [](const std::vector<RecordedEpisode>&) -> Result<TaskEvaluation> {
+    return MakeError("metric 'x' is not finite");
+  };
+  auto env = MakeEnv();
+  auto r = Train(c, *env, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  EXPECT_FALSE(r->stopped_early);
+  EXPECT_EQ(r->steps, c.total_steps);
+  EXPECT_NE(r->scoring_error.find("not finite"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace aro
