@@ -354,6 +354,52 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
   EXPECT_TRUE(WaitFor([&] { return JobsOfRun(dir).empty(); }, 15)) << "jobs left in squeue";
 }
 
+// Steering from outside: `aro control` in another process pauses the run
+// (its training job is suspended in Slurm), resumes it (running again) and
+// cancels it (no job left, the run cancelled and resumable)
+TEST(SlurmTest, AControlCommandFromOutsideSuspendsResumesAndCancels) {
+  const std::string dir = testing::MakeTempDir("aro_slurm") + "/run";
+  auto loop = AroLoop::Create(dir, SlurmConfig(1, 200000), testing::RulesLlm());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s;
+  std::thread runner([&] { s = (*loop)->Run(); });
+  RunStore store(dir);
+  auto queue_state = [&] {
+    auto ids = JobsOfRun(dir);
+    if (ids.empty()) return std::string();
+    std::string out = RunCommand({"squeue", "-h", "-j", ids[0], "-o", "%T"}).out;
+    return out.substr(0, out.find('\n'));
+  };
+  auto control = [&](const std::string& action) {
+    return RunCommand({testing::AroExecutable(), "control", dir, action, "--wait", "60"});
+  };
+  const bool ran = WaitFor([&] { return queue_state() == "RUNNING" &&
+                                        FileExists(store.paths().cand(0, 0) + "/train/train.jsonl"); },
+                           120);
+  bool suspended = false, continued = false;
+  CommandOutput paused, resumed, cancelled;
+  if (ran) {
+    paused = control("pause");
+    suspended = WaitFor([&] { return queue_state() == "SUSPENDED"; }, 20);
+    resumed = control("resume");
+    continued = WaitFor([&] { return queue_state() == "RUNNING"; }, 20);
+    cancelled = control("cancel");
+  }
+  if (!ran || cancelled.code != 0) (*loop)->RequestStop();
+  runner.join();
+  ASSERT_TRUE(ran);
+  EXPECT_EQ(paused.code, 0) << paused.out;
+  EXPECT_TRUE(suspended);
+  EXPECT_EQ(resumed.code, 0) << resumed.out;
+  EXPECT_TRUE(continued);
+  EXPECT_EQ(cancelled.code, 0) << cancelled.out;
+  EXPECT_EQ(s.status, RunStatus::kCancelled) << s.message;
+  EXPECT_TRUE(WaitFor([&] { return JobsOfRun(dir).empty(); }, 15)) << "jobs left in squeue";
+  int taken = 0;
+  for (const Event& e : store.ReadEvents()) taken += e.type == EventType::kCommandTaken;
+  EXPECT_EQ(taken, 3);
+}
+
 // a stop while the evaluation job waits in the queue (the node drained
 // after training started) cancels it; the candidate stays trained, so
 // resume evaluates it
