@@ -53,6 +53,14 @@ std::vector<std::string> JobsOfRun(const std::string& run_dir) {
   return ids;
 }
 
+// the Slurm state of the run's first listed job ("" when none)
+std::string FirstJobState(const std::string& run_dir) {
+  auto ids = JobsOfRun(run_dir);
+  if (ids.empty()) return std::string();
+  std::string out = RunCommand({"squeue", "-h", "-j", ids[0], "-o", "%T"}).out;
+  return out.substr(0, out.find('\n'));
+}
+
 bool WaitFor(const std::function<bool()>& done, double seconds) {
   auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < deadline) {
@@ -324,12 +332,7 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
   RunStore store(dir);
-  auto queue_state = [&] {
-    auto ids = JobsOfRun(dir);
-    if (ids.empty()) return std::string();
-    std::string out = RunCommand({"squeue", "-h", "-j", ids[0], "-o", "%T"}).out;
-    return out.substr(0, out.find('\n'));
-  };
+  auto queue_state = [&] { return FirstJobState(dir); };
   bool ran = WaitFor(
       [&] {
         return seen("RUNNING") && FileExists(store.paths().cand(0, 0) + "/train/train.jsonl");
@@ -364,12 +367,7 @@ TEST(SlurmTest, AControlCommandFromOutsideSuspendsResumesAndCancels) {
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
   RunStore store(dir);
-  auto queue_state = [&] {
-    auto ids = JobsOfRun(dir);
-    if (ids.empty()) return std::string();
-    std::string out = RunCommand({"squeue", "-h", "-j", ids[0], "-o", "%T"}).out;
-    return out.substr(0, out.find('\n'));
-  };
+  auto queue_state = [&] { return FirstJobState(dir); };
   auto control = [&](const std::string& action) {
     return RunCommand({testing::AroExecutable(), "control", dir, action, "--wait", "60"});
   };

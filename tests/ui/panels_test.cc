@@ -23,18 +23,24 @@
 namespace aro {
 namespace {
 
+// an ImGui context as a headless frame needs it: display size, no ini file,
+// a built font atlas (no GL)
+void CreateHeadlessContext() {
+  ImGui::CreateContext();
+  ImGuiIO& io = ImGui::GetIO();
+  io.DisplaySize = ImVec2(1280, 800);
+  io.IniFilename = nullptr;
+  io.DeltaTime = 1.0f / 60.0f;
+  unsigned char* pixels = nullptr;
+  int w = 0, h = 0;
+  io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+  io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
+}
+
 class HeadlessFrameTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    ImGui::CreateContext();
-    ImGuiIO& io = ImGui::GetIO();
-    io.DisplaySize = ImVec2(1280, 800);
-    io.IniFilename = nullptr;
-    io.DeltaTime = 1.0f / 60.0f;
-    unsigned char* pixels = nullptr;
-    int w = 0, h = 0;
-    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
-    io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
+    CreateHeadlessContext();
     dir_ = testing::MakeTempDir("aro_ui_panels");
     run_ = dir_ + "/run";
     Status s = testing::WriteFixtureRun(run_);
@@ -322,16 +328,8 @@ namespace {
 class CancelConfirmTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    ImGui::CreateContext();
-    ImGuiIO& io = ImGui::GetIO();
-    io.DisplaySize = ImVec2(1280, 800);
-    io.IniFilename = nullptr;
-    io.DeltaTime = 1.0f / 60.0f;
-    unsigned char* pixels = nullptr;
-    int w = 0, h = 0;
-    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
-    io.Fonts->SetTexID(reinterpret_cast<ImTextureID>(1));
-    io.KeyMap[ImGuiKey_Escape] = 27;  // as a platform backend maps it
+    CreateHeadlessContext();
+    ImGui::GetIO().KeyMap[ImGuiKey_Escape] = 27;  // as a platform backend maps it
     s_.run.loaded = true;
     s_.loop_running = true;
   }
