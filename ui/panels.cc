@@ -1707,6 +1707,8 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
 namespace aro {
 
 nlohmann::json WindowStateJson(const WorkbenchState& s) {
+  nlohmann::json sent = nlohmann::json::array();  // commands to a followed run: "pause: taken"
+  for (const SentCommand& c : s.sent) sent.push_back(c.Describe());
   nlohmann::json popups = nlohmann::json::array();
   if (ImGuiContext* g = ImGui::GetCurrentContext())
     for (const ImGuiPopupData& p : g->OpenPopupStack)
@@ -1723,6 +1725,8 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
           {"close_requested", s.close_requested},
           {"stopping", s.stopping},
           {"help", s.show_help},
+          {"driven_by", s.driver ? s.driver->Describe() : ""},
+          {"sent", sent},
           {"buttons", s.buttons}};
 }
 

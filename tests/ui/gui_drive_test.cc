@@ -229,5 +229,37 @@ TEST(GuiDrive, QuitWhilePausedStopsPromptlyAndStaysResumable) {
   fs::remove_all(root);
 }
 
+// A run a batch process drives, opened in the window: it says who drives it,
+// Space pauses the batch loop through the command file (taken, and the
+// loop's pause shows), Space again resumes it
+TEST(GuiDrive, SpaceSteersABatchRunTheWindowFollows) {
+  const std::string root = testing::MakeTempDir("aro_gui_follow");
+  const std::string run = root + "/batch";
+  const pid_t batch = Spawn({testing::AroExecutable(), "run", "--no-gui", "--robot", "hopper", "--task", "Stand still",
+                             "--iterations", "1", "--candidates", "1", "--jobs", "1", "--steps", "500000",
+                             "--eval-episodes", "1", "--sac", "hidden_size=32", "--out", run},
+                            {}, root + "/batch.log");
+  ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 90))
+      << "the batch run did not start training";
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s.value("driven_by", "").find("pid " + std::to_string(batch)) != std::string::npos;
+  })) << gui.State().dump();
+  gui.Key("space");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return Has(s["sent"], "pause: taken"); }, 30))
+      << gui.State().dump();
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 30))
+      << gui.State().dump();
+  gui.Key("space");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return Has(s["sent"], "resume: taken"); }, 30))
+      << gui.State().dump();
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("paused", true); }, 30));
+  kill(batch, SIGINT);
+  waitpid(batch, nullptr, 0);
+  fs::remove_all(root);
+}
+
 }  // namespace
 }  // namespace aro
