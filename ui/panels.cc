@@ -670,6 +670,7 @@ void DrawOpenRun(WorkbenchState& s, float label_w) {
   ImGui::TextUnformatted("Open a run folder");
   ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
   ImGui::InputTextWithHint("##open", "RUN folder (holds run.json)", &f.open_dir);
+  MarkButton(s, "new_run.open_path");
   ImGui::PopItemWidth();
   ImGui::BeginDisabled(f.open_dir.empty());
   if (ImGui::Button("Open")) {
@@ -677,6 +678,7 @@ void DrawOpenRun(WorkbenchState& s, float label_w) {
     a.path = f.open_dir;
     s.Push(a);
   }
+  MarkButton(s, "new_run.open");
   ImGui::SameLine();
   ImGui::BeginDisabled(s.loop_running);
   if (ImGui::Button("Continue here")) {
@@ -768,6 +770,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
             s.sel_candidate = c.candidate;
             s.follow_latest = false;
           }
+          MarkButton(s, fmt::format("tree.iter{}.cand{}", it.index, c.candidate).c_str());
           if (ImGui::IsItemHovered() && !c.reason.empty()) {
             ImGui::BeginTooltip();
             ImGui::PushTextWrapPos(ImGui::GetFontSize() * 35);
@@ -1376,6 +1379,7 @@ void DrawVideoExport(WorkbenchState& s, const CandidateView& c) {
     a.path = r.export_path;
     s.Push(a);
   }
+  MarkButton(s, "rollout.export");
   ImGui::EndDisabled();
   if (!r.export_message.empty())
     ImGui::TextColored(JobColor(r.export_state), "%s", r.export_message.substr(0, 300).c_str());
@@ -1519,6 +1523,7 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
     a.flag = false;
     s.Push(a);
   }
+  MarkButton(s, "verdict.reject");
   ImGui::SameLine();
   HelpMarker(
       "Overrides the PE's verdict of the iteration in progress: accept ends the run as satisfied, "
@@ -1533,6 +1538,7 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
   }
   ImGui::InputTextMultiline("##suggestions_edit", &e.suggestions,
                             ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
+  MarkButton(s, "verdict.suggestions");
   ImGui::SameLine();
   if (ImGui::Button("Set suggestions")) {
     UiAction a{ActionType::kEditSuggestions};
@@ -1540,6 +1546,7 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
     a.flag = e.suggestions_replace;
     s.Push(a);
   }
+  MarkButton(s, "verdict.set_suggestions");
   ImGui::Checkbox("use them instead of the judge's suggestions (else: after them)", &e.suggestions_replace);
   ImGui::SameLine();
   HelpMarker("Suggestions go to the next iteration that starts (its EE, RFG and EFG), after the judge's "
@@ -1726,6 +1733,8 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
           {"stopping", s.stopping},
           {"help", s.show_help},
           {"driven_by", s.driver ? s.driver->Describe() : ""},
+          {"export_path", s.rollout.export_path},
+          {"export_message", s.rollout.export_message},
           {"sent", sent},
           {"buttons", s.buttons}};
 }

@@ -261,5 +261,83 @@ TEST(GuiDrive, SpaceSteersABatchRunTheWindowFollows) {
   fs::remove_all(root);
 }
 
+// Steering in the window: Reject next verdict and Set suggestions while
+// iteration 0 trains; iteration 1 gets the typed suggestion after the
+// judge's, iteration 0's verdict is rejected, and the override notice gives
+// way once the verdict used it
+TEST(GuiDrive, SuggestionsAndAVerdictOverrideTypedInTheWindowReachTheNextIteration) {
+  const std::string root = testing::MakeTempDir("aro_gui_steer");
+  const std::string run = root + "/live";
+  RunConfig c = testing::TinyRunConfig("hopper", "Move forward");
+  c.iterations = 2;
+  c.steps = 6000;
+  ASSERT_TRUE(AroLoop::Create(run, c, testing::RulesLlm()).ok());
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60));
+  // paused while iteration 0 trains, so the edits land before iteration 1
+  ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 60));
+  gui.Key("space");
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 60));
+  ASSERT_FALSE(fs::exists(RunStore(run).paths().iter(1))) << "iteration 0 ended before the pause";
+  gui.Key("ctrl+6");  // the Verdict panel
+  ASSERT_TRUE(gui.ClickButton("verdict.reject"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s.value("notice", "").find("will be overridden: reject") != std::string::npos;
+  })) << gui.State().dump();
+  ASSERT_TRUE(gui.ClickButton("verdict.suggestions"));
+  gui.Key("ctrl+a");
+  gui.Xdotool("type --delay 20 'WINDOW-HINT keep the torso upright'");
+  ASSERT_TRUE(gui.ClickButton("verdict.set_suggestions"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s.value("notice", "").find("suggestions queued for the next iteration") != std::string::npos;
+  })) << gui.State().dump();
+  gui.Key("space");  // resume
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("loop_running", true); }, 180))
+      << gui.State().dump();
+  RunStore store(run);
+  ASSERT_TRUE(store.ReadSuggestions(0).has_value());
+  EXPECT_TRUE(store.ReadSuggestions(0)->user.empty());
+  auto next = store.ReadSuggestions(1);
+  ASSERT_TRUE(next.has_value()) << "iteration 1 did not start";
+  EXPECT_EQ(next->user, std::vector<std::string>{"WINDOW-HINT keep the torso upright"});
+  EXPECT_EQ(next->used.back(), "WINDOW-HINT keep the torso upright");
+  EXPECT_FALSE(store.ReadVerdict(0)->satisfied);
+  EXPECT_EQ(gui.State().value("notice", "").find("will be overridden"), std::string::npos)
+      << "the override notice outlived the override";
+  fs::remove_all(root);
+}
+
+// Opening a folder that is no run keeps the open run and says so; the export
+// path follows the selected candidate into the run folder
+TEST(GuiDrive, ANonRunFolderKeepsTheRunAndTheExportPathFollowsTheSelection) {
+  const std::string root = testing::MakeTempDir("aro_gui_open");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("run", "").empty(); }));
+  gui.Key("ctrl+1");  // New run, with the Open field
+  ASSERT_TRUE(gui.ClickButton("new_run.open_path"));
+  gui.Xdotool("type --delay 20 '" + root + "'");
+  ASSERT_TRUE(gui.ClickButton("new_run.open"));
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s.value("notice", "").find("still showing " + run) != std::string::npos && s.value("run", "") == run;
+  })) << gui.State().dump();
+
+  gui.Key("ctrl+5");  // Rollout
+  ASSERT_TRUE(gui.ClickButton("tree.iter0.cand0"));
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s.value("export_path", "") == run + "/export_iter00_cand00.mp4";
+  })) << gui.State().dump();
+  ASSERT_TRUE(gui.ClickButton("tree.iter1.cand0"));
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s.value("export_path", "") == run + "/export_iter01_cand00.mp4";
+  })) << gui.State().dump();
+  fs::remove_all(root);
+}
+
 }  // namespace
 }  // namespace aro
