@@ -1616,6 +1616,7 @@ void DrawLogPanel(WorkbenchState& s) {
   ImGui::Checkbox("Loop events", &log.show_events);
   ImGui::SameLine();
   log.filter.Draw("Filter (inc,-exc)", -ImGui::GetFontSize() * 9);
+  MarkButton(s, "log.filter");
   ImGui::Separator();
   ImGui::BeginChild("log_lines", ImVec2(0, 0), false, ImGuiWindowFlags_HorizontalScrollbar);
   if (copy) ImGui::LogToClipboard();
@@ -1716,6 +1717,12 @@ namespace aro {
 nlohmann::json WindowStateJson(const WorkbenchState& s) {
   nlohmann::json sent = nlohmann::json::array();  // commands to a followed run: "pause: taken"
   for (const SentCommand& c : s.sent) sent.push_back(c.Describe());
+  // the Log panel's lines as its filter shows them (the last 200)
+  nlohmann::json log_lines = nlohmann::json::array();
+  for (const LogPanelState::Line& line : s.log.lines)
+    if ((line.level >= 0 || s.log.show_events) && LogLinePasses(s.log.filter.InputBuf, line.text))
+      log_lines.push_back(line.text);
+  if (log_lines.size() > 200) log_lines.erase(log_lines.begin(), log_lines.end() - 200);
   nlohmann::json popups = nlohmann::json::array();
   if (ImGuiContext* g = ImGui::GetCurrentContext())
     for (const ImGuiPopupData& p : g->OpenPopupStack)
@@ -1734,6 +1741,8 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
           {"help", s.show_help},
           {"driven_by", s.driver ? s.driver->Describe() : ""},
           {"export_path", s.rollout.export_path},
+          {"log_filter", s.log.filter.InputBuf},
+          {"log_lines", log_lines},
           {"export_message", s.rollout.export_message},
           {"sent", sent},
           {"buttons", s.buttons}};

@@ -77,11 +77,15 @@ class GuiSession {
     return true;
   }
   ~GuiSession() {
-    for (pid_t pid : {gui_, xvfb_})
-      if (pid > 0) {
-        kill(-pid, SIGKILL);
-        waitpid(pid, nullptr, 0);
-      }
+    if (gui_ > 0) {
+      kill(-gui_, SIGKILL);
+      waitpid(gui_, nullptr, 0);
+    }
+    // SIGTERM: Xvfb removes its socket and lock file on the way out
+    if (xvfb_ > 0) {
+      kill(xvfb_, SIGTERM);
+      waitpid(xvfb_, nullptr, 0);
+    }
     if (!tmp_.empty()) fs::remove_all(tmp_);
   }
 
@@ -102,7 +106,9 @@ class GuiSession {
   }
   int Xdotool(const std::string& args) const {
     const std::string cmd = "DISPLAY=:" + std::to_string(display_) + " xdotool " + args + " >/dev/null 2>&1";
-    return std::system(cmd.c_str());
+    const int rc = std::system(cmd.c_str());
+    if (std::getenv("ARO_GUI_DEBUG")) std::fprintf(stderr, "%s -> %d\n", cmd.c_str(), rc);
+    return rc;
   }
   // a press held 150 ms and a release, as a person clicks
   void Click(float x, float y) const {
@@ -124,6 +130,7 @@ class GuiSession {
       box = now;
     }
     if (!box.is_array()) return false;
+    if (std::getenv("ARO_GUI_DEBUG")) std::fprintf(stderr, "click %s at %s\n", name.c_str(), box.dump().c_str());
     Click((box[0].get<float>() + box[2].get<float>()) / 2, (box[1].get<float>() + box[3].get<float>()) / 2);
     return true;
   }
