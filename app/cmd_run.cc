@@ -373,6 +373,11 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
       "--no-keyframes-to-pe", [c] { c->keyframes_to_pe = false; },
       "Send the judge (PE) no keyframe images (for text-only models; a server that rejects "
       "images is also retried without them)");
+  cmd->add_option("--stop-after-successes", c->stop_after_successes,
+                  "Stop a candidate's training once every episode of N periodic evaluations in a row did the "
+                  "task (0: train the whole --steps)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   cmd->add_flag_callback(
       "--last-policy", [c] { c->best_checkpoint = false; },
       "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");

@@ -40,6 +40,7 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   // EFG ran before training: the task's score of every periodic evaluation
   auto eval = ctx.store.ReadAccepted(CodeKind::kEval, it, -1);
   job.eval_library = eval ? eval->library : "";
+  job.stop_after_successes = config.stop_after_successes;
   job.steps = config.steps;
   job.seed = config.seed + 1000ull * it + c;
   job.sac_overrides = config.sac_overrides;

@@ -217,6 +217,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (options.termination) (*env)->SetTermination(options.termination);
   options.cancel = &g_stop_training;
   if (eval_code) options.score_episodes = TaskScorer(eval_model.get(), eval_code.get(), (*env)->spec().name);
+  options.stop_after_successes = std::max(0, job.stop_after_successes);
   auto trained = Train(*config, **env, options);
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   if (trained->cancelled) {

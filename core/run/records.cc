@@ -126,6 +126,7 @@ nlohmann::json RunConfig::ToJson() const {
           {"render_quality", render_quality},
           {"keyframes_to_pe", keyframes_to_pe},
           {"best_checkpoint", best_checkpoint},
+          {"stop_after_successes", stop_after_successes},
           {"backend", WorkerBackendName(backend)},
           {"slurm", slurm.ToJson()}};
 }
@@ -149,6 +150,7 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   // runs made before the option existed evaluated the last policy
   c.best_checkpoint = false;
   Get(j, "best_checkpoint", &c.best_checkpoint);
+  Get(j, "stop_after_successes", &c.stop_after_successes);
   std::string backend;
   Get(j, "backend", &backend);
   c.backend = ParseWorkerBackend(backend).value_or(WorkerBackend::kLocal);
@@ -239,7 +241,7 @@ nlohmann::json JobRecord::ToJson() const {
   return {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
           {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs},
-          {"eval_library", eval_library}};
+          {"eval_library", eval_library}, {"stop_after_successes", stop_after_successes}};
 }
 
 JobRecord JobRecord::FromJson(const nlohmann::json& j) {
@@ -256,6 +258,7 @@ JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   Get(j, "backend", &r.backend);
   Get(j, "slurm_jobs", &r.slurm_jobs);
   Get(j, "eval_library", &r.eval_library);
+  Get(j, "stop_after_successes", &r.stop_after_successes);
   return r;
 }
 

@@ -76,6 +76,9 @@ struct RunConfig {
   // evaluate each candidate's best periodic-evaluation policy (policy_best.bin)
   // rather than its last one
   bool best_checkpoint = true;
+  // training stops once every episode of this many periodic evaluations in a
+  // row did the task (the evaluation function's "success"); 0: never
+  int stop_after_successes = 2;
   WorkerBackend backend = WorkerBackend::kLocal;
   SlurmSettings slurm;
   nlohmann::json ToJson() const;
@@ -139,6 +142,7 @@ struct JobRecord {
   // the iteration's evaluation function: task metrics of every periodic
   // evaluation during training (empty: none, returns only)
   std::string eval_library;
+  int stop_after_successes = 2;  // RunConfig's
   long long steps = 30000;
   unsigned long long seed = 0;
   std::vector<std::string> sac_overrides;

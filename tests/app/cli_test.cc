@@ -57,7 +57,8 @@ pid_t StartTinyStandRun(const std::string& dir, int steps, int checkpoint_interv
       Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
       " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps " + std::to_string(steps) +
       " --sac learning_starts=1000 --sac batch_size=64 --sac hidden_size=32"
-      " --sac checkpoint_interval=" +
+      // these tests count steps: no early stop
+      " --stop-after-successes 0 --sac checkpoint_interval=" +
       std::to_string(checkpoint_interval) + " > " + dir + ".log 2>&1";
   pid_t pid = fork();
   if (pid == 0) {
