@@ -167,6 +167,7 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
   RunConfig config = TinyConfig("hopper", "Stand still");
   config.steps = 200000;
+  config.stop_after_successes = 0;  // still training when the test acts
   auto loop = AroLoop::Create(dir, config, Rules());
   ASSERT_TRUE(loop.ok()) << loop.error();
   std::atomic<bool> training{false}, paused{false};
@@ -203,6 +204,7 @@ TEST(LoopTest, CommandsFromTheFileAreTakenOnceAndAcknowledged) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
   RunConfig config = TinyConfig("hopper", "Stand still");
   config.steps = 200000;
+  config.stop_after_successes = 0;  // still training when the test acts
   auto loop = AroLoop::Create(dir, config, Rules());
   ASSERT_TRUE(loop.ok()) << loop.error();
   const RunStore store(dir);

@@ -36,6 +36,7 @@ RunConfig SlurmConfig(int candidates, long long steps) {
   c.jobs = candidates;
   c.steps = steps;
   c.backend = WorkerBackend::kSlurm;
+  c.stop_after_successes = 0;  // the tests act while a job trains: it must not end early
   c.sac_overrides = {"learning_starts=500", "batch_size=64", "hidden_size=32",
                      "checkpoint_interval=500"};
   return c;

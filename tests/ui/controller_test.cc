@@ -249,6 +249,7 @@ TEST(WorkbenchFollowTest, SteersARunDrivenElsewhereThroughTheCommandFile) {
   config.candidates = 1;
   config.jobs = 1;
   config.steps = 200000;
+  config.stop_after_successes = 0;  // still training when the test acts
   config.eval_episodes = 1;
   config.render = false;
   config.sac_overrides = {"learning_starts=1000", "batch_size=64", "hidden_size=32"};

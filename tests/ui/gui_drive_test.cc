@@ -152,6 +152,7 @@ std::string LongRun(const std::string& root) {
   const std::string dir = root + "/live";
   RunConfig c = testing::TinyRunConfig("hopper", "Stand still");
   c.steps = 500000;
+  c.stop_after_successes = 0;  // still training whenever the test acts
   auto loop = AroLoop::Create(dir, c, testing::RulesLlm());
   EXPECT_TRUE(loop.ok()) << loop.error();
   return dir;
@@ -244,7 +245,8 @@ TEST(GuiDrive, SpaceSteersABatchRunTheWindowFollows) {
   const std::string run = root + "/batch";
   const pid_t batch = Spawn({testing::AroExecutable(), "run", "--no-gui", "--robot", "hopper", "--task", "Stand still",
                              "--iterations", "1", "--candidates", "1", "--jobs", "1", "--steps", "500000",
-                             "--eval-episodes", "1", "--sac", "hidden_size=32", "--out", run},
+                             "--eval-episodes", "1", "--sac", "hidden_size=32", "--stop-after-successes", "0",
+                             "--out", run},
                             {}, root + "/batch.log");
   ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 90))
       << "the batch run did not start training";
