@@ -139,6 +139,28 @@ Result<std::vector<ChatMessage>> BuildEeMessages(const PromptLibrary& prompts,
                 {"suggestions", FormatSuggestions(in.suggestions)}});
 }
 
+std::string RewardConstants(const std::string& code) {
+  static const std::regex kConstant(
+      R"((?:constexpr|const)\s+(?:double|float|int)\s+(k[A-Za-z0-9_]+)\s*=\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?))");
+  std::string out;
+  for (std::sregex_iterator it(code.begin(), code.end(), kConstant), end; it != end; ++it)
+    out += (out.empty() ? "" : ", ") + (*it)[1].str() + "=" + (*it)[2].str();
+  return out;
+}
+
+std::string FormatHistory(const std::vector<HistoryRow>& rows, int best) {
+  if (rows.empty()) return "";
+  std::string out = "| iteration | best candidate | task_score | verdict | reward constants |\n|---|---|---|---|---|\n";
+  for (const HistoryRow& r : rows) {
+    const std::string verdict = !r.judged ? "not judged" : r.satisfied ? "satisfied" : "not satisfied";
+    out += fmt::format("| {}{} | {} | {} | {} | {} |\n", r.iteration, r.iteration == best ? " (best so far)" : "",
+                       r.best_candidate >= 0 ? std::to_string(r.best_candidate) : "-",
+                       r.task_score >= 0 ? fmt::format("{:.3f}", r.task_score) : "-", verdict,
+                       r.reward_code.empty() ? "-" : RewardConstants(r.reward_code));
+  }
+  return out;
+}
+
 Result<std::vector<ChatMessage>> BuildRfgMessages(const PromptLibrary& prompts,
                                                   const RfgInputs& in) {
   bool repair = !Trim(in.last_code).empty();
@@ -150,6 +172,7 @@ Result<std::vector<ChatMessage>> BuildRfgMessages(const PromptLibrary& prompts,
                 {"suggestions", FormatSuggestions(in.suggestions)},
                 {"reward_reflection", OrNone(in.reward_reflection)},
                 {"previous_code", OrNone(in.previous_code)},
+                {"history", OrNone(in.history)},
                 {"last_code", in.last_code},
                 {"errors", OrNone(in.errors)}});
 }
@@ -182,6 +205,7 @@ Result<std::vector<ChatMessage>> BuildPeMessages(const PromptLibrary& prompts,
                 {"reward_code", OrNone(in.reward_code)},
                 {"evaluation_code", OrNone(in.evaluation_code)},
                 {"performance", in.performance.dump(2)},
+                {"history", OrNone(in.history)},
                 {"keyframes", keyframes}},
                in.keyframes_png);
 }

@@ -55,6 +55,25 @@ struct EeInputs {
   std::vector<std::string> suggestions;
 };
 
+// One finished iteration as the RFG and PE prompts list them.
+struct HistoryRow {
+  int iteration = 0;
+  int best_candidate = -1;  // -1: none scored
+  double task_score = -1;
+  bool judged = false, satisfied = false;
+  std::string reward_code;  // the best candidate's
+};
+
+// A compact table of every earlier iteration: its best candidate and
+// task_score, the verdict, the reward's named constants, and which iteration
+// is the best so far (`best`: its index, -1 none), so a regression reads as
+// one. "(none)" without rows.
+std::string FormatHistory(const std::vector<HistoryRow>& rows, int best);
+
+// "kForwardWeight=1.5, kSpeedCap=0.9": the numeric constants a reward names
+// at file scope (`constexpr double kX = v;`, `const double kX = v;`).
+std::string RewardConstants(const std::string& code);
+
 struct RfgInputs {
   std::string robot, task;
   std::string environment_description;
@@ -63,6 +82,7 @@ struct RfgInputs {
   std::string reward_reflection;  // per-term statistics of the last training
   // the reward the last iteration's PE judged (its suggestions refer to it)
   std::string previous_code;
+  std::string history;  // FormatHistory of the iterations so far
   // repair (rfg_repair.md) when last_code is not empty
   std::string last_code, errors;
 };
@@ -87,6 +107,7 @@ struct PeInputs {
   std::string reward_code, evaluation_code;
   nlohmann::json performance = nlohmann::json::object();
   std::vector<std::string> keyframes_png;  // optional rollout images
+  std::string history;  // FormatHistory of the earlier iterations
 };
 
 // system + user messages for each module (the API header text is added)

@@ -435,6 +435,54 @@ WeightMap WeightChangesFromSuggestions(const std::string& suggestions) {
   return changes;
 }
 
+namespace {
+std::string Trimmed(const std::string& s) {
+  const size_t b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
+  return b == std::string::npos ? "" : s.substr(b, e - b + 1);
+}
+}  // namespace
+
+RegressionView ReadRegression(const std::string& history) {
+  struct Row {
+    int iteration = -1;
+    double score = -1;
+    std::string constants;
+    bool best = false;
+  };
+  std::vector<Row> rows;
+  std::istringstream in(history);
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> cells;
+    std::istringstream cols(line);
+    for (std::string cell; std::getline(cols, cell, '|');) cells.push_back(cell);
+    // "| iteration | best candidate | task_score | verdict | constants |"
+    if (cells.size() < 6 || cells[1].find_first_of("0123456789") != 1) continue;
+    Row r;
+    r.iteration = std::atoi(cells[1].c_str());
+    r.best = cells[1].find("best so far") != std::string::npos;
+    r.score = cells[3].find_first_of("0123456789") == std::string::npos ? -1 : std::atof(cells[3].c_str());
+    r.constants = cells[5];
+    rows.push_back(r);
+  }
+  RegressionView v;
+  auto best = std::find_if(rows.begin(), rows.end(), [](const Row& r) { return r.best; });
+  if (rows.empty() || best == rows.end() || best == rows.end() - 1) return v;
+  if (rows.back().score >= best->score - 1e-9) return v;
+  v.regressed = true;
+  v.best_iteration = best->iteration;
+  v.last_iteration = rows.back().iteration;
+  // "kA=1.5, kB=2" as the code it came from, for the one constant reader
+  std::string code;
+  std::istringstream pairs(best->constants);
+  for (std::string pair; std::getline(pairs, pair, ',');) {
+    const size_t eq = pair.find('=');
+    if (eq == std::string::npos) continue;
+    code += "constexpr double " + Trimmed(pair.substr(0, eq)) + " = " + Trimmed(pair.substr(eq + 1)) + ";\n";
+  }
+  v.best_weights = WeightsInCode(code);
+  return v;
+}
+
 WeightMap WeightsInCode(const std::string& code) {
   WeightMap weights;
   static const std::regex re("constexpr\\s+double\\s+" + kTunableName + "\\s*=\\s*" + kNumber);
@@ -1140,17 +1188,27 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
       auto task = InterpretTask(*sentence, *robot);
       if (!task.ok()) return MakeError(task.error());
       if (module == "rfg") {
-        WeightMap changes = WeightChangesFromSuggestions(PromptSection(text, "SUGGESTIONS").value_or(""));
-        // start from the judged reward's constants, so tuning accumulates over
-        // iterations instead of falling back to the defaults
-        WeightMap weights = WeightsInCode(PromptSection(text, "PREVIOUS REWARD").value_or(""));
+        // after a regression: the best iteration's constants, without the
+        // suggestions made about the worse reward; otherwise start from the
+        // judged reward's constants, so tuning accumulates over iterations
+        // instead of falling back to the defaults
+        const RegressionView back = ReadRegression(PromptSection(text, "HISTORY").value_or(""));
+        WeightMap changes = back.regressed
+                                ? WeightMap()
+                                : WeightChangesFromSuggestions(PromptSection(text, "SUGGESTIONS").value_or(""));
+        WeightMap weights =
+            back.regressed ? back.best_weights : WeightsInCode(PromptSection(text, "PREVIOUS REWARD").value_or(""));
         for (const auto& [k, v] : changes) weights[k] = v;
         std::string code = RulesRewardCode(task.value(), *robot, weights, options.tag.candidate);
         std::string applied;
         for (const auto& [k, v] : changes) applied += fmt::format(" {}={:g}", k, v);
+        if (back.regressed)
+          applied = fmt::format(" Iteration {} scored below iteration {}: back to iteration {}'s constants.",
+                                back.last_iteration, back.best_iteration, back.best_iteration);
+        else if (!applied.empty())
+          applied = " Applied suggestions:" + applied + ".";
         reply = fmt::format("Reward for \"{}\" (understood: {}).{}\n\n```cpp\n{}```\n", *sentence,
-                            task->understood,
-                            applied.empty() ? "" : " Applied suggestions:" + applied + ".", code);
+                            task->understood, applied, code);
       } else if (module == "efg") {
         reply = fmt::format("Evaluation for \"{}\" (understood: {}).\n\n```cpp\n{}```\n",
                             *sentence, task->understood,

@@ -79,6 +79,14 @@ TaskTargets TargetsFor(const TaskSpec& task, const std::string& robot);
 
 // weight overrides by constant name ("kForwardWeight" -> 1.5)
 using WeightMap = std::map<std::string, double>;
+// What the prompt's HISTORY table says of the last iteration: whether it
+// scored below the best so far, and the best iteration's tunable constants.
+struct RegressionView {
+  bool regressed = false;
+  int best_iteration = -1, last_iteration = -1;
+  WeightMap best_weights;
+};
+RegressionView ReadRegression(const std::string& history);
 // The velocity reward's cap (kSpeedCap) is never set below this ratio to the
 // task's speed: an episode's mean velocity includes the start from rest and
 // stride-to-stride variation, so a gait that meets the target on average must

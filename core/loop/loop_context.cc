@@ -128,6 +128,23 @@ void LoopContext::DrainCommandFile(const std::string* refuse_all) {
   }
 }
 
+std::string LoopContext::History() const {
+  std::vector<HistoryRow> rows;
+  for (const IterationSummary& s : done) {
+    HistoryRow r;
+    r.iteration = s.iteration;
+    r.best_candidate = s.best_candidate;
+    r.task_score = s.best_score;
+    r.judged = s.judged;
+    r.satisfied = s.satisfied;
+    if (s.best_candidate >= 0)
+      if (auto code = store.ReadAccepted(CodeKind::kReward, s.iteration, s.best_candidate)) r.reward_code = code->code;
+    rows.push_back(std::move(r));
+  }
+  const int best = PickBestIteration(done);
+  return FormatHistory(rows, best >= 0 ? done[best].iteration : -1);
+}
+
 void LoopContext::SafePoint() {
   while (true) {
     while (auto c = commands->TryPop()) Apply(*c);

@@ -74,6 +74,8 @@ struct LoopContext {
   // iteration keeps what it was given; otherwise the judge's and a person's
   // waiting ones, recorded in suggestions.json.
   void StartSuggestions(int it);
+  // The finished iterations as the RFG and PE prompts list them (FormatHistory)
+  std::string History() const;
   // As the run ends: refuses what is left in commands.jsonl with `reason`,
   // so no sender waits for a loop that is gone.
   void RefuseCommandsLeft(const std::string& reason) { DrainCommandFile(&reason); }

@@ -54,6 +54,7 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
     in.suggestions = ctx.suggestions;
     in.reward_reflection = ctx.reward_reflection;
     in.previous_code = ctx.previous_reward;
+    in.history = ctx.History();
     in.last_code = last_code;
     in.errors = errors;
     return ctx.Exchanged(RunRfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);

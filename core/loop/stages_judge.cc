@@ -234,6 +234,7 @@ class PeStage : public Stage {
                       {"training", {{"steps", ctx.config->steps}}},
                       {"candidate", c},
                       {"iteration", it}};
+    in.history = ctx.History();
     const std::string keyframes = ctx.store.paths().keyframes(it, c);
     if (ctx.config->keyframes_to_pe && FileExists(keyframes))
       if (auto png = ReadFile(keyframes)) in.keyframes_png.push_back(*png);

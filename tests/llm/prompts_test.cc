@@ -97,4 +97,37 @@ TEST(Prompts, UserFolderOverridesAndMissingPlaceholderFails) {
 }
 
 }  // namespace
+// the history table: every earlier iteration, its reward's constants, and
+// which one is the best so far, so a regression reads as one
+TEST(Prompts, HistoryListsEveryIterationAndMarksTheBest) {
+  EXPECT_EQ(RewardConstants("constexpr double kForwardWeight = 1.5;  // x\nconst double kSpeedCap = 9e-1;\n"
+                            "double not_a_constant = 3;\nconstexpr int kSteps = 1000;"),
+            "kForwardWeight=1.5, kSpeedCap=9e-1, kSteps=1000");
+  std::vector<HistoryRow> rows(3);
+  rows[0] = {0, 1, 0.61, true, false, "constexpr double kForwardWeight = 1.0;"};
+  rows[1] = {1, 0, 0.83, true, false, "constexpr double kForwardWeight = 1.5;"};
+  rows[2] = {2, 1, 0.42, true, false, "constexpr double kForwardWeight = 2.25;"};
+  const std::string table = FormatHistory(rows, 1);
+  EXPECT_NE(table.find("| 0 | 1 | 0.610 | not satisfied | kForwardWeight=1.0 |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| 1 (best so far) | 0 | 0.830 | not satisfied | kForwardWeight=1.5 |"), std::string::npos);
+  EXPECT_NE(table.find("| 2 | 1 | 0.420 |"), std::string::npos);
+  EXPECT_EQ(FormatHistory({}, -1), "");
+  // both prompts carry it in a section of their own
+  PromptLibrary prompts;
+  RfgInputs rfg;
+  rfg.robot = "hopper";
+  rfg.task = "Move forward";
+  rfg.history = table;
+  auto rfg_messages = BuildRfgMessages(prompts, rfg);
+  ASSERT_TRUE(rfg_messages.ok()) << rfg_messages.error();
+  EXPECT_EQ(PromptSection(rfg_messages->back().text, "HISTORY").value_or("") + "\n", table);
+  PeInputs pe;
+  pe.robot = "hopper";
+  pe.task = "Move forward";
+  pe.history = table;
+  auto pe_messages = BuildPeMessages(prompts, pe);
+  ASSERT_TRUE(pe_messages.ok()) << pe_messages.error();
+  EXPECT_NE(pe_messages->back().text.find("| 1 (best so far) |"), std::string::npos);
+}
+
 }  // namespace aro

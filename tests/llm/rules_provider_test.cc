@@ -229,6 +229,33 @@ TEST_F(RulesTest, PeJudgesMetricsAndItsSuggestionsFeedTheNextReward) {
   EXPECT_NE(next->code.find("constexpr double kCtrlWeight = 0.0005;"), std::string::npos);
 }
 
+// After a regression (the history's last iteration below its best), the
+// rules RFG goes back to the best iteration's constants instead of applying
+// the suggestions made about the worse reward
+TEST_F(RulesTest, AfterARegressionTheNextRewardStartsFromTheBestIteration) {
+  std::vector<HistoryRow> rows(2);
+  rows[0] = {0, 0, 0.83, true, false, "constexpr double kForwardWeight = 1.5;\nconstexpr double kHealthyWeight = 1;"};
+  rows[1] = {1, 1, 0.41, true, false, "constexpr double kForwardWeight = 3;\nconstexpr double kHealthyWeight = 2;"};
+  RfgInputs rfg;
+  rfg.robot = "hopper";
+  rfg.task = "Move forward";
+  rfg.previous_code = rows[1].reward_code;
+  rfg.suggestions = {"increase kForwardWeight from 3 to 4.5 (slow)"};
+  rfg.history = FormatHistory(rows, 0);
+  auto back = RunRfg(call_, rfg);
+  ASSERT_TRUE(back.ok()) << back.error();
+  EXPECT_NE(back->code.find("constexpr double kForwardWeight = 1.5;"), std::string::npos) << back->code;
+  EXPECT_NE(back->code.find("constexpr double kHealthyWeight = 1;"), std::string::npos) << back->code;
+  // no regression (the last is the best): the suggestions apply to the last reward
+  rfg.history = FormatHistory(rows, 1);
+  auto on = RunRfg(call_, rfg);
+  ASSERT_TRUE(on.ok());
+  EXPECT_NE(on->code.find("constexpr double kForwardWeight = 4.5;"), std::string::npos) << on->code;
+  EXPECT_NE(on->code.find("constexpr double kHealthyWeight = 2;"), std::string::npos) << on->code;
+  EXPECT_FALSE(ReadRegression(FormatHistory(rows, 1)).regressed);
+  EXPECT_TRUE(ReadRegression(FormatHistory(rows, 0)).regressed);
+}
+
 TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   PeInputs pe;
   pe.robot = "humanoid";

@@ -806,6 +806,11 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
     const bool has_hint = PromptText(e).find("USER-HINT-7") != std::string::npos;
     if (e.tag.iteration == 0 && e.tag.module != "pe") EXPECT_FALSE(has_hint) << e.tag.module << " of iteration 0";
     if (e.tag.iteration == 1 && has_hint) given.insert(e.tag.module);
+    // iteration 1's RFG and PE see iteration 0 in the history table
+    if (e.tag.iteration == 1 && (e.tag.module == "rfg" || e.tag.module == "pe") && e.tag.attempt == 0)
+      EXPECT_NE(PromptText(e).find("| 0 (best so far) |"), std::string::npos) << e.tag.module;
+    if (e.tag.iteration == 0 && e.tag.module == "rfg")
+      EXPECT_EQ(PromptText(e).find("(best so far)"), std::string::npos) << "iteration 0 has no history";
   }
   EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
 }
