@@ -63,6 +63,17 @@ const ImWchar* TextGlyphRanges() {
 
 const char* TextFontPath() { return kFont; }
 
+void ApplyWorkbenchStyle(float scale) {
+  ImGui::StyleColorsDark();
+  ImGuiStyle& style = ImGui::GetStyle();
+  style.FrameRounding = 3;
+  style.ScaleAllSizes(scale);
+  // opaque: a pop-out or help window over the main one must not let its
+  // text show through (the dark style's are 94% and 94% opaque)
+  style.Colors[ImGuiCol_WindowBg].w = 1.0f;
+  style.Colors[ImGuiCol_PopupBg].w = 1.0f;
+}
+
 namespace {
 
 void GlfwError(int code, const char* message) { spdlog::warn("glfw error {}: {}", code, message); }
@@ -275,14 +286,7 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   ImGuiIO& io = ImGui::GetIO();
   io.IniFilename = ini_path;
   // no keyboard navigation: its Space would also press the focused button
-  ImGui::StyleColorsDark();
-  ImGuiStyle& style = ImGui::GetStyle();
-  style.FrameRounding = 3;
-  style.ScaleAllSizes(scale);
-  // opaque: a pop-out or help window over the main one must not let its
-  // text show through
-  style.Colors[ImGuiCol_WindowBg].w = 1.0f;
-  style.Colors[ImGuiCol_PopupBg].w = 1.0f;
+  ApplyWorkbenchStyle(scale);
   ImFont* mono = nullptr;
   if (FileExists(kFont))
     io.Fonts->AddFontFromFileTTF(kFont, 15.0f * scale, nullptr, TextGlyphRanges());

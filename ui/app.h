@@ -36,6 +36,10 @@ int RunGui(const GuiOptions& options);
 const ImWchar* TextGlyphRanges();
 const char* TextFontPath();
 
+// The workbench's style on the current ImGui context: dark, opaque windows
+// and popups, sizes times the monitor's content scale.
+void ApplyWorkbenchStyle(float scale);
+
 // $XDG_CONFIG_HOME/aro, else ~/.config/aro (created).
 std::string GuiConfigDir();
 

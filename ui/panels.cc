@@ -763,8 +763,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
           ImGui::TableNextRow();
           ImGui::TableNextColumn();
           bool selected = s.sel_iteration == it.index && s.sel_candidate == c.candidate;
-          const bool best = s.run.best_iteration == it.index && s.run.best_candidate == c.candidate;
-          std::string label = fmt::format("cand {}{}##{}", c.candidate, best ? "  best" : "", c.candidate);
+          const std::string label = CandidateLabel(s.run, it.index, c.candidate);
           if (ImGui::Selectable(label.c_str(), selected, ImGuiSelectableFlags_SpanAllColumns)) {
             s.sel_iteration = it.index;
             s.sel_candidate = c.candidate;
@@ -1071,6 +1070,17 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
 // the last check's notes, each with the edited line it points at
 }  // namespace
 
+int ShownState(const RolloutState& r, int cursor_state) {
+  const int states = static_cast<int>(r.episode.qpos.size());
+  if (r.frame.id == nullptr || r.frame_state < 0 || states == 0) return cursor_state;
+  return std::min(r.frame_state, states - 1);
+}
+
+std::string CandidateLabel(const RunView& run, int iteration, int candidate) {
+  const bool best = run.best_iteration == iteration && run.best_candidate == candidate;
+  return fmt::format("cand {}{}##{}", candidate, best ? "  best" : "", candidate);
+}
+
 VisibleLines LinesInView(float scroll_y, float line_h, float height, int total) {
   VisibleLines v;
   if (total <= 0 || line_h <= 0) return v;
@@ -1298,7 +1308,7 @@ void DrawPlayback(RolloutState& r) {
   }
   // the header describes the frame on screen, which the renderer's thread
   // delivers a few states behind a playing cursor, so both read the same
-  const int shown = r.frame.id != nullptr && r.frame_state >= 0 ? std::min(r.frame_state, states - 1) : step;
+  const int shown = ShownState(r, step);
   double ret = 0;
   for (int i = 0; i < shown && i < static_cast<int>(r.episode.reward.size()); ++i)
     ret += r.episode.reward[i];

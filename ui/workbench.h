@@ -257,6 +257,14 @@ void PlotCurves(const char* title, const std::vector<PlotLine>& lines, ImVec2 si
 // menus by name, dialogs waiting for an answer. Call after a frame.
 nlohmann::json WindowStateJson(const WorkbenchState& state);
 
+// The state the Rollout panel's header describes: the rendered frame's once
+// one is on screen (the renderer runs behind a playing cursor), else the
+// cursor's.
+int ShownState(const RolloutState& rollout, int cursor_state);
+
+// The Iterations tree's label of a candidate; the run's best says so.
+std::string CandidateLabel(const RunView& run, int iteration, int candidate);
+
 // The reward editor's line numbers: the 1-based lines a field scrolled by
 // `scroll_y` shows in `height` pixels, and where the first one sits below
 // the field's top (in the field's frame padding).

@@ -529,5 +529,36 @@ TEST(ToolbarNotice, ALongNoticeWrapsInsideTheWindow) {
   ImGui::DestroyContext();
 }
 
+// pop-out, help and popup windows hide what lies behind them
+TEST(WorkbenchStyle, WindowsAndPopupsAreOpaque) {
+  ImGui::CreateContext();
+  ApplyWorkbenchStyle(1.0f);
+  EXPECT_EQ(ImGui::GetStyle().Colors[ImGuiCol_WindowBg].w, 1.0f);
+  EXPECT_EQ(ImGui::GetStyle().Colors[ImGuiCol_PopupBg].w, 1.0f);
+  ImGui::DestroyContext();
+}
+
+// the rollout header follows the frame on screen, not the cursor ahead of it
+TEST(RolloutHeader, DescribesTheFrameOnScreen) {
+  RolloutState r;
+  r.episode.qpos.assign(50, std::vector<double>(3, 0.0));
+  EXPECT_EQ(ShownState(r, 9), 9);  // no frame yet: the cursor
+  r.frame.id = reinterpret_cast<ImTextureID>(1);
+  r.frame_state = 5;
+  EXPECT_EQ(ShownState(r, 9), 5);
+  r.frame_state = 80;  // a frame of a longer episode that was open before
+  EXPECT_EQ(ShownState(r, 9), 49);
+}
+
+// the tree marks the run's best candidate, and only it
+TEST(IterationsTree, MarksTheRunsBestCandidate) {
+  RunView run;
+  run.best_iteration = 1;
+  run.best_candidate = 0;
+  EXPECT_NE(CandidateLabel(run, 1, 0).find("best"), std::string::npos);
+  EXPECT_EQ(CandidateLabel(run, 1, 1).find("best"), std::string::npos);
+  EXPECT_EQ(CandidateLabel(run, 0, 0).find("best"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace aro
