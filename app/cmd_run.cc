@@ -246,8 +246,6 @@ class StatusPrinter {
   TrainingProgress progress_;
 };
 
-std::string ScoreText(double score) { return score < 0 ? "-" : fmt::format("{:.3f}", score); }
-
 void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
   std::printf("\n%-5s %-40s %-10s %-14s\n", "iter", "candidates (status:score)", "best", "verdict");
   for (const auto& it : s.iterations) {

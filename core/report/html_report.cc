@@ -44,8 +44,6 @@ std::string Num(double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) :
 // a spread that is float noise around `mean` reads as 0
 double Spread(double std, double mean) { return std::fabs(std) < 1e-9 * std::max(1.0, std::fabs(mean)) ? 0 : std; }
 
-std::string ScoreText(double v) { return v < 0 ? "-" : fmt::format("{:.3f}", v); }
-
 std::optional<std::string> DataUrl(const std::string& mime, const std::string& path) {
   if (!FileExists(path)) return std::nullopt;
   auto bytes = ReadFile(path);

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <fmt/format.h>
+
 namespace aro {
 namespace {
 
@@ -385,6 +387,10 @@ nlohmann::json VerdictRecord::ToJson() const {
     j["pe_satisfied"] = pe_satisfied.value_or(false);
   }
   return j;
+}
+
+std::string ScoreText(double task_score) {
+  return task_score < 0 ? "-" : fmt::format("{:.3f}", task_score);
 }
 
 nlohmann::json SuggestionsRecord::ToJson() const {

@@ -271,6 +271,9 @@ struct CommandAck {
   static CommandAck FromJson(const nlohmann::json& j);
 };
 
+// A task_score as reports print it: 3 decimals, "-" when unscored (< 0).
+std::string ScoreText(double task_score);
+
 // best.json: the best candidate over all iterations
 struct BestRecord {
   int iteration = -1, candidate = -1;

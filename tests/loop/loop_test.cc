@@ -743,11 +743,6 @@ TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {
   EXPECT_FALSE(p.eta_s().has_value());
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // Queues a person's suggestions when the first training starts, as the
 // workbench's "Set suggestions" does while iteration 0 trains.
@@ -815,11 +810,6 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
   EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // Cancel (a person ends the run) and Stop (to go on later) end under their
 // own names; both stay resumable
@@ -838,11 +828,6 @@ TEST(LoopTest, CancelEndsCancelledAndStopEndsStopped) {
   EXPECT_EQ(RunStore(dir).ReadRun()->status, RunStatus::kStopped);
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // EFG runs before training, and every periodic evaluation during training
 // carries the task's score (the rules provider's evaluation sets success too)

@@ -210,11 +210,6 @@ TEST(RendererTest, ParsesNames) {
   EXPECT_FALSE(ParseRenderQuality("best").ok());
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // The hopper rendered with its root slid `x` metres forward (rootx is qpos 0).
 std::vector<uint8_t> HopperAt(double x) {

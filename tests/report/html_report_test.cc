@@ -144,11 +144,6 @@ TEST_F(HtmlReportTest, TheNetLogCatchesAnExternalRequest) {
   EXPECT_NE(std::find(urls.begin(), urls.end(), "http://127.0.0.1:9/x.png"), urls.end());
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 TEST(TaskTableHtmlTest, ARowPerTaskWithItsOutcomeAndTheBestCandidatesKeyframes) {
   const std::string root = testing::MakeTempDir("aro_table_html");

@@ -62,6 +62,26 @@ std::string FirstJobState(const std::string& run_dir) {
   return out.substr(0, out.find('\n'));
 }
 
+// The Slurm states a loop's worker jobs went through (kWorkerJob events),
+// as the loop's thread reports them.
+class JobStatesSeen {
+ public:
+  explicit JobStatesSeen(AroLoop& loop) {
+    loop.events().Subscribe([this](const Event& e) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (e.type == EventType::kWorkerJob) states_.push_back(e.data.value("state", ""));
+    });
+  }
+  bool Seen(const std::string& state) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return std::find(states_.begin(), states_.end(), state) != states_.end();
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<std::string> states_;
+};
+
 bool WaitFor(const std::function<bool()>& done, double seconds) {
   auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < deadline) {
@@ -320,16 +340,8 @@ TEST(SlurmTest, PauseSuspendsAndCancelLeavesNoJob) {
   const std::string dir = testing::MakeTempDir("aro_slurm") + "/run";
   auto loop = AroLoop::Create(dir, SlurmConfig(1, 200000), testing::RulesLlm());
   ASSERT_TRUE(loop.ok()) << loop.error();
-  std::mutex mutex;
-  std::vector<std::string> states;
-  (*loop)->events().Subscribe([&](const Event& e) {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (e.type == EventType::kWorkerJob) states.push_back(e.data.value("state", ""));
-  });
-  auto seen = [&](const std::string& state) {
-    std::lock_guard<std::mutex> lock(mutex);
-    return std::find(states.begin(), states.end(), state) != states.end();
-  };
+  JobStatesSeen states(**loop);
+  auto seen = [&](const std::string& state) { return states.Seen(state); };
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
   RunStore store(dir);
@@ -406,20 +418,12 @@ TEST(SlurmTest, AStopCancelsAPendingEvaluationJob) {
   const std::string dir = testing::MakeTempDir("aro_slurm") + "/run";
   auto loop = AroLoop::Create(dir, SlurmConfig(1, 3000), testing::RulesLlm());
   ASSERT_TRUE(loop.ok()) << loop.error();
-  std::mutex mutex;
-  std::vector<std::string> states;
-  (*loop)->events().Subscribe([&](const Event& e) {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (e.type == EventType::kWorkerJob) states.push_back(e.data.value("state", ""));
-  });
+  JobStatesSeen states(**loop);
   RunSummary s;
   std::thread runner([&] { s = (*loop)->Run(); });
   RunStore store(dir);
   bool training = WaitFor(
-      [&] {
-        std::lock_guard<std::mutex> lock(mutex);
-        return std::find(states.begin(), states.end(), "RUNNING") != states.end();
-      },
+      [&] { return states.Seen("RUNNING"); },
       120);
   RunCommand({"scontrol", "update", "nodename=localhost", "state=drain", "reason=aro-test"});
   // the evaluation job waits behind the drained node

@@ -76,6 +76,13 @@ class GuiSession {
     }
     return true;
   }
+  // the window drives `run`'s loop (`aro gui RUN --continue`), and it runs
+  bool StartDriving(const std::string& run, std::string* why) {
+    if (!Start({run, "--continue"}, why)) return false;
+    if (StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60)) return true;
+    *why = "the window's loop did not start: " + State().dump();
+    return false;
+  }
   ~GuiSession() {
     if (gui_ > 0) {
       kill(-gui_, SIGKILL);
@@ -193,9 +200,7 @@ TEST(GuiDrive, PauseThenCancelAsksAndEndsCancelled) {
   const std::string run = LongRun(root);
   GuiSession gui;
   std::string why;
-  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
-  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60))
-      << gui.State().dump();
+  if (!gui.StartDriving(run, &why)) GTEST_FAIL() << why;
   ASSERT_TRUE(gui.ClickButton("toolbar.pause"));
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 60))
       << gui.State().dump();
@@ -219,8 +224,7 @@ TEST(GuiDrive, QuitWhilePausedStopsPromptlyAndStaysResumable) {
   const std::string run = LongRun(root);
   GuiSession gui;
   std::string why;
-  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
-  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60));
+  if (!gui.StartDriving(run, &why)) GTEST_FAIL() << why;
   // training has begun before the pause, so there is a worker to stop
   ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 60));
   gui.Key("space");
@@ -283,8 +287,7 @@ TEST(GuiDrive, SuggestionsAndAVerdictOverrideTypedInTheWindowReachTheNextIterati
   ASSERT_TRUE(AroLoop::Create(run, c, testing::RulesLlm()).ok());
   GuiSession gui;
   std::string why;
-  if (!gui.Start({run, "--continue"}, &why)) GTEST_FAIL() << why;
-  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("loop_running", false); }, 60));
+  if (!gui.StartDriving(run, &why)) GTEST_FAIL() << why;
   // paused while iteration 0 trains, so the edits land before iteration 1
   ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 60));
   gui.Key("space");

@@ -319,11 +319,6 @@ TEST(PlotCurves, HandlesEmptySingleAndFlatSeries) {
   EXPECT_GT(f.vertices, e.vertices);
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 class CancelConfirmTest : public ::testing::Test {
  protected:
@@ -414,11 +409,6 @@ TEST_F(CancelConfirmTest, CancelOfAFollowedRunAsksToo) {
   EXPECT_TRUE(CancelQueued());
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // the editor's line numbers follow its scroll: a 40-line reward scrolled by
 // 10.5 lines in a 12-line field shows lines 11 to 23, the first one half up
@@ -454,11 +444,6 @@ TEST(WorkbenchFont, LoadsTypographicQuotes) {
   ImGui::DestroyContext();
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // the New run form comes back with what was started last, in a new session
 TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
@@ -493,11 +478,6 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
   std::filesystem::remove_all(config);
 }
 
-}  // namespace
-}  // namespace aro
-
-namespace aro {
-namespace {
 
 // a long notice is shown whole: wrapped inside the window, not cut at its edge
 TEST(ToolbarNotice, ALongNoticeWrapsInsideTheWindow) {
