@@ -78,14 +78,20 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
   job.spec = TrainingSpec(ctx, it, c);
   job.on_message = [&ctx, it, c, said](const nlohmann::json& m) {
     const std::string type = m.value("type", "");
-    if (type == "progress") ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
-    else if (type == "error") said->error = m.value("message", "");
-    else if (type == "done" && m.contains("stopped_early"))
+    if (type == "progress") {
+      ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
+      return;
+    }
+    if (type == "error") {
+      said->error = m.value("message", "");
+      return;
+    }
+    if (type == "done" && m.contains("stopped_early"))
       said->stopped_early = EarlyStop{m["stopped_early"].value("reason", ""), m["stopped_early"].value("step", 0LL)};
     if (type == "done" && m.contains("scoring_error"))
       spdlog::warn("iteration {} candidate {}: task scoring during training stopped: {}", it, c,
                    m.value("scoring_error", ""));
-    else if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
+    if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
   };
   job.on_state = [&ctx, it, c](const RunningWorker::State& s) {
     ctx.Emit(EventType::kWorkerJob, it, c, "train", s.state,

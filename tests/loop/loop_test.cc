@@ -835,7 +835,15 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
   const std::string dir = testing::MakeTempDir("aro_run") + "/run";
   auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
   ASSERT_TRUE(loop.ok()) << loop.error();
+  // each worker message is one event: progress is progress, not also a record
+  int progress = 0, progress_as_record = 0;
+  (*loop)->events().Subscribe([&](const Event& e) {
+    progress += e.type == EventType::kTrainingProgress;
+    progress_as_record += e.type == EventType::kTrainingRecord && e.data.value("type", "") == "progress";
+  });
   RunSummary s = (*loop)->Run();
+  EXPECT_GT(progress, 0);
+  EXPECT_EQ(progress_as_record, 0);
   ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
   RunStore store(dir);
   std::vector<std::string> stages;
