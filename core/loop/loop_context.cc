@@ -167,14 +167,16 @@ ModuleCall LoopContext::Call(const std::string& module, int it, int cand, int at
 }
 
 void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std::string& reason,
-                            double task_score) const {
+                            double task_score, std::optional<EarlyStop> stopped_early) const {
   CandidateState state;
   state.status = status;
   state.reason = reason;
   state.task_score = task_score;
   state.time = NowIso();
   // how its training ended stays with the candidate through evaluation
-  if (status != CandidateStatus::kPending && status != CandidateStatus::kTraining)
+  if (stopped_early)
+    state.stopped_early = std::move(stopped_early);
+  else if (status != CandidateStatus::kPending && status != CandidateStatus::kTraining)
     state.stopped_early = store.ReadCandidate(it, cand).stopped_early;
   (void)store.WriteCandidate(it, cand, state);
   Emit(EventType::kCandidateStatus, it, cand, "", reason, state.ToJson());

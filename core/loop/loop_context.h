@@ -89,8 +89,10 @@ struct LoopContext {
     return r;
   }
   // status.json and its event
+  // A final status keeps how the candidate's training ended (stopped_early)
+  // unless `stopped_early` says it now.
   void SetStatus(int it, int cand, CandidateStatus status, const std::string& reason = "",
-                 double task_score = -1) const;
+                 double task_score = -1, std::optional<EarlyStop> stopped_early = std::nullopt) const;
   CandidateStatus StatusOf(int it, int cand) const { return store.ReadCandidate(it, cand).status; }
   // examples/<robot>_<kind>.cpp; else the hopper's when `or_hopper`
   std::string ExampleCode(CodeKind kind, bool or_hopper = true) const;

@@ -111,15 +111,10 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
   };
   job.on_exit = [&ctx, it, c, said](const WorkerExit& exit, bool stopped) {
     if (exit.ok()) {
-      if (said->stopped_early) {
-        // recorded first: SetStatus keeps it from here on
-        CandidateState state = ctx.store.ReadCandidate(it, c);
-        state.stopped_early = said->stopped_early;
-        (void)ctx.store.WriteCandidate(it, c, state);
+      if (said->stopped_early)
         spdlog::info("iteration {} candidate {} stopped early at step {}: {}", it, c,
                      said->stopped_early->step, said->stopped_early->reason);
-      }
-      ctx.SetStatus(it, c, CandidateStatus::kTrained);
+      ctx.SetStatus(it, c, CandidateStatus::kTrained, "", -1, said->stopped_early);
     } else if (stopped) {
       // interrupted, not failed: resume retrains it from its checkpoint
       ctx.SetStatus(it, c, CandidateStatus::kInterrupted, "stopped by the user");
