@@ -376,6 +376,20 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
                   "task (0: train the whole --steps)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
+  cmd->add_option("--warm-start", c->warm_start,
+                  "From the second iteration on, start candidates from the best agent so far with its "
+                  "replay buffer relabeled under the new reward (best), or from scratch (none)")
+      ->check(CLI::IsMember({"best", "none"}))
+      ->capture_default_str();
+  cmd->add_option("--refine-steps", c->refine_steps,
+                  "Env steps of a warm-started candidate (0: a third of --steps)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--fresh-candidates", c->fresh_candidates,
+                  "Of each iteration's candidates, train this many from scratch with the full --steps "
+                  "even when the others are warm-started")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
   cmd->add_flag_callback(
       "--last-policy", [c] { c->best_checkpoint = false; },
       "Evaluate each candidate's last policy, not its best periodic-evaluation one (policy_best.bin)");

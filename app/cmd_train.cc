@@ -256,8 +256,10 @@ int TrainWithReward(const TrainArgs& a, const SacConfig& config, const Env& env,
   if (Status s = WriteJsonAtomic(paths.job(), job.ToJson()); !s) return Failed(s.error(), 3);
 
   WorkerLimits limits;
-  limits.memory_mb = TrainingMemoryLimitMb(env.obs_dim(), config.total_steps);
-  limits.file_size_mb = TrainingFileLimitMb(env.obs_dim(), config.total_steps);
+  const int64_t transition_bytes =
+      TransitionBytes(env.obs_dim(), env.act_dim(), env.replay_state_size());
+  limits.memory_mb = TrainingMemoryLimitMb(transition_bytes, config.total_steps);
+  limits.file_size_mb = TrainingFileLimitMb(transition_bytes, config.total_steps);
   WorkerSpec spec = SandboxedWorkerSpec({"train", "--dir", paths.dir()}, paths.dir(), limits);
   spec.sandbox_options.cpu_seconds = 0;  // the person's own training: Ctrl-C ends it
   for (auto& [key, value] : spec.env)

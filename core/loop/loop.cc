@@ -17,6 +17,7 @@
 #include "core/rl/sac_config.h"
 #include "core/run/run_lock.h"
 #include "core/sim/describe.h"
+#include "core/sim/env.h"
 #include "core/sim/robot.h"
 
 namespace aro {
@@ -150,6 +151,7 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   auto model = LoadModel(robot->mjcf_path);
   if (!model) return MakeError(model.error());
   ctx.programmatic_description = DescribeEnvironment(*robot, *model);
+  ctx.transition_bytes = TransitionBytes(robot->obs_dim, (*model)->nu, ReplayStateSize(*model));
   mj_deleteModel(*model);
   auto mjcf = ReadFile(robot->mjcf_path);
   ctx.environment_code = mjcf ? *mjcf : "";

@@ -32,6 +32,7 @@ struct LoopContext {
   RobotSpec robot;
   std::string programmatic_description;  // DescribeEnvironment of the model
   std::string environment_code;          // the MJCF text
+  int64_t transition_bytes = 0;          // of the robot's replay buffer (TransitionBytes)
 
   LlmProvider* llm = nullptr;  // records transcript and usage
   const PromptLibrary* prompts = nullptr;

@@ -16,26 +16,30 @@ void TrainingProgress::Update(const Event& e) {
   c.rate = e.data.value("steps_per_s", 0.0);
   c.time = e.time;
   now_ = std::max(now_, e.time);
-  if (long long total = e.data.value("total", 0LL); total > 0) steps_per_candidate_ = total;
+  if (long long total = e.data.value("total", 0LL); total > 0) c.total = total;
 }
 
 long long TrainingProgress::done() const {
   long long sum = 0;
-  for (const auto& [id, c] : by_candidate_) sum += std::min(c.step, steps_per_candidate_);
+  for (const auto& [id, c] : by_candidate_)
+    sum += std::min(c.step, c.total > 0 ? c.total : steps_per_candidate_);
   return sum;
 }
 
 long long TrainingProgress::total() const {
-  size_t count =
-      std::max<size_t>(by_candidate_.size(), static_cast<size_t>(std::max(candidates_, 1)));
-  return steps_per_candidate_ * static_cast<long long>(count);
+  long long sum = 0;
+  for (const auto& [id, c] : by_candidate_) sum += c.total > 0 ? c.total : steps_per_candidate_;
+  // candidates that have not reported yet
+  const long long silent = std::max<long long>(0, candidates_ - static_cast<long long>(by_candidate_.size()));
+  sum += silent * steps_per_candidate_;
+  return by_candidate_.empty() && candidates_ == 0 ? steps_per_candidate_ : sum;
 }
 
 double TrainingProgress::steps_per_s() const {
   double rate = 0;
   // a finished or silent worker no longer adds speed
   for (const auto& [id, c] : by_candidate_)
-    if (c.step < steps_per_candidate_ && now_ - c.time < 60) rate += c.rate;
+    if (c.step < (c.total > 0 ? c.total : steps_per_candidate_) && now_ - c.time < 60) rate += c.rate;
   return rate;
 }
 

@@ -14,8 +14,9 @@ namespace aro {
 
 class TrainingProgress {
  public:
-  // steps_per_candidate: each candidate's budget; candidates: how many train
-  // in this stage (0: as many as have reported)
+  // steps_per_candidate: a candidate's budget until its worker reports its
+  // own (warm-started candidates have a smaller one); candidates: how many
+  // train in this stage (0: as many as have reported)
   void Start(long long steps_per_candidate, int candidates);
   void Update(const Event& progress_event);
 
@@ -27,6 +28,7 @@ class TrainingProgress {
  private:
   struct Candidate {
     long long step = 0;
+    long long total = 0;  // 0: not reported
     double rate = 0;
     double time = 0;
   };

@@ -56,9 +56,14 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
 
 // RLIMIT_FSIZE for a training worker (MB): its largest file is the
 // checkpoint, which holds the replay buffer.
-int64_t TrainingFileLimitMb(int obs_dim, int64_t steps);
+int64_t TrainingFileLimitMb(int64_t transition_bytes, int64_t steps);
 // RLIMIT_AS for a training worker (MB): LibTorch's reserve plus the buffer.
-int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps);
+int64_t TrainingMemoryLimitMb(int64_t transition_bytes, int64_t steps);
+// The budget of a warm-started candidate: refine_steps, or a third of steps.
+int64_t RefineSteps(const RunConfig& config);
+// Bytes of one replay-buffer transition: obs and next obs, action, reward
+// and done as floats, the physics state (ReplayStateSize) as doubles.
+int64_t TransitionBytes(int obs_dim, int act_dim, int state_dim);
 
 // The reward reflection the next RFG prompt gets: per-term reward means
 // over training and the evaluation metrics.

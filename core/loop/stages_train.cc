@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/loop/stages.h"
+#include "core/rl/trainer.h"
 
 namespace aro {
 namespace {
@@ -16,18 +17,53 @@ namespace fs = std::filesystem;
 // how long stopped training workers get to write their checkpoint
 constexpr double kStopGraceSeconds = 120;
 
-// the replay buffer of a whole run, in MB: a stored transition holds obs and
-// next obs, the action (at most obs_dim values for our robots), reward and
-// done as floats, and the buffer never holds more transitions than steps
-double ReplayBufferMb(int obs_dim, int64_t steps) {
-  const double transition_bytes = (3.0 * std::max(obs_dim, 1) + 2) * sizeof(float);
-  return std::max<int64_t>(steps, 0) * transition_bytes / (1 << 20);
+// the replay buffer of a whole run, in MB: it never holds more transitions
+// than steps
+double ReplayBufferMb(int64_t transition_bytes, int64_t steps) {
+  return static_cast<double>(std::max<int64_t>(steps, 0)) * transition_bytes / (1 << 20);
+}
+
+// the most transitions a buffer of iteration `it` can hold: a warm start's
+// buffer carries the experience of every iteration before it
+int64_t BufferStepsBound(const RunConfig& config, int it) {
+  return config.steps + static_cast<int64_t>(it) * RefineSteps(config);
+}
+
+// whether the verdict of the last judged iteration before `it` asked for a
+// fresh start
+bool FreshStartAsked(const LoopContext& ctx, int it) {
+  for (int earlier = it - 1; earlier >= 0; --earlier)
+    if (auto verdict = ctx.store.ReadVerdict(earlier)) return verdict->fresh_start;
+  return false;
 }
 
 double TrainTimeout(const RunConfig& config) {
   if (config.train_timeout_s > 0) return config.train_timeout_s;
   // generous: two workers share two cores at roughly 60-130 steps/s each
   return 600.0 + static_cast<double>(config.steps) / 15.0;
+}
+
+// The candidate a warm start of (it, c) starts from: the best of the
+// finished iterations (the rule best.json uses), if its agent checkpoint is
+// there. None in the first iteration, with --warm-start none, for the first
+// fresh_candidates candidates, and after a verdict that asked for a fresh start.
+std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
+  const RunConfig& config = *ctx.config;
+  if (it == 0 || config.warm_start != "best" || c < config.fresh_candidates) return std::nullopt;
+  if (FreshStartAsked(ctx, it)) return std::nullopt;
+  const int best = PickBestIteration(ctx.done);
+  if (best < 0 || ctx.done[best].best_candidate < 0) return std::nullopt;
+  const int src_it = ctx.done[best].iteration, src_c = ctx.done[best].best_candidate;
+  const fs::path job_dir = fs::absolute(ctx.store.paths().cand(it, c));
+  const fs::path train = fs::absolute(ctx.store.paths().train_dir(src_it, src_c));
+  if (!fs::exists(train / kAgentFile)) return std::nullopt;
+  WarmStartRecord w;
+  w.source = fs::relative(fs::absolute(ctx.store.paths().cand(src_it, src_c)),
+                          fs::absolute(ctx.store.paths().root()))
+                 .string();
+  w.checkpoint = fs::relative(train / kAgentFile, job_dir).string();
+  if (fs::exists(train / kBestAgentFile)) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
+  return w;
 }
 
 JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
@@ -42,6 +78,12 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   job.eval_library = eval ? eval->library : "";
   job.stop_after_successes = config.stop_after_successes;
   job.steps = config.steps;
+  // a resumed candidate keeps the start it had; a new one looks for a source
+  if (auto earlier = ctx.store.ReadJob(it, c); earlier && earlier->reward_library == job.reward_library)
+    job.warm_start = earlier->warm_start;
+  else
+    job.warm_start = WarmStartSource(ctx, it, c);
+  if (job.warm_start) job.steps = RefineSteps(config);
   job.seed = config.seed + 1000ull * it + c;
   job.sac_overrides = config.sac_overrides;
   job.eval_episodes = config.eval_episodes;
@@ -59,11 +101,29 @@ WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
   limits.cpu_seconds = TrainTimeout(*ctx.config);
   limits.timeout_s = TrainTimeout(*ctx.config);
   // LibTorch reserves a lot of address space, which RLIMIT_AS counts
-  limits.memory_mb = TrainingMemoryLimitMb(ctx.robot.obs_dim, ctx.config->steps);
+  limits.memory_mb = TrainingMemoryLimitMb(ctx.transition_bytes, BufferStepsBound(*ctx.config, it));
   // the checkpoint holds the replay buffer, which the default 512 MB file
   // limit cannot: a humanoid checkpoint passes it at ~170k steps
-  limits.file_size_mb = TrainingFileLimitMb(ctx.robot.obs_dim, ctx.config->steps);
+  limits.file_size_mb = TrainingFileLimitMb(ctx.transition_bytes, BufferStepsBound(*ctx.config, it));
   return SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits);
+}
+
+// job.json's warm_start gets what the worker's relabeling did
+void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
+  auto job = ctx.store.ReadJob(it, c);
+  if (!job || !job->warm_start) return;
+  WarmStartRecord& w = *job->warm_start;
+  w.transitions = m.value("transitions", -1LL);
+  w.relabel_s = m.value("relabel_s", 0.0);
+  w.mismatched_obs = m.value("mismatched_obs", -1LL);
+  w.changed_done = m.value("changed_done", -1LL);
+  w.error = m.value("error", "");
+  (void)ctx.store.WriteJob(it, c, *job);
+  if (!w.error.empty())
+    spdlog::warn("iteration {} candidate {}: no warm start, training from scratch: {}", it, c, w.error);
+  else
+    spdlog::info("iteration {} candidate {} warm-started from {}: {} transitions relabeled in {:.1f} s",
+                 it, c, w.source, w.transitions, w.relabel_s);
 }
 
 // What a candidate's worker said, kept until it ends.
@@ -84,6 +144,10 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
     }
     if (type == "error") {
       said->error = m.value("message", "");
+      return;
+    }
+    if (type == "warm_start") {
+      RecordWarmStart(ctx, it, c, m);
       return;
     }
     if (type == "done" && m.contains("stopped_early"))
@@ -163,15 +227,25 @@ class TrainStage : public Stage {
 
 }  // namespace
 
-int64_t TrainingFileLimitMb(int obs_dim, int64_t steps) {
-  // twice the buffer, plus the networks and optimiser state, with room to spare
-  return std::max<int64_t>(512, static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps)) + 256);
+int64_t RefineSteps(const RunConfig& config) {
+  return config.refine_steps > 0 ? config.refine_steps : std::max<long long>(1, config.steps / 3);
 }
 
-int64_t TrainingMemoryLimitMb(int obs_dim, int64_t steps) {
+int64_t TransitionBytes(int obs_dim, int act_dim, int state_dim) {
+  return (2 * static_cast<int64_t>(std::max(obs_dim, 1)) + std::max(act_dim, 1) + 2) * sizeof(float) +
+         static_cast<int64_t>(std::max(state_dim, 0)) * sizeof(double);
+}
+
+int64_t TrainingFileLimitMb(int64_t transition_bytes, int64_t steps) {
+  // twice the buffer, plus the networks and optimiser state, with room to spare
+  return std::max<int64_t>(512,
+                           static_cast<int64_t>(2 * ReplayBufferMb(transition_bytes, steps)) + 256);
+}
+
+int64_t TrainingMemoryLimitMb(int64_t transition_bytes, int64_t steps) {
   // LibTorch reserves a lot of address space, which RLIMIT_AS counts; a
   // resume holds the buffer twice while it loads the checkpoint
-  return 8192 + static_cast<int64_t>(2 * ReplayBufferMb(obs_dim, steps));
+  return 8192 + static_cast<int64_t>(2 * ReplayBufferMb(transition_bytes, steps));
 }
 
 std::unique_ptr<Stage> MakeTrainStage() { return std::make_unique<TrainStage>(); }

@@ -134,6 +134,19 @@ EpisodeScorer TaskScorer(const mjModel* model, GeneratedCode* code, const std::s
   };
 }
 
+// what a warm start did, for the loop's job.json
+nlohmann::json WarmStartMessage(const WarmStartResult& warm) {
+  nlohmann::json m{{"type", "warm_start"},
+                   {"source_step", warm.source_step},
+                   {"best_agent", warm.best_agent},
+                   {"transitions", warm.relabel.transitions},
+                   {"relabel_s", warm.relabel.seconds},
+                   {"mismatched_obs", warm.relabel.mismatched_obs},
+                   {"changed_done", warm.relabel.changed_done}};
+  if (!warm.error.empty()) m["error"] = warm.error;
+  return m;
+}
+
 }  // namespace
 
 int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
@@ -218,7 +231,14 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   options.cancel = &g_stop_training;
   if (eval_code) options.score_episodes = TaskScorer(eval_model.get(), eval_code.get(), (*env)->spec().name);
   options.stop_after_successes = std::max(0, job.stop_after_successes);
-  auto trained = Train(*config, **env, options);
+  if (job.warm_start) {
+    options.warm_start_from = dir + "/" + job.warm_start->checkpoint;
+    if (!job.warm_start->agent.empty()) options.warm_start_agent = dir + "/" + job.warm_start->agent;
+  }
+  auto trainer = SacTrainer::Create(*config, **env, options);
+  if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
+  if (auto warm = (*trainer)->result().warm_start) channel.Send(WarmStartMessage(*warm));
+  auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   if (trained->cancelled) {
     channel.Send({{"type", "stopped"}, {"steps", trained->steps}});

@@ -18,6 +18,7 @@ add_custom_target(aro_tb_proto_py ALL DEPENDS ${ARO_TB_PROTO_PY})
 
 add_library(aro_rl STATIC
   sac_config.cc
+  relabel.cc
   replay_buffer.cc
   sac_agent.cc
   policy.cc

@@ -7,6 +7,12 @@
 // truncation (which therefore bootstraps). next_obs of an episode's final
 // step is its true final observation, not the next episode's reset.
 //
+// With state_dim > 0 each transition also keeps the physics state its step
+// started from (Env::CaptureReplayState): the env can take the step again,
+// so a warm start can relabel reward and done under a new reward function
+// (core/rl/relabel.h). The normalized action is enough to replay: the env
+// action is UnscaleAction of it, computed the same way.
+//
 // Threading: one thread.
 #ifndef ARO_CORE_RL_REPLAY_BUFFER_H_
 #define ARO_CORE_RL_REPLAY_BUFFER_H_
@@ -22,10 +28,11 @@ namespace aro {
 
 class ReplayBuffer {
  public:
-  ReplayBuffer(int64_t capacity, int obs_dim, int act_dim);
+  ReplayBuffer(int64_t capacity, int obs_dim, int act_dim, int state_dim = 0);
 
+  // `state`: state_dim values (ignored when state_dim is 0)
   void Add(const double* obs, const double* next_obs, const float* action, double reward,
-           bool done);
+           bool done, const double* state = nullptr);
   // Writes `batch` rows drawn uniformly from [0, size()) into the arrays
   // (obs and next_obs: batch x obs_dim, action: batch x act_dim).
   void Sample(std::mt19937_64& rng, int batch, float* obs, float* next_obs, float* action,
@@ -37,6 +44,7 @@ class ReplayBuffer {
   bool full() const { return full_; }
   int obs_dim() const { return obs_dim_; }
   int act_dim() const { return act_dim_; }
+  int state_dim() const { return state_dim_; }
 
   // row i of the stored arrays (for tests)
   const float* obs(int64_t i) const { return &obs_[i * obs_dim_]; }
@@ -44,6 +52,12 @@ class ReplayBuffer {
   const float* action(int64_t i) const { return &act_[i * act_dim_]; }
   float reward(int64_t i) const { return rew_[i]; }
   float done(int64_t i) const { return done_[i]; }
+  const double* state(int64_t i) const { return &state_[i * state_dim_]; }
+  // a new label for row i (relabeling)
+  void Relabel(int64_t i, double reward, bool done);
+  // Room for `capacity` transitions; a buffer that has wrapped to a position
+  // other than 0 keeps its size (new rows would overwrite the middle).
+  void Grow(int64_t capacity);
 
   // Binary save of the filled part and the position; Load may grow the
   // capacity to `min_capacity` when the saved buffer has not wrapped.
@@ -52,10 +66,11 @@ class ReplayBuffer {
 
  private:
   int64_t capacity_;
-  int obs_dim_, act_dim_;
+  int obs_dim_, act_dim_, state_dim_;
   int64_t pos_ = 0;
   bool full_ = false;
   std::vector<float> obs_, next_obs_, act_, rew_, done_;
+  std::vector<double> state_;
 };
 
 }  // namespace aro

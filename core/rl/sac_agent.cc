@@ -641,6 +641,8 @@ SacAgent::SacAgent(const SacConfig& config, int obs_dim, int act_dim)
 }
 
 SacAgent::~SacAgent() = default;
+SacAgent::SacAgent(SacAgent&&) noexcept = default;
+SacAgent& SacAgent::operator=(SacAgent&&) noexcept = default;
 
 int SacAgent::obs_dim() const { return impl_->O; }
 int SacAgent::act_dim() const { return impl_->A; }

@@ -97,6 +97,8 @@ class SacAgent {
   ~SacAgent();
   SacAgent(const SacAgent&) = delete;
   SacAgent& operator=(const SacAgent&) = delete;
+  SacAgent(SacAgent&&) noexcept;
+  SacAgent& operator=(SacAgent&&) noexcept;
 
   int obs_dim() const;
   int act_dim() const;

@@ -229,7 +229,8 @@ class SacTrainer::Impl {
   Env& env_;
   const TrainOptions opt_;
   const bool files_;
-  const std::string records_path_, agent_path_, policy_path_, best_policy_path_, best_eval_path_;
+  const std::string records_path_, agent_path_, policy_path_, best_policy_path_, best_eval_path_,
+      best_agent_path_;
   const int obs_dim_, act_dim_;
   std::unique_ptr<Env> eval_env_;
   SacAgent agent_;
@@ -243,7 +244,7 @@ class SacTrainer::Impl {
   TermTotals ep_terms_;
   EpisodeStepper stepper_;
   std::vector<float> a_;  // normalized action, as the buffer stores it
-  std::vector<double> a_env_, obs_;
+  std::vector<double> a_env_, obs_, replay_state_;
   std::uniform_real_distribution<float> uniform_{-1.f, 1.f};
 
   // the log interval and the records of the current step
@@ -256,6 +257,10 @@ class SacTrainer::Impl {
   std::vector<Record> emitted_;
   bool cancelled_ = false;
   bool stopped_early_ = false;
+  // config.learning_starts, or 0 once a warm start brought experience along
+  int64_t learning_starts_;
+  std::optional<WarmStartResult> warm_start_;
+  Status WarmStart();
   int successful_evals_ = 0;  // in a row
   bool scoring_ = false;      // opt_.score_episodes works
   void ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec);
@@ -272,17 +277,21 @@ SacTrainer::Impl::Impl(const SacConfig& config, Env& env, const TrainOptions& op
       policy_path_(opt.out_dir + "/" + kPolicyFile),
       best_policy_path_(opt.out_dir + "/" + kBestPolicyFile),
       best_eval_path_(opt.out_dir + "/" + kBestEvalFile),
+      best_agent_path_(opt.out_dir + "/" + kBestAgentFile),
       obs_dim_(env.obs_dim()),
       act_dim_(env.act_dim()),
       agent_(config, obs_dim_, act_dim_),
       capacity_(std::min<int64_t>(config.buffer_size,
                                   std::max<int64_t>(config.total_steps, config.batch_size))),
-      buffer_(std::make_unique<ReplayBuffer>(capacity_, obs_dim_, act_dim_)),
+      buffer_(std::make_unique<ReplayBuffer>(capacity_, obs_dim_, act_dim_,
+                                             env.replay_state_size())),
       rng_(SplitMix64(config.seed ^ 0x5ACull)),
       stepper_(env, &ep_terms_),
       a_(act_dim_),
       a_env_(act_dim_),
-      obs_(obs_dim_) {
+      obs_(obs_dim_),
+      replay_state_(env.replay_state_size()),
+      learning_starts_(config.learning_starts) {
   best_.last_eval_return = std::nan("");
   best_.best_eval_return = std::nan("");
   best_.best_eval_task_score = std::nan("");
@@ -322,6 +331,11 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
   } else {
     std::filesystem::remove(records_path_, ec);
     RemoveEventFiles(opt_.out_dir);
+    if (!opt_.warm_start_from.empty()) {
+      // a failed warm start is not a failed training: it starts from scratch
+      s = WarmStart();
+      if (!s.ok()) warm_start_ = WarmStartResult{opt_.warm_start_from, 0, false, {}, s.error()};
+    }
   }
   // a new event file per process; after a resume it starts by telling
   // TensorBoard to drop what the old files logged after the checkpoint
@@ -349,9 +363,35 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
   } else {
     // a fresh start keeps nothing of an earlier training: a stale
     // checkpoint would let a later --resume continue the old one
-    for (const std::string& p : {best_policy_path_, best_eval_path_, agent_path_, policy_path_})
+    for (const std::string& p :
+         {best_policy_path_, best_eval_path_, best_agent_path_, agent_path_, policy_path_})
       std::filesystem::remove(p, ec);
   }
+  return Status::Ok();
+}
+
+// The source's agent and buffer, the buffer relabeled under this run's
+// reward; loaded into new objects first, so a failure leaves a fresh start.
+Status SacTrainer::Impl::WarmStart() {
+  LoopState source_state;
+  std::mt19937_64 source_rng;
+  SacAgent agent(config_, obs_dim_, act_dim_);
+  std::unique_ptr<ReplayBuffer> buffer;
+  Status s = LoadCheckpoint(opt_.warm_start_from, 0, &source_state, &source_rng, &agent, &buffer);
+  if (!s.ok()) return s;
+  const bool best_agent = !opt_.warm_start_agent.empty() && FileExists(opt_.warm_start_agent);
+  if (best_agent) {
+    std::ifstream in(opt_.warm_start_agent, std::ios::binary);
+    s = agent.Load(in);
+    if (!s.ok()) return MakeError(opt_.warm_start_agent + ": " + s.error());
+  }
+  auto relabeled = RelabelBuffer(env_, buffer.get());
+  if (!relabeled) return Error{relabeled.error()};
+  buffer->Grow(std::min<int64_t>(config_.buffer_size, buffer->size() + config_.total_steps));
+  agent_ = std::move(agent);
+  buffer_ = std::move(buffer);
+  learning_starts_ = 0;
+  warm_start_ = WarmStartResult{opt_.warm_start_from, source_state.step, best_agent, *relabeled, ""};
   return Status::Ok();
 }
 
@@ -387,20 +427,21 @@ Result<std::vector<Record>> SacTrainer::Impl::Step() {
 
 bool SacTrainer::Impl::CollectStep() {
   // action: uniform before learning_starts (SB3 samples the action space)
-  if (st_.step < config_.learning_starts) {
+  if (st_.step < learning_starts_) {
     for (int j = 0; j < act_dim_; ++j) a_[j] = uniform_(rng_);
   } else {
     agent_.Act(obs_.data(), /*deterministic=*/false, a_.data());
   }
   UnscaleAction(a_.data(), env_.action_low().data(), env_.action_high().data(), act_dim_,
                 a_env_.data());
+  env_.CaptureReplayState(replay_state_.data());
   StepOutcome out = stepper_.Step(a_env_.data());
   ++st_.step;
   ++log_steps_;
   ++since_checkpoint_;
   const double* next = env_.observation();
   // done excludes truncation (SB3's handle_timeout_termination)
-  buffer_->Add(obs_.data(), next, a_.data(), out.reward, out.terminated);
+  buffer_->Add(obs_.data(), next, a_.data(), out.reward, out.terminated, replay_state_.data());
   if (!stepper_.done()) {
     std::copy(next, next + obs_dim_, obs_.begin());
     return false;
@@ -427,7 +468,7 @@ void SacTrainer::Impl::EndEpisode() {
 }
 
 void SacTrainer::Impl::UpdateIfDue() {
-  if (st_.step <= config_.learning_starts || st_.step % config_.train_freq != 0) return;
+  if (st_.step <= learning_starts_ || st_.step % config_.train_freq != 0) return;
   for (int g = 0; g < config_.gradient_steps; ++g) {
     auto t0 = Clock::now();
     buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
@@ -557,6 +598,8 @@ Status SacTrainer::Impl::KeepIfBest(const EvalRecord& rec) {
   Status s = Policy::Save(best_policy_path_, MakePolicyInfo(config_, env_, st_.step),
                           agent_.actor_params());
   if (!s.ok()) return s;
+  s = WriteStreamAtomic(best_agent_path_, [&](std::ostream& out) { agent_.Save(out); });
+  if (!s.ok()) return s;
   nlohmann::json best{{"step", rec.step}, {"mean_return", rec.mean_return}};
   if (std::isfinite(rec.task_score)) best["task_score"] = rec.task_score;
   return WriteJsonAtomic(best_eval_path_, best);
@@ -589,6 +632,7 @@ TrainResult SacTrainer::Impl::result() const {
   r.episodes = st_.episodes;
   r.updates = agent_.num_updates();
   r.wall_s = Wall();
+  r.warm_start = warm_start_;
   return r;
 }
 

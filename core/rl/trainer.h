@@ -19,8 +19,12 @@
 //                eval_interval steps and always at the last step, so the
 //                final policy competes too (SAC's curves are noisy: the
 //                last policy is often not the best one it had)
+//   agent_best.bin
+//                the agent (networks, optimisers, entropy coefficient, no
+//                buffer) at that best evaluation: a warm start's agent
 //   agent.ckpt   everything needed to resume (networks, Adam, log alpha,
-//                replay buffer and position, generators, counters)
+//                replay buffer with each step's physics state, position,
+//                generators, counters); also what a warm start starts from
 //
 // Reproducibility: the same config (seed, threads) gives the same records.
 // The env is reseeded at every episode start from (seed, episode index), so
@@ -38,11 +42,13 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "core/common/result.h"
 #include "core/rl/records.h"
+#include "core/rl/relabel.h"
 #include "core/rl/sac_config.h"
 #include "core/sim/env.h"
 #include "core/sim/rollout.h"
@@ -78,6 +84,25 @@ struct TrainOptions {
   // run (the error is in TrainResult::scoring_error).
   EpisodeScorer score_episodes;
   int stop_after_successes = 2;
+  // Warm start: an agent checkpoint (another run's agent.ckpt) to start from
+  // instead of from scratch, when there is no own checkpoint to resume. The
+  // networks, optimisers and entropy coefficient continue; the replay buffer
+  // is relabeled under this run's reward and termination (core/rl/relabel.h)
+  // and grows by total_steps; no random warm-up steps are taken (the buffer
+  // already holds experience); steps, episodes and evaluations count from 0.
+  std::string warm_start_from;
+  // optional: an agent_best.bin whose networks, optimisers and entropy
+  // coefficient replace the checkpoint's (the buffer still comes from it)
+  std::string warm_start_agent;
+};
+
+struct WarmStartResult {
+  std::string source;  // the checkpoint it started from
+  int64_t source_step = 0;
+  bool best_agent = false;  // the agent came from warm_start_agent
+  RelabelStats relabel;
+  // set when the warm start failed and training started from scratch
+  std::string error;
 };
 
 struct TrainResult {
@@ -93,6 +118,8 @@ struct TrainResult {
   bool stopped_early = false;   // the task was done before the budget ran out
   std::string stop_reason;
   std::string scoring_error;    // why task scoring stopped, if it did
+  // set when this process warm-started (not when it resumed its own checkpoint)
+  std::optional<WarmStartResult> warm_start;
 };
 
 // The training loop as an object, one env step at a time. Train runs it to
@@ -163,6 +190,7 @@ inline constexpr char kPolicyFile[] = "policy.bin";
 inline constexpr char kAgentFile[] = "agent.ckpt";
 inline constexpr char kBestPolicyFile[] = "policy_best.bin";
 inline constexpr char kBestEvalFile[] = "best_eval.json";
+inline constexpr char kBestAgentFile[] = "agent_best.bin";
 
 }  // namespace aro
 

@@ -129,6 +129,9 @@ nlohmann::json RunConfig::ToJson() const {
           {"keyframes_to_pe", keyframes_to_pe},
           {"best_checkpoint", best_checkpoint},
           {"stop_after_successes", stop_after_successes},
+          {"warm_start", warm_start},
+          {"refine_steps", refine_steps},
+          {"fresh_candidates", fresh_candidates},
           {"backend", WorkerBackendName(backend)},
           {"slurm", slurm.ToJson()}};
 }
@@ -153,6 +156,11 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   c.best_checkpoint = false;
   Get(j, "best_checkpoint", &c.best_checkpoint);
   Get(j, "stop_after_successes", &c.stop_after_successes);
+  // runs made before warm starts existed trained every candidate from scratch
+  c.warm_start = "none";
+  Get(j, "warm_start", &c.warm_start);
+  Get(j, "refine_steps", &c.refine_steps);
+  Get(j, "fresh_candidates", &c.fresh_candidates);
   std::string backend;
   Get(j, "backend", &backend);
   c.backend = ParseWorkerBackend(backend).value_or(WorkerBackend::kLocal);
@@ -239,11 +247,38 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
   return c;
 }
 
+nlohmann::json WarmStartRecord::ToJson() const {
+  nlohmann::json j = {{"source", source},
+                      {"checkpoint", checkpoint},
+                      {"agent", agent},
+                      {"transitions", transitions},
+                      {"relabel_s", relabel_s},
+                      {"mismatched_obs", mismatched_obs},
+                      {"changed_done", changed_done}};
+  if (!error.empty()) j["error"] = error;
+  return j;
+}
+
+WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
+  WarmStartRecord r;
+  Get(j, "source", &r.source);
+  Get(j, "checkpoint", &r.checkpoint);
+  Get(j, "agent", &r.agent);
+  Get(j, "transitions", &r.transitions);
+  Get(j, "relabel_s", &r.relabel_s);
+  Get(j, "mismatched_obs", &r.mismatched_obs);
+  Get(j, "changed_done", &r.changed_done);
+  Get(j, "error", &r.error);
+  return r;
+}
+
 nlohmann::json JobRecord::ToJson() const {
-  return {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
+  nlohmann::json j = {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
           {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs},
           {"eval_library", eval_library}, {"stop_after_successes", stop_after_successes}};
+  if (warm_start) j["warm_start"] = warm_start->ToJson();
+  return j;
 }
 
 JobRecord JobRecord::FromJson(const nlohmann::json& j) {
@@ -261,6 +296,8 @@ JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   Get(j, "slurm_jobs", &r.slurm_jobs);
   Get(j, "eval_library", &r.eval_library);
   Get(j, "stop_after_successes", &r.stop_after_successes);
+  if (j.is_object() && j.contains("warm_start") && j["warm_start"].is_object())
+    r.warm_start = WarmStartRecord::FromJson(j["warm_start"]);
   return r;
 }
 
@@ -381,7 +418,8 @@ nlohmann::json VerdictRecord::ToJson() const {
                    {"best_candidate", best_candidate},
                    {"task_score", task_score},
                    {"reward_reflection", reward_reflection},
-                   {"wall_s", wall_s}};
+                   {"wall_s", wall_s},
+                   {"fresh_start", fresh_start}};
   if (overridden) {
     j["overridden"] = true;
     j["pe_satisfied"] = pe_satisfied.value_or(false);
@@ -426,6 +464,7 @@ VerdictRecord VerdictRecord::FromJson(const nlohmann::json& j) {
   Get(j, "task_score", &v.task_score);
   Get(j, "reward_reflection", &v.reward_reflection);
   Get(j, "wall_s", &v.wall_s);
+  Get(j, "fresh_start", &v.fresh_start);
   Get(j, "overridden", &v.overridden);
   if (v.overridden) {
     bool pe = false;

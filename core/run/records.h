@@ -79,6 +79,14 @@ struct RunConfig {
   // training stops once every episode of this many periodic evaluations in a
   // row did the task (the evaluation function's "success"); 0: never
   int stop_after_successes = 2;
+  // From the second iteration on, candidates start from the best agent so
+  // far with its replay buffer relabeled ("best"), or from scratch ("none").
+  std::string warm_start = "best";
+  // env steps of a warm-started candidate; 0: a third of `steps`
+  long long refine_steps = 0;
+  // of each iteration's K candidates, this many (the first ones) train from
+  // scratch with the full `steps` even when the others are warm-started
+  int fresh_candidates = 0;
   WorkerBackend backend = WorkerBackend::kLocal;
   SlurmSettings slurm;
   nlohmann::json ToJson() const;
@@ -135,6 +143,21 @@ struct AcceptedCode {
 };
 
 // job.json: what a training worker runs
+// job.json's warm_start: where a warm-started candidate came from and what
+// relabeling its buffer did (the counts are -1 until the worker reports)
+struct WarmStartRecord {
+  std::string source;      // "iter_00/cand_01", relative to the run folder
+  std::string checkpoint;  // the source's agent checkpoint, relative to the job's folder
+  std::string agent;       // the source's best-evaluation agent, if it kept one (same)
+  long long transitions = -1;  // relabeled
+  double relabel_s = 0;
+  long long mismatched_obs = -1;
+  long long changed_done = -1;
+  std::string error;  // why the worker trained from scratch instead
+  nlohmann::json ToJson() const;
+  static WarmStartRecord FromJson(const nlohmann::json& j);
+};
+
 struct JobRecord {
   std::string robot;        // RobotIdentity: a registry name or an absolute MJCF path
   std::string robot_hash;   // RobotFileHash when the job was written
@@ -151,6 +174,7 @@ struct JobRecord {
   int threads = 1;
   std::string backend = "local";        // WorkerBackendName of where it trained
   std::vector<std::string> slurm_jobs;  // its Slurm job ids, one per submission
+  std::optional<WarmStartRecord> warm_start;  // unset: trained from scratch
   nlohmann::json ToJson() const;
   static JobRecord FromJson(const nlohmann::json& j);
 };
@@ -204,6 +228,7 @@ struct VerdictRecord {
   double wall_s = 0;
   bool overridden = false;
   std::optional<bool> pe_satisfied;  // the PE's own answer when overridden
+  bool fresh_start = false;  // the next iteration trains from scratch
   nlohmann::json ToJson() const;
   static VerdictRecord FromJson(const nlohmann::json& j);
 };

@@ -85,6 +85,35 @@ void Env::SetState(const double* qpos, const double* qvel) {
   Observe();
 }
 
+int ReplayStateSize(const mjModel* m) { return 2 + m->nq + 2 * m->nv + m->na + 3 * m->nbody; }
+
+int Env::replay_state_size() const { return ReplayStateSize(model_); }
+
+void Env::CaptureReplayState(double* state) const {
+  state[0] = data_->time;
+  state[1] = episode_step_;
+  double* p = state + 2;
+  for (auto [field, n] : {std::pair{data_->qpos, model_->nq}, {data_->qvel, model_->nv},
+                          {data_->act, model_->na}, {data_->qacc_warmstart, model_->nv},
+                          {data_->xipos, 3 * model_->nbody}}) {
+    if (n > 0) std::memcpy(p, field, sizeof(double) * n);
+    p += n;
+  }
+}
+
+StepOutcome Env::Replay(const double* state, const double* action) {
+  data_->time = state[0];
+  episode_step_ = static_cast<int>(state[1]);
+  const double* p = state + 2;
+  for (auto [field, n] : {std::pair{data_->qpos, model_->nq}, {data_->qvel, model_->nv},
+                          {data_->act, model_->na}, {data_->qacc_warmstart, model_->nv},
+                          {data_->xipos, 3 * model_->nbody}}) {
+    if (n > 0) std::memcpy(field, p, sizeof(double) * n);
+    p += n;
+  }
+  return Step(action);
+}
+
 void Env::Observe() {
   if (spec_.observe) spec_.observe(model_, data_, obs_.data());
 }

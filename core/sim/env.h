@@ -29,6 +29,9 @@ struct StepOutcome {
   bool truncated = false;   // time limit reached
 };
 
+// Values in Env::CaptureReplayState's state for `model`.
+int ReplayStateSize(const mjModel* model);
+
 class Env {
  public:
   static Result<std::unique_ptr<Env>> Create(const RobotSpec& spec);
@@ -73,6 +76,19 @@ class Env {
 
   // Sets qpos/qvel directly and runs mj_forward (used by replay and tests).
   void SetState(const double* qpos, const double* qvel);
+
+  // The state a step starts from, enough to take that step again exactly:
+  // time and episode step, qpos, qvel, act, qacc_warmstart (the constraint
+  // solver starts from it) and xipos (the "before" positions the reward
+  // sees; after mj_step MuJoCo's derived quantities are those of the last
+  // substep's start, so they cannot be recomputed from qpos alone).
+  int replay_state_size() const;
+  // Writes replay_state_size() values; call before Step.
+  void CaptureReplayState(double* state) const;
+  // Restores `state` (from CaptureReplayState) and takes the step with
+  // `action` again: the outcome, the reward terms and the observation equal
+  // those of the original step under the reward and termination set now.
+  StepOutcome Replay(const double* state, const double* action);
 
  private:
   Env(RobotSpec spec, mjModel* model);

@@ -697,20 +697,24 @@ TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
 // The file limit of a training worker must fit its checkpoint, whose bulk is
 // the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
 TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {
-  const int obs = 376, act = 17;  // Humanoid-v4
+  auto env = Env::Create("humanoid");
+  ASSERT_TRUE(env) << env.error();
+  const int obs = (*env)->obs_dim(), act = (*env)->act_dim(), state = (*env)->replay_state_size();
   const int64_t n = 2000;
-  ReplayBuffer buffer(n, obs, act);
-  std::vector<double> o(obs, 0.5);
+  ReplayBuffer buffer(n, obs, act, state);
+  std::vector<double> o(obs, 0.5), physics(state, 0.25);
   std::vector<float> a(act, 0.1f);
-  for (int64_t i = 0; i < n; ++i) buffer.Add(o.data(), o.data(), a.data(), 1.0, false);
+  for (int64_t i = 0; i < n; ++i)
+    buffer.Add(o.data(), o.data(), a.data(), 1.0, false, physics.data());
   std::ostringstream saved;
   buffer.Save(saved);
   const double bytes_per_transition = static_cast<double>(saved.str().size()) / n;
   for (int64_t steps : {100000LL, 300000LL, 1000000LL, 3000000LL}) {
     const double buffer_mb = steps * bytes_per_transition / (1 << 20);
-    EXPECT_GT(TrainingFileLimitMb(obs, steps), buffer_mb * 1.5) << steps;
+    EXPECT_GT(TrainingFileLimitMb(TransitionBytes(obs, act, state), steps), buffer_mb * 1.5) << steps;
   }
-  EXPECT_GE(TrainingFileLimitMb(11, 1000), 512);  // never below the sandbox default
+  // never below the sandbox default
+  EXPECT_GE(TrainingFileLimitMb(TransitionBytes(11, 3, 46), 1000), 512);
 }
 
 TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {

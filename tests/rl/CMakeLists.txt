@@ -4,6 +4,7 @@ add_executable(aro_rl_test
   sac_autograd_test.cc
   trainer_test.cc
   event_file_test.cc
+  relabel_test.cc
 )
 # torch only for the autograd reference in sac_autograd_test.cc, the event
 # proto for reading TensorBoard files back in event_file_test.cc
