@@ -384,7 +384,8 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
   auto* a = new BenchArgs();
   auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
   auto* cmd = bench->add_subcommand(
-      "sac", "SAC training speed after learning_starts, against the GEMM bound");
+      "sac", "SAC training speed after learning_starts, against the GEMM bound, and the cost of "
+             "relabeling a warm start's replay buffer");
   cmd->add_option("--robot", a->robot, "Robot (default hopper)");
   cmd->add_option("--steps", a->steps, "Training steps measured after the random prefill")
       ->check(CLI::PositiveNumber);
@@ -445,6 +446,22 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
       for (int i = 0; i < 5000; ++i) policy->Act(obs.data(), true, act.data());
       act_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 5000;
     }
+    // a warm start from that run's checkpoint: relabeling its whole buffer
+    // under another reward is what it costs
+    double relabel_rate = std::nan("");
+    int64_t relabeled = 0;
+    {
+      SacConfig warm = c;
+      warm.total_steps = 1;
+      TrainOptions wo;
+      wo.out_dir = dir + "/warm";
+      wo.warm_start_from = dir + "/" + kAgentFile;
+      wo.reward = [](const StepView& s, RewardTerms& r) { r.add("forward", s.com_velocity().x); };
+      if (auto w = Train(warm, **env, wo); w && w->warm_start && w->warm_start->error.empty()) {
+        relabel_rate = w->warm_start->relabel.per_second();
+        relabeled = w->warm_start->relabel.transitions;
+      }
+    }
     std::error_code ec;
     std::filesystem::remove_all(dir, ec);
     std::printf("full training:       %8.1f env steps/s   (%.0f%% of the GEMM bound)\n", env_rate,
@@ -457,6 +474,8 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
                 gflop, gflop * bound, c.hidden_size, c.hidden_size, mm_gflops, mm_gflops / gflop);
     std::printf("machine load:        %8.2f (1-minute load average; rates scale down when busy)\n", load);
     std::printf("policy act:          %8.1f us per action (deterministic, one observation)\n", act_us);
+    std::printf("relabel:             %8.0f transitions/s (a warm start's buffer of %lld under a new reward)\n",
+                relabel_rate, static_cast<long long>(relabeled));
     std::printf("sac_env_steps_per_s=%.1f\n", env_rate);
     std::printf("sac_updates_per_s=%.1f\n", update_rate);
     std::printf("sac_gemm_bound_updates_per_s=%.1f\n", bound);
@@ -465,6 +484,7 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     std::printf("sac_policy_act_us=%.1f\n", act_us);
     std::printf("sac_gflop_per_update=%.3f\n", gflop);
     std::printf("sac_matmul_gflops=%.1f\n", mm_gflops);
+    std::printf("sac_relabel_transitions_per_s=%.0f\n", relabel_rate);
     std::printf("load_average=%.2f\n", load);
   });
 }

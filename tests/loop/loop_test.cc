@@ -870,5 +870,47 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
   EXPECT_NE(store.ReadAccepted(CodeKind::kEval, 0, -1)->code.find("m.set(\"success\""), std::string::npos);
 }
 
+// From the second iteration on a candidate starts from the best agent so far
+// on its relabeled buffer, with the refinement budget; --fresh-candidates
+// keeps the first ones from scratch with the full budget.
+TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig c = TinyConfig("hopper", "Move forward");  // not met after 1500 steps
+  c.iterations = 2;
+  c.candidates = 2;
+  c.jobs = 2;
+  c.fresh_candidates = 1;
+  c.refine_steps = 600;
+  c.stop_after_successes = 0;
+  auto loop = AroLoop::Create(dir, c, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s = (*loop)->Run();
+  ASSERT_EQ(s.iterations.size(), 2u) << s.message;
+  RunStore store(dir);
+  const int best0 = s.iterations[0].best_candidate;
+  ASSERT_GE(best0, 0);
+
+  auto fresh = store.ReadJob(1, 0);
+  ASSERT_TRUE(fresh.has_value());
+  EXPECT_FALSE(fresh->warm_start.has_value());
+  EXPECT_EQ(fresh->steps, 1500);
+
+  auto warm = store.ReadJob(1, 1);
+  ASSERT_TRUE(warm.has_value());
+  ASSERT_TRUE(warm->warm_start.has_value());
+  EXPECT_EQ(warm->steps, 600);
+  EXPECT_EQ(warm->warm_start->source, fmt::format("iter_00/cand_{:02d}", best0));
+  EXPECT_TRUE(warm->warm_start->error.empty()) << warm->warm_start->error;
+  EXPECT_EQ(warm->warm_start->transitions, 1500);  // the source's whole buffer
+  EXPECT_EQ(warm->warm_start->mismatched_obs, 0);
+  EXPECT_FALSE(warm->warm_start->agent.empty());  // its best evaluation's agent
+  long long last_step = 0;
+  for (const nlohmann::json& r : store.ReadTrainLog(1, 1)) last_step = std::max(last_step, r.value("step", 0LL));
+  EXPECT_EQ(last_step, 600);
+  // the first iteration has nothing to start from
+  for (int cand = 0; cand < 2; ++cand) EXPECT_FALSE(store.ReadJob(0, cand)->warm_start.has_value());
+  fs::remove_all(fs::path(dir).parent_path());
+}
+
 }  // namespace
 }  // namespace aro
