@@ -171,8 +171,20 @@ class StatusPrinter {
       }
       case EventType::kTrainingRecord:
         if (e.data.value("type", "") == "eval")
-          Line(fmt::format("  candidate {} eval at {} steps: return {:.1f}", e.candidate,
-                           e.data.value("step", 0), e.data.value("mean_return", 0.0)));
+          Line(fmt::format("  candidate {} eval at {} steps: return {:.1f}{}", e.candidate,
+                           e.data.value("step", 0), e.data.value("mean_return", 0.0),
+                           e.data.contains("task_score")
+                               ? fmt::format(", task_score {:.3f}", e.data.value("task_score", 0.0))
+                               : ""));
+        else if (e.data.value("type", "") == "cut")
+          Line(fmt::format("  candidate {} {}", e.candidate, e.data.value("reason", "")));
+        else if (e.data.value("type", "") == "warm_start")
+          Line(e.data.contains("error")
+                   ? fmt::format("  candidate {} trains from scratch: {}", e.candidate,
+                                 e.data.value("error", ""))
+                   : fmt::format("  candidate {} warm-started from {}: {} transitions relabeled in {:.1f} s",
+                                 e.candidate, e.data.value("source", ""),
+                                 e.data.value("transitions", 0LL), e.data.value("relabel_s", 0.0)));
         break;
       case EventType::kCandidateStatus: {
         const CandidateState state = CandidateState::FromJson(e.data);
@@ -389,6 +401,15 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
                   "Of each iteration's candidates, train this many from scratch with the full --steps "
                   "even when the others are warm-started")
       ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  cmd->add_option("--cut-patience", c->cut_patience,
+                  "Cut a candidate whose task_score has not improved for this share of its budget while "
+                  "another leads it by --cut-margin (0: never cut)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--cut-margin", c->cut_margin,
+                  "The task_score lead that counts as clearly ahead for --cut-patience")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_flag_callback(
       "--last-policy", [c] { c->best_checkpoint = false; },

@@ -7,6 +7,7 @@ add_library(aro_loop STATIC
   loop_context.cc
   stages_codegen.cc
   stages_train.cc
+  cut_rule.cc
   stages_judge.cc
   worker_pool.cc
   slurm.cc

@@ -2,10 +2,12 @@
 // config.jobs at once, through the loop's WorkerPool.
 #include <algorithm>
 #include <filesystem>
+#include <mutex>
 #include <optional>
 
 #include <spdlog/spdlog.h>
 
+#include "core/loop/cut_rule.h"
 #include "core/loop/stages.h"
 #include "core/rl/trainer.h"
 
@@ -119,12 +121,82 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   w.changed_done = m.value("changed_done", -1LL);
   w.error = m.value("error", "");
   (void)ctx.store.WriteJob(it, c, *job);
-  if (!w.error.empty())
-    spdlog::warn("iteration {} candidate {}: no warm start, training from scratch: {}", it, c, w.error);
-  else
-    spdlog::info("iteration {} candidate {} warm-started from {}: {} transitions relabeled in {:.1f} s",
-                 it, c, w.source, w.transitions, w.relabel_s);
+  // the status printer and the workbench's log show it
+  nlohmann::json event = m;
+  event["source"] = w.source;
+  ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
 }
+
+// The iteration's training curves for the cut rule, fed by every worker's
+// evaluation records. Callbacks of the pool run on the loop's thread; the
+// mutex keeps it safe should that change.
+class CutTracker {
+ public:
+  CutTracker(LoopContext& ctx, int it, const std::vector<int>& queue) : ctx_(ctx), it_(it) {
+    rule_.patience = ctx.config->cut_patience;
+    rule_.margin = ctx.config->cut_margin;
+    for (int c : queue) {
+      CandidateCurve curve;
+      curve.candidate = c;
+      curve.training = false;  // until its worker starts
+      auto job = ctx.store.ReadJob(it, c);
+      curve.budget = job ? job->steps : ctx.config->steps;
+      curves_.push_back(curve);
+    }
+    waiting_ = static_cast<int>(queue.size());
+  }
+  void Started(int c) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (CandidateCurve* curve = Find(c)) curve->training = true;
+    --waiting_;
+  }
+  void Ended(int c) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (CandidateCurve* curve = Find(c)) curve->training = false;
+  }
+  void Evaluated(int c, const nlohmann::json& eval) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    CandidateCurve* curve = Find(c);
+    if (curve == nullptr || !eval.contains("task_score") || !eval["task_score"].is_number()) return;
+    curve->Add(eval.value("step", 0LL), eval["task_score"].get<double>());
+    auto cut = FindCandidateToCut(curves_, rule_);
+    if (!cut) return;
+    Find(cut->candidate)->training = false;  // cut once
+    TrainControlRecord control;
+    control.cut = cut->reason;
+    (void)ctx_.store.WriteTrainControl(it_, cut->candidate, control);
+    ctx_.Emit(EventType::kTrainingRecord, it_, cut->candidate, "train", "",
+              {{"type", "cut"}, {"reason", cut->reason}, {"ahead", cut->ahead}});
+    GiveAwayThreads();
+  }
+
+ private:
+  CandidateCurve* Find(int c) {
+    for (CandidateCurve& curve : curves_)
+      if (curve.candidate == c) return &curve;
+    return nullptr;
+  }
+  // the cut worker's core goes to those still training, unless a waiting
+  // candidate takes its place in the pool
+  void GiveAwayThreads() {
+    if (waiting_ > 0) return;
+    int training = 0;
+    for (const CandidateCurve& curve : curves_) training += curve.training;
+    const int slots = std::min(ctx_.config->jobs, static_cast<int>(curves_.size()));
+    if (training == 0 || slots / training <= 1) return;
+    TrainControlRecord control;
+    control.threads = slots / training;
+    for (const CandidateCurve& curve : curves_)
+      if (curve.training) (void)ctx_.store.WriteTrainControl(it_, curve.candidate, control);
+  }
+
+  LoopContext& ctx_;
+  const int it_;
+  CutRule rule_;
+  std::vector<CandidateCurve> curves_;
+  int waiting_ = 0;
+  std::mutex mutex_;
+};
 
 // What a candidate's worker said, kept until it ends.
 struct TrainingWorkerState {
@@ -132,11 +204,11 @@ struct TrainingWorkerState {
   std::optional<EarlyStop> stopped_early;
 };
 
-WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
+WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<CutTracker> cuts) {
   auto said = std::make_shared<TrainingWorkerState>();
   WorkerPool::Job job;
   job.spec = TrainingSpec(ctx, it, c);
-  job.on_message = [&ctx, it, c, said](const nlohmann::json& m) {
+  job.on_message = [&ctx, it, c, said, cuts](const nlohmann::json& m) {
     const std::string type = m.value("type", "");
     if (type == "progress") {
       ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
@@ -156,6 +228,7 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
       spdlog::warn("iteration {} candidate {}: task scoring during training stopped: {}", it, c,
                    m.value("scoring_error", ""));
     if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
+    if (type == "eval") cuts->Evaluated(c, m);
   };
   job.on_state = [&ctx, it, c](const RunningWorker::State& s) {
     ctx.Emit(EventType::kWorkerJob, it, c, "train", s.state,
@@ -169,11 +242,13 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c) {
       (void)ctx.store.WriteJob(it, c, *record);
     }
   };
-  job.on_start = [&ctx, it, c](bool started, const std::string& error) {
+  job.on_start = [&ctx, it, c, cuts](bool started, const std::string& error) {
+    cuts->Started(c);
     if (started) ctx.SetStatus(it, c, CandidateStatus::kTraining);
     else ctx.SetStatus(it, c, CandidateStatus::kFailed, "could not start the training worker: " + error);
   };
-  job.on_exit = [&ctx, it, c, said](const WorkerExit& exit, bool stopped) {
+  job.on_exit = [&ctx, it, c, said, cuts](const WorkerExit& exit, bool stopped) {
+    cuts->Ended(c);
     if (exit.ok()) {
       if (said->stopped_early)
         spdlog::info("iteration {} candidate {} stopped early at step {}: {}", it, c,
@@ -204,10 +279,10 @@ class TrainStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     std::vector<int> queue = Queue(ctx, state);
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "", {{"candidates", queue}});
-    for (int c : queue) {
+    for (int c : queue)
       if (auto s = ctx.store.WriteJob(state.it, c, MakeJob(ctx, state.it, c)); !s) return s;
-      ctx.pool->Submit(TrainingJob(ctx, state.it, c));
-    }
+    auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
+    for (int c : queue) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
     bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },
                                      kStopGraceSeconds);
     if (!finished) return MakeError("stopped", ErrorCode::kCancelled);

@@ -20,6 +20,7 @@
 #include "core/run/records.h"
 #include "core/run/run_paths.h"
 #include "core/rl/policy.h"
+#include "core/rl/sac_agent.h"
 #include "core/rl/trainer.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
@@ -212,8 +213,27 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // checkpoint, and counting from 0 would claim thousands of steps per second
   int64_t first_step = -1;
   auto first_time = std::chrono::steady_clock::now();
+  // the loop's requests (train/control.json), read at each log record: a cut
+  // ends training like a spent budget; spare threads speed up the rest
+  std::string cut_reason;
+  int threads = std::max(1, config->threads);
+  auto poll_control = [&] {
+    if (!FileExists(paths.train_control())) return;
+    auto j = ReadJson(paths.train_control());
+    if (!j.ok() || !j->is_object()) return;
+    const TrainControlRecord control = TrainControlRecord::FromJson(*j);
+    if (!control.cut.empty() && cut_reason.empty()) {
+      cut_reason = control.cut;
+      g_stop_training = true;
+    }
+    if (control.threads > threads) {
+      threads = control.threads;
+      SetTorchThreads(threads);
+    }
+  };
   options.listener = [&](const Record& record) {
     channel.Send(RecordToJson(record));
+    if (std::holds_alternative<LogRecord>(record)) poll_control();
     int64_t step = RecordStep(record);
     if (step == last_progress) return;
     last_progress = step;
@@ -240,7 +260,8 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (auto warm = (*trainer)->result().warm_start) channel.Send(WarmStartMessage(*warm));
   auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
-  if (trained->cancelled) {
+  const bool cut = trained->cancelled && !cut_reason.empty();
+  if (trained->cancelled && !cut) {
     channel.Send({{"type", "stopped"}, {"steps", trained->steps}});
     return kTrainStoppedExit;
   }
@@ -266,6 +287,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   nlohmann::json done{{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}};
   if (trained->stopped_early)
     done["stopped_early"] = {{"reason", trained->stop_reason}, {"step", trained->steps}};
+  if (cut) done["stopped_early"] = {{"reason", cut_reason}, {"step", trained->steps}};
   if (!trained->scoring_error.empty()) done["scoring_error"] = trained->scoring_error;
   channel.Send(done);
   return 0;

@@ -132,6 +132,8 @@ nlohmann::json RunConfig::ToJson() const {
           {"warm_start", warm_start},
           {"refine_steps", refine_steps},
           {"fresh_candidates", fresh_candidates},
+          {"cut_patience", cut_patience},
+          {"cut_margin", cut_margin},
           {"backend", WorkerBackendName(backend)},
           {"slurm", slurm.ToJson()}};
 }
@@ -161,6 +163,10 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   Get(j, "warm_start", &c.warm_start);
   Get(j, "refine_steps", &c.refine_steps);
   Get(j, "fresh_candidates", &c.fresh_candidates);
+  // runs made before the cut rule existed trained every candidate to the end
+  c.cut_patience = 0;
+  Get(j, "cut_patience", &c.cut_patience);
+  Get(j, "cut_margin", &c.cut_margin);
   std::string backend;
   Get(j, "backend", &backend);
   c.backend = ParseWorkerBackend(backend).value_or(WorkerBackend::kLocal);
@@ -269,6 +275,15 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "mismatched_obs", &r.mismatched_obs);
   Get(j, "changed_done", &r.changed_done);
   Get(j, "error", &r.error);
+  return r;
+}
+
+nlohmann::json TrainControlRecord::ToJson() const { return {{"cut", cut}, {"threads", threads}}; }
+
+TrainControlRecord TrainControlRecord::FromJson(const nlohmann::json& j) {
+  TrainControlRecord r;
+  Get(j, "cut", &r.cut);
+  Get(j, "threads", &r.threads);
   return r;
 }
 

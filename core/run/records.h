@@ -87,6 +87,11 @@ struct RunConfig {
   // of each iteration's K candidates, this many (the first ones) train from
   // scratch with the full `steps` even when the others are warm-started
   int fresh_candidates = 0;
+  // the cut rule (core/loop/cut_rule.h): a candidate whose task_score has
+  // not improved for cut_patience of its budget while another leads it by
+  // cut_margin stops training; cut_patience 0: never
+  double cut_patience = 0.3;
+  double cut_margin = 0.2;
   WorkerBackend backend = WorkerBackend::kLocal;
   SlurmSettings slurm;
   nlohmann::json ToJson() const;
@@ -177,6 +182,17 @@ struct JobRecord {
   std::optional<WarmStartRecord> warm_start;  // unset: trained from scratch
   nlohmann::json ToJson() const;
   static JobRecord FromJson(const nlohmann::json& j);
+};
+
+// train/control.json: what the loop asks of a training worker while it runs
+// (the worker reads it at each log record): stop now as if the budget were
+// spent, with the reason (the cut rule), or use more threads (a cut
+// candidate's core goes to the others)
+struct TrainControlRecord {
+  std::string cut;  // non-empty: stop training, then evaluate as usual
+  int threads = 0;  // > 0: intra-op threads from now on
+  nlohmann::json ToJson() const;
+  static TrainControlRecord FromJson(const nlohmann::json& j);
 };
 
 // eval/policy.json: which policy file the evaluation episodes came from

@@ -47,6 +47,7 @@ class CandidatePaths {
   std::string job() const { return dir_ + "/job.json"; }
   std::string train_dir() const { return dir_ + "/train"; }
   std::string train_log() const { return train_dir() + "/train.jsonl"; }
+  std::string train_control() const { return train_dir() + "/control.json"; }
   std::string eval_dir() const { return dir_ + "/eval"; }
   std::string episode(int e) const { return EpisodePath(eval_dir(), e); }
   std::string evaluated_policy() const { return eval_dir() + "/policy.json"; }

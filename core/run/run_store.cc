@@ -223,6 +223,10 @@ Status RunStore::WriteJob(int it, int cand, const JobRecord& job) const {
   return WriteJsonAtomic(paths_.job(it, cand), job.ToJson());
 }
 
+Status RunStore::WriteTrainControl(int it, int cand, const TrainControlRecord& control) const {
+  return WriteJsonAtomic(paths_.candidate(it, cand).train_control(), control.ToJson());
+}
+
 std::optional<JobRecord> RunStore::ReadJob(int it, int cand) const {
   auto j = ReadJsonIfPresent(paths_.job(it, cand));
   if (!j || !j->is_object()) return std::nullopt;

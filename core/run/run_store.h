@@ -127,6 +127,8 @@ class RunStore {
   Status WriteCandidate(int it, int cand, const CandidateState& state) const;
   Status WriteJob(int it, int cand, const JobRecord& job) const;
   std::optional<JobRecord> ReadJob(int it, int cand) const;
+  // train/control.json, which the candidate's training worker polls
+  Status WriteTrainControl(int it, int cand, const TrainControlRecord& control) const;
   std::optional<MetricsRecord> ReadMetrics(int it, int cand) const;
   Status WriteMetrics(int it, int cand, const MetricsRecord& metrics) const;
   std::vector<std::string> EpisodeFiles(int it, int cand) const;  // sorted

@@ -11,8 +11,9 @@ gtest_discover_tests(aro_loop_test PROPERTIES LABELS slow TIMEOUT 600
                      ENVIRONMENT "ARO_ASSETS=${CMAKE_SOURCE_DIR}/assets"
                      DISCOVERY_TIMEOUT 60)
 
-# the benchmark-table logic with a stand-in for the loop (no training)
-add_executable(aro_task_table_test task_table_test.cc)
+# the benchmark-table logic with a stand-in for the loop (no training), and
+# the cut rule on synthetic curves
+add_executable(aro_task_table_test task_table_test.cc cut_rule_test.cc)
 target_link_libraries(aro_task_table_test PRIVATE aro_loop aro_test_support aro_test_main)
 gtest_discover_tests(aro_task_table_test PROPERTIES LABELS unit
                      ENVIRONMENT "ARO_ASSETS=${CMAKE_SOURCE_DIR}/assets")

@@ -694,6 +694,42 @@ TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
   fs::remove_all(dir);
 }
 
+// The cut rule reaches a training worker through train/control.json: it
+// stops at its next log record, is evaluated like a finished candidate and
+// says why it stopped early.
+TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvaluated) {
+  std::string dir = testing::MakeTempDir("aro_cand");
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = 6000;
+  job.eval_episodes = 1;
+  job.sac_overrides = {"learning_starts=500", "batch_size=32", "hidden_size=32", "log_interval=500"};
+  job.reward_library = CompileIn(dir, "reward",
+                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+                                 "aro::RewardTerms& r) {\n  r.add(\"x\", s.qvel(0));\n}\n");
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  ASSERT_TRUE(MakeDirs(CandidatePaths(dir).train_dir()).ok());
+  TrainControlRecord control;
+  control.cut = "cut: a test asked for it";
+  control.threads = 2;
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
+  WorkerLimits limits;
+  limits.timeout_s = 120;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
+  ASSERT_TRUE(worker.ok()) << worker.error();
+  WorkerExit exit = (*worker)->Wait();
+  EXPECT_TRUE(exit.ok()) << exit.Describe();
+  nlohmann::json done;
+  for (const auto& m : (*worker)->messages())
+    if (m.value("type", "") == "done") done = m;
+  ASSERT_TRUE(done.contains("stopped_early")) << done.dump();
+  EXPECT_EQ(done["stopped_early"].value("reason", ""), control.cut);
+  EXPECT_EQ(done["stopped_early"].value("step", 0), 500);
+  EXPECT_TRUE(fs::exists(CandidatePaths(dir).episode(0)));
+  fs::remove_all(dir);
+}
+
 // The file limit of a training worker must fit its checkpoint, whose bulk is
 // the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
 TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {

@@ -1,0 +1,74 @@
+#include "core/loop/cut_rule.h"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+namespace aro {
+namespace {
+
+// a candidate with evaluations every `every` steps and these task scores
+CandidateCurve Curve(int candidate, int64_t budget, int64_t every, const std::vector<double>& scores) {
+  CandidateCurve c;
+  c.candidate = candidate;
+  c.budget = budget;
+  for (size_t i = 0; i < scores.size(); ++i) c.Add(static_cast<int64_t>(i + 1) * every, scores[i]);
+  return c;
+}
+
+TEST(CutRuleTest, AStalledCandidateBehindAClearLeaderIsCut) {
+  CutRule rule;  // patience 0.3, margin 0.2
+  // candidate 0 peaked at step 2000 and is stale for 3000 of 10000 steps
+  std::vector<CandidateCurve> curves{Curve(0, 10000, 1000, {0.1, 0.3, 0.25, 0.28, 0.3}),
+                                     Curve(1, 10000, 1000, {0.2, 0.4, 0.5, 0.6, 0.7})};
+  auto cut = FindCandidateToCut(curves, rule);
+  ASSERT_TRUE(cut.has_value());
+  EXPECT_EQ(cut->candidate, 0);
+  EXPECT_EQ(cut->ahead, 1);
+  EXPECT_NE(cut->reason.find("3000 steps"), std::string::npos) << cut->reason;
+  EXPECT_NE(cut->reason.find("candidate 1 reached 0.700"), std::string::npos) << cut->reason;
+}
+
+TEST(CutRuleTest, PatienceMarginAndStateEachHoldTheCutBack) {
+  CutRule rule;
+  const auto leader = Curve(1, 10000, 1000, {0.2, 0.4, 0.5, 0.6, 0.7});
+  // stale for 2000 steps only: 20% < 30% of the budget
+  EXPECT_FALSE(FindCandidateToCut({Curve(0, 10000, 1000, {0.1, 0.2, 0.3, 0.3, 0.3}), leader}, rule));
+  // stale long enough, but the other leads by 0.15 < 0.2
+  EXPECT_FALSE(FindCandidateToCut({Curve(0, 10000, 1000, {0.55, 0.5, 0.5, 0.5, 0.5}), leader}, rule));
+  // still improving, however far behind
+  EXPECT_FALSE(FindCandidateToCut({Curve(0, 10000, 1000, {0.0, 0.01, 0.02, 0.03, 0.04}), leader}, rule));
+  // no task scores at all: nothing to judge by
+  CandidateCurve silent;
+  silent.candidate = 0;
+  silent.budget = 10000;
+  silent.last_step = 9000;
+  EXPECT_FALSE(FindCandidateToCut({silent, leader}, rule));
+  // a candidate that already ended is not cut
+  auto ended = Curve(0, 10000, 1000, {0.1, 0.3, 0.25, 0.28, 0.3});
+  ended.training = false;
+  EXPECT_FALSE(FindCandidateToCut({ended, leader}, rule));
+  // patience 0 turns the rule off
+  CutRule off;
+  off.patience = 0;
+  EXPECT_FALSE(FindCandidateToCut({Curve(0, 10000, 1000, {0.1, 0.3, 0.25, 0.28, 0.3}), leader}, off));
+}
+
+TEST(CutRuleTest, TheLeaderIsNeverCutAndAPlateauIsNoImprovement) {
+  CutRule rule;
+  // both flat; the leader is stale too but nobody is ahead of it
+  std::vector<CandidateCurve> curves{Curve(0, 10000, 1000, {0.9, 0.9, 0.9, 0.9, 0.9}),
+                                     Curve(1, 10000, 1000, {0.5, 0.5, 0.5, 0.5, 0.5})};
+  auto cut = FindCandidateToCut(curves, rule);
+  ASSERT_TRUE(cut.has_value());
+  EXPECT_EQ(cut->candidate, 1);  // its best stayed at step 1000
+  // a warm-started candidate's smaller budget makes it stale sooner
+  std::vector<CandidateCurve> mixed{Curve(0, 30000, 1000, {0.9, 0.95}),
+                                    Curve(1, 3000, 500, {0.3, 0.3, 0.3})};
+  cut = FindCandidateToCut(mixed, rule);
+  ASSERT_TRUE(cut.has_value());
+  EXPECT_EQ(cut->candidate, 1);
+}
+
+}  // namespace
+}  // namespace aro
