@@ -53,6 +53,7 @@ struct LoopState {
   int64_t step = 0;
   int64_t episodes = 0;
   int64_t eval_rounds = 0;
+  int successful_evals = 0;   // all-success evaluations in a row (the stop rule)
   std::deque<double> recent;  // last 10 episode returns
   double wall_offset = 0;     // wall time of the run before this process
 };
@@ -64,6 +65,7 @@ void SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng, const SacAg
   nlohmann::json h = {{"step", st.step},
                       {"episodes", st.episodes},
                       {"eval_rounds", st.eval_rounds},
+                      {"successful_evals", st.successful_evals},
                       {"recent", std::vector<double>(st.recent.begin(), st.recent.end())},
                       {"wall_s", st.wall_offset},
                       {"rng", rs.str()}};
@@ -83,6 +85,7 @@ Status ParseCheckpointHeader(const std::string& path, const std::string& header,
     st->step = h.at("step").get<int64_t>();
     st->episodes = h.at("episodes").get<int64_t>();
     st->eval_rounds = h.at("eval_rounds").get<int64_t>();
+    st->successful_evals = h.value("successful_evals", 0);  // older checkpoints: none
     auto recent = h.at("recent").get<std::vector<double>>();
     st->recent.assign(recent.begin(), recent.end());
     st->wall_offset = h.at("wall_s").get<double>();
@@ -261,7 +264,6 @@ class SacTrainer::Impl {
   int64_t learning_starts_;
   std::optional<WarmStartResult> warm_start_;
   Status WarmStart();
-  int successful_evals_ = 0;  // in a row
   bool scoring_ = false;      // opt_.score_episodes works
   void ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec);
   bool Better(const EvalRecord& rec) const;
@@ -567,11 +569,11 @@ void SacTrainer::Impl::ScoreRound(std::vector<RecordedEpisode> episodes, EvalRec
   rec->successes = scored->successes;
   const bool all = scored->successes >= 0 && scored->successes == static_cast<int>(episodes.size()) &&
                    !episodes.empty();
-  successful_evals_ = all ? successful_evals_ + 1 : 0;
-  if (opt_.stop_after_successes > 0 && successful_evals_ >= opt_.stop_after_successes) {
+  st_.successful_evals = all ? st_.successful_evals + 1 : 0;
+  if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes) {
     stopped_early_ = true;
     best_.stop_reason = fmt::format("every evaluation episode did the task in {} evaluations in a row",
-                                    successful_evals_);
+                                    st_.successful_evals);
   }
 }
 

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -313,6 +314,50 @@ TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
   ASSERT_TRUE(text.ok());
   EXPECT_NE(text->find("\"task_score\":0.9"), std::string::npos);
   EXPECT_NE(text->find("\"successes\":2"), std::string::npos);
+}
+
+// The stop rule's count survives a resume: one all-success evaluation before
+// the checkpoint and one after it stop training.
+TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
+  SacConfig c = Config();
+  c.total_steps = 5000;
+  c.eval_interval = 500;
+  c.checkpoint_interval = 100;  // at every episode end (50 steps)
+  std::atomic<bool> cancel{false};
+  auto scorer = [](const std::vector<RecordedEpisode>& eps) -> Result<TaskEvaluation> {
+    TaskEvaluation t;
+    t.task_score = 1;
+    t.successes = static_cast<int>(eps.size());
+    return t;
+  };
+  std::vector<Record> first;
+  TrainOptions o = Options(&first);
+  o.out_dir = dir_ + "/resumed";
+  o.score_episodes = scorer;
+  o.cancel = &cancel;
+  // cancel once the first evaluation (step 500) has passed the next checkpoint
+  o.listener = [&](const Record& r) {
+    first.push_back(r);
+    if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step >= 650) cancel = true;
+  };
+  auto env = MakeEnv();
+  auto r1 = Train(c, *env, o);
+  ASSERT_TRUE(r1.ok()) << r1.error();
+  ASSERT_TRUE(r1->cancelled);
+  ASSERT_FALSE(r1->stopped_early);
+  ASSERT_LT(r1->steps, 1000);
+
+  cancel = false;
+  std::vector<Record> second;
+  TrainOptions o2 = Options(&second);
+  o2.out_dir = dir_ + "/resumed";
+  o2.resume = true;
+  o2.score_episodes = scorer;
+  auto env2 = MakeEnv();
+  auto r2 = Train(c, *env2, o2);
+  ASSERT_TRUE(r2.ok()) << r2.error();
+  EXPECT_TRUE(r2->stopped_early);
+  EXPECT_EQ(r2->steps, 1000) << "the second all-success evaluation after the resume stops it";
 }
 
 // A scorer that fails turns scoring off, and training goes on to its budget.
