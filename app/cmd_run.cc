@@ -705,7 +705,8 @@ void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basi
   if (basic) md = "## Basic tasks (method layout)\n\n" + BasicTableMarkdown(results) + "\n## Per task\n\n" + md;
   const std::string& out = o.run.out;
   (void)WriteFileAtomic(out + "/report.md", md);
-  (void)WriteJsonAtomic(out + "/report.json", results);
+  (void)WriteJsonAtomic(out + "/report.json",
+                        {{"elapsed_s", TableElapsedSeconds(results)}, {"rows", results}});
   std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), out.c_str(), out.c_str());
   if (!o.html.empty()) {
     Status written = WriteFileAtomic(o.html, TaskTableHtml(results, basic ? "ARO basic tasks" : "ARO task table"));

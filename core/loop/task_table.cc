@@ -7,6 +7,8 @@
 #include <atomic>
 #include <cctype>
 #include <cstdio>
+#include <ctime>
+#include <optional>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -33,6 +35,15 @@ nlohmann::json IterationResult(const IterationSummary& it) {
   return {{"task_score", it.best_score}, {"satisfied", it.satisfied}};
 }
 
+// when the row's run was created and last written (run.json), for the
+// table's elapsed time
+void AddRunTimes(const std::string& dir, nlohmann::json* row) {
+  auto run = RunStore(dir).ReadRun();
+  if (!run) return;
+  (*row)["started"] = run->created;
+  (*row)["finished"] = run->updated;
+}
+
 // A row whose run has not finished: what it has judged so far, so a long
 // run that spans sessions shows its first iteration and its best score.
 nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
@@ -41,6 +52,7 @@ nlohmann::json UnfinishedRow(const TaskRow& row, const std::string& dir,
   nlohmann::json r{{"robot", row.robot}, {"task", row.task}, {"run", dir}, {"budget", budget},
                    {"error", state}};
   if (!existing) return r;
+  AddRunTimes(dir, &r);
   int judged = 0;  // the iteration in training has no verdict yet
   for (const auto& it : existing->iterations) judged += it.judged ? 1 : 0;
   r["iterations"] = judged;
@@ -204,6 +216,7 @@ nlohmann::json RunRow(TableRun& t, size_t i) {
                        {"wall_s", s.wall_s},
                        {"tokens", s.prompt_tokens + s.completion_tokens},
                        {"message", s.message}});
+    AddRunTimes(dir, &results[0]);
   }
   return results[0];
 }
@@ -229,6 +242,22 @@ nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOpt
   nlohmann::json results = nlohmann::json::array();
   for (auto& r : out) results.push_back(std::move(r));
   return results;
+}
+
+double TableElapsedSeconds(const nlohmann::json& rows) {
+  auto parse = [](const std::string& iso) -> std::optional<std::time_t> {
+    std::tm tm{};
+    if (strptime(iso.c_str(), "%Y-%m-%dT%H:%M:%SZ", &tm) == nullptr) return std::nullopt;
+    return timegm(&tm);
+  };
+  std::optional<std::time_t> first, last;
+  for (const auto& r : rows) {
+    auto a = parse(r.value("started", "")), b = parse(r.value("finished", ""));
+    if (!a || !b) continue;
+    first = first ? std::min(*first, *a) : *a;
+    last = last ? std::max(*last, *b) : *b;
+  }
+  return first ? static_cast<double>(*last - *first) : 0.0;
 }
 
 //-----------------------------------------------------------------------------
@@ -258,8 +287,10 @@ std::string TaskMarkdown(const nlohmann::json& results) {
   }
   md += fmt::format(
       "\nBudget: most iterations x reward candidates per iteration x SAC env steps per candidate.\n"
-      "{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min).\n",
-      ok, results.size(), total, total / 60);
+      "{} of {} tasks succeeded; total wall time {:.0f} s ({:.1f} min); elapsed from the first "
+      "run's start to the last one's finish {:.0f} s ({:.1f} h).\n",
+      ok, results.size(), total, total / 60, TableElapsedSeconds(results),
+      TableElapsedSeconds(results) / 3600);
   return md;
 }
 

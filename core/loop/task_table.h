@@ -50,6 +50,11 @@ using RunRowFunction = std::function<RunSummary(AroLoop& loop)>;
 nlohmann::json RunTaskTable(const std::vector<TaskRow>& rows, const TaskTableOptions& options,
                             const LlmSettings& llm, const RunRowFunction& run);
 
+// Seconds from the first row's run start to the last one's finish (each
+// row's started/finished, from its run.json): the table's elapsed time over
+// all the processes and sessions that worked on it. 0 without times.
+double TableElapsedSeconds(const nlohmann::json& rows);
+
 // The per-task table, and the method's skill x robot layout (bench basic).
 std::string TaskMarkdown(const nlohmann::json& results);
 std::string BasicTableMarkdown(const nlohmann::json& results);

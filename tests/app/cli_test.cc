@@ -487,13 +487,15 @@ TEST(CliTest, BenchTasksRunsReportsAndResumes) {
             1);
   auto report = ReadJson(out + "/report.json");
   ASSERT_TRUE(report.ok()) << report.error();
-  ASSERT_EQ(report->size(), 2u) << report->dump();
-  const auto& hopper = (*report)[0];
+  ASSERT_EQ((*report)["rows"].size(), 2u) << report->dump();
+  const auto& hopper = (*report)["rows"][0];
   EXPECT_TRUE(hopper.contains("status")) << hopper.dump();
+  EXPECT_TRUE(hopper.contains("started") && hopper.contains("finished")) << hopper.dump();
+  EXPECT_GE((*report)["elapsed_s"].get<double>(), 0.0) << report->dump();
   EXPECT_EQ(hopper["budget"]["steps"], 1500);
   EXPECT_EQ(hopper["iterations"], 1);
   EXPECT_TRUE(hopper["first_iteration"].is_object()) << hopper.dump();
-  EXPECT_EQ((*report)[1]["error"], "not run");
+  EXPECT_EQ((*report)["rows"][1]["error"], "not run");
   auto md = ReadFile(out + "/report.md");
   ASSERT_TRUE(md.ok());
   EXPECT_NE(md->find("| hopper | Stand still and keep balance without falling |"),
@@ -509,7 +511,7 @@ TEST(CliTest, BenchTasksRunsReportsAndResumes) {
             1);
   auto again = ReadJson(out + "/report.json");
   ASSERT_TRUE(again.ok());
-  EXPECT_EQ((*again)[0]["final"], hopper["final"]);
+  EXPECT_EQ((*again)["rows"][0]["final"], hopper["final"]);
   EXPECT_EQ(fs::last_write_time(run + "/run.json"), mtime);
 }
 
@@ -530,8 +532,8 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
       << TextOf(dir + "/stderr.txt");
   auto report = ReadJson(out + "/report.json");
   ASSERT_TRUE(report.ok()) << report.error();
-  ASSERT_EQ((*report)[0]["status"], "not_satisfied") << report->dump();
-  const std::string run = (*report)[0]["run"];
+  ASSERT_EQ((*report)["rows"][0]["status"], "not_satisfied") << report->dump();
+  const std::string run = (*report)["rows"][0]["run"];
   RunPaths p(run);
   auto first_reward = ReadFile(p.reward(0, 0));
   ASSERT_TRUE(first_reward.ok());
@@ -552,8 +554,8 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
   EXPECT_LE(both_wall_s, first_wall_s + second_s);
   auto extended = ReadJson(out + "/report.json");
   ASSERT_TRUE(extended.ok());
-  EXPECT_EQ((*extended)[0]["iterations"], 2) << extended->dump();
-  EXPECT_EQ((*extended)[0]["budget"]["iterations"], 2) << extended->dump();
+  EXPECT_EQ((*extended)["rows"][0]["iterations"], 2) << extended->dump();
+  EXPECT_EQ((*extended)["rows"][0]["budget"]["iterations"], 2) << extended->dump();
   EXPECT_TRUE(FileExists(p.verdict(1)));
   EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), *first_reward);  // iteration 1 was kept
   // the second RFG built on the first verdict's suggestions
@@ -583,7 +585,7 @@ TEST(CliTest, MoreIterationsContinueAnUnsatisfiedRun) {
             1);
   auto partial = ReadJson(out + "/report.json");
   ASSERT_TRUE(partial.ok());
-  const auto& row = (*partial)[0];
+  const auto& row = (*partial)["rows"][0];
   EXPECT_EQ(row["iterations"], 2) << row.dump();
   ASSERT_TRUE(row["first_iteration"].is_object()) << row.dump();
   EXPECT_EQ(row["first_iteration"]["satisfied"], false);

@@ -116,5 +116,17 @@ TEST_F(TaskTableTest, AStoppedRowLeavesTheRestUnstarted) {
   EXPECT_TRUE(report[1]["success"].get<bool>());
 }
 
+// elapsed_s: from the first run's start to the last one's finish, however
+// the rows overlapped; rows without times do not count
+TEST(TaskTableElapsedTest, SpansTheFirstStartToTheLastFinish) {
+  const nlohmann::json rows = nlohmann::json::parse(R"([
+    {"started": "2026-12-15T10:00:00Z", "finished": "2026-12-15T10:30:00Z", "error": "stopped"},
+    {"started": "2026-12-15T10:10:00Z", "finished": "2026-12-15T11:00:05Z", "error": "stopped"},
+    {"error": "not run"}])");
+  EXPECT_DOUBLE_EQ(TableElapsedSeconds(rows), 3605);
+  EXPECT_DOUBLE_EQ(TableElapsedSeconds(nlohmann::json::array()), 0);
+  EXPECT_NE(TaskMarkdown(rows).find("finish 3605 s (1.0 h)"), std::string::npos) << TaskMarkdown(rows);
+}
+
 }  // namespace
 }  // namespace aro
