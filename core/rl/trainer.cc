@@ -315,6 +315,13 @@ Status SacTrainer::Impl::Init() {
     if (!s.ok()) return s;
   }
   t_start_ = Clock::now();
+  // a warm start is judged from where it starts: the inherited policy's
+  // round at step 0 competes for the kept policy, so refining never hands the
+  // judge something worse than the agent it started from
+  if (warm_start_ && warm_start_->error.empty() && eval_env_ && st_.step == 0) {
+    auto rec = Evaluate();
+    if (!rec) return Error{rec.error()};
+  }
   BeginEpisode();
   log_t0_ = Clock::now();
   return Status::Ok();

@@ -89,7 +89,9 @@ struct TrainOptions {
   // networks, optimisers and entropy coefficient continue; the replay buffer
   // is relabeled under this run's reward and termination (core/rl/relabel.h)
   // and grows by total_steps; no random warm-up steps are taken (the buffer
-  // already holds experience); steps, episodes and evaluations count from 0.
+  // already holds experience); steps, episodes and evaluations count from 0,
+  // and an evaluation at step 0 scores the inherited policy, which competes
+  // for policy_best.bin like every later one.
   std::string warm_start_from;
   // optional: an agent_best.bin whose networks, optimisers and entropy
   // coefficient replace the checkpoint's (the buffer still comes from it)

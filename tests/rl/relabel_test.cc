@@ -198,6 +198,11 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
     if (auto* l = std::get_if<LogRecord>(&r); l && !first_log) first_log = l;
   ASSERT_NE(first_log, nullptr);
   EXPECT_EQ(first_log->step, 100);
+  // the inherited policy is evaluated before any training step
+  std::vector<int64_t> eval_steps;
+  for (const Record& r : records)
+    if (auto* e = std::get_if<EvalRecord>(&r)) eval_steps.push_back(e->step);
+  EXPECT_EQ(eval_steps, (std::vector<int64_t>{0, 300}));
   EXPECT_GE(first_log->updates, 99 + 400);  // the source's 400 updates continue
 
   // a source that cannot be read gives a fresh start that says why
