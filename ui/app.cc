@@ -1,5 +1,6 @@
 // [SECTION] config folder and window size
 // [SECTION] textures
+// [SECTION] keys
 // [SECTION] shortcuts
 // [SECTION] rollout frames
 // [SECTION] screenshots
@@ -14,6 +15,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
+#include <cctype>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
@@ -100,6 +103,42 @@ void FreeTexture(TextureRef* t) {
   GLuint tex = static_cast<GLuint>(reinterpret_cast<intptr_t>(t->id));
   if (tex != 0) glDeleteTextures(1, &tex);
   *t = TextureRef();
+}
+
+//-----------------------------------------------------------------------------
+// [SECTION] keys
+//-----------------------------------------------------------------------------
+
+// ImGui 1.86 reads each key as it is when a frame starts, and its GLFW
+// backend latches mouse presses but not key presses: a key pressed and
+// released between two frames (a quick tap, or a frame that is slow) was
+// never seen, nor a chord whose modifier let go first (xdotool's ctrl+3:
+// ctrl down, 3 down, ctrl up, 3 up). The latch holds back every release that
+// follows a press since the last frame until that frame has been drawn.
+struct KeyLatch {
+  bool pressed = false;  // a key went down since the last frame started
+  std::vector<std::array<int, 3>> releases;  // held back: key, scancode, mods
+};
+
+void LatchedKeyCallback(GLFWwindow* window, int key, int scancode, int action, int mods) {
+  auto* latch = static_cast<KeyLatch*>(glfwGetWindowUserPointer(window));
+  if (latch != nullptr && action == GLFW_PRESS) latch->pressed = true;
+  if (latch != nullptr && action == GLFW_RELEASE && latch->pressed) {
+    latch->releases.push_back({key, scancode, mods});
+    return;
+  }
+  ImGui_ImplGlfw_KeyCallback(window, key, scancode, action, mods);
+}
+
+// after a frame: the releases it held back reach ImGui before the next one
+void ReleaseLatchedKeys(GLFWwindow* window) {
+  auto* latch = static_cast<KeyLatch*>(glfwGetWindowUserPointer(window));
+  if (latch == nullptr) return;
+  latch->pressed = false;
+  std::vector<std::array<int, 3>> releases;
+  releases.swap(latch->releases);
+  for (const auto& [key, scancode, mods] : releases)
+    ImGui_ImplGlfw_KeyCallback(window, key, scancode, GLFW_RELEASE, mods);
 }
 
 //-----------------------------------------------------------------------------
@@ -295,6 +334,8 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   if (FileExists(kMonoFont))
     mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale, nullptr, TextGlyphRanges());
   ImGui_ImplGlfw_InitForOpenGL(window, true);
+  // in place of the backend's key callback, which it calls
+  glfwSetKeyCallback(window, LatchedKeyCallback);
   ImGui_ImplOpenGL3_Init("#version 130");
   return mono;
 }
@@ -356,6 +397,7 @@ bool DrawFrame(GLFWwindow* window, WorkbenchState& s, RolloutRenderer* renderer,
   HandleShortcuts(s);
   ShowWorkbench(s);
   ImGui::Render();
+  ReleaseLatchedKeys(window);
   bool frame_drawn = s.rollout.frame.id != nullptr;
   UpdateRolloutTextures(s, renderer, asked);
   int fb_w = 0, fb_h = 0;
@@ -397,6 +439,21 @@ bool StepShots(GLFWwindow* window, const std::string& dir, bool frame_drawn, Wor
   ++plan->next;
   plan->frames_on_current = 0;
   return true;
+}
+
+// with --state-file: FILE.shot holding a path asks for a screenshot of this
+// frame there (tests look at what the window drew)
+void ShootOnRequest(GLFWwindow* window, const std::string& state_file) {
+  const std::string request = state_file + ".shot";
+  if (!FileExists(request)) return;
+  auto path = ReadFile(request);
+  std::error_code ec;
+  fs::remove(request, ec);
+  if (!path.ok()) return;
+  std::string target = *path;
+  while (!target.empty() && std::isspace(static_cast<unsigned char>(target.back()))) target.pop_back();
+  Status st = SaveScreenshot(window, target);
+  if (!st.ok()) spdlog::warn("gui: screenshot {}: {}", target, st.error());
 }
 
 void PrintRolloutOutcome(const WorkbenchState& s, const ShotPlan& plan) {
@@ -447,6 +504,7 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
     bool frame_drawn = DrawFrame(window, s, renderer.get(), &asked);
     if (!options.state_file.empty() && glfwGetTime() - state_written_s > 0.2) {
       (void)WriteJsonAtomic(options.state_file, WindowStateJson(s));
+      ShootOnRequest(window, options.state_file);
       state_written_s = glfwGetTime();
     }
     if (shots && ++frame > options.frames &&
@@ -486,6 +544,8 @@ int RunGui(const GuiOptions& options) {
   GLFWwindow* window = OpenWindow(width, height, shots);
   if (window == nullptr) return 3;
   // ImGui keeps the ini path's pointer: ini_path outlives the context
+  KeyLatch keys;
+  glfwSetWindowUserPointer(window, &keys);
   ImFont* mono = StartImGui(window, shots ? nullptr : ini_path.c_str());
   int exit_code = RunWorkbench(window, options, saved, mono, size_path);
   StopImGui(window);

@@ -249,6 +249,19 @@ void MarkButton(WorkbenchState& s, const char* name) {
   s.buttons[name] = {a.x, a.y, b.x, b.y};
 }
 
+// the current window's rectangle, as a button's
+void MarkWindow(WorkbenchState& s, const char* name) {
+  const ImVec2 a = ImGui::GetWindowPos(), size = ImGui::GetWindowSize();
+  s.buttons[name] = {a.x, a.y, a.x + size.x, a.y + size.y};
+}
+
+// a text drawn this frame, by name (WindowStateJson)
+void MarkText(WorkbenchState& s, const std::string& name, const std::string& text) {
+  std::string& shown = s.texts[name];
+  if (!shown.empty()) shown += "\n";
+  shown += text;
+}
+
 void DrawMenuBar(WorkbenchState& s) {
   if (!ImGui::BeginMenuBar()) return;
   if (ImGui::BeginMenu("File")) {
@@ -462,6 +475,7 @@ void DrawToolbar(WorkbenchState& s) {
                        : fmt::format("{}/{} steps, {:.0f}/s", c->progress_step, c->progress_total, c->steps_per_s);
       ImGui::ProgressBar(std::clamp(f, 0.0f, 1.0f), ImVec2(ImGui::GetFontSize() * 16, 0),
                          overlay.c_str());
+      MarkText(s, "toolbar.progress", overlay);
     }
     // where its Slurm job is: waiting in the queue, running, suspended
     if (c != nullptr && !c->job.empty() && c->status == CandidateStatus::kTraining) {
@@ -515,6 +529,7 @@ void DrawPanel(Panel panel, WorkbenchState& s) {
 
 void ShowWorkbench(WorkbenchState& s) {
   s.buttons.clear();
+  s.texts.clear();
   const ImGuiViewport* vp = ImGui::GetMainViewport();
   ImGui::SetNextWindowPos(vp->WorkPos);
   ImGui::SetNextWindowSize(vp->WorkSize);
@@ -582,7 +597,8 @@ const std::string& SelectedRobot(const NewRunForm& f) {
   return f.robots[std::clamp(f.robot_index, 0, (int)f.robots.size() - 1)];
 }
 
-void DrawRobotAndTask(NewRunForm& f) {
+void DrawRobotAndTask(WorkbenchState& s) {
+  NewRunForm& f = s.new_run;
   ImGui::TextUnformatted("Robot");
   if (ImGui::RadioButton("registry", !f.use_file)) f.use_file = false;
   ImGui::SameLine();
@@ -600,6 +616,7 @@ void DrawRobotAndTask(NewRunForm& f) {
   ImGui::Spacing();
   ImGui::TextUnformatted("Task");
   ImGui::InputTextMultiline("##task", &f.task, ImVec2(0, ImGui::GetTextLineHeight() * 3.5f));
+  MarkButton(s, "new_run.task");
 }
 
 void DrawLlmProvider(LlmSettings& llm) {
@@ -703,7 +720,7 @@ void DrawNewRunPanel(WorkbenchState& s) {
   ImGui::Separator();
   const float label_w = ImGui::GetFontSize() * 14;
   ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
-  DrawRobotAndTask(s.new_run);
+  DrawRobotAndTask(s);
   DrawLlmProvider(s.new_run.llm);
   DrawBudgets(s.new_run);
   ImGui::InputText("run folder", &s.new_run.run_dir);
@@ -756,6 +773,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
     bool open = ImGui::TreeNode("iter", "Iteration %d", it.index);
     ImGui::SameLine();
     ImGui::TextColored(color, "%s", verdict.c_str());
+    MarkText(s, fmt::format("tree.iter{}", it.index), verdict);
     if (open) {
       if (ImGui::BeginTable("cands", 3,
                             ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
@@ -770,6 +788,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
             s.follow_latest = false;
           }
           MarkButton(s, fmt::format("tree.iter{}.cand{}", it.index, c.candidate).c_str());
+          MarkText(s, fmt::format("tree.iter{}.cand{}", it.index, c.candidate), label.substr(0, label.find("##")));
           if (ImGui::IsItemHovered() && !c.reason.empty()) {
             ImGui::BeginTooltip();
             ImGui::PushTextWrapPos(ImGui::GetFontSize() * 35);
@@ -903,14 +922,17 @@ namespace {
 
 // code with line numbers and the notes under their lines
 void CodeView(const WorkbenchState& s, const std::string& code,
-              const std::vector<CodeNote>& notes) {
+              const std::vector<CodeNote>& notes, std::string* drawn_notes = nullptr) {
+  auto note = [drawn_notes](const ImVec4& color, const std::string& text) {
+    ImGui::TextColored(color, "%s", text.c_str());
+    if (drawn_notes != nullptr) *drawn_notes += text + "\n";
+  };
   PushMono(s);
   std::vector<std::string> lines = SplitLines(code);
   std::map<int, std::vector<const CodeNote*>> by_line;
   for (const auto& n : notes) by_line[n.line].push_back(&n);
   for (const CodeNote* n : by_line[0])
-    ImGui::TextColored(n->severity == "warning" ? kWarn : kBad, "%s: %s", n->severity.c_str(),
-                       n->message.c_str());
+    note(n->severity == "warning" ? kWarn : kBad, n->severity + ": " + n->message);
   for (int i = 0; i < static_cast<int>(lines.size()); ++i) {
     auto found = by_line.find(i + 1);
     bool marked = found != by_line.end();
@@ -919,14 +941,12 @@ void CodeView(const WorkbenchState& s, const std::string& code,
     ImGui::TextUnformatted(lines[i].c_str());
     if (marked)
       for (const CodeNote* n : found->second)
-        ImGui::TextColored(n->severity == "warning" ? kWarn : kBad, "     ^ %s: %s",
-                           n->severity.c_str(), n->message.c_str());
+        note(n->severity == "warning" ? kWarn : kBad, "     ^ " + n->severity + ": " + n->message);
   }
   // notes past the end (e.g. the compiler's view of an edited file)
   for (auto& [line, ns] : by_line)
     if (line > static_cast<int>(lines.size()))
-      for (const CodeNote* n : ns)
-        ImGui::TextColored(kBad, "line %d: %s", line, n->message.c_str());
+      for (const CodeNote* n : ns) note(kBad, fmt::format("line {}: {}", line, n->message));
   PopMono(s);
 }
 
@@ -1014,7 +1034,9 @@ void DrawRewardView(WorkbenchState& s, const CandidateView& c) {
     ImGui::SetTooltip("no earlier iteration with reward code");
   ImGui::SameLine();
   ImGui::BeginDisabled(c.reward_code.empty());
-  if (ImGui::Button("Edit")) {
+  const bool edit = ImGui::Button("Edit");
+  MarkButton(s, "code.edit");
+  if (edit) {
     code.editing = true;
     code.text = c.reward_code;
     code.origin_iteration = c.iteration;
@@ -1024,14 +1046,20 @@ void DrawRewardView(WorkbenchState& s, const CandidateView& c) {
   ImGui::EndDisabled();
   ImGui::SameLine();
   ImGui::TextDisabled("%s", c.reward_origin.c_str());
-  if (!c.check_message.empty() && !c.check_ok) WrappedMessage(c.check_message, kBad);
+  if (!c.check_message.empty() && !c.check_ok) {
+    WrappedMessage(c.check_message, kBad);
+    MarkText(s, "code.check_message", c.check_message);
+  }
   ImGui::BeginChild("reward_code", ImVec2(0, 0), true, ImGuiWindowFlags_HorizontalScrollbar);
   if (c.reward_code.empty())
     ImGui::TextDisabled("no reward code yet");
   else if (code.show_diff && prev != nullptr)
     DrawRewardDiff(s, *prev, c, code);
-  else
-    CodeView(s, c.reward_code, c.notes);
+  else {
+    std::string drawn;
+    CodeView(s, c.reward_code, c.notes, &drawn);
+    if (!drawn.empty()) MarkText(s, "code.notes", drawn.substr(0, drawn.size() - 1));
+  }
   ImGui::EndChild();
 }
 
@@ -1045,6 +1073,7 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
     a.text = code.text;
     s.Push(a);
   }
+  MarkButton(s, "code.check");
   ImGui::EndDisabled();
   ImGui::SameLine();
   ImGui::BeginDisabled(!s.steerable());
@@ -1053,6 +1082,7 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
     a.text = code.text;
     s.Push(a);
   }
+  MarkButton(s, "code.train");
   ImGui::EndDisabled();
   if (!s.steerable() && ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
     ImGui::SetTooltip("needs a loop: a run started or continued here, or one another process drives");
@@ -1064,7 +1094,10 @@ void DrawEditorButtons(WorkbenchState& s, const CandidateView& c) {
   ImGui::TextDisabled("editing iteration %d candidate %d", code.origin_iteration,
                       code.origin_candidate);
   if (!code.check_summary.empty()) WrappedMessage(code.check_summary, JobColor(code.check_state));
-  if (!code.notice.empty()) ImGui::TextColored(kWarn, "%s", code.notice.c_str());
+  if (!code.notice.empty()) {
+    ImGui::TextColored(kWarn, "%s", code.notice.c_str());
+    MarkText(s, "code.notice", code.notice);
+  }
 }
 
 // the last check's notes, each with the edited line it points at
@@ -1074,6 +1107,19 @@ int ShownState(const RolloutState& r, int cursor_state) {
   const int states = static_cast<int>(r.episode.qpos.size());
   if (r.frame.id == nullptr || r.frame_state < 0 || states == 0) return cursor_state;
   return std::min(r.frame_state, states - 1);
+}
+
+std::vector<std::vector<std::string>> RewardTermRows(const RewardTermHistory& terms) {
+  std::vector<std::vector<std::string>> rows(1);
+  rows[0].push_back("term (mean per episode) at step");
+  for (long long step : terms.checkpoints) rows[0].push_back(std::to_string(step));
+  for (const auto& [name, values] : terms.terms) {
+    std::vector<std::string> row = {name};
+    for (size_t i = 0; i < terms.checkpoints.size(); ++i)
+      row.push_back(i < values.size() ? fmt::format("{:.4g}", values[i]) : "-");
+    rows.push_back(std::move(row));
+  }
+  return rows;
 }
 
 std::string CandidateLabel(const RunView& run, int iteration, int candidate) {
@@ -1092,15 +1138,18 @@ VisibleLines LinesInView(float scroll_y, float line_h, float height, int total) 
 
 namespace {
 
-void DrawCheckNotes(const WorkbenchState& s) {
+void DrawCheckNotes(WorkbenchState& s) {
   const CodeEditorState& code = s.code;
   ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
+  MarkWindow(s, "editor.check_notes");
   std::vector<std::string> lines = SplitLines(code.text);
   for (const CodeNote& n : code.check_notes) {
     // the whole message, wrapped: a compiler's are long
+    const std::string text = fmt::format("line {} {}: {}", n.line, n.severity, n.message);
     ImGui::PushStyleColor(ImGuiCol_Text, n.severity == "warning" ? kWarn : kBad);
-    ImGui::TextWrapped("line %d %s: %s", n.line, n.severity.c_str(), n.message.c_str());
+    ImGui::TextWrapped("%s", text.c_str());
     ImGui::PopStyleColor();
+    MarkText(s, "editor.check_notes", text);
     if (n.line > 0 && n.line <= static_cast<int>(lines.size())) {
       PushMono(s);
       ImGui::TextDisabled("    %4d | %s", n.line, lines[n.line - 1].c_str());
@@ -1127,6 +1176,7 @@ void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
       "##reward_editor", &code.text,
       ImVec2(-1, std::max(100.0f, ImGui::GetContentRegionAvail().y - notes_h)),
       ImGuiInputTextFlags_AllowTabInput);
+  MarkButton(s, "code.editor");
   // the multiline field scrolls in a child window of its own, the last one
   // this window made
   const ImGuiWindow* field = ImGui::GetCurrentWindow()->DC.ChildWindows.empty()
@@ -1147,6 +1197,7 @@ void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
                   number.c_str());
   }
   draw->PopClipRect();
+  MarkText(s, "editor.lines", fmt::format("{}-{}", shown.first, shown.last));
   PopMono(s);
   if (!code.check_notes.empty()) DrawCheckNotes(s);
 }
@@ -1182,10 +1233,9 @@ void DrawTrainingPanel(WorkbenchState& s) {
   if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
     // a paused worker makes no steps: its last rate would read as frozen
-    if (s.run.paused)
-      ImGui::TextColored(kWarn, "paused");
-    else
-      ImGui::TextColored(kBusy, "%.0f env steps/s", c->steps_per_s);
+    const std::string rate = s.run.paused ? "paused" : fmt::format("{:.0f} env steps/s", c->steps_per_s);
+    ImGui::TextColored(s.run.paused ? kWarn : kBusy, "%s", rate.c_str());
+    MarkText(s, "training.rate", rate);
   }
   if (t.bad_lines > 0) {
     ImGui::SameLine();
@@ -1443,15 +1493,18 @@ void MetricsTable(const char* id, const std::map<std::string, MetricStats>& metr
   ImGui::EndTable();
 }
 
-void DrawVerdict(const VerdictRecord& v, int iteration) {
+void DrawVerdict(WorkbenchState& s, const VerdictRecord& v, int iteration) {
   bool sat = v.satisfied;
+  MarkText(s, "verdict.satisfied", sat ? "satisfied" : "not satisfied");
   ImGui::Text("Iteration %d:", iteration);
   ImGui::SameLine();
   ImGui::TextColored(sat ? kGood : kWarn, "%s", sat ? "satisfied" : "not satisfied");
   if (v.overridden) {
     ImGui::SameLine();
-    ImGui::TextColored(kWarn, "(overridden by the user; PE said %s)",
-                       v.pe_satisfied.value_or(false) ? "satisfied" : "not satisfied");
+    const std::string said = fmt::format("(overridden by the user; PE said {})",
+                                         v.pe_satisfied.value_or(false) ? "satisfied" : "not satisfied");
+    ImGui::TextColored(kWarn, "%s", said.c_str());
+    MarkText(s, "verdict.overridden", said);
   }
   ImGui::SameLine();
   ImGui::TextDisabled("best candidate %d, task score %.4g", v.best_candidate, v.task_score);
@@ -1470,37 +1523,37 @@ void DrawVerdict(const VerdictRecord& v, int iteration) {
   }
 }
 
-void DrawCandidateMetrics(const CandidateView& c) {
+void DrawCandidateMetrics(WorkbenchState& s, const CandidateView& c) {
   ImGui::Text("Metrics of candidate %d over evaluation episodes", c.candidate);
   MetricsTable("metrics", c.metrics ? c.metrics->metrics : std::map<std::string, MetricStats>());
-  if (c.metrics && !c.metrics->reward_terms.checkpoints.empty() &&
-      ImGui::TreeNode("reward terms during training")) {
-    // a term per row, a periodic evaluation per column, 4 significant digits;
-    // scrolls sideways instead of running off the edge
-    const RewardTermHistory& rt = c.metrics->reward_terms;
-    const int columns = static_cast<int>(rt.checkpoints.size()) + 1;
-    if (columns <= 64 && ImGui::BeginTable("reward_terms", columns,
-                                           ImGuiTableFlags_Borders | ImGuiTableFlags_ScrollX |
-                                               ImGuiTableFlags_SizingFixedFit,
-                                           ImVec2(0, ImGui::GetTextLineHeightWithSpacing() * (rt.terms.size() + 2.5f)))) {
-      ImGui::TableSetupScrollFreeze(1, 0);
-      ImGui::TableSetupColumn("term (mean per episode) at step");
-      for (long long step : rt.checkpoints)
-        ImGui::TableSetupColumn(std::to_string(step).c_str());
-      ImGui::TableHeadersRow();
-      for (const auto& [name, values] : rt.terms) {
-        ImGui::TableNextRow();
+  if (!c.metrics || c.metrics->reward_terms.checkpoints.empty()) return;
+  const bool open = ImGui::TreeNode("reward terms during training");
+  MarkButton(s, "verdict.reward_terms");
+  if (!open) return;
+  // a term per row, a periodic evaluation per column; scrolls sideways
+  // instead of running off the edge
+  const std::vector<std::vector<std::string>> rows = RewardTermRows(c.metrics->reward_terms);
+  const int columns = static_cast<int>(rows.front().size());
+  if (columns <= 64 && ImGui::BeginTable("reward_terms", columns,
+                                         ImGuiTableFlags_Borders | ImGuiTableFlags_ScrollX |
+                                             ImGuiTableFlags_SizingFixedFit,
+                                         ImVec2(0, ImGui::GetTextLineHeightWithSpacing() * (rows.size() + 1.5f)))) {
+    ImGui::TableSetupScrollFreeze(1, 0);
+    for (const std::string& head : rows.front()) ImGui::TableSetupColumn(head.c_str());
+    ImGui::TableHeadersRow();
+    for (size_t r = 1; r < rows.size(); ++r) {
+      ImGui::TableNextRow();
+      std::string shown;
+      for (const std::string& cell : rows[r]) {
         ImGui::TableNextColumn();
-        ImGui::TextUnformatted(name.c_str());
-        for (double v : values) {
-          ImGui::TableNextColumn();
-          ImGui::Text("%.4g", v);
-        }
+        ImGui::TextUnformatted(cell.c_str());
+        shown += (shown.empty() ? "" : " | ") + cell;
       }
-      ImGui::EndTable();
+      MarkText(s, "verdict.reward_terms", shown);
     }
-    ImGui::TreePop();
+    ImGui::EndTable();
   }
+  ImGui::TreePop();
 }
 
 // overrides and edits for the next iteration (live runs only)
@@ -1596,7 +1649,7 @@ void DrawVerdictPanel(WorkbenchState& s) {
     return;
   }
   if (it->verdict) {
-    DrawVerdict(*it->verdict, it->index);
+    DrawVerdict(s, *it->verdict, it->index);
   } else {
     ImGui::Text("Iteration %d: no verdict yet", it->index);
     if (!it->stage.empty()) {
@@ -1606,7 +1659,7 @@ void DrawVerdictPanel(WorkbenchState& s) {
   }
   DrawSuggestionsUsed(*it);
   ImGui::Separator();
-  if (const CandidateView* c = s.selected_candidate()) DrawCandidateMetrics(*c);
+  if (const CandidateView* c = s.selected_candidate()) DrawCandidateMetrics(s, *c);
   ImGui::Separator();
   DrawSteering(s, *it);
 }
@@ -1681,12 +1734,12 @@ void ShowPanelWindow(Panel panel, WorkbenchState& s, bool* p_open) {
 }
 
 void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
-  (void)s;
   ImGui::SetNextWindowSize(ImVec2(560, 440), ImGuiCond_FirstUseEver);
   if (!ImGui::Begin("Help", p_open)) {
     ImGui::End();
     return;
   }
+  MarkWindow(s, "help.window");
   ImGui::TextUnformatted("Shortcuts");
   if (ImGui::BeginTable("keys", 2, ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
     const char* keys[][2] = {{"Space", "pause / resume the loop (when no text field has focus)"},
@@ -1724,6 +1777,29 @@ void ShowHelpWindow(WorkbenchState& s, bool* p_open) {
 
 namespace aro {
 
+std::vector<unsigned> MissingGlyphs(const std::vector<std::string>& texts, const ImFont* mono) {
+  std::vector<unsigned> missing;
+  ImGuiContext* g = ImGui::GetCurrentContext();
+  if (g == nullptr || g->IO.Fonts->Fonts.empty()) return missing;
+  const ImFont* fonts[] = {g->IO.Fonts->Fonts[0], mono};
+  for (const std::string& text : texts) {
+    const char* p = text.c_str();
+    const char* end = p + text.size();
+    while (p < end) {
+      unsigned c = 0;
+      p += std::max(1, ImTextCharFromUtf8(&c, p, end));
+      if (c < 0x20 || std::find(missing.begin(), missing.end(), c) != missing.end()) continue;
+      for (const ImFont* f : fonts)
+        if (f != nullptr && (c > 0xFFFF || f->FindGlyphNoFallback(static_cast<ImWchar>(c)) == nullptr)) {
+          missing.push_back(c);
+          break;
+        }
+    }
+  }
+  std::sort(missing.begin(), missing.end());
+  return missing;
+}
+
 nlohmann::json WindowStateJson(const WorkbenchState& s) {
   nlohmann::json sent = nlohmann::json::array();  // commands to a followed run: "pause: taken"
   for (const SentCommand& c : s.sent) sent.push_back(c.Describe());
@@ -1733,6 +1809,12 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
     if ((line.level >= 0 || s.log.show_events) && LogLinePasses(s.log.filter.InputBuf, line.text))
       log_lines.push_back(line.text);
   if (log_lines.size() > 200) log_lines.erase(log_lines.begin(), log_lines.end() - 200);
+  // what the fonts cannot draw (ImGui would show '?') in the texts on screen
+  nlohmann::json missing = nlohmann::json::array();
+  std::vector<std::string> shown = {s.notice};
+  for (const auto& [name, text] : s.texts) shown.push_back(text);
+  for (const auto& line : log_lines) shown.push_back(line.get<std::string>());
+  for (unsigned c : MissingGlyphs(shown, s.mono)) missing.push_back(fmt::format("U+{:04X}", c));
   nlohmann::json popups = nlohmann::json::array();
   if (ImGuiContext* g = ImGui::GetCurrentContext())
     for (const ImGuiPopupData& p : g->OpenPopupStack)
@@ -1755,6 +1837,11 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
           {"log_lines", log_lines},
           {"export_message", s.rollout.export_message},
           {"sent", sent},
+          {"texts", s.texts},
+          {"glyphs_missing", missing},
+          {"new_run", {{"task", s.new_run.task}, {"steps", s.new_run.steps}, {"iterations", s.new_run.iterations}}},
+          {"window_bg_alpha", ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_WindowBg].w : 0.0f},
+          {"popup_bg_alpha", ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_PopupBg].w : 0.0f},
           {"buttons", s.buttons}};
 }
 

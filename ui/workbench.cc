@@ -156,7 +156,8 @@ void Workbench::LoadNewRunForm() {
   f.eval_episodes = j->value("eval_episodes", f.eval_episodes);
 }
 
-Workbench::~Workbench() = default;
+// a task typed and never started is kept for the next session too
+Workbench::~Workbench() { SaveNewRunForm(); }
 
 void Workbench::Open(const std::string& run_dir) {
   model_.Open(run_dir, &state_.run);
@@ -226,9 +227,12 @@ void Workbench::Tick(double now_s) {
   }
   if (!queued_reward_.empty()) {
     // the edit reached a candidate: say which, instead of "queued"
+    // only a later iteration trains it: the candidate the edit started from
+    // has the same code when it was sent unchanged
     for (const IterationView& it : state_.run.iterations)
       for (const CandidateView& c : it.candidates)
-        if (c.reward_code == queued_reward_ && c.status != CandidateStatus::kPending) {
+        if (it.index >= queued_from_iteration_ && c.reward_code == queued_reward_ &&
+            c.status != CandidateStatus::kPending) {
           state_.code.notice = fmt::format("your reward trains as iteration {}, candidate {}", it.index, c.candidate);
           queued_reward_.clear();
         }
@@ -553,6 +557,7 @@ void Workbench::Apply(const UiAction& a) {
       c.text = a.text;
       if (!Steer(std::move(c), "train edited reward")) return;
       queued_reward_ = a.text;
+      queued_from_iteration_ = state_.run.iterations.empty() ? 0 : state_.run.iterations.back().index + 1;
       state_.code.notice = state_.loop_running
                                ? "queued: the loop trains it as candidate 0 of the next iteration"
                                : "sent to the driving process: it trains it as candidate 0 of the "

@@ -203,6 +203,9 @@ struct WorkbenchState {
   // by name ("toolbar.pause", "cancel_dialog.confirm", ...): WindowStateJson
   // tells scripts and the GUI tests where to click
   std::map<std::string, std::array<float, 4>> buttons;
+  // texts drawn this frame, by name ("toolbar.progress", "code.notes",
+  // "tree.iter0.cand1", ...): what WindowStateJson says the window shows
+  std::map<std::string, std::string> texts;
   ImFont* mono = nullptr;  // code font (null: ImGui's default)
   double now = 0;
 
@@ -261,6 +264,17 @@ nlohmann::json WindowStateJson(const WorkbenchState& state);
 // one is on screen (the renderer runs behind a playing cursor), else the
 // cursor's.
 int ShownState(const RolloutState& rollout, int cursor_state);
+
+// The codepoints of `texts` that the text font (the first in the atlas) or
+// `mono` has no glyph for, sorted: ImGui would draw them as '?'. Empty with
+// no ImGui context.
+std::vector<unsigned> MissingGlyphs(const std::vector<std::string>& texts, const ImFont* mono);
+
+// The Verdict panel's table of reward terms during training: a header row
+// (the term column, then each checkpoint's step), then a row per term with
+// its mean per episode at each checkpoint, 4 significant digits ("-" where
+// a term has no value).
+std::vector<std::vector<std::string>> RewardTermRows(const RewardTermHistory& terms);
 
 // The Iterations tree's label of a candidate; the run's best says so.
 std::string CandidateLabel(const RunView& run, int iteration, int candidate);
@@ -346,6 +360,7 @@ class Workbench {
   int verdicts_at_override_ = -1;
   // the edited reward sent to the loop, until a candidate trains it
   std::string queued_reward_;
+  int queued_from_iteration_ = 0;  // the first iteration that can train it
 };
 
 }  // namespace aro

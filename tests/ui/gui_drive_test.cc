@@ -65,10 +65,18 @@ class GuiSession {
       return false;
     }
     state_file_ = tmp_ + "/state.json";
+    return Launch(gui_args, why);
+  }
+  // the window again on the same display and config folder, once the last
+  // one has closed (a new session)
+  bool Launch(const std::vector<std::string>& gui_args, std::string* why) {
+    std::error_code ec;
+    fs::remove(state_file_, ec);
     std::vector<std::string> argv = {testing::AroExecutable(), "gui"};
     argv.insert(argv.end(), gui_args.begin(), gui_args.end());
     argv.insert(argv.end(), {"--state-file", state_file_, "--width", "1280", "--height", "800"});
-    gui_ = Spawn(argv, {"DISPLAY=" + d, "XDG_CONFIG_HOME=" + tmp_ + "/config"}, tmp_ + "/gui.log");
+    gui_ = Spawn(argv, {"DISPLAY=:" + std::to_string(display_), "XDG_CONFIG_HOME=" + tmp_ + "/config"},
+                 tmp_ + "/gui.log");
     if (!WaitFor([&] { return State().contains("panel"); }, 30)) {
       auto log = ReadFile(tmp_ + "/gui.log");
       *why = "the workbench wrote no state: " + (log.ok() ? *log : std::string());
@@ -119,7 +127,12 @@ class GuiSession {
   }
   // a press held 150 ms and a release, as a person clicks
   void Click(float x, float y) const {
-    Xdotool("mousemove --sync " + std::to_string(int(x)) + " " + std::to_string(int(y)));
+    // --sync waits for the pointer to move: not when it is there already
+    // (xdotool then gives up after about 15 s)
+    if (int(x) != pointer_x_ || int(y) != pointer_y_)
+      Xdotool("mousemove --sync " + std::to_string(int(x)) + " " + std::to_string(int(y)));
+    pointer_x_ = int(x);
+    pointer_y_ = int(y);
     Xdotool("mousedown 1");
     std::this_thread::sleep_for(std::chrono::milliseconds(150));
     Xdotool("mouseup 1");
@@ -142,6 +155,22 @@ class GuiSession {
     return true;
   }
   void Key(const std::string& key) const { Xdotool("key --delay 150 " + key); }
+  // a chord with no delay: down and up within one frame
+  void QuickKey(const std::string& key) const { Xdotool("key --delay 0 " + key); }
+  // "--": a text that starts with '-' is no option of xdotool's
+  void Type(const std::string& text) const { Xdotool("type --delay 20 -- '" + text + "'"); }
+  // what the window drew under `name` this frame (WindowStateJson's texts)
+  std::string Text(const std::string& name) const { return State()["texts"].value(name, std::string()); }
+  // a screenshot of the window into build/screenshots/gui_NAME.png (the
+  // window writes it when it next writes its state)
+  bool Screenshot(const std::string& name) const {
+    std::error_code ec;
+    fs::create_directories(ARO_SCREENSHOT_DIR, ec);
+    const std::string path = std::string(ARO_SCREENSHOT_DIR) + "/gui_" + name + ".png";
+    fs::remove(path, ec);
+    if (!WriteFileAtomic(state_file_ + ".shot", path).ok()) return false;
+    return WaitFor([&] { return fs::exists(path) && !fs::exists(state_file_ + ".shot"); }, 10);
+  }
   bool GuiExited(double seconds) {
     return WaitFor([&] { return waitpid(gui_, nullptr, WNOHANG) == gui_ ? (gui_ = -1, true) : gui_ < 0; }, seconds);
   }
@@ -151,6 +180,7 @@ class GuiSession {
   std::string tmp_, state_file_;
   int display_ = 0;
   pid_t xvfb_ = -1, gui_ = -1;
+  mutable int pointer_x_ = -1, pointer_y_ = -1;
 };
 
 // A run folder with run.json only, whose single candidate trains far longer
@@ -274,11 +304,14 @@ TEST(GuiDrive, SpaceSteersABatchRunTheWindowFollows) {
   fs::remove_all(root);
 }
 
-// Steering in the window: Reject next verdict and Set suggestions while
-// iteration 0 trains; iteration 1 gets the typed suggestion after the
-// judge's, iteration 0's verdict is rejected, and the override notice gives
-// way once the verdict used it
-TEST(GuiDrive, SuggestionsAndAVerdictOverrideTypedInTheWindowReachTheNextIteration) {
+// Steering in the window: Reject next verdict, Set suggestions and an edited
+// reward (Train as next candidate) while iteration 0 trains, paused;
+// iteration 1 gets the typed suggestion after the judge's and trains the
+// edit as its candidate 0, and the messages follow what happened: paused
+// shows "paused" where the rate was, the override notice gives way once the
+// verdict used it (a reject of a verdict that was "not satisfied" anyway is
+// no override), the editor's "queued" gives way to where the edit trains
+TEST(GuiDrive, SuggestionsAVerdictOverrideAndAnEditTypedInTheWindowReachTheNextIteration) {
   const std::string root = testing::MakeTempDir("aro_gui_steer");
   const std::string run = root + "/live";
   RunConfig c = testing::TinyRunConfig("hopper", "Move forward");
@@ -289,10 +322,30 @@ TEST(GuiDrive, SuggestionsAndAVerdictOverrideTypedInTheWindowReachTheNextIterati
   std::string why;
   if (!gui.StartDriving(run, &why)) GTEST_FAIL() << why;
   // paused while iteration 0 trains, so the edits land before iteration 1
-  ASSERT_TRUE(GuiSession::WaitFor([&] { return fs::exists(RunStore(run).paths().train_dir(0, 0) + "/train.jsonl"); }, 60));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s["texts"].contains("toolbar.progress"); }, 60))
+      << "no training progress in the tool bar: " << gui.State().dump();
   gui.Key("space");
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("paused", false); }, 60));
   ASSERT_FALSE(fs::exists(RunStore(run).paths().iter(1))) << "iteration 0 ended before the pause";
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    const std::string progress = s["texts"].value("toolbar.progress", "");
+    return progress.find(", paused") != std::string::npos && progress.find("/s") == std::string::npos;
+  })) << "a paused run shows a rate: " << gui.State()["texts"].dump(1);
+  gui.Key("ctrl+4");  // Training: "paused" where the rate was
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s["texts"].value("training.rate", "") == "paused"; }))
+      << gui.State()["texts"].dump(1);
+
+  // the reward, edited: a comment line on top, trained as the next candidate
+  gui.Key("ctrl+3");
+  ASSERT_TRUE(gui.ClickButton("code.edit"));
+  ASSERT_TRUE(gui.ClickButton("code.editor"));
+  gui.Key("ctrl+Home");
+  gui.Type("// WINDOW-EDIT");
+  gui.Key("Return");
+  ASSERT_TRUE(gui.ClickButton("code.train"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["texts"].value("code.notice", "").find("queued") != std::string::npos;
+  })) << gui.State()["texts"].dump(1);
   gui.Key("ctrl+6");  // the Verdict panel
   ASSERT_TRUE(gui.ClickButton("verdict.reject"));
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
@@ -318,6 +371,18 @@ TEST(GuiDrive, SuggestionsAndAVerdictOverrideTypedInTheWindowReachTheNextIterati
   EXPECT_FALSE(store.ReadVerdict(0)->satisfied);
   EXPECT_EQ(gui.State().value("notice", "").find("will be overridden"), std::string::npos)
       << "the override notice outlived the override";
+  // the rules judge finds 6000 steps of hopper training not satisfying: the
+  // reject changed nothing, and nothing says it was overridden
+  EXPECT_FALSE(store.ReadVerdict(0)->overridden);
+  EXPECT_EQ(gui.State().value("notice", "").find("overridden"), std::string::npos) << gui.State()["notice"];
+  EXPECT_EQ(gui.Text("tree.iter0"), "not satisfied");
+  auto edited = store.ReadAccepted(CodeKind::kReward, 1, 0);
+  ASSERT_TRUE(edited.has_value());
+  EXPECT_NE(edited->code.find("// WINDOW-EDIT"), std::string::npos) << edited->code;
+  gui.Key("ctrl+3");  // the editor, still open, says where the edit trained
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["texts"].value("code.notice", "") == "your reward trains as iteration 1, candidate 0";
+  })) << gui.State()["texts"].dump(1);
   fs::remove_all(root);
 }
 
@@ -351,5 +416,210 @@ TEST(GuiDrive, ANonRunFolderKeepsTheRunAndTheExportPathFollowsTheSelection) {
   fs::remove_all(root);
 }
 
+
+// appends loop events to a run's events.jsonl (as its loop would)
+void AppendEvents(const RunStore& store, std::vector<Event> events) {
+  uint64_t seq = store.ReadEvents().size();
+  for (Event& e : events) {
+    e.seq = ++seq;
+    e.time = 2.0 + seq;
+    ASSERT_TRUE(store.AppendEvent(e).ok());
+  }
+}
+
+Event StageEvent(int iteration, int candidate, const std::string& stage) {
+  Event e;
+  e.type = EventType::kStageStarted;
+  e.iteration = iteration;
+  e.candidate = candidate;
+  e.stage = stage;
+  return e;
+}
+
+// The Log panel's filter typed as a person types it: "cand 1,-render" shows
+// candidate 1's lines but none about rendering, and so does the exclusion
+// typed first. The panel is chosen with xdotool's own short tap of Ctrl+7,
+// shorter than a frame (ImGui 1.86 would miss it without the app's key latch).
+TEST(GuiDrive, TheLogFilterTypedInTheWindowHidesExcludedLinesWhereverTheyStand) {
+  const std::string root = testing::MakeTempDir("aro_gui_log");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  AppendEvents(RunStore(run), {StageEvent(1, 0, "train"), StageEvent(1, 0, "render"), StageEvent(1, 1, "train"),
+                               StageEvent(1, 1, "render")});
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("run", "").empty(); }));
+  for (const char* key : {"ctrl+3", "ctrl+7"}) {
+    gui.QuickKey(key);
+    const std::string panel = key == std::string("ctrl+3") ? "code" : "log";
+    EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) { return s.value("panel", "") == panel; }, 5))
+        << key << " was lost: " << gui.State()["panel"];
+  }
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s.value("panel", "") == "log"; }));
+  auto shows_cand1_without_render = [](const nlohmann::json& s) {
+    const nlohmann::json& lines = s["log_lines"];
+    return Has(lines, "stage_started it 1 cand 1 train") && !Has(lines, "render") && !Has(lines, "cand 0");
+  };
+  for (const std::string filter : {"cand 1,-render", "-render,cand 1"}) {
+    ASSERT_TRUE(gui.ClickButton("log.filter"));
+    gui.Key("ctrl+a");
+    gui.Type(filter);
+    EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) { return s.value("log_filter", "") == filter; }))
+        << "the typed filter did not arrive: " << gui.State()["log_filter"];
+    EXPECT_TRUE(gui.StateSays(shows_cand1_without_render)) << filter << ": " << gui.State()["log_lines"].dump(1);
+  }
+  // a plain exclusion keeps everything else, candidate 0's training included
+  ASSERT_TRUE(gui.ClickButton("log.filter"));
+  gui.Key("ctrl+a");
+  gui.Type("-render");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return Has(s["log_lines"], "it 1 cand 0 train") && Has(s["log_lines"], "it 1 cand 1 train") &&
+           !Has(s["log_lines"], "render");
+  })) << gui.State()["log_lines"].dump(1);
+  fs::remove_all(root);
+}
+
+// A run whose compile log quotes as GCC does in a UTF-8 locale (U+2018 and
+// U+2019, as runs from before the compiler ran with LC_ALL=C have them): the
+// Code panel and the Log show the quotes, every glyph on screen is in the
+// fonts (none drawn as '?'). The editor numbers its lines, and a broken edit
+// checked with Ctrl+R shows the compiler's message whole in the strip under
+// it. The help window (F1) is opaque over the panel, and the tree marks the
+// run's best candidate.
+TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
+  const std::string root = testing::MakeTempDir("aro_gui_code");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  RunStore store(run);
+  const std::string quoted = "expected \u2018;\u2019 before \u2018}\u2019 token";
+  const std::string failed_dir = store.AttemptDir(CodeKind::kReward, 0, 1, 0);
+  auto check = ReadJson(failed_dir + "/check.json");
+  ASSERT_TRUE(check.ok());
+  (*check)["message"] = "reward.cpp:5:24: error: " + quoted;
+  (*check)["compile"]["diagnostics"][0]["message"] = quoted;
+  ASSERT_TRUE(WriteJsonAtomic(failed_dir + "/check.json", *check).ok());
+  Event checked;
+  checked.type = EventType::kCodeChecked;
+  checked.iteration = 0;
+  checked.candidate = 1;
+  checked.stage = "rfg";
+  checked.text = "compile: reward.cpp:5:24: error: " + quoted;
+  AppendEvents(store, {checked});
+  ASSERT_TRUE(store.WriteBest({store.SummarizeIteration(0, 2)}).ok());
+
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("run", "").empty(); }));
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["texts"].value("tree.iter0.cand0", "").find("best") != std::string::npos &&
+           s["texts"].value("tree.iter0.cand1", "").find("best") == std::string::npos;
+  })) << gui.State()["texts"].dump(1);
+  ASSERT_TRUE(gui.ClickButton("tree.iter0.cand1"));
+  gui.Key("ctrl+3");
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s["texts"].value("code.notes", "").find(quoted) != std::string::npos &&
+           s["texts"].value("code.check_message", "").find(quoted) != std::string::npos;
+  })) << gui.State()["texts"].dump(1);
+  EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
+  EXPECT_TRUE(gui.Screenshot("code_quotes"));
+  gui.Key("ctrl+7");
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) { return Has(s["log_lines"], quoted); }));
+  EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
+
+  // the editor: line numbers from 1, a broken line added at the end, Ctrl+R
+  ASSERT_TRUE(gui.ClickButton("tree.iter0.cand0"));
+  gui.Key("ctrl+3");
+  ASSERT_TRUE(gui.ClickButton("code.edit"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s["texts"].contains("editor.lines"); }))
+      << gui.State()["texts"].dump(1);
+  const std::string lines = gui.Text("editor.lines");
+  EXPECT_EQ(lines.substr(0, 2), "1-") << lines;
+  EXPECT_GE(std::stoi(lines.substr(2)), 6) << "the gutter numbers the reward's lines: " << lines;
+  ASSERT_TRUE(gui.ClickButton("code.editor"));
+  gui.Key("ctrl+End");
+  gui.Type("int broken_total = 1 +;");
+  gui.Key("ctrl+r");
+  const std::string message = "expected primary-expression before ';' token";
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s["texts"].value("editor.check_notes", "").find(message) != std::string::npos;
+  }, 60)) << gui.State()["texts"].dump(1);
+  const nlohmann::json strip = gui.State()["buttons"].value("editor.check_notes", nlohmann::json());
+  ASSERT_TRUE(strip.is_array());
+  EXPECT_LE(strip[2].get<float>(), 1280.0f) << "the diagnostics strip runs off the window";
+  EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
+  EXPECT_TRUE(gui.Screenshot("editor_check"));
+
+  gui.Key("F1");
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s.value("help", false) && s["buttons"].contains("help.window");
+  })) << gui.State().dump();
+  EXPECT_EQ(gui.State().value("window_bg_alpha", 0.0), 1.0) << "the help window lets the panel show through";
+  EXPECT_EQ(gui.State().value("popup_bg_alpha", 0.0), 1.0);
+  EXPECT_TRUE(gui.Screenshot("help_over_code"));
+  fs::remove_all(root);
+}
+
+// The Verdict panel's reward terms during training, opened with a click: a
+// table of terms by checkpoint, not JSON.
+TEST(GuiDrive, RewardTermsDuringTrainingAreATable) {
+  const std::string root = testing::MakeTempDir("aro_gui_terms");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  RunStore store(run);
+  MetricsRecord m = *store.ReadMetrics(0, 0);
+  m.reward_terms.terms["healthy"] = {0.98765432109876543, 123456.789012345};
+  ASSERT_TRUE(store.WriteMetrics(0, 0, m).ok());
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
+  ASSERT_TRUE(gui.ClickButton("tree.iter0.cand0"));
+  gui.Key("ctrl+6");
+  ASSERT_TRUE(gui.ClickButton("verdict.reward_terms"));
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["texts"].value("verdict.reward_terms", "") == "forward | 1 | 2\nhealthy | 0.9877 | 1.235e+05";
+  })) << gui.State()["texts"].dump(1);
+  fs::remove_all(root);
+}
+
+// New run: a folder that is no run, opened with none open, says so; the
+// message goes once a run is opened. A task typed into the form is still
+// there in the next session.
+TEST(GuiDrive, ANoRunMessageGoesWithTheNextRunAndTheFormKeepsATypedTask) {
+  const std::string root = testing::MakeTempDir("aro_gui_newrun");
+  const std::string run = root + "/run";
+  ASSERT_TRUE(testing::WriteFixtureRun(run).ok());
+  GuiSession gui;
+  std::string why;
+  if (!gui.Start({}, &why)) GTEST_FAIL() << why;
+  gui.Key("ctrl+1");
+  ASSERT_TRUE(gui.ClickButton("new_run.open_path"));
+  gui.Type(root);
+  ASSERT_TRUE(gui.ClickButton("new_run.open"));
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s.value("notice", "").find("no readable run.json") != std::string::npos;
+  })) << gui.State().dump();
+  ASSERT_TRUE(gui.ClickButton("new_run.open_path"));
+  gui.Key("ctrl+a");
+  gui.Type(run);
+  ASSERT_TRUE(gui.ClickButton("new_run.open"));
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s.value("run", "") == run && s.value("notice", "x").empty();
+  })) << gui.State().dump();
+
+  gui.Key("ctrl+1");
+  ASSERT_TRUE(gui.ClickButton("new_run.task"));
+  gui.Key("ctrl+a");
+  gui.Type("WINDOW-TASK hop backward");
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["new_run"].value("task", "") == "WINDOW-TASK hop backward";
+  })) << gui.State()["new_run"];
+  gui.Key("ctrl+q");
+  ASSERT_TRUE(gui.GuiExited(15));
+  if (!gui.Launch({}, &why)) GTEST_FAIL() << why;
+  EXPECT_EQ(gui.State()["new_run"].value("task", ""), "WINDOW-TASK hop backward");
+  fs::remove_all(root);
+}
 }  // namespace
 }  // namespace aro

@@ -540,5 +540,37 @@ TEST(IterationsTree, MarksTheRunsBestCandidate) {
   EXPECT_EQ(CandidateLabel(run, 0, 0).find("best"), std::string::npos);
 }
 
+
+// reward terms during training as the Verdict panel's table: a header of
+// checkpoint steps, a row per term, 4 significant digits instead of JSON's 17
+TEST(RewardTermsTable, ATermPerRowACheckpointPerColumn) {
+  RewardTermHistory terms;
+  terms.checkpoints = {2000, 4000, 6000};
+  terms.terms["forward"] = {0.12345678901234567, -1234567.891, 2.0};
+  terms.terms["ctrl"] = {-0.001};  // a term that came late has fewer values
+  const auto rows = RewardTermRows(terms);
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[0], (std::vector<std::string>{"term (mean per episode) at step", "2000", "4000", "6000"}));
+  EXPECT_EQ(rows[1], (std::vector<std::string>{"ctrl", "-0.001", "-", "-"}));
+  EXPECT_EQ(rows[2], (std::vector<std::string>{"forward", "0.1235", "-1.235e+06", "2"}));
+  EXPECT_EQ(RewardTermRows(RewardTermHistory()).size(), 1u);  // only the header
+}
+
+// what the fonts lack in a text on screen: nothing with the workbench's
+// ranges, U+2018/U+2019 with ImGui's Latin-1 default
+TEST(WorkbenchFont, MissingGlyphsNamesWhatWouldShowAsQuestionMarks) {
+  if (!std::filesystem::exists(TextFontPath())) GTEST_FAIL() << "fonts-dejavu-core is in scripts/packages.txt";
+  const std::vector<std::string> gcc = {"expected \u2018;\u2019 before \u2018}\u2019 token"};
+  ImGui::CreateContext();
+  ImGui::GetIO().Fonts->AddFontFromFileTTF(TextFontPath(), 15.0f, nullptr, TextGlyphRanges());
+  ImGui::GetIO().Fonts->Build();
+  EXPECT_TRUE(MissingGlyphs(gcc, nullptr).empty());
+  ImGui::DestroyContext();
+  ImGui::CreateContext();
+  ImGui::GetIO().Fonts->AddFontDefault();
+  ImGui::GetIO().Fonts->Build();
+  EXPECT_EQ(MissingGlyphs(gcc, nullptr), (std::vector<unsigned>{0x2018, 0x2019}));
+  ImGui::DestroyContext();
+}
 }  // namespace
 }  // namespace aro
