@@ -1138,6 +1138,23 @@ VisibleLines LinesInView(float scroll_y, float line_h, float height, int total) 
 
 namespace {
 
+// the notes' wrapped messages and source lines with the strip's padding, up
+// to a third of what is left (more scrolls)
+float CheckNotesHeight(const WorkbenchState& s) {
+  const CodeEditorState& code = s.code;
+  if (code.check_notes.empty()) return 0.0f;
+  const ImGuiStyle& style = ImGui::GetStyle();
+  const float wrap = ImGui::GetContentRegionAvail().x - 2 * style.WindowPadding.x - style.ScrollbarSize;
+  const int lines = static_cast<int>(SplitLines(code.text).size());
+  float h = 2 * style.WindowPadding.y;
+  for (const CodeNote& n : code.check_notes) {
+    const std::string text = fmt::format("line {} {}: {}", n.line, n.severity, n.message);
+    h += ImGui::CalcTextSize(text.c_str(), nullptr, false, wrap).y + style.ItemSpacing.y;
+    if (n.line > 0 && n.line <= lines) h += ImGui::GetTextLineHeightWithSpacing();
+  }
+  return std::min(h, std::max(3 * ImGui::GetTextLineHeightWithSpacing(), ImGui::GetContentRegionAvail().y / 3));
+}
+
 void DrawCheckNotes(WorkbenchState& s) {
   const CodeEditorState& code = s.code;
   ImGui::BeginChild("check_notes", ImVec2(0, 0), true);
@@ -1156,16 +1173,15 @@ void DrawCheckNotes(WorkbenchState& s) {
       PopMono(s);
     }
   }
+  // the strip is sized to its notes: with a few, nothing is cut off
+  if (ImGui::GetScrollMaxY() > 0) MarkText(s, "editor.check_notes_scroll", "scrolls");
   ImGui::EndChild();
 }
 
 void DrawRewardEditor(WorkbenchState& s, const CandidateView& c) {
   CodeEditorState& code = s.code;
   DrawEditorButtons(s, c);
-  float notes_h = code.check_notes.empty()
-                      ? 0.0f
-                      : std::min(8.0f, static_cast<float>(code.check_notes.size()) + 1.0f) *
-                            ImGui::GetTextLineHeightWithSpacing();
+  const float notes_h = CheckNotesHeight(s);
   PushMono(s);
   const int total = static_cast<int>(SplitLines(code.text).size());
   const float gutter = ImGui::CalcTextSize(std::to_string(std::max(total, 99)).c_str()).x +
