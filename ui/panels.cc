@@ -901,6 +901,7 @@ void DrawPromptsPanel(WorkbenchState& s) {
         PushMono(s);
         WrappedText(content);
         PopMono(s);
+        MarkText(s, "prompts.messages", content);
         if (msg.contains("images"))
           ImGui::TextDisabled("%d image(s) attached", static_cast<int>(msg["images"].size()));
       }
@@ -909,6 +910,7 @@ void DrawPromptsPanel(WorkbenchState& s) {
       PushMono(s);
       WrappedText(e.reply.empty() ? std::string("(no reply)") : e.reply);
       PopMono(s);
+      MarkText(s, "prompts.reply", e.reply);
     }
   }
   ImGui::EndChild();

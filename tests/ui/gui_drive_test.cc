@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/common/fs.h"
+#include "core/llm/transcript.h"
 #include "core/loop/loop.h"
 #include "core/run/run_store.h"
 #include "tests/support/fixture_run.h"
@@ -506,6 +507,13 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
   checked.stage = "rfg";
   checked.text = "compile: reward.cpp:5:24: error: " + quoted;
   AppendEvents(store, {checked});
+  // the repair prompt that quotes it, the iteration's latest exchange
+  TranscriptEntry repair;
+  repair.tag = RequestTag{"rfg", 0, 1, 2, 0};
+  repair.provider = "rules";
+  repair.messages = nlohmann::json::array({{{"role", "user"}, {"content", "Your code failed to compile: " + quoted}}});
+  repair.reply = "Fixed: the \u2018;\u2019 after r.add(\u201chealthy\u201d, 1.0) \u2014 see below.";
+  ASSERT_TRUE(TranscriptWriter(store.paths().transcript()).Append(repair).ok());
   ASSERT_TRUE(store.WriteBest({store.SummarizeIteration(0, 2)}).ok());
 
   GuiSession gui;
@@ -524,6 +532,12 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
   })) << gui.State()["texts"].dump(1);
   EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
   EXPECT_TRUE(gui.Screenshot("code_quotes"));
+  gui.Key("ctrl+2");
+  EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) {
+    return s["texts"].value("prompts.messages", "").find(quoted) != std::string::npos &&
+           s["texts"].value("prompts.reply", "").find("\u2014") != std::string::npos;
+  })) << gui.State()["texts"].dump(1);
+  EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
   gui.Key("ctrl+7");
   EXPECT_TRUE(gui.StateSays([&](const nlohmann::json& s) { return Has(s["log_lines"], quoted); }));
   EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
