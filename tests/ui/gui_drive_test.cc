@@ -562,9 +562,10 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
   const nlohmann::json strip = gui.State()["buttons"].value("editor.check_notes", nlohmann::json());
   ASSERT_TRUE(strip.is_array());
   EXPECT_LE(strip[2].get<float>(), 1280.0f) << "the diagnostics strip runs off the window";
-  EXPECT_FALSE(gui.State()["texts"].contains("editor.check_notes_scroll")) << "one note does not fit its strip";
   EXPECT_TRUE(gui.State()["glyphs_missing"].empty()) << gui.State()["glyphs_missing"];
   EXPECT_TRUE(gui.Screenshot("editor_check"));
+  // frames later, so the strip has measured its content
+  EXPECT_FALSE(gui.State()["texts"].contains("editor.check_notes_scroll")) << "one note does not fit its strip";
 
   gui.Key("F1");
   EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
