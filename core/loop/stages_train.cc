@@ -119,6 +119,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   w.relabel_s = m.value("relabel_s", 0.0);
   w.mismatched_obs = m.value("mismatched_obs", -1LL);
   w.changed_done = m.value("changed_done", -1LL);
+  w.critic_updates = m.value("critic_updates", -1LL);
   w.error = m.value("error", "");
   (void)ctx.store.WriteJob(it, c, *job);
   // the status printer and the workbench's log show it

@@ -143,7 +143,9 @@ nlohmann::json WarmStartMessage(const WarmStartResult& warm) {
                    {"transitions", warm.relabel.transitions},
                    {"relabel_s", warm.relabel.seconds},
                    {"mismatched_obs", warm.relabel.mismatched_obs},
-                   {"changed_done", warm.relabel.changed_done}};
+                   {"changed_done", warm.relabel.changed_done},
+                   {"critic_updates", warm.critic_updates},
+                   {"critic_s", warm.critic_s}};
   if (!warm.error.empty()) m["error"] = warm.error;
   return m;
 }

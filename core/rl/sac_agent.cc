@@ -631,6 +631,18 @@ struct SacAgent::Impl {
     ++updates;
     return st;
   }
+
+  SacUpdateStats UpdateCriticsOnly() {
+    c10::InferenceMode guard;
+    SacUpdateStats st;
+    // the policy's next actions for the targets; its own step is skipped
+    st.entropy = -SamplePolicy();
+    const float alpha = std::exp(log_alpha[0]);
+    st.ent_coef = alpha;
+    ComputeTargets(alpha);
+    st.critic_loss = UpdateCritics();
+    return st;
+  }
 };
 
 SacAgent::SacAgent(const SacConfig& config, int obs_dim, int act_dim)
@@ -655,6 +667,7 @@ float* SacAgent::batch_action() { return impl_->act.data_ptr<float>(); }
 float* SacAgent::batch_reward() { return impl_->rew.data_ptr<float>(); }
 float* SacAgent::batch_done() { return impl_->done.data_ptr<float>(); }
 SacUpdateStats SacAgent::Update() { return impl_->Update(); }
+SacUpdateStats SacAgent::UpdateCritics() { return impl_->UpdateCriticsOnly(); }
 void SacAgent::Act(const double* obs, bool deterministic, float* action) {
   impl_->runner->Act(obs, deterministic, &impl_->rng, action);
 }

@@ -113,6 +113,11 @@ class SacAgent {
   float* batch_done();      // batch, 1 for termination only
 
   SacUpdateStats Update();
+  // A gradient step of the critics alone (and their targets): the actor and
+  // the entropy coefficient stay. After a warm start relabels the buffer
+  // under a new reward, this lets the critics learn what the new reward pays
+  // before the actor follows them (else the actor climbs the old reward's Q).
+  SacUpdateStats UpdateCritics();
   // Action for one observation, normalized to [-1, 1].
   void Act(const double* obs, bool deterministic, float* action);
 

@@ -43,6 +43,9 @@ struct SacConfig {
   int eval_episodes = 5;
   int64_t log_interval = 1000;      // env steps between log records
   int64_t checkpoint_interval = 10000;  // 0: only at the end
+  // critic-only gradient steps after a warm start relabels its buffer, before
+  // the first env step (SacAgent::UpdateCritics)
+  int64_t warm_critic_updates = 2000;
 
   // Sets one field from "key=value"; unknown keys and bad values fail.
   Status Set(const std::string& key_value);

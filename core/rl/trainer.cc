@@ -343,7 +343,10 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
     if (!opt_.warm_start_from.empty()) {
       // a failed warm start is not a failed training: it starts from scratch
       s = WarmStart();
-      if (!s.ok()) warm_start_ = WarmStartResult{opt_.warm_start_from, 0, false, {}, s.error()};
+      if (!s.ok()) {
+        warm_start_ = WarmStartResult{opt_.warm_start_from};
+        warm_start_->error = s.error();
+      }
     }
   }
   // a new event file per process; after a resume it starts by telling
@@ -400,7 +403,15 @@ Status SacTrainer::Impl::WarmStart() {
   agent_ = std::move(agent);
   buffer_ = std::move(buffer);
   learning_starts_ = 0;
-  warm_start_ = WarmStartResult{opt_.warm_start_from, source_state.step, best_agent, *relabeled, ""};
+  warm_start_ = WarmStartResult{opt_.warm_start_from, source_state.step, best_agent, *relabeled};
+  const auto t0 = Clock::now();
+  for (int64_t i = 0; i < config_.warm_critic_updates; ++i) {
+    buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
+                    agent_.batch_action(), agent_.batch_reward(), agent_.batch_done());
+    agent_.UpdateCritics();
+  }
+  warm_start_->critic_updates = config_.warm_critic_updates;
+  warm_start_->critic_s = Seconds(t0);
   return Status::Ok();
 }
 

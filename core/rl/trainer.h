@@ -88,7 +88,9 @@ struct TrainOptions {
   // instead of from scratch, when there is no own checkpoint to resume. The
   // networks, optimisers and entropy coefficient continue; the replay buffer
   // is relabeled under this run's reward and termination (core/rl/relabel.h)
-  // and grows by total_steps; no random warm-up steps are taken (the buffer
+  // and grows by total_steps; the critics then take warm_critic_updates
+  // gradient steps alone on it, so they value the new reward before the
+  // actor follows them; no random warm-up steps are taken (the buffer
   // already holds experience); steps, episodes and evaluations count from 0,
   // and an evaluation at step 0 scores the inherited policy, which competes
   // for policy_best.bin like every later one.
@@ -103,6 +105,8 @@ struct WarmStartResult {
   int64_t source_step = 0;
   bool best_agent = false;  // the agent came from warm_start_agent
   RelabelStats relabel;
+  int64_t critic_updates = 0;  // critic-only steps on the relabeled buffer
+  double critic_s = 0;
   // set when the warm start failed and training started from scratch
   std::string error;
 };

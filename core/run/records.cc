@@ -260,7 +260,8 @@ nlohmann::json WarmStartRecord::ToJson() const {
                       {"transitions", transitions},
                       {"relabel_s", relabel_s},
                       {"mismatched_obs", mismatched_obs},
-                      {"changed_done", changed_done}};
+                      {"changed_done", changed_done},
+                      {"critic_updates", critic_updates}};
   if (!error.empty()) j["error"] = error;
   return j;
 }
@@ -274,6 +275,7 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "relabel_s", &r.relabel_s);
   Get(j, "mismatched_obs", &r.mismatched_obs);
   Get(j, "changed_done", &r.changed_done);
+  Get(j, "critic_updates", &r.critic_updates);
   Get(j, "error", &r.error);
   return r;
 }

@@ -158,6 +158,7 @@ struct WarmStartRecord {
   double relabel_s = 0;
   long long mismatched_obs = -1;
   long long changed_done = -1;
+  long long critic_updates = -1;  // critic-only steps on the relabeled buffer
   std::string error;  // why the worker trained from scratch instead
   nlohmann::json ToJson() const;
   static WarmStartRecord FromJson(const nlohmann::json& j);
