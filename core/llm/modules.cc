@@ -17,13 +17,12 @@ ChatOptions Options(const ModuleCall& call, const std::string& module, int turn)
   return o;
 }
 
-// chat, parse, and on failure one follow-up naming the problem
+// parse the reply to turn 0, and on failure one follow-up naming the problem
 template <typename T, typename Parse, typename FollowUp>
-Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& module,
-                                     std::vector<ChatMessage> messages, Parse parse,
-                                     FollowUp follow_up, std::string* reply_text) {
-  if (call.provider == nullptr) return MakeError("no LLM provider configured");
-  auto reply = call.provider->Chat(messages, Options(call, module, 0));
+Result<std::pair<T, int>> ParseOrFollowUp(const ModuleCall& call, const std::string& module,
+                                          std::vector<ChatMessage> messages,
+                                          const Result<ChatReply>& reply, Parse parse,
+                                          FollowUp follow_up, std::string* reply_text) {
   if (!reply.ok()) return MakeError(fmt::format("{}: {}", module, reply.error()), reply.code());
   Result<T> parsed = parse(reply->text);
   if (parsed.ok()) {
@@ -45,6 +44,28 @@ Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& 
   return std::make_pair(std::move(again.value()), 2);
 }
 
+// chat, parse, and on failure one follow-up naming the problem
+template <typename T, typename Parse, typename FollowUp>
+Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& module,
+                                     std::vector<ChatMessage> messages, Parse parse,
+                                     FollowUp follow_up, std::string* reply_text) {
+  if (call.provider == nullptr) return MakeError("no LLM provider configured");
+  auto reply = call.provider->Chat(messages, Options(call, module, 0));
+  return ParseOrFollowUp<T>(call, module, std::move(messages), reply, parse, follow_up,
+                            reply_text);
+}
+
+Result<CodeResult> ToCodeResult(Result<std::pair<ExtractedCode, int>> result,
+                                std::string reply) {
+  if (!result.ok()) return MakeError(result.error(), result.code());
+  CodeResult out;
+  out.code = result->first.code;
+  out.notes = result->first.notes;
+  out.turns = result->second;
+  out.reply = std::move(reply);
+  return out;
+}
+
 Result<CodeResult> RunCode(const ModuleCall& call, const std::string& module,
                            Result<std::vector<ChatMessage>> messages,
                            const std::string& function) {
@@ -54,13 +75,7 @@ Result<CodeResult> RunCode(const ModuleCall& call, const std::string& module,
       call, module, std::move(messages.value()),
       [&](const std::string& text) { return ExtractCode(text, function); },
       [&](const std::string& problem) { return CodeFollowUp(problem, function); }, &reply);
-  if (!result.ok()) return MakeError(result.error(), result.code());
-  CodeResult out;
-  out.code = result->first.code;
-  out.notes = result->first.notes;
-  out.turns = result->second;
-  out.reply = reply;
-  return out;
+  return ToCodeResult(std::move(result), reply);
 }
 
 }  // namespace
@@ -82,6 +97,33 @@ Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
 
 Result<CodeResult> RunRfg(const ModuleCall& call, const RfgInputs& inputs) {
   return RunCode(call, "rfg", BuildRfgMessages(*call.prompts, inputs), kRewardFunction);
+}
+
+std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& calls,
+                                              const RfgInputs& inputs) {
+  const int n = static_cast<int>(calls.size());
+  if (n == 0) return {};
+  auto messages = BuildRfgMessages(*calls[0].prompts, inputs);
+  if (!messages.ok() || calls[0].provider == nullptr)
+    return std::vector<Result<CodeResult>>(
+        n, MakeError(messages.ok() ? "no LLM provider configured" : messages.error()));
+  auto replies = calls[0].provider->ChatChoices(*messages, Options(calls[0], "rfg", 0), n);
+  if (static_cast<int>(replies.size()) < n)
+    replies.resize(n, MakeError("the LLM provider returned fewer choices than asked"));
+  std::vector<Result<CodeResult>> out;
+  for (int i = 0; i < n; ++i) {
+    const ModuleCall& call = calls[i];
+    // the choices are not streamed: each candidate's view gets its reply whole
+    if (replies[i].ok() && call.on_delta) call.on_delta(replies[i]->text);
+    std::string reply;
+    auto result = ParseOrFollowUp<ExtractedCode>(
+        call, "rfg", *messages, replies[i],
+        [&](const std::string& text) { return ExtractCode(text, kRewardFunction); },
+        [&](const std::string& problem) { return CodeFollowUp(problem, kRewardFunction); },
+        &reply);
+    out.push_back(ToCodeResult(std::move(result), reply));
+  }
+  return out;
 }
 
 Result<CodeResult> RunEfg(const ModuleCall& call, const EfgInputs& inputs) {

@@ -37,6 +37,12 @@ struct CodeResult {
 
 Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs);
 Result<CodeResult> RunRfg(const ModuleCall& call, const RfgInputs& inputs);
+// The first RFG request of several candidates as one ChatChoices request:
+// calls[i] is choice i's (its tag must be calls[0]'s with candidate + i, as
+// ChoiceTag makes it), and its follow-up, if its reply cannot be used, goes
+// alone. The messages are calls[0]'s; results are in the order of calls.
+std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& calls,
+                                              const RfgInputs& inputs);
 Result<CodeResult> RunEfg(const ModuleCall& call, const EfgInputs& inputs);
 Result<Verdict> RunPe(const ModuleCall& call, const PeInputs& inputs);
 

@@ -242,6 +242,9 @@ struct OpenAiProvider::Impl {
   std::string endpoint;
   // a server that rejected a request with images: later requests go without
   std::atomic<bool> images_refused{false};
+  // a server that refused `n` or answered it with fewer choices: later
+  // ChatChoices calls ask once per choice
+  std::atomic<bool> n_refused{false};
   std::mt19937_64 rng{std::random_device{}()};
   std::mutex rng_mutex;
 
@@ -251,7 +254,7 @@ struct OpenAiProvider::Impl {
   }
 
   json Body(const std::vector<ChatMessage>& messages, const ChatOptions& options,
-            bool stream) const {
+            bool stream, int n) const {
     json msgs = json::array();
     for (const ChatMessage& m : messages) {
       if (m.png_images.empty()) {
@@ -273,6 +276,7 @@ struct OpenAiProvider::Impl {
                  {"stream", stream}};
     if (stream && settings.stream_usage)
       body["stream_options"] = {{"include_usage", true}};
+    if (n > 1) body["n"] = n;
     return body;
   }
 
@@ -375,9 +379,12 @@ struct OpenAiProvider::Impl {
     return reply;
   }
 
-  // the reply of a plain (non-stream) completion, or why it is unusable
-  Result<ChatReply> PlainReply(const Attempt& a, const ChatOptions& options, const std::string& key,
-                               Clock::time_point t0) const {
+  // The replies of a plain (non-stream) completion, one per usable choice in
+  // the server's order, or why there is none. The request's usage goes with
+  // the first; a choice without text is left out (an n request asks again
+  // for what is missing).
+  Result<std::vector<ChatReply>> PlainReplies(const Attempt& a, const ChatOptions& options,
+                                              const std::string& key, Clock::time_point t0) const {
     json j = json::parse(a.body, nullptr, false);
     if (j.is_discarded() || !j.is_object())
       return MakeError(RedactSecret(
@@ -390,28 +397,36 @@ struct OpenAiProvider::Impl {
       return MakeError(RedactSecret(fmt::format("reply from {} has no choices[0].message: {}",
                                                 endpoint, a.body.substr(0, 200)),
                                     key));
-    const json& msg = j["choices"][0]["message"];
-    if (!msg.contains("content") || !msg["content"].is_string())
+    std::vector<ChatReply> replies;
+    for (const json& choice : j["choices"]) {
+      if (!choice.is_object() || !choice.contains("message") || !choice["message"].is_object())
+        continue;
+      const json& msg = choice["message"];
+      if (!msg.contains("content") || !msg["content"].is_string()) continue;
+      ChatReply reply;
+      reply.model = settings.model;
+      reply.text = msg["content"].get<std::string>();
+      if (j.contains("model") && j["model"].is_string()) reply.model = j["model"].get<std::string>();
+      reply.choice = static_cast<int>(replies.size());
+      replies.push_back(std::move(reply));
+    }
+    if (replies.empty())
       return MakeError(fmt::format("reply from {} has no text content (finish_reason: {})",
                                    endpoint,
                                    j["choices"][0].value("finish_reason", std::string("?"))));
-    ChatReply reply;
-    reply.model = settings.model;
-    reply.text = msg["content"].get<std::string>();
     if (j.contains("usage") && j["usage"].is_object()) {
-      reply.prompt_tokens = j["usage"].value("prompt_tokens", 0);
-      reply.completion_tokens = j["usage"].value("completion_tokens", 0);
+      replies[0].prompt_tokens = j["usage"].value("prompt_tokens", 0);
+      replies[0].completion_tokens = j["usage"].value("completion_tokens", 0);
     }
-    if (j.contains("model") && j["model"].is_string()) reply.model = j["model"].get<std::string>();
-    if (options.on_delta) options.on_delta(reply.text);
-    reply.latency_s = SecondsSince(t0);
-    return reply;
+    if (options.on_delta) options.on_delta(replies[0].text);
+    for (ChatReply& reply : replies) reply.latency_s = SecondsSince(t0);
+    return replies;
   }
 
   // What one attempt means for Chat: a reply or an error to return, or the
   // error of a failure worth another attempt.
   struct Outcome {
-    std::optional<Result<ChatReply>> final;
+    std::optional<Result<std::vector<ChatReply>>> final;
     std::string retry_error;
     double wait = -1;  // the server's Retry-After (s); -1: back off
   };
@@ -451,9 +466,9 @@ struct OpenAiProvider::Impl {
             "received, no [DONE])",
             url, a.text.size());
       else
-        out.final = StreamedReply(a, options, t0);
+        out.final = std::vector<ChatReply>{StreamedReply(a, options, t0)};
     } else {
-      out.final = PlainReply(a, options, key, t0);
+      out.final = PlainReplies(a, options, key, t0);
     }
     return out;
   }
@@ -518,9 +533,51 @@ Result<ChatReply> OpenAiProvider::Chat(const std::vector<ChatMessage>& messages,
 
 Result<ChatReply> OpenAiProvider::ChatOnce(const std::vector<ChatMessage>& messages,
                                            const ChatOptions& options) {
+  auto replies = Request(messages, options, 1);
+  if (!replies.ok()) return MakeError(replies.error(), replies.code());
+  return std::move(replies->front());
+}
+
+std::vector<Result<ChatReply>> OpenAiProvider::ChatChoices(const std::vector<ChatMessage>& messages,
+                                                           const ChatOptions& options, int n) {
+  ChatOptions quiet = options;
+  quiet.on_delta = nullptr;
+  const std::vector<ChatMessage> sent =
+      impl_->images_refused.load() ? WithoutImages(messages) : messages;
+  // images: Chat's fallback for a server that refuses them works per request
+  if (n <= 1 || impl_->n_refused.load() || HasImages(sent))
+    return LlmProvider::ChatChoices(messages, quiet, n);
+  auto batch = Request(sent, quiet, n);
+  // a 400 may be about `n`: ask once per choice (any other failure, such as
+  // a cancel or an unreachable server, is every choice's)
+  if (!batch.ok() && batch.code() != ErrorCode::kInvalidInput)
+    return std::vector<Result<ChatReply>>(n, MakeError(batch.error(), batch.code()));
+  std::vector<Result<ChatReply>> out;
+  if (batch.ok())
+    for (ChatReply& reply : *batch)
+      if (static_cast<int>(out.size()) < n) out.push_back(std::move(reply));
+  const int got = static_cast<int>(out.size());
+  bool any_single = false;
+  for (int i = got; i < n; ++i) {
+    quiet.tag = ChoiceTag(options.tag, i);
+    out.push_back(Chat(messages, quiet));
+    any_single = any_single || out.back().ok();
+  }
+  // fewer choices, or a 400 that one choice per request avoids: the server
+  // does not take `n`
+  if (got < n && (batch.ok() || any_single) && !impl_->n_refused.exchange(true))
+    spdlog::warn("the LLM server {} (asked for n={}); asking once per choice from now on",
+                 batch.ok() ? fmt::format("answered {} choice{}", got, got == 1 ? "" : "s")
+                            : "rejected the request for several choices (" + batch.error() + ")",
+                 n);
+  return out;
+}
+
+Result<std::vector<ChatReply>> OpenAiProvider::Request(const std::vector<ChatMessage>& messages,
+                                                       const ChatOptions& options, int n) {
   const LlmSettings& s = impl_->settings;
-  const bool stream = s.stream && static_cast<bool>(options.on_delta);
-  const std::string body = impl_->Body(messages, options, stream).dump();
+  const bool stream = s.stream && static_cast<bool>(options.on_delta) && n == 1;
+  const std::string body = impl_->Body(messages, options, stream, n).dump();
   const std::string key = impl_->Key();
   auto t0 = Clock::now();
   std::string last_error;

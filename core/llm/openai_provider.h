@@ -4,7 +4,7 @@
 // variable named in the settings and never written anywhere: not in logs,
 // transcripts or error messages (server messages are scrubbed of it).
 //
-// Threads: Chat() may be called from several threads at once (each call uses
+// Threads: Chat() and ChatChoices() may be called from several threads at once (each call uses
 // its own curl handle).
 #ifndef ARO_CORE_LLM_OPENAI_PROVIDER_H_
 #define ARO_CORE_LLM_OPENAI_PROVIDER_H_
@@ -28,12 +28,21 @@ class OpenAiProvider : public LlmProvider {
   // without them, and later requests of this provider go without images.
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override;
+  // One request with "n": n (never streamed). A server that rejects it
+  // (400) or answers with fewer choices gets one request per missing choice,
+  // and later calls of this provider ask once per choice (a warning says so,
+  // once). Messages with images go once per choice (Chat's image fallback).
+  std::vector<Result<ChatReply>> ChatChoices(const std::vector<ChatMessage>& messages,
+                                             const ChatOptions& options, int n) override;
   // the full endpoint URL, e.g. http://127.0.0.1:11434/v1/chat/completions
   std::string endpoint() const;
 
  private:
   // one request with retries, as the messages are
   Result<ChatReply> ChatOnce(const std::vector<ChatMessage>& messages, const ChatOptions& options);
+  // one request with retries for n choices (a stream only for n 1)
+  Result<std::vector<ChatReply>> Request(const std::vector<ChatMessage>& messages,
+                                         const ChatOptions& options, int n);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -68,7 +68,16 @@ struct ChatReply {
   int completion_tokens = 0;
   double latency_s = 0;
   std::string model;
+  // its index among the replies of one request (ChatChoices with n > 1); the
+  // request's usage is in choice 0's tokens, so a later choice carries none
+  int choice = 0;
 };
+
+// The tag of choice i of a ChatChoices call: the next candidates in turn.
+inline RequestTag ChoiceTag(RequestTag tag, int i) {
+  tag.candidate += i;
+  return tag;
+}
 
 class LlmProvider {
  public:
@@ -79,6 +88,23 @@ class LlmProvider {
   virtual std::string model() const = 0;
   virtual Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                                  const ChatOptions& options) = 0;
+  // `n` replies to the same messages, one result per choice: choice i answers
+  // as ChoiceTag(options.tag, i), so a transcript records, and a replay
+  // serves, each as its own candidate's exchange. The replies are not
+  // streamed (on_delta is not called; a caller shows each whole reply). The
+  // default asks Chat once per choice; a provider that can ask for n choices
+  // in one request pays the prompt once. Same threads as Chat.
+  virtual std::vector<Result<ChatReply>> ChatChoices(const std::vector<ChatMessage>& messages,
+                                                     const ChatOptions& options, int n) {
+    ChatOptions one = options;
+    one.on_delta = nullptr;
+    std::vector<Result<ChatReply>> replies;
+    for (int i = 0; i < n; ++i) {
+      one.tag = ChoiceTag(options.tag, i);
+      replies.push_back(Chat(messages, one));
+    }
+    return replies;
+  }
   // Whether the provider can work on `task` for `robot` (a registry name or
   // an MJCF path, as RobotIdentity gives), asked before a run folder is
   // created: an error whose message a user can act on when it certainly

@@ -91,6 +91,7 @@ json EntryToJson(const TranscriptEntry& e) {
               {"cost_usd", e.cost_usd}}},
             {"latency_s", e.latency_s}};
   if (!e.error.empty()) j["error"] = e.error;
+  if (e.choice != 0) j["choice"] = e.choice;
   return j;
 }
 
@@ -116,6 +117,7 @@ Result<TranscriptEntry> EntryFromJson(const json& j) {
     }
     e.latency_s = j.value("latency_s", 0.0);
     e.error = j.value("error", "");
+    e.choice = j.value("choice", 0);
     return e;
   } catch (const json::exception& ex) {
     return MakeError(std::string("bad transcript entry: ") + ex.what());
@@ -201,34 +203,48 @@ Result<ChatReply> ReplayProvider::Chat(const std::vector<ChatMessage>& messages,
   reply.completion_tokens = e.completion_tokens;
   reply.latency_s = e.latency_s;
   reply.model = e.model;
+  reply.choice = e.choice;
   return reply;
 }
 
 Result<ChatReply> RecordingProvider::Chat(const std::vector<ChatMessage>& messages,
                                           const ChatOptions& options) {
   auto reply = inner_->Chat(messages, options);
-  if (reply.ok() && meter_ != nullptr) meter_->Add(options.tag.module, reply.value());
-  if (transcript_ != nullptr) {
-    TranscriptEntry e;
-    e.time = NowUtc();
-    e.tag = options.tag;
-    e.provider = inner_->name();
-    e.messages = MessagesToJson(messages);
-    if (reply.ok()) {
-      e.model = reply->model;
-      e.reply = reply->text;
-      e.prompt_tokens = reply->prompt_tokens;
-      e.completion_tokens = reply->completion_tokens;
-      e.latency_s = reply->latency_s;
-      if (meter_ != nullptr) e.cost_usd = meter_->Cost(reply.value());
-    } else {
-      e.model = inner_->model();
-      e.error = reply.error();
-    }
-    Status s = transcript_->Append(e);
-    if (!s.ok()) spdlog::warn("cannot append to transcript {}: {}", transcript_->path(), s.error());
-  }
+  Record(messages, options.tag, reply);
   return reply;
+}
+
+std::vector<Result<ChatReply>> RecordingProvider::ChatChoices(
+    const std::vector<ChatMessage>& messages, const ChatOptions& options, int n) {
+  auto replies = inner_->ChatChoices(messages, options, n);
+  for (size_t i = 0; i < replies.size(); ++i)
+    Record(messages, ChoiceTag(options.tag, static_cast<int>(i)), replies[i]);
+  return replies;
+}
+
+void RecordingProvider::Record(const std::vector<ChatMessage>& messages, const RequestTag& tag,
+                               const Result<ChatReply>& reply) {
+  if (reply.ok() && meter_ != nullptr) meter_->Add(tag.module, reply.value());
+  if (transcript_ == nullptr) return;
+  TranscriptEntry e;
+  e.time = NowUtc();
+  e.tag = tag;
+  e.provider = inner_->name();
+  e.messages = MessagesToJson(messages);
+  if (reply.ok()) {
+    e.model = reply->model;
+    e.reply = reply->text;
+    e.prompt_tokens = reply->prompt_tokens;
+    e.completion_tokens = reply->completion_tokens;
+    e.latency_s = reply->latency_s;
+    e.choice = reply->choice;
+    if (meter_ != nullptr) e.cost_usd = meter_->Cost(reply.value());
+  } else {
+    e.model = inner_->model();
+    e.error = reply.error();
+  }
+  Status s = transcript_->Append(e);
+  if (!s.ok()) spdlog::warn("cannot append to transcript {}: {}", transcript_->path(), s.error());
 }
 
 }  // namespace aro

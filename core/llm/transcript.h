@@ -9,7 +9,9 @@
 //    {"role": "user", "content": "...", "images": [{"bytes": 1234,
 //    "fnv1a": "..."}]}], "reply": "...", "usage": {"prompt_tokens": 1,
 //    "completion_tokens": 2, "cost_usd": 0.0}, "latency_s": 1.5,
-//    "error": "..." (only for failed calls; then "reply" is "")}
+//    "error": "..." (only for failed calls; then "reply" is ""),
+//    "choice": 1 (only for a later choice of an n request: its usage is in
+//    choice 0's entry)}
 // Images are recorded by size and hash, not content.
 #ifndef ARO_CORE_LLM_TRANSCRIPT_H_
 #define ARO_CORE_LLM_TRANSCRIPT_H_
@@ -39,6 +41,7 @@ struct TranscriptEntry {
   double cost_usd = 0;
   double latency_s = 0;
   std::string error;
+  int choice = 0;  // ChatReply::choice (written only when not 0)
 };
 
 nlohmann::json MessagesToJson(const std::vector<ChatMessage>& messages);
@@ -92,12 +95,17 @@ class RecordingProvider : public LlmProvider {
   std::string model() const override { return inner_->model(); }
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override;
+  // the inner provider's choices, each recorded as its own tag's exchange
+  std::vector<Result<ChatReply>> ChatChoices(const std::vector<ChatMessage>& messages,
+                                             const ChatOptions& options, int n) override;
   // the inner provider's (nothing is recorded)
   Status CheckTask(const std::string& robot, const std::string& task) override {
     return inner_->CheckTask(robot, task);
   }
 
  private:
+  void Record(const std::vector<ChatMessage>& messages, const RequestTag& tag,
+              const Result<ChatReply>& reply);
   LlmProvider* inner_;
   TranscriptWriter* transcript_;
   UsageMeter* meter_;

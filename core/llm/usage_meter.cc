@@ -19,11 +19,13 @@ double UsageMeter::Cost(const ChatReply& reply) const {
 void UsageMeter::Add(const std::string& module, const ChatReply& reply) {
   double cost = Cost(reply);
   std::lock_guard<std::mutex> lock(mutex_);
+  // a later choice of an n request came with choice 0's call (and its tokens)
+  const bool same_call = reply.choice > 0;
   for (UsageTotals* t : {&total_, &by_module_[module]}) {
-    t->calls += 1;
+    t->calls += same_call ? 0 : 1;
     t->prompt_tokens += reply.prompt_tokens;
     t->completion_tokens += reply.completion_tokens;
-    t->latency_s += reply.latency_s;
+    t->latency_s += same_call ? 0 : reply.latency_s;
     t->cost_usd += cost;
   }
 }

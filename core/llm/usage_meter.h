@@ -25,6 +25,8 @@ class UsageMeter {
   void SetPrices(double input_per_mtok, double output_per_mtok);
   // cost of one reply at the configured prices
   double Cost(const ChatReply& reply) const;
+  // one call, unless the reply is a later choice of an n request (its call
+  // and latency were counted with choice 0)
   void Add(const std::string& module, const ChatReply& reply);
   UsageTotals Total() const;
   std::map<std::string, UsageTotals> ByModule() const;

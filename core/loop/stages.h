@@ -51,8 +51,11 @@ std::vector<std::unique_ptr<Stage>> MakeIterationStages();
 // Generated code with repair: ask, extract, check; on failure ask again with
 // the code and its errors, up to config.repair_attempts. Attempts already on
 // disk (resume) are reused. `cand` is -1 for the evaluation function.
+// `first_reply`, when set, is the reply to attempt 0 (RFG asks for all
+// candidates' first attempts in one request).
 Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
-                                        const std::string& description);
+                                        const std::string& description,
+                                        const Result<CodeResult>* first_reply = nullptr);
 
 // RLIMIT_FSIZE for a training worker (MB): its largest file is the
 // checkpoint, which holds the replay buffer.

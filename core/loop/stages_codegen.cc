@@ -4,6 +4,7 @@
 // [SECTION] RFG
 // [SECTION] EFG
 #include <filesystem>
+#include <map>
 
 #include <fmt/format.h>
 
@@ -40,23 +41,30 @@ CheckRecord CheckGeneratedCode(const std::string& code, CodeKind kind, const std
 // [SECTION] generation with repair
 //-----------------------------------------------------------------------------
 
+// the RFG prompt's inputs, with the last attempt's errors
+RfgInputs RewardInputs(LoopContext& ctx, const std::string& description,
+                       const std::string& last_code, const std::string& errors) {
+  RfgInputs in;
+  in.robot = RobotIdentity(ctx.robot);
+  in.task = ctx.task;
+  in.environment_description = description;
+  in.example_code = ctx.ExampleCode(CodeKind::kReward);
+  in.suggestions = ctx.suggestions;
+  in.reward_reflection = ctx.reward_reflection;
+  in.previous_code = ctx.previous_reward;
+  in.history = ctx.History();
+  in.last_code = last_code;
+  in.errors = errors;
+  return in;
+}
+
 // One request for code: the RFG or EFG prompt with the last attempt's errors.
 Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand, int attempt,
                               const std::string& description, const std::string& last_code,
                               const std::string& errors) {
   const std::string module = CodeModuleName(kind);
   if (kind == CodeKind::kReward) {
-    RfgInputs in;
-    in.robot = RobotIdentity(ctx.robot);
-    in.task = ctx.task;
-    in.environment_description = description;
-    in.example_code = ctx.ExampleCode(kind);
-    in.suggestions = ctx.suggestions;
-    in.reward_reflection = ctx.reward_reflection;
-    in.previous_code = ctx.previous_reward;
-    in.history = ctx.History();
-    in.last_code = last_code;
-    in.errors = errors;
+    RfgInputs in = RewardInputs(ctx, description, last_code, errors);
     return ctx.Exchanged(RunRfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
   }
   EfgInputs in;
@@ -73,15 +81,17 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
 // A new attempt: ask, write the code, check it, record the check. An error
 // return is a provider failure (network, key, a task the rules provider
 // cannot read), which ends the repair; a reply without usable code is a
-// failed attempt that the next one repairs.
+// failed attempt that the next one repairs. `asked` is the reply when it was
+// asked for already.
 Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int cand, int a,
                                 const std::string& description, const std::string& last_code,
-                                const std::string& errors) {
+                                const std::string& errors, const Result<CodeResult>* asked) {
   const std::string module = CodeModuleName(kind);
   const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
   if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  auto extracted = AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  auto extracted = asked != nullptr ? *asked
+                                    : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
   CodeAttempt attempt;
@@ -104,7 +114,8 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
 }  // namespace
 
 Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
-                                        const std::string& description) {
+                                        const std::string& description,
+                                        const Result<CodeResult>* first_reply) {
   const std::string module = CodeModuleName(kind);
   std::string last_code, errors;
   for (int a = 0; a < ctx.config->repair_attempts; ++a) {
@@ -116,7 +127,8 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
       if (attempt.check->ok && !FileExists(attempt.check->library))
         attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
     } else {
-      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors);
+      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors,
+                              a == 0 ? first_reply : nullptr);
       if (!made) return MakeError(made.error(), made.code());
       attempt = std::move(made).value();
     }
@@ -186,6 +198,7 @@ class RfgStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "rfg");
     state.candidates.clear();
+    const std::map<int, Result<CodeResult>> first = AskFirstAttempts(ctx, state);
     for (int c = 0; c < ctx.config->candidates; ++c) {
       ctx.SafePoint();
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
@@ -194,10 +207,12 @@ class RfgStage : public Stage {
         continue;
       }
       if (ctx.StatusOf(state.it, c) == CandidateStatus::kFailed) continue;  // RFG gave up earlier
-      Result<AcceptedCode> gen = c == 0 && !ctx.user_reward.empty()
-                                     ? CheckUserReward(ctx, state.it, c)
-                                     : GenerateWithRepair(ctx, CodeKind::kReward, state.it, c,
-                                                          state.description);
+      auto asked = first.find(c);
+      Result<AcceptedCode> gen =
+          c == 0 && !ctx.user_reward.empty()
+              ? CheckUserReward(ctx, state.it, c)
+              : GenerateWithRepair(ctx, CodeKind::kReward, state.it, c, state.description,
+                                   asked == first.end() ? nullptr : &asked->second);
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
       // a provider error or a reward that failed every check: this candidate
       // fails with the reason, the others go on
@@ -214,6 +229,39 @@ class RfgStage : public Stage {
   }
 
  private:
+  // The first attempts of the candidates that need one (no code on disk),
+  // asked for as the choices of one request (n sampling: the prompt is the
+  // same for all and is paid once where the provider can), one request per
+  // run of consecutive candidates, since choices answer as consecutive
+  // candidates. Repairs go per candidate. A single candidate asks alone.
+  static std::map<int, Result<CodeResult>> AskFirstAttempts(LoopContext& ctx,
+                                                            const IterationState& state) {
+    std::vector<int> pending;
+    for (int c = 0; c < ctx.config->candidates; ++c) {
+      if (c == 0 && !ctx.user_reward.empty()) continue;
+      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c) ||
+          ctx.StatusOf(state.it, c) == CandidateStatus::kFailed)
+        continue;
+      CodeAttempt done = ctx.store.ReadAttempt(ctx.store.AttemptDir(CodeKind::kReward, state.it, c, 0),
+                                               CodeKind::kReward);
+      if (!(done.check && !done.code.empty())) pending.push_back(c);
+    }
+    std::map<int, Result<CodeResult>> out;
+    if (pending.size() < 2) return out;
+    ctx.SafePoint();
+    if (ctx.Stopping()) return out;
+    const RfgInputs in = RewardInputs(ctx, state.description, "", "");
+    for (size_t i = 0; i < pending.size();) {
+      std::vector<ModuleCall> calls;
+      for (size_t j = i; j < pending.size() && pending[j] == pending[i] + int(j - i); ++j)
+        calls.push_back(ctx.Call("rfg", state.it, pending[j], 0));
+      auto replies = RunRfgChoices(calls, in);
+      for (size_t k = 0; k < replies.size(); ++k, ++i)
+        out.emplace(pending[i], ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0));
+    }
+    return out;
+  }
+
   // the person's edited reward trains as candidate 0, checked like any other
   static Result<AcceptedCode> CheckUserReward(LoopContext& ctx, int it, int c) {
     std::string dir = ctx.store.UserAttemptDir(it, c);

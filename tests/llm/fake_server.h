@@ -74,6 +74,24 @@ inline std::string Completion(const std::string& text, const std::string& model 
   return j.dump();
 }
 
+// a chat completion body with one choice per text (an answer to "n"); the
+// usage is the request's
+inline std::string Completions(const std::vector<std::string>& texts, int prompt_tokens = 11,
+                               int completion_tokens = 7) {
+  nlohmann::json choices = nlohmann::json::array();
+  for (size_t i = 0; i < texts.size(); ++i)
+    choices.push_back({{"index", i},
+                       {"message", {{"role", "assistant"}, {"content", texts[i]}}},
+                       {"finish_reason", "stop"}});
+  nlohmann::json j = {{"id", "x"},
+                      {"object", "chat.completion"},
+                      {"model", "fake-model"},
+                      {"choices", choices},
+                      {"usage", {{"prompt_tokens", prompt_tokens},
+                                 {"completion_tokens", completion_tokens}}}};
+  return j.dump();
+}
+
 }  // namespace aro::testing
 
 #endif  // ARO_TESTS_LLM_FAKE_SERVER_H_

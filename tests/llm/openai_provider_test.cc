@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <thread>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "core/common/fs.h"
@@ -380,6 +381,163 @@ TEST_F(OpenAiTest, KeyIsAbsentFromEveryFileTheRunWrote) {
   EXPECT_EQ((*entries)[1].tag.turn, 1);
   EXPECT_FALSE((*entries)[2].error.empty());
   std::filesystem::remove_all(dir);
+}
+
+// [SECTION] n sampling (ChatChoices)
+
+std::string RewardReply(int i) {
+  return fmt::format(
+      "```cpp\n#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+      "aro::RewardTerms& r) {{ r.add(\"x\", {} * s.qvel(0)); }}\n```",
+      i + 1);
+}
+
+// the "n" a request asked for (1 when absent)
+int AskedN(const testing::SeenRequest& seen) { return json::parse(seen.body).value("n", 1); }
+
+ChatOptions RfgOptions() {
+  ChatOptions o;
+  o.tag = RequestTag{"rfg", 1, 0, 0, 0};
+  return o;
+}
+
+// A server that takes "n": one request, K distinct replies, each recorded as
+// its candidate's exchange with the prompt's tokens counted once, and a
+// replay of the transcript gives the same K candidates.
+TEST_F(OpenAiTest, ChoicesAreOneRequestWithN) {
+  FakeServer server([](int, const httplib::Request& req, httplib::Response& res) {
+    const int n = json::parse(req.body).value("n", 1);
+    std::vector<std::string> texts;
+    for (int i = 0; i < n; ++i) texts.push_back(RewardReply(i));
+    res.set_content(testing::Completions(texts, /*prompt_tokens=*/100, /*completion_tokens=*/30),
+                    "application/json");
+  });
+  std::string dir = testing::MakeTempDir("aro_llm_n");
+  TranscriptWriter transcript(dir + "/transcript.jsonl");
+  UsageMeter meter(1.0, 2.0);
+  OpenAiProvider openai(Settings(server));
+  RecordingProvider provider(&openai, &transcript, &meter);
+  PromptLibrary prompts;
+  std::vector<ModuleCall> calls(3);
+  for (int c = 0; c < 3; ++c) {
+    calls[c].provider = &provider;
+    calls[c].prompts = &prompts;
+    calls[c].tag = RequestTag{"rfg", 1, c, 0, 0};
+  }
+  RfgInputs in;
+  in.robot = "hopper";
+  in.task = "Move forward";
+  auto codes = RunRfgChoices(calls, in);
+  ASSERT_EQ(server.calls(), 1);
+  EXPECT_EQ(AskedN(server.seen(0)), 3);
+  EXPECT_FALSE(json::parse(server.seen(0).body)["stream"].get<bool>());
+  ASSERT_EQ(codes.size(), 3u);
+  for (int c = 0; c < 3; ++c) {
+    ASSERT_TRUE(codes[c].ok()) << codes[c].error();
+    EXPECT_NE(codes[c]->code.find(fmt::format("{} * s.qvel(0)", c + 1)), std::string::npos)
+        << codes[c]->code;
+  }
+  // the prompt once: one call, the request's usage
+  EXPECT_EQ(meter.Total().calls, 1);
+  EXPECT_EQ(meter.Total().prompt_tokens, 100);
+  EXPECT_EQ(meter.Total().completion_tokens, 30);
+  EXPECT_NEAR(meter.Total().cost_usd, (100 * 1.0 + 30 * 2.0) / 1e6, 1e-12);
+  auto entries = ReadTranscript(dir + "/transcript.jsonl");
+  ASSERT_TRUE(entries.ok()) << entries.error();
+  ASSERT_EQ(entries->size(), 3u);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ((*entries)[c].tag.candidate, c);
+    EXPECT_EQ((*entries)[c].choice, c);
+    EXPECT_EQ((*entries)[c].prompt_tokens, c == 0 ? 100 : 0);
+  }
+  // replay: the same candidates, the same usage
+  auto replay = ReplayProvider::Open(dir + "/transcript.jsonl");
+  ASSERT_TRUE(replay.ok()) << replay.error();
+  UsageMeter replay_meter;
+  RecordingProvider replaying(replay->get(), nullptr, &replay_meter);
+  for (ModuleCall& call : calls) call.provider = &replaying;
+  auto again = RunRfgChoices(calls, in);
+  ASSERT_EQ(again.size(), 3u);
+  for (int c = 0; c < 3; ++c) {
+    ASSERT_TRUE(again[c].ok()) << again[c].error();
+    EXPECT_EQ(again[c]->code, codes[c]->code);
+  }
+  EXPECT_EQ((*replay)->prompt_mismatches(), 0);
+  EXPECT_EQ(replay_meter.Total().calls, 1);
+  EXPECT_EQ(replay_meter.Total().prompt_tokens, 100);
+  EXPECT_EQ(server.calls(), 1);
+  std::filesystem::remove_all(dir);
+}
+
+// A server that rejects "n" (400): one request per choice, the run still
+// gets K replies, and later calls do not ask for n again.
+TEST_F(OpenAiTest, ChoicesRejectedWith400AreAskedOneByOne) {
+  FakeServer server([](int call, const httplib::Request& req, httplib::Response& res) {
+    if (json::parse(req.body).contains("n")) {
+      res.status = 400;
+      res.set_content(R"({"error":{"message":"Only one completion choice is allowed"}})",
+                      "application/json");
+      return;
+    }
+    res.set_content(Completion(fmt::format("reply {}", call)), "application/json");
+  });
+  OpenAiProvider provider(Settings(server));
+  auto replies = provider.ChatChoices(Hello(), RfgOptions(), 3);
+  ASSERT_EQ(replies.size(), 3u);
+  ASSERT_EQ(server.calls(), 4);  // n=3 (400), then three without n
+  EXPECT_EQ(AskedN(server.seen(0)), 3);
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(replies[i].ok()) << replies[i].error();
+    EXPECT_EQ(replies[i]->text, fmt::format("reply {}", i + 1));
+    EXPECT_EQ(AskedN(server.seen(i + 1)), 1);
+  }
+  auto later = provider.ChatChoices(Hello(), RfgOptions(), 2);
+  ASSERT_EQ(later.size(), 2u);
+  EXPECT_TRUE(later[0].ok() && later[1].ok());
+  ASSERT_EQ(server.calls(), 6) << "the refusal is remembered";
+  EXPECT_EQ(AskedN(server.seen(4)), 1);
+  // a 400 that one request per choice does not avoid is every choice's error
+  FakeServer strict([](int, const httplib::Request&, httplib::Response& res) {
+    res.status = 400;
+    res.set_content(R"({"error":{"message":"prompt too long"}})", "application/json");
+  });
+  OpenAiProvider plain(Settings(strict));
+  for (const auto& r : plain.ChatChoices(Hello(), RfgOptions(), 2)) {
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().find("prompt too long"), std::string::npos) << r.error();
+  }
+  EXPECT_EQ(strict.calls(), 3);
+}
+
+// A server that answers n with fewer choices (Ollama gives one): the
+// missing ones by separate requests, and from then on one request each.
+TEST_F(OpenAiTest, FewerChoicesThanAskedAreFilledBySeparateRequests) {
+  FakeServer server([](int call, const httplib::Request& req, httplib::Response& res) {
+    const int n = json::parse(req.body).value("n", 1);
+    std::vector<std::string> texts;
+    for (int i = 0; i < std::min(n, 2); ++i) texts.push_back(fmt::format("call {} choice {}", call, i));
+    res.set_content(testing::Completions(texts), "application/json");
+  });
+  UsageMeter meter;
+  OpenAiProvider openai(Settings(server));
+  RecordingProvider provider(&openai, nullptr, &meter);
+  auto replies = provider.ChatChoices(Hello(), RfgOptions(), 4);
+  ASSERT_EQ(replies.size(), 4u);
+  ASSERT_EQ(server.calls(), 3);  // n=4 (two came), then two without n
+  const std::vector<std::string> expected = {"call 0 choice 0", "call 0 choice 1",
+                                             "call 1 choice 0", "call 2 choice 0"};
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(replies[i].ok()) << replies[i].error();
+    EXPECT_EQ(replies[i]->text, expected[i]);
+  }
+  EXPECT_EQ(AskedN(server.seen(1)), 1);
+  EXPECT_EQ(AskedN(server.seen(2)), 1);
+  // three requests, each prompt counted once
+  EXPECT_EQ(meter.Total().calls, 3);
+  EXPECT_EQ(meter.Total().prompt_tokens, 3 * 11);
+  (void)provider.ChatChoices(Hello(), RfgOptions(), 2);
+  EXPECT_EQ(server.calls(), 5) << "n is not asked for again";
+  EXPECT_EQ(AskedN(server.seen(3)), 1);
 }
 
 TEST(Redact, RemovesTheKeyAndKeyShapedTokens) {

@@ -548,6 +548,7 @@ class ScriptedLlm {
         }) {}
   std::string base_url() const { return server_.base_url(); }
   int rfg_calls = 0;
+  int first_rfg_n = 0;  // the "n" of the first RFG request
 
  private:
   static std::string Fence(const std::string& code) { return "Here is the code.\n```cpp\n" + code + "\n```\n"; }
@@ -559,17 +560,19 @@ class ScriptedLlm {
     if (prompt.find("Module: EE") != std::string::npos) {
       reply = "The hopper is a planar one-legged robot; x is forward; qpos[1] is the torso height.";
     } else if (prompt.find("Module: RFG") != std::string::npos) {
-      // the loop asks candidate by candidate: 0 (attempt 0), 0 (repair), 1
+      // the loop asks for both candidates' first attempts in one request
+      // (n=2): 0 does not compile, 1 passes the short smoke test and then
+      // crashes the training worker; then for 0's repair
       int call = rfg_calls++;
-      bool candidate1 = call >= 2;
       if (call == 0) {
-        reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0)\n}");
-      } else if (candidate1) {
-        // passes the short smoke test, then crashes the training worker
-        reply = Fence("#include \"aro_api.h\"\nstatic int calls = 0;\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  if (++calls > 1200) { volatile int* p = nullptr; *p = 1; }\n  r.add(\"healthy\", 1.0);\n}");
-      } else {
-        reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0);\n  r.add(\"ctrl\", -1e-3 * s.action_squared_norm());\n}");
+        first_rfg_n = body.value("n", 1);
+        res.set_content(testing::Completions({
+            Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0)\n}"),
+            Fence("#include \"aro_api.h\"\nstatic int calls = 0;\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  if (++calls > 1200) { volatile int* p = nullptr; *p = 1; }\n  r.add(\"healthy\", 1.0);\n}")}),
+            "application/json");
+        return;
       }
+      reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0);\n  r.add(\"ctrl\", -1e-3 * s.action_squared_norm());\n}");
     } else if (prompt.find("Module: EFG") != std::string::npos) {
       reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n  m.set(\"length\", ep.length());\n  m.set(\"task_score\", aro::clamp01(ep.length() / 1000.0));\n}");
     } else if (prompt.find("Module: PE") != std::string::npos) {
@@ -600,6 +603,9 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   ASSERT_TRUE(loop.ok()) << loop.error();
   RunSummary summary = (*loop)->Run();
   EXPECT_EQ(summary.status, RunStatus::kSatisfied) << summary.message;
+  // one request for both first attempts, then the repair
+  EXPECT_EQ(llm.first_rfg_n, 2);
+  EXPECT_EQ(llm.rfg_calls, 2);
   RunPaths p(dir);
   // the repair path: attempt 0 failed to compile, attempt 1 passed
   auto a0 = ReadJson(p.rfg_attempt(0, 0, 0) + "/check.json");
