@@ -345,6 +345,9 @@ Result<Verdict> ParseVerdict(const std::string& reply) {
         v.analysis = j["analysis"].is_string() ? j["analysis"].get<std::string>()
                                                : j["analysis"].dump();
       }
+      // optional advice: anything but a truth value is no request
+      if (j.contains("fresh_start") && !TruthValue(j["fresh_start"], &v.fresh_start))
+        v.fresh_start = false;
       if (j.contains("suggestions")) {
         const auto& s = j["suggestions"];
         if (s.is_string()) {
@@ -395,7 +398,7 @@ std::string VerdictFollowUp(const std::string& problem) {
       "Reply again with only one JSON object in a ```json fenced block, "
       "exactly of this form:\n\n```json\n{{\"satisfied\": false, \"analysis\": "
       "\"what the metrics show\", \"suggestions\": [\"one concrete change\", "
-      "\"another\"]}}\n```",
+      "\"another\"], \"fresh_start\": false}}\n```",
       problem);
 }
 

@@ -44,11 +44,16 @@ struct Verdict {
   bool satisfied = false;
   std::string analysis;
   std::vector<std::string> suggestions;
+  // the next iteration should train from scratch, not from the best agent so
+  // far (a way out of a basin the warm start keeps it in)
+  bool fresh_start = false;
 };
 
-// {"satisfied": bool, "analysis": str, "suggestions": [str]} found in a fence
-// or in prose; tolerates trailing commas, "true"/"yes" strings and a string
-// instead of a list. Truncated or absent JSON is an error saying so.
+// {"satisfied": bool, "analysis": str, "suggestions": [str],
+// "fresh_start": bool (optional)} found in a fence or in prose; tolerates
+// trailing commas, "true"/"yes" strings and a string instead of a list (a
+// fresh_start that is no truth value counts as false). Truncated or absent
+// JSON is an error saying so.
 Result<Verdict> ParseVerdict(const std::string& reply);
 
 // The environment description from an EE reply: the text without a fence

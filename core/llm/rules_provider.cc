@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -442,14 +443,17 @@ std::string Trimmed(const std::string& s) {
 }
 }  // namespace
 
-RegressionView ReadRegression(const std::string& history) {
-  struct Row {
-    int iteration = -1;
-    double score = -1;
-    std::string constants;
-    bool best = false;
-  };
-  std::vector<Row> rows;
+namespace {
+// one row of the HISTORY table (FormatHistory)
+struct HistoryLine {
+  int iteration = -1;
+  double score = -1;
+  std::string constants;
+  bool best = false;
+};
+
+std::vector<HistoryLine> HistoryLines(const std::string& history) {
+  std::vector<HistoryLine> rows;
   std::istringstream in(history);
   for (std::string line; std::getline(in, line);) {
     std::vector<std::string> cells;
@@ -457,15 +461,38 @@ RegressionView ReadRegression(const std::string& history) {
     for (std::string cell; std::getline(cols, cell, '|');) cells.push_back(cell);
     // "| iteration | best candidate | task_score | verdict | constants |"
     if (cells.size() < 6 || cells[1].find_first_of("0123456789") != 1) continue;
-    Row r;
+    HistoryLine r;
     r.iteration = std::atoi(cells[1].c_str());
     r.best = cells[1].find("best so far") != std::string::npos;
     r.score = cells[3].find_first_of("0123456789") == std::string::npos ? -1 : std::atof(cells[3].c_str());
     r.constants = cells[5];
     rows.push_back(r);
   }
+  return rows;
+}
+}  // namespace
+
+int IterationsWithoutImprovement(const std::string& history, double score) {
+  std::vector<double> scores;
+  for (const HistoryLine& r : HistoryLines(history)) scores.push_back(r.score);
+  scores.push_back(score);
+  double best = -std::numeric_limits<double>::infinity();
+  int without = 0;
+  for (double s : scores) {
+    if (s > best + 1e-9) {
+      best = s;
+      without = 0;
+    } else {
+      ++without;
+    }
+  }
+  return without;
+}
+
+RegressionView ReadRegression(const std::string& history) {
+  const std::vector<HistoryLine> rows = HistoryLines(history);
   RegressionView v;
-  auto best = std::find_if(rows.begin(), rows.end(), [](const Row& r) { return r.best; });
+  auto best = std::find_if(rows.begin(), rows.end(), [](const HistoryLine& r) { return r.best; });
   if (rows.empty() || best == rows.end() || best == rows.end() - 1) return v;
   if (rows.back().score >= best->score - 1e-9) return v;
   v.regressed = true;
@@ -1142,10 +1169,20 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
     if (!judged.ok()) return MakeError(judged.error());
   }
   if (score.present) j.findings.push_back(fmt::format("task_score {:.3f}", score.mean));
+  // a best that two iterations did not raise: the warm start keeps the agent
+  // where it is, so the next one trains from scratch
+  const int stalled = IterationsWithoutImprovement(PromptSection(prompt, "HISTORY").value_or(""),
+                                                   score.present ? score.mean : -1);
+  const bool fresh_start = !j.satisfied && stalled >= kFreshStartAfter;
+  if (fresh_start)
+    j.findings.push_back(fmt::format(
+        "the best task_score so far has not improved for {} iterations: the next trains from scratch",
+        stalled));
   json verdict = {{"satisfied", j.satisfied},
                   {"analysis", fmt::format("Task understood as: {}. {}.", task.understood,
                                            fmt::join(j.findings, "; "))},
-                  {"suggestions", j.satisfied ? std::vector<std::string>{} : j.suggestions}};
+                  {"suggestions", j.satisfied ? std::vector<std::string>{} : j.suggestions},
+                  {"fresh_start", fresh_start}};
   return "```json\n" + verdict.dump(2) + "\n```\n";
 }
 

@@ -87,6 +87,12 @@ struct RegressionView {
   WeightMap best_weights;
 };
 RegressionView ReadRegression(const std::string& history);
+// How many of the latest iterations, the judged one (scoring `score`, -1:
+// none) included, did not raise the best task_score of those before them,
+// after the prompt's HISTORY table: 0 when the judged one is the best so far.
+int IterationsWithoutImprovement(const std::string& history, double score);
+// The PE asks for a fresh start (training from scratch) after this many.
+inline constexpr int kFreshStartAfter = 2;
 // The velocity reward's cap (kSpeedCap) is never set below this ratio to the
 // task's speed: an episode's mean velocity includes the start from rest and
 // stride-to-stride variation, so a gait that meets the target on average must

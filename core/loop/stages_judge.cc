@@ -246,6 +246,7 @@ class PeStage : public Stage {
     v.satisfied = parsed->satisfied;
     v.analysis = parsed->analysis;
     v.suggestions = parsed->suggestions;
+    v.fresh_start = parsed->fresh_start;
     v.best_candidate = c;
     v.task_score = s.best_score;
     ctx.reward_reflection = FormatReflection(metrics.reward_terms, metrics);

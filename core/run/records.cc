@@ -381,7 +381,8 @@ nlohmann::json VerdictRecord::ToJson() const {
                    {"best_candidate", best_candidate},
                    {"task_score", task_score},
                    {"reward_reflection", reward_reflection},
-                   {"wall_s", wall_s}};
+                   {"wall_s", wall_s},
+                   {"fresh_start", fresh_start}};
   if (overridden) {
     j["overridden"] = true;
     j["pe_satisfied"] = pe_satisfied.value_or(false);
@@ -427,6 +428,7 @@ VerdictRecord VerdictRecord::FromJson(const nlohmann::json& j) {
   Get(j, "reward_reflection", &v.reward_reflection);
   Get(j, "wall_s", &v.wall_s);
   Get(j, "overridden", &v.overridden);
+  Get(j, "fresh_start", &v.fresh_start);
   if (v.overridden) {
     bool pe = false;
     Get(j, "pe_satisfied", &pe);

@@ -204,6 +204,8 @@ struct VerdictRecord {
   double wall_s = 0;
   bool overridden = false;
   std::optional<bool> pe_satisfied;  // the PE's own answer when overridden
+  // the PE asks the next iteration to train from scratch
+  bool fresh_start = false;
   nlohmann::json ToJson() const;
   static VerdictRecord FromJson(const nlohmann::json& j);
 };

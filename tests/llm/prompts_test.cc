@@ -76,6 +76,9 @@ TEST(Prompts, EveryModuleCarriesItsInputs) {
   EXPECT_NE(pu.find("EVAL"), std::string::npos);
   EXPECT_NE(pu.find("\"task_score\""), std::string::npos);
   EXPECT_NE(pu.find("\"satisfied\""), std::string::npos);
+  // the PE may ask for a fresh start, and is told when that is wise
+  EXPECT_NE(pu.find("\"fresh_start\": false}"), std::string::npos);
+  EXPECT_NE(pu.find("has not improved for two iterations"), std::string::npos);
   EXPECT_NE(pu.find("2 rollout keyframes"), std::string::npos);
   EXPECT_EQ((*p)[1].png_images.size(), 2u);
 }

@@ -159,6 +159,26 @@ TEST(ParseVerdict, LenientFieldTypes) {
   EXPECT_EQ(v->suggestions, std::vector<std::string>{"one"});
 }
 
+TEST(ParseVerdict, FreshStartIsReadLikeTheOtherFields) {
+  auto asked = ParseVerdict(
+      "```json\n{\"satisfied\": false, \"analysis\": \"stuck\", \"suggestions\": [],\n"
+      " \"fresh_start\": true,}\n```");
+  ASSERT_TRUE(asked.ok()) << asked.error();
+  EXPECT_TRUE(asked->fresh_start);
+  auto yes = ParseVerdict("{\"satisfied\": \"no\", \"fresh_start\": \"Yes\"}");
+  ASSERT_TRUE(yes.ok()) << yes.error();
+  EXPECT_TRUE(yes->fresh_start);
+  // absent, false, or no truth value: no fresh start (and no error)
+  for (const char* reply : {"{\"satisfied\": false}", "{\"satisfied\": false, \"fresh_start\": false}",
+                            "{\"satisfied\": false, \"fresh_start\": \"maybe\"}"}) {
+    auto v = ParseVerdict(reply);
+    ASSERT_TRUE(v.ok()) << reply << ": " << v.error();
+    EXPECT_FALSE(v->fresh_start) << reply;
+  }
+  // the follow-up shows the field
+  EXPECT_NE(VerdictFollowUp("x").find("\"fresh_start\": false"), std::string::npos);
+}
+
 TEST(ParseVerdict, SkipsObjectsWithoutSatisfied) {
   auto v = ParseVerdict("Metrics were {\"v\": 1}. Verdict: {\"satisfied\": true, \"analysis\": \"ok\"}");
   ASSERT_TRUE(v.ok()) << v.error();

@@ -256,6 +256,53 @@ TEST_F(RulesTest, AfterARegressionTheNextRewardStartsFromTheBestIteration) {
   EXPECT_TRUE(ReadRegression(FormatHistory(rows, 0)).regressed);
 }
 
+// The rules PE asks for a fresh start when the best task_score so far has
+// not improved for two iterations (the judged one included), for any task
+TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
+  const std::string reward = "constexpr double kForwardWeight = 1.5;";
+  for (const auto& [robot, task] : std::vector<std::pair<std::string, std::string>>{
+           {"hopper", "Move forward"}, {"hopper", "Stand still"}, {"half_cheetah", "Run backward"}}) {
+    SCOPED_TRACE(task);
+    PeInputs pe;
+    pe.robot = robot;
+    pe.task = task;
+    pe.reward_code = reward;
+    pe.evaluation_code = "(rules)";
+    pe.performance = Perf({{"task_score", 0.3}, {"fell", 0.5}});
+    // iterations 0, 1 and this one: 0.5 stays the best through 1 (0.4) and this (0.3)
+    std::vector<HistoryRow> rows = {{0, 0, 0.5, true, false, reward}, {1, 0, 0.4, true, false, reward}};
+    pe.history = FormatHistory(rows, 0);
+    auto stalled = RunPe(call_, pe);
+    ASSERT_TRUE(stalled.ok()) << stalled.error();
+    EXPECT_FALSE(stalled->satisfied);
+    EXPECT_TRUE(stalled->fresh_start) << stalled->analysis;
+    EXPECT_NE(stalled->analysis.find("not improved for 2 iterations"), std::string::npos)
+        << stalled->analysis;
+    // iteration 1 raised the best (0.6): only this one did not, no fresh start
+    rows[1].task_score = 0.6;
+    pe.history = FormatHistory(rows, 1);
+    auto improved = RunPe(call_, pe);
+    ASSERT_TRUE(improved.ok()) << improved.error();
+    EXPECT_FALSE(improved->fresh_start) << improved->analysis;
+    // this one improves on a stalled history: no fresh start either
+    rows[1].task_score = 0.4;
+    pe.history = FormatHistory(rows, 0);
+    pe.performance = Perf({{"task_score", 0.55}, {"fell", 0.5}});
+    auto better = RunPe(call_, pe);
+    ASSERT_TRUE(better.ok()) << better.error();
+    EXPECT_FALSE(better->fresh_start) << better->analysis;
+    // the first iteration has nothing to stall against
+    pe.history = "";
+    pe.performance = Perf({{"task_score", 0.0}, {"fell", 1}});
+    auto first = RunPe(call_, pe);
+    ASSERT_TRUE(first.ok()) << first.error();
+    EXPECT_FALSE(first->fresh_start);
+  }
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory({{0, 0, 0.5, true, false, ""}}, 0), 0.5), 1);
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory({{0, -1, -1, true, false, ""}}, -1), -1), 1);
+  EXPECT_EQ(IterationsWithoutImprovement("(none)", 0.2), 0);
+}
+
 TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   PeInputs pe;
   pe.robot = "humanoid";

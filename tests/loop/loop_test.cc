@@ -576,7 +576,7 @@ class ScriptedLlm {
     } else if (prompt.find("Module: EFG") != std::string::npos) {
       reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n  m.set(\"length\", ep.length());\n  m.set(\"task_score\", aro::clamp01(ep.length() / 1000.0));\n}");
     } else if (prompt.find("Module: PE") != std::string::npos) {
-      reply = "```json\n{\"satisfied\": true, \"analysis\": \"it stands\", \"suggestions\": []}\n```";
+      reply = "```json\n{\"satisfied\": true, \"analysis\": \"it stands\", \"suggestions\": [], \"fresh_start\": true}\n```";
     } else {
       reply = "hello";
     }
@@ -632,6 +632,10 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   EXPECT_EQ((*st1)["status"], "failed") << st1->dump();
   EXPECT_NE((*st1)["reason"].get<std::string>().find("SIGSEGV"), std::string::npos) << st1->dump();
   EXPECT_EQ(summary.best_candidate, 0);
+  // what the PE asked of the next iteration is in verdict.json
+  auto verdict = ReadJson(p.verdict(0));
+  ASSERT_TRUE(verdict.ok());
+  EXPECT_EQ((*verdict)["fresh_start"], true) << verdict->dump();
 }
 
 // Runs aro_worker with `args` sandboxed in `dir`; the message of its error.

@@ -86,7 +86,12 @@ TEST(RecordsTest, RecordsReadBackWhatWasWritten) {
   v.wall_s = 3.5;
   v.overridden = true;
   v.pe_satisfied = false;
+  v.fresh_start = true;
+  EXPECT_EQ(v.ToJson()["fresh_start"], true);
   EXPECT_EQ(VerdictRecord::FromJson(v.ToJson()).ToJson(), v.ToJson());
+  EXPECT_TRUE(VerdictRecord::FromJson(v.ToJson()).fresh_start);
+  // a verdict written before the key: no fresh start
+  EXPECT_FALSE(VerdictRecord::FromJson({{"satisfied", false}}).fresh_start);
 
   MetricsRecord m;
   m.episodes = {{{"task_score", 0.5}, {"return", 10}}, {{"task_score", 1.0}, {"return", 30}}};
