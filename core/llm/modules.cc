@@ -51,12 +51,10 @@ Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& 
                                      FollowUp follow_up, std::string* reply_text) {
   if (call.provider == nullptr) return MakeError("no LLM provider configured");
   auto reply = call.provider->Chat(messages, Options(call, module, 0));
-  return ParseOrFollowUp<T>(call, module, std::move(messages), reply, parse, follow_up,
-                            reply_text);
+  return ParseOrFollowUp<T>(call, module, std::move(messages), reply, parse, follow_up, reply_text);
 }
 
-Result<CodeResult> ToCodeResult(Result<std::pair<ExtractedCode, int>> result,
-                                std::string reply) {
+Result<CodeResult> ToCodeResult(Result<std::pair<ExtractedCode, int>> result, std::string reply) {
   if (!result.ok()) return MakeError(result.error(), result.code());
   CodeResult out;
   out.code = result->first.code;
@@ -119,8 +117,7 @@ std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& cal
     auto result = ParseOrFollowUp<ExtractedCode>(
         call, "rfg", *messages, replies[i],
         [&](const std::string& text) { return ExtractCode(text, kRewardFunction); },
-        [&](const std::string& problem) { return CodeFollowUp(problem, kRewardFunction); },
-        &reply);
+        [&](const std::string& problem) { return CodeFollowUp(problem, kRewardFunction); }, &reply);
     out.push_back(ToCodeResult(std::move(result), reply));
   }
   return out;

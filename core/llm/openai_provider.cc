@@ -253,8 +253,8 @@ struct OpenAiProvider::Impl {
     return key != nullptr ? std::string(key) : std::string();
   }
 
-  json Body(const std::vector<ChatMessage>& messages, const ChatOptions& options,
-            bool stream, int n) const {
+  json Body(const std::vector<ChatMessage>& messages, const ChatOptions& options, bool stream,
+            int n) const {
     json msgs = json::array();
     for (const ChatMessage& m : messages) {
       if (m.png_images.empty()) {
@@ -406,7 +406,8 @@ struct OpenAiProvider::Impl {
       ChatReply reply;
       reply.model = settings.model;
       reply.text = msg["content"].get<std::string>();
-      if (j.contains("model") && j["model"].is_string()) reply.model = j["model"].get<std::string>();
+      if (j.contains("model") && j["model"].is_string())
+        reply.model = j["model"].get<std::string>();
       reply.choice = static_cast<int>(replies.size());
       replies.push_back(std::move(reply));
     }

@@ -1175,9 +1175,10 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
                                                    score.present ? score.mean : -1);
   const bool fresh_start = !j.satisfied && stalled >= kFreshStartAfter;
   if (fresh_start)
-    j.findings.push_back(fmt::format(
-        "the best task_score so far has not improved for {} iterations: the next trains from scratch",
-        stalled));
+    j.findings.push_back(
+        fmt::format("the best task_score so far has not improved for {} iterations: the next "
+                    "trains from scratch",
+                    stalled));
   json verdict = {{"satisfied", j.satisfied},
                   {"analysis", fmt::format("Task understood as: {}. {}.", task.understood,
                                            fmt::join(j.findings, "; "))},

@@ -90,8 +90,9 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
   const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
   if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  auto extracted = asked != nullptr ? *asked
-                                    : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  auto extracted = asked != nullptr
+                       ? *asked
+                       : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
   CodeAttempt attempt;
@@ -242,8 +243,8 @@ class RfgStage : public Stage {
       if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c) ||
           ctx.StatusOf(state.it, c) == CandidateStatus::kFailed)
         continue;
-      CodeAttempt done = ctx.store.ReadAttempt(ctx.store.AttemptDir(CodeKind::kReward, state.it, c, 0),
-                                               CodeKind::kReward);
+      CodeAttempt done = ctx.store.ReadAttempt(
+          ctx.store.AttemptDir(CodeKind::kReward, state.it, c, 0), CodeKind::kReward);
       if (!(done.check && !done.code.empty())) pending.push_back(c);
     }
     std::map<int, Result<CodeResult>> out;
@@ -257,7 +258,8 @@ class RfgStage : public Stage {
         calls.push_back(ctx.Call("rfg", state.it, pending[j], 0));
       auto replies = RunRfgChoices(calls, in);
       for (size_t k = 0; k < replies.size(); ++k, ++i)
-        out.emplace(pending[i], ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0));
+        out.emplace(pending[i],
+                    ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0));
     }
     return out;
   }

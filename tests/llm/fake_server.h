@@ -83,12 +83,12 @@ inline std::string Completions(const std::vector<std::string>& texts, int prompt
     choices.push_back({{"index", i},
                        {"message", {{"role", "assistant"}, {"content", texts[i]}}},
                        {"finish_reason", "stop"}});
-  nlohmann::json j = {{"id", "x"},
-                      {"object", "chat.completion"},
-                      {"model", "fake-model"},
-                      {"choices", choices},
-                      {"usage", {{"prompt_tokens", prompt_tokens},
-                                 {"completion_tokens", completion_tokens}}}};
+  nlohmann::json j = {
+      {"id", "x"},
+      {"object", "chat.completion"},
+      {"model", "fake-model"},
+      {"choices", choices},
+      {"usage", {{"prompt_tokens", prompt_tokens}, {"completion_tokens", completion_tokens}}}};
   return j.dump();
 }
 

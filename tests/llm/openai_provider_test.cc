@@ -515,7 +515,8 @@ TEST_F(OpenAiTest, FewerChoicesThanAskedAreFilledBySeparateRequests) {
   FakeServer server([](int call, const httplib::Request& req, httplib::Response& res) {
     const int n = json::parse(req.body).value("n", 1);
     std::vector<std::string> texts;
-    for (int i = 0; i < std::min(n, 2); ++i) texts.push_back(fmt::format("call {} choice {}", call, i));
+    for (int i = 0; i < std::min(n, 2); ++i)
+      texts.push_back(fmt::format("call {} choice {}", call, i));
     res.set_content(testing::Completions(texts), "application/json");
   });
   UsageMeter meter;

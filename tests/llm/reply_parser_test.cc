@@ -169,8 +169,9 @@ TEST(ParseVerdict, FreshStartIsReadLikeTheOtherFields) {
   ASSERT_TRUE(yes.ok()) << yes.error();
   EXPECT_TRUE(yes->fresh_start);
   // absent, false, or no truth value: no fresh start (and no error)
-  for (const char* reply : {"{\"satisfied\": false}", "{\"satisfied\": false, \"fresh_start\": false}",
-                            "{\"satisfied\": false, \"fresh_start\": \"maybe\"}"}) {
+  for (const char* reply :
+       {"{\"satisfied\": false}", "{\"satisfied\": false, \"fresh_start\": false}",
+        "{\"satisfied\": false, \"fresh_start\": \"maybe\"}"}) {
     auto v = ParseVerdict(reply);
     ASSERT_TRUE(v.ok()) << reply << ": " << v.error();
     EXPECT_FALSE(v->fresh_start) << reply;

@@ -260,8 +260,10 @@ TEST_F(RulesTest, AfterARegressionTheNextRewardStartsFromTheBestIteration) {
 // not improved for two iterations (the judged one included), for any task
 TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
   const std::string reward = "constexpr double kForwardWeight = 1.5;";
-  for (const auto& [robot, task] : std::vector<std::pair<std::string, std::string>>{
-           {"hopper", "Move forward"}, {"hopper", "Stand still"}, {"half_cheetah", "Run backward"}}) {
+  for (const auto& [robot, task] :
+       std::vector<std::pair<std::string, std::string>>{{"hopper", "Move forward"},
+                                                        {"hopper", "Stand still"},
+                                                        {"half_cheetah", "Run backward"}}) {
     SCOPED_TRACE(task);
     PeInputs pe;
     pe.robot = robot;
@@ -270,7 +272,8 @@ TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
     pe.evaluation_code = "(rules)";
     pe.performance = Perf({{"task_score", 0.3}, {"fell", 0.5}});
     // iterations 0, 1 and this one: 0.5 stays the best through 1 (0.4) and this (0.3)
-    std::vector<HistoryRow> rows = {{0, 0, 0.5, true, false, reward}, {1, 0, 0.4, true, false, reward}};
+    std::vector<HistoryRow> rows = {{0, 0, 0.5, true, false, reward},
+                                    {1, 0, 0.4, true, false, reward}};
     pe.history = FormatHistory(rows, 0);
     auto stalled = RunPe(call_, pe);
     ASSERT_TRUE(stalled.ok()) << stalled.error();
