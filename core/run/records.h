@@ -245,7 +245,8 @@ struct VerdictRecord {
   double wall_s = 0;
   bool overridden = false;
   std::optional<bool> pe_satisfied;  // the PE's own answer when overridden
-  bool fresh_start = false;  // the next iteration trains from scratch
+  // the PE asks the next iteration to train from scratch
+  bool fresh_start = false;
   nlohmann::json ToJson() const;
   static VerdictRecord FromJson(const nlohmann::json& j);
 };
