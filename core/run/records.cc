@@ -483,7 +483,6 @@ VerdictRecord VerdictRecord::FromJson(const nlohmann::json& j) {
   Get(j, "wall_s", &v.wall_s);
   Get(j, "fresh_start", &v.fresh_start);
   Get(j, "overridden", &v.overridden);
-  Get(j, "fresh_start", &v.fresh_start);
   if (v.overridden) {
     bool pe = false;
     Get(j, "pe_satisfied", &pe);
