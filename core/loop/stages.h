@@ -16,6 +16,7 @@
 #define ARO_CORE_LOOP_STAGES_H_
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,12 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
 int64_t TrainingFileLimitMb(int64_t transition_bytes, int64_t steps);
 // RLIMIT_AS for a training worker (MB): LibTorch's reserve plus the buffer.
 int64_t TrainingMemoryLimitMb(int64_t transition_bytes, int64_t steps);
+// The candidate a warm start of (it, c) starts from: the best of the
+// finished iterations (ctx.done, by the rule best.json uses), if its agent
+// checkpoint is there. None in the first iteration, with --warm-start none,
+// for the first fresh_candidates candidates, and after a verdict that asked
+// for a fresh start.
+std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c);
 // The budget of a warm-started candidate: refine_steps, or a third of steps.
 int64_t RefineSteps(const RunConfig& config);
 // Bytes of one replay-buffer transition: obs and next obs, action, reward

@@ -45,29 +45,6 @@ double TrainTimeout(const RunConfig& config) {
   return 600.0 + static_cast<double>(config.steps) / 15.0;
 }
 
-// The candidate a warm start of (it, c) starts from: the best of the
-// finished iterations (the rule best.json uses), if its agent checkpoint is
-// there. None in the first iteration, with --warm-start none, for the first
-// fresh_candidates candidates, and after a verdict that asked for a fresh start.
-std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
-  const RunConfig& config = *ctx.config;
-  if (it == 0 || config.warm_start != "best" || c < config.fresh_candidates) return std::nullopt;
-  if (FreshStartAsked(ctx, it)) return std::nullopt;
-  const int best = PickBestIteration(ctx.done);
-  if (best < 0 || ctx.done[best].best_candidate < 0) return std::nullopt;
-  const int src_it = ctx.done[best].iteration, src_c = ctx.done[best].best_candidate;
-  const fs::path job_dir = fs::absolute(ctx.store.paths().cand(it, c));
-  const fs::path train = fs::absolute(ctx.store.paths().train_dir(src_it, src_c));
-  if (!fs::exists(train / kAgentFile)) return std::nullopt;
-  WarmStartRecord w;
-  w.source = fs::relative(fs::absolute(ctx.store.paths().cand(src_it, src_c)),
-                          fs::absolute(ctx.store.paths().root()))
-                 .string();
-  w.checkpoint = fs::relative(train / kAgentFile, job_dir).string();
-  if (fs::exists(train / kBestAgentFile)) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
-  return w;
-}
-
 JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
   const RunConfig& config = *ctx.config;
   JobRecord job;
@@ -302,6 +279,25 @@ class TrainStage : public Stage {
 };
 
 }  // namespace
+
+std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
+  const RunConfig& config = *ctx.config;
+  if (it == 0 || config.warm_start != "best" || c < config.fresh_candidates) return std::nullopt;
+  if (FreshStartAsked(ctx, it)) return std::nullopt;
+  const int best = PickBestIteration(ctx.done);
+  if (best < 0 || ctx.done[best].best_candidate < 0) return std::nullopt;
+  const int src_it = ctx.done[best].iteration, src_c = ctx.done[best].best_candidate;
+  const fs::path job_dir = fs::absolute(ctx.store.paths().cand(it, c));
+  const fs::path train = fs::absolute(ctx.store.paths().train_dir(src_it, src_c));
+  if (!fs::exists(train / kAgentFile)) return std::nullopt;
+  WarmStartRecord w;
+  w.source = fs::relative(fs::absolute(ctx.store.paths().cand(src_it, src_c)),
+                          fs::absolute(ctx.store.paths().root()))
+                 .string();
+  w.checkpoint = fs::relative(train / kAgentFile, job_dir).string();
+  if (fs::exists(train / kBestAgentFile)) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
+  return w;
+}
 
 int64_t RefineSteps(const RunConfig& config) {
   return config.refine_steps > 0 ? config.refine_steps : std::max<long long>(1, config.steps / 3);

@@ -740,6 +740,48 @@ TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvalua
   fs::remove_all(dir);
 }
 
+// Where a warm start comes from, and when there is none: the first
+// iteration, --warm-start none, the fresh candidates, a verdict asking for
+// a fresh start, a best candidate without a checkpoint.
+TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
+  const std::string dir = testing::MakeTempDir("aro_run");
+  RunStore store(dir);
+  RunConfig config = TinyConfig("hopper", "Move forward");
+  config.candidates = 3;
+  config.fresh_candidates = 1;
+  LoopContext ctx(store, &config);
+  IterationSummary it0;
+  it0.iteration = 0;
+  it0.best_candidate = 2;
+  it0.best_score = 0.4;
+  it0.judged = true;
+  ctx.done.push_back(it0);
+  VerdictRecord verdict;
+  verdict.best_candidate = 2;
+  ASSERT_TRUE(store.WriteVerdict(0, verdict).ok());
+  // no checkpoint yet: nothing to start from
+  EXPECT_FALSE(WarmStartSource(ctx, 1, 1).has_value());
+  ASSERT_TRUE(MakeDirs(store.paths().train_dir(0, 2)).ok());
+  ASSERT_TRUE(WriteFileAtomic(store.paths().train_dir(0, 2) + "/agent.ckpt", "x").ok());
+  auto source = WarmStartSource(ctx, 1, 1);
+  ASSERT_TRUE(source.has_value());
+  EXPECT_EQ(source->source, "iter_00/cand_02");
+  EXPECT_EQ(source->checkpoint, "../../iter_00/cand_02/train/agent.ckpt");
+  EXPECT_TRUE(source->agent.empty());  // no agent_best.bin
+  EXPECT_FALSE(WarmStartSource(ctx, 0, 1).has_value());  // the first iteration
+  EXPECT_FALSE(WarmStartSource(ctx, 1, 0).has_value());  // a fresh candidate
+  config.warm_start = "none";
+  EXPECT_FALSE(WarmStartSource(ctx, 1, 1).has_value());
+  config.warm_start = "best";
+  verdict.fresh_start = true;
+  ASSERT_TRUE(store.WriteVerdict(0, verdict).ok());
+  EXPECT_FALSE(WarmStartSource(ctx, 1, 1).has_value());
+  EXPECT_EQ(RefineSteps(config), 500);  // a third of 1500
+  config.refine_steps = 321;
+  EXPECT_EQ(RefineSteps(config), 321);
+  fs::remove_all(dir);
+}
+
 // The file limit of a training worker must fit its checkpoint, whose bulk is
 // the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
 TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {
