@@ -1,6 +1,8 @@
 #include "core/sim/env.h"
 
+#include <array>
 #include <cstring>
+#include <utility>
 
 namespace aro {
 
@@ -89,13 +91,25 @@ int ReplayStateSize(const mjModel* m) { return 2 + m->nq + 2 * m->nv + m->na + 3
 
 int Env::replay_state_size() const { return ReplayStateSize(model_); }
 
+namespace {
+
+// the mjData arrays of a replay state after its time and episode step, in
+// order (ReplayStateSize counts them)
+std::array<std::pair<double*, int>, 5> ReplayArrays(const mjModel* m, mjData* d) {
+  return {{{d->qpos, m->nq},
+           {d->qvel, m->nv},
+           {d->act, m->na},
+           {d->qacc_warmstart, m->nv},
+           {d->xipos, 3 * m->nbody}}};
+}
+
+}  // namespace
+
 void Env::CaptureReplayState(double* state) const {
   state[0] = data_->time;
   state[1] = episode_step_;
   double* p = state + 2;
-  for (auto [field, n] : {std::pair{data_->qpos, model_->nq}, {data_->qvel, model_->nv},
-                          {data_->act, model_->na}, {data_->qacc_warmstart, model_->nv},
-                          {data_->xipos, 3 * model_->nbody}}) {
+  for (auto [field, n] : ReplayArrays(model_, data_)) {
     if (n > 0) std::memcpy(p, field, sizeof(double) * n);
     p += n;
   }
@@ -105,9 +119,7 @@ StepOutcome Env::Replay(const double* state, const double* action) {
   data_->time = state[0];
   episode_step_ = static_cast<int>(state[1]);
   const double* p = state + 2;
-  for (auto [field, n] : {std::pair{data_->qpos, model_->nq}, {data_->qvel, model_->nv},
-                          {data_->act, model_->na}, {data_->qacc_warmstart, model_->nv},
-                          {data_->xipos, 3 * model_->nbody}}) {
+  for (auto [field, n] : ReplayArrays(model_, data_)) {
     if (n > 0) std::memcpy(field, p, sizeof(double) * n);
     p += n;
   }
