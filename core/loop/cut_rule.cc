@@ -1,5 +1,7 @@
 #include "core/loop/cut_rule.h"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 namespace aro {
@@ -36,6 +38,53 @@ std::optional<CutDecision> FindCandidateToCut(const std::vector<CandidateCurve>&
     return d;
   }
   return std::nullopt;
+}
+
+CutWatcher::CutWatcher(const CutRule& rule, int slots,
+                       const std::vector<std::pair<int, int64_t>>& budgets)
+    : rule_(rule), slots_(std::max(1, slots)), waiting_(static_cast<int>(budgets.size())) {
+  for (const auto& [candidate, budget] : budgets) {
+    CandidateCurve curve;
+    curve.candidate = candidate;
+    curve.budget = budget;
+    curve.training = false;  // until its worker starts
+    curves_.push_back(curve);
+  }
+}
+
+CandidateCurve* CutWatcher::Find(int candidate) {
+  for (CandidateCurve& curve : curves_)
+    if (curve.candidate == candidate) return &curve;
+  return nullptr;
+}
+
+void CutWatcher::Started(int candidate) {
+  if (CandidateCurve* curve = Find(candidate)) curve->training = true;
+  waiting_ = std::max(0, waiting_ - 1);
+}
+
+void CutWatcher::Ended(int candidate) {
+  if (CandidateCurve* curve = Find(candidate)) curve->training = false;
+}
+
+std::vector<ControlOrder> CutWatcher::Evaluated(int candidate, int64_t step, double task_score) {
+  std::vector<ControlOrder> orders;
+  CandidateCurve* curve = Find(candidate);
+  if (curve == nullptr) return orders;
+  curve->Add(step, task_score);
+  auto cut = FindCandidateToCut(curves_, rule_);
+  if (!cut) return orders;
+  Find(cut->candidate)->training = false;
+  orders.push_back(ControlOrder{cut->candidate, cut->reason, cut->ahead, 0});
+  // the cut worker's core goes to those still training, unless a waiting
+  // candidate takes its place in the pool
+  int training = 0;
+  for (const CandidateCurve& c : curves_) training += c.training;
+  const int slots = std::min(slots_, static_cast<int>(curves_.size()));
+  if (waiting_ > 0 || training == 0 || slots / training <= 1) return orders;
+  for (const CandidateCurve& c : curves_)
+    if (c.training) orders.push_back(ControlOrder{c.candidate, "", -1, slots / training});
+  return orders;
 }
 
 }  // namespace aro

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace aro {
@@ -43,6 +44,35 @@ struct CutDecision {
 
 std::optional<CutDecision> FindCandidateToCut(const std::vector<CandidateCurve>& curves,
                                               const CutRule& rule);
+
+// What the loop tells a running training worker (train/control.json).
+struct ControlOrder {
+  int candidate = 0;
+  std::string cut;  // non-empty: stop training (the reason)
+  int ahead = -1;   // with a cut: the candidate that is clearly ahead
+  int threads = 0;  // > 0: intra-op threads from now on
+};
+
+// One iteration's training under the cut rule, fed with what its workers
+// report: when they start and end, and each periodic evaluation's
+// task_score. Each evaluation may lead to orders: a cut, then more threads
+// for those still training when no candidate waits for the freed pool slot
+// (`slots`: workers at once). Cuts one candidate at a time, each once.
+class CutWatcher {
+ public:
+  // budgets: each queued candidate and the env steps it may train
+  CutWatcher(const CutRule& rule, int slots, const std::vector<std::pair<int, int64_t>>& budgets);
+  void Started(int candidate);
+  void Ended(int candidate);
+  std::vector<ControlOrder> Evaluated(int candidate, int64_t step, double task_score);
+
+ private:
+  CandidateCurve* Find(int candidate);
+  CutRule rule_;
+  int slots_;
+  int waiting_;
+  std::vector<CandidateCurve> curves_;
+};
 
 }  // namespace aro
 

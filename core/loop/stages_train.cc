@@ -105,74 +105,57 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
 }
 
-// The iteration's training curves for the cut rule, fed by every worker's
-// evaluation records. Callbacks of the pool run on the loop's thread; the
-// mutex keeps it safe should that change.
+// The cut rule's watcher for one iteration's training, and what its orders
+// do: train/control.json for the worker, an event for the status lines.
+// Callbacks of the pool run on the loop's thread; the mutex keeps it safe
+// should that change.
 class CutTracker {
  public:
-  CutTracker(LoopContext& ctx, int it, const std::vector<int>& queue) : ctx_(ctx), it_(it) {
-    rule_.patience = ctx.config->cut_patience;
-    rule_.margin = ctx.config->cut_margin;
-    for (int c : queue) {
-      CandidateCurve curve;
-      curve.candidate = c;
-      curve.training = false;  // until its worker starts
-      auto job = ctx.store.ReadJob(it, c);
-      curve.budget = job ? job->steps : ctx.config->steps;
-      curves_.push_back(curve);
-    }
-    waiting_ = static_cast<int>(queue.size());
-  }
+  CutTracker(LoopContext& ctx, int it, const std::vector<int>& queue)
+      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), ctx.config->jobs, Budgets(ctx, it, queue)) {}
   void Started(int c) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (CandidateCurve* curve = Find(c)) curve->training = true;
-    --waiting_;
+    watcher_.Started(c);
   }
   void Ended(int c) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (CandidateCurve* curve = Find(c)) curve->training = false;
+    watcher_.Ended(c);
   }
   void Evaluated(int c, const nlohmann::json& eval) {
+    if (!eval.contains("task_score") || !eval["task_score"].is_number()) return;
     std::lock_guard<std::mutex> lock(mutex_);
-    CandidateCurve* curve = Find(c);
-    if (curve == nullptr || !eval.contains("task_score") || !eval["task_score"].is_number()) return;
-    curve->Add(eval.value("step", 0LL), eval["task_score"].get<double>());
-    auto cut = FindCandidateToCut(curves_, rule_);
-    if (!cut) return;
-    Find(cut->candidate)->training = false;  // cut once
-    TrainControlRecord control;
-    control.cut = cut->reason;
-    (void)ctx_.store.WriteTrainControl(it_, cut->candidate, control);
-    ctx_.Emit(EventType::kTrainingRecord, it_, cut->candidate, "train", "",
-              {{"type", "cut"}, {"reason", cut->reason}, {"ahead", cut->ahead}});
-    GiveAwayThreads();
+    for (const ControlOrder& order :
+         watcher_.Evaluated(c, eval.value("step", 0LL), eval["task_score"].get<double>())) {
+      TrainControlRecord control;
+      control.cut = order.cut;
+      control.threads = order.threads;
+      (void)ctx_.store.WriteTrainControl(it_, order.candidate, control);
+      if (!order.cut.empty())
+        ctx_.Emit(EventType::kTrainingRecord, it_, order.candidate, "train", "",
+                  {{"type", "cut"}, {"reason", order.cut}, {"ahead", order.ahead}});
+    }
   }
 
  private:
-  CandidateCurve* Find(int c) {
-    for (CandidateCurve& curve : curves_)
-      if (curve.candidate == c) return &curve;
-    return nullptr;
+  static CutRule Rule(const RunConfig& config) {
+    CutRule rule;
+    rule.patience = config.cut_patience;
+    rule.margin = config.cut_margin;
+    return rule;
   }
-  // the cut worker's core goes to those still training, unless a waiting
-  // candidate takes its place in the pool
-  void GiveAwayThreads() {
-    if (waiting_ > 0) return;
-    int training = 0;
-    for (const CandidateCurve& curve : curves_) training += curve.training;
-    const int slots = std::min(ctx_.config->jobs, static_cast<int>(curves_.size()));
-    if (training == 0 || slots / training <= 1) return;
-    TrainControlRecord control;
-    control.threads = slots / training;
-    for (const CandidateCurve& curve : curves_)
-      if (curve.training) (void)ctx_.store.WriteTrainControl(it_, curve.candidate, control);
+  static std::vector<std::pair<int, int64_t>> Budgets(const LoopContext& ctx, int it,
+                                                       const std::vector<int>& queue) {
+    std::vector<std::pair<int, int64_t>> budgets;
+    for (int c : queue) {
+      auto job = ctx.store.ReadJob(it, c);
+      budgets.emplace_back(c, job ? job->steps : ctx.config->steps);
+    }
+    return budgets;
   }
 
   LoopContext& ctx_;
   const int it_;
-  CutRule rule_;
-  std::vector<CandidateCurve> curves_;
-  int waiting_ = 0;
+  CutWatcher watcher_;
   std::mutex mutex_;
 };
 

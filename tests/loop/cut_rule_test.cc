@@ -70,5 +70,44 @@ TEST(CutRuleTest, TheLeaderIsNeverCutAndAPlateauIsNoImprovement) {
   EXPECT_EQ(cut->candidate, 1);
 }
 
+// The watcher over one iteration: nothing is cut before its worker starts;
+// a cut comes once; the freed core goes to the one still training only when
+// no candidate waits for the slot.
+TEST(CutWatcherTest, CutsOnceAndGivesTheFreedCoreAwayWhenNobodyWaits) {
+  CutRule rule;
+  CutWatcher watcher(rule, /*slots=*/2, {{0, 10000}, {1, 10000}});
+  watcher.Started(0);
+  watcher.Started(1);
+  std::vector<ControlOrder> orders;
+  const std::vector<double> lagging = {0.1, 0.3, 0.25, 0.28, 0.3}, leading = {0.2, 0.4, 0.5, 0.6, 0.7};
+  for (int i = 0; i < 5; ++i) {
+    for (const ControlOrder& o : watcher.Evaluated(1, (i + 1) * 1000, leading[i])) orders.push_back(o);
+    for (const ControlOrder& o : watcher.Evaluated(0, (i + 1) * 1000, lagging[i])) orders.push_back(o);
+  }
+  ASSERT_EQ(orders.size(), 2u);
+  EXPECT_EQ(orders[0].candidate, 0);
+  EXPECT_FALSE(orders[0].cut.empty());
+  EXPECT_EQ(orders[0].ahead, 1);
+  EXPECT_EQ(orders[1].candidate, 1);
+  EXPECT_TRUE(orders[1].cut.empty());
+  EXPECT_EQ(orders[1].threads, 2);
+  // more stale evaluations of the cut candidate cut nothing more
+  EXPECT_TRUE(watcher.Evaluated(0, 6000, 0.3).empty());
+
+  // three candidates on two slots: the third waits, so a cut frees its slot
+  // for it and nobody gets more threads
+  CutWatcher queued(rule, 2, {{0, 10000}, {1, 10000}, {2, 10000}});
+  queued.Started(0);
+  queued.Started(1);
+  std::vector<ControlOrder> q;
+  for (int i = 0; i < 5; ++i) {
+    for (const ControlOrder& o : queued.Evaluated(1, (i + 1) * 1000, leading[i])) q.push_back(o);
+    for (const ControlOrder& o : queued.Evaluated(0, (i + 1) * 1000, lagging[i])) q.push_back(o);
+  }
+  ASSERT_EQ(q.size(), 1u);
+  EXPECT_EQ(q[0].candidate, 0);
+  EXPECT_EQ(q[0].threads, 0);
+}
+
 }  // namespace
 }  // namespace aro
