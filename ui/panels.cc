@@ -1246,8 +1246,10 @@ void DrawTrainingPanel(WorkbenchState& s) {
   const CandidateView* c = NoCandidate(s);
   if (c == nullptr) return;
   const TrainingCurves& t = c->curves;
+  // a warm-started candidate's budget is the refinement one, not --steps
+  const long long budget = c->budget > 0 ? c->budget : s.run.config.steps;
   ImGui::Text("Iteration %d, candidate %d: %d records, last step %lld of %lld (x axes: env steps)", c->iteration,
-              c->candidate, t.records, t.last_step, s.run.config.steps);
+              c->candidate, t.records, t.last_step, budget);
   if (c->progress_total > 0 && c->status == CandidateStatus::kTraining) {
     ImGui::SameLine();
     // a paused worker makes no steps: its last rate would read as frozen
@@ -1258,6 +1260,14 @@ void DrawTrainingPanel(WorkbenchState& s) {
   if (t.bad_lines > 0) {
     ImGui::SameLine();
     ImGui::TextColored(kWarn, "(%d unreadable lines)", t.bad_lines);
+  }
+  for (const auto& [name, note] : {std::pair{"training.start", &c->training_start},
+                                   std::pair{"training.end", &c->training_end}}) {
+    if (note->empty()) continue;
+    ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled));
+    ImGui::TextWrapped("%s", note->c_str());
+    ImGui::PopStyleColor();
+    MarkText(s, name, *note);
   }
   ImGui::Separator();
   ImGui::BeginChild("plots", ImVec2(0, 0), false);

@@ -25,6 +25,21 @@ namespace {
 // notable events kept for the log panel and the timeline
 constexpr size_t kMaxEvents = 5000;
 
+// the Training panel's line on how a candidate's training started
+std::string WarmStartNote(const JobRecord& job) {
+  if (!job.warm_start) return "";
+  const WarmStartRecord& w = *job.warm_start;
+  if (!w.error.empty()) return "no warm start, trained from scratch: " + w.error;
+  if (w.transitions < 0) return "warm-starting from " + w.source;
+  return fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s, {} critic-only updates",
+                     w.source, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
+}
+
+// and on how it ended before its budget
+std::string StoppedEarlyNote(const CandidateState& state) {
+  if (!state.stopped_early) return "";
+  return fmt::format("stopped early at step {}: {}", state.stopped_early->step, state.stopped_early->reason);
+}
 }  // namespace
 
 //-----------------------------------------------------------------------------
@@ -223,6 +238,11 @@ void RunModel::ReadCandidate(const RunStore& store, long long steps, CandidateVi
     c->status = state.status;
     c->reason = state.reason;
     c->score = state.task_score;
+    c->training_end = StoppedEarlyNote(state);
+  }
+  if (auto job = store.ReadJob(i, k)) {
+    c->budget = job->steps;
+    c->training_start = WarmStartNote(*job);
   }
   std::vector<int> attempts = store.AttemptNumbers(CodeKind::kReward, i, k);
   c->attempts = static_cast<int>(attempts.size());
@@ -333,6 +353,7 @@ void SetCandidateStatus(const Event& e, RunView* view) {
     c->status = state.status;
     c->reason = state.reason;
     c->score = state.task_score;
+    c->training_end = StoppedEarlyNote(state);
   }
 }
 

@@ -44,6 +44,11 @@ struct CandidateView {
   CandidateStatus status = CandidateStatus::kPending;
   std::string reason;
   double score = -1;  // mean task_score once evaluated
+  long long budget = 0;  // env steps its job may train (job.json; 0: not written yet)
+  // how its training started and ended, for the Training panel: "warm-started
+  // from iter_00/cand_01 (30000 transitions relabeled, ...)" or empty (from
+  // scratch), and "stopped early at step 4800: ..." or empty
+  std::string training_start, training_end;
   std::string reward_code;    // reward.cpp, else the latest RFG attempt's
   std::string reward_origin;  // the file it came from
   int attempts = 0;           // RFG attempts on disk

@@ -77,6 +77,35 @@ TEST_F(RunModelTest, ReadsEveryPartOfTheRun) {
   EXPECT_EQ(view.candidate(1, 0)->status, CandidateStatus::kTraining);
 }
 
+// how a candidate's training started and ended reaches the Training panel:
+// job.json's warm start and budget, status.json's early stop
+TEST_F(RunModelTest, WarmStartsBudgetsAndEarlyStopsAreRead) {
+  RunStore store(dir_);
+  JobRecord job;
+  job.steps = 1234;
+  WarmStartRecord w;
+  w.source = "iter_00/cand_00";
+  w.transitions = 4000;
+  w.relabel_s = 0.25;
+  w.critic_updates = 2000;
+  job.warm_start = w;
+  ASSERT_TRUE(store.WriteJob(1, 0, job).ok());
+  CandidateState state = store.ReadCandidate(0, 0);
+  state.stopped_early = EarlyStop{"cut: a test", 800};
+  ASSERT_TRUE(WriteJsonAtomic(store.paths().status(0, 0), state.ToJson()).ok());
+  RunModel model;
+  RunView view;
+  model.Open(dir_, &view);
+  ASSERT_TRUE(view.loaded) << view.error;
+  const CandidateView* warm = view.candidate(1, 0);
+  ASSERT_NE(warm, nullptr);
+  EXPECT_EQ(warm->budget, 1234);
+  EXPECT_EQ(warm->training_start,
+            "warm-started from iter_00/cand_00: 4000 transitions relabeled in 0.2 s, 2000 critic-only updates");
+  EXPECT_EQ(view.candidate(0, 0)->training_end, "stopped early at step 800: cut: a test");
+  EXPECT_TRUE(view.candidate(0, 1)->training_start.empty());
+}
+
 // the fixture's code is real code against assets/api/aro_api.h: its rewards
 // and evaluation pass the loop's own check, and the broken one fails where
 // the fixture says
