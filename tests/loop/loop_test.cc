@@ -782,6 +782,41 @@ TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
   fs::remove_all(dir);
 }
 
+// The cut rule end to end: candidate 0's reward (a person's edit) pays for
+// lowering the torso, so the hopper falls and its task score stays flat;
+// the rules provider's candidate 1 learns to stand. Candidate 0 is cut long
+// before its budget, is still evaluated, and status.json says why.
+TEST(LoopTest, AHopelessCandidateIsCutWhileAnotherIsClearlyAhead) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig c = TinyConfig("hopper", "Stand still and keep balance without falling");
+  c.candidates = 2;
+  c.jobs = 2;
+  c.steps = 6000;
+  c.stop_after_successes = 0;
+  // evaluations every 600 steps, and a network large enough that training
+  // takes tens of seconds: the cut must reach a worker that is still running
+  for (const char* o : {"eval_interval=600", "hidden_size=128", "batch_size=128"}) c.sac_overrides.push_back(o);
+  auto loop = AroLoop::Create(dir, c, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  const std::string falling =
+      "#include \"aro_api.h\"\n"
+      "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n"
+      "  r.add(\"lower_torso\", -s.qpos(1));\n"
+      "}\n";
+  (*loop)->commands().Push(Command{CommandType::kReplaceReward, falling, {}, false});
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  RunStore store(dir);
+  const CandidateState cut = store.ReadCandidate(0, 0);
+  ASSERT_TRUE(cut.stopped_early.has_value()) << cut.ToJson().dump();
+  EXPECT_EQ(cut.stopped_early->reason.rfind("cut: ", 0), 0u) << cut.stopped_early->reason;
+  EXPECT_NE(cut.stopped_early->reason.find("while candidate 1 reached"), std::string::npos);
+  EXPECT_LT(cut.stopped_early->step, 6000);
+  EXPECT_EQ(cut.status, CandidateStatus::kEvaluated);  // judged like any other
+  EXPECT_FALSE(store.ReadCandidate(0, 1).stopped_early.has_value());  // the leader trains on
+  fs::remove_all(fs::path(dir).parent_path());
+}
+
 // The file limit of a training worker must fit its checkpoint, whose bulk is
 // the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
 TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {
