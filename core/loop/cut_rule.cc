@@ -63,8 +63,11 @@ void CutWatcher::Started(int candidate) {
   waiting_ = std::max(0, waiting_ - 1);
 }
 
-void CutWatcher::Ended(int candidate) {
-  if (CandidateCurve* curve = Find(candidate)) curve->training = false;
+void CutWatcher::Ended(int candidate, bool ok) {
+  CandidateCurve* curve = Find(candidate);
+  if (curve == nullptr) return;
+  curve->training = false;
+  if (!ok) curve->best_score = -1;
 }
 
 std::vector<ControlOrder> CutWatcher::Evaluated(int candidate, int64_t step, double task_score) {

@@ -63,7 +63,8 @@ class CutWatcher {
   // budgets: each queued candidate and the env steps it may train
   CutWatcher(const CutRule& rule, int slots, const std::vector<std::pair<int, int64_t>>& budgets);
   void Started(int candidate);
-  void Ended(int candidate);
+  // a candidate that failed leads nobody: its scores no longer count
+  void Ended(int candidate, bool ok);
   std::vector<ControlOrder> Evaluated(int candidate, int64_t step, double task_score);
 
  private:

@@ -62,7 +62,10 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
     job.warm_start = earlier->warm_start;
   else
     job.warm_start = WarmStartSource(ctx, it, c);
-  if (job.warm_start) job.steps = RefineSteps(config);
+  if (job.warm_start) {
+    job.steps = RefineSteps(config);
+    job.warm_start->fallback_steps = config.steps;
+  }
   job.seed = config.seed + 1000ull * it + c;
   job.sac_overrides = config.sac_overrides;
   job.eval_episodes = config.eval_episodes;
@@ -77,7 +80,8 @@ JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
 WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
   const std::string dir = fs::absolute(ctx.store.paths().cand(it, c)).string();
   WorkerLimits limits;
-  limits.cpu_seconds = TrainTimeout(*ctx.config);
+  // CPU time, not wall time: a cut candidate's threads may go to this one
+  limits.cpu_seconds = TrainTimeout(*ctx.config) * std::max(1, ctx.config->jobs);
   limits.timeout_s = TrainTimeout(*ctx.config);
   // LibTorch reserves a lot of address space, which RLIMIT_AS counts
   limits.memory_mb = TrainingMemoryLimitMb(ctx.transition_bytes, BufferStepsBound(*ctx.config, it));
@@ -97,6 +101,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   w.mismatched_obs = m.value("mismatched_obs", -1LL);
   w.changed_done = m.value("changed_done", -1LL);
   w.critic_updates = m.value("critic_updates", -1LL);
+  job->steps = m.value("steps", job->steps);  // the full budget after a failed warm start
   w.error = m.value("error", "");
   (void)ctx.store.WriteJob(it, c, *job);
   // the status printer and the workbench's log show it
@@ -117,9 +122,9 @@ class CutTracker {
     std::lock_guard<std::mutex> lock(mutex_);
     watcher_.Started(c);
   }
-  void Ended(int c) {
+  void Ended(int c, bool ok) {
     std::lock_guard<std::mutex> lock(mutex_);
-    watcher_.Ended(c);
+    watcher_.Ended(c, ok);
   }
   void Evaluated(int c, const nlohmann::json& eval) {
     if (!eval.contains("task_score") || !eval["task_score"].is_number()) return;
@@ -209,7 +214,7 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
     else ctx.SetStatus(it, c, CandidateStatus::kFailed, "could not start the training worker: " + error);
   };
   job.on_exit = [&ctx, it, c, said, cuts](const WorkerExit& exit, bool stopped) {
-    cuts->Ended(c);
+    cuts->Ended(c, exit.ok());
     if (exit.ok()) {
       if (said->stopped_early)
         spdlog::info("iteration {} candidate {} stopped early at step {}: {}", it, c,
@@ -240,8 +245,10 @@ class TrainStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     std::vector<int> queue = Queue(ctx, state);
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "", {{"candidates", queue}});
-    for (int c : queue)
+    for (int c : queue) {
       if (auto s = ctx.store.WriteJob(state.it, c, MakeJob(ctx, state.it, c)); !s) return s;
+      ctx.store.ClearTrainControl(state.it, c);
+    }
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
     for (int c : queue) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
     bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },

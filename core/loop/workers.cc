@@ -66,7 +66,10 @@ Result<SacConfig> TrainConfig(const JobRecord& job) {
   // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
   // larger than the run, evaluations at tenths of the run
   config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
-  config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
+  // (a warm start's buffer grows past its budget by the source's
+  // transitions: the trainer sizes it exactly)
+  if (!job.warm_start)
+    config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
   // at least every 20k steps: the best of these evaluations is the judged
   // policy, and a million-step humanoid run should not pick among ten
   config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
@@ -185,14 +188,18 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
 
   auto config = TrainConfig(job);
   if (!config) return Fail(channel, 2, config.error());
-  const long long steps = job.steps;  // before the overrides
+  long long steps = job.steps;  // before the overrides
 
   // a non-finite reward ends the candidate with a reason the LLM can use,
   // naming the out-of-range read when there was one (it reads NaN)
   RewardFunction generated = (*code)->AsRewardFunction();
   TrainOptions options;
-  options.reward = [&channel, generated, robot = (*env)->spec().name](const StepView& s,
-                                                                     RewardTerms& r) {
+  // while a warm start relabels the source's steps (and scores its policy),
+  // a non-finite reward fails the warm start, not the candidate
+  bool warm_starting = job.warm_start.has_value();
+  std::string warm_nonfinite;
+  options.reward = [&channel, &warm_starting, &warm_nonfinite, generated,
+                    robot = (*env)->spec().name](const StepView& s, RewardTerms& r) {
     generated(s, r);
     double total = r.total();
     if (!std::isfinite(total)) {
@@ -203,6 +210,10 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
           fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms);
       if (const BadAccess* b = FirstBadAccess(s.raw().bad_access))
         message += ": " + DescribeBadAccess(*b, "reward.cpp", robot);
+      if (warm_starting) {
+        if (warm_nonfinite.empty()) warm_nonfinite = message;
+        return;
+      }
       Fail(channel, 4, message, true);
       _exit(4);
     }
@@ -259,7 +270,29 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   }
   auto trainer = SacTrainer::Create(*config, **env, options);
   if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
-  if (auto warm = (*trainer)->result().warm_start) channel.Send(WarmStartMessage(*warm));
+  warm_starting = false;
+  if (auto warm = (*trainer)->result().warm_start) {
+    if (warm->error.empty() && !warm_nonfinite.empty())
+      warm->error = "on the source's steps " + warm_nonfinite;
+    // a failed warm start trains from scratch with the full budget (and none
+    // of what the failed one relabeled)
+    if (!warm->error.empty()) {
+      JobRecord fresh = job;
+      fresh.warm_start.reset();
+      fresh.steps = std::max(job.steps, job.warm_start->fallback_steps);
+      config = TrainConfig(fresh);
+      if (!config) return Fail(channel, 2, config.error());
+      steps = fresh.steps;
+      options.warm_start_from.clear();
+      options.warm_start_agent.clear();
+      trainer->reset();
+      trainer = SacTrainer::Create(*config, **env, options);
+      if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
+    }
+    nlohmann::json message = WarmStartMessage(*warm);
+    message["steps"] = steps;
+    channel.Send(message);
+  }
   auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   const bool cut = trained->cancelled && !cut_reason.empty();

@@ -54,6 +54,7 @@ struct LoopState {
   int64_t episodes = 0;
   int64_t eval_rounds = 0;
   int successful_evals = 0;   // all-success evaluations in a row (the stop rule)
+  int64_t learning_starts = -1;  // the run's own (0 after a warm start); -1: the config's
   std::deque<double> recent;  // last 10 episode returns
   double wall_offset = 0;     // wall time of the run before this process
 };
@@ -66,6 +67,7 @@ void SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng, const SacAg
                       {"episodes", st.episodes},
                       {"eval_rounds", st.eval_rounds},
                       {"successful_evals", st.successful_evals},
+                      {"learning_starts", st.learning_starts},
                       {"recent", std::vector<double>(st.recent.begin(), st.recent.end())},
                       {"wall_s", st.wall_offset},
                       {"rng", rs.str()}};
@@ -86,6 +88,7 @@ Status ParseCheckpointHeader(const std::string& path, const std::string& header,
     st->episodes = h.at("episodes").get<int64_t>();
     st->eval_rounds = h.at("eval_rounds").get<int64_t>();
     st->successful_evals = h.value("successful_evals", 0);  // older checkpoints: none
+    st->learning_starts = h.value("learning_starts", int64_t{-1});
     auto recent = h.at("recent").get<std::vector<double>>();
     st->recent.assign(recent.begin(), recent.end());
     st->wall_offset = h.at("wall_s").get<double>();
@@ -111,7 +114,9 @@ Status ReadCheckpointHeader(const std::string& path, std::istream& in, LoopState
   return ParseCheckpointHeader(path, header, st, rng);
 }
 
-Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* st,
+// `state_dim`: the env's replay state size; a buffer with other states is
+// refused (one saved without states loads: its steps cannot be relabeled)
+Status LoadCheckpoint(const std::string& path, int64_t min_capacity, int state_dim, LoopState* st,
                       std::mt19937_64* rng, SacAgent* agent,
                       std::unique_ptr<ReplayBuffer>* buffer) {
   std::ifstream in(path, std::ios::binary);
@@ -124,6 +129,8 @@ Status LoadCheckpoint(const std::string& path, int64_t min_capacity, LoopState* 
   if (!rb) return MakeError(path + ": " + rb.error());
   if (rb->obs_dim() != agent->obs_dim() || rb->act_dim() != agent->act_dim())
     return MakeError(path + ": replay buffer dimensions do not match the agent");
+  if (rb->state_dim() != 0 && rb->state_dim() != state_dim)
+    return MakeError(path + ": the replay buffer's physics states do not fit this robot");
   *buffer = std::make_unique<ReplayBuffer>(std::move(*rb));
   return Status::Ok();
 }
@@ -333,8 +340,11 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
   if (!s.ok()) return s;
   std::error_code ec;
   if (opt_.resume && FileExists(agent_path_)) {
-    s = LoadCheckpoint(agent_path_, capacity_, &st_, &rng_, &agent_, &buffer_);
+    s = LoadCheckpoint(agent_path_, capacity_, env_.replay_state_size(), &st_, &rng_, &agent_,
+                       &buffer_);
     if (!s.ok()) return s;
+    // a resumed warm start takes no random steps either
+    if (st_.learning_starts >= 0) learning_starts_ = st_.learning_starts;
     s = TruncateRecords(records_path_, st_.step);
     if (!s.ok()) return s;
   } else {
@@ -389,7 +399,8 @@ Status SacTrainer::Impl::WarmStart() {
   std::mt19937_64 source_rng;
   SacAgent agent(config_, obs_dim_, act_dim_);
   std::unique_ptr<ReplayBuffer> buffer;
-  Status s = LoadCheckpoint(opt_.warm_start_from, 0, &source_state, &source_rng, &agent, &buffer);
+  Status s = LoadCheckpoint(opt_.warm_start_from, 0, env_.replay_state_size(), &source_state,
+                            &source_rng, &agent, &buffer);
   if (!s.ok()) return s;
   const bool best_agent = !opt_.warm_start_agent.empty() && FileExists(opt_.warm_start_agent);
   if (best_agent) {
@@ -628,6 +639,7 @@ Status SacTrainer::Impl::KeepIfBest(const EvalRecord& rec) {
 Status SacTrainer::Impl::Checkpoint() {
   if (!files_) return Status::Ok();
   st_.wall_offset = Wall();
+  st_.learning_starts = learning_starts_;
   t_start_ = Clock::now();  // the offset now holds the time so far
   // streamed: a humanoid buffer of a million steps is about 3 GB
   Status s = WriteStreamAtomic(

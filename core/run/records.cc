@@ -261,7 +261,8 @@ nlohmann::json WarmStartRecord::ToJson() const {
                       {"relabel_s", relabel_s},
                       {"mismatched_obs", mismatched_obs},
                       {"changed_done", changed_done},
-                      {"critic_updates", critic_updates}};
+                      {"critic_updates", critic_updates},
+                      {"fallback_steps", fallback_steps}};
   if (!error.empty()) j["error"] = error;
   return j;
 }
@@ -276,6 +277,7 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "mismatched_obs", &r.mismatched_obs);
   Get(j, "changed_done", &r.changed_done);
   Get(j, "critic_updates", &r.critic_updates);
+  Get(j, "fallback_steps", &r.fallback_steps);
   Get(j, "error", &r.error);
   return r;
 }

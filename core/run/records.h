@@ -159,6 +159,7 @@ struct WarmStartRecord {
   long long mismatched_obs = -1;
   long long changed_done = -1;
   long long critic_updates = -1;  // critic-only steps on the relabeled buffer
+  long long fallback_steps = 0;   // the budget should the warm start fail (--steps)
   std::string error;  // why the worker trained from scratch instead
   nlohmann::json ToJson() const;
   static WarmStartRecord FromJson(const nlohmann::json& j);

@@ -227,6 +227,11 @@ Status RunStore::WriteTrainControl(int it, int cand, const TrainControlRecord& c
   return WriteJsonAtomic(paths_.candidate(it, cand).train_control(), control.ToJson());
 }
 
+void RunStore::ClearTrainControl(int it, int cand) const {
+  std::error_code ec;
+  std::filesystem::remove(paths_.candidate(it, cand).train_control(), ec);
+}
+
 std::optional<JobRecord> RunStore::ReadJob(int it, int cand) const {
   auto j = ReadJsonIfPresent(paths_.job(it, cand));
   if (!j || !j->is_object()) return std::nullopt;

@@ -80,8 +80,10 @@ class Env {
   // The state a step starts from, enough to take that step again exactly:
   // time and episode step, qpos, qvel, act, qacc_warmstart (the constraint
   // solver starts from it) and xipos (the "before" positions the reward
-  // sees; after mj_step MuJoCo's derived quantities are those of the last
-  // substep's start, so they cannot be recomputed from qpos alone).
+  // sees; after mj_step MuJoCo's derived quantities come from the last
+  // forward pass inside the step, not from the new qpos, so they cannot be
+  // recomputed from qpos alone). Enough for models without mocap bodies or
+  // applied forces (ctrl is the action, which Replay sets).
   int replay_state_size() const;
   // Writes replay_state_size() values; call before Step.
   void CaptureReplayState(double* state) const;

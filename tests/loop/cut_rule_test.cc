@@ -107,6 +107,14 @@ TEST(CutWatcherTest, CutsOnceAndGivesTheFreedCoreAwayWhenNobodyWaits) {
   ASSERT_EQ(q.size(), 1u);
   EXPECT_EQ(q[0].candidate, 0);
   EXPECT_EQ(q[0].threads, 0);
+
+  // a leader that failed leads nobody
+  CutWatcher failed(rule, 2, {{0, 10000}, {1, 10000}});
+  failed.Started(0);
+  failed.Started(1);
+  for (int i = 0; i < 4; ++i) (void)failed.Evaluated(1, (i + 1) * 1000, leading[i]);
+  failed.Ended(1, /*ok=*/false);
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(failed.Evaluated(0, (i + 1) * 1000, lagging[i]).empty());
 }
 
 }  // namespace

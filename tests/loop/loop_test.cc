@@ -817,6 +817,42 @@ TEST(LoopTest, AHopelessCandidateIsCutWhileAnotherIsClearlyAhead) {
   fs::remove_all(fs::path(dir).parent_path());
 }
 
+// A warm start that cannot start (here: no source checkpoint) trains the
+// candidate from scratch with the run's full budget, and says why.
+TEST(WorkersTest, AFailedWarmStartTrainsFromScratchWithTheFullBudget) {
+  std::string dir = testing::MakeTempDir("aro_cand");
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = 600;  // the refinement budget
+  job.eval_episodes = 1;
+  job.sac_overrides = {"learning_starts=200", "batch_size=32", "hidden_size=32"};
+  job.reward_library = CompileIn(dir, "reward",
+                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+                                 "aro::RewardTerms& r) {\n  r.add(\"x\", s.qvel(0));\n}\n");
+  WarmStartRecord warm;
+  warm.source = "iter_00/cand_00";
+  warm.checkpoint = "../missing/agent.ckpt";
+  warm.fallback_steps = 1500;
+  job.warm_start = warm;
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  WorkerLimits limits;
+  limits.timeout_s = 120;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
+  ASSERT_TRUE(worker.ok()) << worker.error();
+  WorkerExit exit = (*worker)->Wait();
+  EXPECT_TRUE(exit.ok()) << exit.Describe();
+  nlohmann::json said, done;
+  for (const auto& m : (*worker)->messages()) {
+    if (m.value("type", "") == "warm_start") said = m;
+    if (m.value("type", "") == "done") done = m;
+  }
+  EXPECT_FALSE(said.value("error", "").empty()) << said.dump();
+  EXPECT_EQ(said.value("steps", 0), 1500);
+  EXPECT_EQ(done.value("steps", 0), 1500);
+  fs::remove_all(dir);
+}
+
 // The file limit of a training worker must fit its checkpoint, whose bulk is
 // the replay buffer (a humanoid worker died with SIGXFSZ at 512 MB).
 TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -204,6 +205,29 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
     if (auto* e = std::get_if<EvalRecord>(&r)) eval_steps.push_back(e->step);
   EXPECT_EQ(eval_steps, (std::vector<int64_t>{0, 300}));
   EXPECT_GE(first_log->updates, 99 + 400);  // the source's 400 updates continue
+
+  // stopped and resumed, a warm start still takes no random steps: one
+  // gradient step per env step, on top of the source's 400
+  auto env_r = Env::Create("hopper");
+  std::atomic<bool> cancel{false};
+  TrainOptions stopped = second;
+  stopped.out_dir = dir + "/resumed";
+  stopped.cancel = &cancel;
+  stopped.listener = [&](const Record& r) {
+    if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step >= 100) cancel = true;
+  };
+  auto first_part = Train(Tiny(300), **env_r, stopped);
+  ASSERT_TRUE(first_part && first_part->cancelled);
+  TrainOptions resumed = stopped;
+  resumed.cancel = nullptr;
+  resumed.listener = nullptr;
+  resumed.resume = true;
+  auto env_r2 = Env::Create("hopper");
+  auto rest = Train(Tiny(300), **env_r2, resumed);
+  ASSERT_TRUE(rest) << rest.error();
+  EXPECT_FALSE(rest->warm_start.has_value());  // it resumed its own checkpoint
+  EXPECT_EQ(rest->steps, 300);
+  EXPECT_EQ(rest->updates, 400 + 300);  // critic-only updates are not counted
 
   // a source that cannot be read gives a fresh start that says why
   auto env_c = Env::Create("hopper");
