@@ -704,6 +704,22 @@ TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
   fs::remove_all(dir);
 }
 
+// Runs `aro_worker train` on the candidate folder `dir` (expecting a clean
+// exit); the last message of each type it sent.
+std::map<std::string, nlohmann::json> TrainWorkerMessages(const std::string& dir) {
+  WorkerLimits limits;
+  limits.timeout_s = 120;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
+  EXPECT_TRUE(worker.ok()) << worker.error();
+  std::map<std::string, nlohmann::json> last;
+  if (!worker.ok()) return last;
+  WorkerExit exit = (*worker)->Wait();
+  EXPECT_TRUE(exit.ok()) << exit.Describe();
+  for (const auto& m : (*worker)->messages()) last[m.value("type", "")] = m;
+  return last;
+}
+
 // The cut rule reaches a training worker through train/control.json: it
 // stops at its next log record, is evaluated like a finished candidate and
 // says why it stopped early.
@@ -723,16 +739,7 @@ TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvalua
   control.cut = "cut: a test asked for it";
   control.threads = 2;
   ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
-  WorkerLimits limits;
-  limits.timeout_s = 120;
-  LocalLauncher launcher;
-  auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
-  ASSERT_TRUE(worker.ok()) << worker.error();
-  WorkerExit exit = (*worker)->Wait();
-  EXPECT_TRUE(exit.ok()) << exit.Describe();
-  nlohmann::json done;
-  for (const auto& m : (*worker)->messages())
-    if (m.value("type", "") == "done") done = m;
+  const nlohmann::json done = TrainWorkerMessages(dir)["done"];
   ASSERT_TRUE(done.contains("stopped_early")) << done.dump();
   EXPECT_EQ(done["stopped_early"].value("reason", ""), control.cut);
   EXPECT_EQ(done["stopped_early"].value("step", 0), 500);
@@ -835,18 +842,8 @@ TEST(WorkersTest, AFailedWarmStartTrainsFromScratchWithTheFullBudget) {
   warm.fallback_steps = 1500;
   job.warm_start = warm;
   ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
-  WorkerLimits limits;
-  limits.timeout_s = 120;
-  LocalLauncher launcher;
-  auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
-  ASSERT_TRUE(worker.ok()) << worker.error();
-  WorkerExit exit = (*worker)->Wait();
-  EXPECT_TRUE(exit.ok()) << exit.Describe();
-  nlohmann::json said, done;
-  for (const auto& m : (*worker)->messages()) {
-    if (m.value("type", "") == "warm_start") said = m;
-    if (m.value("type", "") == "done") done = m;
-  }
+  auto messages = TrainWorkerMessages(dir);
+  const nlohmann::json said = messages["warm_start"], done = messages["done"];
   EXPECT_FALSE(said.value("error", "").empty()) << said.dump();
   EXPECT_EQ(said.value("steps", 0), 1500);
   EXPECT_EQ(done.value("steps", 0), 1500);
