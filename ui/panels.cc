@@ -656,6 +656,17 @@ void DrawBudgets(NewRunForm& f) {
   f.candidates = std::clamp(f.candidates, 1, 16);
   f.jobs = std::clamp(f.jobs, 1, 16);
   f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
+  ImGui::Checkbox("warm-start later iterations from the best agent so far", &f.warm_start);
+  ImGui::BeginDisabled(!f.warm_start);
+  ImGui::InputInt("env steps per warm-started candidate (0: a third)", &f.refine_steps, 1000, 10000);
+  ImGui::InputInt("candidates trained from scratch anyway", &f.fresh_candidates);
+  ImGui::EndDisabled();
+  ImGui::InputInt("stop after all-success evaluations in a row (0: never)", &f.stop_after_successes);
+  ImGui::SliderFloat("cut: share of budget without improvement (0: never)", &f.cut_patience, 0.0f, 1.0f, "%.2f");
+  ImGui::SliderFloat("cut: task_score lead that counts as clearly ahead", &f.cut_margin, 0.0f, 1.0f, "%.2f");
+  f.refine_steps = std::clamp(f.refine_steps, 0, 100000000);
+  f.fresh_candidates = std::clamp(f.fresh_candidates, 0, f.candidates);
+  f.stop_after_successes = std::clamp(f.stop_after_successes, 0, 1000);
 }
 
 void DrawStartButton(WorkbenchState& s) {
@@ -671,6 +682,12 @@ void DrawStartButton(WorkbenchState& s) {
     a.config.candidates = f.candidates;
     a.config.jobs = f.jobs;
     a.config.eval_episodes = f.eval_episodes;
+    a.config.warm_start = f.warm_start ? "best" : "none";
+    a.config.refine_steps = f.refine_steps;
+    a.config.fresh_candidates = f.fresh_candidates;
+    a.config.stop_after_successes = f.stop_after_successes;
+    a.config.cut_patience = f.cut_patience;
+    a.config.cut_margin = f.cut_margin;
     a.llm = f.llm;
     a.path = f.run_dir;
     s.Push(a);

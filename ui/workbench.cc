@@ -134,7 +134,11 @@ void Workbench::SaveNewRunForm() const {
                                  : ""},
                    {"use_file", f.use_file}, {"mjcf_path", f.mjcf_path}, {"task", f.task},
                    {"iterations", f.iterations}, {"steps", f.steps}, {"candidates", f.candidates},
-                   {"jobs", f.jobs}, {"eval_episodes", f.eval_episodes}};
+                   {"jobs", f.jobs}, {"eval_episodes", f.eval_episodes},
+                   {"warm_start", f.warm_start}, {"refine_steps", f.refine_steps},
+                   {"fresh_candidates", f.fresh_candidates},
+                   {"stop_after_successes", f.stop_after_successes},
+                   {"cut_patience", f.cut_patience}, {"cut_margin", f.cut_margin}};
   if (Status s = WriteJsonAtomic(options_.config_dir + "/new_run.json", j); !s)
     spdlog::warn("new_run.json: {}", s.error());
 }
@@ -154,6 +158,12 @@ void Workbench::LoadNewRunForm() {
   f.candidates = j->value("candidates", f.candidates);
   f.jobs = j->value("jobs", f.jobs);
   f.eval_episodes = j->value("eval_episodes", f.eval_episodes);
+  f.warm_start = j->value("warm_start", f.warm_start);
+  f.refine_steps = j->value("refine_steps", f.refine_steps);
+  f.fresh_candidates = j->value("fresh_candidates", f.fresh_candidates);
+  f.stop_after_successes = j->value("stop_after_successes", f.stop_after_successes);
+  f.cut_patience = j->value("cut_patience", f.cut_patience);
+  f.cut_margin = j->value("cut_margin", f.cut_margin);
 }
 
 // a task typed and never started is kept for the next session too

@@ -91,6 +91,13 @@ struct NewRunForm {
   int candidates = 2;
   int jobs = 2;
   int eval_episodes = 10;
+  // the loop's schedule (RunConfig's defaults; docs/sac.md)
+  bool warm_start = true;       // "best" (else "none")
+  int refine_steps = 0;         // 0: a third of steps
+  int fresh_candidates = 0;
+  int stop_after_successes = 2;
+  float cut_patience = 0.3f;    // 0: never cut
+  float cut_margin = 0.2f;
   std::string run_dir;   // where Start creates the run
   std::string open_dir;  // Open / Continue
 };

@@ -458,6 +458,10 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
     f.task = "Walk backward slowly";
     f.steps = 12345;
     f.candidates = 3;
+    f.warm_start = false;
+    f.refine_steps = 4000;
+    f.fresh_candidates = 1;
+    f.cut_patience = 0.5f;
     UiAction start{ActionType::kStartRun};
     start.path = config + "/runs/r";
     start.config.robot = "no-such-robot";  // the start fails: the values are kept anyway
@@ -473,6 +477,10 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
   EXPECT_EQ(f.task, "Walk backward slowly");
   EXPECT_EQ(f.steps, 12345);
   EXPECT_EQ(f.candidates, 3);
+  EXPECT_FALSE(f.warm_start);
+  EXPECT_EQ(f.refine_steps, 4000);
+  EXPECT_EQ(f.fresh_candidates, 1);
+  EXPECT_FLOAT_EQ(f.cut_patience, 0.5f);
   Workbench without;  // no config folder: the defaults
   EXPECT_NE(without.state().new_run.task, "Walk backward slowly");
   std::filesystem::remove_all(config);
