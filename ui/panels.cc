@@ -656,14 +656,32 @@ void DrawBudgets(NewRunForm& f) {
   f.candidates = std::clamp(f.candidates, 1, 16);
   f.jobs = std::clamp(f.jobs, 1, 16);
   f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
-  ImGui::Checkbox("warm-start later iterations from the best agent so far", &f.warm_start);
+}
+
+// the loop's schedule: short labels, the whole meaning on hover
+void DrawSchedule(NewRunForm& f) {
+  if (!ImGui::CollapsingHeader("Schedule")) return;
+  auto explain = [](const char* text) {
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", text);
+  };
+  ImGui::Checkbox("warm starts", &f.warm_start);
+  explain("From the second iteration on, start candidates from the best agent so far with its "
+          "replay buffer relabeled under their reward (aro run --warm-start best|none)");
   ImGui::BeginDisabled(!f.warm_start);
-  ImGui::InputInt("env steps per warm-started candidate (0: a third)", &f.refine_steps, 1000, 10000);
-  ImGui::InputInt("candidates trained from scratch anyway", &f.fresh_candidates);
+  ImGui::InputInt("refine steps", &f.refine_steps, 1000, 10000);
+  explain("Env steps of a warm-started candidate; 0: a third of the env steps (--refine-steps)");
+  ImGui::InputInt("fresh candidates", &f.fresh_candidates);
+  explain("Of each iteration's candidates, this many train from scratch with the full budget "
+          "(--fresh-candidates)");
   ImGui::EndDisabled();
-  ImGui::InputInt("stop after all-success evaluations in a row (0: never)", &f.stop_after_successes);
-  ImGui::SliderFloat("cut: share of budget without improvement (0: never)", &f.cut_patience, 0.0f, 1.0f, "%.2f");
-  ImGui::SliderFloat("cut: task_score lead that counts as clearly ahead", &f.cut_margin, 0.0f, 1.0f, "%.2f");
+  ImGui::InputInt("stop after successes", &f.stop_after_successes);
+  explain("Stop a candidate once every episode of this many evaluations in a row did the task; "
+          "0: never (--stop-after-successes)");
+  ImGui::SliderFloat("cut patience", &f.cut_patience, 0.0f, 1.0f, "%.2f");
+  explain("Cut a candidate whose task_score has not improved for this share of its budget while "
+          "another leads it by the cut margin; 0: never (--cut-patience)");
+  ImGui::SliderFloat("cut margin", &f.cut_margin, 0.0f, 1.0f, "%.2f");
+  explain("The task_score lead that counts as clearly ahead (--cut-margin)");
   f.refine_steps = std::clamp(f.refine_steps, 0, 100000000);
   f.fresh_candidates = std::clamp(f.fresh_candidates, 0, f.candidates);
   f.stop_after_successes = std::clamp(f.stop_after_successes, 0, 1000);
@@ -740,6 +758,7 @@ void DrawNewRunPanel(WorkbenchState& s) {
   DrawRobotAndTask(s);
   DrawLlmProvider(s.new_run.llm);
   DrawBudgets(s.new_run);
+  DrawSchedule(s.new_run);
   ImGui::InputText("run folder", &s.new_run.run_dir);
   ImGui::PopItemWidth();
   DrawStartButton(s);
