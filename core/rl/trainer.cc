@@ -228,6 +228,7 @@ class SacTrainer::Impl {
   void BeginEpisode();
   bool CollectStep();  // true when the step ended the episode
   void EndEpisode();
+  void SampleBatch();
   void UpdateIfDue();
   void LogIfDue();
   Status EvaluateIfDue();
@@ -417,8 +418,7 @@ Status SacTrainer::Impl::WarmStart() {
   warm_start_ = WarmStartResult{opt_.warm_start_from, source_state.step, best_agent, *relabeled};
   const auto t0 = Clock::now();
   for (int64_t i = 0; i < config_.warm_critic_updates; ++i) {
-    buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
-                    agent_.batch_action(), agent_.batch_reward(), agent_.batch_done());
+    SampleBatch();
     agent_.UpdateCritics();
   }
   warm_start_->critic_updates = config_.warm_critic_updates;
@@ -498,12 +498,17 @@ void SacTrainer::Impl::EndEpisode() {
   BeginEpisode();
 }
 
+// the next gradient step's batch, drawn into the agent's batch arrays
+void SacTrainer::Impl::SampleBatch() {
+  buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
+                  agent_.batch_action(), agent_.batch_reward(), agent_.batch_done());
+}
+
 void SacTrainer::Impl::UpdateIfDue() {
   if (st_.step <= learning_starts_ || st_.step % config_.train_freq != 0) return;
   for (int g = 0; g < config_.gradient_steps; ++g) {
     auto t0 = Clock::now();
-    buffer_->Sample(rng_, agent_.batch_size(), agent_.batch_obs(), agent_.batch_next_obs(),
-                    agent_.batch_action(), agent_.batch_reward(), agent_.batch_done());
+    SampleBatch();
     SacUpdateStats s = agent_.Update();
     sums_.Add(s, Seconds(t0));
   }
