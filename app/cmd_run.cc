@@ -131,11 +131,7 @@ class StatusPrinter {
       case EventType::kStageStarted:
         Line(fmt::format("iter {} {}{}", e.iteration, Stage(e.stage),
                          e.candidate >= 0 ? fmt::format(" (candidate {})", e.candidate) : ""));
-        if (e.stage == "train")
-          progress_.Start(total_, e.data.is_object() && e.data.contains("candidates") &&
-                                          e.data["candidates"].is_array()
-                                      ? static_cast<int>(e.data["candidates"].size())
-                                      : 0);
+        if (e.stage == "train") progress_.Start(total_, e);
         break;
       case EventType::kCodeChecked: {
         bool ok = e.data.value("ok", false);

@@ -18,6 +18,9 @@ class TrainingProgress {
   // own (warm-started candidates have a smaller one); candidates: how many
   // train in this stage (0: as many as have reported)
   void Start(long long steps_per_candidate, int candidates);
+  // Start from the train stage's kStageStarted event: its candidates and
+  // their own budgets ("budgets"; older runs' events have none)
+  void Start(long long steps_per_candidate, const Event& train_started);
   void Update(const Event& progress_event);
 
   long long done() const;

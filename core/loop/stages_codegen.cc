@@ -90,9 +90,12 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
   const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
   if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  auto extracted = asked != nullptr
-                       ? *asked
-                       : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  // a draft kept on disk before its check (a stop came between the two)
+  // is checked, not asked for again
+  std::string kept = asked == nullptr ? ctx.store.ReadAttempt(dir, kind).code : "";
+  auto extracted = asked != nullptr ? *asked
+                   : !kept.empty()  ? Result<CodeResult>(CodeResult{kept})
+                                    : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
   CodeAttempt attempt;
@@ -123,8 +126,9 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
     // a finished attempt on disk (resume): reuse its outcome
+    // (a reply without usable code is finished too: its check says why)
     CodeAttempt attempt = ctx.store.ReadAttempt(dir, kind);
-    if (attempt.check && !attempt.code.empty()) {
+    if (attempt.check && (!attempt.code.empty() || attempt.check->stage == "parse")) {
       if (attempt.check->ok && !FileExists(attempt.check->library))
         attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
     } else {
@@ -245,7 +249,7 @@ class RfgStage : public Stage {
         continue;
       CodeAttempt done = ctx.store.ReadAttempt(
           ctx.store.AttemptDir(CodeKind::kReward, state.it, c, 0), CodeKind::kReward);
-      if (!(done.check && !done.code.empty())) pending.push_back(c);
+      if (done.code.empty() && !done.check) pending.push_back(c);
     }
     std::map<int, Result<CodeResult>> out;
     if (pending.size() < 2) return out;
@@ -257,11 +261,29 @@ class RfgStage : public Stage {
       for (size_t j = i; j < pending.size() && pending[j] == pending[i] + int(j - i); ++j)
         calls.push_back(ctx.Call("rfg", state.it, pending[j], 0));
       auto replies = RunRfgChoices(calls, in);
-      for (size_t k = 0; k < replies.size(); ++k, ++i)
-        out.emplace(pending[i],
-                    ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0));
+      for (size_t k = 0; k < replies.size(); ++k, ++i) {
+        auto reply = ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0);
+        KeepDraft(ctx, state.it, pending[i], reply);
+        out.emplace(pending[i], std::move(reply));
+      }
     }
     return out;
+  }
+
+  // Every draft goes to its attempt folder as it arrives: the candidates
+  // are checked and repaired one after another, and a stop before a later
+  // one's turn must not lose the reply it was paid for (the resumed run
+  // checks the kept code, or repairs the kept parse failure).
+  static void KeepDraft(LoopContext& ctx, int it, int c, const Result<CodeResult>& reply) {
+    const std::string dir = ctx.store.AttemptDir(CodeKind::kReward, it, c, 0);
+    if (reply) {
+      (void)ctx.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code);
+    } else if (reply.code() == ErrorCode::kUnusableReply) {
+      CheckRecord check;
+      check.stage = "parse";
+      check.message = reply.error();
+      (void)ctx.store.WriteAttemptCheck(dir, check);
+    }
   }
 
   // the person's edited reward trains as candidate 0, checked like any other

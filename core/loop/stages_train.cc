@@ -244,11 +244,17 @@ class TrainStage : public Stage {
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     std::vector<int> queue = Queue(ctx, state);
-    ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "", {{"candidates", queue}});
+    // each candidate's own budget goes with the start (a warm start's is
+    // smaller), so a progress total is right before the workers report
+    std::vector<long long> budgets;
     for (int c : queue) {
-      if (auto s = ctx.store.WriteJob(state.it, c, MakeJob(ctx, state.it, c)); !s) return s;
+      JobRecord job = MakeJob(ctx, state.it, c);
+      budgets.push_back(job.steps);
+      if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
       ctx.store.ClearTrainControl(state.it, c);
     }
+    ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "",
+             {{"candidates", queue}, {"budgets", budgets}});
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
     for (int c : queue) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
     bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },

@@ -547,8 +547,9 @@ class ScriptedLlm {
           Handle(req, res);
         }) {}
   std::string base_url() const { return server_.base_url(); }
-  int rfg_calls = 0;
+  std::atomic<int> rfg_calls{0};
   int first_rfg_n = 0;  // the "n" of the first RFG request
+  std::function<void()> on_repair;  // called as the repair request comes in
 
  private:
   static std::string Fence(const std::string& code) { return "Here is the code.\n```cpp\n" + code + "\n```\n"; }
@@ -572,6 +573,7 @@ class ScriptedLlm {
             "application/json");
         return;
       }
+      if (on_repair) on_repair();
       reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"healthy\", 1.0);\n  r.add(\"ctrl\", -1e-3 * s.action_squared_norm());\n}");
     } else if (prompt.find("Module: EFG") != std::string::npos) {
       reply = Fence("#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& ep, aro::Metrics& m) {\n  m.set(\"length\", ep.length());\n  m.set(\"task_score\", aro::clamp01(ep.length() / 1000.0));\n}");
@@ -636,6 +638,52 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   auto verdict = ReadJson(p.verdict(0));
   ASSERT_TRUE(verdict.ok());
   EXPECT_EQ((*verdict)["fresh_start"], true) << verdict->dump();
+}
+
+// Both first drafts come in one n=2 reply, and candidate 0 is repaired
+// first: a stop during that repair keeps candidate 1's draft, so the
+// resumed run checks it instead of paying for it again
+TEST(LoopTest, AStopDuringARepairKeepsTheOtherCandidatesDraft) {
+  ScriptedLlm llm;
+  LlmSettings s;
+  s.provider = "openai";
+  s.base_url = llm.base_url();
+  s.model = "scripted";
+  s.api_key_env = "ARO_TEST_NO_SUCH_KEY";
+  s.max_retries = 0;
+  s.stream = false;
+  s.timeout_s = 30;
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still");
+  config.candidates = 2;
+  config.jobs = 2;
+  RunPaths p(dir);
+  {
+    auto loop = AroLoop::Create(dir, config, s);
+    ASSERT_TRUE(loop.ok()) << loop.error();
+    AroLoop* raw = loop->get();
+    llm.on_repair = [raw] { raw->RequestStop(); };
+    RunSummary stopped = raw->Run();
+    EXPECT_EQ(stopped.status, RunStatus::kStopped) << stopped.message;
+  }
+  ASSERT_EQ(llm.rfg_calls.load(), 2);  // both drafts, then 0's repair
+  auto text = [](const std::string& path) {
+    auto read = ReadFile(path);
+    return read.ok() ? *read : std::string();
+  };
+  const std::string draft = text(p.rfg_attempt(0, 1, 0) + "/reward.cpp");
+  EXPECT_NE(draft.find("++calls > 1200"), std::string::npos) << "candidate 1's draft was not kept";
+  llm.on_repair = nullptr;
+  auto again = AroLoop::Open(dir);
+  ASSERT_TRUE(again.ok()) << again.error();
+  RunSummary summary = (*again)->Run();
+  EXPECT_EQ(summary.status, RunStatus::kSatisfied) << summary.message;
+  EXPECT_EQ(llm.rfg_calls.load(), 2) << "the resumed run asked for a reward again";
+  EXPECT_EQ(text(p.reward(0, 1)), draft);
+  // candidate 1 trained the kept draft (which crashes the worker)
+  auto st1 = ReadJson(p.status(0, 1));
+  ASSERT_TRUE(st1.ok());
+  EXPECT_EQ((*st1)["status"], "failed") << st1->dump();
 }
 
 // Runs aro_worker with `args` sandboxed in `dir`; the message of its error.
@@ -903,6 +951,29 @@ TEST(TrainingProgressTest, SumsCandidatesAndUsesTheWorkersRates) {
   EXPECT_FALSE(p.eta_s().has_value());
 }
 
+// warm-started candidates train a smaller budget: the stage's start says so,
+// and the total does not jump when their workers first report
+TEST(TrainingProgressTest, TheStagesStartGivesEachCandidatesOwnBudget) {
+  Event started;
+  started.type = EventType::kStageStarted;
+  started.stage = "train";
+  started.data = {{"candidates", {0, 1}}, {"budgets", {300, 1000}}};
+  TrainingProgress p;
+  p.Start(1000, started);
+  EXPECT_EQ(p.total(), 1300);
+  Event report;
+  report.type = EventType::kTrainingProgress;
+  report.candidate = 0;
+  report.time = 1;
+  report.data = {{"step", 100}, {"total", 300}, {"steps_per_s", 50.0}};
+  p.Update(report);
+  EXPECT_EQ(p.total(), 1300);
+  EXPECT_EQ(p.done(), 100);
+  // an event of an older run, without budgets: every candidate the full budget
+  started.data = {{"candidates", {0, 1}}};
+  p.Start(1000, started);
+  EXPECT_EQ(p.total(), 2000);
+}
 
 // Queues a person's suggestions when the first training starts, as the
 // workbench's "Set suggestions" does while iteration 0 trains.
