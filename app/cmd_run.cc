@@ -178,8 +178,9 @@ class StatusPrinter {
           Line(e.data.contains("error")
                    ? fmt::format("  candidate {} trains from scratch: {}", e.candidate,
                                  e.data.value("error", ""))
-                   : fmt::format("  candidate {} warm-started from {}: {} transitions relabeled in {:.1f} s",
+                   : fmt::format("  candidate {} warm-started from {}{}: {} transitions relabeled in {:.1f} s",
                                  e.candidate, e.data.value("source", ""),
+                                 e.data.value("agent_kind", "") == "last" ? " (its last agent)" : "",
                                  e.data.value("transitions", 0LL), e.data.value("relabel_s", 0.0)));
         break;
       case EventType::kCandidateStatus: {

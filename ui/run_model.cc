@@ -30,9 +30,10 @@ std::string WarmStartNote(const JobRecord& job) {
   if (!job.warm_start) return "";
   const WarmStartRecord& w = *job.warm_start;
   if (!w.error.empty()) return "no warm start, trained from scratch: " + w.error;
-  if (w.transitions < 0) return "warm-starting from " + w.source;
+  const std::string from = w.source + (w.agent_kind == "last" ? " (its last agent)" : "");
+  if (w.transitions < 0) return "warm-starting from " + from;
   return fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s, {} critic-only updates",
-                     w.source, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
+                     from, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
 }
 
 // and on how it ended before its budget

@@ -7,6 +7,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/common/fs.h"
 #include "core/loop/cut_rule.h"
 #include "core/loop/stages.h"
 #include "core/rl/trainer.h"
@@ -107,6 +108,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   // the status printer and the workbench's log show it
   nlohmann::json event = m;
   event["source"] = w.source;
+  event["agent_kind"] = w.agent_kind;
   ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
 }
 
@@ -291,7 +293,23 @@ std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, i
                           fs::absolute(ctx.store.paths().root()))
                  .string();
   w.checkpoint = fs::relative(train / kAgentFile, job_dir).string();
-  if (fs::exists(train / kBestAgentFile)) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
+  // The source's best agent, unless that is the one it inherited (a warm
+  // start whose best evaluation is its step 0): starting there again would
+  // throw away all the source trained and repeat its refinement from the
+  // same point. Its last agent (in the checkpoint) carries that training on,
+  // so iterations build on each other; the judged policy stays the best one.
+  const auto src_job = ctx.store.ReadJob(src_it, src_c);
+  const auto src_best = ReadJson((train / kBestEvalFile).string());
+  const bool best_is_inherited = src_job && src_job->warm_start && src_best.ok() &&
+                                 src_best->is_object() && src_best->value("step", -1LL) == 0;
+  if (best_is_inherited) {
+    w.agent_kind = "last";
+  } else if (fs::exists(train / kBestAgentFile)) {
+    w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
+    w.agent_kind = "best";
+  } else {
+    w.agent_kind = "last";
+  }
   return w;
 }
 

@@ -257,6 +257,7 @@ nlohmann::json WarmStartRecord::ToJson() const {
   nlohmann::json j = {{"source", source},
                       {"checkpoint", checkpoint},
                       {"agent", agent},
+                      {"agent_kind", agent_kind},
                       {"transitions", transitions},
                       {"relabel_s", relabel_s},
                       {"mismatched_obs", mismatched_obs},
@@ -272,6 +273,7 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "source", &r.source);
   Get(j, "checkpoint", &r.checkpoint);
   Get(j, "agent", &r.agent);
+  Get(j, "agent_kind", &r.agent_kind);
   Get(j, "transitions", &r.transitions);
   Get(j, "relabel_s", &r.relabel_s);
   Get(j, "mismatched_obs", &r.mismatched_obs);

@@ -154,6 +154,10 @@ struct WarmStartRecord {
   std::string source;      // "iter_00/cand_01", relative to the run folder
   std::string checkpoint;  // the source's agent checkpoint, relative to the job's folder
   std::string agent;       // the source's best-evaluation agent, if it kept one (same)
+  // which of the source's agents: "best" (agent) or "last" (the
+  // checkpoint's: the source kept no best agent, or its best was the one it
+  // inherited); "" in older runs
+  std::string agent_kind;
   long long transitions = -1;  // relabeled
   double relabel_s = 0;
   long long mismatched_obs = -1;
