@@ -547,6 +547,25 @@ class ScriptedLlm {
           Handle(req, res);
         }) {}
   std::string base_url() const { return server_.base_url(); }
+  // the provider settings that talk to this server
+  LlmSettings settings() const {
+    LlmSettings s;
+    s.provider = "openai";
+    s.base_url = base_url();
+    s.model = "scripted";
+    s.api_key_env = "ARO_TEST_NO_SUCH_KEY";
+    s.max_retries = 0;
+    s.stream = false;
+    s.timeout_s = 30;
+    return s;
+  }
+  // the run both scripted-server tests make
+  static RunConfig TwoCandidates() {
+    RunConfig config = TinyConfig("hopper", "Stand still");
+    config.candidates = 2;
+    config.jobs = 2;
+    return config;
+  }
   std::atomic<int> rfg_calls{0};
   int first_rfg_n = 0;  // the "n" of the first RFG request
   std::function<void()> on_repair;  // called as the repair request comes in
@@ -589,18 +608,9 @@ class ScriptedLlm {
 
 TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   ScriptedLlm llm;
-  LlmSettings s;
-  s.provider = "openai";
-  s.base_url = llm.base_url();
-  s.model = "scripted";
-  s.api_key_env = "ARO_TEST_NO_SUCH_KEY";
-  s.max_retries = 0;
-  s.stream = false;
-  s.timeout_s = 30;
+  const LlmSettings s = llm.settings();
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  RunConfig config = TinyConfig("hopper", "Stand still");
-  config.candidates = 2;
-  config.jobs = 2;
+  const RunConfig config = ScriptedLlm::TwoCandidates();
   auto loop = AroLoop::Create(dir, config, s);
   ASSERT_TRUE(loop.ok()) << loop.error();
   RunSummary summary = (*loop)->Run();
@@ -645,18 +655,9 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
 // resumed run checks it instead of paying for it again
 TEST(LoopTest, AStopDuringARepairKeepsTheOtherCandidatesDraft) {
   ScriptedLlm llm;
-  LlmSettings s;
-  s.provider = "openai";
-  s.base_url = llm.base_url();
-  s.model = "scripted";
-  s.api_key_env = "ARO_TEST_NO_SUCH_KEY";
-  s.max_retries = 0;
-  s.stream = false;
-  s.timeout_s = 30;
+  const LlmSettings s = llm.settings();
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  RunConfig config = TinyConfig("hopper", "Stand still");
-  config.candidates = 2;
-  config.jobs = 2;
+  const RunConfig config = ScriptedLlm::TwoCandidates();
   RunPaths p(dir);
   {
     auto loop = AroLoop::Create(dir, config, s);
