@@ -387,7 +387,8 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
       ->capture_default_str();
   cmd->add_option("--warm-start", c->warm_start,
                   "From the second iteration on, start candidates from the best agent so far with its "
-                  "replay buffer relabeled under the new reward (best), or from scratch (none)")
+                  "replay buffer relabeled under the new reward (best; its last agent when its best "
+                  "is the one it inherited), or from scratch (none)")
       ->check(CLI::IsMember({"best", "none"}))
       ->capture_default_str();
   cmd->add_option("--refine-steps", c->refine_steps,
