@@ -12,15 +12,12 @@ void TrainingProgress::Start(long long steps_per_candidate, int candidates) {
 
 void TrainingProgress::Start(long long steps_per_candidate, const Event& e) {
   const nlohmann::json none = nlohmann::json::array();
-  const nlohmann::json& candidates =
-      e.data.is_object() && e.data.contains("candidates") && e.data["candidates"].is_array()
-          ? e.data["candidates"]
-          : none;
+  auto array = [&](const char* key) -> const nlohmann::json& {
+    return e.data.is_object() && e.data.contains(key) && e.data[key].is_array() ? e.data[key] : none;
+  };
+  const nlohmann::json& candidates = array("candidates");
+  const nlohmann::json& budgets = array("budgets");
   Start(steps_per_candidate, static_cast<int>(candidates.size()));
-  const nlohmann::json& budgets =
-      e.data.is_object() && e.data.contains("budgets") && e.data["budgets"].is_array()
-          ? e.data["budgets"]
-          : none;
   for (size_t i = 0; i < candidates.size() && i < budgets.size(); ++i)
     if (candidates[i].is_number_integer() && budgets[i].is_number_integer() && budgets[i] > 0)
       by_candidate_[candidates[i].get<int>()].total = budgets[i].get<long long>();

@@ -82,7 +82,7 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
 // return is a provider failure (network, key, a task the rules provider
 // cannot read), which ends the repair; a reply without usable code is a
 // failed attempt that the next one repairs. `asked` is the reply when it was
-// asked for already.
+// asked for already (or the draft kept on disk).
 Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int cand, int a,
                                 const std::string& description, const std::string& last_code,
                                 const std::string& errors, const Result<CodeResult>* asked) {
@@ -90,12 +90,9 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
   const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
   if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  // a draft kept on disk before its check (a stop came between the two)
-  // is checked, not asked for again
-  std::string kept = asked == nullptr ? ctx.store.ReadAttempt(dir, kind).code : "";
-  auto extracted = asked != nullptr ? *asked
-                   : !kept.empty()  ? Result<CodeResult>(CodeResult{kept})
-                                    : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  auto extracted = asked != nullptr
+                       ? *asked
+                       : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
   CodeAttempt attempt;
@@ -132,8 +129,13 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
       if (attempt.check->ok && !FileExists(attempt.check->library))
         attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
     } else {
-      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors,
-                              a == 0 ? first_reply : nullptr);
+      // a draft kept on disk before its check (a stop came between the two)
+      // is checked, not asked for again
+      const Result<CodeResult> kept(CodeResult{attempt.code});
+      const Result<CodeResult>* asked = !attempt.code.empty() ? &kept
+                                        : a == 0              ? first_reply
+                                                              : nullptr;
+      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors, asked);
       if (!made) return MakeError(made.error(), made.code());
       attempt = std::move(made).value();
     }

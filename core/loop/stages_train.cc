@@ -302,14 +302,9 @@ std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, i
   const auto src_best = ReadJson((train / kBestEvalFile).string());
   const bool best_is_inherited = src_job && src_job->warm_start && src_best.ok() &&
                                  src_best->is_object() && src_best->value("step", -1LL) == 0;
-  if (best_is_inherited) {
-    w.agent_kind = "last";
-  } else if (fs::exists(train / kBestAgentFile)) {
-    w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
-    w.agent_kind = "best";
-  } else {
-    w.agent_kind = "last";
-  }
+  const bool use_best = !best_is_inherited && fs::exists(train / kBestAgentFile);
+  if (use_best) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
+  w.agent_kind = use_best ? "best" : "last";
   return w;
 }
 
