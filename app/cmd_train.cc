@@ -378,6 +378,7 @@ struct BenchArgs {
   int64_t learning_starts = 1000;
   int threads = 1;
   double gemm_seconds = 3;
+  std::vector<std::string> config;
 };
 
 void SetUpBenchSac(CLI::App& root, CommandContext& context) {
@@ -391,6 +392,8 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--prefill", a->learning_starts, "Random steps before training (>= batch)");
   cmd->add_option("--threads", a->threads, "Intra-op threads")->check(CLI::PositiveNumber);
+  cmd->add_option("--config,--sac", a->config,
+                  "SAC setting key=value (repeatable), e.g. matmul=bf16");
   cmd->callback([&context, a] {
     EnsureWorkerEnvironment(a->threads);
     auto env = Env::Create(a->robot);
@@ -400,6 +403,11 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
       return;
     }
     SacConfig c;
+    if (Status s = c.SetAll(a->config); !s.ok()) {
+      std::fprintf(stderr, "aro bench sac: %s\n", s.error().c_str());
+      context.exit_code = 2;
+      return;
+    }
     c.threads = a->threads;
     c.learning_starts = std::max<int64_t>(a->learning_starts, c.batch_size);
     c.log_interval = 250;
@@ -421,8 +429,9 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
       update_ms += l->update_ms;
       ++n_update;
     };
-    std::printf("SAC on %s, %d thread(s), batch %d, hidden %d: %lld random steps, then %lld training steps\n",
+    std::printf("SAC on %s, %d thread(s), batch %d, hidden %d, %s products: %lld random steps, then %lld training steps\n",
                 a->robot.c_str(), c.threads, c.batch_size, c.hidden_size,
+                c.UsesBf16Matmul() ? "bf16" : "fp32",
                 static_cast<long long>(c.learning_starts), static_cast<long long>(a->steps));
     auto result = Train(c, **env, opt);
     if (!result || n_update == 0) {
@@ -464,11 +473,14 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     }
     std::error_code ec;
     std::filesystem::remove_all(dir, ec);
-    std::printf("full training:       %8.1f env steps/s   (%.0f%% of the GEMM bound)\n", env_rate,
-                100 * env_rate / bound);
-    std::printf("gradient step alone: %8.1f updates/s     (%.0f%% of the GEMM bound)\n", update_rate,
-                100 * update_rate / bound);
-    std::printf("GEMM bound:          %8.1f updates/s     (the same matrix products alone)\n", bound);
+    // the bound times the fp32 products; with bf16 products it is what they beat
+    const char* bound_name = c.UsesBf16Matmul() ? "fp32 GEMM bound" : "GEMM bound";
+    std::printf("full training:       %8.1f env steps/s   (%.0f%% of the %s)\n", env_rate,
+                100 * env_rate / bound, bound_name);
+    std::printf("gradient step alone: %8.1f updates/s     (%.0f%% of the %s)\n", update_rate,
+                100 * update_rate / bound, bound_name);
+    std::printf("GEMM bound:          %8.1f updates/s     (the same matrix products alone, fp32)\n",
+                bound);
     std::printf("arithmetic:          %8.3f GFLOP per update; the bound runs them at %.1f GFLOP/s, "
                 "a plain %dx%d at::mm at %.1f GFLOP/s (%.0f updates/s)\n",
                 gflop, gflop * bound, c.hidden_size, c.hidden_size, mm_gflops, mm_gflops / gflop);
@@ -476,6 +488,7 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     std::printf("policy act:          %8.1f us per action (deterministic, one observation)\n", act_us);
     std::printf("relabel:             %8.0f transitions/s (a warm start's buffer of %lld under a new reward)\n",
                 relabel_rate, static_cast<long long>(relabeled));
+    std::printf("sac_matmul=%s\n", c.UsesBf16Matmul() ? "bf16" : "fp32");
     std::printf("sac_env_steps_per_s=%.1f\n", env_rate);
     std::printf("sac_updates_per_s=%.1f\n", update_rate);
     std::printf("sac_gemm_bound_updates_per_s=%.1f\n", bound);

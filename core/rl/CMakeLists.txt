@@ -3,6 +3,8 @@
 # schema) only by event_file.cc. Every header here is torch- and protobuf-free.
 find_package(Torch REQUIRED)
 find_package(Protobuf 3.21 REQUIRED)
+# oneDNN (Debian libdnnl-dev, the library LibTorch itself links): bf16 products
+find_package(dnnl CONFIG REQUIRED)
 
 # the generated code lands in build/core/rl/tb_event.pb.{h,cc}, included as
 # "core/rl/tb_event.pb.h"
@@ -18,6 +20,7 @@ add_custom_target(aro_tb_proto_py ALL DEPENDS ${ARO_TB_PROTO_PY})
 
 add_library(aro_rl STATIC
   sac_config.cc
+  bf16_matmul.cc
   relabel.cc
   replay_buffer.cc
   sac_agent.cc
@@ -29,5 +32,5 @@ add_library(aro_rl STATIC
 )
 target_include_directories(aro_rl PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro_rl PUBLIC aro_common aro_sim nlohmann_json::nlohmann_json
-                      PRIVATE torch aro_tb_proto ${CMAKE_DL_LIBS})
+                      PRIVATE torch aro_tb_proto DNNL::dnnl ${CMAKE_DL_LIBS})
 target_compile_options(aro_rl PRIVATE -Wall -Wextra)

@@ -30,6 +30,7 @@
 #include <string>
 
 #include "core/common/binary_io.h"
+#include "core/rl/bf16_matmul.h"
 
 namespace aro {
 namespace {
@@ -198,20 +199,63 @@ struct CriticViews {
   }
 };
 
-void ActorForward(const ActorViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& head) {
-  at::addmm_out(h1, p.b1, x, p.w1.t());
+MatView View(const Tensor& t) {
+  MatView v;
+  v.data = t.data_ptr<float>();
+  const int64_t d = t.dim();
+  v.rows = t.size(d - 2), v.cols = t.size(d - 1);
+  v.row_stride = t.stride(d - 2), v.col_stride = t.stride(d - 1);
+  if (d == 3 && t.stride(0) != 0) v.batch = t.size(0), v.batch_stride = t.stride(0);
+  return v;
+}
+
+// out = a . b, through bf16 when `bf16` is set, else ATen's fp32 GEMM (the
+// same calls, so the fp32 path keeps its bits); out is densely packed
+void Product(Tensor& out, const Tensor& a, const Tensor& b, Bf16Matmul* bf16) {
+  if (bf16 != nullptr) {
+    const int64_t d = out.dim();
+    bf16->Run(View(a), View(b), out.data_ptr<float>(), d == 3 ? out.stride(0) : 0,
+              out.stride(d - 2));
+  } else if (out.dim() == 3) {
+    at::bmm_out(out, a, b);
+  } else {
+    at::mm_out(out, a, b);
+  }
+}
+
+// out = bias + a . b; bias is [cols] for matrices or [batch, 1, cols]
+void BiasProduct(Tensor& out, const Tensor& bias, const Tensor& a, const Tensor& b,
+                 Bf16Matmul* bf16) {
+  if (bf16 != nullptr) {
+    const int64_t d = out.dim();
+    bf16->Run(View(a), View(b), out.data_ptr<float>(), d == 3 ? out.stride(0) : 0,
+              out.stride(d - 2), bias.data_ptr<float>(), bias.dim() == 3 ? bias.stride(0) : 0);
+  } else if (out.dim() == 3) {
+    at::baddbmm_out(out, bias, a, b);
+  } else {
+    at::addmm_out(out, bias, a, b);
+  }
+}
+
+// The output layers (2 * act_dim and 1 wide) stay fp32: they are a small
+// share of the work, and the Q values and the policy's mean and log std keep
+// full precision.
+void ActorForward(const ActorViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& head,
+                  Bf16Matmul* bf16 = nullptr) {
+  BiasProduct(h1, p.b1, x, p.w1.t(), bf16);
   at::relu_(h1);
-  at::addmm_out(h2, p.b2, h1, p.w2.t());
+  BiasProduct(h2, p.b2, h1, p.w2.t(), bf16);
   at::relu_(h2);
   at::addmm_out(head, p.bh, h2, p.wh.t());
 }
 
 // both critics at once on the same input x [B, In]
-void CriticForward(const CriticViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& q) {
+void CriticForward(const CriticViews& p, const Tensor& x, Tensor& h1, Tensor& h2, Tensor& q,
+                   Bf16Matmul* bf16) {
   Tensor x2 = x.unsqueeze(0).expand({2, x.size(0), x.size(1)});
-  at::baddbmm_out(h1, p.b1, x2, p.w1.transpose(1, 2));
+  BiasProduct(h1, p.b1, x2, p.w1.transpose(1, 2), bf16);
   at::relu_(h1);
-  at::baddbmm_out(h2, p.b2, h1, p.w2.transpose(1, 2));
+  BiasProduct(h2, p.b2, h1, p.w2.transpose(1, 2), bf16);
   at::relu_(h2);
   at::baddbmm_out(q, p.b3, h2, p.w3.transpose(1, 2));
 }
@@ -323,10 +367,13 @@ struct SacAgent::Impl {
   Tensor x, h1, h2, q, tq, dq, dh2, dh1, dxa;
   std::vector<float> dx_sel;
   std::vector<int> sel_rows;
+  std::vector<int8_t> row_owner;  // the critic whose Q the min took, per row
   std::vector<float> y;
   // actor backward
   Tensor dhead, dah2, dah1;
   std::unique_ptr<ActorRunner> runner;
+  // set when the update's large products run in bf16 (SacConfig::matmul)
+  std::unique_ptr<Bf16Matmul> bf16;
 
   Impl(const SacConfig& c, int o, int a)
       : cfg(c), O(o), A(a), H(c.hidden_size), B(c.batch_size), In(o + a), al(o, a, H),
@@ -369,6 +416,7 @@ struct SacAgent::Impl {
     dxa = Empty({2, B, A});
     dx_sel.assign(static_cast<size_t>(B) * A, 0.f);
     sel_rows.assign(B, 0);
+    row_owner.assign(B, 0);
     y.assign(B, 0.f);
     dhead = Empty({B, 2 * A});
     dah2 = Empty({B, H});
@@ -423,10 +471,10 @@ struct SacAgent::Impl {
     at::sum_out(cg.b3, dq, kDim1);
     at::bmm_out(dh2, dq, cp.w3);
     ReluBackwardBoth(dh2, h2, cg.b2);
-    at::bmm_out(cg.w2, dh2.transpose(1, 2), h1);
-    at::bmm_out(dh1, dh2, cp.w2);
+    Product(cg.w2, dh2.transpose(1, 2), h1, bf16.get());
+    Product(dh1, dh2, cp.w2, bf16.get());
     ReluBackwardBoth(dh1, h1, cg.b1);
-    at::bmm_out(cg.w1, dh1.transpose(1, 2), x2);
+    Product(cg.w1, dh1.transpose(1, 2), x2, bf16.get());
   }
 
   // d(-mean_b min_i Q_i(s_b, a_b))/d(action) only, no weight gradients. The
@@ -436,6 +484,7 @@ struct SacAgent::Impl {
   // rows, then critic 1's from n0 on), half the products of a dense pass.
   // Writes d/da into dx_sel [B, A].
   void CriticBackwardToAction(int n0, float scale) {
+    if (bf16 != nullptr) return CriticBackwardToActionDense(n0, scale);
     const float* h2p = h2.data_ptr<float>();
     const float* h1p = h1.data_ptr<float>();
     const float* w3 = critic.data() + cl.w3;
@@ -474,16 +523,47 @@ struct SacAgent::Impl {
       std::memcpy(&dx_sel[static_cast<size_t>(sel_rows[r]) * A], dxp + r * A, sizeof(float) * A);
   }
 
+  // The same gradient with both critics on all B rows (a row the min did not
+  // pick from a critic is zero there), so the products keep one shape and
+  // oneDNN one primitive each: twice the products of the sparse pass, at
+  // bf16 speed.
+  void CriticBackwardToActionDense(int n0, float scale) {
+    std::vector<int8_t>& owner = row_owner;
+    for (int r = 0; r < B; ++r) owner[sel_rows[r]] = r < n0 ? 0 : 1;
+    const float* h2p = h2.data_ptr<float>();
+    const float* h1p = h1.data_ptr<float>();
+    const float* w3 = critic.data() + cl.w3;
+    float* d2 = dh2.data_ptr<float>();
+    float* d1 = dh1.data_ptr<float>();
+    const int64_t Hs = H;
+    for (int i = 0; i < 2; ++i)
+      for (int b = 0; b < B; ++b) {
+        const int64_t row = (static_cast<int64_t>(i) * B + b) * Hs;
+        if (owner[b] != i) {
+          std::fill(d2 + row, d2 + row + Hs, 0.f);
+          continue;
+        }
+        for (int64_t k = 0; k < Hs; ++k) d2[row + k] = h2p[row + k] > 0.f ? scale * w3[i * Hs + k] : 0.f;
+      }
+    Product(dh1, dh2, cp.w2, bf16.get());
+    for (int64_t k = 0; k < 2 * B * Hs; ++k) d1[k] = h1p[k] > 0.f ? d1[k] : 0.f;
+    Product(dxa, dh1, cp.w1.narrow(2, O, A), bf16.get());
+    const float* dxp = dxa.data_ptr<float>();
+    for (int b = 0; b < B; ++b)
+      std::memcpy(&dx_sel[static_cast<size_t>(b) * A], dxp + (owner[b] * B + b) * A,
+                  sizeof(float) * A);
+  }
+
   void ActorBackward() {
     Tensor h2s = ah2.narrow(0, 0, B), h1s = ah1.narrow(0, 0, B), ss = s2.narrow(0, 0, B);
-    at::mm_out(ag.wh, dhead.t(), h2s);
+    Product(ag.wh, dhead.t(), h2s, bf16.get());
     at::sum_out(ag.bh, dhead, kDim0);
     at::mm_out(dah2, dhead, ap.wh);
     ReluBackward(dah2.data_ptr<float>(), h2s.data_ptr<float>(), B, H, ag.b2.data_ptr<float>());
-    at::mm_out(ag.w2, dah2.t(), h1s);
-    at::mm_out(dah1, dah2, ap.w2);
+    Product(ag.w2, dah2.t(), h1s, bf16.get());
+    Product(dah1, dah2, ap.w2, bf16.get());
     ReluBackward(dah1.data_ptr<float>(), h1s.data_ptr<float>(), B, H, ag.b1.data_ptr<float>());
-    at::mm_out(ag.w1, dah1.t(), ss);
+    Product(ag.w1, dah1.t(), ss, bf16.get());
   }
 
   // the mean over the batch as a factor
@@ -500,7 +580,7 @@ struct SacAgent::Impl {
       std::normal_distribution<float> normal(0.f, 1.f);
       for (int i = 0; i < B2 * A; ++i) e[i] = normal(rng);
     }
-    ActorForward(ap, s2, ah1, ah2, ahead);
+    ActorForward(ap, s2, ah1, ah2, ahead, bf16.get());
     const float* hd = ahead.data_ptr<float>();
     for (int r = 0; r < B2; ++r) {
       float lp = 0;
@@ -534,7 +614,7 @@ struct SacAgent::Impl {
   // 3. target: y = r + (1 - done) * gamma * (min_i Q'_i(s', a') - alpha * log pi')
   void ComputeTargets(float alpha) {
     FillCriticInput(B, api.data() + B * A);
-    CriticForward(tp, x, h1, h2, tq);
+    CriticForward(tp, x, h1, h2, tq, bf16.get());
     const float* tqp = tq.data_ptr<float>();
     const float* rp = rew.data_ptr<float>();
     const float* dp = done.data_ptr<float>();
@@ -549,7 +629,7 @@ struct SacAgent::Impl {
   double UpdateCritics() {
     const float inv_b = InvBatch();
     FillCriticInput(0, act.data_ptr<float>());
-    CriticForward(cp, x, h1, h2, q);
+    CriticForward(cp, x, h1, h2, q, bf16.get());
     const float* qp = q.data_ptr<float>();
     float* dqp = dq.data_ptr<float>();
     double closs = 0;
@@ -575,7 +655,7 @@ struct SacAgent::Impl {
       for (int b = 0; b < B; ++b)
         std::memcpy(xp + b * In + O, api.data() + b * A, sizeof(float) * A);
     }
-    CriticForward(cp, x, h1, h2, q);
+    CriticForward(cp, x, h1, h2, q, bf16.get());
     const float* qp = q.data_ptr<float>();
     double aloss = 0;
     int n0 = 0, n1 = 0;
@@ -648,6 +728,7 @@ struct SacAgent::Impl {
 SacAgent::SacAgent(const SacConfig& config, int obs_dim, int act_dim)
     : impl_(std::make_unique<Impl>(config, obs_dim, act_dim)) {
   SetTorchThreads(config.threads);
+  if (config.UsesBf16Matmul()) impl_->bf16 = std::make_unique<Bf16Matmul>();
   impl_->Build();
   impl_->Init();
 }

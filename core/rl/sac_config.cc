@@ -5,6 +5,8 @@
 #include <functional>
 #include <map>
 
+#include "core/rl/bf16_matmul.h"
+
 namespace aro {
 namespace {
 
@@ -56,6 +58,15 @@ bool ParseBool(const std::string& s, bool* out) {
    {[](SacConfig& c, const std::string& s) { return ParseBool(s, &c.name); },        \
     [](const SacConfig& c) { return nlohmann::json(c.name); }}}
 
+#define ARO_CHOICE(name, ...)                                                         \
+  {#name,                                                                             \
+   {[](SacConfig& c, const std::string& s) {                                          \
+      for (const char* choice : {__VA_ARGS__})                                        \
+        if (s == choice) return c.name = s, true;                                     \
+      return false;                                                                   \
+    },                                                                                \
+    [](const SacConfig& c) { return nlohmann::json(c.name); }}}
+
 const std::vector<std::pair<std::string, Field>>& Fields() {
   static const auto* fields = new std::vector<std::pair<std::string, Field>>{
       ARO_DOUBLE(learning_rate), ARO_DOUBLE(adam_beta1), ARO_DOUBLE(adam_beta2),
@@ -66,6 +77,7 @@ const std::vector<std::pair<std::string, Field>>& Fields() {
       ARO_DOUBLE(log_std_min), ARO_DOUBLE(log_std_max), ARO_INT(total_steps),
       ARO_INT(seed), ARO_INT(threads), ARO_INT(eval_interval), ARO_INT(eval_episodes),
       ARO_INT(log_interval), ARO_INT(checkpoint_interval), ARO_INT(warm_critic_updates),
+      ARO_CHOICE(matmul, "fp32", "bf16", "auto"),
   };
   return *fields;
 }
@@ -146,6 +158,10 @@ Result<SacConfig> SacConfig::FromJson(const nlohmann::json& json) {
   Status s = c.Validate();
   if (!s.ok()) return Error{s.error()};
   return c;
+}
+
+bool SacConfig::UsesBf16Matmul() const {
+  return matmul == "bf16" || (matmul == "auto" && CpuHasAmxBf16());
 }
 
 Status SacConfig::Validate() const {

@@ -46,6 +46,10 @@ struct SacConfig {
   // critic-only gradient steps after a warm start relabels its buffer, before
   // the first env step (SacAgent::UpdateCritics)
   int64_t warm_critic_updates = 2000;
+  // precision of the update's large matrix products: "fp32"; "bf16" (bf16
+  // inputs, fp32 sums and outputs, through oneDNN; see docs/sac.md); "auto"
+  // is bf16 where the CPU has AMX tiles and fp32 elsewhere
+  std::string matmul = "fp32";
 
   // Sets one field from "key=value"; unknown keys and bad values fail.
   Status Set(const std::string& key_value);
@@ -55,6 +59,8 @@ struct SacConfig {
   static Result<SacConfig> FromJson(const nlohmann::json& json);
   // Checks ranges (batch > 0, 0 < tau <= 1, ...).
   Status Validate() const;
+  // what "matmul" means on this CPU
+  bool UsesBf16Matmul() const;
   double EffectiveTargetEntropy(int act_dim) const {
     return target_entropy != 0 ? target_entropy : -static_cast<double>(act_dim);
   }

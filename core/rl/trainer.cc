@@ -372,7 +372,9 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
   nlohmann::json cj = {{"sac", config_.ToJson()},
                        {"robot", RobotId(env_.spec())},
                        {"obs_dim", obs_dim_},
-                       {"act_dim", act_dim_}};
+                       {"act_dim", act_dim_},
+                       // what sac.matmul ("auto") resolved to on this machine
+                       {"matmul", config_.UsesBf16Matmul() ? "bf16" : "fp32"}};
   s = WriteJsonAtomic(opt_.out_dir + "/" + kConfigFile, cj);
   if (!s.ok()) return s;
   if (opt_.resume) {

@@ -5,6 +5,7 @@ add_executable(aro_rl_test
   trainer_test.cc
   event_file_test.cc
   relabel_test.cc
+  bf16_matmul_test.cc
 )
 # torch only for the autograd reference in sac_autograd_test.cc, the event
 # proto for reading TensorBoard files back in event_file_test.cc

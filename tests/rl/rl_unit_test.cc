@@ -36,9 +36,11 @@ TEST(SacConfigTest, DefaultsAreSb3WithZooLearningStarts) {
 TEST(SacConfigTest, SetAndJsonRoundTrip) {
   SacConfig c;
   ASSERT_TRUE(c.SetAll({"batch_size=64", "tau=0.01", "learning_starts=1e3", "ent_coef=auto_0.5",
-                        "auto_ent_coef=true"})
+                        "auto_ent_coef=true", "matmul=bf16"})
                   .ok());
   EXPECT_EQ(c.batch_size, 64);
+  EXPECT_EQ(c.matmul, "bf16");
+  EXPECT_TRUE(c.UsesBf16Matmul());
   EXPECT_DOUBLE_EQ(c.tau, 0.01);
   EXPECT_EQ(c.learning_starts, 1000);
   EXPECT_DOUBLE_EQ(c.init_ent_coef, 0.5);
@@ -49,6 +51,9 @@ TEST(SacConfigTest, SetAndJsonRoundTrip) {
   EXPECT_FALSE(c.Set("batch_size=abc").ok());
   EXPECT_FALSE(c.Set("batch_size=1.5").ok());
   EXPECT_FALSE(c.Set("tau").ok());
+  EXPECT_FALSE(c.Set("matmul=fp16").ok());  // fp32, bf16 or auto only
+  ASSERT_TRUE(c.Set("matmul=fp32").ok());
+  EXPECT_FALSE(c.UsesBf16Matmul());
   EXPECT_FALSE(c.SetAll({"tau=2"}).ok());  // out of range
 }
 

@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <random>
+#include <string>
 #include <vector>
 
 #include "core/rl/sac_agent.h"
@@ -90,9 +91,14 @@ void ExpectClose(const float* got, const std::vector<float>& want, double rtol, 
   EXPECT_LE(err, rtol * scale) << what << ": max error " << err << " of scale " << scale;
 }
 
-TEST(SacAutogradTest, HandWrittenStepMatchesSb3Transcription) {
+// One update of the agent (matmul = fp32 or bf16) against autograd in fp32;
+// returns the agent's critic gradient. The tolerances are relative to the
+// largest entry.
+std::vector<float> CheckStepAgainstSb3(const std::string& matmul, double grad_rtol,
+                                       double loss_rtol) {
   const int O = 5, A = 3, B = 16, H = 24;
   SacConfig c;
+  c.matmul = matmul;
   c.batch_size = B;
   c.hidden_size = H;
   c.seed = 11;
@@ -144,8 +150,8 @@ TEST(SacAutogradTest, HandWrittenStepMatchesSb3Transcription) {
   double te = -A;
   auto ent_loss = -(log_alpha * (logp_pi + te).detach()).mean();
   ent_loss.backward();
-  EXPECT_NEAR(agent.log_ent_coef_grad(), log_alpha.grad().item<float>(), 1e-4);
-  EXPECT_NEAR(st.ent_coef_loss, ent_loss.item<float>(), 1e-4);
+  EXPECT_NEAR(agent.log_ent_coef_grad(), log_alpha.grad().item<float>(), 1e-4 + loss_rtol);
+  EXPECT_NEAR(st.ent_coef_loss, ent_loss.item<float>(), 1e-4 + loss_rtol);
   auto alpha = torch::exp(log_alpha.detach());
   EXPECT_NEAR(st.ent_coef, alpha.item<float>(), 1e-6);
 
@@ -162,8 +168,9 @@ TEST(SacAutogradTest, HandWrittenStepMatchesSb3Transcription) {
   auto x = torch::cat({s, act}, 1);
   auto closs = 0.5 * (F::mse_loss(critics.q(0, x), y) + F::mse_loss(critics.q(1, x), y));
   closs.backward();
-  EXPECT_NEAR(st.critic_loss, closs.item<float>(), 1e-4 * (1 + std::fabs(closs.item<float>())));
-  ExpectClose(agent.critic_grad(), critics.flat_grad(cl), 2e-4, "critic gradient");
+  EXPECT_NEAR(st.critic_loss, closs.item<float>(),
+              loss_rtol * (1 + std::fabs(closs.item<float>())));
+  ExpectClose(agent.critic_grad(), critics.flat_grad(cl), grad_rtol, "critic gradient");
 
   // actor loss with the updated critics (their weights take no gradient)
   Critics updated(agent.critic_params(), cl, false);
@@ -171,14 +178,33 @@ TEST(SacAutogradTest, HandWrittenStepMatchesSb3Transcription) {
   auto qmin = torch::min(updated.q(0, xp), updated.q(1, xp));
   auto aloss = (alpha * logp_pi - qmin).mean();
   aloss.backward();
-  EXPECT_NEAR(st.actor_loss, aloss.item<float>(), 1e-4 * (1 + std::fabs(aloss.item<float>())));
-  ExpectClose(agent.actor_grad(), FlatActorGrad(actor, al), 2e-4, "actor gradient");
+  EXPECT_NEAR(st.actor_loss, aloss.item<float>(),
+              loss_rtol * (1 + std::fabs(aloss.item<float>())));
+  ExpectClose(agent.actor_grad(), FlatActorGrad(actor, al), grad_rtol, "actor gradient");
 
   // Polyak with the updated critics
   std::vector<float> want(cl.size);
   for (size_t i = 0; i < cl.size; ++i)
     want[i] = (1 - c.tau) * target0[i] + c.tau * agent.critic_params()[i];
   ExpectClose(agent.target_params(), want, 1e-6, "target critics");
+  return std::vector<float>(agent.critic_grad(), agent.critic_grad() + cl.size);
+}
+
+TEST(SacAutogradTest, HandWrittenStepMatchesSb3Transcription) {
+  CheckStepAgainstSb3("fp32", 2e-4, 1e-4);
+}
+
+// bf16 products keep the gradients near the fp32 ones: each product rounds
+// its inputs to 8 significant bits, and the actor's gradient passes through
+// five of them, so a few percent of the largest entry (a wrong operand or
+// layout gives errors of its whole size). They are really taken: the
+// gradient differs from the fp32 agent's.
+TEST(SacAutogradTest, Bf16ProductsStayCloseToTheFp32Step) {
+  std::vector<float> fp32 = CheckStepAgainstSb3("fp32", 2e-4, 1e-4);
+  std::vector<float> bf16 = CheckStepAgainstSb3("bf16", 1e-1, 2e-2);
+  double diff = 0;
+  for (size_t i = 0; i < fp32.size(); ++i) diff = std::max(diff, double(std::fabs(fp32[i] - bf16[i])));
+  EXPECT_GT(diff, 1e-6) << "matmul=bf16 gave the fp32 gradient bit for bit";
 }
 
 // torch.optim.Adam from a fresh state against the agent's fused Adam

@@ -1,0 +1,51 @@
+// Matrix products with bf16 inputs and fp32 accumulation and output, through
+// oneDNN, for the SAC update's large products. On CPUs with AMX (Intel
+// Sapphire Rapids and later) oneDNN runs them on the tile unit, several times
+// faster than fp32 GEMM; the inputs lose their low 16 bits (about 3
+// significant digits), the sums do not. Torch-free: operands are raw fp32
+// memory with explicit strides, so transposed and narrowed views need no
+// copies.
+#ifndef ARO_CORE_RL_BF16_MATMUL_H_
+#define ARO_CORE_RL_BF16_MATMUL_H_
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <vector>
+
+namespace aro {
+
+// A [batch, rows, cols] fp32 view; batch 1 with any batch_stride is a plain
+// matrix, and a batch-1 operand against a batch-2 one is broadcast.
+struct MatView {
+  const float* data = nullptr;
+  int64_t batch = 1, rows = 0, cols = 0;
+  int64_t batch_stride = 0, row_stride = 0, col_stride = 1;
+};
+
+// True when this CPU runs bf16 products on AMX tiles (amx_bf16); without it
+// oneDNN would emulate bf16 more slowly than fp32 GEMM runs.
+bool CpuHasAmxBf16();
+
+class Bf16Matmul {
+ public:
+  Bf16Matmul();
+  ~Bf16Matmul();
+  Bf16Matmul(Bf16Matmul&&) noexcept;
+  Bf16Matmul& operator=(Bf16Matmul&&) noexcept;
+
+  // out = a . b (+ bias, one row of out.cols per batch, broadcast over rows;
+  // bias_batch_stride 0 shares it). out must be densely packed per batch
+  // (row_stride == cols, col_stride 1) or a strided view; a and b are
+  // rounded to bf16 (nearest even) into scratch buffers first.
+  void Run(const MatView& a, const MatView& b, float* out, int64_t out_batch_stride,
+           int64_t out_row_stride, const float* bias = nullptr, int64_t bias_batch_stride = 0);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace aro
+
+#endif  // ARO_CORE_RL_BF16_MATMUL_H_
