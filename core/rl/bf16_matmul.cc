@@ -3,6 +3,7 @@
 #include <immintrin.h>
 
 #include <cstring>
+#include <string>
 #include <oneapi/dnnl/dnnl.hpp>
 
 namespace aro {
@@ -54,13 +55,20 @@ memory::desc Describe(const MatView& v, memory::data_type type) {
 }  // namespace
 
 bool CpuHasAmxBf16() {
-  // oneDNN's own dispatch decides which kernel runs; this asks the question
-  // the precision choice needs (is bf16 the fast path here)
+  // The CPU must have the tiles and the kernel must let this process use
+  // them (oneDNN asks for them itself), so ask oneDNN which kernel it picks
+  // for a bf16 product of the update's size.
   static const bool has = [] {
-    unsigned eax, ebx, ecx, edx;
     if (__builtin_cpu_supports("avx512bf16") == 0) return false;
-    __asm__ volatile("cpuid" : "=a"(eax), "=b"(ebx), "=c"(ecx), "=d"(edx) : "a"(7), "c"(0));
-    return ((edx >> 22) & 1u) != 0;  // CPUID.(EAX=7,ECX=0):EDX[22] = AMX-BF16
+    try {
+      dnnl::engine engine(dnnl::engine::kind::cpu, 0);
+      memory::desc a({1, 256, 256}, memory::data_type::bf16, memory::format_tag::abc);
+      memory::desc c({1, 256, 256}, memory::data_type::f32, memory::format_tag::abc);
+      dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(a, a, c), engine);
+      return std::string(pd.impl_info_str()).find("amx") != std::string::npos;
+    } catch (const dnnl::error&) {
+      return false;
+    }
   }();
   return has;
 }

@@ -23,8 +23,9 @@ struct MatView {
   int64_t batch_stride = 0, row_stride = 0, col_stride = 1;
 };
 
-// True when this CPU runs bf16 products on AMX tiles (amx_bf16); without it
-// oneDNN would emulate bf16 more slowly than fp32 GEMM runs.
+// True when oneDNN runs bf16 products on AMX tiles in this process (the CPU
+// has amx_bf16 and the kernel allows it); without them bf16 products are
+// slower than fp32 GEMM. Decided once per process.
 bool CpuHasAmxBf16();
 
 class Bf16Matmul {

@@ -48,8 +48,9 @@ struct SacConfig {
   int64_t warm_critic_updates = 2000;
   // precision of the update's large matrix products: "fp32"; "bf16" (bf16
   // inputs, fp32 sums and outputs, through oneDNN; see docs/sac.md); "auto"
-  // is bf16 where the CPU has AMX tiles and fp32 elsewhere
-  std::string matmul = "fp32";
+  // (not an SB3 setting; the learning benchmark is docs/bench/bf16.md) is
+  // bf16 where oneDNN runs AMX tiles and fp32 elsewhere
+  std::string matmul = "auto";
 
   // Sets one field from "key=value"; unknown keys and bad values fail.
   Status Set(const std::string& key_value);

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <vector>
 
+#include "core/rl/bf16_matmul.h"
 #include "core/rl/policy.h"
 #include "core/rl/records.h"
 #include "core/rl/replay_buffer.h"
@@ -31,6 +32,9 @@ TEST(SacConfigTest, DefaultsAreSb3WithZooLearningStarts) {
   EXPECT_EQ(c.hidden_size, 256);
   EXPECT_DOUBLE_EQ(c.EffectiveTargetEntropy(3), -3.0);
   EXPECT_EQ(c.threads, 1);
+  // not SB3's: bf16 products where the CPU has AMX (docs/bench/bf16.md)
+  EXPECT_EQ(c.matmul, "auto");
+  EXPECT_EQ(c.UsesBf16Matmul(), CpuHasAmxBf16());
 }
 
 TEST(SacConfigTest, SetAndJsonRoundTrip) {
