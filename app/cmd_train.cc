@@ -431,7 +431,7 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     };
     std::printf("SAC on %s, %d thread(s), batch %d, hidden %d, %s products: %lld random steps, then %lld training steps\n",
                 a->robot.c_str(), c.threads, c.batch_size, c.hidden_size,
-                c.UsesBf16Matmul() ? "bf16" : "fp32",
+                c.MatmulInUse(),
                 static_cast<long long>(c.learning_starts), static_cast<long long>(a->steps));
     auto result = Train(c, **env, opt);
     if (!result || n_update == 0) {
@@ -488,7 +488,7 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     std::printf("policy act:          %8.1f us per action (deterministic, one observation)\n", act_us);
     std::printf("relabel:             %8.0f transitions/s (a warm start's buffer of %lld under a new reward)\n",
                 relabel_rate, static_cast<long long>(relabeled));
-    std::printf("sac_matmul=%s\n", c.UsesBf16Matmul() ? "bf16" : "fp32");
+    std::printf("sac_matmul=%s\n", c.MatmulInUse());
     std::printf("sac_env_steps_per_s=%.1f\n", env_rate);
     std::printf("sac_updates_per_s=%.1f\n", update_rate);
     std::printf("sac_gemm_bound_updates_per_s=%.1f\n", bound);

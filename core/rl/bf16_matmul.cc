@@ -46,6 +46,12 @@ int64_t Span(const MatView& v) {
   return last + 1;
 }
 
+// one fp32 bias row per batch (bias_batch > 1) or one for all
+memory::desc BiasDesc(int64_t bias_batch, int64_t bias_batch_stride, int64_t cols) {
+  return memory::desc({bias_batch, 1, cols}, memory::data_type::f32,
+                      {bias_batch > 1 ? bias_batch_stride : cols, cols, 1});
+}
+
 memory::desc Describe(const MatView& v, memory::data_type type) {
   return memory::desc({v.batch, v.rows, v.cols}, type,
                       {v.batch > 1 ? v.batch_stride : v.rows * v.cols, v.row_stride,
@@ -112,9 +118,7 @@ void Bf16Matmul::Run(const MatView& a, const MatView& b, float* out, int64_t out
   auto it = m.primitives.find(key);
   if (it == m.primitives.end()) {
     memory::desc bias_md;
-    if (bias != nullptr)
-      bias_md = memory::desc({bias_batch, 1, o.cols}, memory::data_type::f32,
-                             {bias_batch > 1 ? bias_batch_stride : o.cols, o.cols, 1});
+    if (bias != nullptr) bias_md = BiasDesc(bias_batch, bias_batch_stride, o.cols);
     dnnl::matmul::desc desc(Describe(a, memory::data_type::bf16),
                             Describe(b, memory::data_type::bf16), bias_md,
                             Describe(o, memory::data_type::f32));
@@ -131,10 +135,8 @@ void Bf16Matmul::Run(const MatView& a, const MatView& b, float* out, int64_t out
       {DNNL_ARG_WEIGHTS, memory(Describe(b, memory::data_type::bf16), m.engine, m.b_bf16.data())},
       {DNNL_ARG_DST, memory(Describe(o, memory::data_type::f32), m.engine, out)}};
   if (bias != nullptr)
-    args.emplace(DNNL_ARG_BIAS,
-                 memory(memory::desc({bias_batch, 1, o.cols}, memory::data_type::f32,
-                                     {bias_batch > 1 ? bias_batch_stride : o.cols, o.cols, 1}),
-                        m.engine, const_cast<float*>(bias)));
+    args.emplace(DNNL_ARG_BIAS, memory(BiasDesc(bias_batch, bias_batch_stride, o.cols), m.engine,
+                                       const_cast<float*>(bias)));
   it->second.execute(m.stream, args);
 }
 

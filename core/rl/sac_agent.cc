@@ -209,13 +209,20 @@ MatView View(const Tensor& t) {
   return v;
 }
 
+// out (densely packed) = a . b (+ bias: [cols] or [batch, 1, cols]) in bf16
+void RunBf16(Bf16Matmul& bf16, Tensor& out, const Tensor& a, const Tensor& b,
+             const Tensor* bias) {
+  const int64_t d = out.dim();
+  bf16.Run(View(a), View(b), out.data_ptr<float>(), d == 3 ? out.stride(0) : 0, out.stride(d - 2),
+           bias != nullptr ? bias->data_ptr<float>() : nullptr,
+           bias != nullptr && bias->dim() == 3 ? bias->stride(0) : 0);
+}
+
 // out = a . b, through bf16 when `bf16` is set, else ATen's fp32 GEMM (the
-// same calls, so the fp32 path keeps its bits); out is densely packed
+// same calls, so the fp32 path keeps its bits)
 void Product(Tensor& out, const Tensor& a, const Tensor& b, Bf16Matmul* bf16) {
   if (bf16 != nullptr) {
-    const int64_t d = out.dim();
-    bf16->Run(View(a), View(b), out.data_ptr<float>(), d == 3 ? out.stride(0) : 0,
-              out.stride(d - 2));
+    RunBf16(*bf16, out, a, b, nullptr);
   } else if (out.dim() == 3) {
     at::bmm_out(out, a, b);
   } else {
@@ -227,9 +234,7 @@ void Product(Tensor& out, const Tensor& a, const Tensor& b, Bf16Matmul* bf16) {
 void BiasProduct(Tensor& out, const Tensor& bias, const Tensor& a, const Tensor& b,
                  Bf16Matmul* bf16) {
   if (bf16 != nullptr) {
-    const int64_t d = out.dim();
-    bf16->Run(View(a), View(b), out.data_ptr<float>(), d == 3 ? out.stride(0) : 0,
-              out.stride(d - 2), bias.data_ptr<float>(), bias.dim() == 3 ? bias.stride(0) : 0);
+    RunBf16(*bf16, out, a, b, &bias);
   } else if (out.dim() == 3) {
     at::baddbmm_out(out, bias, a, b);
   } else {

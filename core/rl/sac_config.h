@@ -60,8 +60,9 @@ struct SacConfig {
   static Result<SacConfig> FromJson(const nlohmann::json& json);
   // Checks ranges (batch > 0, 0 < tau <= 1, ...).
   Status Validate() const;
-  // what "matmul" means on this CPU
+  // what "matmul" means on this CPU, as a flag and as "bf16" or "fp32"
   bool UsesBf16Matmul() const;
+  const char* MatmulInUse() const { return UsesBf16Matmul() ? "bf16" : "fp32"; }
   double EffectiveTargetEntropy(int act_dim) const {
     return target_entropy != 0 ? target_entropy : -static_cast<double>(act_dim);
   }

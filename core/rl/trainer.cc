@@ -374,7 +374,7 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
                        {"obs_dim", obs_dim_},
                        {"act_dim", act_dim_},
                        // what sac.matmul ("auto") resolved to on this machine
-                       {"matmul", config_.UsesBf16Matmul() ? "bf16" : "fp32"}};
+                       {"matmul", config_.MatmulInUse()}};
   s = WriteJsonAtomic(opt_.out_dir + "/" + kConfigFile, cj);
   if (!s.ok()) return s;
   if (opt_.resume) {
