@@ -60,23 +60,31 @@ memory::desc Describe(const MatView& v, memory::data_type type) {
 
 }  // namespace
 
-bool CpuHasAmxBf16() {
-  // The CPU must have the tiles and the kernel must let this process use
-  // them (oneDNN asks for them itself), so ask oneDNN which kernel it picks
-  // for a bf16 product of the update's size.
-  static const bool has = [] {
+bool CpuHasFastBf16Matmul() {
+  // The CPU must have the instructions and the kernel must let this process
+  // use them (oneDNN asks for AMX tiles itself), so ask oneDNN which kernel
+  // it picks for a bf16 product of the update's size: AMX tiles (Intel
+  // Sapphire Rapids and later) or AVX-512 BF16 dot products (AMD Zen 4, Intel
+  // Cooper Lake) both run it about twice as fast as fp32 GEMM; anything else
+  // emulates bf16 and is slower.
+  static const bool fast = [] {
     if (__builtin_cpu_supports("avx512bf16") == 0) return false;
     try {
       dnnl::engine engine(dnnl::engine::kind::cpu, 0);
       memory::desc a({1, 256, 256}, memory::data_type::bf16, memory::format_tag::abc);
       memory::desc c({1, 256, 256}, memory::data_type::f32, memory::format_tag::abc);
       dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(a, a, c), engine);
-      return std::string(pd.impl_info_str()).find("amx") != std::string::npos;
+      return IsNativeBf16Kernel(pd.impl_info_str());
     } catch (const dnnl::error&) {
       return false;
     }
   }();
-  return has;
+  return fast;
+}
+
+bool IsNativeBf16Kernel(const std::string& impl_info) {
+  return impl_info.find("amx") != std::string::npos ||
+         impl_info.find("avx512_core_bf16") != std::string::npos;
 }
 
 struct Bf16Matmul::Impl {

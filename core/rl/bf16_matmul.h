@@ -1,7 +1,7 @@
 // Matrix products with bf16 inputs and fp32 accumulation and output, through
 // oneDNN, for the SAC update's large products. On CPUs with AMX (Intel
-// Sapphire Rapids and later) oneDNN runs them on the tile unit, several times
-// faster than fp32 GEMM; the inputs lose their low 16 bits (about 3
+// Sapphire Rapids and later) or AVX-512 BF16 (AMD Zen 4) oneDNN runs them
+// about twice as fast as fp32 GEMM; the inputs lose their low 16 bits (about 3
 // significant digits), the sums do not. Torch-free: operands are raw fp32
 // memory with explicit strides, so transposed and narrowed views need no
 // copies.
@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace aro {
@@ -23,10 +24,16 @@ struct MatView {
   int64_t batch_stride = 0, row_stride = 0, col_stride = 1;
 };
 
-// True when oneDNN runs bf16 products on AMX tiles in this process (the CPU
-// has amx_bf16 and the kernel allows it); without them bf16 products are
-// slower than fp32 GEMM. Decided once per process.
-bool CpuHasAmxBf16();
+// True when oneDNN runs bf16 products on a native bf16 kernel in this process:
+// AMX tiles (the CPU has amx_bf16 and the kernel allows it) or AVX-512 BF16
+// dot products (avx512_bf16, e.g. AMD Zen 4). Without either, oneDNN
+// emulates bf16 and the products are slower than fp32 GEMM. Decided once per
+// process.
+bool CpuHasFastBf16Matmul();
+
+// Whether a oneDNN implementation name (primitive_desc::impl_info_str, e.g.
+// "brg:avx512_core_amx" or "brg:avx512_core_bf16") is such a kernel.
+bool IsNativeBf16Kernel(const std::string& impl_info);
 
 class Bf16Matmul {
  public:

@@ -161,7 +161,7 @@ Result<SacConfig> SacConfig::FromJson(const nlohmann::json& json) {
 }
 
 bool SacConfig::UsesBf16Matmul() const {
-  return matmul == "bf16" || (matmul == "auto" && CpuHasAmxBf16());
+  return matmul == "bf16" || (matmul == "auto" && CpuHasFastBf16Matmul());
 }
 
 Status SacConfig::Validate() const {

@@ -49,7 +49,8 @@ struct SacConfig {
   // precision of the update's large matrix products: "fp32"; "bf16" (bf16
   // inputs, fp32 sums and outputs, through oneDNN; see docs/sac.md); "auto"
   // (not an SB3 setting; the learning benchmark is docs/bench/bf16.md) is
-  // bf16 where oneDNN runs AMX tiles and fp32 elsewhere
+  // bf16 where oneDNN has a native bf16 kernel (AMX or AVX-512 BF16) and
+  // fp32 elsewhere
   std::string matmul = "auto";
 
   // Sets one field from "key=value"; unknown keys and bad values fail.

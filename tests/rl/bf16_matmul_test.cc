@@ -90,5 +90,19 @@ TEST(Bf16MatmulTest, BroadcastInputPerBatchBiasAndAColumnRange) {
   EXPECT_LT(RelativeError(dv, cols, dx, nullptr, 0, true), 1e-5);
 }
 
+TEST(Bf16MatmulTest, AutoPicksBf16OnlyOnNativeBf16Kernels) {
+  // oneDNN 2.6's kernel names: AMX tiles and AVX-512 BF16 are native, the
+  // plain AVX-512 and AVX2 kernels (which emulate bf16) and the reference
+  // kernel are not
+  EXPECT_TRUE(IsNativeBf16Kernel("brg:avx512_core_amx"));
+  EXPECT_TRUE(IsNativeBf16Kernel("brg:avx512_core_bf16"));
+  EXPECT_FALSE(IsNativeBf16Kernel("brg:avx512_core"));
+  EXPECT_FALSE(IsNativeBf16Kernel("gemm:jit"));
+  EXPECT_FALSE(IsNativeBf16Kernel("ref:any"));
+  // every CPU with AVX-512 BF16 has a native kernel in oneDNN 2.6 (with AMX
+  // too, a process denied the tiles still gets avx512_core_bf16)
+  EXPECT_EQ(CpuHasFastBf16Matmul(), __builtin_cpu_supports("avx512bf16") != 0);
+}
+
 }  // namespace
 }  // namespace aro

@@ -32,9 +32,10 @@ TEST(SacConfigTest, DefaultsAreSb3WithZooLearningStarts) {
   EXPECT_EQ(c.hidden_size, 256);
   EXPECT_DOUBLE_EQ(c.EffectiveTargetEntropy(3), -3.0);
   EXPECT_EQ(c.threads, 1);
-  // not SB3's: bf16 products where the CPU has AMX (docs/bench/bf16.md)
+  // not SB3's: bf16 products where the CPU has AMX or AVX-512 BF16
+  // (docs/bench/bf16.md)
   EXPECT_EQ(c.matmul, "auto");
-  EXPECT_EQ(c.UsesBf16Matmul(), CpuHasAmxBf16());
+  EXPECT_EQ(c.UsesBf16Matmul(), CpuHasFastBf16Matmul());
 }
 
 TEST(SacConfigTest, SetAndJsonRoundTrip) {
