@@ -63,11 +63,14 @@ void CutWatcher::Started(int candidate) {
   waiting_ = std::max(0, waiting_ - 1);
 }
 
-void CutWatcher::Ended(int candidate, bool ok) {
+std::vector<ControlOrder> CutWatcher::Ended(int candidate, bool ok) {
+  std::vector<ControlOrder> orders;
   CandidateCurve* curve = Find(candidate);
-  if (curve == nullptr) return;
+  if (curve == nullptr || !curve->training) return orders;
   curve->training = false;
   if (!ok) curve->best_score = -1;
+  ShareFreedSlots(&orders);
+  return orders;
 }
 
 std::vector<ControlOrder> CutWatcher::Evaluated(int candidate, int64_t step, double task_score) {
@@ -79,15 +82,24 @@ std::vector<ControlOrder> CutWatcher::Evaluated(int candidate, int64_t step, dou
   if (!cut) return orders;
   Find(cut->candidate)->training = false;
   orders.push_back(ControlOrder{cut->candidate, cut->reason, cut->ahead, 0});
-  // the cut worker's core goes to those still training, unless a waiting
-  // candidate takes its place in the pool
+  ShareFreedSlots(&orders);
+  return orders;
+}
+
+void CutWatcher::ShareFreedSlots(std::vector<ControlOrder>* orders) {
+  // a waiting candidate takes the freed slot in the pool; otherwise the
+  // freed core goes to those still training
+  if (waiting_ > 0) return;
   int training = 0;
   for (const CandidateCurve& c : curves_) training += c.training;
   const int slots = std::min(slots_, static_cast<int>(curves_.size()));
-  if (waiting_ > 0 || training == 0 || slots / training <= 1) return orders;
-  for (const CandidateCurve& c : curves_)
-    if (c.training) orders.push_back(ControlOrder{c.candidate, "", -1, slots / training});
-  return orders;
+  if (training == 0 || slots / training <= 1) return;
+  for (const CandidateCurve& c : curves_) {
+    int& given = threads_[c.candidate];
+    if (!c.training || given >= slots / training) continue;
+    given = slots / training;
+    orders->push_back(ControlOrder{c.candidate, "", -1, given});
+  }
 }
 
 }  // namespace aro

@@ -13,6 +13,7 @@
 #define ARO_CORE_LOOP_CUT_RULE_H_
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <utility>
@@ -57,22 +58,27 @@ struct ControlOrder {
 // report: when they start and end, and each periodic evaluation's
 // task_score. Each evaluation may lead to orders: a cut, then more threads
 // for those still training when no candidate waits for the freed pool slot
-// (`slots`: workers at once). Cuts one candidate at a time, each once.
+// (`slots`: workers at once). A candidate that ends (its budget spent,
+// stopped early, failed) frees its slot the same way. Cuts one candidate at
+// a time, each once.
 class CutWatcher {
  public:
   // budgets: each queued candidate and the env steps it may train
   CutWatcher(const CutRule& rule, int slots, const std::vector<std::pair<int, int64_t>>& budgets);
   void Started(int candidate);
-  // a candidate that failed leads nobody: its scores no longer count
-  void Ended(int candidate, bool ok);
+  // a candidate that failed leads nobody: its scores no longer count; the
+  // orders give its core to those still training (none when one waits)
+  std::vector<ControlOrder> Ended(int candidate, bool ok);
   std::vector<ControlOrder> Evaluated(int candidate, int64_t step, double task_score);
 
  private:
   CandidateCurve* Find(int candidate);
+  void ShareFreedSlots(std::vector<ControlOrder>* orders);
   CutRule rule_;
   int slots_;
   int waiting_;
   std::vector<CandidateCurve> curves_;
+  std::map<int, int> threads_;  // threads each candidate was told to use
 };
 
 }  // namespace aro

@@ -126,13 +126,17 @@ class CutTracker {
   }
   void Ended(int c, bool ok) {
     std::lock_guard<std::mutex> lock(mutex_);
-    watcher_.Ended(c, ok);
+    Apply(watcher_.Ended(c, ok));
   }
   void Evaluated(int c, const nlohmann::json& eval) {
     if (!eval.contains("task_score") || !eval["task_score"].is_number()) return;
     std::lock_guard<std::mutex> lock(mutex_);
-    for (const ControlOrder& order :
-         watcher_.Evaluated(c, eval.value("step", 0LL), eval["task_score"].get<double>())) {
+    Apply(watcher_.Evaluated(c, eval.value("step", 0LL), eval["task_score"].get<double>()));
+  }
+
+ private:
+  void Apply(const std::vector<ControlOrder>& orders) {
+    for (const ControlOrder& order : orders) {
       TrainControlRecord control;
       control.cut = order.cut;
       control.threads = order.threads;
@@ -142,8 +146,6 @@ class CutTracker {
                   {{"type", "cut"}, {"reason", order.cut}, {"ahead", order.ahead}});
     }
   }
-
- private:
   static CutRule Rule(const RunConfig& config) {
     CutRule rule;
     rule.patience = config.cut_patience;

@@ -227,7 +227,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   int64_t first_step = -1;
   auto first_time = std::chrono::steady_clock::now();
   // the loop's requests (train/control.json), read at each log record: a cut
-  // ends training like a spent budget; spare threads speed up the rest
+  // ends training like a spent budget; spare threads speed up the rest (fp32)
   std::string cut_reason;
   int threads = std::max(1, config->threads);
   auto poll_control = [&] {
@@ -239,7 +239,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
       cut_reason = control.cut;
       g_stop_training = true;
     }
-    if (control.threads > threads) {
+    // spare cores speed up fp32 products only: bf16 products on two threads
+    // ran slower than on one (docs/sac.md, "Threads")
+    if (control.threads > threads && !config->UsesBf16Matmul()) {
       threads = control.threads;
       SetTorchThreads(threads);
     }
@@ -319,7 +321,10 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (std::isfinite(trained->best_eval_return)) used.best_eval_return = trained->best_eval_return;
   used.steps = trained->steps;
   (void)WriteJsonAtomic(paths.evaluated_policy(), used.ToJson());
-  nlohmann::json done{{"type", "done"}, {"steps", trained->steps}, {"wall_s", trained->wall_s}};
+  nlohmann::json done{{"type", "done"},
+                      {"steps", trained->steps},
+                      {"wall_s", trained->wall_s},
+                      {"threads", threads}};
   if (trained->stopped_early)
     done["stopped_early"] = {{"reason", trained->stop_reason}, {"step", trained->steps}};
   if (cut) done["stopped_early"] = {{"reason", cut_reason}, {"step", trained->steps}};

@@ -9,7 +9,7 @@
 //              "relabel_s","mismatched_obs","changed_done","critic_updates",
 //              "critic_s","error"?} once, when job.json asks for a warm start,
 //             {"type":"progress","step","total","steps_per_s"},
-//             {"type":"stopped","steps"} | {"type":"done","steps","wall_s",
+//             {"type":"stopped","steps"} | {"type":"done","steps","wall_s","threads",
 //              "stopped_early"?: {"reason","step"}, "scoring_error"?}
 //             The train worker also reads train/control.json at each log
 //             record (TrainControlRecord): a cut ends training as if the

@@ -117,5 +117,46 @@ TEST(CutWatcherTest, CutsOnceAndGivesTheFreedCoreAwayWhenNobodyWaits) {
   for (int i = 0; i < 5; ++i) EXPECT_TRUE(failed.Evaluated(0, (i + 1) * 1000, lagging[i]).empty());
 }
 
+// A candidate that ends (its budget spent, stopped early, failed) frees its
+// core like a cut: to those still training unless a candidate waits for the
+// slot, and each candidate is told once.
+TEST(CutWatcherTest, ACandidateThatEndsGivesItsCoreToThoseStillTraining) {
+  CutRule rule;
+  CutWatcher two(rule, /*slots=*/2, {{0, 300000}, {1, 100000}});
+  two.Started(0);
+  two.Started(1);
+  std::vector<ControlOrder> orders = two.Ended(1, /*ok=*/true);
+  ASSERT_EQ(orders.size(), 1u);
+  EXPECT_EQ(orders[0].candidate, 0);
+  EXPECT_TRUE(orders[0].cut.empty());
+  EXPECT_EQ(orders[0].threads, 2);
+  EXPECT_TRUE(two.Ended(1, true).empty());   // a second report of the same end
+  EXPECT_TRUE(two.Ended(0, true).empty());   // the last one frees nothing for anybody
+
+  CutWatcher three(rule, 2, {{0, 10000}, {1, 10000}, {2, 10000}});
+  three.Started(0);
+  three.Started(1);
+  EXPECT_TRUE(three.Ended(0, true).empty());  // candidate 2 takes the slot
+  three.Started(2);
+  orders = three.Ended(1, /*ok=*/false);  // a failed one frees its core too
+  ASSERT_EQ(orders.size(), 1u);
+  EXPECT_EQ(orders[0].candidate, 2);
+  EXPECT_EQ(orders[0].threads, 2);
+
+  // after a cut gave the leader both cores, the cut worker's exit tells
+  // nobody anything again
+  CutWatcher cut(rule, 2, {{0, 10000}, {1, 10000}});
+  cut.Started(0);
+  cut.Started(1);
+  const std::vector<double> lagging = {0.1, 0.3, 0.25, 0.28, 0.3}, leading = {0.2, 0.4, 0.5, 0.6, 0.7};
+  int threads_orders = 0;
+  for (int i = 0; i < 5; ++i) {
+    for (const ControlOrder& o : cut.Evaluated(1, (i + 1) * 1000, leading[i])) threads_orders += o.threads > 0;
+    for (const ControlOrder& o : cut.Evaluated(0, (i + 1) * 1000, lagging[i])) threads_orders += o.threads > 0;
+  }
+  EXPECT_EQ(threads_orders, 1);
+  EXPECT_TRUE(cut.Ended(0, true).empty());
+}
+
 }  // namespace
 }  // namespace aro

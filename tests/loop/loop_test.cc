@@ -796,6 +796,33 @@ TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvalua
   fs::remove_all(dir);
 }
 
+// A freed core offered through train/control.json is taken with fp32
+// products and declined with bf16 ones, which ran slower on two threads.
+TEST(WorkersTest, OfferedThreadsAreTakenOnlyWithFp32Products) {
+  for (const std::string matmul : {"fp32", "bf16"}) {
+    std::string dir = testing::MakeTempDir("aro_cand");
+    JobRecord job;
+    job.robot = "hopper";
+    job.steps = 1500;
+    job.eval_episodes = 1;
+    job.sac_overrides = {"learning_starts=500", "batch_size=32", "hidden_size=32",
+                         "log_interval=500", "matmul=" + matmul};
+    job.reward_library = CompileIn(dir, "reward",
+                                   "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const "
+                                   "aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"x\", "
+                                   "s.qvel(0));\n}\n");
+    ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+    ASSERT_TRUE(MakeDirs(CandidatePaths(dir).train_dir()).ok());
+    TrainControlRecord control;
+    control.threads = 2;
+    ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
+    const nlohmann::json done = TrainWorkerMessages(dir)["done"];
+    EXPECT_EQ(done.value("steps", 0), 1500) << matmul;
+    EXPECT_EQ(done.value("threads", 0), matmul == "fp32" ? 2 : 1) << matmul << ": " << done.dump();
+    fs::remove_all(dir);
+  }
+}
+
 // Where a warm start comes from, and when there is none: the first
 // iteration, --warm-start none, the fresh candidates, a verdict asking for
 // a fresh start, a best candidate without a checkpoint.
