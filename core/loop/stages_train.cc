@@ -119,7 +119,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
 class CutTracker {
  public:
   CutTracker(LoopContext& ctx, int it, const std::vector<int>& queue)
-      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), ctx.config->jobs, Budgets(ctx, it, queue)) {}
+      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), FreeableSlots(*ctx.config), Budgets(ctx, it, queue)) {}
   void Started(int c) {
     std::lock_guard<std::mutex> lock(mutex_);
     watcher_.Started(c);
@@ -145,6 +145,12 @@ class CutTracker {
         ctx_.Emit(EventType::kTrainingRecord, it_, order.candidate, "train", "",
                   {{"type", "cut"}, {"reason", order.cut}, {"ahead", order.ahead}});
     }
+  }
+  // Local workers share this machine's cores, so one that ends frees a core
+  // for the others; a Slurm job's cores are its own allocation, so 1 slot
+  // (nothing to share).
+  static int FreeableSlots(const RunConfig& config) {
+    return config.backend == WorkerBackend::kLocal ? config.jobs : 1;
   }
   static CutRule Rule(const RunConfig& config) {
     CutRule rule;

@@ -91,13 +91,15 @@ bool WaitFor(const std::function<bool()>& done, double seconds) {
   return done();
 }
 
-// files of a run, relative, less the transport files of Slurm jobs; a
+// files of a run, relative, less the transport files of Slurm jobs and the
+// loop's requests to running workers (train/control.json: whether one is
+// written depends on which candidate ends first, and on the backend); a
 // TensorBoard file's name (its time and host) shortened to its kind
 std::set<std::string> Layout(const std::string& run_dir) {
   std::set<std::string> out;
   for (const auto& e : fs::recursive_directory_iterator(run_dir)) {
     std::string name = e.path().filename().string();
-    if (name.rfind("slurm-", 0) == 0) continue;
+    if (name.rfind("slurm-", 0) == 0 || name == "control.json") continue;
     fs::path rel = fs::relative(e.path(), run_dir);
     if (name.rfind("events.out.tfevents.", 0) == 0) rel = rel.parent_path() / "events.out.tfevents";
     out.insert(rel.string());
