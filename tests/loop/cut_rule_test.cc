@@ -70,20 +70,33 @@ TEST(CutRuleTest, TheLeaderIsNeverCutAndAPlateauIsNoImprovement) {
   EXPECT_EQ(cut->candidate, 1);
 }
 
+// Candidate 1 climbs while candidate 0 stalls behind it; fed in turn to a
+// watcher, the default rule cuts candidate 0 at its fifth evaluation.
+const std::vector<double> kLagging = {0.1, 0.3, 0.25, 0.28, 0.3};
+const std::vector<double> kLeading = {0.2, 0.4, 0.5, 0.6, 0.7};
+std::vector<ControlOrder> LeaderAndLaggard(CutWatcher& watcher) {
+  std::vector<ControlOrder> orders;
+  for (int i = 0; i < 5; ++i) {
+    for (const ControlOrder& o : watcher.Evaluated(1, (i + 1) * 1000, kLeading[i])) orders.push_back(o);
+    for (const ControlOrder& o : watcher.Evaluated(0, (i + 1) * 1000, kLagging[i])) orders.push_back(o);
+  }
+  return orders;
+}
+
+// A watcher on two pool slots with default rules, candidates 0 and 1 started
+CutWatcher FirstTwoStarted(const std::vector<std::pair<int, int64_t>>& budgets) {
+  CutWatcher watcher(CutRule(), /*slots=*/2, budgets);
+  watcher.Started(0);
+  watcher.Started(1);
+  return watcher;
+}
+
 // The watcher over one iteration: nothing is cut before its worker starts;
 // a cut comes once; the freed core goes to the one still training only when
 // no candidate waits for the slot.
 TEST(CutWatcherTest, CutsOnceAndGivesTheFreedCoreAwayWhenNobodyWaits) {
-  CutRule rule;
-  CutWatcher watcher(rule, /*slots=*/2, {{0, 10000}, {1, 10000}});
-  watcher.Started(0);
-  watcher.Started(1);
-  std::vector<ControlOrder> orders;
-  const std::vector<double> lagging = {0.1, 0.3, 0.25, 0.28, 0.3}, leading = {0.2, 0.4, 0.5, 0.6, 0.7};
-  for (int i = 0; i < 5; ++i) {
-    for (const ControlOrder& o : watcher.Evaluated(1, (i + 1) * 1000, leading[i])) orders.push_back(o);
-    for (const ControlOrder& o : watcher.Evaluated(0, (i + 1) * 1000, lagging[i])) orders.push_back(o);
-  }
+  CutWatcher watcher = FirstTwoStarted({{0, 10000}, {1, 10000}});
+  const std::vector<ControlOrder> orders = LeaderAndLaggard(watcher);
   ASSERT_EQ(orders.size(), 2u);
   EXPECT_EQ(orders[0].candidate, 0);
   EXPECT_FALSE(orders[0].cut.empty());
@@ -96,35 +109,24 @@ TEST(CutWatcherTest, CutsOnceAndGivesTheFreedCoreAwayWhenNobodyWaits) {
 
   // three candidates on two slots: the third waits, so a cut frees its slot
   // for it and nobody gets more threads
-  CutWatcher queued(rule, 2, {{0, 10000}, {1, 10000}, {2, 10000}});
-  queued.Started(0);
-  queued.Started(1);
-  std::vector<ControlOrder> q;
-  for (int i = 0; i < 5; ++i) {
-    for (const ControlOrder& o : queued.Evaluated(1, (i + 1) * 1000, leading[i])) q.push_back(o);
-    for (const ControlOrder& o : queued.Evaluated(0, (i + 1) * 1000, lagging[i])) q.push_back(o);
-  }
+  CutWatcher queued = FirstTwoStarted({{0, 10000}, {1, 10000}, {2, 10000}});
+  const std::vector<ControlOrder> q = LeaderAndLaggard(queued);
   ASSERT_EQ(q.size(), 1u);
   EXPECT_EQ(q[0].candidate, 0);
   EXPECT_EQ(q[0].threads, 0);
 
   // a leader that failed leads nobody
-  CutWatcher failed(rule, 2, {{0, 10000}, {1, 10000}});
-  failed.Started(0);
-  failed.Started(1);
-  for (int i = 0; i < 4; ++i) (void)failed.Evaluated(1, (i + 1) * 1000, leading[i]);
+  CutWatcher failed = FirstTwoStarted({{0, 10000}, {1, 10000}});
+  for (int i = 0; i < 4; ++i) (void)failed.Evaluated(1, (i + 1) * 1000, kLeading[i]);
   failed.Ended(1, /*ok=*/false);
-  for (int i = 0; i < 5; ++i) EXPECT_TRUE(failed.Evaluated(0, (i + 1) * 1000, lagging[i]).empty());
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(failed.Evaluated(0, (i + 1) * 1000, kLagging[i]).empty());
 }
 
 // A candidate that ends (its budget spent, stopped early, failed) frees its
 // core like a cut: to those still training unless a candidate waits for the
 // slot, and each candidate is told once.
 TEST(CutWatcherTest, ACandidateThatEndsGivesItsCoreToThoseStillTraining) {
-  CutRule rule;
-  CutWatcher two(rule, /*slots=*/2, {{0, 300000}, {1, 100000}});
-  two.Started(0);
-  two.Started(1);
+  CutWatcher two = FirstTwoStarted({{0, 300000}, {1, 100000}});
   std::vector<ControlOrder> orders = two.Ended(1, /*ok=*/true);
   ASSERT_EQ(orders.size(), 1u);
   EXPECT_EQ(orders[0].candidate, 0);
@@ -133,9 +135,7 @@ TEST(CutWatcherTest, ACandidateThatEndsGivesItsCoreToThoseStillTraining) {
   EXPECT_TRUE(two.Ended(1, true).empty());   // a second report of the same end
   EXPECT_TRUE(two.Ended(0, true).empty());   // the last one frees nothing for anybody
 
-  CutWatcher three(rule, 2, {{0, 10000}, {1, 10000}, {2, 10000}});
-  three.Started(0);
-  three.Started(1);
+  CutWatcher three = FirstTwoStarted({{0, 10000}, {1, 10000}, {2, 10000}});
   EXPECT_TRUE(three.Ended(0, true).empty());  // candidate 2 takes the slot
   three.Started(2);
   orders = three.Ended(1, /*ok=*/false);  // a failed one frees its core too
@@ -145,15 +145,9 @@ TEST(CutWatcherTest, ACandidateThatEndsGivesItsCoreToThoseStillTraining) {
 
   // after a cut gave the leader both cores, the cut worker's exit tells
   // nobody anything again
-  CutWatcher cut(rule, 2, {{0, 10000}, {1, 10000}});
-  cut.Started(0);
-  cut.Started(1);
-  const std::vector<double> lagging = {0.1, 0.3, 0.25, 0.28, 0.3}, leading = {0.2, 0.4, 0.5, 0.6, 0.7};
+  CutWatcher cut = FirstTwoStarted({{0, 10000}, {1, 10000}});
   int threads_orders = 0;
-  for (int i = 0; i < 5; ++i) {
-    for (const ControlOrder& o : cut.Evaluated(1, (i + 1) * 1000, leading[i])) threads_orders += o.threads > 0;
-    for (const ControlOrder& o : cut.Evaluated(0, (i + 1) * 1000, lagging[i])) threads_orders += o.threads > 0;
-  }
+  for (const ControlOrder& o : LeaderAndLaggard(cut)) threads_orders += o.threads > 0;
   EXPECT_EQ(threads_orders, 1);
   EXPECT_TRUE(cut.Ended(0, true).empty());
 }
