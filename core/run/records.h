@@ -192,8 +192,9 @@ struct JobRecord {
 
 // train/control.json: what the loop asks of a training worker while it runs
 // (the worker reads it at each log record): stop now as if the budget were
-// spent, with the reason (the cut rule), or use more threads (a cut
-// candidate's core goes to the others)
+// spent, with the reason (the cut rule), or use more threads (the core of a
+// cut or finished local candidate goes to the others; taken only with fp32
+// products)
 struct TrainControlRecord {
   std::string cut;  // non-empty: stop training, then evaluate as usual
   int threads = 0;  // > 0: intra-op threads from now on
