@@ -66,9 +66,10 @@ void CutWatcher::Started(int candidate) {
 std::vector<ControlOrder> CutWatcher::Ended(int candidate, bool ok) {
   std::vector<ControlOrder> orders;
   CandidateCurve* curve = Find(candidate);
-  if (curve == nullptr || !curve->training) return orders;
-  curve->training = false;
+  if (curve == nullptr) return orders;
   if (!ok) curve->best_score = -1;
+  if (!curve->training) return orders;  // a cut already shared its core
+  curve->training = false;
   ShareFreedSlots(&orders);
   return orders;
 }
@@ -94,12 +95,10 @@ void CutWatcher::ShareFreedSlots(std::vector<ControlOrder>* orders) {
   for (const CandidateCurve& c : curves_) training += c.training;
   const int slots = std::min(slots_, static_cast<int>(curves_.size()));
   if (training == 0 || slots / training <= 1) return;
-  for (const CandidateCurve& c : curves_) {
-    int& given = threads_[c.candidate];
-    if (!c.training || given >= slots / training) continue;
-    given = slots / training;
-    orders->push_back(ControlOrder{c.candidate, "", -1, given});
-  }
+  // each slot is freed once and the share only grows; a worker ignores an
+  // offer of no more threads than it has
+  for (const CandidateCurve& c : curves_)
+    if (c.training) orders->push_back(ControlOrder{c.candidate, "", -1, slots / training});
 }
 
 }  // namespace aro

@@ -13,7 +13,6 @@
 #define ARO_CORE_LOOP_CUT_RULE_H_
 
 #include <cstdint>
-#include <map>
 #include <optional>
 #include <string>
 #include <utility>
@@ -78,7 +77,6 @@ class CutWatcher {
   int slots_;
   int waiting_;
   std::vector<CandidateCurve> curves_;
-  std::map<int, int> threads_;  // threads each candidate was told to use
 };
 
 }  // namespace aro
