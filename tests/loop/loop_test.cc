@@ -710,6 +710,30 @@ std::string CompileIn(const std::string& dir, const std::string& name, const std
   return c.library_path;
 }
 
+// A small Hopper training job in `dir`: one evaluation episode, a reward for
+// forward speed.
+JobRecord ForwardHopperJob(const std::string& dir, int64_t steps,
+                           std::vector<std::string> sac_overrides) {
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = steps;
+  job.eval_episodes = 1;
+  job.sac_overrides = std::move(sac_overrides);
+  job.reward_library = CompileIn(dir, "reward",
+                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const "
+                                 "aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"x\", "
+                                 "s.qvel(0));\n}\n");
+  return job;
+}
+
+// job.json, and a train/control.json waiting for the worker's first log record
+void WriteJobAndControl(const std::string& dir, const JobRecord& job,
+                        const TrainControlRecord& control) {
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  ASSERT_TRUE(MakeDirs(CandidatePaths(dir).train_dir()).ok());
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
+}
+
 // An out-of-range read gives NaN: the workers' non-finite errors name it.
 TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
   std::string dir = testing::MakeTempDir("aro_cand");
@@ -774,20 +798,14 @@ std::map<std::string, nlohmann::json> TrainWorkerMessages(const std::string& dir
 // says why it stopped early.
 TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvaluated) {
   std::string dir = testing::MakeTempDir("aro_cand");
-  JobRecord job;
-  job.robot = "hopper";
-  job.steps = 6000;
-  job.eval_episodes = 1;
-  job.sac_overrides = {"learning_starts=500", "batch_size=32", "hidden_size=32", "log_interval=500"};
-  job.reward_library = CompileIn(dir, "reward",
-                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
-                                 "aro::RewardTerms& r) {\n  r.add(\"x\", s.qvel(0));\n}\n");
-  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
-  ASSERT_TRUE(MakeDirs(CandidatePaths(dir).train_dir()).ok());
   TrainControlRecord control;
   control.cut = "cut: a test asked for it";
   control.threads = 2;
-  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
+  WriteJobAndControl(dir,
+                     ForwardHopperJob(dir, 6000,
+                                      {"learning_starts=500", "batch_size=32", "hidden_size=32",
+                                       "log_interval=500"}),
+                     control);
   const nlohmann::json done = TrainWorkerMessages(dir)["done"];
   ASSERT_TRUE(done.contains("stopped_early")) << done.dump();
   EXPECT_EQ(done["stopped_early"].value("reason", ""), control.cut);
@@ -801,21 +819,13 @@ TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvalua
 TEST(WorkersTest, OfferedThreadsAreTakenOnlyWithFp32Products) {
   for (const std::string matmul : {"fp32", "bf16"}) {
     std::string dir = testing::MakeTempDir("aro_cand");
-    JobRecord job;
-    job.robot = "hopper";
-    job.steps = 1500;
-    job.eval_episodes = 1;
-    job.sac_overrides = {"learning_starts=500", "batch_size=32", "hidden_size=32",
-                         "log_interval=500", "matmul=" + matmul};
-    job.reward_library = CompileIn(dir, "reward",
-                                   "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const "
-                                   "aro::StepView& s, aro::RewardTerms& r) {\n  r.add(\"x\", "
-                                   "s.qvel(0));\n}\n");
-    ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
-    ASSERT_TRUE(MakeDirs(CandidatePaths(dir).train_dir()).ok());
     TrainControlRecord control;
     control.threads = 2;
-    ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
+    WriteJobAndControl(dir,
+                       ForwardHopperJob(dir, 1500,
+                                        {"learning_starts=500", "batch_size=32", "hidden_size=32",
+                                         "log_interval=500", "matmul=" + matmul}),
+                       control);
     const nlohmann::json done = TrainWorkerMessages(dir)["done"];
     EXPECT_EQ(done.value("steps", 0), 1500) << matmul;
     EXPECT_EQ(done.value("threads", 0), matmul == "fp32" ? 2 : 1) << matmul << ": " << done.dump();
@@ -927,14 +937,8 @@ TEST(LoopTest, AHopelessCandidateIsCutWhileAnotherIsClearlyAhead) {
 // candidate from scratch with the run's full budget, and says why.
 TEST(WorkersTest, AFailedWarmStartTrainsFromScratchWithTheFullBudget) {
   std::string dir = testing::MakeTempDir("aro_cand");
-  JobRecord job;
-  job.robot = "hopper";
-  job.steps = 600;  // the refinement budget
-  job.eval_episodes = 1;
-  job.sac_overrides = {"learning_starts=200", "batch_size=32", "hidden_size=32"};
-  job.reward_library = CompileIn(dir, "reward",
-                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
-                                 "aro::RewardTerms& r) {\n  r.add(\"x\", s.qvel(0));\n}\n");
+  // 600: the refinement budget
+  JobRecord job = ForwardHopperJob(dir, 600, {"learning_starts=200", "batch_size=32", "hidden_size=32"});
   WarmStartRecord warm;
   warm.source = "iter_00/cand_00";
   warm.checkpoint = "../missing/agent.ckpt";
