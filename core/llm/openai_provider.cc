@@ -549,8 +549,9 @@ std::vector<Result<ChatReply>> OpenAiProvider::ChatChoices(const std::vector<Cha
   if (n <= 1 || impl_->n_refused.load() || HasImages(sent))
     return LlmProvider::ChatChoices(messages, quiet, n);
   auto batch = Request(sent, quiet, n);
-  // a 400 may be about `n`: ask once per choice (any other failure, such as
-  // a cancel or an unreachable server, is every choice's)
+  // a 400 may be about `n`: ask once per choice, and stop at the first 400
+  // that a single choice gets too (any other failure of the batch, such as a
+  // cancel or an unreachable server, is every choice's)
   if (!batch.ok() && batch.code() != ErrorCode::kInvalidInput)
     return std::vector<Result<ChatReply>>(n, MakeError(batch.error(), batch.code()));
   std::vector<Result<ChatReply>> out;
@@ -563,6 +564,13 @@ std::vector<Result<ChatReply>> OpenAiProvider::ChatChoices(const std::vector<Cha
     quiet.tag = ChoiceTag(options.tag, i);
     out.push_back(Chat(messages, quiet));
     any_single = any_single || out.back().ok();
+    // the batch's 400 came back for one choice alone: it was not about `n`
+    // (a prompt too long, say), and the others would only repeat it
+    if (!batch.ok() && !out.back().ok() && out.back().code() == ErrorCode::kInvalidInput) {
+      const Result<ChatReply> refused = out.back();
+      while (static_cast<int>(out.size()) < n) out.push_back(refused);
+      break;
+    }
   }
   // fewer choices, or a 400 that one choice per request avoids: the server
   // does not take `n`

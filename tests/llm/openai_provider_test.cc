@@ -496,17 +496,26 @@ TEST_F(OpenAiTest, ChoicesRejectedWith400AreAskedOneByOne) {
   EXPECT_TRUE(later[0].ok() && later[1].ok());
   ASSERT_EQ(server.calls(), 6) << "the refusal is remembered";
   EXPECT_EQ(AskedN(server.seen(4)), 1);
-  // a 400 that one request per choice does not avoid is every choice's error
+  // a 400 that one request per choice does not avoid is every choice's
+  // error, found with one single request instead of K
   FakeServer strict([](int, const httplib::Request&, httplib::Response& res) {
     res.status = 400;
     res.set_content(R"({"error":{"message":"prompt too long"}})", "application/json");
   });
   OpenAiProvider plain(Settings(strict));
-  for (const auto& r : plain.ChatChoices(Hello(), RfgOptions(), 2)) {
+  const auto refused = plain.ChatChoices(Hello(), RfgOptions(), 4);
+  ASSERT_EQ(refused.size(), 4u);
+  for (const auto& r : refused) {
     ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.code(), ErrorCode::kInvalidInput);
     EXPECT_NE(r.error().find("prompt too long"), std::string::npos) << r.error();
   }
-  EXPECT_EQ(strict.calls(), 3);
+  ASSERT_EQ(strict.calls(), 2);  // n=4, then one without n
+  EXPECT_EQ(AskedN(strict.seen(1)), 1);
+  // n was not found to be the trouble: the next call still asks for it
+  (void)plain.ChatChoices(Hello(), RfgOptions(), 2);
+  ASSERT_EQ(strict.calls(), 4);
+  EXPECT_EQ(AskedN(strict.seen(2)), 2);
 }
 
 // A server that answers n with fewer choices (Ollama gives one): the
