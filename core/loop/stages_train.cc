@@ -102,6 +102,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   w.mismatched_obs = m.value("mismatched_obs", -1LL);
   w.changed_done = m.value("changed_done", -1LL);
   w.critic_updates = m.value("critic_updates", -1LL);
+  w.learning_rate = m.value("learning_rate", 0.0);
   job->steps = m.value("steps", job->steps);  // the full budget after a failed warm start
   w.error = m.value("error", "");
   (void)ctx.store.WriteJob(it, c, *job);

@@ -148,6 +148,7 @@ nlohmann::json WarmStartMessage(const WarmStartResult& warm) {
                    {"mismatched_obs", warm.relabel.mismatched_obs},
                    {"changed_done", warm.relabel.changed_done},
                    {"critic_updates", warm.critic_updates},
+                   {"learning_rate", warm.learning_rate},
                    {"critic_s", warm.critic_s}};
   if (!warm.error.empty()) m["error"] = warm.error;
   return m;

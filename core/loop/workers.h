@@ -7,7 +7,8 @@
 //   train:    training records (core/rl/records.h: episode, log, eval),
 //             {"type":"warm_start","source_step","best_agent","transitions",
 //              "relabel_s","mismatched_obs","changed_done","critic_updates",
-//              "critic_s","error"?} once, when job.json asks for a warm start,
+//              "learning_rate","critic_s","error"?} once, when job.json asks
+//              for a warm start,
 //             {"type":"progress","step","total","steps_per_s"},
 //             {"type":"stopped","steps"} | {"type":"done","steps","wall_s","threads",
 //              "stopped_early"?: {"reason","step"}, "scoring_error"?}

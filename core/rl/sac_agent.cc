@@ -760,6 +760,7 @@ void SacAgent::Act(const double* obs, bool deterministic, float* action) {
 double SacAgent::log_ent_coef() const { return impl_->log_alpha[0]; }
 int64_t SacAgent::num_updates() const { return impl_->updates; }
 const SacConfig& SacAgent::config() const { return impl_->cfg; }
+void SacAgent::set_learning_rate(double learning_rate) { impl_->cfg.learning_rate = learning_rate; }
 float* SacAgent::actor_params() { return impl_->actor.data(); }
 float* SacAgent::critic_params() { return impl_->critic.data(); }
 float* SacAgent::target_params() { return impl_->target.data(); }

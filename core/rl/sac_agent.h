@@ -124,6 +124,10 @@ class SacAgent {
   double log_ent_coef() const;
   int64_t num_updates() const;
   const SacConfig& config() const;
+  // Adam's step size for the actor, critics and log alpha from the next
+  // update on (a warm start's refinement uses a smaller one); the moments
+  // are kept. Not part of Save/Load: the trainer's checkpoint carries it.
+  void set_learning_rate(double learning_rate);
 
   // parameters and the last step's gradients and noise (tests, checkpoints)
   float* actor_params();

@@ -46,6 +46,11 @@ struct SacConfig {
   // critic-only gradient steps after a warm start relabels its buffer, before
   // the first env step (SacAgent::UpdateCritics)
   int64_t warm_critic_updates = 2000;
+  // Adam's step size for an agent that continues after a warm start (its
+  // critic-only steps included); 0: learning_rate. A smaller step keeps a
+  // policy that already balances from being shaken apart by the first
+  // updates under its new reward (docs/sac.md, "Warm starts")
+  double warm_learning_rate = 1e-4;
   // precision of the update's large matrix products: "fp32"; "bf16" (bf16
   // inputs, fp32 sums and outputs, through oneDNN; see docs/sac.md); "auto"
   // (not an SB3 setting; the learning benchmark is docs/bench/bf16.md) is
@@ -64,6 +69,9 @@ struct SacConfig {
   // what "matmul" means on this CPU, as a flag and as "bf16" or "fp32"
   bool UsesBf16Matmul() const;
   const char* MatmulInUse() const { return UsesBf16Matmul() ? "bf16" : "fp32"; }
+  double EffectiveWarmLearningRate() const {
+    return warm_learning_rate > 0 ? warm_learning_rate : learning_rate;
+  }
   double EffectiveTargetEntropy(int act_dim) const {
     return target_entropy != 0 ? target_entropy : -static_cast<double>(act_dim);
   }

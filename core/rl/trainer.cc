@@ -55,6 +55,7 @@ struct LoopState {
   int64_t eval_rounds = 0;
   int successful_evals = 0;   // all-success evaluations in a row (the stop rule)
   int64_t learning_starts = -1;  // the run's own (0 after a warm start); -1: the config's
+  double learning_rate = 0;      // Adam's (warm_learning_rate after a warm start); 0: the config's
   std::deque<double> recent;  // last 10 episode returns
   double wall_offset = 0;     // wall time of the run before this process
 };
@@ -68,6 +69,7 @@ void SaveCheckpoint(const LoopState& st, const std::mt19937_64& rng, const SacAg
                       {"eval_rounds", st.eval_rounds},
                       {"successful_evals", st.successful_evals},
                       {"learning_starts", st.learning_starts},
+                      {"learning_rate", st.learning_rate},
                       {"recent", std::vector<double>(st.recent.begin(), st.recent.end())},
                       {"wall_s", st.wall_offset},
                       {"rng", rs.str()}};
@@ -89,6 +91,7 @@ Status ParseCheckpointHeader(const std::string& path, const std::string& header,
     st->eval_rounds = h.at("eval_rounds").get<int64_t>();
     st->successful_evals = h.value("successful_evals", 0);  // older checkpoints: none
     st->learning_starts = h.value("learning_starts", int64_t{-1});
+    st->learning_rate = h.value("learning_rate", 0.0);
     auto recent = h.at("recent").get<std::vector<double>>();
     st->recent.assign(recent.begin(), recent.end());
     st->wall_offset = h.at("wall_s").get<double>();
@@ -346,6 +349,8 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
     if (!s.ok()) return s;
     // a resumed warm start takes no random steps either
     if (st_.learning_starts >= 0) learning_starts_ = st_.learning_starts;
+    // and keeps the step size it refined with
+    if (st_.learning_rate > 0) agent_.set_learning_rate(st_.learning_rate);
     s = TruncateRecords(records_path_, st_.step);
     if (!s.ok()) return s;
   } else {
@@ -413,11 +418,15 @@ Status SacTrainer::Impl::WarmStart() {
   }
   auto relabeled = RelabelBuffer(env_, buffer.get());
   if (!relabeled) return Error{relabeled.error()};
+  const double learning_rate = config_.EffectiveWarmLearningRate();
+  agent.set_learning_rate(learning_rate);
   buffer->Grow(std::min<int64_t>(config_.buffer_size, buffer->size() + config_.total_steps));
   agent_ = std::move(agent);
   buffer_ = std::move(buffer);
   learning_starts_ = 0;
+  st_.learning_rate = learning_rate;
   warm_start_ = WarmStartResult{opt_.warm_start_from, source_state.step, best_agent, *relabeled};
+  warm_start_->learning_rate = learning_rate;
   const auto t0 = Clock::now();
   for (int64_t i = 0; i < config_.warm_critic_updates; ++i) {
     SampleBatch();
@@ -670,6 +679,7 @@ TrainResult SacTrainer::Impl::result() const {
   r.steps = st_.step;
   r.episodes = st_.episodes;
   r.updates = agent_.num_updates();
+  r.learning_rate = agent_.config().learning_rate;
   r.wall_s = Wall();
   r.warm_start = warm_start_;
   return r;

@@ -88,9 +88,10 @@ struct TrainOptions {
   // instead of from scratch, when there is no own checkpoint to resume. The
   // networks, optimisers and entropy coefficient continue; the replay buffer
   // is relabeled under this run's reward and termination (core/rl/relabel.h)
-  // and grows by total_steps; the critics then take warm_critic_updates
-  // gradient steps alone on it, so they value the new reward before the
-  // actor follows them; no random warm-up steps are taken (the buffer
+  // and grows by total_steps; Adam's step size becomes warm_learning_rate;
+  // the critics then take warm_critic_updates gradient steps alone on it,
+  // so they value the new reward before the actor follows them; no random
+  // warm-up steps are taken (the buffer
   // already holds experience); steps, episodes and evaluations count from 0,
   // and an evaluation at step 0 scores the inherited policy, which competes
   // for policy_best.bin like every later one.
@@ -107,6 +108,7 @@ struct WarmStartResult {
   RelabelStats relabel;
   int64_t critic_updates = 0;  // critic-only steps on the relabeled buffer
   double critic_s = 0;
+  double learning_rate = 0;    // Adam's step size from then on (warm_learning_rate)
   // set when the warm start failed and training started from scratch
   std::string error;
 };
@@ -115,6 +117,7 @@ struct TrainResult {
   int64_t steps = 0;
   int64_t episodes = 0;
   int64_t updates = 0;
+  double learning_rate = 0;  // Adam's step size at the end (warm_learning_rate after a warm start)
   bool cancelled = false;
   double wall_s = 0;
   double last_eval_return = 0;  // NaN when no evaluation ran

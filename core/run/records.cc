@@ -263,6 +263,7 @@ nlohmann::json WarmStartRecord::ToJson() const {
                       {"mismatched_obs", mismatched_obs},
                       {"changed_done", changed_done},
                       {"critic_updates", critic_updates},
+                      {"learning_rate", learning_rate},
                       {"fallback_steps", fallback_steps}};
   if (!error.empty()) j["error"] = error;
   return j;
@@ -279,6 +280,7 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "mismatched_obs", &r.mismatched_obs);
   Get(j, "changed_done", &r.changed_done);
   Get(j, "critic_updates", &r.critic_updates);
+  Get(j, "learning_rate", &r.learning_rate);
   Get(j, "fallback_steps", &r.fallback_steps);
   Get(j, "error", &r.error);
   return r;

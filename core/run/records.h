@@ -163,6 +163,7 @@ struct WarmStartRecord {
   long long mismatched_obs = -1;
   long long changed_done = -1;
   long long critic_updates = -1;  // critic-only steps on the relabeled buffer
+  double learning_rate = 0;       // Adam's step size while refining (0 until reported)
   long long fallback_steps = 0;   // the budget should the warm start fail (--steps)
   std::string error;  // why the worker trained from scratch instead
   nlohmann::json ToJson() const;

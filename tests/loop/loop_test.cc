@@ -33,6 +33,7 @@
 #include "core/loop/worker_pool.h"
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
+#include "core/rl/sac_config.h"
 #include "tests/llm/fake_server.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -1185,6 +1186,7 @@ TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   EXPECT_TRUE(warm->warm_start->error.empty()) << warm->warm_start->error;
   EXPECT_EQ(warm->warm_start->transitions, 1500);  // the source's whole buffer
   EXPECT_EQ(warm->warm_start->mismatched_obs, 0);
+  EXPECT_DOUBLE_EQ(warm->warm_start->learning_rate, SacConfig().warm_learning_rate);
   EXPECT_FALSE(warm->warm_start->agent.empty());  // its best evaluation's agent
   long long last_step = 0;
   for (const nlohmann::json& r : store.ReadTrainLog(1, 1)) last_step = std::max(last_step, r.value("step", 0LL));

@@ -193,6 +193,10 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   EXPECT_EQ(b->warm_start->source_step, 600);
   EXPECT_TRUE(b->warm_start->best_agent);
   EXPECT_EQ(b->steps, 300);
+  // refined with the smaller step, the source with the usual one
+  EXPECT_DOUBLE_EQ(a->learning_rate, Tiny(300).learning_rate);
+  EXPECT_DOUBLE_EQ(b->warm_start->learning_rate, Tiny(300).warm_learning_rate);
+  EXPECT_DOUBLE_EQ(b->learning_rate, Tiny(300).warm_learning_rate);
   // gradient steps from the first step: no random warm-up on a warm buffer
   const LogRecord* first_log = nullptr;
   for (const Record& r : records)
@@ -228,6 +232,7 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   EXPECT_FALSE(rest->warm_start.has_value());  // it resumed its own checkpoint
   EXPECT_EQ(rest->steps, 300);
   EXPECT_EQ(rest->updates, 400 + 300);  // critic-only updates are not counted
+  EXPECT_DOUBLE_EQ(rest->learning_rate, Tiny(300).warm_learning_rate);  // from the checkpoint
 
   // a source that cannot be read gives a fresh start that says why
   auto env_c = Env::Create("hopper");
@@ -240,6 +245,7 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   ASSERT_TRUE(c->warm_start.has_value());
   EXPECT_FALSE(c->warm_start->error.empty());
   EXPECT_EQ(c->updates, 300 - 200);
+  EXPECT_DOUBLE_EQ(c->learning_rate, Tiny(300).learning_rate);
   std::filesystem::remove_all(dir);
 }
 

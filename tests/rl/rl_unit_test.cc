@@ -60,6 +60,11 @@ TEST(SacConfigTest, SetAndJsonRoundTrip) {
   ASSERT_TRUE(c.Set("matmul=fp32").ok());
   EXPECT_FALSE(c.UsesBf16Matmul());
   EXPECT_FALSE(c.SetAll({"tau=2"}).ok());  // out of range
+  // a warm start's step size: its own, or 0 for learning_rate
+  EXPECT_DOUBLE_EQ(c.EffectiveWarmLearningRate(), 1e-4);
+  ASSERT_TRUE(c.Set("warm_learning_rate=0").ok());
+  EXPECT_DOUBLE_EQ(c.EffectiveWarmLearningRate(), c.learning_rate);
+  EXPECT_FALSE(c.SetAll({"warm_learning_rate=-1"}).ok());
 }
 
 TEST(ReplayBufferTest, WrapsAroundAndKeepsRows) {
@@ -255,6 +260,28 @@ TEST(SacAgentTest, SameSeedSameUpdates) {
   }
   size_t n = a.actor_layout().size;
   EXPECT_TRUE(std::equal(a.actor_params(), a.actor_params() + n, b.actor_params()));
+}
+
+// A warm start's smaller step: the same gradient and moments, a step of
+// exactly the given fraction (Adam's step is proportional to its rate)
+TEST(SacAgentTest, SetLearningRateScalesTheNextAdamSteps) {
+  SacAgent a(SmallConfig(), 3, 2), b(SmallConfig(), 3, 2);
+  const double lr = SmallConfig().learning_rate;
+  b.set_learning_rate(lr / 10);
+  EXPECT_EQ(b.config().learning_rate, lr / 10);
+  const size_t n = a.critic_layout().size;
+  const std::vector<float> start(a.critic_params(), a.critic_params() + n);
+  FillBatch(a, 3);
+  FillBatch(b, 3);
+  a.UpdateCritics();
+  b.UpdateCritics();
+  double moved_a = 0, moved_b = 0;
+  for (size_t i = 0; i < n; ++i) {
+    moved_a += std::fabs(a.critic_params()[i] - start[i]);
+    moved_b += std::fabs(b.critic_params()[i] - start[i]);
+  }
+  ASSERT_GT(moved_a, 0);
+  EXPECT_NEAR(moved_b / moved_a, 0.1, 0.002);
 }
 
 TEST(SacAgentTest, CheckpointRoundTripGivesIdenticalActionsAndUpdates) {
