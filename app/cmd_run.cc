@@ -178,10 +178,12 @@ class StatusPrinter {
           Line(e.data.contains("error")
                    ? fmt::format("  candidate {} trains from scratch: {}", e.candidate,
                                  e.data.value("error", ""))
-                   : fmt::format("  candidate {} warm-started from {}{}: {} transitions relabeled in {:.1f} s",
+                   : fmt::format("  candidate {} warm-started from {}{}: {} transitions relabeled in {:.1f} s, "
+                                 "Adam step {:g}",
                                  e.candidate, e.data.value("source", ""),
                                  e.data.value("agent_kind", "") == "last" ? " (its last agent)" : "",
-                                 e.data.value("transitions", 0LL), e.data.value("relabel_s", 0.0)));
+                                 e.data.value("transitions", 0LL), e.data.value("relabel_s", 0.0),
+                                 e.data.value("learning_rate", 0.0)));
         break;
       case EventType::kCandidateStatus: {
         const CandidateState state = CandidateState::FromJson(e.data);

@@ -32,8 +32,11 @@ std::string WarmStartNote(const JobRecord& job) {
   if (!w.error.empty()) return "no warm start, trained from scratch: " + w.error;
   const std::string from = w.source + (w.agent_kind == "last" ? " (its last agent)" : "");
   if (w.transitions < 0) return "warm-starting from " + from;
-  return fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s, {} critic-only updates",
-                     from, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
+  std::string note =
+      fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s, {} critic-only updates",
+                  from, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
+  if (w.learning_rate > 0) note += fmt::format(", Adam step {:g}", w.learning_rate);
+  return note;
 }
 
 // and on how it ended before its budget

@@ -88,6 +88,7 @@ TEST_F(RunModelTest, WarmStartsBudgetsAndEarlyStopsAreRead) {
   w.transitions = 4000;
   w.relabel_s = 0.25;
   w.critic_updates = 2000;
+  w.learning_rate = 1e-4;
   job.warm_start = w;
   ASSERT_TRUE(store.WriteJob(1, 0, job).ok());
   CandidateState state = store.ReadCandidate(0, 0);
@@ -101,7 +102,8 @@ TEST_F(RunModelTest, WarmStartsBudgetsAndEarlyStopsAreRead) {
   ASSERT_NE(warm, nullptr);
   EXPECT_EQ(warm->budget, 1234);
   EXPECT_EQ(warm->training_start,
-            "warm-started from iter_00/cand_00: 4000 transitions relabeled in 0.2 s, 2000 critic-only updates");
+            "warm-started from iter_00/cand_00: 4000 transitions relabeled in 0.2 s, 2000 critic-only "
+            "updates, Adam step 0.0001");
   EXPECT_EQ(view.candidate(0, 0)->training_end, "stopped early at step 800: cut: a test");
   EXPECT_TRUE(view.candidate(0, 1)->training_start.empty());
 }
