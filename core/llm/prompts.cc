@@ -152,7 +152,8 @@ std::string FormatHistory(const std::vector<HistoryRow>& rows, int best) {
   if (rows.empty()) return "";
   std::string out = "| iteration | best candidate | task_score | verdict | reward constants |\n|---|---|---|---|---|\n";
   for (const HistoryRow& r : rows) {
-    const std::string verdict = !r.judged ? "not judged" : r.satisfied ? "satisfied" : "not satisfied";
+    const std::string verdict = std::string(!r.judged ? "not judged" : r.satisfied ? "satisfied" : "not satisfied") +
+                                (r.fresh_start ? ", fresh start asked" : "");
     out += fmt::format("| {}{} | {} | {} | {} | {} |\n", r.iteration, r.iteration == best ? " (best so far)" : "",
                        r.best_candidate >= 0 ? std::to_string(r.best_candidate) : "-",
                        r.task_score >= 0 ? fmt::format("{:.3f}", r.task_score) : "-", verdict,

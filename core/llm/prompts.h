@@ -62,6 +62,7 @@ struct HistoryRow {
   double task_score = -1;
   bool judged = false, satisfied = false;
   std::string reward_code;  // the best candidate's
+  bool fresh_start = false;  // its verdict asked the next iteration to train from scratch
 };
 
 // A compact table of every earlier iteration: its best candidate and

@@ -450,6 +450,7 @@ struct HistoryLine {
   double score = -1;
   std::string constants;
   bool best = false;
+  bool fresh_start = false;  // its verdict asked for one
 };
 
 std::vector<HistoryLine> HistoryLines(const std::string& history) {
@@ -466,6 +467,7 @@ std::vector<HistoryLine> HistoryLines(const std::string& history) {
     r.best = cells[1].find("best so far") != std::string::npos;
     r.score = cells[3].find_first_of("0123456789") == std::string::npos ? -1 : std::atof(cells[3].c_str());
     r.constants = cells[5];
+    r.fresh_start = cells[4].find("fresh start") != std::string::npos;
     rows.push_back(r);
   }
   return rows;
@@ -474,7 +476,15 @@ std::vector<HistoryLine> HistoryLines(const std::string& history) {
 
 int IterationsWithoutImprovement(const std::string& history, double score) {
   std::vector<double> scores;
-  for (const HistoryLine& r : HistoryLines(history)) scores.push_back(r.score);
+  // after a verdict that asked for a fresh start, the next iteration trained
+  // from scratch: the stall counts only the iterations after that one, so a
+  // fresh start that did not help is followed by refinements of the best
+  // again, not by another fresh start at once
+  size_t counted_from = 0;
+  for (const HistoryLine& r : HistoryLines(history)) {
+    if (r.fresh_start) counted_from = scores.size() + 2;
+    scores.push_back(r.score);
+  }
   scores.push_back(score);
   double best = -std::numeric_limits<double>::infinity();
   int without = 0;
@@ -486,7 +496,8 @@ int IterationsWithoutImprovement(const std::string& history, double score) {
       ++without;
     }
   }
-  return without;
+  const int after_fresh = static_cast<int>(scores.size()) - static_cast<int>(counted_from);
+  return std::min(without, std::max(0, after_fresh));
 }
 
 RegressionView ReadRegression(const std::string& history) {

@@ -90,6 +90,8 @@ RegressionView ReadRegression(const std::string& history);
 // How many of the latest iterations, the judged one (scoring `score`, -1:
 // none) included, did not raise the best task_score of those before them,
 // after the prompt's HISTORY table: 0 when the judged one is the best so far.
+// Counted only after the iteration that trained from scratch because a
+// verdict asked for a fresh start ("fresh start asked" in the table).
 int IterationsWithoutImprovement(const std::string& history, double score);
 // The PE asks for a fresh start (training from scratch) after this many.
 inline constexpr int kFreshStartAfter = 2;

@@ -294,6 +294,15 @@ TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
     auto better = RunPe(call_, pe);
     ASSERT_TRUE(better.ok()) << better.error();
     EXPECT_FALSE(better->fresh_start) << better->analysis;
+    // iteration 1 asked for a fresh start and this one was it: a flat
+    // result does not ask for another at once
+    rows[1].fresh_start = true;
+    pe.history = FormatHistory(rows, 0);
+    pe.performance = Perf({{"task_score", 0.3}, {"fell", 0.5}});
+    auto after_fresh = RunPe(call_, pe);
+    ASSERT_TRUE(after_fresh.ok()) << after_fresh.error();
+    EXPECT_FALSE(after_fresh->fresh_start) << after_fresh->analysis;
+    rows[1].fresh_start = false;
     // the first iteration has nothing to stall against
     pe.history = "";
     pe.performance = Perf({{"task_score", 0.0}, {"fell", 1}});
@@ -304,6 +313,20 @@ TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
   EXPECT_EQ(IterationsWithoutImprovement(FormatHistory({{0, 0, 0.5, true, false, ""}}, 0), 0.5), 1);
   EXPECT_EQ(IterationsWithoutImprovement(FormatHistory({{0, -1, -1, true, false, ""}}, -1), -1), 1);
   EXPECT_EQ(IterationsWithoutImprovement("(none)", 0.2), 0);
+  // a fresh start that did not help: iteration 2 asked for it, 3 trained
+  // from scratch and stayed below 0.5; the stall counts after 3 only
+  std::vector<HistoryRow> fresh = {{0, 0, 0.5, true, false, ""},
+                                   {1, 0, 0.4, true, false, ""},
+                                   {2, 0, 0.3, true, false, ""}};
+  fresh[2].fresh_start = true;
+  EXPECT_NE(FormatHistory(fresh, 0).find("| not satisfied, fresh start asked |"), std::string::npos);
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory(fresh, 0), 0.35), 0);  // judging 3
+  fresh.push_back({3, 0, 0.35, true, false, ""});
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory(fresh, 0), 0.3), 1);   // judging 4
+  fresh.push_back({4, 0, 0.3, true, false, ""});
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory(fresh, 0), 0.3), 2);   // judging 5
+  fresh[2].fresh_start = false;  // without the fresh start: five flat ones
+  EXPECT_EQ(IterationsWithoutImprovement(FormatHistory(fresh, 0), 0.3), 5);
 }
 
 TEST_F(RulesTest, PeForStandAndSpeedTargets) {
