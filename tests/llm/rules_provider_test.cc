@@ -270,44 +270,43 @@ TEST_F(RulesTest, PeAsksForAFreshStartWhenTheBestStallsForTwoIterations) {
     pe.task = task;
     pe.reward_code = reward;
     pe.evaluation_code = "(rules)";
-    pe.performance = Perf({{"task_score", 0.3}, {"fell", 0.5}});
+    // the verdict on this iteration (its task_score) after `history`
+    auto judge = [&](const std::string& history, double score, double fell) {
+      pe.history = history;
+      pe.performance = Perf({{"task_score", score}, {"fell", fell}});
+      auto verdict = RunPe(call_, pe);
+      EXPECT_TRUE(verdict.ok()) << verdict.error();
+      return verdict;
+    };
     // iterations 0, 1 and this one: 0.5 stays the best through 1 (0.4) and this (0.3)
     std::vector<HistoryRow> rows = {{0, 0, 0.5, true, false, reward},
                                     {1, 0, 0.4, true, false, reward}};
-    pe.history = FormatHistory(rows, 0);
-    auto stalled = RunPe(call_, pe);
-    ASSERT_TRUE(stalled.ok()) << stalled.error();
+    auto stalled = judge(FormatHistory(rows, 0), 0.3, 0.5);
+    ASSERT_TRUE(stalled.ok());
     EXPECT_FALSE(stalled->satisfied);
     EXPECT_TRUE(stalled->fresh_start) << stalled->analysis;
     EXPECT_NE(stalled->analysis.find("not improved for 2 iterations"), std::string::npos)
         << stalled->analysis;
     // iteration 1 raised the best (0.6): only this one did not, no fresh start
     rows[1].task_score = 0.6;
-    pe.history = FormatHistory(rows, 1);
-    auto improved = RunPe(call_, pe);
-    ASSERT_TRUE(improved.ok()) << improved.error();
+    auto improved = judge(FormatHistory(rows, 1), 0.3, 0.5);
+    ASSERT_TRUE(improved.ok());
     EXPECT_FALSE(improved->fresh_start) << improved->analysis;
     // this one improves on a stalled history: no fresh start either
     rows[1].task_score = 0.4;
-    pe.history = FormatHistory(rows, 0);
-    pe.performance = Perf({{"task_score", 0.55}, {"fell", 0.5}});
-    auto better = RunPe(call_, pe);
-    ASSERT_TRUE(better.ok()) << better.error();
+    auto better = judge(FormatHistory(rows, 0), 0.55, 0.5);
+    ASSERT_TRUE(better.ok());
     EXPECT_FALSE(better->fresh_start) << better->analysis;
     // iteration 1 asked for a fresh start and this one was it: a flat
     // result does not ask for another at once
     rows[1].fresh_start = true;
-    pe.history = FormatHistory(rows, 0);
-    pe.performance = Perf({{"task_score", 0.3}, {"fell", 0.5}});
-    auto after_fresh = RunPe(call_, pe);
-    ASSERT_TRUE(after_fresh.ok()) << after_fresh.error();
+    auto after_fresh = judge(FormatHistory(rows, 0), 0.3, 0.5);
+    ASSERT_TRUE(after_fresh.ok());
     EXPECT_FALSE(after_fresh->fresh_start) << after_fresh->analysis;
     rows[1].fresh_start = false;
     // the first iteration has nothing to stall against
-    pe.history = "";
-    pe.performance = Perf({{"task_score", 0.0}, {"fell", 1}});
-    auto first = RunPe(call_, pe);
-    ASSERT_TRUE(first.ok()) << first.error();
+    auto first = judge("", 0.0, 1);
+    ASSERT_TRUE(first.ok());
     EXPECT_FALSE(first->fresh_start);
   }
   EXPECT_EQ(IterationsWithoutImprovement(FormatHistory({{0, 0, 0.5, true, false, ""}}, 0), 0.5), 1);
