@@ -137,7 +137,7 @@ std::string LoopContext::History() const {
     r.task_score = s.best_score;
     r.judged = s.judged;
     r.satisfied = s.satisfied;
-    if (auto verdict = store.ReadVerdict(s.iteration)) r.fresh_start = verdict->fresh_start;
+    r.fresh_start = s.fresh_start;
     if (s.best_candidate >= 0)
       if (auto code = store.ReadAccepted(CodeKind::kReward, s.iteration, s.best_candidate)) r.reward_code = code->code;
     rows.push_back(std::move(r));

@@ -481,6 +481,7 @@ IterationSummary RunStore::SummarizeIteration(int it, int candidates) const {
   if (auto v = ReadVerdict(it)) {
     s.judged = true;
     s.satisfied = v->satisfied;
+    s.fresh_start = v->fresh_start;
     s.analysis = v->analysis;
     s.suggestions = v->suggestions;
     s.wall_s = v->wall_s;

@@ -41,6 +41,7 @@ struct IterationSummary {
   double best_score = -1;
   bool judged = false;  // the PE's verdict is recorded
   bool satisfied = false;
+  bool fresh_start = false;  // the verdict asked the next iteration to train from scratch
   std::string analysis;
   std::vector<std::string> suggestions;
   double wall_s = 0;
