@@ -44,4 +44,17 @@ Result<RelabelStats> RelabelBuffer(Env& env, ReplayBuffer* buffer) {
   return stats;
 }
 
+bool UpgradeLegacyReplayStates(Env& env, ReplayBuffer* buffer) {
+  if (buffer->state_dim() == 0 || buffer->state_dim() != LegacyReplayStateSize(env.model()))
+    return false;
+  std::vector<double> action(env.act_dim());
+  buffer->ConvertStates(env.replay_state_size(),
+                        [&](int64_t i, const double* legacy, double* state) {
+                          UnscaleAction(buffer->action(i), env.action_low().data(),
+                                        env.action_high().data(), env.act_dim(), action.data());
+                          env.UpgradeLegacyReplayState(legacy, action.data(), state);
+                        });
+  return true;
+}
+
 }  // namespace aro

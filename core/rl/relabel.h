@@ -34,6 +34,12 @@ struct RelabelStats {
 // they do not fit the env.
 Result<RelabelStats> RelabelBuffer(Env& env, ReplayBuffer* buffer);
 
+// Rewrites the states of a buffer saved before 2026-12-22 (each step's start,
+// LegacyReplayStateSize values) as Env::replay_state()s, by simulating each
+// step up to its last substep; true if it did. Other buffers are left as
+// they are. Leaves `env` mid-step: Reset before stepping it.
+bool UpgradeLegacyReplayStates(Env& env, ReplayBuffer* buffer);
+
 }  // namespace aro
 
 #endif  // ARO_CORE_RL_RELABEL_H_

@@ -65,6 +65,15 @@ void ReplayBuffer::Grow(int64_t capacity) {
   state_.resize(capacity_ * state_dim_);
 }
 
+void ReplayBuffer::ConvertStates(
+    int state_dim, const std::function<void(int64_t, const double*, double*)>& convert) {
+  std::vector<double> converted(capacity_ * std::max(state_dim, 0));
+  for (int64_t i = 0; i < size(); ++i)
+    convert(i, &state_[i * state_dim_], &converted[i * state_dim]);
+  state_dim_ = std::max(state_dim, 0);
+  state_ = std::move(converted);
+}
+
 void ReplayBuffer::Sample(std::mt19937_64& rng, int batch, float* obs, float* next_obs,
                           float* action, float* reward, float* done) const {
   std::uniform_int_distribution<int64_t> pick(0, size() - 1);

@@ -8,7 +8,7 @@
 // step is its true final observation, not the next episode's reset.
 //
 // With state_dim > 0 each transition also keeps the physics state its step
-// started from (Env::CaptureReplayState): the env can take the step again,
+// can be taken again from (Env::replay_state): the env can replay the step,
 // so a warm start can relabel reward and done under a new reward function
 // (core/rl/relabel.h). The normalized action is enough to replay: the env
 // action is UnscaleAction of it, computed the same way.
@@ -18,6 +18,7 @@
 #define ARO_CORE_RL_REPLAY_BUFFER_H_
 
 #include <cstdint>
+#include <functional>
 #include <iosfwd>
 #include <random>
 #include <vector>
@@ -58,6 +59,9 @@ class ReplayBuffer {
   // Room for `capacity` transitions; a buffer that has wrapped to a position
   // other than 0 keeps its size (new rows would overwrite the middle).
   void Grow(int64_t capacity);
+  // Rewrites every row's state as `state_dim` values: convert(i, old, new).
+  void ConvertStates(int state_dim,
+                     const std::function<void(int64_t, const double*, double*)>& convert);
 
   // Binary save of the filled part and the position; Load may grow the
   // capacity to `min_capacity` when the saved buffer has not wrapped.

@@ -117,9 +117,11 @@ Status ReadCheckpointHeader(const std::string& path, std::istream& in, LoopState
   return ParseCheckpointHeader(path, header, st, rng);
 }
 
-// `state_dim`: the env's replay state size; a buffer with other states is
-// refused (one saved without states loads: its steps cannot be relabeled)
-Status LoadCheckpoint(const std::string& path, int64_t min_capacity, int state_dim, LoopState* st,
+// The buffer's states must fit `env`'s replay state; legacy ones are
+// upgraded (UpgradeLegacyReplayStates, which steps `env`: it needs a Reset
+// after), and a buffer saved without states loads (its steps cannot be
+// relabeled).
+Status LoadCheckpoint(const std::string& path, int64_t min_capacity, Env& env, LoopState* st,
                       std::mt19937_64* rng, SacAgent* agent,
                       std::unique_ptr<ReplayBuffer>* buffer) {
   std::ifstream in(path, std::ios::binary);
@@ -132,7 +134,8 @@ Status LoadCheckpoint(const std::string& path, int64_t min_capacity, int state_d
   if (!rb) return MakeError(path + ": " + rb.error());
   if (rb->obs_dim() != agent->obs_dim() || rb->act_dim() != agent->act_dim())
     return MakeError(path + ": replay buffer dimensions do not match the agent");
-  if (rb->state_dim() != 0 && rb->state_dim() != state_dim)
+  UpgradeLegacyReplayStates(env, &*rb);
+  if (rb->state_dim() != 0 && rb->state_dim() != env.replay_state_size())
     return MakeError(path + ": the replay buffer's physics states do not fit this robot");
   *buffer = std::make_unique<ReplayBuffer>(std::move(*rb));
   return Status::Ok();
@@ -258,7 +261,7 @@ class SacTrainer::Impl {
   TermTotals ep_terms_;
   EpisodeStepper stepper_;
   std::vector<float> a_;  // normalized action, as the buffer stores it
-  std::vector<double> a_env_, obs_, replay_state_;
+  std::vector<double> a_env_, obs_;
   std::uniform_real_distribution<float> uniform_{-1.f, 1.f};
 
   // the log interval and the records of the current step
@@ -303,7 +306,6 @@ SacTrainer::Impl::Impl(const SacConfig& config, Env& env, const TrainOptions& op
       a_(act_dim_),
       a_env_(act_dim_),
       obs_(obs_dim_),
-      replay_state_(env.replay_state_size()),
       learning_starts_(config.learning_starts) {
   best_.last_eval_return = std::nan("");
   best_.best_eval_return = std::nan("");
@@ -344,8 +346,7 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
   if (!s.ok()) return s;
   std::error_code ec;
   if (opt_.resume && FileExists(agent_path_)) {
-    s = LoadCheckpoint(agent_path_, capacity_, env_.replay_state_size(), &st_, &rng_, &agent_,
-                       &buffer_);
+    s = LoadCheckpoint(agent_path_, capacity_, env_, &st_, &rng_, &agent_, &buffer_);
     if (!s.ok()) return s;
     // a resumed warm start takes no random steps either
     if (st_.learning_starts >= 0) learning_starts_ = st_.learning_starts;
@@ -407,8 +408,8 @@ Status SacTrainer::Impl::WarmStart() {
   std::mt19937_64 source_rng;
   SacAgent agent(config_, obs_dim_, act_dim_);
   std::unique_ptr<ReplayBuffer> buffer;
-  Status s = LoadCheckpoint(opt_.warm_start_from, 0, env_.replay_state_size(), &source_state,
-                            &source_rng, &agent, &buffer);
+  Status s =
+      LoadCheckpoint(opt_.warm_start_from, 0, env_, &source_state, &source_rng, &agent, &buffer);
   if (!s.ok()) return s;
   const bool best_agent = !opt_.warm_start_agent.empty() && FileExists(opt_.warm_start_agent);
   if (best_agent) {
@@ -476,14 +477,13 @@ bool SacTrainer::Impl::CollectStep() {
   }
   UnscaleAction(a_.data(), env_.action_low().data(), env_.action_high().data(), act_dim_,
                 a_env_.data());
-  env_.CaptureReplayState(replay_state_.data());
   StepOutcome out = stepper_.Step(a_env_.data());
   ++st_.step;
   ++log_steps_;
   ++since_checkpoint_;
   const double* next = env_.observation();
   // done excludes truncation (SB3's handle_timeout_termination)
-  buffer_->Add(obs_.data(), next, a_.data(), out.reward, out.terminated, replay_state_.data());
+  buffer_->Add(obs_.data(), next, a_.data(), out.reward, out.terminated, env_.replay_state());
   if (!stepper_.done()) {
     std::copy(next, next + obs_dim_, obs_.begin());
     return false;
@@ -612,13 +612,13 @@ void SacTrainer::Impl::ScoreRound(std::vector<RecordedEpisode> episodes, EvalRec
   }
   rec->task_score = scored->task_score;
   rec->successes = scored->successes;
-  const bool all = scored->successes >= 0 && scored->successes == static_cast<int>(episodes.size()) &&
-                   !episodes.empty();
+  const bool all = scored->successes >= 0 &&
+                   scored->successes == static_cast<int>(episodes.size()) && !episodes.empty();
   st_.successful_evals = all ? st_.successful_evals + 1 : 0;
   if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes) {
     stopped_early_ = true;
-    best_.stop_reason = fmt::format("every evaluation episode did the task in {} evaluations in a row",
-                                    st_.successful_evals);
+    best_.stop_reason = fmt::format(
+        "every evaluation episode did the task in {} evaluations in a row", st_.successful_evals);
   }
 }
 

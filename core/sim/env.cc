@@ -1,5 +1,6 @@
 #include "core/sim/env.h"
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <utility>
@@ -21,6 +22,7 @@ Result<std::unique_ptr<Env>> Env::Create(const RobotSpec& spec) {
 Env::Env(RobotSpec spec, mjModel* model) : spec_(std::move(spec)), model_(model), view_(nullptr) {
   data_ = mj_makeData(model_);
   obs_.assign(spec_.obs_dim, 0);
+  replay_state_.assign(ReplayStateSize(model_), 0);
   action_low_.resize(model_->nu);
   action_high_.resize(model_->nu);
   for (int i = 0; i < model_->nu; ++i) {
@@ -56,10 +58,20 @@ const double* Env::Reset() {
 }
 
 StepOutcome Env::Step(const double* action) {
+  BeginStep(action);
+  return FinishStep(action);
+}
+
+void Env::BeginStep(const double* action) {
   builder_.CaptureBefore(data_);
   // Gymnasium writes the action unclipped; MuJoCo clamps internally
   std::memcpy(data_->ctrl, action, sizeof(double) * model_->nu);
-  for (int k = 0; k < spec_.frame_skip; ++k) mj_step(model_, data_);
+  for (int k = 0; k + 1 < spec_.frame_skip; ++k) mj_step(model_, data_);
+  CaptureReplayState();
+}
+
+StepOutcome Env::FinishStep(const double* action) {
+  mj_step(model_, data_);
   mj_rnePostConstraint(model_, data_);
   builder_.Fill(data_, action, episode_step_);
 
@@ -87,43 +99,77 @@ void Env::SetState(const double* qpos, const double* qvel) {
   Observe();
 }
 
-int ReplayStateSize(const mjModel* m) { return 2 + m->nq + 2 * m->nv + m->na + 3 * m->nbody; }
+int ReplayStateSize(const mjModel* m) {
+  return 2 + m->nq + m->nv + 3 * m->nbody + m->nq + 2 * m->nv + m->na;
+}
+
+int LegacyReplayStateSize(const mjModel* m) { return 2 + m->nq + 2 * m->nv + m->na + 3 * m->nbody; }
 
 int Env::replay_state_size() const { return ReplayStateSize(model_); }
 
 namespace {
 
-// the mjData arrays of a replay state after its time and episode step, in
-// order (ReplayStateSize counts them)
-std::array<std::pair<double*, int>, 5> ReplayArrays(const mjModel* m, mjData* d) {
-  return {{{d->qpos, m->nq},
-           {d->qvel, m->nv},
-           {d->act, m->na},
-           {d->qacc_warmstart, m->nv},
-           {d->xipos, 3 * m->nbody}}};
+using Fields = std::array<std::pair<double*, int>, 4>;
+
+// a replay state after its time and episode step: the "before" values the
+// reward reads, then the physics state at the start of the last substep
+// (ReplayStateSize counts them)
+Fields LastSubstepArrays(const mjModel* m, mjData* d) {
+  return {{{d->qpos, m->nq}, {d->qvel, m->nv}, {d->act, m->na}, {d->qacc_warmstart, m->nv}}};
+}
+
+void SaveFields(const Fields& fields, double** p) {
+  for (auto [field, n] : fields) {
+    if (n > 0) std::memcpy(*p, field, sizeof(double) * n);
+    *p += n;
+  }
+}
+
+void LoadFields(const Fields& fields, const double** p) {
+  for (auto [field, n] : fields) {
+    if (n > 0) std::memcpy(field, *p, sizeof(double) * n);
+    *p += n;
+  }
 }
 
 }  // namespace
 
-void Env::CaptureReplayState(double* state) const {
-  state[0] = data_->time;
-  state[1] = episode_step_;
-  double* p = state + 2;
-  for (auto [field, n] : ReplayArrays(model_, data_)) {
-    if (n > 0) std::memcpy(p, field, sizeof(double) * n);
-    p += n;
+void Env::CaptureReplayState() {
+  double* p = replay_state_.data();
+  *p++ = data_->time;
+  *p++ = episode_step_;
+  for (const std::vector<double>* before :
+       {&builder_.qpos_before(), &builder_.qvel_before(), &builder_.xipos_before()}) {
+    p = std::copy(before->begin(), before->end(), p);
   }
+  SaveFields(LastSubstepArrays(model_, data_), &p);
 }
 
 StepOutcome Env::Replay(const double* state, const double* action) {
-  data_->time = state[0];
-  episode_step_ = static_cast<int>(state[1]);
-  const double* p = state + 2;
-  for (auto [field, n] : ReplayArrays(model_, data_)) {
-    if (n > 0) std::memcpy(field, p, sizeof(double) * n);
-    p += n;
-  }
-  return Step(action);
+  replay_state_.assign(state, state + ReplayStateSize(model_));
+  const double* p = state;
+  data_->time = *p++;
+  episode_step_ = static_cast<int>(*p++);
+  const double* qpos = p;
+  const double* qvel = qpos + model_->nq;
+  const double* xipos = qvel + model_->nv;
+  builder_.SetBefore(qpos, qvel, xipos);
+  const double* last = xipos + 3 * model_->nbody;
+  LoadFields(LastSubstepArrays(model_, data_), &last);
+  std::memcpy(data_->ctrl, action, sizeof(double) * model_->nu);
+  return FinishStep(action);
+}
+
+void Env::UpgradeLegacyReplayState(const double* legacy, const double* action, double* state) {
+  // the legacy layout: time, episode step, qpos, qvel, act, qacc_warmstart,
+  // xipos, all at the start of the step
+  const double* p = legacy;
+  data_->time = *p++;
+  episode_step_ = static_cast<int>(*p++);
+  LoadFields(LastSubstepArrays(model_, data_), &p);
+  std::memcpy(data_->xipos, p, sizeof(double) * 3 * model_->nbody);
+  BeginStep(action);
+  std::copy(replay_state_.begin(), replay_state_.end(), state);
 }
 
 void Env::Observe() {

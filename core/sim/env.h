@@ -29,8 +29,12 @@ struct StepOutcome {
   bool truncated = false;   // time limit reached
 };
 
-// Values in Env::CaptureReplayState's state for `model`.
+// Values in Env::replay_state() for `model`.
 int ReplayStateSize(const mjModel* model);
+// Values in the replay state that aro wrote before 2026-12-22 (the state at
+// the start of the step, replayed with all frame_skip substeps); buffers
+// saved so are upgraded on load (Env::UpgradeLegacyReplayState).
+int LegacyReplayStateSize(const mjModel* model);
 
 class Env {
  public:
@@ -77,30 +81,42 @@ class Env {
   // Sets qpos/qvel directly and runs mj_forward (used by replay and tests).
   void SetState(const double* qpos, const double* qvel);
 
-  // The state a step starts from, enough to take that step again exactly:
-  // time and episode step, qpos, qvel, act, qacc_warmstart (the constraint
-  // solver starts from it) and xipos (the "before" positions the reward
-  // sees; after mj_step MuJoCo's derived quantities come from the last
-  // forward pass inside the step, not from the new qpos, so they cannot be
-  // recomputed from qpos alone). Enough for models without mocap bodies or
-  // applied forces (ctrl is the action, which Replay sets).
+  // The state the last Step can be taken again from, replay_state_size()
+  // values (valid until the next Step or Replay). It holds what the step's
+  // reward sees of "before" (qpos, qvel, xipos at the start of the step) and
+  // the physics state at the start of its last substep: time, episode step,
+  // qpos, qvel, act and qacc_warmstart (the constraint solver starts from
+  // it). After mj_step MuJoCo's derived quantities come from the forward pass
+  // of that substep, not from the new qpos, so the end state alone could not
+  // reproduce them; starting from the last substep, a replay takes one
+  // mj_step where the step took frame_skip. Enough for models without mocap
+  // bodies or applied forces (ctrl is the action, which Replay sets).
   int replay_state_size() const;
-  // Writes replay_state_size() values; call before Step.
-  void CaptureReplayState(double* state) const;
-  // Restores `state` (from CaptureReplayState) and takes the step with
-  // `action` again: the outcome, the reward terms and the observation equal
-  // those of the original step under the reward and termination set now.
+  const double* replay_state() const { return replay_state_.data(); }
+  // Restores `state` (a replay_state()) and takes that step again with
+  // `action`: the outcome, the reward terms and the observation equal those
+  // of the original step under the reward and termination set now.
   StepOutcome Replay(const double* state, const double* action);
+  // Converts a legacy replay state (LegacyReplayStateSize values) of a step
+  // taken with `action` into `state` (replay_state_size() values) by
+  // simulating up to the step's last substep. Leaves the env mid-step: Reset
+  // before stepping again.
+  void UpgradeLegacyReplayState(const double* legacy, const double* action, double* state);
 
  private:
   Env(RobotSpec spec, mjModel* model);
+  // the step up to its last substep, whose start it records in replay_state_
+  void BeginStep(const double* action);
+  // the last substep, then reward, termination and observation
+  StepOutcome FinishStep(const double* action);
+  void CaptureReplayState();
   void Observe();
 
   RobotSpec spec_;
   mjModel* model_ = nullptr;
   mjData* data_ = nullptr;
   Rng rng_;
-  std::vector<double> obs_, action_low_, action_high_;
+  std::vector<double> obs_, action_low_, action_high_, replay_state_;
   RewardFunction reward_;
   TerminationFunction termination_;
   RewardTerms terms_;

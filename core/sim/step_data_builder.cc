@@ -1,5 +1,6 @@
 #include "core/sim/step_data_builder.h"
 
+#include <algorithm>
 #include <cstring>
 #include <limits>
 
@@ -122,6 +123,12 @@ void StepDataBuilder::CaptureBefore(const mjData* d) {
   std::memcpy(qpos_prev_.data(), d->qpos, sizeof(double) * model_->nq);
   std::memcpy(qvel_prev_.data(), d->qvel, sizeof(double) * model_->nv);
   std::memcpy(xipos_prev_.data(), d->xipos, sizeof(double) * 3 * model_->nbody);
+}
+
+void StepDataBuilder::SetBefore(const double* qpos, const double* qvel, const double* xipos) {
+  std::copy(qpos, qpos + model_->nq, qpos_prev_.begin());
+  std::copy(qvel, qvel + model_->nv, qvel_prev_.begin());
+  std::copy(xipos, xipos + 3 * model_->nbody, xipos_prev_.begin());
 }
 
 void StepDataBuilder::Fill(const mjData* d, const double* action, int step) {

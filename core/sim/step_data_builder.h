@@ -42,6 +42,11 @@ class StepDataBuilder {
   void Init(const mjModel* model, double dt);
   // call before stepping: remembers qpos, qvel and xipos as "before"
   void CaptureBefore(const mjData* data);
+  // the same from stored values (a replayed step): nq, nv and 3 x nbody
+  void SetBefore(const double* qpos, const double* qvel, const double* xipos);
+  const std::vector<double>& qpos_before() const { return qpos_prev_; }
+  const std::vector<double>& qvel_before() const { return qvel_prev_; }
+  const std::vector<double>& xipos_before() const { return xipos_prev_; }
   // call after stepping: points the StepData at the live data
   void Fill(const mjData* data, const double* action, int step);
   const StepData& data() const { return sd_; }

@@ -41,8 +41,7 @@ ReplayBuffer Collect(Env& env, int64_t steps, Env* label, ReplayBuffer* labeled)
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<float> uniform(-1.f, 1.f);
   std::vector<float> a(env.act_dim());
-  std::vector<double> a_env(env.act_dim()), state(env.replay_state_size()), obs(env.obs_dim());
-  std::vector<double> label_state(env.replay_state_size());
+  std::vector<double> a_env(env.act_dim()), obs(env.obs_dim());
   uint64_t episode = 0;
   auto reset = [&] {
     env.Seed(episode);
@@ -59,14 +58,13 @@ ReplayBuffer Collect(Env& env, int64_t steps, Env* label, ReplayBuffer* labeled)
     for (float& x : a) x = uniform(rng);
     UnscaleAction(a.data(), env.action_low().data(), env.action_high().data(), env.act_dim(),
                   a_env.data());
-    env.CaptureReplayState(state.data());
     StepOutcome out = env.Step(a_env.data());
-    buffer.Add(obs.data(), env.observation(), a.data(), out.reward, out.terminated, state.data());
+    buffer.Add(obs.data(), env.observation(), a.data(), out.reward, out.terminated,
+               env.replay_state());
     if (label) {
-      label->CaptureReplayState(label_state.data());
       StepOutcome l = label->Step(a_env.data());
       labeled->Add(obs.data(), label->observation(), a.data(), l.reward, l.terminated,
-                   label_state.data());
+                   label->replay_state());
     }
     if (out.terminated || out.truncated) reset();
     else std::copy(env.observation(), env.observation() + env.obs_dim(), obs.begin());
@@ -124,6 +122,74 @@ TEST(RelabelTest, RelabelingTheSameRewardChangesNothingAndOldBuffersAreRefused) 
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().find("no physics states"), std::string::npos);
   EXPECT_EQ(stateless.reward(0), 1);
+}
+
+// The replay state aro wrote before 2026-12-22: the physics state at the
+// start of the step (time, episode step, qpos, qvel, act, qacc_warmstart,
+// xipos), read off the env before it steps.
+std::vector<double> LegacyState(const Env& env) {
+  const mjModel* m = env.model();
+  const mjData* d = env.data();
+  std::vector<double> state = {d->time, static_cast<double>(env.episode_step())};
+  for (auto [field, n] : {std::pair<const double*, int>{d->qpos, m->nq},
+                          {d->qvel, m->nv},
+                          {d->act, m->na},
+                          {d->qacc_warmstart, m->nv},
+                          {d->xipos, 3 * m->nbody}})
+    state.insert(state.end(), field, field + n);
+  return state;
+}
+
+TEST(RelabelTest, ReplayTakesOnlyTheLastSubstepAndLegacyStatesAreUpgraded) {
+  for (const char* robot : {"hopper", "humanoid"}) {
+    SCOPED_TRACE(robot);
+    auto env = Env::Create(robot);
+    ASSERT_TRUE(env);
+    Env& e = **env;
+    ASSERT_EQ(LegacyReplayStateSize(e.model()),
+              2 + e.model()->nq + 2 * e.model()->nv + e.model()->na + 3 * e.model()->nbody);
+    const int64_t n = 400;
+    ReplayBuffer native(n, e.obs_dim(), e.act_dim(), e.replay_state_size());
+    ReplayBuffer legacy(n, e.obs_dim(), e.act_dim(), LegacyReplayStateSize(e.model()));
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<float> uniform(-1.f, 1.f);
+    std::vector<float> a(e.act_dim());
+    std::vector<double> a_env(e.act_dim());
+    const double* first = e.Reset();
+    std::vector<double> obs(first, first + e.obs_dim());
+    for (int64_t i = 0; i < n; ++i) {
+      for (float& x : a) x = uniform(rng);
+      UnscaleAction(a.data(), e.action_low().data(), e.action_high().data(), e.act_dim(),
+                    a_env.data());
+      const std::vector<double> old = LegacyState(e);
+      StepOutcome out = e.Step(a_env.data());
+      native.Add(obs.data(), e.observation(), a.data(), out.reward, out.terminated,
+                 e.replay_state());
+      legacy.Add(obs.data(), e.observation(), a.data(), out.reward, out.terminated, old.data());
+      const double* next = (out.terminated || out.truncated) ? e.Reset() : e.observation();
+      obs.assign(next, next + e.obs_dim());
+    }
+    // a replay takes one mj_step, not frame_skip: the time it starts from
+    // is the step's last substep
+    const double substep = e.model()->opt.timestep;
+    EXPECT_NEAR(native.state(5)[0], legacy.state(5)[0] + (e.spec().frame_skip - 1) * substep,
+                1e-12);
+
+    auto upgrade_env = Env::Create(robot);
+    ASSERT_TRUE(upgrade_env);
+    EXPECT_FALSE(UpgradeLegacyReplayStates(**upgrade_env, &native));  // already current
+    ASSERT_TRUE(UpgradeLegacyReplayStates(**upgrade_env, &legacy));
+    ASSERT_EQ(legacy.state_dim(), native.state_dim());
+    for (int64_t i = 0; i < n; ++i)
+      for (int k = 0; k < native.state_dim(); ++k)
+        ASSERT_EQ(legacy.state(i)[k], native.state(i)[k]) << "transition " << i << ", value " << k;
+    (*upgrade_env)->Reset();
+    auto stats = RelabelBuffer(**upgrade_env, &legacy);
+    ASSERT_TRUE(stats) << stats.error();
+    EXPECT_EQ(stats->mismatched_obs, 0);
+    EXPECT_EQ(stats->changed_done, 0);
+    for (int64_t i = 0; i < n; ++i) ASSERT_EQ(legacy.reward(i), native.reward(i)) << i;
+  }
 }
 
 TEST(RelabelTest, StatesSurviveSaveAndLoad) {
