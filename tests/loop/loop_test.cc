@@ -899,6 +899,33 @@ TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
   fs::remove_all(dir);
 }
 
+// HISTORY marks the verdicts that asked for a fresh start, from what the
+// store read of verdict.json, so the rules PE counts a stall after one
+TEST(HistoryTest, MarksTheVerdictsThatAskedForAFreshStart) {
+  const std::string dir = testing::MakeTempDir("aro_run");
+  RunStore store(dir);
+  RunConfig config = TinyConfig("hopper", "Move forward");
+  config.candidates = 1;
+  LoopContext ctx(store, &config);
+  for (int it = 0; it < 2; ++it) {
+    CandidateState evaluated;
+    evaluated.status = CandidateStatus::kEvaluated;
+    evaluated.task_score = 0.25 + 0.5 * it;
+    ASSERT_TRUE(store.WriteCandidate(it, 0, evaluated).ok());
+    VerdictRecord verdict;
+    verdict.best_candidate = 0;
+    verdict.fresh_start = it == 0;
+    ASSERT_TRUE(store.WriteVerdict(it, verdict).ok());
+    ctx.done.push_back(store.SummarizeIteration(it, 1));
+  }
+  const std::string history = ctx.History();
+  EXPECT_NE(history.find("| 0 | 0 | 0.250 | not satisfied, fresh start asked |"), std::string::npos)
+      << history;
+  EXPECT_NE(history.find("| 1 (best so far) | 0 | 0.750 | not satisfied |"), std::string::npos)
+      << history;
+  fs::remove_all(dir);
+}
+
 // The cut rule end to end: candidate 0's reward (a person's edit) pays for
 // lowering the torso, so the hopper falls and its task score stays flat;
 // the rules provider's candidate 1 learns to stand. Candidate 0 is cut long
