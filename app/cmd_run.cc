@@ -175,15 +175,8 @@ class StatusPrinter {
         else if (e.data.value("type", "") == "cut")
           Line(fmt::format("  candidate {} {}", e.candidate, e.data.value("reason", "")));
         else if (e.data.value("type", "") == "warm_start")
-          Line(e.data.contains("error")
-                   ? fmt::format("  candidate {} trains from scratch: {}", e.candidate,
-                                 e.data.value("error", ""))
-                   : fmt::format("  candidate {} warm-started from {}{}: {} transitions relabeled in {:.1f} s, "
-                                 "Adam step {:g}",
-                                 e.candidate, e.data.value("source", ""),
-                                 e.data.value("agent_kind", "") == "last" ? " (its last agent)" : "",
-                                 e.data.value("transitions", 0LL), e.data.value("relabel_s", 0.0),
-                                 e.data.value("learning_rate", 0.0)));
+          // the worker's message with the job's source: a WarmStartRecord's keys
+          Line(fmt::format("  candidate {} {}", e.candidate, WarmStartRecord::FromJson(e.data).Describe()));
         break;
       case EventType::kCandidateStatus: {
         const CandidateState state = CandidateState::FromJson(e.data);

@@ -26,18 +26,7 @@ namespace {
 constexpr size_t kMaxEvents = 5000;
 
 // the Training panel's line on how a candidate's training started
-std::string WarmStartNote(const JobRecord& job) {
-  if (!job.warm_start) return "";
-  const WarmStartRecord& w = *job.warm_start;
-  if (!w.error.empty()) return "no warm start, trained from scratch: " + w.error;
-  const std::string from = w.source + (w.agent_kind == "last" ? " (its last agent)" : "");
-  if (w.transitions < 0) return "warm-starting from " + from;
-  std::string note =
-      fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s, {} critic-only updates",
-                  from, w.transitions, w.relabel_s, std::max(0LL, w.critic_updates));
-  if (w.learning_rate > 0) note += fmt::format(", Adam step {:g}", w.learning_rate);
-  return note;
-}
+std::string WarmStartNote(const JobRecord& job) { return job.warm_start ? job.warm_start->Describe() : ""; }
 
 // and on how it ended before its budget
 std::string StoppedEarlyNote(const CandidateState& state) {

@@ -253,6 +253,17 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
   return c;
 }
 
+std::string WarmStartRecord::Describe() const {
+  if (!error.empty()) return "no warm start, trains from scratch: " + error;
+  const std::string from = source + (agent_kind == "last" ? " (its last agent)" : "");
+  if (transitions < 0) return "warm-starting from " + from;
+  std::string line = fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s", from,
+                                 transitions, relabel_s);
+  if (critic_updates >= 0) line += fmt::format(", {} critic-only updates", critic_updates);
+  if (learning_rate > 0) line += fmt::format(", Adam step {:g}", learning_rate);
+  return line;
+}
+
 nlohmann::json WarmStartRecord::ToJson() const {
   nlohmann::json j = {{"source", source},
                       {"checkpoint", checkpoint},

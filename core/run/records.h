@@ -166,6 +166,9 @@ struct WarmStartRecord {
   double learning_rate = 0;       // Adam's step size while refining (0 until reported)
   long long fallback_steps = 0;   // the budget should the warm start fail (--steps)
   std::string error;  // why the worker trained from scratch instead
+  // one line on how the training started: the status line of `aro run` and
+  // the workbench's Training panel
+  std::string Describe() const;
   nlohmann::json ToJson() const;
   static WarmStartRecord FromJson(const nlohmann::json& j);
 };

@@ -123,6 +123,29 @@ TEST(RecordsTest, RecordsReadBackWhatWasWritten) {
   ExpectSameLlm(run_back.llm, run.llm);
 }
 
+// one description for the status line and the Training panel, from the
+// worker's message (the CLI) or job.json (the workbench)
+TEST(RecordsTest, AWarmStartDescribesItselfAtEachStage) {
+  WarmStartRecord w;
+  w.source = "iter_00/cand_01";
+  EXPECT_EQ(w.Describe(), "warm-starting from iter_00/cand_01");  // not reported yet
+  w.agent_kind = "last";
+  w.transitions = 300000;
+  w.relabel_s = 20.96;
+  EXPECT_EQ(w.Describe(),
+            "warm-started from iter_00/cand_01 (its last agent): 300000 transitions relabeled in "
+            "21.0 s");
+  const nlohmann::json message = {{"type", "warm_start"}, {"source", "iter_00/cand_01"},
+                                  {"transitions", 300000}, {"relabel_s", 20.96},
+                                  {"critic_updates", 2000}, {"learning_rate", 1e-4},
+                                  {"source_step", 300000}};
+  EXPECT_EQ(WarmStartRecord::FromJson(message).Describe(),
+            "warm-started from iter_00/cand_01: 300000 transitions relabeled in 21.0 s, 2000 "
+            "critic-only updates, Adam step 0.0001");
+  w.error = "the replay buffer does not fit this robot";
+  EXPECT_EQ(w.Describe(), "no warm start, trains from scratch: the replay buffer does not fit this robot");
+}
+
 TEST(RecordsTest, WrongTypesKeepDefaultsInsteadOfThrowing) {
   auto c = CandidateState::FromJson({{"status", 3}, {"task_score", "high"}});
   EXPECT_EQ(c.status, CandidateStatus::kPending);
