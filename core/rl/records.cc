@@ -60,6 +60,7 @@ nlohmann::json RecordToJson(const Record& record) {
          {"wall_s", v->wall_s}};
     if (std::isfinite(v->task_score)) j["task_score"] = v->task_score;
     if (v->successes >= 0) j["successes"] = v->successes;
+    if (v->confirmed) j["confirmed"] = true;
   }
   return j;
 }
@@ -110,6 +111,7 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     v.terms = TermsFrom(j.value("terms", nlohmann::json::object()));
     v.task_score = NumFrom(j, "task_score");
     v.successes = j.value("successes", -1);
+    v.confirmed = j.value("confirmed", false);
     v.wall_s = wall;
     return Record(v);
   }

@@ -60,6 +60,9 @@ struct EvalRecord {
   NamedValues terms;  // mean over episodes of each term's episode sum
   double task_score = std::nan("");  // NaN: no evaluation function scored this round
   int successes = -1;  // episodes whose "success" metric was 1; -1: not reported
+  // the round would have become the kept policy, so it took confirm_episodes
+  // more episodes (the values above are over all of them)
+  bool confirmed = false;
   double wall_s = 0;
 };
 

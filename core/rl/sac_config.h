@@ -41,6 +41,10 @@ struct SacConfig {
   int threads = 1;                  // intra-op threads (at::set_num_threads)
   int64_t eval_interval = 10000;    // env steps; 0 disables evaluation
   int eval_episodes = 5;
+  // more episodes for an evaluation that would become the kept policy; its
+  // score is then the mean over all of them, so the kept score is not the
+  // luckiest of many small samples (docs/sac.md); 0: none
+  int confirm_episodes = 5;
   int64_t log_interval = 1000;      // env steps between log records
   int64_t checkpoint_interval = 10000;  // 0: only at the end
   // critic-only gradient steps after a warm start relabels its buffer, before

@@ -279,7 +279,8 @@ class SacTrainer::Impl {
   std::optional<WarmStartResult> warm_start_;
   Status WarmStart();
   bool scoring_ = false;      // opt_.score_episodes works
-  void ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec);
+  void ScoreRound(const std::vector<RecordedEpisode>& episodes, EvalRecord* rec);
+  void CountSuccesses(const EvalRecord& rec, int episodes);
   bool Better(const EvalRecord& rec) const;
 };
 
@@ -582,17 +583,28 @@ Result<EvalRecord> SacTrainer::Impl::Evaluate() {
   BothSinks sinks(&terms, &recorder);
   NamedSums term_sums;
   std::vector<RecordedEpisode> episodes;
-  for (int k = 0; k < config_.eval_episodes; ++k) {
-    RolloutResult ep = Rollout(*eval_env_, actor, EvalSeed(config_.seed, st_.eval_rounds, k),
-                               scoring_ ? static_cast<EpisodeSink*>(&sinks) : &terms, limits);
-    rec.returns.push_back(ep.ret);
-    rec.lengths.push_back(ep.length);
-    for (const auto& [name, v] : terms.sums()) AddNamed(name, v, &term_sums);
-    if (scoring_) episodes.push_back(recorder.TakeEpisode());
+  // episodes [from, to) of this round, each with its own seed
+  auto run_episodes = [&](int from, int to) {
+    for (int k = from; k < to; ++k) {
+      RolloutResult ep = Rollout(*eval_env_, actor, EvalSeed(config_.seed, st_.eval_rounds, k),
+                                 scoring_ ? static_cast<EpisodeSink*>(&sinks) : &terms, limits);
+      rec.returns.push_back(ep.ret);
+      rec.lengths.push_back(ep.length);
+      for (const auto& [name, v] : terms.sums()) AddNamed(name, v, &term_sums);
+      if (scoring_) episodes.push_back(recorder.TakeEpisode());
+    }
+    SummarizeEval(term_sums, &rec);
+    if (scoring_) ScoreRound(episodes, &rec);
+  };
+  run_episodes(0, config_.eval_episodes);
+  // a round that would be kept is scored on more episodes before it is: the
+  // best of many five-episode scores is mostly the luckiest one
+  if (config_.confirm_episodes > 0 && Better(rec) && !(opt_.cancel && opt_.cancel->load())) {
+    rec.confirmed = true;
+    run_episodes(config_.eval_episodes, config_.eval_episodes + config_.confirm_episodes);
   }
   ++st_.eval_rounds;
-  SummarizeEval(std::move(term_sums), &rec);
-  if (scoring_) ScoreRound(std::move(episodes), &rec);
+  if (scoring_) CountSuccesses(rec, static_cast<int>(rec.returns.size()));
   rec.wall_s = Wall();
   best_.last_eval_return = rec.mean_return;
   Status s = KeepIfBest(rec);
@@ -601,19 +613,25 @@ Result<EvalRecord> SacTrainer::Impl::Evaluate() {
   return rec;
 }
 
-// The task's own score of the round's episodes, and whether the task is done:
-// every episode succeeded, `stop_after_successes` rounds in a row.
-void SacTrainer::Impl::ScoreRound(std::vector<RecordedEpisode> episodes, EvalRecord* rec) {
+// The task's own score of the round's episodes (a failing score turns
+// scoring off for the rest of the training).
+void SacTrainer::Impl::ScoreRound(const std::vector<RecordedEpisode>& episodes, EvalRecord* rec) {
   auto scored = opt_.score_episodes(episodes);
   if (!scored) {
     scoring_ = false;
     best_.scoring_error = scored.error();
+    rec->task_score = std::nan("");
+    rec->successes = -1;
     return;
   }
   rec->task_score = scored->task_score;
   rec->successes = scored->successes;
-  const bool all = scored->successes >= 0 &&
-                   scored->successes == static_cast<int>(episodes.size()) && !episodes.empty();
+}
+
+// Whether the task is done: every episode of the round succeeded,
+// `stop_after_successes` rounds in a row.
+void SacTrainer::Impl::CountSuccesses(const EvalRecord& rec, int episodes) {
+  const bool all = rec.successes == episodes && episodes > 0;
   st_.successful_evals = all ? st_.successful_evals + 1 : 0;
   if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes) {
     stopped_early_ = true;

@@ -265,6 +265,7 @@ TEST_F(PointMassTest, ShortTrainingEvaluatesAtTheEnd) {
 // return's.
 TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
   SacConfig c = Config();
+  c.confirm_episodes = 0;  // one call per round (confirmation: the next test)
   c.total_steps = 5000;
   c.eval_interval = 500;
   std::vector<Record> records;
@@ -314,6 +315,59 @@ TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
   ASSERT_TRUE(text.ok());
   EXPECT_NE(text->find("\"task_score\":0.9"), std::string::npos);
   EXPECT_NE(text->find("\"successes\":2"), std::string::npos);
+}
+
+// A round that would become the kept policy takes confirm_episodes more
+// episodes and is judged on all of them: a lucky first sample is not kept,
+// and the stop rule counts the successes of every episode of the round.
+TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
+  SacConfig c = Config();
+  c.total_steps = 5000;
+  c.eval_episodes = 2;
+  c.confirm_episodes = 2;
+  std::vector<Record> records;
+  TrainOptions o = Options(&records);
+  o.out_dir = dir_ + "/confirmed";
+  o.stop_after_successes = 1;
+  // per round: the score of its first two episodes, and of all four
+  const std::vector<double> first = {0.2, 0.9, 0.5, 0.3}, confirmed = {0.25, 0.4, 0.55, -1};
+  int round = -1;
+  std::vector<size_t> episodes_seen;
+  o.score_episodes = [&](const std::vector<RecordedEpisode>& eps) -> Result<TaskEvaluation> {
+    episodes_seen.push_back(eps.size());
+    if (eps.size() == 2) ++round;
+    TaskEvaluation t;
+    t.task_score = eps.size() == 2 ? first.at(round) : confirmed.at(round);
+    // every first pass succeeds; a confirmation has one failure
+    t.successes = eps.size() == 2 ? 2 : 3;
+    return t;
+  };
+  auto env = MakeEnv();
+  auto r = Train(c, *env, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  // rounds 0-2 beat the kept score at first and are confirmed; round 3
+  // (0.3 < 0.55) is not, and its two successes stop the training
+  EXPECT_EQ(episodes_seen, (std::vector<size_t>{2, 4, 2, 4, 2, 4, 2}));
+  EXPECT_TRUE(r->stopped_early);
+  EXPECT_EQ(r->steps, 2000);
+  std::vector<double> task_scores;
+  std::vector<size_t> episodes;
+  std::vector<bool> was_confirmed;
+  for (const auto& rec : records)
+    if (auto* e = std::get_if<EvalRecord>(&rec)) {
+      task_scores.push_back(e->task_score);
+      episodes.push_back(e->returns.size());
+      was_confirmed.push_back(e->confirmed);
+    }
+  EXPECT_EQ(task_scores, (std::vector<double>{0.25, 0.4, 0.55, 0.3}));
+  EXPECT_EQ(episodes, (std::vector<size_t>{4, 4, 4, 2}));
+  EXPECT_EQ(was_confirmed, (std::vector<bool>{true, true, true, false}));
+  // kept: round 2's confirmed 0.55, not round 1's lucky first 0.9
+  EXPECT_EQ(r->best_eval_step, 1500);
+  EXPECT_DOUBLE_EQ(r->best_eval_task_score, 0.55);
+  auto text = ReadFile(dir_ + "/confirmed/train.jsonl");
+  ASSERT_TRUE(text.ok());
+  EXPECT_NE(text->find("\"confirmed\":true"), std::string::npos);
 }
 
 // The stop rule's count survives a resume: one all-success evaluation before
