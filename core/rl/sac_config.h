@@ -43,8 +43,9 @@ struct SacConfig {
   int eval_episodes = 5;
   // more episodes for an evaluation that would become the kept policy; its
   // score is then the mean over all of them, so the kept score is not the
-  // luckiest of many small samples (docs/sac.md); 0: none
-  int confirm_episodes = 5;
+  // luckiest of many small samples; 0: none (the default until paired runs
+  // show it picks better policies: docs/sac.md)
+  int confirm_episodes = 0;
   int64_t log_interval = 1000;      // env steps between log records
   int64_t checkpoint_interval = 10000;  // 0: only at the end
   // critic-only gradient steps after a warm start relabels its buffer, before

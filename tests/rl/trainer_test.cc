@@ -265,7 +265,6 @@ TEST_F(PointMassTest, ShortTrainingEvaluatesAtTheEnd) {
 // return's.
 TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
   SacConfig c = Config();
-  c.confirm_episodes = 0;  // one call per round (confirmation: the next test)
   c.total_steps = 5000;
   c.eval_interval = 500;
   std::vector<Record> records;
