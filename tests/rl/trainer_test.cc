@@ -320,9 +320,8 @@ TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
 // episodes and is judged on all of them: a lucky first sample is not kept,
 // and the stop rule counts the successes of every episode of the round.
 TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
-  SacConfig c = Config();
+  SacConfig c = Config();  // two episodes per round
   c.total_steps = 5000;
-  c.eval_episodes = 2;
   c.confirm_episodes = 2;
   std::vector<Record> records;
   TrainOptions o = Options(&records);
