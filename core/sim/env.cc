@@ -111,9 +111,10 @@ namespace {
 
 using Fields = std::array<std::pair<double*, int>, 4>;
 
-// a replay state after its time and episode step: the "before" values the
-// reward reads, then the physics state at the start of the last substep
-// (ReplayStateSize counts them)
+// The physics state at the start of a step's last substep. A replay state
+// is time, episode step, the "before" qpos, qvel and xipos the reward reads,
+// then these (ReplayStateSize counts them all); the legacy layout had these
+// first, then xipos, all at the step's start.
 Fields LastSubstepArrays(const mjModel* m, mjData* d) {
   return {{{d->qpos, m->nq}, {d->qvel, m->nv}, {d->act, m->na}, {d->qacc_warmstart, m->nv}}};
 }
