@@ -45,8 +45,8 @@ Result<RelabelStats> RelabelBuffer(Env& env, ReplayBuffer* buffer) {
 }
 
 bool UpgradeLegacyReplayStates(Env& env, ReplayBuffer* buffer) {
-  if (buffer->state_dim() == 0 || buffer->state_dim() != LegacyReplayStateSize(env.model()))
-    return false;
+  // a buffer without states has state_dim 0, which no legacy layout has
+  if (buffer->state_dim() != LegacyReplayStateSize(env.model())) return false;
   std::vector<double> action(env.act_dim());
   buffer->ConvertStates(env.replay_state_size(),
                         [&](int64_t i, const double* legacy, double* state) {

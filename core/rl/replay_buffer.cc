@@ -67,10 +67,11 @@ void ReplayBuffer::Grow(int64_t capacity) {
 
 void ReplayBuffer::ConvertStates(
     int state_dim, const std::function<void(int64_t, const double*, double*)>& convert) {
-  std::vector<double> converted(capacity_ * std::max(state_dim, 0));
+  const int new_dim = std::max(state_dim, 0);
+  std::vector<double> converted(capacity_ * new_dim);
   for (int64_t i = 0; i < size(); ++i)
-    convert(i, &state_[i * state_dim_], &converted[i * state_dim]);
-  state_dim_ = std::max(state_dim, 0);
+    convert(i, &state_[i * state_dim_], &converted[i * new_dim]);
+  state_dim_ = new_dim;
   state_ = std::move(converted);
 }
 
