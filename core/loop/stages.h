@@ -75,6 +75,22 @@ int64_t RefineSteps(const RunConfig& config);
 // and done as floats, the physics state (ReplayStateSize) as doubles.
 int64_t TransitionBytes(int obs_dim, int act_dim, int state_dim);
 
+// One candidate's checkpoint (train/agent.ckpt) in an iteration's training:
+// how large it grows at the end of its budget, and what it takes already (a
+// resumed candidate's).
+struct CheckpointPlan {
+  int64_t final_bytes = 0;
+  int64_t existing_bytes = 0;
+};
+// Disk the checkpoints of one iteration's training still need: each one's
+// growth to its final size, plus the copy being written (agent.ckpt.tmp
+// before it replaces agent.ckpt) of the largest `jobs` of them at once.
+int64_t CheckpointDiskNeed(const std::vector<CheckpointPlan>& plans, int jobs);
+// Refuses the training when `need` bytes exceed the `available` ones on the
+// run directory's filesystem, with both figures and what to do: a full disk
+// would otherwise fail the candidates after their training.
+Status CheckCheckpointSpace(int64_t need, int64_t available, const std::string& run_dir);
+
 // The reward reflection the next RFG prompt gets: per-term reward means
 // over training and the evaluation metrics.
 std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics);

@@ -5,11 +5,13 @@
 #include <mutex>
 #include <optional>
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "core/common/fs.h"
 #include "core/loop/cut_rule.h"
 #include "core/loop/stages.h"
+#include "core/loop/workers.h"
 #include "core/rl/trainer.h"
 
 namespace aro {
@@ -264,6 +266,7 @@ class TrainStage : public Stage {
       if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
       ctx.store.ClearTrainControl(state.it, c);
     }
+    if (auto s = CheckSpace(ctx, state.it, queue); !s) return s;
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "",
              {{"candidates", queue}, {"budgets", budgets}});
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
@@ -276,6 +279,39 @@ class TrainStage : public Stage {
   }
 
  private:
+  // Before hours of training, not after them: every candidate's checkpoint
+  // holds its replay buffer (about 1.3 GB for 300k Humanoid steps), and one
+  // that cannot be written fails the candidate.
+  static Status CheckSpace(const LoopContext& ctx, int it, const std::vector<int>& queue) {
+    std::vector<CheckpointPlan> plans;
+    for (int c : queue) {
+      auto job = ctx.store.ReadJob(it, c);
+      if (!job) continue;
+      CheckpointPlan plan;
+      plan.final_bytes = CheckpointBytes(*ctx.config, it, *job, ctx.transition_bytes);
+      std::error_code ec;
+      const auto existing = fs::file_size(fs::path(ctx.store.paths().train_dir(it, c)) / kAgentFile, ec);
+      if (!ec) plan.existing_bytes = static_cast<int64_t>(existing);
+      plans.push_back(plan);
+    }
+    std::error_code ec;
+    const fs::space_info space = fs::space(ctx.store.paths().root(), ec);
+    if (ec) return Status::Ok();  // cannot tell: the writes will say
+    return CheckCheckpointSpace(CheckpointDiskNeed(plans, ctx.config->jobs),
+                                static_cast<int64_t>(space.available), ctx.store.paths().root());
+  }
+
+  // a checkpoint's size at the end of the candidate's budget: its buffer
+  // (a warm start's carries its source's), networks, optimiser and slack
+  static int64_t CheckpointBytes(const RunConfig& config, int it, const JobRecord& job,
+                                 int64_t transition_bytes) {
+    int64_t transitions = BufferStepsBound(config, it);
+    if (!job.warm_start)
+      if (auto sac = TrainConfig(job)) transitions = std::min<int64_t>(sac->buffer_size, job.steps);
+    constexpr int64_t kAgentAndSlackBytes = 64 << 20;
+    return transitions * transition_bytes + kAgentAndSlackBytes;
+  }
+
   // candidates with a reward and no final status
   static std::vector<int> Queue(const LoopContext& ctx, const IterationState& state) {
     std::vector<int> queue;
@@ -324,6 +360,30 @@ int64_t RefineSteps(const RunConfig& config) {
 int64_t TransitionBytes(int obs_dim, int act_dim, int state_dim) {
   return (2 * static_cast<int64_t>(std::max(obs_dim, 1)) + std::max(act_dim, 1) + 2) * sizeof(float) +
          static_cast<int64_t>(std::max(state_dim, 0)) * sizeof(double);
+}
+
+int64_t CheckpointDiskNeed(const std::vector<CheckpointPlan>& plans, int jobs) {
+  int64_t growth = 0;
+  std::vector<int64_t> sizes;
+  for (const CheckpointPlan& p : plans) {
+    growth += std::max<int64_t>(0, p.final_bytes - p.existing_bytes);
+    sizes.push_back(p.final_bytes);
+  }
+  std::sort(sizes.rbegin(), sizes.rend());
+  const size_t writing = std::min(sizes.size(), static_cast<size_t>(std::max(jobs, 1)));
+  int64_t copies = 0;
+  for (size_t i = 0; i < writing; ++i) copies += sizes[i];
+  return growth + copies;
+}
+
+Status CheckCheckpointSpace(int64_t need, int64_t available, const std::string& run_dir) {
+  if (need <= available) return Status::Ok();
+  return MakeError(fmt::format(
+      "not enough disk space for the training checkpoints (each holds its candidate's replay "
+      "buffer): they need about {:.1f} GB more, and {:.1f} GB are free on the filesystem of {}. "
+      "Free some space (earlier runs' train/agent.ckpt files are the large ones) and continue with "
+      "`aro resume {}`, or train fewer --steps",
+      need / 1e9, available / 1e9, run_dir, run_dir));
 }
 
 int64_t TrainingFileLimitMb(int64_t transition_bytes, int64_t steps) {

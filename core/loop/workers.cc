@@ -55,34 +55,6 @@ Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
   return Status::Ok();
 }
 
-// The SAC settings of a candidate's training run: the job's steps and seed,
-// schedules scaled to the run's length, then the job's overrides.
-Result<SacConfig> TrainConfig(const JobRecord& job) {
-  SacConfig config;
-  const long long steps = job.steps;
-  config.total_steps = steps;
-  config.seed = job.seed;
-  config.threads = job.threads;
-  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
-  // larger than the run, evaluations at tenths of the run
-  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
-  // (a warm start's buffer grows past its budget by the source's
-  // transitions: the trainer sizes it exactly)
-  if (!job.warm_start)
-    config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
-  // at least every 20k steps: the best of these evaluations is the judged
-  // policy, and a million-step humanoid run should not pick among ten
-  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
-  // five episodes, as SB3's EvalCallback: the best of these evaluations is
-  // the policy the candidate is judged by, and two episodes let a lucky
-  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
-  config.eval_episodes = 5;
-  // at most 10k steps apart: a killed run (the end of a batch session) then
-  // loses minutes of humanoid training, not a tenth of it
-  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
-  if (auto s = config.SetAll(job.sac_overrides); !s) return MakeError("bad SAC setting: " + s.error());
-  return config;
-}
 
 // One episode's metrics under the evaluation function, task_score clamped
 // to [0, 1], plus the episode's return and length; `what` names the episode
@@ -155,6 +127,33 @@ nlohmann::json WarmStartMessage(const WarmStartResult& warm) {
 }
 
 }  // namespace
+
+Result<SacConfig> TrainConfig(const JobRecord& job) {
+  SacConfig config;
+  const long long steps = job.steps;
+  config.total_steps = steps;
+  config.seed = job.seed;
+  config.threads = job.threads;
+  // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
+  // larger than the run, evaluations at tenths of the run
+  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
+  // (a warm start's buffer grows past its budget by the source's
+  // transitions: the trainer sizes it exactly)
+  if (!job.warm_start)
+    config.buffer_size = std::min<int64_t>(config.buffer_size, std::max<long long>(steps, 1000));
+  // at least every 20k steps: the best of these evaluations is the judged
+  // policy, and a million-step humanoid run should not pick among ten
+  config.eval_interval = std::clamp<int64_t>(steps / 10, 1000, 20000);
+  // five episodes, as SB3's EvalCallback: the best of these evaluations is
+  // the policy the candidate is judged by, and two episodes let a lucky
+  // checkpoint win (a hopper that survived both fell in 1 of 3 afterwards)
+  config.eval_episodes = 5;
+  // at most 10k steps apart: a killed run (the end of a batch session) then
+  // loses minutes of humanoid training, not a tenth of it
+  config.checkpoint_interval = std::clamp<int64_t>(steps / 10, 2000, 10000);
+  if (auto s = config.SetAll(job.sac_overrides); !s) return MakeError("bad SAC setting: " + s.error());
+  return config;
+}
 
 int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   // before the sandbox, which need not allow rt_sigaction
@@ -325,7 +324,9 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   nlohmann::json done{{"type", "done"},
                       {"steps", trained->steps},
                       {"wall_s", trained->wall_s},
-                      {"threads", threads}};
+                      {"threads", threads},
+                      {"checkpoints", trained->checkpoints},
+                      {"checkpoint_s", trained->checkpoint_s}};
   if (trained->stopped_early)
     done["stopped_early"] = {{"reason", trained->stop_reason}, {"step", trained->steps}};
   if (cut) done["stopped_early"] = {{"reason", cut_reason}, {"step", trained->steps}};

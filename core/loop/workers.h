@@ -11,6 +11,7 @@
 //              for a warm start,
 //             {"type":"progress","step","total","steps_per_s"},
 //             {"type":"stopped","steps"} | {"type":"done","steps","wall_s","threads",
+//              "checkpoints","checkpoint_s",
 //              "stopped_early"?: {"reason","step"}, "scoring_error"?}
 //             The train worker also reads train/control.json at each log
 //             record (TrainControlRecord): a cut ends training as if the
@@ -23,6 +24,9 @@
 #include <nlohmann/json.hpp>
 
 #include "core/codegen/worker.h"
+#include "core/common/result.h"
+#include "core/rl/sac_config.h"
+#include "core/run/records.h"
 
 namespace aro {
 
@@ -33,6 +37,11 @@ namespace aro {
 constexpr int kTrainStoppedExit = 6;
 int RunTrainWorker(const std::string& candidate_dir, ChildChannel& channel);
 int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel);
+
+// The SAC settings of a candidate's training run: the job's steps and seed,
+// schedules scaled to the run's length, then the job's overrides. The loop
+// sizes a candidate's checkpoint with it too.
+Result<SacConfig> TrainConfig(const JobRecord& job);
 
 }  // namespace aro
 

@@ -77,7 +77,8 @@ const std::vector<std::pair<std::string, Field>>& Fields() {
       ARO_DOUBLE(log_std_min), ARO_DOUBLE(log_std_max), ARO_INT(total_steps),
       ARO_INT(seed), ARO_INT(threads), ARO_INT(eval_interval), ARO_INT(eval_episodes),
       ARO_INT(confirm_episodes),
-      ARO_INT(log_interval), ARO_INT(checkpoint_interval), ARO_INT(warm_critic_updates),
+      ARO_INT(log_interval), ARO_INT(checkpoint_interval), ARO_DOUBLE(checkpoint_share),
+      ARO_INT(warm_critic_updates),
       ARO_DOUBLE(warm_learning_rate), ARO_CHOICE(matmul, "fp32", "bf16", "auto"),
   };
   return *fields;
@@ -179,6 +180,8 @@ Status SacConfig::Validate() const {
   if (total_steps < 0 || learning_starts < 0) return MakeError("step counts must be >= 0");
   if (threads < 1) return MakeError("threads must be >= 1");
   if (!(warm_learning_rate >= 0)) return MakeError("warm_learning_rate must be >= 0");
+  if (!(checkpoint_share >= 0 && checkpoint_share <= 1))
+    return MakeError("checkpoint_share must be in [0, 1]");
   if (eval_interval < 0 || eval_episodes < 0 || confirm_episodes < 0 || log_interval < 0 ||
       checkpoint_interval < 0 || warm_critic_updates < 0)
     return MakeError("intervals, eval_episodes and confirm_episodes must be >= 0");

@@ -48,6 +48,11 @@ struct SacConfig {
   int confirm_episodes = 0;
   int64_t log_interval = 1000;      // env steps between log records
   int64_t checkpoint_interval = 10000;  // 0: only at the end
+  // the most of the training's wall time periodic checkpoints may take: one
+  // holds the whole replay buffer (2.6 GB at 600k Humanoid steps, about 12 s
+  // to write), so the next waits until the time since the last is at least
+  // its writing time over this share; 0: every checkpoint_interval
+  double checkpoint_share = 0.05;
   // critic-only gradient steps after a warm start relabels its buffer, before
   // the first env step (SacAgent::UpdateCritics)
   int64_t warm_critic_updates = 2000;

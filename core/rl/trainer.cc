@@ -267,6 +267,11 @@ class SacTrainer::Impl {
   // the log interval and the records of the current step
   StatSums sums_;
   int64_t since_checkpoint_ = 0, log_steps_ = 0;
+  // the checkpoints' cost (SacConfig::checkpoint_share)
+  int64_t checkpoints_ = 0;
+  double checkpoint_s_ = 0, last_checkpoint_s_ = 0;
+  Clock::time_point last_checkpoint_end_ = Clock::now();
+  bool CheckpointIsCheap() const;
   double log_eval_s_ = 0;  // evaluation time inside the log interval (excluded)
   Clock::time_point t_start_, log_t0_;
   Status write_status_ = Status::Ok();
@@ -460,7 +465,7 @@ Result<std::vector<Record>> SacTrainer::Impl::Step() {
   if (!s.ok()) return Error{s.error()};
   // periodic checkpoints sit at episode boundaries so resuming is exact
   if (episode_end && config_.checkpoint_interval > 0 &&
-      since_checkpoint_ >= config_.checkpoint_interval) {
+      since_checkpoint_ >= config_.checkpoint_interval && CheckpointIsCheap()) {
     s = Checkpoint();
     if (!s.ok()) return Error{s.error()};
     since_checkpoint_ = 0;
@@ -670,16 +675,28 @@ Status SacTrainer::Impl::KeepIfBest(const EvalRecord& rec) {
   return WriteJsonAtomic(best_eval_path_, best);
 }
 
+bool SacTrainer::Impl::CheckpointIsCheap() const {
+  if (config_.checkpoint_share <= 0) return true;
+  const double since = std::chrono::duration<double>(Clock::now() - last_checkpoint_end_).count();
+  return last_checkpoint_s_ <= config_.checkpoint_share * since;
+}
+
 Status SacTrainer::Impl::Checkpoint() {
   if (!files_) return Status::Ok();
+  const Clock::time_point t0 = Clock::now();
   st_.wall_offset = Wall();
   st_.learning_starts = learning_starts_;
-  t_start_ = Clock::now();  // the offset now holds the time so far
+  t_start_ = t0;  // the offset now holds the time so far
   // streamed: a humanoid buffer of a million steps is about 3 GB
   Status s = WriteStreamAtomic(
       agent_path_, [&](std::ostream& out) { SaveCheckpoint(st_, rng_, agent_, *buffer_, out); });
   if (!s.ok()) return s;
-  return Policy::Save(policy_path_, MakePolicyInfo(config_, env_, st_.step), agent_.actor_params());
+  s = Policy::Save(policy_path_, MakePolicyInfo(config_, env_, st_.step), agent_.actor_params());
+  last_checkpoint_end_ = Clock::now();
+  last_checkpoint_s_ = std::chrono::duration<double>(last_checkpoint_end_ - t0).count();
+  checkpoint_s_ += last_checkpoint_s_;
+  ++checkpoints_;
+  return s;
 }
 
 void SacTrainer::Impl::Emit(const Record& r) {
@@ -694,6 +711,8 @@ TrainResult SacTrainer::Impl::result() const {
   TrainResult r = best_;
   r.cancelled = cancelled_;
   r.stopped_early = stopped_early_;
+  r.checkpoints = checkpoints_;
+  r.checkpoint_s = checkpoint_s_;
   r.steps = st_.step;
   r.episodes = st_.episodes;
   r.updates = agent_.num_updates();

@@ -127,6 +127,8 @@ struct TrainResult {
   bool stopped_early = false;   // the task was done before the budget ran out
   std::string stop_reason;
   std::string scoring_error;    // why task scoring stopped, if it did
+  int64_t checkpoints = 0;      // agent.ckpt writes of this process, periodic and final
+  double checkpoint_s = 0;      // their wall time
   // set when this process warm-started (not when it resumed its own checkpoint)
   std::optional<WarmStartResult> warm_start;
 };

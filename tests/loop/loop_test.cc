@@ -34,6 +34,7 @@
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac_config.h"
+#include "core/rl/trainer.h"
 #include "tests/llm/fake_server.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -101,6 +102,72 @@ TEST(AggregateTest, MeanStdMinMax) {
   EXPECT_DOUBLE_EQ(agg["a"].min, 1.0);
   EXPECT_DOUBLE_EQ(agg["a"].max, 3.0);
   EXPECT_EQ(agg["a"].n, 2);
+}
+
+TEST(CheckpointSpaceTest, GrowthOfEachCheckpointPlusTheCopiesBeingWritten) {
+  const int64_t gb = 1000000000;
+  // two fresh candidates of 3 GB and a resumed one at 1 of its 2 GB
+  std::vector<CheckpointPlan> plans = {{3 * gb, 0}, {3 * gb, 0}, {2 * gb, 1 * gb}};
+  // growth 3 + 3 + 1; two jobs rewrite the two largest at once
+  EXPECT_EQ(CheckpointDiskNeed(plans, 2), 7 * gb + 6 * gb);
+  EXPECT_EQ(CheckpointDiskNeed(plans, 1), 7 * gb + 3 * gb);
+  EXPECT_EQ(CheckpointDiskNeed(plans, 8), 7 * gb + 8 * gb);
+  EXPECT_EQ(CheckpointDiskNeed({}, 2), 0);
+  EXPECT_TRUE(CheckCheckpointSpace(13 * gb, 13 * gb, "/runs/r").ok());
+  Status refused = CheckCheckpointSpace(13 * gb, 5 * gb, "/runs/r");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().find("13.0 GB more"), std::string::npos) << refused.error();
+  EXPECT_NE(refused.error().find("5.0 GB are free"), std::string::npos) << refused.error();
+  EXPECT_NE(refused.error().find("aro resume /runs/r"), std::string::npos) << refused.error();
+}
+
+// TransitionBytes is what a saved checkpoint's buffer takes per transition
+TEST(CheckpointSpaceTest, TransitionBytesMatchASavedBuffer) {
+  for (const char* robot : {"hopper", "humanoid"}) {
+    auto env = Env::Create(robot);
+    ASSERT_TRUE(env) << env.error();
+    const int obs = (*env)->obs_dim(), act = (*env)->act_dim(), state = (*env)->replay_state_size();
+    const int64_t n = 1000;
+    ReplayBuffer buffer(n, obs, act, state);
+    std::vector<double> o(obs, 0.5), physics(state, 0.25);
+    std::vector<float> a(act, 0.1f);
+    for (int64_t i = 0; i < n; ++i) buffer.Add(o.data(), o.data(), a.data(), 1.0, false, physics.data());
+    std::ostringstream saved;
+    buffer.Save(saved);
+    const double per_transition = static_cast<double>(saved.str().size()) / n;
+    EXPECT_NEAR(per_transition / TransitionBytes(obs, act, state), 1.0, 0.02) << robot;
+  }
+}
+
+// A training whose checkpoints cannot fit on the disk is refused before it
+// starts, with the figures, and the run stays resumable.
+TEST(LoopTest, TrainingThatCannotCheckpointIsRefusedBeforeItStarts) {
+  const std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("humanoid", "Stand still");
+  // buffers of 1e8 Humanoid transitions, about 437 GB each: four candidates
+  // and their copies being written need 3.5 TB
+  config.steps = 100000000;
+  config.sac_overrides.push_back("buffer_size=100000000");
+  config.candidates = 4;
+  config.jobs = 4;
+  fs::create_directories(dir);
+  if (fs::space(dir).available > 3400000000000LL) GTEST_SKIP() << "this disk has more than 3.4 TB free";
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  RunSummary s = (*loop)->Run();
+  EXPECT_EQ(s.status, RunStatus::kFailed);
+  EXPECT_NE(s.message.find("not enough disk space for the training checkpoints"), std::string::npos)
+      << s.message;
+  EXPECT_NE(s.message.find("aro resume"), std::string::npos) << s.message;
+  RunStore store(dir);
+  EXPECT_EQ(store.ReadRun()->status, RunStatus::kFailed);
+  // the reward was written and kept; no training started
+  EXPECT_TRUE(store.ReadAccepted(CodeKind::kReward, 0, 0).has_value());
+  EXPECT_FALSE(fs::exists(store.paths().train_dir(0, 0) + "/" + kAgentFile));
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kPending)
+      << CandidateStatusName(store.ReadCandidate(0, 0).status);
+  loop->reset();
+  EXPECT_TRUE(AroLoop::Open(dir).ok());
 }
 
 TEST(LoopTest, BadInputGivesClearErrors) {

@@ -55,6 +55,7 @@ class PointMassTest : public ::testing::Test {
     c.eval_episodes = 2;
     c.log_interval = 250;
     c.checkpoint_interval = 400;
+    c.checkpoint_share = 0;  // checkpoints where the interval puts them, not the clock
     c.seed = 3;
     return c;
   }
@@ -366,6 +367,32 @@ TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
   auto text = ReadFile(dir_ + "/confirmed/train.jsonl");
   ASSERT_TRUE(text.ok());
   EXPECT_NE(text->find("\"confirmed\":true"), std::string::npos);
+}
+
+// A periodic checkpoint waits while writing it would take more than its
+// share of the training's time; which ones are written does not change the
+// training.
+TEST_F(PointMassTest, CheckpointsWaitWhileTheyWouldTakeMoreThanTheirShare) {
+  SacConfig c = Config();
+  c.checkpoint_interval = 100;  // every other episode end (50 steps each)
+  std::vector<Record> every, few;
+  TrainOptions o = Options(&every);
+  o.out_dir = dir_ + "/every";
+  auto env = MakeEnv();
+  auto r_every = Train(c, *env, o);
+  ASSERT_TRUE(r_every.ok()) << r_every.error();
+  EXPECT_EQ(r_every->checkpoints, 16) << "periodic ones at steps 100 to 1500, and the final one";
+  EXPECT_GT(r_every->checkpoint_s, 0);
+
+  c.checkpoint_share = 1e-9;  // any write is too slow for the next one
+  TrainOptions o2 = Options(&few);
+  o2.out_dir = dir_ + "/few";
+  auto env2 = MakeEnv();
+  auto r_few = Train(c, *env2, o2);
+  ASSERT_TRUE(r_few.ok()) << r_few.error();
+  EXPECT_EQ(r_few->checkpoints, 2) << "the first periodic one and the final one";
+  EXPECT_EQ(EpisodeReturns(few), EpisodeReturns(every));
+  EXPECT_TRUE(FileExists(dir_ + "/few/agent.ckpt"));
 }
 
 // The stop rule's count survives a resume: one all-success evaluation before
