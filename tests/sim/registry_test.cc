@@ -105,7 +105,7 @@ TEST(RegistryEntryTest, BenchBudgets) {
   };
   EXPECT_EQ(steps("hopper"), 100000);
   EXPECT_EQ(steps("half_cheetah"), 60000);
-  EXPECT_EQ(steps("humanoid"), 300000);
+  EXPECT_EQ(steps("humanoid"), 800000);
 }
 
 TEST(RegistryEntryTest, GenericRobotsHaveRulesDefaults) {

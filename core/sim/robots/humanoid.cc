@@ -82,9 +82,11 @@ RobotSpec HumanoidRobot() {
   // a two-footed hop lifts the torso about 0.05 m above standing
   r.hop_height = 0.05;
 
-  // a standing humanoid first lasted all five 1000-step evaluation episodes
-  // at 210k steps (docs/benchmarks.md)
-  s.bench_steps = 300000;
+  // Judged on ten episodes, a humanoid must not fall in any: from scratch,
+  // walk forward and stand still were satisfied in their first iteration at
+  // 800k steps, where 300k left falls in 2-6 of 10 after three iterations
+  // (docs/bench/humanoid-budget.md)
+  s.bench_steps = 800000;
   return s;
 }
 
