@@ -121,21 +121,26 @@ TEST(CheckpointSpaceTest, GrowthOfEachCheckpointPlusTheCopiesBeingWritten) {
   EXPECT_NE(refused.error().find("aro resume /runs/r"), std::string::npos) << refused.error();
 }
 
+// Bytes per transition of a saved replay buffer of `env`'s size, full of
+// n transitions
+double SavedBytesPerTransition(const Env& env, int64_t n) {
+  const int obs = env.obs_dim(), act = env.act_dim(), state = env.replay_state_size();
+  ReplayBuffer buffer(n, obs, act, state);
+  std::vector<double> o(obs, 0.5), physics(state, 0.25);
+  std::vector<float> a(act, 0.1f);
+  for (int64_t i = 0; i < n; ++i) buffer.Add(o.data(), o.data(), a.data(), 1.0, false, physics.data());
+  std::ostringstream saved;
+  buffer.Save(saved);
+  return static_cast<double>(saved.str().size()) / n;
+}
+
 // TransitionBytes is what a saved checkpoint's buffer takes per transition
 TEST(CheckpointSpaceTest, TransitionBytesMatchASavedBuffer) {
   for (const char* robot : {"hopper", "humanoid"}) {
     auto env = Env::Create(robot);
     ASSERT_TRUE(env) << env.error();
-    const int obs = (*env)->obs_dim(), act = (*env)->act_dim(), state = (*env)->replay_state_size();
-    const int64_t n = 1000;
-    ReplayBuffer buffer(n, obs, act, state);
-    std::vector<double> o(obs, 0.5), physics(state, 0.25);
-    std::vector<float> a(act, 0.1f);
-    for (int64_t i = 0; i < n; ++i) buffer.Add(o.data(), o.data(), a.data(), 1.0, false, physics.data());
-    std::ostringstream saved;
-    buffer.Save(saved);
-    const double per_transition = static_cast<double>(saved.str().size()) / n;
-    EXPECT_NEAR(per_transition / TransitionBytes(obs, act, state), 1.0, 0.02) << robot;
+    const int64_t bytes = TransitionBytes((*env)->obs_dim(), (*env)->act_dim(), (*env)->replay_state_size());
+    EXPECT_NEAR(SavedBytesPerTransition(**env, 1000) / bytes, 1.0, 0.02) << robot;
   }
 }
 
@@ -1054,15 +1059,7 @@ TEST(TrainingFileLimitTest, FitsTheReplayBufferOfTheWholeRun) {
   auto env = Env::Create("humanoid");
   ASSERT_TRUE(env) << env.error();
   const int obs = (*env)->obs_dim(), act = (*env)->act_dim(), state = (*env)->replay_state_size();
-  const int64_t n = 2000;
-  ReplayBuffer buffer(n, obs, act, state);
-  std::vector<double> o(obs, 0.5), physics(state, 0.25);
-  std::vector<float> a(act, 0.1f);
-  for (int64_t i = 0; i < n; ++i)
-    buffer.Add(o.data(), o.data(), a.data(), 1.0, false, physics.data());
-  std::ostringstream saved;
-  buffer.Save(saved);
-  const double bytes_per_transition = static_cast<double>(saved.str().size()) / n;
+  const double bytes_per_transition = SavedBytesPerTransition(**env, 2000);
   for (int64_t steps : {100000LL, 300000LL, 1000000LL, 3000000LL}) {
     const double buffer_mb = steps * bytes_per_transition / (1 << 20);
     EXPECT_GT(TrainingFileLimitMb(TransitionBytes(obs, act, state), steps), buffer_mb * 1.5) << steps;

@@ -375,20 +375,20 @@ TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
 TEST_F(PointMassTest, CheckpointsWaitWhileTheyWouldTakeMoreThanTheirShare) {
   SacConfig c = Config();
   c.checkpoint_interval = 100;  // every other episode end (50 steps each)
+  auto train = [&](const std::string& run, std::vector<Record>* records) {
+    TrainOptions o = Options(records);
+    o.out_dir = dir_ + run;
+    auto env = MakeEnv();
+    return Train(c, *env, o);
+  };
   std::vector<Record> every, few;
-  TrainOptions o = Options(&every);
-  o.out_dir = dir_ + "/every";
-  auto env = MakeEnv();
-  auto r_every = Train(c, *env, o);
+  auto r_every = train("/every", &every);
   ASSERT_TRUE(r_every.ok()) << r_every.error();
   EXPECT_EQ(r_every->checkpoints, 16) << "periodic ones at steps 100 to 1500, and the final one";
   EXPECT_GT(r_every->checkpoint_s, 0);
 
   c.checkpoint_share = 1e-9;  // any write is too slow for the next one
-  TrainOptions o2 = Options(&few);
-  o2.out_dir = dir_ + "/few";
-  auto env2 = MakeEnv();
-  auto r_few = Train(c, *env2, o2);
+  auto r_few = train("/few", &few);
   ASSERT_TRUE(r_few.ok()) << r_few.error();
   EXPECT_EQ(r_few->checkpoints, 2) << "the first periodic one and the final one";
   EXPECT_EQ(EpisodeReturns(few), EpisodeReturns(every));
