@@ -260,13 +260,15 @@ class TrainStage : public Stage {
     // each candidate's own budget goes with the start (a warm start's is
     // smaller), so a progress total is right before the workers report
     std::vector<long long> budgets;
+    std::vector<JobRecord> jobs;
     for (int c : queue) {
       JobRecord job = MakeJob(ctx, state.it, c);
       budgets.push_back(job.steps);
       if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
       ctx.store.ClearTrainControl(state.it, c);
+      jobs.push_back(std::move(job));
     }
-    if (auto s = CheckSpace(ctx, state.it, queue); !s) return s;
+    if (auto s = CheckSpace(ctx, state.it, queue, jobs); !s) return s;
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "",
              {{"candidates", queue}, {"budgets", budgets}});
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
@@ -282,15 +284,16 @@ class TrainStage : public Stage {
   // Before hours of training, not after them: every candidate's checkpoint
   // holds its replay buffer (about 1.3 GB for 300k Humanoid steps), and one
   // that cannot be written fails the candidate.
-  static Status CheckSpace(const LoopContext& ctx, int it, const std::vector<int>& queue) {
+  // (jobs[i] is the job of candidate queue[i])
+  static Status CheckSpace(const LoopContext& ctx, int it, const std::vector<int>& queue,
+                           const std::vector<JobRecord>& jobs) {
     std::vector<CheckpointPlan> plans;
-    for (int c : queue) {
-      auto job = ctx.store.ReadJob(it, c);
-      if (!job) continue;
+    for (size_t i = 0; i < queue.size(); ++i) {
       CheckpointPlan plan;
-      plan.final_bytes = CheckpointBytes(*ctx.config, it, *job, ctx.transition_bytes);
+      plan.final_bytes = CheckpointBytes(*ctx.config, it, jobs[i], ctx.transition_bytes);
       std::error_code ec;
-      const auto existing = fs::file_size(fs::path(ctx.store.paths().train_dir(it, c)) / kAgentFile, ec);
+      const auto existing =
+          fs::file_size(fs::path(ctx.store.paths().train_dir(it, queue[i])) / kAgentFile, ec);
       if (!ec) plan.existing_bytes = static_cast<int64_t>(existing);
       plans.push_back(plan);
     }

@@ -55,7 +55,6 @@ Status RecordEpisodes(Env& env, Policy& policy, int episodes, uint64_t seed,
   return Status::Ok();
 }
 
-
 // One episode's metrics under the evaluation function, task_score clamped
 // to [0, 1], plus the episode's return and length; `what` names the episode
 // in errors.

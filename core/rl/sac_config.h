@@ -49,7 +49,7 @@ struct SacConfig {
   int64_t log_interval = 1000;      // env steps between log records
   int64_t checkpoint_interval = 10000;  // 0: only at the end
   // the most of the training's wall time periodic checkpoints may take: one
-  // holds the whole replay buffer (2.6 GB at 600k Humanoid steps, about 12 s
+  // holds the whole replay buffer (2.6 GB at 600k Humanoid steps, about 11 s
   // to write), so the next waits until the time since the last is at least
   // its writing time over this share; 0: every checkpoint_interval
   double checkpoint_share = 0.05;
