@@ -25,8 +25,7 @@ std::string HostName() {
   return host;
 }
 
-RunLockHolder ReadHolder(int fd) {
-  RunLockHolder h;
+std::string ReadAll(int fd) {
   std::string text;
   char buf[1024];
   for (off_t at = 0;;) {
@@ -35,7 +34,21 @@ RunLockHolder ReadHolder(int fd) {
     text.append(buf, static_cast<size_t>(n));
     at += n;
   }
-  auto j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  return text;
+}
+
+// The record of the process holding the lock. One that has just taken the
+// lock writes its record right after (Acquire), and a released lock leaves
+// the file empty (Release): a reader that finds no record retries briefly
+// rather than report pid 0.
+RunLockHolder ReadHolder(int fd) {
+  RunLockHolder h;
+  nlohmann::json j;
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    j = nlohmann::json::parse(ReadAll(fd), nullptr, /*allow_exceptions=*/false);
+    if (j.is_object()) break;
+    ::usleep(5000);
+  }
   if (!j.is_object()) return h;
   h.pid = j.value("pid", 0);
   h.host = j.value("host", "");
@@ -112,17 +125,28 @@ std::optional<RunLockHolder> RunLock::Holder(const std::string& run_dir) {
   return holder;
 }
 
+namespace {
+
+// A clean release empties the record before the lock goes, so the next
+// holder's readers never take this process's record for theirs (ReadHolder
+// waits for a record while the file is empty).
+void Release(int fd) {
+  if (fd < 0) return;
+  (void)::ftruncate(fd, 0);
+  ::close(fd);
+}
+
+}  // namespace
+
 RunLock& RunLock::operator=(RunLock&& other) noexcept {
   if (this != &other) {
-    if (fd_ >= 0) ::close(fd_);
+    Release(fd_);
     fd_ = other.fd_;
     other.fd_ = -1;
   }
   return *this;
 }
 
-RunLock::~RunLock() {
-  if (fd_ >= 0) ::close(fd_);
-}
+RunLock::~RunLock() { Release(fd_); }
 
 }  // namespace aro
