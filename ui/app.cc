@@ -15,7 +15,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <array>
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
@@ -25,6 +24,7 @@
 
 #include "core/common/fs.h"
 #include "core/video/image.h"
+#include "ui/input_trickle.h"
 #include "ui/rollout_renderer.h"
 #include "ui/workbench.h"
 
@@ -109,36 +109,50 @@ void FreeTexture(TextureRef* t) {
 // [SECTION] keys
 //-----------------------------------------------------------------------------
 
-// ImGui 1.86 reads each key as it is when a frame starts, and its GLFW
-// backend latches mouse presses but not key presses: a key pressed and
-// released between two frames (a quick tap, or a frame that is slow) was
-// never seen, nor a chord whose modifier let go first (xdotool's ctrl+3:
-// ctrl down, 3 down, ctrl up, 3 up). The latch holds back every release that
-// follows a press since the last frame until that frame has been drawn.
-struct KeyLatch {
-  bool pressed = false;  // a key went down since the last frame started
-  std::vector<std::array<int, 3>> releases;  // held back: key, scancode, mods
-};
-
-void LatchedKeyCallback(GLFWwindow* window, int key, int scancode, int action, int mods) {
-  auto* latch = static_cast<KeyLatch*>(glfwGetWindowUserPointer(window));
-  if (latch != nullptr && action == GLFW_PRESS) latch->pressed = true;
-  if (latch != nullptr && action == GLFW_RELEASE && latch->pressed) {
-    latch->releases.push_back({key, scancode, mods});
-    return;
-  }
-  ImGui_ImplGlfw_KeyCallback(window, key, scancode, action, mods);
+// Keys and characters reach ImGui through an InputTrickle (why: its header),
+// which the window's user pointer holds.
+InputTrickle* Trickle(GLFWwindow* window) {
+  return static_cast<InputTrickle*>(glfwGetWindowUserPointer(window));
 }
 
-// after a frame: the releases it held back reach ImGui before the next one
-void ReleaseLatchedKeys(GLFWwindow* window) {
-  auto* latch = static_cast<KeyLatch*>(glfwGetWindowUserPointer(window));
-  if (latch == nullptr) return;
-  latch->pressed = false;
-  std::vector<std::array<int, 3>> releases;
-  releases.swap(latch->releases);
-  for (const auto& [key, scancode, mods] : releases)
-    ImGui_ImplGlfw_KeyCallback(window, key, scancode, GLFW_RELEASE, mods);
+void TrickledKeyCallback(GLFWwindow* window, int key, int scancode, int action, int mods) {
+  InputTrickle* trickle = Trickle(window);
+  if (trickle == nullptr) return ImGui_ImplGlfw_KeyCallback(window, key, scancode, action, mods);
+  KeyboardEvent e;
+  e.type = action == GLFW_PRESS     ? KeyboardEvent::Type::kPress
+           : action == GLFW_RELEASE ? KeyboardEvent::Type::kRelease
+                                    : KeyboardEvent::Type::kRepeat;
+  e.key = key;
+  e.scancode = scancode;
+  e.mods = mods;
+  trickle->Offer(e);
+}
+
+void TrickledCharCallback(GLFWwindow* window, unsigned int codepoint) {
+  InputTrickle* trickle = Trickle(window);
+  if (trickle == nullptr) return ImGui_ImplGlfw_CharCallback(window, codepoint);
+  KeyboardEvent e;
+  e.type = KeyboardEvent::Type::kCharacter;
+  e.codepoint = codepoint;
+  trickle->Offer(e);
+}
+
+void DeliverToImGui(GLFWwindow* window, const KeyboardEvent& e) {
+  switch (e.type) {
+    case KeyboardEvent::Type::kCharacter:
+      return ImGui_ImplGlfw_CharCallback(window, e.codepoint);
+    case KeyboardEvent::Type::kPress:
+      return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_PRESS, e.mods);
+    case KeyboardEvent::Type::kRelease:
+      return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_RELEASE, e.mods);
+    case KeyboardEvent::Type::kRepeat:
+      return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_REPEAT, e.mods);
+  }
+}
+
+// after a frame: the held events reach ImGui before the next one
+void TrickleAfterFrame(GLFWwindow* window) {
+  if (InputTrickle* trickle = Trickle(window)) trickle->FrameDone();
 }
 
 //-----------------------------------------------------------------------------
@@ -334,8 +348,9 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   if (FileExists(kMonoFont))
     mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale, nullptr, TextGlyphRanges());
   ImGui_ImplGlfw_InitForOpenGL(window, true);
-  // in place of the backend's key callback, which it calls
-  glfwSetKeyCallback(window, LatchedKeyCallback);
+  // in place of the backend's key and character callbacks, which they call
+  glfwSetKeyCallback(window, TrickledKeyCallback);
+  glfwSetCharCallback(window, TrickledCharCallback);
   ImGui_ImplOpenGL3_Init("#version 130");
   return mono;
 }
@@ -397,7 +412,7 @@ bool DrawFrame(GLFWwindow* window, WorkbenchState& s, RolloutRenderer* renderer,
   HandleShortcuts(s);
   ShowWorkbench(s);
   ImGui::Render();
-  ReleaseLatchedKeys(window);
+  TrickleAfterFrame(window);
   bool frame_drawn = s.rollout.frame.id != nullptr;
   UpdateRolloutTextures(s, renderer, asked);
   int fb_w = 0, fb_h = 0;
@@ -544,7 +559,7 @@ int RunGui(const GuiOptions& options) {
   GLFWwindow* window = OpenWindow(width, height, shots);
   if (window == nullptr) return 3;
   // ImGui keeps the ini path's pointer: ini_path outlives the context
-  KeyLatch keys;
+  InputTrickle keys([window](const KeyboardEvent& e) { DeliverToImGui(window, e); });
   glfwSetWindowUserPointer(window, &keys);
   ImFont* mono = StartImGui(window, shots ? nullptr : ini_path.c_str());
   int exit_code = RunWorkbench(window, options, saved, mono, size_path);

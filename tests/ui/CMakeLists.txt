@@ -12,6 +12,7 @@ add_executable(aro_ui_test
   jobs_test.cc
   screenshot_test.cc
   gui_drive_test.cc
+  input_trickle_test.cc
 )
 target_link_libraries(aro_ui_test PRIVATE aro_ui aro_test_fixture aro_test_support GTest::gtest)
 # loops started by the controller tests run aro_worker; the fixture's code is
