@@ -211,8 +211,9 @@ Status AroLoop::RecordConfig(const RunConfig& config) {
 namespace {
 
 // run.json's wall_s covers every session of the run; it is brought up to
-// date after each iteration, so a report on a run that is still going (or
-// was killed) counts its finished iterations
+// date after each iteration and, while training, once a minute
+// (SetWallTimeInterval), so a report on a run that is still going (or was
+// killed) counts all but its last minute
 class SessionClock {
  public:
   explicit SessionClock(const RunStore& store) : start_(MonotonicSeconds()) {
@@ -233,8 +234,22 @@ RunSummary AroLoop::Run() {
   LoopContext& ctx = impl_->ctx;
   const RunStore& store = ctx.store;
   RunSummary summary;
+  SessionClock clock(store);
+  double recorded_at_s = 0;  // the session's time when run.json last got it
+  auto record_progress = [&] {
+    recorded_at_s = clock.session_s();
+    (void)store.UpdateRun([&](RunRecord& r) {
+      r.status = RunStatus::kRunning;
+      r.updated = NowIso();
+      r.wall_s = clock.total_s();
+    });
+  };
   // the event stream is kept on disk so a GUI can attach to a batch run
-  int sub = events_.Subscribe([&store](const Event& e) {
+  int sub = events_.Subscribe([&](const Event& e) {
+    // a humanoid iteration trains for over an hour: a session killed in it
+    // keeps the time it trained (progress comes on the loop's thread)
+    if (e.type == EventType::kTrainingProgress && clock.session_s() - recorded_at_s >= wall_time_interval_s_)
+      record_progress();
     if (e.type == EventType::kLlmDelta || e.type == EventType::kTrainingProgress) return;
     (void)store.AppendEvent(e);
   });
@@ -242,14 +257,6 @@ RunSummary AroLoop::Run() {
   // a killed run can leave half-written checkpoints of hundreds of MB
   if (int stale = RemoveStaleTemporaries(store.root()); stale > 0)
     spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
-  SessionClock clock(store);
-  auto record_progress = [&] {
-    (void)store.UpdateRun([&](RunRecord& r) {
-      r.status = RunStatus::kRunning;
-      r.updated = NowIso();
-      r.wall_s = clock.total_s();
-    });
-  };
   record_progress();
   auto finish = [&](RunStatus status) {
     summary.status = status;

@@ -57,6 +57,9 @@ class AroLoop {
 
   // Replaces how workers are started (before Run; tests).
   void SetLauncher(std::unique_ptr<WorkerLauncher> launcher);
+  // How often run.json's wall_s is brought up to date while candidates train
+  // (60 s; tests set less).
+  void SetWallTimeInterval(double seconds) { wall_time_interval_s_ = seconds; }
 
   EventBus& events() { return events_; }
   CommandQueue& commands() { return commands_; }
@@ -82,6 +85,7 @@ class AroLoop {
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> cancel_requested_{false};  // the stop is a Cancel: the run ends cancelled
   std::atomic<bool> paused_{false};
+  double wall_time_interval_s_ = 60;
 };
 
 }  // namespace aro

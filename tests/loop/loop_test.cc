@@ -269,6 +269,36 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
       << "the worker checkpointed before it exited";
 }
 
+// run.json's wall_s keeps up while candidates train, not only after each
+// iteration: a process killed in an hour-long humanoid iteration would
+// otherwise leave none of that hour in the run's (and a bench row's) time
+TEST(LoopTest, WallTimeIsRecordedWhileCandidatesTrain) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  RunConfig config = TinyConfig("hopper", "Stand still");
+  config.steps = 200000;
+  config.stop_after_successes = 0;  // still training when the test looks
+  auto loop = AroLoop::Create(dir, config, Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  (*loop)->SetWallTimeInterval(0.2);
+  std::atomic<bool> training{false};
+  (*loop)->events().Subscribe([&](const Event& e) {
+    if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) training = true;
+  });
+  const auto started = std::chrono::steady_clock::now();
+  std::thread runner([&] { (*loop)->Run(); });
+  for (int i = 0; i < 1200 && !training; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(training.load());
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  const double ran_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  auto run = RunStore(dir).ReadRun();
+  (*loop)->RequestStop();
+  runner.join();
+  ASSERT_TRUE(run.ok()) << run.error();
+  EXPECT_EQ(run->status, RunStatus::kRunning);
+  EXPECT_GT(run->wall_s, ran_s - 2.0) << "run.json has " << run->wall_s << " s after " << ran_s << " s";
+  EXPECT_LE(run->wall_s, ran_s);
+}
+
 // Commands through RUN/commands.jsonl, as `aro control` sends them: taken
 // at safe points and acknowledged once each; a refused one says why; a
 // cancel leaves the run resumable; the resumed loop applies nothing twice,
