@@ -236,16 +236,26 @@ TEST(LoopTest, ASecondLoopOnTheSameRunIsRefused) {
 // Stop while paused: the stopped (SIGSTOP) worker is continued so it can
 // checkpoint and exit at once, instead of the loop waiting out its grace
 // period; the candidate is recorded interrupted
-TEST(LoopTest, StopWhilePausedEndsPromptly) {
-  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+// a hopper run whose candidates are still training when a test acts;
+// `training` turns true once they have taken a few hundred steps
+Result<std::unique_ptr<AroLoop>> StillTrainingLoop(const std::string& dir, std::atomic<bool>* training) {
   RunConfig config = TinyConfig("hopper", "Stand still");
   config.steps = 200000;
-  config.stop_after_successes = 0;  // still training when the test acts
+  config.stop_after_successes = 0;
   auto loop = AroLoop::Create(dir, config, Rules());
-  ASSERT_TRUE(loop.ok()) << loop.error();
+  if (loop.ok())
+    (*loop)->events().Subscribe([training](const Event& e) {
+      if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) *training = true;
+    });
+  return loop;
+}
+
+TEST(LoopTest, StopWhilePausedEndsPromptly) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
   std::atomic<bool> training{false}, paused{false};
+  auto loop = StillTrainingLoop(dir, &training);
+  ASSERT_TRUE(loop.ok()) << loop.error();
   (*loop)->events().Subscribe([&](const Event& e) {
-    if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) training = true;
     if (e.type == EventType::kPaused) paused = true;
   });
   RunSummary summary;
@@ -274,16 +284,10 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
 // otherwise leave none of that hour in the run's (and a bench row's) time
 TEST(LoopTest, WallTimeIsRecordedWhileCandidatesTrain) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
-  RunConfig config = TinyConfig("hopper", "Stand still");
-  config.steps = 200000;
-  config.stop_after_successes = 0;  // still training when the test looks
-  auto loop = AroLoop::Create(dir, config, Rules());
+  std::atomic<bool> training{false};
+  auto loop = StillTrainingLoop(dir, &training);
   ASSERT_TRUE(loop.ok()) << loop.error();
   (*loop)->SetWallTimeInterval(0.2);
-  std::atomic<bool> training{false};
-  (*loop)->events().Subscribe([&](const Event& e) {
-    if (e.type == EventType::kTrainingProgress && e.data.value("step", 0) > 200) training = true;
-  });
   const auto started = std::chrono::steady_clock::now();
   std::thread runner([&] { (*loop)->Run(); });
   for (int i = 0; i < 1200 && !training; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
