@@ -233,9 +233,6 @@ TEST(LoopTest, ASecondLoopOnTheSameRunIsRefused) {
   EXPECT_TRUE(AroLoop::Open(dir).ok());
 }
 
-// Stop while paused: the stopped (SIGSTOP) worker is continued so it can
-// checkpoint and exit at once, instead of the loop waiting out its grace
-// period; the candidate is recorded interrupted
 // a hopper run whose candidates are still training when a test acts;
 // `training` turns true once they have taken a few hundred steps
 Result<std::unique_ptr<AroLoop>> StillTrainingLoop(const std::string& dir, std::atomic<bool>* training) {
@@ -250,6 +247,9 @@ Result<std::unique_ptr<AroLoop>> StillTrainingLoop(const std::string& dir, std::
   return loop;
 }
 
+// Stop while paused: the stopped (SIGSTOP) worker is continued so it can
+// checkpoint and exit at once, instead of the loop waiting out its grace
+// period; the candidate is recorded interrupted
 TEST(LoopTest, StopWhilePausedEndsPromptly) {
   std::string dir = testing::MakeTempDir("aro_run") + "/run";
   std::atomic<bool> training{false}, paused{false};
