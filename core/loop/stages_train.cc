@@ -115,14 +115,20 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
 }
 
+// A candidate of this iteration's training and the job it was given.
+struct QueuedJob {
+  int candidate;
+  JobRecord job;
+};
+
 // The cut rule's watcher for one iteration's training, and what its orders
 // do: train/control.json for the worker, an event for the status lines.
 // Callbacks of the pool run on the loop's thread; the mutex keeps it safe
 // should that change.
 class CutTracker {
  public:
-  CutTracker(LoopContext& ctx, int it, const std::vector<int>& queue)
-      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), FreeableSlots(*ctx.config), Budgets(ctx, it, queue)) {}
+  CutTracker(LoopContext& ctx, int it, const std::vector<QueuedJob>& queue)
+      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), FreeableSlots(*ctx.config), Budgets(queue)) {}
   void Started(int c) {
     std::lock_guard<std::mutex> lock(mutex_);
     watcher_.Started(c);
@@ -161,13 +167,9 @@ class CutTracker {
     rule.margin = config.cut_margin;
     return rule;
   }
-  static std::vector<std::pair<int, int64_t>> Budgets(const LoopContext& ctx, int it,
-                                                       const std::vector<int>& queue) {
+  static std::vector<std::pair<int, int64_t>> Budgets(const std::vector<QueuedJob>& queue) {
     std::vector<std::pair<int, int64_t>> budgets;
-    for (int c : queue) {
-      auto job = ctx.store.ReadJob(it, c);
-      budgets.emplace_back(c, job ? job->steps : ctx.config->steps);
-    }
+    for (const QueuedJob& q : queue) budgets.emplace_back(q.candidate, q.job.steps);
     return budgets;
   }
 
@@ -256,23 +258,26 @@ class TrainStage : public Stage {
     return Queue(ctx, state).empty();
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
-    std::vector<int> queue = Queue(ctx, state);
-    // each candidate's own budget goes with the start (a warm start's is
-    // smaller), so a progress total is right before the workers report
-    std::vector<long long> budgets;
-    std::vector<JobRecord> jobs;
-    for (int c : queue) {
+    std::vector<QueuedJob> queue;
+    for (int c : Queue(ctx, state)) {
       JobRecord job = MakeJob(ctx, state.it, c);
-      budgets.push_back(job.steps);
       if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
       ctx.store.ClearTrainControl(state.it, c);
-      jobs.push_back(std::move(job));
+      queue.push_back({c, std::move(job)});
     }
-    if (auto s = CheckSpace(ctx, state.it, queue, jobs); !s) return s;
+    if (auto s = CheckSpace(ctx, state.it, queue); !s) return s;
+    // each candidate's own budget goes with the start (a warm start's is
+    // smaller), so a progress total is right before the workers report
+    std::vector<int> candidates;
+    std::vector<long long> budgets;
+    for (const QueuedJob& q : queue) {
+      candidates.push_back(q.candidate);
+      budgets.push_back(q.job.steps);
+    }
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "",
-             {{"candidates", queue}, {"budgets", budgets}});
+             {{"candidates", candidates}, {"budgets", budgets}});
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
-    for (int c : queue) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
+    for (int c : candidates) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
     bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },
                                      kStopGraceSeconds);
     if (!finished) return MakeError("stopped", ErrorCode::kCancelled);
@@ -284,16 +289,14 @@ class TrainStage : public Stage {
   // Before hours of training, not after them: every candidate's checkpoint
   // holds its replay buffer (about 1.3 GB for 300k Humanoid steps), and one
   // that cannot be written fails the candidate.
-  // (jobs[i] is the job of candidate queue[i])
-  static Status CheckSpace(const LoopContext& ctx, int it, const std::vector<int>& queue,
-                           const std::vector<JobRecord>& jobs) {
+  static Status CheckSpace(const LoopContext& ctx, int it, const std::vector<QueuedJob>& queue) {
     std::vector<CheckpointPlan> plans;
-    for (size_t i = 0; i < queue.size(); ++i) {
+    for (const QueuedJob& q : queue) {
       CheckpointPlan plan;
-      plan.final_bytes = CheckpointBytes(*ctx.config, it, jobs[i], ctx.transition_bytes);
+      plan.final_bytes = CheckpointBytes(*ctx.config, it, q.job, ctx.transition_bytes);
       std::error_code ec;
       const auto existing =
-          fs::file_size(fs::path(ctx.store.paths().train_dir(it, queue[i])) / kAgentFile, ec);
+          fs::file_size(fs::path(ctx.store.paths().train_dir(it, q.candidate)) / kAgentFile, ec);
       if (!ec) plan.existing_bytes = static_cast<int64_t>(existing);
       plans.push_back(plan);
     }
