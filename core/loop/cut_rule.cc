@@ -25,6 +25,7 @@ std::optional<CutDecision> FindCandidateToCut(const std::vector<CandidateCurve>&
     const CandidateCurve* ahead = nullptr;
     for (const CandidateCurve& b : curves)
       if (b.candidate != a.candidate && b.best_score >= a.best_score + rule.margin &&
+          b.best_score > a.best_score + 1e-9 &&
           (ahead == nullptr || b.best_score > ahead->best_score))
         ahead = &b;
     if (ahead == nullptr) continue;
@@ -42,7 +43,10 @@ std::optional<CutDecision> FindCandidateToCut(const std::vector<CandidateCurve>&
 
 CutWatcher::CutWatcher(const CutRule& rule, int slots,
                        const std::vector<std::pair<int, int64_t>>& budgets)
-    : rule_(rule), slots_(std::max(1, slots)), waiting_(static_cast<int>(budgets.size())) {
+    : rule_(rule),
+      slots_(std::max(1, slots)),
+      queued_(static_cast<int>(budgets.size())),
+      waiting_(static_cast<int>(budgets.size())) {
   for (const auto& [candidate, budget] : budgets) {
     CandidateCurve curve;
     curve.candidate = candidate;
@@ -87,13 +91,35 @@ std::vector<ControlOrder> CutWatcher::Evaluated(int candidate, int64_t step, dou
   return orders;
 }
 
+void CutWatcher::Recorded(int candidate, int64_t step, double task_score) {
+  CandidateCurve* curve = Find(candidate);
+  if (curve == nullptr) {
+    CandidateCurve finished;
+    finished.candidate = candidate;
+    finished.training = false;
+    curves_.push_back(finished);
+    curve = &curves_.back();
+  }
+  curve->Add(step, task_score);
+}
+
+void CutWatcher::Restarted(int candidate, int64_t budget) {
+  CandidateCurve* curve = Find(candidate);
+  if (curve == nullptr) return;
+  const bool training = curve->training;
+  *curve = CandidateCurve{};
+  curve->candidate = candidate;
+  curve->budget = budget;
+  curve->training = training;
+}
+
 void CutWatcher::ShareFreedSlots(std::vector<ControlOrder>* orders) {
   // a waiting candidate takes the freed slot in the pool; otherwise the
   // freed core goes to those still training
   if (waiting_ > 0) return;
   int training = 0;
   for (const CandidateCurve& c : curves_) training += c.training;
-  const int slots = std::min(slots_, static_cast<int>(curves_.size()));
+  const int slots = std::min(slots_, queued_);
   if (training == 0 || slots / training <= 1) return;
   // each slot is freed once and the share only grows; a worker ignores an
   // offer of no more threads than it has

@@ -5,6 +5,7 @@
 //
 //   cut A when  steps A trained since its best evaluation >= patience * A's budget
 //          and  some other candidate's best task_score >= A's best + margin
+//          and  that best is strictly higher than A's (so margin 0 cuts no tie)
 //
 // Only candidates still training can be cut, one at a time; the best one
 // never is (nobody is ahead of it). Pure logic: the train stage feeds it and
@@ -69,12 +70,20 @@ class CutWatcher {
   // orders give its core to those still training (none when one waits)
   std::vector<ControlOrder> Ended(int candidate, bool ok);
   std::vector<ControlOrder> Evaluated(int candidate, int64_t step, double task_score);
+  // A resumed iteration's evaluations from before the resume: of a queued
+  // candidate (its curve goes on from them) or of one that already
+  // finished (it can lead, never be cut). Decides nothing by itself.
+  void Recorded(int candidate, int64_t step, double task_score);
+  // A candidate's worker dropped what it had (a warm start that failed
+  // trains from scratch): its curve starts over with this budget.
+  void Restarted(int candidate, int64_t budget);
 
  private:
   CandidateCurve* Find(int candidate);
   void ShareFreedSlots(std::vector<ControlOrder>* orders);
   CutRule rule_;
   int slots_;
+  int queued_;  // candidates this watcher's pool trains (not those that finished before)
   int waiting_;
   std::vector<CandidateCurve> curves_;
 };

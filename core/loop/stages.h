@@ -71,6 +71,10 @@ int64_t TrainingMemoryLimitMb(int64_t transition_bytes, int64_t steps);
 std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c);
 // The budget of a warm-started candidate: refine_steps, or a third of steps.
 int64_t RefineSteps(const RunConfig& config);
+// The training job of candidate c of iteration it (its job.json): reward,
+// evaluation function, budget, warm start, seed. A resumed candidate keeps
+// the start it had, and a warm start that failed its full fallback budget.
+JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c);
 // Bytes of one replay-buffer transition: obs and next obs, action, reward
 // and done as floats, the physics state (ReplayStateSize) as doubles.
 int64_t TransitionBytes(int obs_dim, int act_dim, int state_dim);

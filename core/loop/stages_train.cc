@@ -48,38 +48,6 @@ double TrainTimeout(const RunConfig& config) {
   return 600.0 + static_cast<double>(config.steps) / 15.0;
 }
 
-JobRecord MakeJob(const LoopContext& ctx, int it, int c) {
-  const RunConfig& config = *ctx.config;
-  JobRecord job;
-  job.robot = RobotIdentity(ctx.robot);
-  job.robot_hash = RobotFileHash(ctx.robot);
-  auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
-  job.reward_library = reward ? reward->library : "";
-  // EFG ran before training: the task's score of every periodic evaluation
-  auto eval = ctx.store.ReadAccepted(CodeKind::kEval, it, -1);
-  job.eval_library = eval ? eval->library : "";
-  job.stop_after_successes = config.stop_after_successes;
-  job.steps = config.steps;
-  // a resumed candidate keeps the start it had; a new one looks for a source
-  if (auto earlier = ctx.store.ReadJob(it, c); earlier && earlier->reward_library == job.reward_library)
-    job.warm_start = earlier->warm_start;
-  else
-    job.warm_start = WarmStartSource(ctx, it, c);
-  if (job.warm_start) {
-    job.steps = RefineSteps(config);
-    job.warm_start->fallback_steps = config.steps;
-  }
-  job.seed = config.seed + 1000ull * it + c;
-  job.sac_overrides = config.sac_overrides;
-  job.eval_episodes = config.eval_episodes;
-  job.policy = config.best_checkpoint ? "best" : "last";
-  job.threads = 1;
-  job.backend = WorkerBackendName(config.backend);
-  // a resumed candidate keeps the ids of its earlier jobs
-  if (auto earlier = ctx.store.ReadJob(it, c)) job.slurm_jobs = earlier->slurm_jobs;
-  return job;
-}
-
 WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
   const std::string dir = fs::absolute(ctx.store.paths().cand(it, c)).string();
   WorkerLimits limits;
@@ -138,9 +106,31 @@ class CutTracker {
     Apply(watcher_.Ended(c, ok));
   }
   void Evaluated(int c, const nlohmann::json& eval) {
-    if (!eval.contains("task_score") || !eval["task_score"].is_number()) return;
+    if (!HasScore(eval)) return;
     std::lock_guard<std::mutex> lock(mutex_);
     Apply(watcher_.Evaluated(c, eval.value("step", 0LL), eval["task_score"].get<double>()));
+  }
+  void Restarted(int c, int64_t budget) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    watcher_.Restarted(c, budget);
+  }
+  // A resumed iteration's scores from before the resume, so that a finished
+  // leader still counts and a resumed candidate's staleness goes on. A
+  // queued candidate's count only where its checkpoint is (without one it
+  // trains again from step 0); a failed one's never.
+  void RecordHistory(const std::vector<int>& candidates, const std::vector<QueuedJob>& queue) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (int c : candidates) {
+      const bool queued = std::any_of(queue.begin(), queue.end(),
+                                      [c](const QueuedJob& q) { return q.candidate == c; });
+      std::error_code ec;
+      if (queued && !fs::exists(fs::path(ctx_.store.paths().train_dir(it_, c)) / kAgentFile, ec))
+        continue;
+      if (!queued && ctx_.StatusOf(it_, c) == CandidateStatus::kFailed) continue;
+      for (const nlohmann::json& record : ctx_.store.ReadTrainLog(it_, c))
+        if (record.is_object() && record.value("type", "") == "eval" && HasScore(record))
+          watcher_.Recorded(c, record.value("step", 0LL), record["task_score"].get<double>());
+    }
   }
 
  private:
@@ -160,6 +150,9 @@ class CutTracker {
   // (nothing to share).
   static int FreeableSlots(const RunConfig& config) {
     return config.backend == WorkerBackend::kLocal ? config.jobs : 1;
+  }
+  static bool HasScore(const nlohmann::json& eval) {
+    return eval.contains("task_score") && eval["task_score"].is_number();
   }
   static CutRule Rule(const RunConfig& config) {
     CutRule rule;
@@ -201,6 +194,8 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
     }
     if (type == "warm_start") {
       RecordWarmStart(ctx, it, c, m);
+      // trained from scratch instead: the step-0 score was not its own
+      if (!m.value("error", "").empty()) cuts->Restarted(c, m.value("steps", 0LL));
       return;
     }
     if (type == "done" && m.contains("stopped_early"))
@@ -225,8 +220,14 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
   };
   job.on_start = [&ctx, it, c, cuts](bool started, const std::string& error) {
     cuts->Started(c);
-    if (started) ctx.SetStatus(it, c, CandidateStatus::kTraining);
-    else ctx.SetStatus(it, c, CandidateStatus::kFailed, "could not start the training worker: " + error);
+    if (started) {
+      ctx.SetStatus(it, c, CandidateStatus::kTraining);
+    } else {
+      // no exit will follow: its slot is free now
+      cuts->Ended(c, false);
+      ctx.SetStatus(it, c, CandidateStatus::kFailed,
+                    "could not start the training worker: " + error);
+    }
   };
   job.on_exit = [&ctx, it, c, said, cuts](const WorkerExit& exit, bool stopped) {
     cuts->Ended(c, exit.ok());
@@ -260,7 +261,7 @@ class TrainStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     std::vector<QueuedJob> queue;
     for (int c : Queue(ctx, state)) {
-      JobRecord job = MakeJob(ctx, state.it, c);
+      JobRecord job = MakeTrainingJob(ctx, state.it, c);
       if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
       ctx.store.ClearTrainControl(state.it, c);
       queue.push_back({c, std::move(job)});
@@ -277,6 +278,7 @@ class TrainStage : public Stage {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "train", "",
              {{"candidates", candidates}, {"budgets", budgets}});
     auto cuts = std::make_shared<CutTracker>(ctx, state.it, queue);
+    cuts->RecordHistory(state.candidates, queue);
     for (int c : candidates) ctx.pool->Submit(TrainingJob(ctx, state.it, c, cuts));
     bool finished = ctx.pool->RunAll([&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); },
                                      kStopGraceSeconds);
@@ -328,6 +330,41 @@ class TrainStage : public Stage {
 };
 
 }  // namespace
+
+JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
+  const RunConfig& config = *ctx.config;
+  JobRecord job;
+  job.robot = RobotIdentity(ctx.robot);
+  job.robot_hash = RobotFileHash(ctx.robot);
+  auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
+  job.reward_library = reward ? reward->library : "";
+  // EFG ran before training: the task's score of every periodic evaluation
+  auto eval = ctx.store.ReadAccepted(CodeKind::kEval, it, -1);
+  job.eval_library = eval ? eval->library : "";
+  job.stop_after_successes = config.stop_after_successes;
+  job.steps = config.steps;
+  // a resumed candidate keeps the start it had; a new one looks for a source
+  if (auto earlier = ctx.store.ReadJob(it, c);
+      earlier && earlier->reward_library == job.reward_library)
+    job.warm_start = earlier->warm_start;
+  else
+    job.warm_start = WarmStartSource(ctx, it, c);
+  if (job.warm_start) {
+    // one that failed trained from scratch with the full budget, and its
+    // checkpoint is a from-scratch agent's: a resume goes on with that budget
+    job.steps = job.warm_start->error.empty() ? RefineSteps(config) : config.steps;
+    job.warm_start->fallback_steps = config.steps;
+  }
+  job.seed = config.seed + 1000ull * it + c;
+  job.sac_overrides = config.sac_overrides;
+  job.eval_episodes = config.eval_episodes;
+  job.policy = config.best_checkpoint ? "best" : "last";
+  job.threads = 1;
+  job.backend = WorkerBackendName(config.backend);
+  // a resumed candidate keeps the ids of its earlier jobs
+  if (auto earlier = ctx.store.ReadJob(it, c)) job.slurm_jobs = earlier->slurm_jobs;
+  return job;
+}
 
 std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
   const RunConfig& config = *ctx.config;

@@ -152,5 +152,59 @@ TEST(CutWatcherTest, ACandidateThatEndsGivesItsCoreToThoseStillTraining) {
   EXPECT_TRUE(cut.Ended(0, true).empty());
 }
 
+// With --cut-margin 0 a tie is not a lead: two candidates stuck at the
+// same score are both left to train, and any strict lead still cuts.
+TEST(CutRuleTest, AMarginOfZeroCutsNoTie) {
+  CutRule rule;
+  rule.margin = 0;
+  const std::vector<CandidateCurve> tied{Curve(0, 10000, 1000, {0, 0, 0, 0, 0}),
+                                         Curve(1, 10000, 1000, {0, 0, 0, 0, 0})};
+  EXPECT_FALSE(FindCandidateToCut(tied, rule));
+  const std::vector<CandidateCurve> led{Curve(0, 10000, 1000, {0, 0, 0, 0, 0}),
+                                        Curve(1, 10000, 1000, {0, 0, 0, 0, 0.05})};
+  auto cut = FindCandidateToCut(led, rule);
+  ASSERT_TRUE(cut.has_value());
+  EXPECT_EQ(cut->candidate, 0);
+}
+
+// A resumed iteration: candidate 1 finished before the resume with 0.7,
+// candidate 0 was interrupted after stalling at 0.3. The history makes the
+// finished leader count and the staleness go on, so candidate 0's first
+// evaluation after the resume cuts it; the finished one is never cut.
+TEST(CutWatcherTest, ScoresFromBeforeAResumeCount) {
+  CutWatcher watcher(CutRule(), /*slots=*/2, {{0, 10000}});
+  for (int i = 0; i < 5; ++i) watcher.Recorded(1, (i + 1) * 1000, kLeading[i]);
+  for (int i = 0; i < 4; ++i) watcher.Recorded(0, (i + 1) * 1000, kLagging[i]);
+  watcher.Started(0);
+  const std::vector<ControlOrder> orders = watcher.Evaluated(0, 5000, kLagging[4]);
+  ASSERT_EQ(orders.size(), 1u);
+  EXPECT_EQ(orders[0].candidate, 0);
+  EXPECT_EQ(orders[0].ahead, 1);
+  EXPECT_NE(orders[0].cut.find("3000 steps"), std::string::npos) << orders[0].cut;
+  // without the history the same evaluation is a first one: nothing to cut
+  CutWatcher forgetful(CutRule(), /*slots=*/2, {{0, 10000}});
+  forgetful.Started(0);
+  EXPECT_TRUE(forgetful.Evaluated(0, 5000, kLagging[4]).empty());
+}
+
+// A warm start that failed trains from scratch with the full budget: the
+// inherited policy's step-0 score goes, and patience counts against the
+// new budget.
+TEST(CutWatcherTest, ARestartedCandidateStartsItsCurveOver) {
+  CutWatcher watcher = FirstTwoStarted({{0, 3000}, {1, 10000}});
+  EXPECT_TRUE(watcher.Evaluated(0, 0, 0.9).empty());  // the inherited policy
+  watcher.Restarted(0, 10000);
+  for (int i = 0; i < 3; ++i) (void)watcher.Evaluated(1, (i + 1) * 1000, 0.5);
+  // 0.1 from step 1000 to 3000: stale for 20% of 10000, not (as of the old
+  // budget) 67% of 3000; and candidate 1's 0.5 leads it, not the other way
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(watcher.Evaluated(0, (i + 1) * 1000, 0.1).empty()) << i;
+  const std::vector<ControlOrder> orders = watcher.Evaluated(0, 4000, 0.1);
+  ASSERT_EQ(orders.size(), 2u);  // the cut, then its core for candidate 1
+  EXPECT_EQ(orders[0].candidate, 0);
+  EXPECT_EQ(orders[0].ahead, 1);
+  EXPECT_EQ(orders[1].candidate, 1);
+  EXPECT_EQ(orders[1].threads, 2);
+}
+
 }  // namespace
 }  // namespace aro

@@ -1067,6 +1067,33 @@ TEST(LoopTest, AHopelessCandidateIsCutWhileAnotherIsClearlyAhead) {
   fs::remove_all(fs::path(dir).parent_path());
 }
 
+// A resumed candidate keeps its warm start's budget, except where the warm
+// start failed: that worker trained from scratch with the full budget (its
+// job.json says so), and its checkpoint goes on with it.
+TEST(MakeTrainingJobTest, AResumedCandidateWhoseWarmStartFailedKeepsTheFullBudget) {
+  const std::string dir = testing::MakeTempDir("aro_run");
+  RunStore store(dir);
+  RunConfig config = TinyConfig("hopper", "Move forward");
+  config.steps = 3000;
+  LoopContext ctx(store, &config);
+  JobRecord earlier;
+  earlier.warm_start = WarmStartRecord{};
+  earlier.warm_start->source = "iter_00/cand_00";
+  earlier.warm_start->error = "cannot read the source checkpoint";
+  earlier.steps = 3000;
+  ASSERT_TRUE(store.WriteJob(1, 1, earlier).ok());
+  JobRecord job = MakeTrainingJob(ctx, 1, 1);
+  ASSERT_TRUE(job.warm_start.has_value());
+  EXPECT_EQ(job.warm_start->source, "iter_00/cand_00");
+  EXPECT_EQ(job.steps, 3000);
+  // one that worked refines with the smaller budget
+  earlier.warm_start->error.clear();
+  earlier.steps = RefineSteps(config);
+  ASSERT_TRUE(store.WriteJob(1, 1, earlier).ok());
+  EXPECT_EQ(MakeTrainingJob(ctx, 1, 1).steps, 1000);
+  fs::remove_all(dir);
+}
+
 // A warm start that cannot start (here: no source checkpoint) trains the
 // candidate from scratch with the run's full budget, and says why.
 TEST(WorkersTest, AFailedWarmStartTrainsFromScratchWithTheFullBudget) {
