@@ -286,6 +286,7 @@ class SacTrainer::Impl {
   bool scoring_ = false;      // opt_.score_episodes works
   void ScoreRound(const std::vector<RecordedEpisode>& episodes, EvalRecord* rec);
   void CountSuccesses(const EvalRecord& rec, int episodes);
+  void StopIfDone();
   bool Better(const EvalRecord& rec) const;
 };
 
@@ -358,6 +359,9 @@ Status SacTrainer::Impl::PrepareRunDirectory() {
     if (st_.learning_starts >= 0) learning_starts_ = st_.learning_starts;
     // and keeps the step size it refined with
     if (st_.learning_rate > 0) agent_.set_learning_rate(st_.learning_rate);
+    // the final checkpoint of a training that stopped on success: killed
+    // before anyone recorded the stop, it stays stopped
+    StopIfDone();
     s = TruncateRecords(records_path_, st_.step);
     if (!s.ok()) return s;
   } else {
@@ -638,6 +642,10 @@ void SacTrainer::Impl::ScoreRound(const std::vector<RecordedEpisode>& episodes, 
 void SacTrainer::Impl::CountSuccesses(const EvalRecord& rec, int episodes) {
   const bool all = rec.successes == episodes && episodes > 0;
   st_.successful_evals = all ? st_.successful_evals + 1 : 0;
+  StopIfDone();
+}
+
+void SacTrainer::Impl::StopIfDone() {
   if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes) {
     stopped_early_ = true;
     best_.stop_reason = fmt::format(

@@ -437,6 +437,21 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
   ASSERT_TRUE(r2.ok()) << r2.error();
   EXPECT_TRUE(r2->stopped_early);
   EXPECT_EQ(r2->steps, 1000) << "the second all-success evaluation after the resume stops it";
+
+  // resumed again from the final checkpoint (a worker killed after writing
+  // it, before the loop recorded the stop): still stopped, nothing trained
+  std::vector<Record> third;
+  TrainOptions o3 = Options(&third);
+  o3.out_dir = dir_ + "/resumed";
+  o3.resume = true;
+  o3.score_episodes = scorer;
+  auto env3 = MakeEnv();
+  auto r3 = Train(c, *env3, o3);
+  ASSERT_TRUE(r3.ok()) << r3.error();
+  EXPECT_TRUE(r3->stopped_early);
+  EXPECT_EQ(r3->steps, 1000);
+  EXPECT_NE(r3->stop_reason.find("2 evaluations in a row"), std::string::npos) << r3->stop_reason;
+  EXPECT_TRUE(EvalReturns(third).empty());
 }
 
 // A scorer that fails turns scoring off, and training goes on to its budget.
