@@ -717,7 +717,9 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   auto* o = new BenchOptions();
   o->run.budget.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tasks->add_option("table", o->table, "TSV file: robot<TAB>task[<TAB>...], optional header")->required();
-  tasks->add_option("--out", o->run.out, "Folder for the runs and the report (finished runs are reused)");
+  tasks->add_option(
+      "--out", o->run.out,
+      "Folder for the runs and the report (finished runs are reused, failed ones resumed)");
   tasks->add_flag("--quiet", o->quiet, "No status lines");
   tasks->add_flag("--report-only", o->run.report_only, "Report the runs in --out without starting any");
   tasks->add_option("--html", o->html, "Also write the table as one HTML page with a thumbnail per row");
@@ -744,7 +746,9 @@ void SetUpBenchTasks(CLI::App& root, CommandContext& context) {
   b->run.budget.candidates = 2;
   // each robot's default is its registry entry's bench_steps
   auto* steps = new std::map<std::string, long long>();
-  basic->add_option("--out", b->run.out, "Folder for the runs and the report (finished runs are reused)");
+  basic->add_option(
+      "--out", b->run.out,
+      "Folder for the runs and the report (finished runs are reused, failed ones resumed)");
   for (const RobotSpec& robot : RegisteredRobots()) {
     if (robot.bench_steps == 0) continue;  // not benchmarked
     std::string flag = robot.name;  // --half-cheetah-steps

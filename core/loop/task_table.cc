@@ -160,9 +160,12 @@ nlohmann::json RunRow(TableRun& t, size_t i) {
     // for now than it was made with; any other finished run is reused
     const bool extend = existing && existing->status == RunStatus::kNotSatisfied &&
                         existing->config.iterations < config.iterations;
+    // a run that failed (an LLM outage, a full disk) is resumed as `aro
+    // resume` would: what made it fail may be gone
+    const bool retry = existing && existing->status == RunStatus::kFailed;
     if (existing && existing->status != RunStatus::kRunning &&
         existing->status != RunStatus::kCancelled && existing->status != RunStatus::kStopped &&
-        !(extend && selected && !o.report_only && !stopped)) {
+        !((extend || retry) && selected && !o.report_only && !stopped)) {
       s = *existing;  // finished earlier: the table is resumable
     } else if (o.report_only || !selected || stopped) {
       results.push_back(UnfinishedRow(row, dir, budget, existing ? &*existing : nullptr,

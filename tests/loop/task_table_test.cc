@@ -116,6 +116,26 @@ TEST_F(TaskTableTest, AStoppedRowLeavesTheRestUnstarted) {
   EXPECT_TRUE(report[1]["success"].get<bool>());
 }
 
+// A failed row (an LLM outage, a full disk) is not a result to keep: the
+// next run of the table resumes it, as `aro resume` would; --report-only
+// and an unselected robot leave it as it is.
+TEST_F(TaskTableTest, AFailedRowIsResumedTheNextTime) {
+  auto report = RunTaskTable({rows_[0]}, options_, llm_, Finish(RunStatus::kFailed));
+  EXPECT_EQ(calls_, 1);
+  EXPECT_FALSE(report[0]["success"].get<bool>());
+  options_.report_only = true;
+  RunTaskTable({rows_[0]}, options_, llm_, Finish(RunStatus::kSatisfied));
+  options_.report_only = false;
+  options_.only_robots = {"half_cheetah"};
+  RunTaskTable({rows_[0]}, options_, llm_, Finish(RunStatus::kSatisfied));
+  EXPECT_EQ(calls_, 1);
+  options_.only_robots.clear();
+  report = RunTaskTable({rows_[0]}, options_, llm_, Finish(RunStatus::kSatisfied));
+  EXPECT_EQ(calls_, 2);
+  EXPECT_TRUE(report[0]["success"].get<bool>()) << report.dump();
+  EXPECT_DOUBLE_EQ(report[0]["wall_s"].get<double>(), 20.0) << "wall time of both sessions";
+}
+
 // elapsed_s: from the first run's start to the last one's finish, however
 // the rows overlapped; rows without times do not count
 TEST(TaskTableElapsedTest, SpansTheFirstStartToTheLastFinish) {
