@@ -490,9 +490,15 @@ IterationSummary RunStore::SummarizeIteration(int it, int candidates) const {
 }
 
 void RunStore::FillBest(RunSummary* summary) const {
-  int b = PickBestIteration(summary->iterations);
+  // best.json's choice: over the judged iterations; before the first
+  // verdict, the best evaluated so far
+  std::vector<IterationSummary> judged;
+  for (const IterationSummary& it : summary->iterations)
+    if (it.judged) judged.push_back(it);
+  const std::vector<IterationSummary>& from = judged.empty() ? summary->iterations : judged;
+  int b = PickBestIteration(from);
   if (b < 0) return;
-  const IterationSummary& it = summary->iterations[b];
+  const IterationSummary& it = from[b];
   summary->best_iteration = it.iteration;
   summary->best_candidate = it.best_candidate;
   summary->best_score = it.best_score;

@@ -235,6 +235,38 @@ TEST_F(RunStoreTest, AcceptedCodeNeedsItsLibraryRecordAndBestFollowsTheRule) {
   EXPECT_EQ(best->policy, "iter_00/cand_01/train/policy.bin");
 }
 
+// The summary (aro report, the bench table) names the candidate best.json
+// does: an iteration evaluated but not yet judged (a run stopped before its
+// verdict) does not count once an earlier one was judged.
+TEST_F(RunStoreTest, TheSummarysBestIsAmongTheJudgedIterations) {
+  RunRecord run;
+  run.config.iterations = 3;
+  run.config.candidates = 1;
+  auto store = RunStore::Create(dir_, run);
+  ASSERT_TRUE(store.ok());
+  CandidateState evaluated;
+  evaluated.status = CandidateStatus::kEvaluated;
+  evaluated.task_score = 0.9;
+  ASSERT_TRUE(store->WriteCandidate(0, 0, evaluated).ok());  // no verdict yet
+  auto summary = store->Summarize();
+  ASSERT_TRUE(summary.ok()) << summary.error();
+  EXPECT_EQ(summary->best_iteration, 0) << "before any verdict: the best so far";
+
+  ASSERT_TRUE(store->WriteVerdict(0, VerdictRecord{}).ok());
+  evaluated.task_score = 0.4;
+  ASSERT_TRUE(store->WriteCandidate(0, 0, evaluated).ok());
+  evaluated.task_score = 0.95;
+  ASSERT_TRUE(store->WriteCandidate(1, 0, evaluated).ok());  // iteration 1: not judged
+  summary = store->Summarize();
+  ASSERT_TRUE(summary.ok()) << summary.error();
+  ASSERT_EQ(summary->iterations.size(), 2u);
+  EXPECT_EQ(summary->best_iteration, 0);
+  EXPECT_DOUBLE_EQ(summary->best_score, 0.4);
+  std::vector<IterationSummary> finished{summary->iterations[0]};
+  ASSERT_TRUE(store->WriteBest(finished).ok());
+  EXPECT_EQ(store->ReadBest()->iteration, summary->best_iteration);
+}
+
 TEST_F(RunStoreTest, EventsReadBackInOrder) {
   auto store = RunStore::Create(dir_, RunRecord());
   ASSERT_TRUE(store.ok());
