@@ -118,10 +118,10 @@ InputTrickle* Trickle(GLFWwindow* window) {
 void TrickledKeyCallback(GLFWwindow* window, int key, int scancode, int action, int mods) {
   InputTrickle* trickle = Trickle(window);
   if (trickle == nullptr) return ImGui_ImplGlfw_KeyCallback(window, key, scancode, action, mods);
-  KeyboardEvent e;
-  e.type = action == GLFW_PRESS     ? KeyboardEvent::Type::kPress
-           : action == GLFW_RELEASE ? KeyboardEvent::Type::kRelease
-                                    : KeyboardEvent::Type::kRepeat;
+  InputEvent e;
+  e.type = action == GLFW_PRESS     ? InputEvent::Type::kPress
+           : action == GLFW_RELEASE ? InputEvent::Type::kRelease
+                                    : InputEvent::Type::kRepeat;
   e.key = key;
   e.scancode = scancode;
   e.mods = mods;
@@ -131,23 +131,47 @@ void TrickledKeyCallback(GLFWwindow* window, int key, int scancode, int action, 
 void TrickledCharCallback(GLFWwindow* window, unsigned int codepoint) {
   InputTrickle* trickle = Trickle(window);
   if (trickle == nullptr) return ImGui_ImplGlfw_CharCallback(window, codepoint);
-  KeyboardEvent e;
-  e.type = KeyboardEvent::Type::kCharacter;
+  InputEvent e;
+  e.type = InputEvent::Type::kCharacter;
   e.codepoint = codepoint;
   trickle->Offer(e);
 }
 
-void DeliverToImGui(GLFWwindow* window, const KeyboardEvent& e) {
+void TrickledMouseButtonCallback(GLFWwindow* window, int button, int action, int mods) {
+  InputTrickle* trickle = Trickle(window);
+  if (trickle == nullptr) return ImGui_ImplGlfw_MouseButtonCallback(window, button, action, mods);
+  InputEvent e;
+  e.type = action == GLFW_PRESS ? InputEvent::Type::kMousePress : InputEvent::Type::kMouseRelease;
+  e.button = button;
+  e.mods = mods;
+  trickle->Offer(e);
+}
+
+void DeliverToImGui(GLFWwindow* window, const InputEvent& e) {
   switch (e.type) {
-    case KeyboardEvent::Type::kCharacter:
+    case InputEvent::Type::kMousePress:
+      return ImGui_ImplGlfw_MouseButtonCallback(window, e.button, GLFW_PRESS, e.mods);
+    case InputEvent::Type::kMouseRelease:
+      return ImGui_ImplGlfw_MouseButtonCallback(window, e.button, GLFW_RELEASE, e.mods);
+    case InputEvent::Type::kCharacter:
       return ImGui_ImplGlfw_CharCallback(window, e.codepoint);
-    case KeyboardEvent::Type::kPress:
+    case InputEvent::Type::kPress:
       return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_PRESS, e.mods);
-    case KeyboardEvent::Type::kRelease:
+    case InputEvent::Type::kRelease:
       return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_RELEASE, e.mods);
-    case KeyboardEvent::Type::kRepeat:
+    case InputEvent::Type::kRepeat:
       return ImGui_ImplGlfw_KeyCallback(window, e.key, e.scancode, GLFW_REPEAT, e.mods);
   }
+}
+
+// The backend polls the buttons as they are now: one whose press the trickle
+// holds stays up in this frame, as the event order has it.
+void KeepHeldMouseButtonsUp(GLFWwindow* window) {
+  InputTrickle* trickle = Trickle(window);
+  if (trickle == nullptr) return;
+  ImGuiIO& io = ImGui::GetIO();
+  for (int b = 0; b < IM_ARRAYSIZE(io.MouseDown); ++b)
+    if (trickle->HoldsMousePress(b)) io.MouseDown[b] = false;
 }
 
 // after a frame: the held events reach ImGui before the next one
@@ -348,9 +372,11 @@ ImFont* StartImGui(GLFWwindow* window, const char* ini_path) {
   if (FileExists(kMonoFont))
     mono = io.Fonts->AddFontFromFileTTF(kMonoFont, 14.0f * scale, nullptr, TextGlyphRanges());
   ImGui_ImplGlfw_InitForOpenGL(window, true);
-  // in place of the backend's key and character callbacks, which they call
+  // in place of the backend's key, character and button callbacks, which
+  // they call
   glfwSetKeyCallback(window, TrickledKeyCallback);
   glfwSetCharCallback(window, TrickledCharCallback);
+  glfwSetMouseButtonCallback(window, TrickledMouseButtonCallback);
   ImGui_ImplOpenGL3_Init("#version 130");
   return mono;
 }
@@ -408,6 +434,7 @@ bool DrawFrame(GLFWwindow* window, WorkbenchState& s, RolloutRenderer* renderer,
                RolloutAsked* asked) {
   ImGui_ImplOpenGL3_NewFrame();
   ImGui_ImplGlfw_NewFrame();
+  KeepHeldMouseButtonsUp(window);
   ImGui::NewFrame();
   HandleShortcuts(s);
   ShowWorkbench(s);
@@ -559,7 +586,7 @@ int RunGui(const GuiOptions& options) {
   GLFWwindow* window = OpenWindow(width, height, shots);
   if (window == nullptr) return 3;
   // ImGui keeps the ini path's pointer: ini_path outlives the context
-  InputTrickle keys([window](const KeyboardEvent& e) { DeliverToImGui(window, e); });
+  InputTrickle keys([window](const InputEvent& e) { DeliverToImGui(window, e); });
   glfwSetWindowUserPointer(window, &keys);
   ImFont* mono = StartImGui(window, shots ? nullptr : ini_path.c_str());
   int exit_code = RunWorkbench(window, options, saved, mono, size_path);

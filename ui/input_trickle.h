@@ -1,5 +1,5 @@
-// Keyboard events handed to ImGui 1.86 a frame at a time, so that what the
-// events mean survives a slow frame.
+// Keyboard and mouse button events handed to ImGui 1.86 a frame at a time,
+// so that what the events mean survives a slow frame.
 //
 // ImGui 1.86 (before 1.87's input queue) reads each key as it stands when a
 // frame starts and applies every character typed since the last one. Two
@@ -9,11 +9,16 @@
 //   up, 3 up);
 // - characters typed just before Ctrl goes down are dropped, because a text
 //   field ignores every character of a frame in which Ctrl is held: "abc"
-//   then Ctrl+R checks the text without "abc".
+//   then Ctrl+R checks the text without "abc";
+// - characters typed just before a click elsewhere are dropped too: the
+//   click ends the text field's editing before it takes the frame's typing
+//   ("upright" then a click on Set became "uprigh").
 // The trickle passes events on in order until one would change the meaning
-// of those before it (a release after a press, a press after typing); that
-// one and all after it wait for the next frame. GLFW-free, so it is tested
-// without a window.
+// of those before it (a key release after a key press, a key or mouse
+// button press after typing); that one and all after it wait for the next
+// frame. The mouse buttons ImGui polls must agree: while a press is held,
+// the frame sees that button up (HoldsMousePress). GLFW-free, so it is
+// tested without a window.
 #ifndef ARO_UI_INPUT_TRICKLE_H_
 #define ARO_UI_INPUT_TRICKLE_H_
 
@@ -22,21 +27,22 @@
 
 namespace aro {
 
-struct KeyboardEvent {
-  enum class Type { kPress, kRelease, kRepeat, kCharacter };
+struct InputEvent {
+  enum class Type { kPress, kRelease, kRepeat, kCharacter, kMousePress, kMouseRelease };
   Type type = Type::kPress;
-  int key = 0, scancode = 0, mods = 0;  // a key's (GLFW's values)
+  int key = 0, scancode = 0, mods = 0;  // a key's (GLFW's values; mods a button's too)
   unsigned int codepoint = 0;           // a character's
+  int button = 0;                       // a mouse button's (GLFW's)
 };
 
 class InputTrickle {
  public:
   // `deliver` hands one event to ImGui (the backend's callback)
-  explicit InputTrickle(std::function<void(const KeyboardEvent&)> deliver)
+  explicit InputTrickle(std::function<void(const InputEvent&)> deliver)
       : deliver_(std::move(deliver)) {}
 
   // an event from GLFW: delivered now or held for a later frame
-  void Offer(const KeyboardEvent& e) {
+  void Offer(const InputEvent& e) {
     if (!held_.empty() || MustWait(e)) {
       held_.push_back(e);
       return;
@@ -48,29 +54,36 @@ class InputTrickle {
   // can take
   void FrameDone() {
     pressed_ = typed_ = false;
-    std::deque<KeyboardEvent> held;
+    std::deque<InputEvent> held;
     held.swap(held_);
-    for (const KeyboardEvent& e : held) Offer(e);
+    for (const InputEvent& e : held) Offer(e);
   }
 
   size_t held() const { return held_.size(); }
-
- private:
-  bool MustWait(const KeyboardEvent& e) const {
-    if (e.type == KeyboardEvent::Type::kRelease) return pressed_;
-    if (e.type == KeyboardEvent::Type::kPress) return typed_;
+  // whether a press of this mouse button waits for a later frame
+  bool HoldsMousePress(int button) const {
+    for (const InputEvent& e : held_)
+      if (e.type == InputEvent::Type::kMousePress && e.button == button) return true;
     return false;
   }
-  void Deliver(const KeyboardEvent& e) {
-    if (e.type == KeyboardEvent::Type::kPress) pressed_ = true;
-    if (e.type == KeyboardEvent::Type::kCharacter) typed_ = true;
+
+ private:
+  bool MustWait(const InputEvent& e) const {
+    if (e.type == InputEvent::Type::kRelease) return pressed_;
+    if (e.type == InputEvent::Type::kPress || e.type == InputEvent::Type::kMousePress)
+      return typed_;
+    return false;
+  }
+  void Deliver(const InputEvent& e) {
+    if (e.type == InputEvent::Type::kPress) pressed_ = true;
+    if (e.type == InputEvent::Type::kCharacter) typed_ = true;
     deliver_(e);
   }
 
-  std::function<void(const KeyboardEvent&)> deliver_;
+  std::function<void(const InputEvent&)> deliver_;
   bool pressed_ = false;  // a key went down in this frame
   bool typed_ = false;    // a character reached ImGui in this frame
-  std::deque<KeyboardEvent> held_;
+  std::deque<InputEvent> held_;
 };
 
 }  // namespace aro

@@ -1,4 +1,4 @@
-// The keyboard trickle between GLFW and ImGui 1.86: which events reach a
+// The keyboard and mouse button trickle between GLFW and ImGui 1.86: which events reach a
 // frame, and in what order.
 #include "ui/input_trickle.h"
 
@@ -12,21 +12,22 @@ namespace {
 
 constexpr int kCtrl = 341, kR = 82, kThree = 51, kA = 65;  // GLFW's key codes
 
-KeyboardEvent Press(int key) { return {KeyboardEvent::Type::kPress, key, 0, 0, 0}; }
-KeyboardEvent Release(int key) { return {KeyboardEvent::Type::kRelease, key, 0, 0, 0}; }
-KeyboardEvent Char(char c) {
-  return {KeyboardEvent::Type::kCharacter, 0, 0, 0, static_cast<unsigned>(c)};
+InputEvent Press(int key) { return {InputEvent::Type::kPress, key, 0, 0, 0}; }
+InputEvent Release(int key) { return {InputEvent::Type::kRelease, key, 0, 0, 0}; }
+InputEvent Char(char c) {
+  return {InputEvent::Type::kCharacter, 0, 0, 0, static_cast<unsigned>(c)};
 }
+InputEvent Mouse(InputEvent::Type type, int button) { return {type, 0, 0, 0, 0, button}; }
 
 // what each frame got, as text: "+K" a press, "-K" a release, "c" a character
 class Frames {
  public:
-  Frames() : trickle_([this](const KeyboardEvent& e) { frames_.back() += Describe(e); }) {}
+  Frames() : trickle_([this](const InputEvent& e) { frames_.back() += Describe(e); }) {}
   // all of `events` arrive before one frame; then frames are drawn until
   // nothing is held
-  std::vector<std::string> Run(const std::vector<KeyboardEvent>& events) {
+  std::vector<std::string> Run(const std::vector<InputEvent>& events) {
     frames_.assign(1, "");
-    for (const KeyboardEvent& e : events) trickle_.Offer(e);
+    for (const InputEvent& e : events) trickle_.Offer(e);
     while (trickle_.held() > 0) {
       frames_.push_back("");
       trickle_.FrameDone();
@@ -36,16 +37,20 @@ class Frames {
   }
 
  private:
-  static std::string Describe(const KeyboardEvent& e) {
+  static std::string Describe(const InputEvent& e) {
     switch (e.type) {
-      case KeyboardEvent::Type::kPress:
+      case InputEvent::Type::kPress:
         return "+" + std::to_string(e.key) + " ";
-      case KeyboardEvent::Type::kRelease:
+      case InputEvent::Type::kRelease:
         return "-" + std::to_string(e.key) + " ";
-      case KeyboardEvent::Type::kRepeat:
+      case InputEvent::Type::kRepeat:
         return "=" + std::to_string(e.key) + " ";
-      case KeyboardEvent::Type::kCharacter:
+      case InputEvent::Type::kCharacter:
         return std::string(1, static_cast<char>(e.codepoint)) + " ";
+      case InputEvent::Type::kMousePress:
+        return "+M" + std::to_string(e.button) + " ";
+      case InputEvent::Type::kMouseRelease:
+        return "-M" + std::to_string(e.button) + " ";
     }
     return "?";
   }
@@ -76,6 +81,28 @@ TEST(InputTrickle, FastTypingKeepsEveryKeyInOrder) {
   Frames f;
   EXPECT_EQ(f.Run({Press(kA), Char('a'), Release(kA), Press(kA + 1), Char('b'), Release(kA + 1)}),
             (std::vector<std::string>{"+65 a ", "-65 +66 b ", "-66 "}));
+}
+
+// The end of some typing and a click on a button, all before one slow frame:
+// ImGui 1.86's click would end the field's editing before it took the
+// characters, so the click waits for the next frame, and while it waits the
+// frame must see the button up.
+TEST(InputTrickle, AClickAfterTypingWaitsForTheNextFrame) {
+  Frames f;
+  EXPECT_EQ(f.Run({Char('h'), Char('t'), Mouse(InputEvent::Type::kMousePress, 0),
+                   Mouse(InputEvent::Type::kMouseRelease, 0)}),
+            (std::vector<std::string>{"h t ", "+M0 -M0 "}));
+  InputTrickle trickle([](const InputEvent&) {});
+  trickle.Offer(Char('t'));
+  trickle.Offer(Mouse(InputEvent::Type::kMousePress, 0));
+  EXPECT_TRUE(trickle.HoldsMousePress(0));
+  EXPECT_FALSE(trickle.HoldsMousePress(1));
+  trickle.FrameDone();
+  EXPECT_FALSE(trickle.HoldsMousePress(0));
+  // a click of its own passes at once
+  EXPECT_EQ(
+      f.Run({Mouse(InputEvent::Type::kMousePress, 0), Mouse(InputEvent::Type::kMouseRelease, 0)}),
+      (std::vector<std::string>{"+M0 -M0 "}));
 }
 
 // one event per frame, as a person types: nothing is held
