@@ -427,13 +427,16 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
   ASSERT_LT(r1->steps, 1000);
 
   cancel = false;
+  auto resume = [&](std::vector<Record>* records) {
+    TrainOptions again = Options(records);
+    again.out_dir = dir_ + "/resumed";
+    again.resume = true;
+    again.score_episodes = scorer;
+    auto resumed_env = MakeEnv();
+    return Train(c, *resumed_env, again);
+  };
   std::vector<Record> second;
-  TrainOptions o2 = Options(&second);
-  o2.out_dir = dir_ + "/resumed";
-  o2.resume = true;
-  o2.score_episodes = scorer;
-  auto env2 = MakeEnv();
-  auto r2 = Train(c, *env2, o2);
+  auto r2 = resume(&second);
   ASSERT_TRUE(r2.ok()) << r2.error();
   EXPECT_TRUE(r2->stopped_early);
   EXPECT_EQ(r2->steps, 1000) << "the second all-success evaluation after the resume stops it";
@@ -441,12 +444,7 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
   // resumed again from the final checkpoint (a worker killed after writing
   // it, before the loop recorded the stop): still stopped, nothing trained
   std::vector<Record> third;
-  TrainOptions o3 = Options(&third);
-  o3.out_dir = dir_ + "/resumed";
-  o3.resume = true;
-  o3.score_episodes = scorer;
-  auto env3 = MakeEnv();
-  auto r3 = Train(c, *env3, o3);
+  auto r3 = resume(&third);
   ASSERT_TRUE(r3.ok()) << r3.error();
   EXPECT_TRUE(r3->stopped_early);
   EXPECT_EQ(r3->steps, 1000);
