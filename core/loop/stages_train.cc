@@ -344,8 +344,8 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
   job.stop_after_successes = config.stop_after_successes;
   job.steps = config.steps;
   // a resumed candidate keeps the start it had; a new one looks for a source
-  if (auto earlier = ctx.store.ReadJob(it, c);
-      earlier && earlier->reward_library == job.reward_library)
+  const std::optional<JobRecord> earlier = ctx.store.ReadJob(it, c);
+  if (earlier && earlier->reward_library == job.reward_library)
     job.warm_start = earlier->warm_start;
   else
     job.warm_start = WarmStartSource(ctx, it, c);
@@ -362,7 +362,7 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
   job.threads = 1;
   job.backend = WorkerBackendName(config.backend);
   // a resumed candidate keeps the ids of its earlier jobs
-  if (auto earlier = ctx.store.ReadJob(it, c)) job.slurm_jobs = earlier->slurm_jobs;
+  if (earlier) job.slurm_jobs = earlier->slurm_jobs;
   return job;
 }
 
