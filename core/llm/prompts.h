@@ -99,8 +99,8 @@ struct EfgInputs {
 // Performance data, by convention (docs/llm.md):
 //   {"episodes": R,
 //    "metrics": {"task_score": {"mean": .., "std": .., "min": .., "max": ..}, ...},
-//    "reward_terms": {"forward": {"mean": [per checkpoint ...]}, ...},
-//    "training": {"steps": N, ...}}
+//    "reward_terms": {"checkpoints": [steps ...], "terms": {"forward": [...], ...}},
+//    "training": {"budget": N, "steps": n, ...}}  (core/loop/stages.h: JudgedTraining)
 struct PeInputs {
   std::string robot, task;
   std::string environment_description;

@@ -95,6 +95,13 @@ int64_t CheckpointDiskNeed(const std::vector<CheckpointPlan>& plans, int jobs);
 // would otherwise fail the candidates after their training.
 Status CheckCheckpointSpace(int64_t need, int64_t available, const std::string& run_dir);
 
+// What the judge (PE) is told of candidate c's training: its own budget
+// (--refine-steps when warm-started), the steps it trained, the step of the
+// policy it is judged by, and where a warm start came from or why it
+// stopped early; a warm-started, cut or early-stopped candidate trained
+// less than --steps, and the judge should know.
+nlohmann::json JudgedTraining(const RunStore& store, int it, int c);
+
 // The reward reflection the next RFG prompt gets: per-term reward means
 // over training and the evaluation metrics.
 std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics);

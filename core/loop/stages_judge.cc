@@ -51,6 +51,22 @@ std::vector<int> CandidatesWithStatus(const LoopContext& ctx, const IterationSta
   return out;
 }
 
+nlohmann::json JudgedTraining(const RunStore& store, int it, int c) {
+  nlohmann::json t = nlohmann::json::object();
+  if (auto job = store.ReadJob(it, c)) {
+    t["budget"] = job->steps;
+    if (job->warm_start && job->warm_start->error.empty())
+      t["warm_start"] = job->warm_start->source;
+  }
+  if (auto used = store.ReadEvaluatedPolicy(it, c)) {
+    t["steps"] = used->steps;
+    if (used->best_eval_step >= 0) t["judged_policy_step"] = used->best_eval_step;
+  }
+  if (auto stop = store.ReadCandidate(it, c).stopped_early)
+    t["stopped_early"] = {{"reason", stop->reason}, {"step", stop->step}};
+  return t;
+}
+
 std::string FormatReflection(const RewardTermHistory& terms, const MetricsRecord& metrics) {
   const std::vector<size_t> at = ReflectionIndices(terms.checkpoints.size());
   std::string out = "Per-term reward, mean per episode at each evaluation checkpoint (env steps ";
@@ -231,7 +247,7 @@ class PeStage : public Stage {
     in.performance = {{"episodes", metrics.episodes.size()},
                       {"metrics", metrics.MetricsJson()},
                       {"reward_terms", metrics.reward_terms.ToJson()},
-                      {"training", {{"steps", ctx.config->steps}}},
+                      {"training", JudgedTraining(ctx.store, it, c)},
                       {"candidate", c},
                       {"iteration", it}};
     in.history = ctx.History();

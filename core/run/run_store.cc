@@ -260,10 +260,14 @@ std::vector<std::string> RunStore::EpisodeFiles(int it, int cand) const {
   return files;
 }
 
-std::string RunStore::EvaluatedPolicy(int it, int cand) const {
+std::optional<EvaluatedPolicyRecord> RunStore::ReadEvaluatedPolicy(int it, int cand) const {
   auto j = ReadJsonIfPresent(paths_.candidate(it, cand).evaluated_policy());
-  return j && j->is_object() ? EvaluatedPolicyRecord::FromJson(*j).policy
-                             : EvaluatedPolicyRecord().policy;
+  if (!j || !j->is_object()) return std::nullopt;
+  return EvaluatedPolicyRecord::FromJson(*j);
+}
+
+std::string RunStore::EvaluatedPolicy(int it, int cand) const {
+  return ReadEvaluatedPolicy(it, cand).value_or(EvaluatedPolicyRecord()).policy;
 }
 
 std::vector<nlohmann::json> RunStore::ReadTrainLog(int it, int cand) const {

@@ -135,8 +135,10 @@ class RunStore {
   std::optional<MetricsRecord> ReadMetrics(int it, int cand) const;
   Status WriteMetrics(int it, int cand, const MetricsRecord& metrics) const;
   std::vector<std::string> EpisodeFiles(int it, int cand) const;  // sorted
-  // the policy the evaluation episodes came from, relative to the candidate
-  // folder (older runs: the last policy)
+  // the policy the evaluation episodes came from (eval/policy.json; nullopt
+  // before the candidate was evaluated), and its path relative to the
+  // candidate folder (older runs: the last policy)
+  std::optional<EvaluatedPolicyRecord> ReadEvaluatedPolicy(int it, int cand) const;
   std::string EvaluatedPolicy(int it, int cand) const;
   // train/train.jsonl, a JSON value per line (unreadable lines: discarded
   // values, for the reader to count)

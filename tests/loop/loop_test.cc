@@ -23,18 +23,19 @@
 #include "core/codegen/compiler.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/llm/prompts.h"
 #include "core/llm/transcript.h"
 #include "core/loop/progress.h"
 #include "core/loop/stages.h"
-#include "core/run/run_store.h"
-#include "core/sim/env.h"
-#include "core/sim/episode.h"
-#include "core/sim/rollout.h"
 #include "core/loop/worker_pool.h"
 #include "core/loop/workers.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac_config.h"
 #include "core/rl/trainer.h"
+#include "core/run/run_store.h"
+#include "core/sim/env.h"
+#include "core/sim/episode.h"
+#include "core/sim/rollout.h"
 #include "tests/llm/fake_server.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -1308,6 +1309,21 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
 // From the second iteration on a candidate starts from the best agent so far
 // on its relabeled buffer, with the refinement budget; --fresh-candidates
 // keeps the first ones from scratch with the full budget.
+// The PERFORMANCE section (a JSON fence) of a recorded PE request's text;
+// null when there is none.
+nlohmann::json PerformanceSection(const nlohmann::json& messages) {
+  std::string text;
+  for (const nlohmann::json& m : messages) {
+    text += m.value("content", "");
+  }
+  const std::optional<std::string> section = PromptSection(text, "PERFORMANCE");
+  if (!section) return nullptr;
+  const size_t open = section->find('{'), close = section->rfind('}');
+  if (open == std::string::npos || close == std::string::npos) return nullptr;
+  return nlohmann::json::parse(section->substr(open, close - open + 1), nullptr,
+                               /*allow_exceptions=*/false);
+}
+
 TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   const std::string dir = testing::MakeTempDir("aro_run") + "/run";
   RunConfig c = TinyConfig("hopper", "Move forward");  // not met after 1500 steps
@@ -1345,6 +1361,33 @@ TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   EXPECT_EQ(last_step, 600);
   // the first iteration has nothing to start from
   for (int cand = 0; cand < 2; ++cand) EXPECT_FALSE(store.ReadJob(0, cand)->warm_start.has_value());
+
+  // the judge is told each candidate's own training, not the run's --steps
+  const nlohmann::json fresh_training = JudgedTraining(store, 1, 0);
+  EXPECT_EQ(fresh_training.value("budget", 0LL), 1500) << fresh_training.dump();
+  EXPECT_EQ(fresh_training.value("steps", 0LL), 1500) << fresh_training.dump();
+  EXPECT_FALSE(fresh_training.contains("warm_start")) << fresh_training.dump();
+  const nlohmann::json warm_training = JudgedTraining(store, 1, 1);
+  EXPECT_EQ(warm_training.value("budget", 0LL), 600) << warm_training.dump();
+  EXPECT_EQ(warm_training.value("steps", 0LL), 600) << warm_training.dump();
+  EXPECT_EQ(warm_training.value("warm_start", ""), warm->warm_start->source)
+      << warm_training.dump();
+  EXPECT_TRUE(warm_training.contains("judged_policy_step")) << warm_training.dump();
+  // and that is what the PE request of the second iteration carries
+  const int judged = s.iterations[1].best_candidate;
+  ASSERT_GE(judged, 0);
+  auto transcript = ReadTranscript(store.paths().transcript());
+  ASSERT_TRUE(transcript.ok()) << transcript.error();
+  int pe_requests = 0;
+  for (const TranscriptEntry& e : *transcript) {
+    if (e.tag.module != "pe" || e.tag.iteration != 1) continue;
+    ++pe_requests;
+    EXPECT_EQ(e.tag.candidate, judged);
+    const nlohmann::json performance = PerformanceSection(e.messages);
+    ASSERT_TRUE(performance.is_object()) << e.messages.dump();
+    EXPECT_EQ(performance["training"], JudgedTraining(store, 1, judged));
+  }
+  EXPECT_EQ(pe_requests, 1);
   fs::remove_all(fs::path(dir).parent_path());
 }
 
