@@ -369,15 +369,17 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
       ->capture_default_str();
   cmd->add_option("--seed", c->seed, "Seed of training and evaluation")->capture_default_str();
   cmd->add_option("--sac", c->sac_overrides, "SAC setting key=value (repeatable), e.g. --sac learning_starts=5000");
-  cmd->add_option("--train-timeout", c->train_timeout_s, "Wall-clock limit per training worker, s (0: from --steps)")
+  cmd->add_option("--train-timeout", c->train_timeout_s,
+                  "Wall-clock limit per training worker, s (0: 600 + --steps/15)")
       ->capture_default_str();
   cmd->add_flag_callback(
       "--no-keyframes-to-pe", [c] { c->keyframes_to_pe = false; },
       "Send the judge (PE) no keyframe images (for text-only models; a server that rejects "
       "images is also retried without them)");
   cmd->add_option("--stop-after-successes", c->stop_after_successes,
-                  "Stop a candidate's training once every episode of N periodic evaluations in a row did the "
-                  "task (0: train the whole --steps)")
+                  "Stop a candidate's training once every episode of N periodic evaluations in a "
+                  "row did the "
+                  "task (0: never; it trains its whole budget unless it is cut)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   cmd->add_option("--warm-start", c->warm_start,
@@ -390,9 +392,10 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
                   "Env steps of a warm-started candidate (0: a third of --steps)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cmd->add_option("--fresh-candidates", c->fresh_candidates,
-                  "Of each iteration's candidates, train this many from scratch with the full --steps "
-                  "even when the others are warm-started")
+  cmd->add_option(
+         "--fresh-candidates", c->fresh_candidates,
+         "Train this many of each iteration's candidates (the first ones) from scratch with the "
+         "full --steps, even when the others are warm-started")
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
   cmd->add_option("--cut-patience", c->cut_patience,

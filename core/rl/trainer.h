@@ -88,7 +88,7 @@ struct TrainOptions {
   // instead of from scratch, when there is no own checkpoint to resume. The
   // networks, optimisers and entropy coefficient continue; the replay buffer
   // is relabeled under this run's reward and termination (core/rl/relabel.h)
-  // and grows by total_steps; Adam's step size becomes warm_learning_rate;
+  // and grows by total_steps (up to buffer_size); Adam's step size becomes warm_learning_rate;
   // the critics then take warm_critic_updates gradient steps alone on it,
   // so they value the new reward before the actor follows them; no random
   // warm-up steps are taken (the buffer
