@@ -1,14 +1,15 @@
 // [SECTION] evaluate
 // [SECTION] render
 // [SECTION] PE
-#include <filesystem>
-
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+
+#include <filesystem>
 
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
 #include "core/loop/stages.h"
+#include "core/rl/trainer.h"
 
 namespace aro {
 
@@ -60,7 +61,10 @@ nlohmann::json JudgedTraining(const RunStore& store, int it, int c) {
   }
   if (auto used = store.ReadEvaluatedPolicy(it, c)) {
     t["steps"] = used->steps;
-    if (used->best_eval_step >= 0) t["judged_policy_step"] = used->best_eval_step;
+    // the last policy is judged with --last-policy or when no evaluation kept one
+    const bool best = fs::path(used->policy).filename() == kBestPolicyFile;
+    t["judged_policy_step"] =
+        best && used->best_eval_step >= 0 ? used->best_eval_step : used->steps;
   }
   if (auto stop = store.ReadCandidate(it, c).stopped_early)
     t["stopped_early"] = {{"reason", stop->reason}, {"step", stop->step}};

@@ -1372,7 +1372,12 @@ TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   EXPECT_EQ(warm_training.value("steps", 0LL), 600) << warm_training.dump();
   EXPECT_EQ(warm_training.value("warm_start", ""), warm->warm_start->source)
       << warm_training.dump();
-  EXPECT_TRUE(warm_training.contains("judged_policy_step")) << warm_training.dump();
+  // the judged policy is the kept one, from the best periodic evaluation
+  auto warm_used = store.ReadEvaluatedPolicy(1, 1);
+  ASSERT_TRUE(warm_used.has_value());
+  EXPECT_EQ(warm_used->policy, "train/policy_best.bin");
+  EXPECT_EQ(warm_training.value("judged_policy_step", -1LL), warm_used->best_eval_step)
+      << warm_training.dump();
   // and that is what the PE request of the second iteration carries
   const int judged = s.iterations[1].best_candidate;
   ASSERT_GE(judged, 0);
