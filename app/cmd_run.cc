@@ -378,8 +378,7 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
       "images is also retried without them)");
   cmd->add_option("--stop-after-successes", c->stop_after_successes,
                   "Stop a candidate's training once every episode of N periodic evaluations in a "
-                  "row did the "
-                  "task (0: never; it trains its whole budget unless it is cut)")
+                  "row did the task (0: never; it trains its whole budget unless it is cut)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   cmd->add_option("--warm-start", c->warm_start,
