@@ -51,10 +51,10 @@ RunConfig TinyConfig(const std::string& robot, const std::string& task) {
 
 LlmSettings Rules() { return testing::RulesLlm(); }
 
-
-
-
-TEST(BestIterationTest, HigherScoreWinsTiesGoToSatisfiedThenEarlier) {
+// a PE-satisfied iteration ranks above every unsatisfied one, so the run's
+// status and its best pointer agree; among equals the higher task_score,
+// then the earlier iteration
+TEST(BestIterationTest, SatisfiedFirstThenTheHigherScoreThenTheEarlier) {
   auto make = [](int it, double score, bool satisfied) {
     IterationSummary s;
     s.iteration = it;
