@@ -1,10 +1,10 @@
 // [SECTION] evaluate
 // [SECTION] render
 // [SECTION] PE
+#include <filesystem>
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
-
-#include <filesystem>
 
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
