@@ -178,6 +178,7 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
     // overhead: view construction (before-capture, fill) + the call into an
     // empty reward in a .so, per step, on hopper's live data
     double overhead_us = -1, example_us = -1;
+    std::vector<std::pair<std::string, double>> guarded_us;
     auto empty = CompileCandidate(
         "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView&, aro::RewardTerms&) {}\n",
         dir, "empty_reward", co);
@@ -210,9 +211,36 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
       };
       if (code) overhead_us = measure((*code)->reward());
       if (excode) example_us = measure((*excode)->reward());
+      // the same call as training makes it: under the read-only guard,
+      // which copies and compares what the reward can reach
+      if (code) {
+        RewardFunction guarded = (*code)->AsRewardFunction([](const StateWrite&, int) {});
+        for (const char* robot : {"hopper", "humanoid"}) {
+          auto robot_env = Env::Create(robot);
+          if (!robot_env) continue;
+          StepDataBuilder live;
+          live.Init((*robot_env)->model(), (*robot_env)->dt());
+          StepView live_view(&live.data());
+          std::vector<double> zero((*robot_env)->act_dim(), 0.0);
+          double best = 1e30;
+          for (int rep = 0; rep < 3; ++rep) {
+            double t0 = MonotonicSeconds();
+            for (int i = 0; i < *calls; ++i) {
+              live.CaptureBefore((*robot_env)->data());
+              live.Fill((*robot_env)->data(), zero.data(), i);
+              terms.clear();
+              guarded(live_view, terms);
+            }
+            best = std::min(best, (MonotonicSeconds() - t0) / *calls);
+          }
+          guarded_us.push_back({robot, 1e6 * best});
+        }
+      }
     }
     std::printf("reward step (view + empty .so call): %.4f us; with hopper's example reward: %.4f us\n",
                 overhead_us, example_us);
+    for (const auto& [robot, us] : guarded_us)
+      std::printf("reward step under the read-only guard (%s, empty reward): %.4f us\n", robot.c_str(), us);
 
     // the smoke-test child (lean when built), the aro executable, a bare fork
     std::vector<double> exec_ms, aro_ms, fork_ms;
@@ -228,6 +256,8 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
     std::printf("load_ms=%.3f\n", load_max);
     std::printf("reward_call_overhead_us=%.4f\n", overhead_us);
     std::printf("example_reward_step_us=%.4f\n", example_us);
+    for (const auto& [robot, us] : guarded_us)
+      std::printf("guarded_reward_step_us_%s=%.4f\n", robot.c_str(), us);
     std::printf("worker_start_ms=%.2f\n", Median(exec_ms));
     std::printf("worker_aro_start_ms=%.2f\n", Median(aro_ms));
     std::printf("worker_fork_start_ms=%.2f\n", Median(fork_ms));

@@ -50,6 +50,9 @@
 // range (s.qpos(57) when nq is 6, ep.step(ep.length())) reads NaN (-1 for
 // contact geoms; ep.step clamps to the nearest step), and the host reports
 // the first such read as an error naming the accessor and the valid range.
+// Everything a view shows is read-only: a write to it (through const_cast,
+// raw() or the mj_model / mj_data pointers) is undone by the host and fails
+// the candidate, because the episodes and metrics must come from physics.
 
 #ifndef ARO_API_H_
 #define ARO_API_H_

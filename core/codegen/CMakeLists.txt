@@ -10,6 +10,7 @@ add_library(aro_codegen STATIC
   worker.cc
   loader.cc
   episode_view.cc
+  read_only_guard.cc
   smoke.cc
 )
 target_include_directories(aro_codegen PUBLIC ${CMAKE_SOURCE_DIR})

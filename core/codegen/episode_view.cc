@@ -34,6 +34,7 @@ Result<std::unique_ptr<EpisodeView>> EpisodeView::Create(const mjModel* m,
   if (dt <= 0) dt = ep.dt;
 
   std::unique_ptr<EpisodeView> v(new EpisodeView());
+  v->model_ = m;
   v->lookup_ = std::make_unique<NameLookup>(m);
   v->Allocate(m, static_cast<size_t>(T) + 1);
   v->Replay(m, ep, dt);
@@ -116,6 +117,28 @@ void EpisodeView::PointSteps(const mjModel* m, const StepData& base, int num_ste
     sd.ncontact = static_cast<int>((contact_begin_[now + 1] - contact_begin_[now]) / 2);
     sd.contact_geoms = contacts_.data() + contact_begin_[now];
   }
+}
+
+void EpisodeView::Watch(ReadOnlyGuard* guard) const {
+  guard->WatchModel(model_);
+  using Values = ReadOnlyGuard::Values;
+  const std::pair<const char*, const std::vector<double>*> arrays[] = {
+      {"the episode's qpos", &qpos_},
+      {"the episode's qvel", &qvel_},
+      {"the episode's xpos", &xpos_},
+      {"the episode's xquat", &xquat_},
+      {"the episode's xipos", &xipos_},
+      {"the episode's cvel", &cvel_},
+      {"the episode's subtree_com", &subtree_com_},
+      {"the episode's action", &action_},
+      {"the episode's ctrl_low", &low_},
+      {"the episode's ctrl_high", &high_}};
+  for (const auto& [name, values] : arrays)
+    guard->WatchRegion(name, values->data(), sizeof(double) * values->size(), Values::kDoubles);
+  guard->WatchRegion("the episode's contact list", contacts_.data(), sizeof(int) * contacts_.size(),
+                     Values::kInts);
+  guard->WatchRegion("the episode's step records (aro::StepData)", steps_.data(),
+                     sizeof(StepData) * steps_.size(), Values::kBytes);
 }
 
 }  // namespace aro

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "assets/api/aro_api.h"
+#include "core/codegen/read_only_guard.h"
 #include "core/common/result.h"
 #include "core/sim/episode.h"
 #include "core/sim/step_data_builder.h"
@@ -40,6 +41,9 @@ class EpisodeView {
   NameLookup* lookup() { return lookup_.get(); }
   // the first out-of-range index the evaluation code read, or null
   const BadAccess* bad_access() const { return FirstBadAccess(&bad_access_); }
+  // Adds everything the evaluation code reads through the view (its
+  // buffers, its step records, the model) to `guard`.
+  void Watch(ReadOnlyGuard* guard) const;
 
  private:
   EpisodeView() : episode_(nullptr, 0) {}
@@ -50,6 +54,7 @@ class EpisodeView {
   // one StepData per step: `base` with its pointers into the buffers
   void PointSteps(const mjModel* model, const StepData& base, int num_steps, double dt);
 
+  const mjModel* model_ = nullptr;
   std::unique_ptr<NameLookup> lookup_;
   BadAccess bad_access_;  // every step points here
   // per state (T+1), flattened

@@ -38,16 +38,40 @@ GeneratedCode::~GeneratedCode() {
   if (handle_ != nullptr) dlclose(handle_);
 }
 
-RewardFunction GeneratedCode::AsRewardFunction() const {
+RewardFunction GeneratedCode::AsRewardFunction(StateWriteHandler on_write) const {
   if (reward_ == nullptr) return {};
-  RewardEntry fn = reward_;
-  return [fn](const StepView& s, RewardTerms& r) { fn(s, r); };
+  auto guard = std::make_shared<ReadOnlyGuard>();
+  return [fn = reward_, guard, on_write](const StepView& s, RewardTerms& r) {
+    guard->Clear();
+    guard->WatchStep(s.raw());
+    guard->Snapshot();
+    fn(s, r);
+    if (auto write = guard->RestoreIfWritten()) on_write(*write, s.step());
+  };
 }
 
-TerminationFunction GeneratedCode::AsTerminationFunction() const {
+TerminationFunction GeneratedCode::AsTerminationFunction(StateWriteHandler on_write) const {
   if (terminate_ == nullptr) return {};
-  TerminateEntry fn = terminate_;
-  return [fn](const StepView& s) { return fn(s); };
+  auto guard = std::make_shared<ReadOnlyGuard>();
+  return [fn = terminate_, guard, on_write](const StepView& s) {
+    guard->Clear();
+    guard->WatchStep(s.raw());
+    guard->Snapshot();
+    bool done = fn(s);
+    if (auto write = guard->RestoreIfWritten()) on_write(*write, s.step());
+    return done;
+  };
+}
+
+Status GeneratedCode::Evaluate(const EpisodeView& view, Metrics& metrics,
+                               const std::string& file) const {
+  ReadOnlyGuard guard;
+  view.Watch(&guard);
+  guard.Snapshot();
+  evaluate_(view.episode(), metrics);
+  if (auto write = guard.RestoreIfWritten())
+    return MakeError(DescribeStateWrite(*write, file, "aro_evaluate", -1));
+  return Status::Ok();
 }
 
 }  // namespace aro

@@ -10,10 +10,12 @@
 #include <filesystem>
 #include <limits>
 #include <map>
+#include <optional>
 #include <random>
 
 #include "core/codegen/episode_view.h"
 #include "core/codegen/loader.h"
+#include "core/codegen/read_only_guard.h"
 #include "core/codegen/signal_safe.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
@@ -158,18 +160,42 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
   // the env calls our wrappers; checks happen between steps
   int step_index = 0;
   double call_s = 0, call_max_s = 0;
+  // the first write to the simulation (undone by the guard), and by whom
+  ReadOnlyGuard guard;
+  std::optional<StateWrite> write;
+  std::string write_entry;
+  int write_step = -1;
+  auto watch = [&guard](const StepView& s) {
+    guard.Clear();
+    guard.WatchStep(s.raw());
+    guard.Snapshot();
+  };
+  auto check = [&](const char* entry, const StepView& s) {
+    auto w = guard.RestoreIfWritten();
+    if (w && !write) write = std::move(w), write_entry = entry, write_step = s.step();
+  };
   env.SetReward([&](const StepView& s, RewardTerms& r) {
-    CallBound bound("reward", call_ms, step_index);
-    double t0 = Now();
-    reward(s, r);
-    double dt = Now() - t0;
-    call_s += dt;
-    call_max_s = std::max(call_max_s, dt);
+    watch(s);
+    {
+      CallBound bound("reward", call_ms, step_index);
+      double t0 = Now();
+      reward(s, r);
+      double dt = Now() - t0;
+      call_s += dt;
+      call_max_s = std::max(call_max_s, dt);
+    }
+    check("aro_reward", s);
   });
   if (terminate) {
     env.SetTermination([&](const StepView& s) {
-      CallBound bound("termination", call_ms, step_index);
-      return terminate(s);
+      watch(s);
+      bool done;
+      {
+        CallBound bound("termination", call_ms, step_index);
+        done = terminate(s);
+      }
+      check("aro_terminate", s);
+      return done;
     });
   }
   // steps, not episodes, are counted: episodes follow one another until
@@ -187,6 +213,9 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
     StepOutcome out = stepper.Step(action.data());
     obs = env.observation();
     const RewardTerms& t = env.last_terms();
+    if (write)
+      return Fail("run", DescribeStateWrite(*write, SourceFile(CodeKind::kReward), write_entry,
+                                            write_step));
     if (!lookup->unknown_names().empty()) return Fail("run", UnknownNamesMessage(m, lookup->unknown_names()));
     // before the NaN check: an out-of-range read is the likelier cause of a NaN
     if (const BadAccess* b = FirstBadAccess(bad_access))
@@ -273,10 +302,16 @@ json RunEval(const json& req, const GeneratedCode& code, Env& env) {
     if (!view) return Fail("run", view.error());
     Metrics metrics;
     double t0 = Now();
+    ReadOnlyGuard guard;
+    (*view)->Watch(&guard);
+    guard.Snapshot();
     {
       CallBound bound("evaluation", call_ms, index);
       code.evaluate()((*view)->episode(), metrics);
     }
+    if (auto write = guard.RestoreIfWritten())
+      return Fail("run", DescribeStateWrite(*write, SourceFile(CodeKind::kEval), "aro_evaluate", -1) +
+                             " (episode " + std::to_string(index) + ")");
     call_max_s = std::max(call_max_s, Now() - t0);
     const auto& unknown = (*view)->lookup()->unknown_names();
     if (!unknown.empty()) return Fail("run", UnknownNamesMessage(env.model(), unknown));

@@ -64,7 +64,7 @@ Result<std::map<std::string, double>> EpisodeMetrics(const mjModel* model, Gener
   auto view = EpisodeView::Create(model, ep);
   if (!view) return MakeError(view.error());
   Metrics m;
-  code.evaluate()((*view)->episode(), m);
+  if (Status s = code.Evaluate(**view, m, "eval.cpp"); !s) return MakeError(s.error());
   if (!(*view)->lookup()->unknown_names().empty())
     return MakeError("the evaluation function asked for names the model lacks: " +
                      fmt::format("{}", fmt::join((*view)->lookup()->unknown_names(), ", ")));
@@ -189,9 +189,17 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (!config) return Fail(channel, 2, config.error());
   long long steps = job.steps;  // before the overrides
 
+  // a write to the simulation ends the candidate (after the guard undid it):
+  // the recorded episodes and metrics must come from physics alone
+  auto state_written = [&channel](const char* entry) {
+    return [&channel, entry](const StateWrite& write, int step) {
+      Fail(channel, 4, DescribeStateWrite(write, "reward.cpp", entry, step));
+      _exit(4);
+    };
+  };
   // a non-finite reward ends the candidate with a reason the LLM can use,
   // naming the out-of-range read when there was one (it reads NaN)
-  RewardFunction generated = (*code)->AsRewardFunction();
+  RewardFunction generated = (*code)->AsRewardFunction(state_written("aro_reward"));
   TrainOptions options;
   // while a warm start relabels the source's steps (and scores its policy),
   // a non-finite reward fails the warm start, not the candidate
@@ -217,7 +225,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
       _exit(4);
     }
   };
-  options.termination = (*code)->AsTerminationFunction();
+  options.termination = (*code)->AsTerminationFunction(state_written("aro_terminate"));
   options.out_dir = paths.train_dir();
   options.resume = FileExists(options.out_dir + "/" + kAgentFile);
   int64_t last_progress = -1;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <random>
 #include <regex>
@@ -18,6 +19,7 @@
 #include "core/codegen/compiler.h"
 #include "core/codegen/episode_view.h"
 #include "core/codegen/loader.h"
+#include "core/codegen/read_only_guard.h"
 #include "core/codegen/sandbox.h"
 #include "core/codegen/screen.h"
 #include "core/codegen/smoke.h"
@@ -210,7 +212,10 @@ TEST(Examples, RewardsMatchTheStandardRewards) {
     auto builtin = Env::Create(robot);
     auto generated = Env::Create(robot);
     ASSERT_TRUE(builtin.ok() && generated.ok());
-    (*generated)->SetReward((*code)->AsRewardFunction());
+    // under the read-only guard, as in training: no example writes the state
+    (*generated)->SetReward((*code)->AsRewardFunction([&](const StateWrite& w, int step) {
+      ADD_FAILURE() << robot << ": " << DescribeStateWrite(w, "reward.cpp", "aro_reward", step);
+    }));
     (*builtin)->Seed(7);
     (*generated)->Seed(7);
     (*builtin)->Reset();
@@ -334,6 +339,102 @@ TEST(Smoke, NanRewardIsCaught) {
   EXPECT_EQ(r.stage, "run");
   EXPECT_NE(r.message.find("\"bad\" is NaN at step 0"), std::string::npos) << r.message;
   fs::remove_all(dir);
+}
+
+// The reward of the issue: it moves the hopper forward by writing qpos.
+const char kWritesQpos[] =
+    "double* q = const_cast<double*>(s.raw().qpos);\n q[0] += 0.01;\n"
+    " r.add(\"forward\", (s.qpos(0) - s.qpos_before(0)) / s.dt());";
+
+TEST(Smoke, RewardThatWritesTheStateFailsNamingTheWrite) {
+  std::string dir = testing::MakeTempDir();
+  CheckResult r = CheckCandidate(Reward(kWritesQpos), CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.stage, "run");
+  EXPECT_NE(r.message.find("reward.cpp wrote mjData.qpos[0] ("), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("in aro_reward at step 0"), std::string::npos) << r.message;
+  // the termination rule and the "before" copies are guarded the same way
+  CheckResult terminate = CheckCandidate(
+      Reward("r.add(\"x\", 1.0);\n}\nextern \"C\" bool aro_terminate(const aro::StepView& s) {\n"
+             " const_cast<double*>(s.raw().qvel)[2] = 0;\n return false;"),
+      CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_FALSE(terminate.ok);
+  EXPECT_NE(terminate.message.find("wrote mjData.qvel[2] ("), std::string::npos) << terminate.message;
+  EXPECT_NE(terminate.message.find("in aro_terminate"), std::string::npos) << terminate.message;
+  CheckResult before = CheckCandidate(
+      Reward("const_cast<double*>(s.raw().qpos_prev)[1] = 9;\n r.add(\"x\", 1.0);"),
+      CodeKind::kReward, "hopper", dir, Options());
+  EXPECT_FALSE(before.ok);
+  EXPECT_NE(before.message.find("wrote the step's qpos_before[1] ("), std::string::npos)
+      << before.message;
+  // through the worker command (exec mode) as well
+  CheckResult exec = CheckCandidate(Reward(kWritesQpos), CodeKind::kReward, "half_cheetah", dir,
+                                    Options(/*fork_only=*/false));
+  EXPECT_FALSE(exec.ok);
+  EXPECT_NE(exec.message.find("wrote mjData.qpos[0]"), std::string::npos) << exec.message;
+  fs::remove_all(dir);
+}
+
+TEST(Smoke, EvaluationThatWritesTheEpisodeFailsNamingTheWrite) {
+  std::string dir = testing::MakeTempDir();
+  CheckResult r = CheckCandidate(
+      Evaluation("const_cast<double*>(ep.last().raw().qpos)[0] = 100;\n"
+                 " m.set(\"task_score\", aro::clamp01(ep.last().qpos(0)));"),
+      CodeKind::kEval, "hopper", dir, Options());
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.stage, "run");
+  EXPECT_NE(r.message.find("eval.cpp wrote the episode's qpos["), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("in aro_evaluate"), std::string::npos) << r.message;
+  fs::remove_all(dir);
+}
+
+// The guard names what changed (mjData arrays and scalars, the model's
+// arrays and options, the host's copies), undoes it, and sees nothing when
+// nothing was written.
+TEST(ReadOnlyGuardTest, NamesAndUndoesEveryKindOfWrite) {
+  auto env = Env::Create("humanoid");
+  ASSERT_TRUE(env.ok()) << env.error();
+  std::vector<double> action((*env)->act_dim(), 0.1);
+  (*env)->Step(action.data());
+  auto* model = const_cast<mjModel*>((*env)->model());
+  mjData* data = (*env)->mutable_data();
+  const StepData& step = (*env)->view().raw();
+  ReadOnlyGuard guard;
+  auto written = [&](const std::function<void()>& write) {
+    guard.Clear();
+    guard.WatchStep(step);
+    guard.Snapshot();
+    write();
+    return guard.RestoreIfWritten();
+  };
+  EXPECT_FALSE(written([] {}).has_value());
+  const double qvel3 = data->qvel[3];
+  auto w = written([&] { data->qvel[3] += 1; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "mjData.qvel[3]");
+  EXPECT_EQ(data->qvel[3], qvel3) << "the write was not undone";
+  w = written([&] { data->xfrc_applied[6 * 2 + 1] = 50; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "mjData.xfrc_applied[13]");
+  EXPECT_EQ(w->after, "50");
+  w = written([&] { data->time = 123; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "mjData.time");
+  w = written([&] { model->opt.gravity[2] = 0; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "mjModel.opt.gravity[2]");
+  EXPECT_EQ(w->before, "-9.81");
+  EXPECT_EQ(model->opt.gravity[2], -9.81);
+  w = written([&] { model->body_mass[1] *= 2; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "mjModel.body_mass[1]");
+  w = written([&] { const_cast<double*>(step.action)[2] = 0.7; });
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->where, "the step's action[2]");
+  // what generated code writes legitimately through the API (the lookup
+  // cache, the out-of-range record) is not the state
+  EXPECT_FALSE(written([&] { (*env)->view().qpos(1000); (*env)->view().body("torso").com(); })
+                   .has_value());
 }
 
 TEST(StepViewTest, IndexedReadsAreBoundedAndTheFirstBadOneIsRecorded) {

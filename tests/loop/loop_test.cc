@@ -885,6 +885,51 @@ TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
   fs::remove_all(dir);
 }
 
+// A reward that moves the robot by writing its state (qpos[0] += 0.01 per
+// step: 1.25 m/s of "motion" no physics made) fails its training at the
+// first step, naming the write; an evaluation function that writes what it
+// reads fails the evaluation the same way.
+TEST(WorkersTest, GeneratedCodeThatWritesTheStateFailsNamingTheWrite) {
+  std::string dir = testing::MakeTempDir("aro_cand");
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = 2000;
+  job.reward_library = CompileIn(
+      dir, "reward",
+      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+      "aro::RewardTerms& r) {\n  double* q = const_cast<double*>(s.raw().qpos);\n  q[0] += 0.01;\n"
+      "  r.add(\"forward\", (s.qpos(0) - s.qpos_before(0)) / s.dt());\n}\n");
+  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  int code = -1;
+  std::string train = WorkerError({"train", "--dir", dir}, dir, &code);
+  EXPECT_EQ(code, 4) << train;
+  EXPECT_NE(train.find("reward.cpp wrote mjData.qpos[0] ("), std::string::npos) << train;
+  EXPECT_NE(train.find("in aro_reward at step 0"), std::string::npos) << train;
+  EXPECT_FALSE(fs::exists(CandidatePaths(dir).eval_dir() + "/episode_000.json"))
+      << "episodes were recorded under a reward that writes the state";
+
+  auto env = Env::Create("hopper");
+  ASSERT_TRUE(env.ok());
+  Rng rng(3);
+  EpisodeRecorder recorder;
+  RolloutLimits limits;
+  limits.max_steps = 20;
+  Rollout(**env, UniformRandomActions(**env, &rng), 3, &recorder, limits);
+  const std::string episode = dir + "/episode.json";
+  ASSERT_TRUE(SaveEpisode(episode, recorder.episode()).ok());
+  nlohmann::json request = {
+      {"robot", "hopper"},
+      {"episodes", {episode}},
+      {"library", CompileIn(dir, "eval",
+                            "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& "
+                            "ep, aro::Metrics& m) {\n  const_cast<double*>(ep.last().raw().qvel)[0] = 5;\n"
+                            "  m.set(\"task_score\", 0.5);\n}\n")}};
+  std::string eval = WorkerError({"evaluate", request.dump()}, dir, &code);
+  EXPECT_EQ(code, 5) << eval;
+  EXPECT_NE(eval.find("eval.cpp wrote the episode's qvel["), std::string::npos) << eval;
+  fs::remove_all(dir);
+}
+
 // Runs `aro_worker train` on the candidate folder `dir` (expecting a clean
 // exit); the last message of each type it sent.
 std::map<std::string, nlohmann::json> TrainWorkerMessages(const std::string& dir) {
