@@ -699,10 +699,15 @@ void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basi
   std::string md = TaskMarkdown(results);
   if (basic) md = "## Basic tasks (method layout)\n\n" + BasicTableMarkdown(results) + "\n## Per task\n\n" + md;
   const std::string& out = o.run.out;
-  (void)WriteFileAtomic(out + "/report.md", md);
-  (void)WriteJsonAtomic(out + "/report.json",
-                        {{"elapsed_s", TableElapsedSeconds(results)}, {"rows", results}});
-  std::printf("%s\nreport: %s/report.md, %s/report.json\n", md.c_str(), out.c_str(), out.c_str());
+  Status written = WriteFileAtomic(out + "/report.md", md);
+  if (written)
+    written = WriteJsonAtomic(out + "/report.json",
+                              {{"elapsed_s", TableElapsedSeconds(results)}, {"rows", results}});
+  std::printf("%s\n", md.c_str());
+  if (written)
+    std::printf("report: %s/report.md, %s/report.json\n", out.c_str(), out.c_str());
+  else
+    std::fprintf(stderr, "aro bench: the report was not saved: %s\n", written.error().c_str());
   if (!o.html.empty()) {
     Status written = WriteFileAtomic(o.html, TaskTableHtml(results, basic ? "ARO basic tasks" : "ARO task table"));
     std::printf("%s\n", written ? ("html report: " + o.html).c_str() : written.error().c_str());
@@ -711,6 +716,7 @@ void FinishBench(const nlohmann::json& results, const BenchOptions& o, bool basi
   for (const auto& r : results) ok += r.value("success", false) ? 1 : 0;
   std::printf("bench_tasks_succeeded=%d\nbench_tasks_total=%zu\n", ok, results.size());
   context.exit_code = ok == static_cast<int>(results.size()) ? 0 : 1;
+  if (!written) context.exit_code = 3;
 }
 
 void SetUpBenchTasks(CLI::App& root, CommandContext& context) {

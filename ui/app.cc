@@ -512,10 +512,12 @@ void PrintRolloutOutcome(const WorkbenchState& s, const ShotPlan& plan) {
 void SaveLayout(GLFWwindow* window, const std::string& path, const WorkbenchState& s) {
   int w = 0, h = 0;
   glfwGetWindowSize(window, &w, &h);
-  (void)WriteJsonAtomic(path, {{"width", w},
-                               {"height", h},
-                               {"left_width", s.left_width},
-                               {"tab", static_cast<int>(s.tab)}});
+  Status saved = WriteJsonAtomic(path, {{"width", w},
+                                        {"height", h},
+                                        {"left_width", s.left_width},
+                                        {"tab", static_cast<int>(s.tab)}});
+  // the next window opens at its default size: worth a line, not a dialog
+  if (!saved) spdlog::warn("the window layout was not saved: {}", saved.error());
 }
 
 // the workbench in the open window until it closes; returns the exit code
@@ -545,7 +547,8 @@ int RunWorkbench(GLFWwindow* window, const GuiOptions& options, const nlohmann::
     if (s.quit) break;
     bool frame_drawn = DrawFrame(window, s, renderer.get(), &asked);
     if (!options.state_file.empty() && glfwGetTime() - state_written_s > 0.2) {
-      (void)WriteJsonAtomic(options.state_file, WindowStateJson(s));
+      if (Status saved = WriteJsonAtomic(options.state_file, WindowStateJson(s)); !saved)
+        spdlog::warn("window state for the test driver: {}", saved.error());
       ShootOnRequest(window, options.state_file);
       state_written_s = glfwGetTime();
     }

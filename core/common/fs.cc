@@ -60,7 +60,7 @@ Status WriteStreamAtomic(const std::string& path, const std::function<void(std::
   }
   if (!written) {
     ::unlink(tmp.c_str());
-    return MakeError("cannot write " + tmp + ": " + err);
+    return MakeError("cannot write " + path + ": " + err);
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     err = std::strerror(errno);  // before unlink can change errno
@@ -90,10 +90,26 @@ Result<nlohmann::json> ReadJson(const std::string& path) {
 Status AppendLine(const std::string& path, const std::string& line) {
   int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
   if (fd < 0) return MakeError("cannot append to " + path + ": " + std::strerror(errno));
-  std::string buf = line + "\n";
-  ssize_t n = ::write(fd, buf.data(), buf.size());
+  const std::string buf = line + "\n";
+  size_t written = 0;
+  int error = 0;
+  while (written < buf.size()) {
+    ssize_t n = ::write(fd, buf.data() + written, buf.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      error = n < 0 ? errno : EIO;
+      break;
+    }
+    written += static_cast<size_t>(n);
+  }
+  // a torn line (full disk, file-size limit) is cut off again, so the next
+  // append after the cause is fixed starts a line of its own
+  if (error != 0 && written > 0) {
+    const off_t end = ::lseek(fd, 0, SEEK_CUR);
+    if (end >= static_cast<off_t>(written)) (void)!::ftruncate(fd, end - static_cast<off_t>(written));
+  }
   ::close(fd);
-  if (n != static_cast<ssize_t>(buf.size())) return MakeError("short write to " + path);
+  if (error != 0) return MakeError("cannot append to " + path + ": " + std::strerror(error));
   return Status::Ok();
 }
 

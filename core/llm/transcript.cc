@@ -244,7 +244,11 @@ void RecordingProvider::Record(const std::vector<ChatMessage>& messages, const R
     e.error = reply.error();
   }
   Status s = transcript_->Append(e);
-  if (!s.ok()) spdlog::warn("cannot append to transcript {}: {}", transcript_->path(), s.error());
+  if (s.ok()) return;
+  if (on_failure_)
+    on_failure_(s);
+  else
+    spdlog::warn("cannot append to transcript {}: {}", transcript_->path(), s.error());
 }
 
 }  // namespace aro

@@ -16,6 +16,7 @@
 #ifndef ARO_CORE_LLM_TRANSCRIPT_H_
 #define ARO_CORE_LLM_TRANSCRIPT_H_
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -91,6 +92,12 @@ class RecordingProvider : public LlmProvider {
  public:
   RecordingProvider(LlmProvider* inner, TranscriptWriter* transcript, UsageMeter* meter)
       : inner_(inner), transcript_(transcript), meter_(meter) {}
+  // Called (on the calling thread) when an exchange could not be appended
+  // to the transcript; without one, a warning is logged. The loop stops the
+  // run on it: a reply that was paid for and not kept is lost data.
+  void SetRecordFailureHandler(std::function<void(const Status&)> on_failure) {
+    on_failure_ = std::move(on_failure);
+  }
   std::string name() const override { return inner_->name(); }
   std::string model() const override { return inner_->model(); }
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
@@ -109,6 +116,7 @@ class RecordingProvider : public LlmProvider {
   LlmProvider* inner_;
   TranscriptWriter* transcript_;
   UsageMeter* meter_;
+  std::function<void(const Status&)> on_failure_;
 };
 
 // "rfg iteration 1 candidate 0 attempt 0 turn 0"

@@ -61,7 +61,7 @@ struct AroLoop::Impl {
     IterationState state;
     state.it = it;
     state.start_s = MonotonicSeconds();
-    (void)MakeDirs(ctx.store.paths().iter(it));
+    if (Status s = ctx.Written(MakeDirs(ctx.store.paths().iter(it))); !s) return s;
     ctx.StartSuggestions(it);
     WorkerPool pool(launcher.get(), ctx.config->jobs);
     ctx.launcher = launcher.get();
@@ -74,6 +74,7 @@ struct AroLoop::Impl {
       if (!status) break;
     }
     ctx.pool = nullptr;
+    if (!ctx.write_failure().empty()) return MakeError(ctx.write_failure());
     if (ctx.Stopping()) return Status(MakeError("stopped", ErrorCode::kCancelled));
     return status;
   }
@@ -163,6 +164,7 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   impl->usage.SetPrices(loop->llm_.price_input_per_mtok, loop->llm_.price_output_per_mtok);
   impl->recording =
       std::make_unique<RecordingProvider>(impl->provider.get(), impl->transcript.get(), &impl->usage);
+  impl->recording->SetRecordFailureHandler([&ctx](const Status& s) { (void)ctx.Written(s); });
   impl->prompts = std::make_unique<PromptLibrary>(loop->llm_.prompt_dir);
   ctx.llm = impl->recording.get();
   ctx.prompts = impl->prompts.get();
@@ -238,11 +240,11 @@ RunSummary AroLoop::Run() {
   double recorded_at_s = 0;  // the session's time when run.json last got it
   auto record_progress = [&] {
     recorded_at_s = clock.session_s();
-    (void)store.UpdateRun([&](RunRecord& r) {
+    (void)ctx.Written(store.UpdateRun([&](RunRecord& r) {
       r.status = RunStatus::kRunning;
       r.updated = NowIso();
       r.wall_s = clock.total_s();
-    });
+    }));
   };
   // the event stream is kept on disk so a GUI can attach to a batch run
   int sub = events_.Subscribe([&](const Event& e) {
@@ -251,7 +253,7 @@ RunSummary AroLoop::Run() {
     if (e.type == EventType::kTrainingProgress && clock.session_s() - recorded_at_s >= wall_time_interval_s_)
       record_progress();
     if (e.type == EventType::kLlmDelta || e.type == EventType::kTrainingProgress) return;
-    (void)store.AppendEvent(e);
+    (void)ctx.Written(store.AppendEvent(e));
   });
   ctx.Emit(EventType::kRunStarted, -1, -1, "", ctx.task, config_.ToJson());
   // a killed run can leave half-written checkpoints of hundreds of MB
@@ -259,13 +261,21 @@ RunSummary AroLoop::Run() {
     spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
   record_progress();
   auto finish = [&](RunStatus status) {
-    summary.status = status;
     UsageTotals usage = impl_->usage.Total();
     summary.cost_usd = usage.cost_usd;
     summary.config = config_;
     summary.iterations = ctx.done;
+    // best.json again from every finished iteration: an earlier session's
+    // write of it may have failed after its verdict was written
+    if (!ctx.done.empty()) (void)ctx.Written(store.WriteBest(ctx.done));
+    if (!ctx.write_failure().empty()) {
+      summary.message = ctx.write_failure();
+      status = RunStatus::kFailed;
+      ctx.Emit(EventType::kError, -1, -1, "", summary.message);
+    }
+    summary.status = status;
     store.FillBest(&summary);
-    (void)store.UpdateRun([&](RunRecord& r) {
+    Status recorded = store.UpdateRun([&](RunRecord& r) {
       r.status = status;
       r.task = ctx.task;
       r.updated = NowIso();
@@ -278,6 +288,12 @@ RunSummary AroLoop::Run() {
       summary.prompt_tokens = r.prompt_tokens;
       summary.completion_tokens = r.completion_tokens;
     });
+    // run.json keeps saying running, which a report shows as stopped (resumable)
+    if (!recorded) {
+      (void)ctx.Written(recorded);
+      summary.status = status = RunStatus::kFailed;
+      if (summary.message.empty()) summary.message = ctx.write_failure();
+    }
     ctx.RefuseCommandsLeft(fmt::format("the run ended ({}) before a safe point took it",
                                        RunStatusName(status)));
     ctx.Emit(EventType::kRunFinished, -1, -1, "", summary.message,
@@ -308,7 +324,7 @@ RunSummary AroLoop::Run() {
     }
     IterationSummary s = store.SummarizeIteration(it, config_.candidates);
     ctx.done.push_back(s);
-    (void)store.WriteBest(ctx.done);
+    if (!ctx.Written(store.WriteBest(ctx.done))) return finish(RunStatus::kFailed);
     if (s.satisfied) return finish(RunStatus::kSatisfied);
     record_progress();
     ctx.judge_suggestions = s.suggestions;

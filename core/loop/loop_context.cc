@@ -67,9 +67,9 @@ void LoopContext::StartSuggestions(int it) {
   }
   SuggestionsRecord record = SuggestionsRecord::Combine(
       judge_suggestions, user_suggestions.value_or(std::vector<std::string>{}), user_suggestions_replace);
-  user_suggestions.reset();
   suggestions = record.used;
-  if (Status s = store.WriteSuggestions(it, record); !s) spdlog::warn("suggestions.json: {}", s.error());
+  if (!Written(store.WriteSuggestions(it, record))) return;
+  user_suggestions.reset();
   if (!record.user.empty())
     spdlog::info("iteration {} uses {} suggestion(s) of yours{}", it, record.user.size(),
                  record.user_replaces ? " instead of the judge's" : " after the judge's");
@@ -179,8 +179,17 @@ void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std:
     state.stopped_early = std::move(stopped_early);
   else if (status != CandidateStatus::kPending && status != CandidateStatus::kTraining)
     state.stopped_early = store.ReadCandidate(it, cand).stopped_early;
-  (void)store.WriteCandidate(it, cand, state);
+  if (!Written(store.WriteCandidate(it, cand, state))) return;
   Emit(EventType::kCandidateStatus, it, cand, "", reason, state.ToJson());
+}
+
+Status LoopContext::Written(Status written) const {
+  if (!written && write_failure_.empty()) {
+    write_failure_ = "a write to the run directory failed: " + written.error();
+    spdlog::error("{}; the run stops (aro resume continues it once the cause is fixed)",
+                  write_failure_);
+  }
+  return written;
 }
 
 std::string LoopContext::ExampleCode(CodeKind kind, bool or_hopper) const {

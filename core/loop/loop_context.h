@@ -66,7 +66,17 @@ struct LoopContext {
 
   void Emit(EventType type, int iteration, int candidate, const std::string& stage,
             const std::string& text = "", nlohmann::json data = nullptr) const;
-  bool Stopping() const { return stop_requested->load(); }
+  // True once a stop or cancel was asked for, or a write failed.
+  bool Stopping() const { return stop_requested->load() || !write_failure_.empty(); }
+  // Every write to the run directory goes through here. The first one that
+  // fails (its message names the file and the OS error) is kept and stops
+  // the run: Stopping() turns true, so the stages unwind as if stopped (the
+  // pool stops the workers, which checkpoint) and the run ends failed,
+  // resumable. A caller marks nothing done whose output failed to write.
+  // Returns `written`.
+  Status Written(Status written) const;
+  // The first failed write of this session ("" when none).
+  const std::string& write_failure() const { return write_failure_; }
   // Drains commands (the in-process queue, then commands.jsonl, each line
   // acknowledged in the event stream); while paused, waits here (the pool's
   // workers are stopped).
@@ -89,7 +99,7 @@ struct LoopContext {
          {{"module", module}, {"attempt", attempt}, {"ok", r.ok()}, {"error", r.ok() ? "" : r.error()}});
     return r;
   }
-  // status.json and its event
+  // status.json and its event (a failed write stops the run: Written)
   // A final status keeps how the candidate's training ended (stopped_early)
   // unless `stopped_early` says it now.
   void SetStatus(int it, int cand, CandidateStatus status, const std::string& reason = "",
@@ -99,6 +109,7 @@ struct LoopContext {
   std::string ExampleCode(CodeKind kind, bool or_hopper = true) const;
 
  private:
+  mutable std::string write_failure_;
   void Apply(const Command& command);
   void DrainCommandFile(const std::string* refuse_all = nullptr);
   // why a command of commands.jsonl is not applied ("" when it is)

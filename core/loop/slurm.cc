@@ -700,7 +700,10 @@ int RunSlurmJob(const std::string& spec_file) {
     failed.exited = true;
     failed.exit_code = 125;
     failed.stderr_tail = {worker.error()};
-    (void)WriteJsonAtomic(exit_file, failed.ToJson());
+    // without the exit record the loop sees the job end unexplained and
+    // resubmits it; the job's output file says why
+    if (Status s = WriteJsonAtomic(exit_file, failed.ToJson()); !s)
+      std::fprintf(stderr, "aro_worker job: %s\n", s.error().c_str());
     return 125;
   }
   while ((*worker)->Poll(100)) {
@@ -709,7 +712,10 @@ int RunSlurmJob(const std::string& spec_file) {
   const WorkerExit& exit = (*worker)->exit();
   std::fflush(stdout);
   std::fflush(stderr);
-  (void)WriteJsonAtomic(exit_file, exit.ToJson());
+  if (Status s = WriteJsonAtomic(exit_file, exit.ToJson()); !s) {
+    std::fprintf(stderr, "aro_worker job: %s\n", s.error().c_str());
+    return 125;
+  }
   if (exit.ok()) return 0;
   return exit.exited ? exit.exit_code : 128 + exit.signal;
 }

@@ -279,23 +279,25 @@ class RfgStage : public Stage {
   static void KeepDraft(LoopContext& ctx, int it, int c, const Result<CodeResult>& reply) {
     const std::string dir = ctx.store.AttemptDir(CodeKind::kReward, it, c, 0);
     if (reply) {
-      (void)ctx.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code);
+      (void)ctx.Written(ctx.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code));
     } else if (reply.code() == ErrorCode::kUnusableReply) {
       CheckRecord check;
       check.stage = "parse";
       check.message = reply.error();
-      (void)ctx.store.WriteAttemptCheck(dir, check);
+      (void)ctx.Written(ctx.store.WriteAttemptCheck(dir, check));
     }
   }
 
   // the person's edited reward trains as candidate 0, checked like any other
   static Result<AcceptedCode> CheckUserReward(LoopContext& ctx, int it, int c) {
     std::string dir = ctx.store.UserAttemptDir(it, c);
-    std::string code = ctx.user_reward;
+    const std::string code = ctx.user_reward;
+    if (Status s = ctx.Written(ctx.store.WriteAttemptCode(dir, CodeKind::kReward, code)); !s)
+      return MakeError(s.error());
     ctx.user_reward.clear();
-    (void)ctx.store.WriteAttemptCode(dir, CodeKind::kReward, code);
     CheckRecord check = CheckGeneratedCode(code, CodeKind::kReward, RobotIdentity(ctx.robot), dir);
-    (void)ctx.store.WriteAttemptCheck(dir, check);
+    if (Status s = ctx.Written(ctx.store.WriteAttemptCheck(dir, check)); !s)
+      return MakeError(s.error());
     ctx.Emit(EventType::kCodeChecked, it, c, "rfg", check.message,
              {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", check.stage}, {"user", true}});
     if (!check.ok) return MakeError("the edited reward did not pass its check: " + check.message);

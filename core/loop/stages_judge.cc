@@ -147,7 +147,8 @@ class EvaluateStage : public Stage {
       return;
     }
     metrics->reward_terms = ctx.store.ReadRewardTerms(it, c);
-    (void)ctx.store.WriteMetrics(it, c, *metrics);
+    // unwritten metrics leave the candidate trained: resume evaluates it again
+    if (!ctx.Written(ctx.store.WriteMetrics(it, c, *metrics))) return;
     ctx.Emit(EventType::kMetrics, it, c, "evaluate", "", metrics->MetricsJson());
     ctx.SetStatus(it, c, CandidateStatus::kEvaluated, "", metrics->task_score());
   }

@@ -75,7 +75,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
   w.learning_rate = m.value("learning_rate", 0.0);
   job->steps = m.value("steps", job->steps);  // the full budget after a failed warm start
   w.error = m.value("error", "");
-  (void)ctx.store.WriteJob(it, c, *job);
+  if (!ctx.Written(ctx.store.WriteJob(it, c, *job))) return;
   // the status printer and the workbench's log show it
   nlohmann::json event = m;
   event["source"] = w.source;
@@ -139,7 +139,7 @@ class CutTracker {
       TrainControlRecord control;
       control.cut = order.cut;
       control.threads = order.threads;
-      (void)ctx_.store.WriteTrainControl(it_, order.candidate, control);
+      if (!ctx_.Written(ctx_.store.WriteTrainControl(it_, order.candidate, control))) return;
       if (!order.cut.empty())
         ctx_.Emit(EventType::kTrainingRecord, it_, order.candidate, "train", "",
                   {{"type", "cut"}, {"reason", order.cut}, {"ahead", order.ahead}});
@@ -215,7 +215,7 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
         record && std::find(record->slurm_jobs.begin(), record->slurm_jobs.end(), s.job_id) ==
                       record->slurm_jobs.end()) {
       record->slurm_jobs.push_back(s.job_id);
-      (void)ctx.store.WriteJob(it, c, *record);
+      (void)ctx.Written(ctx.store.WriteJob(it, c, *record));
     }
   };
   job.on_start = [&ctx, it, c, cuts](bool started, const std::string& error) {
@@ -244,7 +244,9 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
       if (!exit.violation.empty()) reason = exit.violation;
       std::string tail;
       for (const auto& l : exit.stderr_tail) tail += l + "\n";
-      (void)ctx.store.WriteWorkerStderr(it, c, tail);
+      // without its output the failure is not recorded either: stopping,
+      // the candidate stays as it was and resume trains it again
+      if (!ctx.Written(ctx.store.WriteWorkerStderr(it, c, tail))) return;
       ctx.SetStatus(it, c, CandidateStatus::kFailed, reason);
       spdlog::warn("iteration {} candidate {} failed: {}", it, c, reason);
     }
@@ -263,7 +265,7 @@ class TrainStage : public Stage {
     for (int c : Queue(ctx, state)) {
       JobRecord job = MakeTrainingJob(ctx, state.it, c);
       if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
-      ctx.store.ClearTrainControl(state.it, c);
+      if (auto s = ctx.store.ClearTrainControl(state.it, c); !s) return s;
       queue.push_back({c, std::move(job)});
     }
     if (auto s = CheckSpace(ctx, state.it, queue); !s) return s;

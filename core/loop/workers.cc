@@ -327,7 +327,8 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   used.best_eval_step = trained->best_eval_step;
   if (std::isfinite(trained->best_eval_return)) used.best_eval_return = trained->best_eval_return;
   used.steps = trained->steps;
-  (void)WriteJsonAtomic(paths.evaluated_policy(), used.ToJson());
+  if (Status s = WriteJsonAtomic(paths.evaluated_policy(), used.ToJson()); !s)
+    return Fail(channel, 3, "recording which policy was evaluated: " + s.error());
   nlohmann::json done{{"type", "done"},
                       {"steps", trained->steps},
                       {"wall_s", trained->wall_s},

@@ -227,9 +227,13 @@ Status RunStore::WriteTrainControl(int it, int cand, const TrainControlRecord& c
   return WriteJsonAtomic(paths_.candidate(it, cand).train_control(), control.ToJson());
 }
 
-void RunStore::ClearTrainControl(int it, int cand) const {
+Status RunStore::ClearTrainControl(int it, int cand) const {
+  const std::string path = paths_.candidate(it, cand).train_control();
   std::error_code ec;
-  std::filesystem::remove(paths_.candidate(it, cand).train_control(), ec);
+  // a stale cut order would cut the new training at its first log record
+  if (!std::filesystem::remove(path, ec) && ec)
+    return MakeError("cannot remove " + path + ": " + ec.message());
+  return Status::Ok();
 }
 
 std::optional<JobRecord> RunStore::ReadJob(int it, int cand) const {

@@ -131,7 +131,7 @@ class RunStore {
   // train/control.json, which the candidate's training worker polls
   Status WriteTrainControl(int it, int cand, const TrainControlRecord& control) const;
   // before a (re)start: what an earlier session asked is not for this one
-  void ClearTrainControl(int it, int cand) const;
+  Status ClearTrainControl(int it, int cand) const;
   std::optional<MetricsRecord> ReadMetrics(int it, int cand) const;
   Status WriteMetrics(int it, int cand, const MetricsRecord& metrics) const;
   std::vector<std::string> EpisodeFiles(int it, int cand) const;  // sorted

@@ -5,13 +5,16 @@
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <sstream>
@@ -52,7 +55,8 @@ int RunCommand(const std::string& cmd) {
 
 // Starts `aro run` (hopper standing, a tiny network) as its own process
 // group in the background, output in DIR.log; returns its pid or -1.
-pid_t StartTinyStandRun(const std::string& dir, int steps, int checkpoint_interval) {
+pid_t StartTinyStandRun(const std::string& dir, int steps, int checkpoint_interval,
+                        bool ignore_file_size_signal = false) {
   std::string cmd =
       Exe() + " run --no-gui --quiet --no-render --robot hopper --task 'Stand still' --out " + dir +
       " --iterations 1 --candidates 1 --jobs 1 --eval-episodes 1 --steps " + std::to_string(steps) +
@@ -63,6 +67,9 @@ pid_t StartTinyStandRun(const std::string& dir, int steps, int checkpoint_interv
   pid_t pid = fork();
   if (pid == 0) {
     setpgid(0, 0);
+    // an ignored signal stays ignored across exec: a write past the
+    // file-size limit then fails with EFBIG, as one on a full disk does
+    if (ignore_file_size_signal) signal(SIGXFSZ, SIG_IGN);
     execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), (char*)nullptr);
     _exit(127);
   }
@@ -154,6 +161,144 @@ TEST(CliTest, KillDuringTrainingThenResume) {
   auto train = ReadFile(p.train_dir(0, 0) + "/train.jsonl");
   ASSERT_TRUE(train.ok());
   EXPECT_NE(train->find("\"type\":\"eval\""), std::string::npos);
+}
+
+// Lowers `pid`'s soft file-size limit to `bytes`, keeping the hard one (so
+// the workers it starts may raise theirs): from then on every write that
+// grows one of its files past `bytes` fails with EFBIG.
+bool LimitFileSize(pid_t pid, rlim_t bytes) {
+  struct rlimit limit {};
+  if (prlimit(pid, RLIMIT_FSIZE, nullptr, &limit) != 0) return false;
+  limit.rlim_cur = bytes;
+  return prlimit(pid, RLIMIT_FSIZE, &limit, nullptr) == 0;
+}
+
+// What a stopped run may claim: every candidate marked evaluated has its
+// metrics, every verdict and best.json can be read, best.json names an
+// evaluated candidate.
+void ExpectNothingDoneThatWasNotWritten(const std::string& dir, const std::string& when) {
+  RunStore store(dir);
+  RunPaths p(dir);
+  for (int it = 0; fs::exists(p.iter(it)); ++it) {
+    for (int c = 0; fs::exists(p.cand(it, c)); ++c) {
+      if (store.ReadCandidate(it, c).status == CandidateStatus::kEvaluated)
+        EXPECT_TRUE(store.ReadMetrics(it, c).has_value()) << when << ": evaluated without metrics";
+    }
+    if (FileExists(p.verdict(it))) EXPECT_TRUE(store.ReadVerdict(it).has_value()) << when;
+  }
+  if (FileExists(p.best())) {
+    auto best = ReadJson(p.best());
+    ASSERT_TRUE(best.ok()) << when << ": " << best.error();
+    const int it = best->value("iteration", -1), c = best->value("candidate", -1);
+    if (c >= 0)
+      EXPECT_EQ(store.ReadCandidate(it, c).status, CandidateStatus::kEvaluated) << when;
+  }
+}
+
+// A write that fails partway through a run (here a file-size limit, which
+// fails writes as a full disk does) stops it: exit 3, run.json names the
+// file and the OS error, nothing is marked done that was not written, and
+// `aro resume` after the cause is gone completes the run as an undisturbed
+// one does. The limit lands while the loop is paused at a safe point, so
+// the first write after it (the resume's acknowledgement) is the one that
+// fails; then where the limit is too low even for run.json.
+TEST(CliTest, AFailedWriteStopsTheRunAndResumeCompletesIt) {
+  const std::string parent = testing::MakeTempDir("aro_full");
+  const int steps = 6000;
+  const std::string reference = parent + "/reference";
+  {
+    pid_t pid = StartTinyStandRun(reference, steps, 100000);
+    ASSERT_GE(pid, 0);
+    int wstatus = 0;
+    waitpid(pid, &wstatus, 0);
+    ASSERT_TRUE(WIFEXITED(wstatus) && WEXITSTATUS(wstatus) <= 1) << TextOf(reference + ".log");
+  }
+  const int reference_rc = RunStore(reference).ReadRun()->status == RunStatus::kSatisfied ? 0 : 1;
+  const MetricsRecord reference_metrics = RunStore(reference).ReadMetrics(0, 0).value();
+
+  struct Moment {
+    const char* name;
+    CandidateStatus at;   // the candidate's status when the limit lands
+    bool below_run_json;  // a limit too low for run.json too
+  };
+  for (const Moment& moment : {Moment{"while training", CandidateStatus::kTraining, false},
+                               Moment{"while training, no room", CandidateStatus::kTraining, true},
+                               Moment{"after training, small files only", CandidateStatus::kTrained,
+                                      true}}) {
+    SCOPED_TRACE(moment.name);
+    std::string name = moment.name;
+    for (char& ch : name) ch = std::isalnum(static_cast<unsigned char>(ch)) ? ch : '_';
+    const std::string dir = parent + "/" + name;
+    RunPaths p(dir);
+    pid_t pid = StartTinyStandRun(dir, steps, 100000, /*ignore_file_size_signal=*/true);
+    ASSERT_GE(pid, 0);
+    auto reached = [&] {
+      return FileExists(p.status(0, 0)) && RunStore(dir).ReadCandidate(0, 0).status == moment.at;
+    };
+    const rlim_t no_room = 1;
+    if (moment.at == CandidateStatus::kTraining) {
+      // paused at a safe point, the limit lands; the acknowledgement of the
+      // resume is then the first write that fails
+      ASSERT_TRUE(WaitUntil(reached)) << TextOf(dir + ".log");
+      const std::string log = dir + ".control.log";
+      ASSERT_EQ(RunCommand(Exe() + " control " + dir + " pause > " + log + " 2>&1"), 0) << TextOf(log);
+      ASSERT_TRUE(LimitFileSize(pid, moment.below_run_json ? no_room : fs::file_size(p.events()) + 1))
+          << std::strerror(errno);
+      Command resume;
+      resume.type = CommandType::kResume;
+      ASSERT_TRUE(RunStore(dir).AppendCommand(resume).ok());
+    } else {
+      // the evaluation worker takes a few hundred milliseconds to start:
+      // the loop is stopped in between, and then has room for status.json
+      // (115 bytes) but not for metrics.json (2.7 kB) or run.json
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(2);
+      while (!reached() && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      ASSERT_EQ(::kill(pid, SIGSTOP), 0);
+      ASSERT_TRUE(reached()) << TextOf(dir + ".log");
+      ASSERT_TRUE(LimitFileSize(pid, 1000)) << std::strerror(errno);
+      ASSERT_EQ(::kill(pid, SIGCONT), 0);
+    }
+    int wstatus = 0;
+    ASSERT_EQ(waitpid(pid, &wstatus, 0), pid);
+    ASSERT_TRUE(WIFEXITED(wstatus));
+    EXPECT_EQ(WEXITSTATUS(wstatus), 3) << TextOf(dir + ".log");
+
+    auto run = RunStore(dir).ReadRun();
+    ASSERT_TRUE(run.ok()) << run.error();
+    if (moment.below_run_json) {
+      // run.json could not say so: it still says running, which a report
+      // of a run with no process shows as stopped (resumable)
+      EXPECT_EQ(run->status, RunStatus::kRunning);
+      ASSERT_EQ(RunCommand(Exe() + " report " + dir + " > " + dir + ".report 2>&1"), 0);
+      EXPECT_NE(TextOf(dir + ".report").find("stopped"), std::string::npos) << TextOf(dir + ".report");
+    } else {
+      EXPECT_EQ(run->status, RunStatus::kFailed);
+      EXPECT_NE(run->message.find(p.events() + ": File too large"), std::string::npos)
+          << run->message;
+    }
+    ExpectNothingDoneThatWasNotWritten(dir, "after the failed write");
+    EXPECT_FALSE(FileExists(p.verdict(0))) << "the iteration was judged although the run stopped";
+    if (moment.at == CandidateStatus::kTrained) {
+      EXPECT_EQ(RunStore(dir).ReadCandidate(0, 0).status, CandidateStatus::kTrained);
+      EXPECT_FALSE(RunStore(dir).ReadMetrics(0, 0).has_value());
+    }
+
+    const std::string resumed_log = dir + ".resume.log";
+    EXPECT_EQ(RunCommand(Exe() + " resume " + dir + " > " + resumed_log + " 2>&1"), reference_rc)
+        << TextOf(resumed_log);
+    ExpectNothingDoneThatWasNotWritten(dir, "after resume");
+    RunStore store(dir);
+    EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated);
+    EXPECT_TRUE(store.ReadVerdict(0).has_value());
+    EXPECT_TRUE(FileExists(p.best()));
+    auto metrics = store.ReadMetrics(0, 0);
+    ASSERT_TRUE(metrics.has_value());
+    // a training that had finished is evaluated as the undisturbed one was
+    if (moment.at == CandidateStatus::kTrained)
+      EXPECT_EQ(metrics->task_score(), reference_metrics.task_score());
+  }
+  fs::remove_all(parent);
 }
 
 // Ctrl-C during training: the worker checkpoints before it exits (there is

@@ -2,6 +2,8 @@
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -52,7 +54,8 @@ TEST(WriteAtomic, AFailedStreamKeepsTheOldFile) {
     out.setstate(std::ios::badbit);  // what a failed write leaves
   });
   EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.error().find(path + ".tmp."), std::string::npos) << s.error();
+  // the file people know, not the temporary one that is gone again
+  EXPECT_EQ(s.error().rfind("cannot write " + path + ": ", 0), 0u) << s.error();
   EXPECT_EQ(ReadFile(path).value(), "old");
   EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"agent.ckpt"});
 }
@@ -143,6 +146,38 @@ TEST(AppendLine, AddsWholeLines) {
   ASSERT_TRUE(AppendLine(path, "{\"step\":1}").ok());
   ASSERT_TRUE(AppendLine(path, "{\"step\":2}").ok());
   EXPECT_EQ(ReadFile(path).value(), "{\"step\":1}\n{\"step\":2}\n");
+}
+
+// A line that does not fit (here past a file-size limit, as on a full disk)
+// is an error naming the file and the OS's reason, and leaves no torn line:
+// the file ends with the last whole line, and an append after the limit is
+// lifted starts a line of its own. Atomic writes fail the same way, naming
+// the target.
+TEST(AppendLine, AFailedAppendNamesTheFileAndLeavesNoTornLine) {
+  const std::string dir = testing::MakeTempDir("aro_fs");
+  const std::string path = dir + "/events.jsonl";
+  ASSERT_TRUE(AppendLine(path, "{\"line\":1}").ok());
+  pid_t pid = fork();
+  if (pid == 0) {
+    signal(SIGXFSZ, SIG_IGN);
+    struct rlimit limit {};
+    getrlimit(RLIMIT_FSIZE, &limit);
+    limit.rlim_cur = 20;  // the first line is 11 bytes: the second fits in part
+    setrlimit(RLIMIT_FSIZE, &limit);
+    Status torn = AppendLine(path, "{\"line\":2222}");
+    Status atomic = WriteFileAtomic(dir + "/metrics.json", std::string(100, 'x'));
+    bool named = !torn.ok() && torn.error() == "cannot append to " + path + ": File too large" &&
+                 !atomic.ok() &&
+                 atomic.error() == "cannot write " + dir + "/metrics.json: File too large";
+    _exit(named ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "the errors did not name the files";
+  EXPECT_EQ(ReadFile(path).value(), "{\"line\":1}\n");
+  EXPECT_EQ(FilesIn(dir), std::vector<std::string>{"events.jsonl"});
+  ASSERT_TRUE(AppendLine(path, "{\"line\":3}").ok());
+  EXPECT_EQ(ReadFile(path).value(), "{\"line\":1}\n{\"line\":3}\n");
 }
 
 }  // namespace
