@@ -27,6 +27,7 @@
 #include "core/loop/loop.h"
 #include "core/loop/progress.h"
 #include "core/loop/task_table.h"
+#include "core/protocol/worker_messages.h"
 #include "core/report/html_report.h"
 #include "core/sim/robot.h"
 #ifdef ARO_HAVE_GUI
@@ -165,19 +166,25 @@ class StatusPrinter {
         }
         break;
       }
-      case EventType::kTrainingRecord:
-        if (e.data.value("type", "") == "eval")
+      case EventType::kTrainingRecord: {
+        auto data = TrainingEventFromJson(e.data);
+        if (!data) break;
+        if (const auto* cut = std::get_if<CutNotice>(&*data)) {
+          Line(fmt::format("  candidate {} {}", e.candidate, cut->reason));
+          break;
+        }
+        const WorkerMessage& m = std::get<WorkerMessage>(*data);
+        if (const auto* eval = std::get_if<EvalRecord>(&m))
           Line(fmt::format("  candidate {} eval at {} steps: return {:.1f}{}", e.candidate,
-                           e.data.value("step", 0), e.data.value("mean_return", 0.0),
-                           e.data.contains("task_score")
-                               ? fmt::format(", task_score {:.3f}", e.data.value("task_score", 0.0))
+                           eval->step, eval->mean_return,
+                           std::isfinite(eval->task_score)
+                               ? fmt::format(", task_score {:.3f}", eval->task_score)
                                : ""));
-        else if (e.data.value("type", "") == "cut")
-          Line(fmt::format("  candidate {} {}", e.candidate, e.data.value("reason", "")));
-        else if (e.data.value("type", "") == "warm_start")
+        else if (std::holds_alternative<WarmStartMessage>(m))
           // the worker's message with the job's source: a WarmStartRecord's keys
           Line(fmt::format("  candidate {} {}", e.candidate, WarmStartRecord::FromJson(e.data).Describe()));
         break;
+      }
       case EventType::kCandidateStatus: {
         const CandidateState state = CandidateState::FromJson(e.data);
         if (state.status == CandidateStatus::kFailed)

@@ -20,7 +20,8 @@
 #include "core/loop/worker_pool.h"
 #include "core/loop/workers.h"
 #include "core/rl/policy.h"
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
+#include "core/protocol/worker_messages.h"
 #include "core/rl/sac_agent.h"
 #include "core/rl/sac_config.h"
 #include "core/rl/trainer.h"
@@ -81,7 +82,7 @@ class TrainProgress {
   TrainProgress(const SacConfig& config, bool quiet)
       : total_(config.total_steps), learning_starts_(config.learning_starts), quiet_(quiet) {}
 
-  void OnRecord(const Record& r) {
+  void OnRecord(const TrainingRecord& r) {
     if (auto* e = std::get_if<EpisodeRecord>(&r)) {
       recent_ = std::isnan(recent_) ? e->ret : 0.9 * recent_ + 0.1 * e->ret;
       episodes_ = e->episode + 1;
@@ -268,15 +269,18 @@ int TrainWithReward(const TrainArgs& a, const SacConfig& config, const Env& env,
   int64_t steps = 0;
   double wall_s = 0;
   LocalLauncher launcher;
-  auto worker = launcher.Launch(std::move(spec), [&](const nlohmann::json& m) {
-    const std::string type = m.value("type", "");
-    if (type == "error") {
-      error = m.value("message", "");
-    } else if (type == "done" || type == "stopped") {
-      steps = m.value("steps", int64_t{0});
-      wall_s = m.value("wall_s", 0.0);
-    } else if (type == "episode" || type == "log" || type == "eval") {
-      if (auto record = RecordFromJson(m)) progress.OnRecord(*record);
+  auto worker = launcher.Launch(std::move(spec), [&](const nlohmann::json& line) {
+    auto m = MessageFromJson(line);
+    if (!m) return;
+    if (const auto* e = std::get_if<ErrorMessage>(&*m)) {
+      error = e->message;
+    } else if (const auto* done = std::get_if<DoneMessage>(&*m)) {
+      steps = done->steps;
+      wall_s = done->wall_s;
+    } else if (const auto* stopped = std::get_if<StoppedMessage>(&*m)) {
+      steps = stopped->steps;
+    } else if (auto record = AsTrainingRecord(*m)) {
+      progress.OnRecord(*record);
     }
   });
   if (!worker) return Failed(worker.error(), 3);
@@ -359,7 +363,7 @@ void SetUpTrain(CLI::App& root, CommandContext& context) {
     TrainOptions opt;
     opt.out_dir = a->out;
     opt.resume = a->resume;
-    opt.listener = [&progress](const Record& r) { progress.OnRecord(r); };
+    opt.listener = [&progress](const TrainingRecord& r) { progress.OnRecord(r); };
     auto result = Train(config, **env, opt);
     progress.Finish();
     if (!result) {
@@ -420,7 +424,7 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     opt.out_dir = dir;
     double steps_sum = 0, secs = 0, update_ms = 0;
     int n_update = 0;
-    opt.listener = [&](const Record& r) {
+    opt.listener = [&](const TrainingRecord& r) {
       auto* l = std::get_if<LogRecord>(&r);
       // only intervals that lie wholly after learning_starts
       if (l == nullptr || l->step - c.log_interval < c.learning_starts) return;

@@ -17,7 +17,7 @@ add_library(aro_test_fixture STATIC support/fixture_run.cc)
 target_link_libraries(aro_test_fixture PUBLIC aro_loop aro_rl aro_run aro_video aro_sim aro_test_support)
 
 # one gtest executable per area, mirroring core/
-foreach(area common sim codegen rl llm run video render report loop ui app slurm)
+foreach(area common protocol sim codegen rl llm run video render report loop ui app slurm)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

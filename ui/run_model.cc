@@ -275,7 +275,7 @@ void RunModel::ReadCandidate(const RunStore& store, long long steps, CandidateVi
       ++c->curves.bad_lines;
       continue;
     }
-    AddTrainingRecord(j, &c->curves);
+    AddTrainingLine(j, &c->curves);
   }
   // events.jsonl leaves training progress out, so a followed run has none:
   // train.jsonl says how far each candidate got

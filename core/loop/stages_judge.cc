@@ -56,7 +56,7 @@ nlohmann::json JudgedTraining(const RunStore& store, int it, int c) {
   nlohmann::json t = nlohmann::json::object();
   if (auto job = store.ReadJob(it, c)) {
     t["budget"] = job->steps;
-    if (job->warm_start && job->warm_start->error.empty())
+    if (job->warm_start && job->warm_start->outcome.error.empty())
       t["warm_start"] = job->warm_start->source;
   }
   if (auto used = store.ReadEvaluatedPolicy(it, c)) {

@@ -1,9 +1,12 @@
 // The train stage: one sandboxed aro_worker per reward candidate, at most
 // config.jobs at once, through the loop's WorkerPool.
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <optional>
+#include <type_traits>
+#include <variant>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -12,6 +15,7 @@
 #include "core/loop/cut_rule.h"
 #include "core/loop/stages.h"
 #include "core/loop/workers.h"
+#include "core/protocol/worker_messages.h"
 #include "core/rl/trainer.h"
 
 namespace aro {
@@ -63,21 +67,15 @@ WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
 }
 
 // job.json's warm_start gets what the worker's relabeling did
-void RecordWarmStart(LoopContext& ctx, int it, int c, const nlohmann::json& m) {
+void RecordWarmStart(LoopContext& ctx, int it, int c, const WarmStartMessage& m) {
   auto job = ctx.store.ReadJob(it, c);
   if (!job || !job->warm_start) return;
   WarmStartRecord& w = *job->warm_start;
-  w.transitions = m.value("transitions", -1LL);
-  w.relabel_s = m.value("relabel_s", 0.0);
-  w.mismatched_obs = m.value("mismatched_obs", -1LL);
-  w.changed_done = m.value("changed_done", -1LL);
-  w.critic_updates = m.value("critic_updates", -1LL);
-  w.learning_rate = m.value("learning_rate", 0.0);
-  job->steps = m.value("steps", job->steps);  // the full budget after a failed warm start
-  w.error = m.value("error", "");
+  w.outcome = m.outcome;
+  if (m.steps > 0) job->steps = m.steps;  // the full budget after a failed warm start
   if (!ctx.Written(ctx.store.WriteJob(it, c, *job))) return;
   // the status printer and the workbench's log show it
-  nlohmann::json event = m;
+  nlohmann::json event = MessageToJson(m);
   event["source"] = w.source;
   event["agent_kind"] = w.agent_kind;
   ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
@@ -105,10 +103,10 @@ class CutTracker {
     std::lock_guard<std::mutex> lock(mutex_);
     Apply(watcher_.Ended(c, ok));
   }
-  void Evaluated(int c, const nlohmann::json& eval) {
-    if (!HasScore(eval)) return;
+  void Evaluated(int c, const EvalRecord& eval) {
+    if (!std::isfinite(eval.task_score)) return;  // no evaluation function scored it
     std::lock_guard<std::mutex> lock(mutex_);
-    Apply(watcher_.Evaluated(c, eval.value("step", 0LL), eval["task_score"].get<double>()));
+    Apply(watcher_.Evaluated(c, eval.step, eval.task_score));
   }
   void Restarted(int c, int64_t budget) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -127,9 +125,9 @@ class CutTracker {
       if (queued && !fs::exists(fs::path(ctx_.store.paths().train_dir(it_, c)) / kAgentFile, ec))
         continue;
       if (!queued && ctx_.StatusOf(it_, c) == CandidateStatus::kFailed) continue;
-      for (const nlohmann::json& record : ctx_.store.ReadTrainLog(it_, c))
-        if (record.is_object() && record.value("type", "") == "eval" && HasScore(record))
-          watcher_.Recorded(c, record.value("step", 0LL), record["task_score"].get<double>());
+      for (const TrainingRecord& record : ctx_.store.ReadTrainLog(it_, c))
+        if (const auto* eval = std::get_if<EvalRecord>(&record); eval && std::isfinite(eval->task_score))
+          watcher_.Recorded(c, eval->step, eval->task_score);
     }
   }
 
@@ -142,7 +140,7 @@ class CutTracker {
       if (!ctx_.Written(ctx_.store.WriteTrainControl(it_, order.candidate, control))) return;
       if (!order.cut.empty())
         ctx_.Emit(EventType::kTrainingRecord, it_, order.candidate, "train", "",
-                  {{"type", "cut"}, {"reason", order.cut}, {"ahead", order.ahead}});
+                  TrainingEventToJson(CutNotice{order.cut, order.ahead}));
     }
   }
   // Local workers share this machine's cores, so one that ends frees a core
@@ -150,9 +148,6 @@ class CutTracker {
   // (nothing to share).
   static int FreeableSlots(const RunConfig& config) {
     return config.backend == WorkerBackend::kLocal ? config.jobs : 1;
-  }
-  static bool HasScore(const nlohmann::json& eval) {
-    return eval.contains("task_score") && eval["task_score"].is_number();
   }
   static CutRule Rule(const RunConfig& config) {
     CutRule rule;
@@ -182,29 +177,35 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
   auto said = std::make_shared<TrainingWorkerState>();
   WorkerPool::Job job;
   job.spec = TrainingSpec(ctx, it, c);
-  job.on_message = [&ctx, it, c, said, cuts](const nlohmann::json& m) {
-    const std::string type = m.value("type", "");
-    if (type == "progress") {
-      ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", m);
+  job.on_message = [&ctx, it, c, said, cuts](const nlohmann::json& line) {
+    auto parsed = MessageFromJson(line);
+    if (!parsed) {
+      spdlog::warn("iteration {} candidate {}: {}", it, c, parsed.error());
       return;
     }
-    if (type == "error") {
-      said->error = m.value("message", "");
-      return;
-    }
-    if (type == "warm_start") {
-      RecordWarmStart(ctx, it, c, m);
-      // trained from scratch instead: the step-0 score was not its own
-      if (!m.value("error", "").empty()) cuts->Restarted(c, m.value("steps", 0LL));
-      return;
-    }
-    if (type == "done" && m.contains("stopped_early"))
-      said->stopped_early = EarlyStop{m["stopped_early"].value("reason", ""), m["stopped_early"].value("step", 0LL)};
-    if (type == "done" && m.contains("scoring_error"))
-      spdlog::warn("iteration {} candidate {}: task scoring during training stopped: {}", it, c,
-                   m.value("scoring_error", ""));
-    if (type != "text") ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", m);
-    if (type == "eval") cuts->Evaluated(c, m);
+    std::visit(
+        [&](const auto& m) {
+          using T = std::decay_t<decltype(m)>;
+          if constexpr (std::is_same_v<T, ProgressMessage>) {
+            ctx.Emit(EventType::kTrainingProgress, it, c, "train", "", line);
+          } else if constexpr (std::is_same_v<T, ErrorMessage>) {
+            said->error = m.message;
+          } else if constexpr (std::is_same_v<T, WarmStartMessage>) {
+            RecordWarmStart(ctx, it, c, m);
+            // trained from scratch instead: the step-0 score was not its own
+            if (!m.outcome.error.empty()) cuts->Restarted(c, m.steps);
+          } else if constexpr (!std::is_same_v<T, TextMessage>) {
+            if constexpr (std::is_same_v<T, DoneMessage>) {
+              said->stopped_early = m.stopped_early;
+              if (!m.scoring_error.empty())
+                spdlog::warn("iteration {} candidate {}: task scoring during training stopped: {}",
+                             it, c, m.scoring_error);
+            }
+            ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", line);
+            if constexpr (std::is_same_v<T, EvalRecord>) cuts->Evaluated(c, m);
+          }
+        },
+        *parsed);
   };
   job.on_state = [&ctx, it, c](const RunningWorker::State& s) {
     ctx.Emit(EventType::kWorkerJob, it, c, "train", s.state,
@@ -354,7 +355,7 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
   if (job.warm_start) {
     // one that failed trained from scratch with the full budget, and its
     // checkpoint is a from-scratch agent's: a resume goes on with that budget
-    job.steps = job.warm_start->error.empty() ? RefineSteps(config) : config.steps;
+    job.steps = job.warm_start->outcome.error.empty() ? RefineSteps(config) : config.steps;
     job.warm_start->fallback_steps = config.steps;
   }
   job.seed = config.seed + 1000ull * it + c;

@@ -17,6 +17,7 @@
 #include "core/codegen/loader.h"
 #include "core/codegen/sandbox.h"
 #include "core/common/fs.h"
+#include "core/protocol/worker_messages.h"
 #include "core/run/records.h"
 #include "core/run/run_paths.h"
 #include "core/rl/policy.h"
@@ -33,8 +34,10 @@ namespace {
 std::atomic<bool> g_stop_training{false};
 void OnStopSignal(int) { g_stop_training.store(true); }
 
+void Send(ChildChannel& channel, const WorkerMessage& message) { channel.Send(MessageToJson(message)); }
+
 int Fail(ChildChannel& channel, int code, const std::string& message, bool nan = false) {
-  channel.Send({{"type", "error"}, {"message", message}, {"nan", nan}});
+  Send(channel, ErrorMessage{message, nan});
   return code;
 }
 
@@ -109,19 +112,20 @@ EpisodeScorer TaskScorer(const mjModel* model, GeneratedCode* code, const std::s
   };
 }
 
-// what a warm start did, for the loop's job.json
-nlohmann::json WarmStartMessage(const WarmStartResult& warm) {
-  nlohmann::json m{{"type", "warm_start"},
-                   {"source_step", warm.source_step},
-                   {"best_agent", warm.best_agent},
-                   {"transitions", warm.relabel.transitions},
-                   {"relabel_s", warm.relabel.seconds},
-                   {"mismatched_obs", warm.relabel.mismatched_obs},
-                   {"changed_done", warm.relabel.changed_done},
-                   {"critic_updates", warm.critic_updates},
-                   {"learning_rate", warm.learning_rate},
-                   {"critic_s", warm.critic_s}};
-  if (!warm.error.empty()) m["error"] = warm.error;
+// what a warm start did, for the loop's job.json; `steps`: the budget now
+WarmStartMessage WarmStartReport(const WarmStartResult& warm, int64_t steps) {
+  WarmStartMessage m;
+  m.source_step = warm.source_step;
+  m.best_agent = warm.best_agent;
+  m.critic_s = warm.critic_s;
+  m.steps = steps;
+  m.outcome.transitions = warm.relabel.transitions;
+  m.outcome.relabel_s = warm.relabel.seconds;
+  m.outcome.mismatched_obs = warm.relabel.mismatched_obs;
+  m.outcome.changed_done = warm.relabel.changed_done;
+  m.outcome.critic_updates = warm.critic_updates;
+  m.outcome.learning_rate = warm.learning_rate;
+  m.outcome.error = warm.error;
   return m;
 }
 
@@ -253,8 +257,8 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
       SetTorchThreads(threads);
     }
   };
-  options.listener = [&](const Record& record) {
-    channel.Send(RecordToJson(record));
+  options.listener = [&](const TrainingRecord& record) {
+    channel.Send(RecordToJson(record));  // a WorkerMessage's JSON too
     if (std::holds_alternative<LogRecord>(record)) poll_control();
     int64_t step = RecordStep(record);
     if (step == last_progress) return;
@@ -266,7 +270,7 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
     }
     double elapsed = std::chrono::duration<double>(now - first_time).count();
     double rate = elapsed > 1.0 ? (step - first_step) / elapsed : 0.0;
-    channel.Send({{"type", "progress"}, {"step", step}, {"total", steps}, {"steps_per_s", rate}});
+    Send(channel, ProgressMessage{step, steps, rate});
   };
   (*env)->SetReward(options.reward);
   if (options.termination) (*env)->SetTermination(options.termination);
@@ -298,15 +302,13 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
       trainer = SacTrainer::Create(*config, **env, options);
       if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
     }
-    nlohmann::json message = WarmStartMessage(*warm);
-    message["steps"] = steps;
-    channel.Send(message);
+    Send(channel, WarmStartReport(*warm, steps));
   }
   auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
   const bool cut = trained->cancelled && !cut_reason.empty();
   if (trained->cancelled && !cut) {
-    channel.Send({{"type", "stopped"}, {"steps", trained->steps}});
+    Send(channel, StoppedMessage{trained->steps});
     return kTrainStoppedExit;
   }
 
@@ -329,17 +331,16 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   used.steps = trained->steps;
   if (Status s = WriteJsonAtomic(paths.evaluated_policy(), used.ToJson()); !s)
     return Fail(channel, 3, "recording which policy was evaluated: " + s.error());
-  nlohmann::json done{{"type", "done"},
-                      {"steps", trained->steps},
-                      {"wall_s", trained->wall_s},
-                      {"threads", threads},
-                      {"checkpoints", trained->checkpoints},
-                      {"checkpoint_s", trained->checkpoint_s}};
-  if (trained->stopped_early)
-    done["stopped_early"] = {{"reason", trained->stop_reason}, {"step", trained->steps}};
-  if (cut) done["stopped_early"] = {{"reason", cut_reason}, {"step", trained->steps}};
-  if (!trained->scoring_error.empty()) done["scoring_error"] = trained->scoring_error;
-  channel.Send(done);
+  DoneMessage done;
+  done.steps = trained->steps;
+  done.wall_s = trained->wall_s;
+  done.threads = threads;
+  done.checkpoints = trained->checkpoints;
+  done.checkpoint_s = trained->checkpoint_s;
+  if (trained->stopped_early) done.stopped_early = EarlyStop{trained->stop_reason, trained->steps};
+  if (cut) done.stopped_early = EarlyStop{cut_reason, trained->steps};
+  done.scoring_error = trained->scoring_error;
+  Send(channel, done);
   return 0;
 }
 

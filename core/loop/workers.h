@@ -4,20 +4,14 @@
 // episodes. Both enter the sandbox before they load generated code and
 // report over the worker channel (core/codegen/worker.h) in JSON lines:
 //
-//   train:    training records (core/rl/records.h: episode, log, eval),
-//             {"type":"warm_start","source_step","best_agent","transitions",
-//              "relabel_s","mismatched_obs","changed_done","critic_updates",
-//              "learning_rate","critic_s","error"?} once, when job.json asks
-//              for a warm start,
-//             {"type":"progress","step","total","steps_per_s"},
-//             {"type":"stopped","steps"} | {"type":"done","steps","wall_s","threads",
-//              "checkpoints","checkpoint_s",
-//              "stopped_early"?: {"reason","step"}, "scoring_error"?}
-//             The train worker also reads train/control.json at each log
-//             record (TrainControlRecord): a cut ends training as if the
-//             budget were spent, more threads apply at once.
-//   evaluate: {"type":"result", MetricsRecord::ToJson's "episodes", "metrics"}
-//   both:     {"type":"error","message","nan"} before a failing exit
+//   train:    the WorkerMessage types of core/protocol/worker_messages.h
+//             (training records, warm_start once when job.json asks for a
+//             warm start, progress, then stopped or done; error before a
+//             failing exit). The train worker also reads train/control.json
+//             at each log record (TrainControlRecord): a cut ends training
+//             as if the budget were spent, more threads apply at once.
+//   evaluate: {"type":"result", MetricsRecord::ToJson's "episodes", "metrics"},
+//             or the protocol's error message
 #ifndef ARO_CORE_LOOP_WORKERS_H_
 #define ARO_CORE_LOOP_WORKERS_H_
 

@@ -79,7 +79,9 @@ std::vector<CandidateData> ReadCandidates(const RunStore& store, const Iteration
     d.summary = c;
     if (auto code = store.ReadAccepted(CodeKind::kReward, it.iteration, c.candidate)) d.reward = code->code;
     d.metrics = store.ReadMetrics(it.iteration, c.candidate);
-    for (const nlohmann::json& r : store.ReadTrainLog(it.iteration, c.candidate)) AddTrainingRecord(r, &d.curves);
+    const TrainLog log = store.ReadTrainLog(it.iteration, c.candidate);
+    for (const TrainingRecord& r : log) AddTrainingRecord(r, &d.curves);
+    d.curves.bad_lines += log.unreadable;
     out.push_back(std::move(d));
   }
   return out;

@@ -1,5 +1,5 @@
 // Training curves of one candidate, as train/train.jsonl records them
-// (core/rl/records.h): the workbench's Training panel and the HTML report
+// (core/protocol/training_records.h): the workbench's Training panel and the HTML report
 // draw the same series from the same reader.
 #ifndef ARO_CORE_REPORT_TRAINING_CURVES_H_
 #define ARO_CORE_REPORT_TRAINING_CURVES_H_
@@ -9,6 +9,8 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "core/protocol/training_records.h"
 
 namespace aro {
 
@@ -34,9 +36,11 @@ struct TrainingCurves {
   int bad_lines = 0;
 };
 
-// Adds one train.jsonl record (RecordToJson's format) to the curves; a line
-// that is not a known record counts in bad_lines.
-void AddTrainingRecord(const nlohmann::json& record, TrainingCurves* curves);
+// Adds one training record to the curves.
+void AddTrainingRecord(const TrainingRecord& record, TrainingCurves* curves);
+// The same from a train.jsonl line (JSON, the worker's format); a line that
+// is no training record counts in bad_lines.
+void AddTrainingLine(const nlohmann::json& line, TrainingCurves* curves);
 
 }  // namespace aro
 

@@ -25,12 +25,11 @@ add_library(aro_rl STATIC
   replay_buffer.cc
   sac_agent.cc
   policy.cc
-  records.cc
   event_file.cc
   torchscript_export.cc
   trainer.cc
 )
 target_include_directories(aro_rl PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_rl PUBLIC aro_common aro_sim nlohmann_json::nlohmann_json
+target_link_libraries(aro_rl PUBLIC aro_common aro_protocol aro_sim nlohmann_json::nlohmann_json
                       PRIVATE torch aro_tb_proto DNNL::dnnl ${CMAKE_DL_LIBS})
 target_compile_options(aro_rl PRIVATE -Wall -Wextra)

@@ -73,7 +73,7 @@ std::string FrameRecord(const std::string& data) {
   return out;
 }
 
-NamedValues RecordScalars(const Record& record) {
+NamedValues RecordScalars(const TrainingRecord& record) {
   NamedValues out;
   if (const auto* e = std::get_if<EpisodeRecord>(&record)) {
     Add(&out, "rollout/return", e->ret);

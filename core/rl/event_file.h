@@ -20,7 +20,7 @@
 #include <string>
 
 #include "core/common/result.h"
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
 
 namespace aro {
 
@@ -42,7 +42,7 @@ std::string FrameRecord(const std::string& data);
 //            time/env_steps_per_s, time/updates_per_s, time/update_ms
 //   eval:    eval/mean_return, eval/std_return, eval/mean_length,
 //            eval/task_score, eval_reward/<term> (mean episode sums)
-NamedValues RecordScalars(const Record& record);
+NamedValues RecordScalars(const TrainingRecord& record);
 
 class EventFileWriter {
  public:
@@ -60,7 +60,7 @@ class EventFileWriter {
   // at steps >= step (the steps a resumed training runs again)
   Status WriteRestart(int64_t step);
   // records of a training, as RecordScalars gives them
-  Status Write(const Record& record) {
+  Status Write(const TrainingRecord& record) {
     return WriteScalars(RecordStep(record), RecordScalars(record));
   }
 

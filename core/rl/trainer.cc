@@ -223,7 +223,7 @@ class SacTrainer::Impl {
   Impl(const SacConfig& config, Env& env, const TrainOptions& opt);
   Status Init();
 
-  Result<std::vector<Record>> Step();
+  Result<std::vector<TrainingRecord>> Step();
   Result<EvalRecord> Evaluate();
   Status Checkpoint();
   bool finished() const { return cancelled_ || stopped_early_ || st_.step >= config_.total_steps; }
@@ -239,7 +239,7 @@ class SacTrainer::Impl {
   void LogIfDue();
   Status EvaluateIfDue();
   Status KeepIfBest(const EvalRecord& rec);
-  void Emit(const Record& r);
+  void Emit(const TrainingRecord& r);
   double Wall() const { return st_.wall_offset + Seconds(t_start_); }
 
   const SacConfig config_;
@@ -276,7 +276,7 @@ class SacTrainer::Impl {
   Clock::time_point t_start_, log_t0_;
   Status write_status_ = Status::Ok();
   std::unique_ptr<EventFileWriter> events_;  // TensorBoard scalars of the records
-  std::vector<Record> emitted_;
+  std::vector<TrainingRecord> emitted_;
   bool cancelled_ = false;
   bool stopped_early_ = false;
   // config.learning_starts, or 0 once a warm start brought experience along
@@ -455,7 +455,7 @@ void SacTrainer::Impl::BeginEpisode() {
   std::copy(o, o + obs_dim_, obs_.begin());
 }
 
-Result<std::vector<Record>> SacTrainer::Impl::Step() {
+Result<std::vector<TrainingRecord>> SacTrainer::Impl::Step() {
   emitted_.clear();
   if (opt_.cancel && opt_.cancel->load()) {
     cancelled_ = true;
@@ -707,7 +707,7 @@ Status SacTrainer::Impl::Checkpoint() {
   return s;
 }
 
-void SacTrainer::Impl::Emit(const Record& r) {
+void SacTrainer::Impl::Emit(const TrainingRecord& r) {
   if (files_ && write_status_.ok())
     write_status_ = AppendLine(records_path_, RecordToJson(r).dump());
   if (events_ && write_status_.ok()) write_status_ = events_->Write(r);
@@ -755,7 +755,7 @@ Result<TrainResult> SacTrainer::Run() {
   return result();
 }
 
-Result<std::vector<Record>> SacTrainer::Step() { return impl_->Step(); }
+Result<std::vector<TrainingRecord>> SacTrainer::Step() { return impl_->Step(); }
 Result<EvalRecord> SacTrainer::Evaluate() { return impl_->Evaluate(); }
 Status SacTrainer::Checkpoint() { return impl_->Checkpoint(); }
 bool SacTrainer::finished() const { return impl_->finished(); }

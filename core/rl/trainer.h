@@ -6,7 +6,7 @@
 //
 // Run directory (when TrainOptions::out_dir is set):
 //   config.json  the SacConfig plus robot, obs_dim, act_dim
-//   train.jsonl  records (core/rl/records.h), appended as they happen
+//   train.jsonl  records (core/protocol/training_records.h), appended as they happen
 //   events.out.tfevents.<secs>.<host>
 //                the same records as TensorBoard scalars (core/rl/event_file.h),
 //                a new file per process; a resumed one starts with a
@@ -47,7 +47,7 @@
 #include <vector>
 
 #include "core/common/result.h"
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
 #include "core/rl/relabel.h"
 #include "core/rl/sac_config.h"
 #include "core/sim/env.h"
@@ -67,7 +67,7 @@ struct TrainOptions {
   // resume from out_dir/agent.ckpt when it exists (records after the
   // checkpoint's step are dropped from train.jsonl); otherwise start fresh
   bool resume = false;
-  std::function<void(const Record&)> listener;
+  std::function<void(const TrainingRecord&)> listener;
   const std::atomic<bool>* cancel = nullptr;  // polled between env steps
   std::function<void()> pause_hook;           // called between env steps; may block
   // when set, replace the reward / termination of the training env and of
@@ -155,7 +155,7 @@ class SacTrainer {
   // `pause_hook` first), then the gradient steps, log record, evaluation
   // (periodic, or the last step's) and periodic checkpoint due at that
   // step. Returns the records it produced.
-  Result<std::vector<Record>> Step();
+  Result<std::vector<TrainingRecord>> Step();
   // One evaluation round (config.eval_episodes deterministic episodes on the
   // evaluation env); keeps the best policy so far. An error when the config
   // has evaluation off.

@@ -6,5 +6,5 @@ add_library(aro_run STATIC
   run_lock.cc
 )
 target_include_directories(aro_run PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_run PUBLIC aro_common aro_codegen aro_llm nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(aro_run PUBLIC aro_common aro_protocol aro_codegen aro_llm nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(aro_run PRIVATE -Wall -Wextra)

@@ -219,7 +219,7 @@ RunRecord RunRecord::FromJson(const nlohmann::json& j) {
 nlohmann::json CandidateState::ToJson() const {
   nlohmann::json j{{"status", CandidateStatusName(status)}, {"reason", reason}, {"time", time}};
   if (task_score >= 0) j["task_score"] = task_score;
-  if (stopped_early) j["stopped_early"] = {{"reason", stopped_early->reason}, {"step", stopped_early->step}};
+  if (stopped_early) j["stopped_early"] = stopped_early->ToJson();
   return j;
 }
 
@@ -232,10 +232,7 @@ CandidateState CandidateState::FromJson(const nlohmann::json& j) {
   Get(j, "task_score", &s.task_score);
   Get(j, "time", &s.time);
   if (j.contains("stopped_early") && j["stopped_early"].is_object()) {
-    EarlyStop e;
-    Get(j["stopped_early"], "reason", &e.reason);
-    Get(j["stopped_early"], "step", &e.step);
-    s.stopped_early = e;
+    s.stopped_early = EarlyStop::FromJson(j["stopped_early"]);
   }
   return s;
 }
@@ -254,13 +251,14 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
 }
 
 std::string WarmStartRecord::Describe() const {
-  if (!error.empty()) return "no warm start, trains from scratch: " + error;
+  const WarmStartOutcome& o = outcome;
+  if (!o.error.empty()) return "no warm start, trains from scratch: " + o.error;
   const std::string from = source + (agent_kind == "last" ? " (its last agent)" : "");
-  if (transitions < 0) return "warm-starting from " + from;
+  if (o.transitions < 0) return "warm-starting from " + from;
   std::string line = fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s", from,
-                                 transitions, relabel_s);
-  if (critic_updates >= 0) line += fmt::format(", {} critic-only updates", critic_updates);
-  if (learning_rate > 0) line += fmt::format(", Adam step {:g}", learning_rate);
+                                 o.transitions, o.relabel_s);
+  if (o.critic_updates >= 0) line += fmt::format(", {} critic-only updates", o.critic_updates);
+  if (o.learning_rate > 0) line += fmt::format(", Adam step {:g}", o.learning_rate);
   return line;
 }
 
@@ -269,14 +267,8 @@ nlohmann::json WarmStartRecord::ToJson() const {
                       {"checkpoint", checkpoint},
                       {"agent", agent},
                       {"agent_kind", agent_kind},
-                      {"transitions", transitions},
-                      {"relabel_s", relabel_s},
-                      {"mismatched_obs", mismatched_obs},
-                      {"changed_done", changed_done},
-                      {"critic_updates", critic_updates},
-                      {"learning_rate", learning_rate},
                       {"fallback_steps", fallback_steps}};
-  if (!error.empty()) j["error"] = error;
+  outcome.AddTo(&j);
   return j;
 }
 
@@ -286,14 +278,8 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "checkpoint", &r.checkpoint);
   Get(j, "agent", &r.agent);
   Get(j, "agent_kind", &r.agent_kind);
-  Get(j, "transitions", &r.transitions);
-  Get(j, "relabel_s", &r.relabel_s);
-  Get(j, "mismatched_obs", &r.mismatched_obs);
-  Get(j, "changed_done", &r.changed_done);
-  Get(j, "critic_updates", &r.critic_updates);
-  Get(j, "learning_rate", &r.learning_rate);
   Get(j, "fallback_steps", &r.fallback_steps);
-  Get(j, "error", &r.error);
+  r.outcome = WarmStartOutcome::FromJson(j);
   return r;
 }
 

@@ -15,6 +15,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/protocol/worker_messages.h"
+
 #include "core/codegen/screen.h"
 #include "core/llm/settings.h"
 
@@ -116,10 +118,6 @@ struct RunRecord {
 
 // status.json
 // why a candidate's training ended before its budget
-struct EarlyStop {
-  std::string reason;
-  long long step = 0;
-};
 
 struct CandidateState {
   CandidateStatus status = CandidateStatus::kPending;
@@ -158,14 +156,10 @@ struct WarmStartRecord {
   // checkpoint's: the source kept no best agent, or its best was the one it
   // inherited); "" in older runs
   std::string agent_kind;
-  long long transitions = -1;  // relabeled
-  double relabel_s = 0;
-  long long mismatched_obs = -1;
-  long long changed_done = -1;
-  long long critic_updates = -1;  // critic-only steps on the relabeled buffer
-  double learning_rate = 0;       // Adam's step size while refining (0 until reported)
-  long long fallback_steps = 0;   // the budget should the warm start fail (--steps)
-  std::string error;  // why the worker trained from scratch instead
+  long long fallback_steps = 0;  // the budget should the warm start fail (--steps)
+  // what the worker's relabeling did (its warm_start message); its error
+  // says why the worker trained from scratch instead
+  WarmStartOutcome outcome;
   // one line on how the training started: the status line of `aro run` and
   // the workbench's Training panel
   std::string Describe() const;

@@ -274,28 +274,29 @@ std::string RunStore::EvaluatedPolicy(int it, int cand) const {
   return ReadEvaluatedPolicy(it, cand).value_or(EvaluatedPolicyRecord()).policy;
 }
 
-std::vector<nlohmann::json> RunStore::ReadTrainLog(int it, int cand) const {
-  std::vector<nlohmann::json> records;
+TrainLog RunStore::ReadTrainLog(int it, int cand) const {
+  TrainLog log;
   auto text = ReadIfPresent(paths_.candidate(it, cand).train_log());
-  if (!text) return records;
+  if (!text) return log;
   for (const std::string& line : SplitLines(*text)) {
     if (line.empty()) continue;
-    records.push_back(nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false));
+    auto record = RecordFromJson(nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false));
+    if (record)
+      log.records.push_back(std::move(record).value());
+    else
+      ++log.unreadable;
   }
-  return records;
+  return log;
 }
 
 RewardTermHistory RunStore::ReadRewardTerms(int it, int cand) const {
   RewardTermHistory h;
-  for (const nlohmann::json& j : ReadTrainLog(it, cand)) {
-    if (!j.is_object() || j.value("type", "") != "eval") continue;
-    h.checkpoints.push_back(j.value("step", 0LL));
-    if (j.contains("terms") && j["terms"].is_object())
-      for (auto& [name, v] : j["terms"].items()) {
-        double value = v.is_number() ? v.get<double>() : (v.is_object() ? v.value("mean", 0.0) : 0.0);
-        h.terms[name].push_back(value);
-      }
-    if (j.contains("mean_return")) h.terms["(return)"].push_back(j["mean_return"].get<double>());
+  for (const TrainingRecord& record : ReadTrainLog(it, cand)) {
+    const auto* eval = std::get_if<EvalRecord>(&record);
+    if (eval == nullptr) continue;
+    h.checkpoints.push_back(eval->step);
+    for (const auto& [name, value] : eval->terms) h.terms[name].push_back(value);
+    if (std::isfinite(eval->mean_return)) h.terms["(return)"].push_back(eval->mean_return);
   }
   return h;
 }

@@ -20,6 +20,7 @@
 
 #include "core/common/result.h"
 #include "core/run/event.h"
+#include "core/protocol/training_records.h"
 #include "core/run/records.h"
 #include "core/run/run_paths.h"
 
@@ -86,6 +87,14 @@ struct CodeAttempt {
   nlohmann::json check_details;
 };
 
+// A candidate's training log as RunStore reads it; iterates its records.
+struct TrainLog {
+  std::vector<TrainingRecord> records;
+  int unreadable = 0;
+  auto begin() const { return records.begin(); }
+  auto end() const { return records.end(); }
+};
+
 class RunStore {
  public:
   explicit RunStore(std::string root) : paths_(std::move(root)) {}
@@ -140,9 +149,9 @@ class RunStore {
   // candidate folder (older runs: the last policy)
   std::optional<EvaluatedPolicyRecord> ReadEvaluatedPolicy(int it, int cand) const;
   std::string EvaluatedPolicy(int it, int cand) const;
-  // train/train.jsonl, a JSON value per line (unreadable lines: discarded
-  // values, for the reader to count)
-  std::vector<nlohmann::json> ReadTrainLog(int it, int cand) const;
+  // train/train.jsonl as typed records, and how many lines were none
+  // (a torn last line of a killed worker, a newer aro's record)
+  TrainLog ReadTrainLog(int it, int cand) const;
   // per-term reward means at each periodic evaluation, from train.jsonl
   RewardTermHistory ReadRewardTerms(int it, int cand) const;
   Status WriteWorkerStderr(int it, int cand, const std::string& text) const;

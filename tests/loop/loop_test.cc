@@ -1125,7 +1125,7 @@ TEST(MakeTrainingJobTest, AResumedCandidateWhoseWarmStartFailedKeepsTheFullBudge
   JobRecord earlier;
   earlier.warm_start = WarmStartRecord{};
   earlier.warm_start->source = "iter_00/cand_00";
-  earlier.warm_start->error = "cannot read the source checkpoint";
+  earlier.warm_start->outcome.error = "cannot read the source checkpoint";
   earlier.steps = 3000;
   ASSERT_TRUE(store.WriteJob(1, 1, earlier).ok());
   JobRecord job = MakeTrainingJob(ctx, 1, 1);
@@ -1133,7 +1133,7 @@ TEST(MakeTrainingJobTest, AResumedCandidateWhoseWarmStartFailedKeepsTheFullBudge
   EXPECT_EQ(job.warm_start->source, "iter_00/cand_00");
   EXPECT_EQ(job.steps, 3000);
   // one that worked refines with the smaller budget
-  earlier.warm_start->error.clear();
+  earlier.warm_start->outcome.error.clear();
   earlier.steps = RefineSteps(config);
   ASSERT_TRUE(store.WriteJob(1, 1, earlier).ok());
   EXPECT_EQ(MakeTrainingJob(ctx, 1, 1).steps, 1000);
@@ -1341,10 +1341,10 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
   ASSERT_TRUE(job.ok());
   EXPECT_EQ((*job)["eval_library"], store.ReadAccepted(CodeKind::kEval, 0, -1)->library);
   int scored = 0;
-  for (const nlohmann::json& r : store.ReadTrainLog(0, 0))
-    if (r.value("type", "") == "eval") {
-      EXPECT_TRUE(r.contains("task_score")) << r.dump();
-      EXPECT_TRUE(r.contains("successes")) << r.dump();
+  for (const TrainingRecord& r : store.ReadTrainLog(0, 0))
+    if (const auto* eval = std::get_if<EvalRecord>(&r)) {
+      EXPECT_TRUE(std::isfinite(eval->task_score)) << RecordToJson(r).dump();
+      EXPECT_GE(eval->successes, 0) << RecordToJson(r).dump();
       ++scored;
     }
   EXPECT_GE(scored, 1);
@@ -1396,13 +1396,13 @@ TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   ASSERT_TRUE(warm->warm_start.has_value());
   EXPECT_EQ(warm->steps, 600);
   EXPECT_EQ(warm->warm_start->source, fmt::format("iter_00/cand_{:02d}", best0));
-  EXPECT_TRUE(warm->warm_start->error.empty()) << warm->warm_start->error;
-  EXPECT_EQ(warm->warm_start->transitions, 1500);  // the source's whole buffer
-  EXPECT_EQ(warm->warm_start->mismatched_obs, 0);
-  EXPECT_DOUBLE_EQ(warm->warm_start->learning_rate, SacConfig().warm_learning_rate);
+  EXPECT_TRUE(warm->warm_start->outcome.error.empty()) << warm->warm_start->outcome.error;
+  EXPECT_EQ(warm->warm_start->outcome.transitions, 1500);  // the source's whole buffer
+  EXPECT_EQ(warm->warm_start->outcome.mismatched_obs, 0);
+  EXPECT_DOUBLE_EQ(warm->warm_start->outcome.learning_rate, SacConfig().warm_learning_rate);
   EXPECT_FALSE(warm->warm_start->agent.empty());  // its best evaluation's agent
   long long last_step = 0;
-  for (const nlohmann::json& r : store.ReadTrainLog(1, 1)) last_step = std::max(last_step, r.value("step", 0LL));
+  for (const TrainingRecord& r : store.ReadTrainLog(1, 1)) last_step = std::max<long long>(last_step, RecordStep(r));
   EXPECT_EQ(last_step, 600);
   // the first iteration has nothing to start from
   for (int cand = 0; cand < 2; ++cand) EXPECT_FALSE(store.ReadJob(0, cand)->warm_start.has_value());

@@ -129,7 +129,7 @@ std::vector<Point> ReadScalars(const std::string& dir, std::vector<int64_t>* res
 }
 
 // what train.jsonl says TensorBoard should show, and the records themselves
-std::vector<Point> ExpectedScalars(const std::string& dir, std::vector<Record>* records) {
+std::vector<Point> ExpectedScalars(const std::string& dir, std::vector<TrainingRecord>* records) {
   std::vector<Point> points;
   std::ifstream in(dir + "/" + kRecordsFile);
   std::string line;
@@ -209,14 +209,14 @@ TEST_F(EventFileTest, ScalarsEqualTrainJsonl) {
   Train(700, /*resume=*/false);
   ASSERT_EQ(EventFiles(out()).size(), 1u);
   std::vector<int64_t> restarts;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   const std::vector<Point> read = ReadScalars(out(), &restarts);
   EXPECT_TRUE(restarts.empty());
   EXPECT_EQ(Sorted(read), Sorted(ExpectedScalars(out(), &records)));
 
   // each kind of scalar is there, by name, with the record's value
   int episodes = 0, logs = 0, evals = 0;
-  for (const Record& r : records) {
+  for (const TrainingRecord& r : records) {
     if (const auto* e = std::get_if<EpisodeRecord>(&r)) {
       ++episodes;
       EXPECT_EQ(At(read, e->step, "rollout/return"), static_cast<float>(e->ret));
@@ -261,7 +261,7 @@ TEST_F(EventFileTest, ResumeAppendsAFileAndDropsReRunSteps) {
 
   ASSERT_EQ(EventFiles(out()).size(), 3u);
   std::vector<int64_t> restarts;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   const std::vector<Point> read = ReadScalars(out(), &restarts);
   EXPECT_EQ(restarts, (std::vector<int64_t>{601, 601}));
   const std::vector<Point> expected = ExpectedScalars(out(), &records);
@@ -291,7 +291,7 @@ TEST_F(EventFileTest, PythonProtobufReadsTheSameScalars) {
   for (const auto& p : (*py)["points"])
     read.emplace_back(p[0].get<int64_t>(), p[1].get<std::string>(),
                       static_cast<float>(p[2].get<double>()));
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   const std::vector<Point> expected = ExpectedScalars(out(), &records);
   EXPECT_GT(expected.size(), 100u);
   EXPECT_EQ(Sorted(read), Sorted(expected));
@@ -304,13 +304,13 @@ TEST(EventFileWriterTest, TaskScoreOfAnEvaluationIsAScalar) {
   v.task_score = 0.75;
   v.terms = {{"forward", 1.5}};
   v.std_return = std::nan("");  // left out
-  NamedValues scalars = RecordScalars(Record(v));
+  NamedValues scalars = RecordScalars(TrainingRecord(v));
   EXPECT_EQ(scalars, (NamedValues{{"eval/mean_return", 2},
                                   {"eval/mean_length", 0},
                                   {"eval/task_score", 0.75},
                                   {"eval_reward/forward", 1.5}}));
   // and it survives train.jsonl
-  auto back = RecordFromJson(RecordToJson(Record(v)));
+  auto back = RecordFromJson(RecordToJson(TrainingRecord(v)));
   ASSERT_TRUE(back.ok()) << back.error();
   EXPECT_EQ(std::get<EvalRecord>(*back).task_score, 0.75);
   EXPECT_TRUE(
@@ -322,7 +322,7 @@ TEST(EventFileWriterTest, TaskScoreOfAnEvaluationIsAScalar) {
   auto b = EventFileWriter::Create(dir);
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_NE((*a)->path(), (*b)->path());
-  ASSERT_TRUE((*a)->Write(Record(v)).ok());
+  ASSERT_TRUE((*a)->Write(TrainingRecord(v)).ok());
   auto events = ReadEvents((*a)->path());
   ASSERT_EQ(events.size(), 2u);
   EXPECT_EQ(events[1].step(), 5);

@@ -248,8 +248,8 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   second.reward = Upright;
   second.warm_start_from = dir + "/a/" + std::string(kAgentFile);
   second.warm_start_agent = dir + "/a/" + std::string(kBestAgentFile);
-  std::vector<Record> records;
-  second.listener = [&](const Record& r) { records.push_back(r); };
+  std::vector<TrainingRecord> records;
+  second.listener = [&](const TrainingRecord& r) { records.push_back(r); };
   auto b = Train(Tiny(300), **env_b, second);
   ASSERT_TRUE(b) << b.error();
   ASSERT_TRUE(b->warm_start.has_value());
@@ -265,13 +265,13 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   EXPECT_DOUBLE_EQ(b->learning_rate, Tiny(300).warm_learning_rate);
   // gradient steps from the first step: no random warm-up on a warm buffer
   const LogRecord* first_log = nullptr;
-  for (const Record& r : records)
+  for (const TrainingRecord& r : records)
     if (auto* l = std::get_if<LogRecord>(&r); l && !first_log) first_log = l;
   ASSERT_NE(first_log, nullptr);
   EXPECT_EQ(first_log->step, 100);
   // the inherited policy is evaluated before any training step
   std::vector<int64_t> eval_steps;
-  for (const Record& r : records)
+  for (const TrainingRecord& r : records)
     if (auto* e = std::get_if<EvalRecord>(&r)) eval_steps.push_back(e->step);
   EXPECT_EQ(eval_steps, (std::vector<int64_t>{0, 300}));
   EXPECT_GE(first_log->updates, 99 + 400);  // the source's 400 updates continue
@@ -283,7 +283,7 @@ TEST(WarmStartTest, ContinuesTheAgentOnARelabeledBufferWithoutRandomSteps) {
   TrainOptions stopped = second;
   stopped.out_dir = dir + "/resumed";
   stopped.cancel = &cancel;
-  stopped.listener = [&](const Record& r) {
+  stopped.listener = [&](const TrainingRecord& r) {
     if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step >= 100) cancel = true;
   };
   auto first_part = Train(Tiny(300), **env_r, stopped);

@@ -12,7 +12,7 @@
 
 #include "core/rl/bf16_matmul.h"
 #include "core/rl/policy.h"
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
 #include "core/rl/replay_buffer.h"
 #include "core/rl/sac_agent.h"
 #include "core/rl/sac_config.h"

@@ -60,24 +60,24 @@ class PointMassTest : public ::testing::Test {
     return c;
   }
 
-  static TrainOptions Options(std::vector<Record>* records) {
+  static TrainOptions Options(std::vector<TrainingRecord>* records) {
     TrainOptions o;
     o.reward = ReachReward;
-    o.listener = [records](const Record& r) { records->push_back(r); };
+    o.listener = [records](const TrainingRecord& r) { records->push_back(r); };
     return o;
   }
 
   std::string dir_;
 };
 
-std::vector<double> EpisodeReturns(const std::vector<Record>& records, int64_t after = -1) {
+std::vector<double> EpisodeReturns(const std::vector<TrainingRecord>& records, int64_t after = -1) {
   std::vector<double> out;
   for (const auto& r : records)
     if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step > after) out.push_back(e->ret);
   return out;
 }
 
-std::vector<double> EvalReturns(const std::vector<Record>& records, int64_t after = -1) {
+std::vector<double> EvalReturns(const std::vector<TrainingRecord>& records, int64_t after = -1) {
   std::vector<double> out;
   for (const auto& r : records)
     if (auto* e = std::get_if<EvalRecord>(&r); e && e->step > after) out.push_back(e->mean_return);
@@ -89,7 +89,7 @@ TEST_F(PointMassTest, LearnsToReachTarget) {
   c.total_steps = 5000;
   c.eval_interval = 1000;
   c.eval_episodes = 3;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   auto env = MakeEnv();
   auto result = Train(c, *env, Options(&records));
   ASSERT_TRUE(result.ok()) << result.error();
@@ -111,7 +111,7 @@ TEST_F(PointMassTest, LearnsToReachTarget) {
 }
 
 TEST_F(PointMassTest, SameSeedSameCurve) {
-  std::vector<Record> a, b;
+  std::vector<TrainingRecord> a, b;
   auto env1 = MakeEnv();
   auto env2 = MakeEnv();
   ASSERT_TRUE(Train(Config(), *env1, Options(&a)).ok());
@@ -129,7 +129,7 @@ TEST_F(PointMassTest, SameSeedSameCurve) {
   // a different seed gives a different curve
   SacConfig other = Config();
   other.seed = 4;
-  std::vector<Record> d;
+  std::vector<TrainingRecord> d;
   auto env3 = MakeEnv();
   ASSERT_TRUE(Train(other, *env3, Options(&d)).ok());
   EXPECT_NE(EpisodeReturns(a), EpisodeReturns(d));
@@ -137,7 +137,7 @@ TEST_F(PointMassTest, SameSeedSameCurve) {
 
 TEST_F(PointMassTest, ResumeContinuesTheSameCurve) {
   // reference: one uninterrupted run
-  std::vector<Record> full;
+  std::vector<TrainingRecord> full;
   {
     auto env = MakeEnv();
     TrainOptions o = Options(&full);
@@ -145,7 +145,7 @@ TEST_F(PointMassTest, ResumeContinuesTheSameCurve) {
     ASSERT_TRUE(Train(Config(), *env, o).ok());
   }
   // the same run stopped at 1000 steps (an episode boundary), then resumed
-  std::vector<Record> first, second;
+  std::vector<TrainingRecord> first, second;
   {
     SacConfig c = Config();
     c.total_steps = 1000;
@@ -214,7 +214,7 @@ TEST_F(PointMassTest, CancelStopsBetweenSteps) {
   TrainOptions o;
   o.reward = ReachReward;
   o.cancel = &cancel;
-  o.listener = [&](const Record& r) {
+  o.listener = [&](const TrainingRecord& r) {
     seen = RecordStep(r);
     if (seen >= 200) cancel = true;
   };
@@ -235,7 +235,7 @@ TEST_F(PointMassTest, ShortTrainingEvaluatesAtTheEnd) {
   SacConfig c = Config();
   c.total_steps = 1300;  // evaluations at 1000 (periodic) and 1300 (the end)
   c.eval_interval = 1000;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   TrainOptions o = Options(&records);
   o.out_dir = dir_ + "/short";
   auto env = MakeEnv();
@@ -268,7 +268,7 @@ TEST_F(PointMassTest, TaskScoresStopTrainingEarlyAndPickTheKeptPolicy) {
   SacConfig c = Config();
   c.total_steps = 5000;
   c.eval_interval = 500;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   TrainOptions o = Options(&records);
   o.out_dir = dir_ + "/scored";
   // a synthetic curve: scores 0.2, 0.9, 0.5, 0.9, ...; success from the
@@ -324,7 +324,7 @@ TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
   SacConfig c = Config();  // two episodes per round
   c.total_steps = 5000;
   c.confirm_episodes = 2;
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   TrainOptions o = Options(&records);
   o.out_dir = dir_ + "/confirmed";
   o.stop_after_successes = 1;
@@ -375,13 +375,13 @@ TEST_F(PointMassTest, ARoundThatWouldBeKeptIsConfirmedOnMoreEpisodes) {
 TEST_F(PointMassTest, CheckpointsWaitWhileTheyWouldTakeMoreThanTheirShare) {
   SacConfig c = Config();
   c.checkpoint_interval = 100;  // every other episode end (50 steps each)
-  auto train = [&](const std::string& run, std::vector<Record>* records) {
+  auto train = [&](const std::string& run, std::vector<TrainingRecord>* records) {
     TrainOptions o = Options(records);
     o.out_dir = dir_ + run;
     auto env = MakeEnv();
     return Train(c, *env, o);
   };
-  std::vector<Record> every, few;
+  std::vector<TrainingRecord> every, few;
   auto r_every = train("/every", &every);
   ASSERT_TRUE(r_every.ok()) << r_every.error();
   EXPECT_EQ(r_every->checkpoints, 16) << "periodic ones at steps 100 to 1500, and the final one";
@@ -409,13 +409,13 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
     t.successes = static_cast<int>(eps.size());
     return t;
   };
-  std::vector<Record> first;
+  std::vector<TrainingRecord> first;
   TrainOptions o = Options(&first);
   o.out_dir = dir_ + "/resumed";
   o.score_episodes = scorer;
   o.cancel = &cancel;
   // cancel once the first evaluation (step 500) has passed the next checkpoint
-  o.listener = [&](const Record& r) {
+  o.listener = [&](const TrainingRecord& r) {
     first.push_back(r);
     if (auto* e = std::get_if<EpisodeRecord>(&r); e && e->step >= 650) cancel = true;
   };
@@ -427,7 +427,7 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
   ASSERT_LT(r1->steps, 1000);
 
   cancel = false;
-  auto resume = [&](std::vector<Record>* records) {
+  auto resume = [&](std::vector<TrainingRecord>* records) {
     TrainOptions again = Options(records);
     again.out_dir = dir_ + "/resumed";
     again.resume = true;
@@ -435,7 +435,7 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
     auto resumed_env = MakeEnv();
     return Train(c, *resumed_env, again);
   };
-  std::vector<Record> second;
+  std::vector<TrainingRecord> second;
   auto r2 = resume(&second);
   ASSERT_TRUE(r2.ok()) << r2.error();
   EXPECT_TRUE(r2->stopped_early);
@@ -443,7 +443,7 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
 
   // resumed again from the final checkpoint (a worker killed after writing
   // it, before the loop recorded the stop): still stopped, nothing trained
-  std::vector<Record> third;
+  std::vector<TrainingRecord> third;
   auto r3 = resume(&third);
   ASSERT_TRUE(r3.ok()) << r3.error();
   EXPECT_TRUE(r3->stopped_early);
@@ -455,7 +455,7 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
 // A scorer that fails turns scoring off, and training goes on to its budget.
 TEST_F(PointMassTest, AFailingScorerEndsScoringNotTraining) {
   SacConfig c = Config();
-  std::vector<Record> records;
+  std::vector<TrainingRecord> records;
   TrainOptions o = Options(&records);
   o.score_episodes = [](const std::vector<RecordedEpisode>&) -> Result<TaskEvaluation> {
     return MakeError("metric 'x' is not finite");

@@ -130,8 +130,8 @@ TEST(RecordsTest, AWarmStartDescribesItselfAtEachStage) {
   w.source = "iter_00/cand_01";
   EXPECT_EQ(w.Describe(), "warm-starting from iter_00/cand_01");  // not reported yet
   w.agent_kind = "last";
-  w.transitions = 300000;
-  w.relabel_s = 20.96;
+  w.outcome.transitions = 300000;
+  w.outcome.relabel_s = 20.96;
   EXPECT_EQ(w.Describe(),
             "warm-started from iter_00/cand_01 (its last agent): 300000 transitions relabeled in "
             "21.0 s");
@@ -142,7 +142,7 @@ TEST(RecordsTest, AWarmStartDescribesItselfAtEachStage) {
   EXPECT_EQ(WarmStartRecord::FromJson(message).Describe(),
             "warm-started from iter_00/cand_01: 300000 transitions relabeled in 21.0 s, 2000 "
             "critic-only updates, Adam step 0.0001");
-  w.error = "the replay buffer does not fit this robot";
+  w.outcome.error = "the replay buffer does not fit this robot";
   EXPECT_EQ(w.Describe(), "no warm start, trains from scratch: the replay buffer does not fit this robot");
 }
 

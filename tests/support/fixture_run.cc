@@ -9,7 +9,7 @@
 #include "core/loop/events.h"
 #include "core/loop/loop.h"
 #include "core/run/run_store.h"
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
 #include "core/sim/rollout.h"

@@ -85,10 +85,10 @@ TEST_F(RunModelTest, WarmStartsBudgetsAndEarlyStopsAreRead) {
   job.steps = 1234;
   WarmStartRecord w;
   w.source = "iter_00/cand_00";
-  w.transitions = 4000;
-  w.relabel_s = 0.25;
-  w.critic_updates = 2000;
-  w.learning_rate = 1e-4;
+  w.outcome.transitions = 4000;
+  w.outcome.relabel_s = 0.25;
+  w.outcome.critic_updates = 2000;
+  w.outcome.learning_rate = 1e-4;
   job.warm_start = w;
   ASSERT_TRUE(store.WriteJob(1, 0, job).ok());
   CandidateState state = store.ReadCandidate(0, 0);

@@ -1,6 +1,9 @@
-// Typed records a training run produces instead of printing. They go to
-// DIR/train.jsonl (one JSON object per line, "type" first) and to any
-// in-process listener (the GUI draws them live).
+// Typed records a training run produces instead of printing (part of the
+// message library, core/protocol: what crosses a process or layer boundary).
+// They go to DIR/train.jsonl (one JSON object per line, "type" first), over
+// the training worker's channel, and to any in-process listener (the GUI
+// draws them live). RecordToJson and RecordFromJson write and read each key
+// in one place.
 //
 //   {"type":"episode","step":S,"episode":K,"return":R,"length":L,
 //    "terminated":b,"terms":{"forward":...,...},"wall_s":T}
@@ -12,8 +15,8 @@
 //    "task_score":.., "successes":.. (only when the candidate's evaluation
 //    function scored the round: mean task_score, episodes with success 1),
 //    "wall_s":T}
-#ifndef ARO_CORE_RL_RECORDS_H_
-#define ARO_CORE_RL_RECORDS_H_
+#ifndef ARO_CORE_PROTOCOL_TRAINING_RECORDS_H_
+#define ARO_CORE_PROTOCOL_TRAINING_RECORDS_H_
 
 #include <cmath>
 #include <cstdint>
@@ -66,12 +69,13 @@ struct EvalRecord {
   double wall_s = 0;
 };
 
-using Record = std::variant<EpisodeRecord, LogRecord, EvalRecord>;
+using TrainingRecord = std::variant<EpisodeRecord, LogRecord, EvalRecord>;
 
-nlohmann::json RecordToJson(const Record& record);
-Result<Record> RecordFromJson(const nlohmann::json& json);
-int64_t RecordStep(const Record& record);
+nlohmann::json RecordToJson(const TrainingRecord& record);
+// An error for what is no training record (another message, a bad line).
+Result<TrainingRecord> RecordFromJson(const nlohmann::json& json);
+int64_t RecordStep(const TrainingRecord& record);
 
 }  // namespace aro
 
-#endif  // ARO_CORE_RL_RECORDS_H_
+#endif  // ARO_CORE_PROTOCOL_TRAINING_RECORDS_H_

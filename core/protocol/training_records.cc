@@ -1,4 +1,4 @@
-#include "core/rl/records.h"
+#include "core/protocol/training_records.h"
 
 #include <cmath>
 
@@ -14,8 +14,12 @@ nlohmann::json TermsJson(const NamedValues& terms) {
 NamedValues TermsFrom(const nlohmann::json& j) {
   NamedValues out;
   if (j.is_object())
-    for (const auto& [k, v] : j.items())
+    for (const auto& [k, v] : j.items()) {
       if (v.is_number()) out.emplace_back(k, v.get<double>());
+      // older logs kept each term's statistics
+      if (v.is_object() && v.contains("mean") && v["mean"].is_number())
+        out.emplace_back(k, v["mean"].get<double>());
+    }
   return out;
 }
 
@@ -28,7 +32,7 @@ double NumFrom(const nlohmann::json& j, const char* key) {
 
 }  // namespace
 
-nlohmann::json RecordToJson(const Record& record) {
+nlohmann::json RecordToJson(const TrainingRecord& record) {
   nlohmann::json j;
   if (const auto* e = std::get_if<EpisodeRecord>(&record)) {
     j = {{"type", "episode"}, {"step", e->step},     {"episode", e->episode},
@@ -65,7 +69,7 @@ nlohmann::json RecordToJson(const Record& record) {
   return j;
 }
 
-Result<Record> RecordFromJson(const nlohmann::json& j) {
+Result<TrainingRecord> RecordFromJson(const nlohmann::json& j) {
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     return MakeError("record without a type");
   std::string type = j["type"];
@@ -80,7 +84,7 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     e.terminated = j.value("terminated", false);
     e.terms = TermsFrom(j.value("terms", nlohmann::json::object()));
     e.wall_s = wall;
-    return Record(e);
+    return TrainingRecord(e);
   }
   if (type == "log") {
     LogRecord l;
@@ -96,7 +100,7 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     l.update_ms = NumFrom(j, "update_ms");
     l.recent_return = NumFrom(j, "recent_return");
     l.wall_s = wall;
-    return Record(l);
+    return TrainingRecord(l);
   }
   if (type == "eval") {
     EvalRecord v;
@@ -113,12 +117,12 @@ Result<Record> RecordFromJson(const nlohmann::json& j) {
     v.successes = j.value("successes", -1);
     v.confirmed = j.value("confirmed", false);
     v.wall_s = wall;
-    return Record(v);
+    return TrainingRecord(v);
   }
   return MakeError("unknown record type '" + type + "'");
 }
 
-int64_t RecordStep(const Record& record) {
+int64_t RecordStep(const TrainingRecord& record) {
   return std::visit([](const auto& r) { return r.step; }, record);
 }
 

@@ -1,0 +1,169 @@
+// The message library: every type survives its own JSON, a type a reader
+// does not know is an error that names it, and the JSON keeps the keys the
+// other side (older runs' files, the GUI following events.jsonl) reads.
+#include "core/protocol/worker_messages.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "core/protocol/training_records.h"
+
+namespace aro {
+namespace {
+
+// a message through its JSON and back, as the channel carries it
+WorkerMessage RoundTrip(const WorkerMessage& m) {
+  auto back = MessageFromJson(nlohmann::json::parse(MessageToJson(m).dump()));
+  EXPECT_TRUE(back.ok()) << back.error();
+  return back.ok() ? *back : WorkerMessage(TextMessage{});
+}
+
+TEST(ProtocolTest, TrainingRecordsRoundTrip) {
+  EpisodeRecord e{1200, 7, 345.5, 210, true, {{"forward", 1.5}, {"ctrl", -0.25}}, 3.5};
+  auto back = std::get<EpisodeRecord>(RoundTrip(e));
+  EXPECT_EQ(back.step, 1200);
+  EXPECT_EQ(back.episode, 7);
+  EXPECT_DOUBLE_EQ(back.ret, 345.5);
+  EXPECT_EQ(back.length, 210);
+  EXPECT_TRUE(back.terminated);
+  // terms are a JSON object: by name, not in the order added
+  NamedValues sorted = e.terms;
+  std::sort(sorted.begin(), sorted.end());
+  EXPECT_EQ(back.terms, sorted);
+
+  LogRecord l;
+  l.step = 5000;
+  l.updates = 4000;
+  l.critic_loss = 0.5;
+  l.recent_return = std::nan("");  // no episode yet: JSON null, NaN again
+  auto log = std::get<LogRecord>(RoundTrip(l));
+  EXPECT_EQ(log.updates, 4000);
+  EXPECT_DOUBLE_EQ(log.critic_loss, 0.5);
+  EXPECT_TRUE(std::isnan(log.recent_return));
+
+  EvalRecord v;
+  v.step = 20000;
+  v.returns = {10, 20};
+  v.lengths = {1000, 999};
+  v.mean_return = 15;
+  v.terms = {{"forward", 3}};
+  v.task_score = 0.75;
+  v.successes = 1;
+  v.confirmed = true;
+  auto eval = std::get<EvalRecord>(RoundTrip(v));
+  EXPECT_EQ(eval.returns, v.returns);
+  EXPECT_EQ(eval.lengths, v.lengths);
+  EXPECT_DOUBLE_EQ(eval.task_score, 0.75);
+  EXPECT_EQ(eval.successes, 1);
+  EXPECT_TRUE(eval.confirmed);
+  // an unscored round says so by leaving the keys out
+  EvalRecord unscored;
+  const nlohmann::json j = RecordToJson(unscored);
+  EXPECT_FALSE(j.contains("task_score")) << j.dump();
+  EXPECT_FALSE(j.contains("successes")) << j.dump();
+  EXPECT_TRUE(std::isnan(std::get<EvalRecord>(RoundTrip(unscored)).task_score));
+}
+
+TEST(ProtocolTest, WorkerMessagesRoundTrip) {
+  auto progress = std::get<ProgressMessage>(RoundTrip(ProgressMessage{3000, 10000, 217.5}));
+  EXPECT_EQ(progress.step, 3000);
+  EXPECT_EQ(progress.total, 10000);
+  EXPECT_DOUBLE_EQ(progress.steps_per_s, 217.5);
+
+  WarmStartMessage w;
+  w.source_step = 300000;
+  w.best_agent = true;
+  w.critic_s = 12.5;
+  w.steps = 100000;
+  w.outcome = {800000, 58.2, 0, 12, 2000, 1e-4, "the buffer does not fit"};
+  auto warm = std::get<WarmStartMessage>(RoundTrip(w));
+  EXPECT_EQ(warm.source_step, 300000);
+  EXPECT_TRUE(warm.best_agent);
+  EXPECT_DOUBLE_EQ(warm.critic_s, 12.5);
+  EXPECT_EQ(warm.steps, 100000);
+  EXPECT_EQ(warm.outcome.transitions, 800000);
+  EXPECT_DOUBLE_EQ(warm.outcome.relabel_s, 58.2);
+  EXPECT_EQ(warm.outcome.mismatched_obs, 0);
+  EXPECT_EQ(warm.outcome.changed_done, 12);
+  EXPECT_EQ(warm.outcome.critic_updates, 2000);
+  EXPECT_DOUBLE_EQ(warm.outcome.learning_rate, 1e-4);
+  EXPECT_EQ(warm.outcome.error, "the buffer does not fit");
+
+  EXPECT_EQ(std::get<StoppedMessage>(RoundTrip(StoppedMessage{4321})).steps, 4321);
+
+  DoneMessage d;
+  d.steps = 20000;
+  d.wall_s = 93.5;
+  d.threads = 2;
+  d.checkpoints = 3;
+  d.checkpoint_s = 1.25;
+  d.stopped_early = EarlyStop{"every episode succeeded in two evaluations", 18000};
+  d.scoring_error = "eval.cpp failed";
+  auto done = std::get<DoneMessage>(RoundTrip(d));
+  EXPECT_EQ(done.steps, 20000);
+  EXPECT_DOUBLE_EQ(done.wall_s, 93.5);
+  EXPECT_EQ(done.threads, 2);
+  EXPECT_EQ(done.checkpoints, 3);
+  EXPECT_DOUBLE_EQ(done.checkpoint_s, 1.25);
+  ASSERT_TRUE(done.stopped_early.has_value());
+  EXPECT_EQ(done.stopped_early->reason, d.stopped_early->reason);
+  EXPECT_EQ(done.stopped_early->step, 18000);
+  EXPECT_EQ(done.scoring_error, "eval.cpp failed");
+  EXPECT_FALSE(std::get<DoneMessage>(RoundTrip(DoneMessage{})).stopped_early.has_value());
+
+  auto error = std::get<ErrorMessage>(RoundTrip(ErrorMessage{"the reward returned NaN", true}));
+  EXPECT_EQ(error.message, "the reward returned NaN");
+  EXPECT_TRUE(error.nan);
+  EXPECT_EQ(std::get<TextMessage>(RoundTrip(TextMessage{"a line"})).text, "a line");
+}
+
+// what the worker sends and job.json keeps are the same keys
+TEST(ProtocolTest, AWarmStartOutcomeWritesTheKeysJobJsonKeeps) {
+  nlohmann::json j = nlohmann::json::object();
+  WarmStartOutcome{1500, 0.5, 0, 3, 200, 1e-4, ""}.AddTo(&j);
+  EXPECT_EQ(j, (nlohmann::json{{"transitions", 1500}, {"relabel_s", 0.5}, {"mismatched_obs", 0},
+                               {"changed_done", 3}, {"critic_updates", 200}, {"learning_rate", 1e-4}}));
+  EXPECT_EQ(WarmStartOutcome::FromJson(j).critic_updates, 200);
+}
+
+TEST(ProtocolTest, TrainingEventsCarryCutsAndMessages) {
+  auto cut = TrainingEventFromJson(TrainingEventToJson(CutNotice{"cut: stalled", 0.25}));
+  ASSERT_TRUE(cut.ok()) << cut.error();
+  EXPECT_EQ(std::get<CutNotice>(*cut).reason, "cut: stalled");
+  EXPECT_DOUBLE_EQ(std::get<CutNotice>(*cut).ahead, 0.25);
+  EvalRecord v;
+  v.step = 9;
+  auto eval = TrainingEventFromJson(TrainingEventToJson(WorkerMessage(v)));
+  ASSERT_TRUE(eval.ok()) << eval.error();
+  EXPECT_EQ(std::get<EvalRecord>(std::get<WorkerMessage>(*eval)).step, 9);
+}
+
+TEST(ProtocolTest, UnknownAndMalformedMessagesAreErrorsThatSayWhy) {
+  auto unknown = MessageFromJson({{"type", "telemetry"}});
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error(), "unknown worker message type 'telemetry'");
+  EXPECT_FALSE(MessageFromJson(nlohmann::json::array()).ok());
+  EXPECT_FALSE(MessageFromJson({{"step", 3}}).ok());
+  EXPECT_FALSE(RecordFromJson({{"type", "progress"}}).ok()) << "a progress line is no training record";
+  // wrong kinds of values keep the defaults instead of throwing
+  auto odd = MessageFromJson({{"type", "done"}, {"steps", "many"}, {"stopped_early", 3}});
+  ASSERT_TRUE(odd.ok());
+  EXPECT_EQ(std::get<DoneMessage>(*odd).steps, 0);
+  EXPECT_FALSE(std::get<DoneMessage>(*odd).stopped_early.has_value());
+}
+
+TEST(ProtocolTest, OlderLogsWithTermStatisticsStillRead) {
+  auto old = RecordFromJson(
+      {{"type", "eval"}, {"step", 10}, {"terms", {{"forward", {{"mean", 2.5}, {"min", 1}}}}}});
+  ASSERT_TRUE(old.ok());
+  const auto& terms = std::get<EvalRecord>(*old).terms;
+  ASSERT_EQ(terms.size(), 1u);
+  EXPECT_EQ(terms[0].first, "forward");
+  EXPECT_DOUBLE_EQ(terms[0].second, 2.5);
+}
+
+}  // namespace
+}  // namespace aro
