@@ -56,8 +56,7 @@ void SetUpEnv(CLI::App& root, CommandContext& context) {
       context.exit_code = 2;
       return;
     }
-    std::printf("%s", DescribeEnvironment(*spec, *model).c_str());
-    mj_deleteModel(*model);
+    std::printf("%s", DescribeEnvironment(*spec, model->get()).c_str());
   });
 
   auto* rollout = env->add_subcommand("rollout", "Roll out a fixed policy and print episode returns and lengths");

@@ -85,8 +85,7 @@ Result<RobotPromptFacts> FactsFor(const std::string& robot) {
   RobotPromptFacts facts;
   facts.identity = RobotIdentity(*spec);
   facts.name = spec->name;
-  facts.description = DescribeEnvironment(*spec, *model);
-  mj_deleteModel(*model);
+  facts.description = DescribeEnvironment(*spec, model->get());
   auto mjcf = ReadFile(spec->mjcf_path);
   facts.mjcf = mjcf ? *mjcf : "";
   return facts;

@@ -207,7 +207,7 @@ int BenchOne(GlBackend gl, RenderQuality quality, int frames, int width, int hei
   if (!spec.ok()) return std::fprintf(stderr, "%s\n", spec.error().c_str()), 3;
   auto model = LoadModel(spec->mjcf_path);
   if (!model.ok()) return std::fprintf(stderr, "%s\n", model.error().c_str()), 3;
-  const mjModel* m = *model;
+  const mjModel* m = model->get();
   auto episode = BenchEpisode(m, frames);
   RenderOptions options;
   options.width = width;
@@ -266,7 +266,6 @@ int BenchOne(GlBackend gl, RenderQuality quality, int frames, int width, int hei
   std::printf("%s_render_fps=%.1f\n", prefix.c_str(), render_fps);
   std::printf("%s_render_encode_fps=%.1f\n", prefix.c_str(), encode_fps);
   renderer->reset();
-  mj_deleteModel(*model);
   return 0;
 }
 

@@ -60,35 +60,6 @@ void LoopController::Send(Command command) {
   if (loop_ != nullptr) loop_->commands().Push(std::move(command));
 }
 
-void LoopController::Pause() { Send({CommandType::kPause}); }
-void LoopController::Resume() { Send({CommandType::kResume}); }
-void LoopController::Cancel() { Send({CommandType::kCancel}); }
-
-void LoopController::ReplaceReward(const std::string& code) {
-  Command c{CommandType::kReplaceReward};
-  c.text = code;
-  Send(std::move(c));
-}
-
-void LoopController::EditTask(const std::string& task) {
-  Command c{CommandType::kEditTask};
-  c.text = task;
-  Send(std::move(c));
-}
-
-void LoopController::EditSuggestions(const std::vector<std::string>& suggestions, bool replace) {
-  Command c{CommandType::kEditSuggestions};
-  c.lines = suggestions;
-  c.flag = replace;
-  Send(std::move(c));
-}
-
-void LoopController::OverrideVerdict(bool accept) {
-  Command c{CommandType::kOverrideVerdict};
-  c.flag = accept;
-  Send(std::move(c));
-}
-
 void LoopController::RequestStop() {
   if (loop_ != nullptr) loop_->RequestStop();
 }

@@ -45,20 +45,12 @@ class LoopController {
   const EventLog* log() const { return log_.get(); }
   bool paused() const { return loop_ != nullptr && loop_->paused(); }
 
-  // commands, applied by the loop at its next safe point
-  void Pause();
-  void Resume();
-  void Cancel();
-  void ReplaceReward(const std::string& code);
-  void EditTask(const std::string& task);
-  // for the next iteration to start: after the judge's, or (replace) instead
-  void EditSuggestions(const std::vector<std::string>& suggestions, bool replace = false);
-  void OverrideVerdict(bool accept);
-  // any of the above as a Command
+  // a command (pause, resume, cancel, an edit), applied by the loop at its
+  // next safe point
   void Send(Command command);
   // stops at the next safe point, killing workers, leaving the run resumable
   void RequestStop();
-  // waits for the job thread (after RequestStop or Cancel)
+  // waits for the job thread (after RequestStop or a cancel command)
   void Join();
 
   // the summary once Run returned

@@ -85,7 +85,7 @@ void RolloutRenderer::Main() {
         set_status("cannot render: " + loaded.error());
         continue;
       }
-      model = *loaded;
+      model = loaded->release();  // freed with data where this loop lets go
       data = mj_makeData(model);
       RenderOptions options;
       options.width = width;

@@ -553,6 +553,5 @@ Status Worker::SendLine(const std::string& line) {
   return Status::Ok();
 }
 
-void Worker::CloseInput() { CloseFd(&in_fd_); }
 
 }  // namespace aro

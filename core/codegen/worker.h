@@ -117,14 +117,11 @@ class Worker {
   // Writes one line (a '\n' is added) to the child's stdin.
   Status SendLine(const std::string& line);
   Status Send(const nlohmann::json& message) { return SendLine(message.dump()); }
-  // closes the child's stdin
-  void CloseInput();
 
   pid_t pid() const { return pid_; }
   bool running() const { return !finished_; }
   const WorkerExit& exit() const { return exit_; }
   const std::vector<nlohmann::json>& messages() const { return messages_; }
-  std::vector<std::string> StderrTail() const { return {tail_.begin(), tail_.end()}; }
 
  private:
   Worker() = default;

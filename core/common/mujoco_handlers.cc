@@ -3,27 +3,16 @@
 #include <mujoco/mujoco.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cstdio>
 #include <cstring>
-#include <mutex>
 
 #include "core/common/log.h"
 
 namespace aro {
 namespace {
 
-std::atomic<uint64_t> g_warnings{0};
-std::mutex g_last_mutex;
-char g_last_warning[512] = {0};
-
 // C callbacks: nothing here may throw
 void OnWarning(const char* msg) noexcept {
-  g_warnings.fetch_add(1, std::memory_order_relaxed);
-  {
-    std::lock_guard<std::mutex> lock(g_last_mutex);
-    std::snprintf(g_last_warning, sizeof(g_last_warning), "%s", msg);
-  }
   try {
     spdlog::warn("MuJoCo warning: {}", msg);
   } catch (...) {
@@ -52,13 +41,6 @@ bool InstallMujocoHandlers() {
     return false;
   }
   return true;
-}
-
-uint64_t MujocoWarningCount() { return g_warnings.load(); }
-
-std::string LastMujocoWarning() {
-  std::lock_guard<std::mutex> lock(g_last_mutex);
-  return g_last_warning;
 }
 
 }  // namespace aro

@@ -151,9 +151,9 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   ctx.robot = *robot;
   auto model = LoadModel(robot->mjcf_path);
   if (!model) return MakeError(model.error());
-  ctx.programmatic_description = DescribeEnvironment(*robot, *model);
-  ctx.transition_bytes = TransitionBytes(robot->obs_dim, (*model)->nu, ReplayStateSize(*model));
-  mj_deleteModel(*model);
+  const mjModel* m = model->get();
+  ctx.programmatic_description = DescribeEnvironment(*robot, m);
+  ctx.transition_bytes = TransitionBytes(robot->obs_dim, m->nu, ReplayStateSize(m));
   auto mjcf = ReadFile(robot->mjcf_path);
   ctx.environment_code = mjcf ? *mjcf : "";
   ctx.task = run->task;

@@ -1,10 +1,12 @@
 // The stages of one ARO iteration, as small units the iteration driver
-// (core/loop/loop.cc) runs in order:
+// (core/loop/loop.cc) runs in the order MakeIterationStages lists them
+// (stages_judge.cc, the one place that order is stated). What each makes:
 //
 //   ee        environment description           done: env_description.md
 //   rfg       K reward candidates, repaired     done: reward.cpp or failed, each
-//   train     SAC per candidate in workers      done: every candidate final
-//   efg       the evaluation function           done: eval.cpp, or nothing trained
+//   efg       the evaluation function           done: eval.cpp, or every candidate failed
+//   train     SAC per candidate in workers,     done: every candidate final
+//             scored by the evaluation function
 //   evaluate  metrics per trained candidate     done: no candidate left trained
 //   render    video and keyframes               done: every evaluated one has video
 //   pe        the verdict                       done: verdict.json
@@ -46,7 +48,7 @@ class Stage {
   virtual Status Run(LoopContext& ctx, IterationState& state) = 0;
 };
 
-// ee, rfg, train, efg, evaluate, render, pe
+// The iteration's stages in the order they run.
 std::vector<std::unique_ptr<Stage>> MakeIterationStages();
 
 // Generated code with repair: ask, extract, check; on failure ask again with

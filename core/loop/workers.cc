@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <variant>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -129,6 +130,224 @@ WarmStartMessage WarmStartReport(const WarmStartResult& warm, int64_t steps) {
   return m;
 }
 
+// What a training worker loads before it trains: the job, the robot, the
+// candidate's reward and the task's evaluation function.
+struct TrainingInputs {
+  JobRecord job;
+  std::unique_ptr<Env> env;
+  std::unique_ptr<GeneratedCode> reward;
+  std::unique_ptr<GeneratedCode> eval;  // null: no evaluation function
+  ModelPtr eval_model;                  // its episodes' model
+};
+
+// A failed step of the worker: its exit code and what it says.
+struct WorkerFailure {
+  int code;
+  std::string message;
+};
+
+std::variant<TrainingInputs, WorkerFailure> LoadTrainingInputs(const CandidatePaths& paths) {
+  TrainingInputs in;
+  auto job_json = ReadJson(paths.job());
+  if (!job_json) return WorkerFailure{2, job_json.error()};
+  in.job = JobRecord::FromJson(*job_json);
+  auto env = Env::Create(in.job.robot);
+  if (!env) return WorkerFailure{2, env.error()};
+  in.env = std::move(env).value();
+  if (!in.job.robot_hash.empty() && RobotFileHash(in.env->spec()) != in.job.robot_hash)
+    return WorkerFailure{2, "the robot's MJCF file " + in.env->spec().mjcf_path +
+                                " changed since the run started (its checksum differs)"};
+  auto code = GeneratedCode::Load(in.job.reward_library, CodeKind::kReward);
+  if (!code) return WorkerFailure{2, "cannot load the reward library: " + code.error()};
+  in.reward = std::move(code).value();
+  // the task's evaluation function scores every periodic evaluation
+  if (!in.job.eval_library.empty()) {
+    auto loaded = GeneratedCode::Load(in.job.eval_library, CodeKind::kEval);
+    if (!loaded) return WorkerFailure{2, "cannot load the evaluation library: " + loaded.error()};
+    in.eval = std::move(loaded).value();
+    auto model = LoadModel(in.env->spec().mjcf_path);
+    if (!model) return WorkerFailure{2, model.error()};
+    in.eval_model = std::move(model).value();
+  }
+  return in;
+}
+
+// The candidate's reward and termination as training calls them: under the
+// read-only guard (a write to the simulation ends the candidate after the
+// guard undid it: the episodes and metrics must come from physics alone),
+// and a non-finite reward ends it with a reason the LLM can use, naming the
+// out-of-range read when there was one (it reads NaN). While a warm start
+// relabels the source's steps (`warm_starting`), a non-finite reward fails
+// the warm start instead (`warm_nonfinite`), not the candidate.
+void SetCandidateReward(const GeneratedCode& code, const std::string& robot, ChildChannel& channel,
+                        const bool* warm_starting, std::string* warm_nonfinite,
+                        TrainOptions* options) {
+  auto state_written = [&channel](const char* entry) {
+    return [&channel, entry](const StateWrite& write, int step) {
+      Fail(channel, 4, DescribeStateWrite(write, "reward.cpp", entry, step));
+      _exit(4);
+    };
+  };
+  RewardFunction generated = code.AsRewardFunction(state_written("aro_reward"));
+  options->reward = [&channel, warm_starting, warm_nonfinite, generated, robot](const StepView& s,
+                                                                                RewardTerms& r) {
+    generated(s, r);
+    if (std::isfinite(r.total())) return;
+    std::string terms;
+    for (int i = 0; i < r.count(); ++i)
+      terms += fmt::format("{}{}={}", i ? ", " : "", r.name(i), r.value(i));
+    std::string message =
+        fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms);
+    if (const BadAccess* b = FirstBadAccess(s.raw().bad_access))
+      message += ": " + DescribeBadAccess(*b, "reward.cpp", robot);
+    if (*warm_starting) {
+      if (warm_nonfinite->empty()) *warm_nonfinite = message;
+      return;
+    }
+    Fail(channel, 4, message, true);
+    _exit(4);
+  };
+  options->termination = code.AsTerminationFunction(state_written("aro_terminate"));
+}
+
+// The loop's requests in train/control.json, read at each log record: a cut
+// ends training like a spent budget; spare threads speed up the rest (fp32).
+class ControlPoller {
+ public:
+  ControlPoller(std::string path, int threads, bool bf16) : path_(std::move(path)), threads_(threads), bf16_(bf16) {}
+  void Poll() {
+    if (!FileExists(path_)) return;
+    auto j = ReadJson(path_);
+    if (!j.ok() || !j->is_object()) return;
+    const TrainControlRecord control = TrainControlRecord::FromJson(*j);
+    if (!control.cut.empty() && cut_reason_.empty()) {
+      cut_reason_ = control.cut;
+      g_stop_training = true;
+    }
+    // spare cores speed up fp32 products only: bf16 products on two threads
+    // ran slower than on one (docs/sac.md, "Threads")
+    if (control.threads > threads_ && !bf16_) {
+      threads_ = control.threads;
+      SetTorchThreads(threads_);
+    }
+  }
+  const std::string& cut_reason() const { return cut_reason_; }
+  int threads() const { return threads_; }
+
+ private:
+  std::string path_;
+  int threads_;
+  bool bf16_;
+  std::string cut_reason_;
+};
+
+// The training listener: every record goes to the loop, with a progress
+// message per new step. The rate counts this process's steps only: a
+// resumed run starts at its checkpoint, and counting from 0 would claim
+// thousands of steps per second.
+class ProgressSender {
+ public:
+  ProgressSender(ChildChannel& channel, ControlPoller& control, const int64_t* total)
+      : channel_(channel), control_(control), total_(total) {}
+  void operator()(const TrainingRecord& record) {
+    channel_.Send(RecordToJson(record));  // a WorkerMessage's JSON too
+    if (std::holds_alternative<LogRecord>(record)) control_.Poll();
+    const int64_t step = RecordStep(record);
+    if (step == last_) return;
+    last_ = step;
+    const auto now = std::chrono::steady_clock::now();
+    if (first_step_ < 0) {
+      first_step_ = step;
+      first_time_ = now;
+    }
+    const double elapsed = std::chrono::duration<double>(now - first_time_).count();
+    const double rate = elapsed > 1.0 ? (step - first_step_) / elapsed : 0.0;
+    Send(channel_, ProgressMessage{step, *total_, rate});
+  }
+
+ private:
+  ChildChannel& channel_;
+  ControlPoller& control_;
+  const int64_t* total_;
+  int64_t last_ = -1, first_step_ = -1;
+  std::chrono::steady_clock::time_point first_time_ = std::chrono::steady_clock::now();
+};
+
+// The trainer, warm-started when the job asks; a warm start that failed
+// (here, or a non-finite reward on the source's steps) trains from scratch
+// with the full budget and none of what it relabeled. Reports the warm
+// start and updates `*steps` to the budget it trains.
+Result<std::unique_ptr<SacTrainer>> StartTrainer(const JobRecord& job, const std::string& dir,
+                                                 Env& env, TrainOptions& options,
+                                                 bool* warm_starting,
+                                                 const std::string& warm_nonfinite,
+                                                 int64_t* steps, ChildChannel& channel) {
+  auto config = TrainConfig(job);
+  if (!config) return MakeError(config.error());
+  if (job.warm_start) {
+    options.warm_start_from = dir + "/" + job.warm_start->checkpoint;
+    if (!job.warm_start->agent.empty()) options.warm_start_agent = dir + "/" + job.warm_start->agent;
+  }
+  auto trainer = SacTrainer::Create(*config, env, options);
+  if (!trainer) return MakeError("training failed: " + trainer.error());
+  *warm_starting = false;
+  auto warm = (*trainer)->result().warm_start;
+  if (!warm) return trainer;
+  if (warm->error.empty() && !warm_nonfinite.empty())
+    warm->error = "on the source's steps " + warm_nonfinite;
+  if (!warm->error.empty()) {
+    JobRecord fresh = job;
+    fresh.warm_start.reset();
+    fresh.steps = std::max(job.steps, job.warm_start->fallback_steps);
+    config = TrainConfig(fresh);
+    if (!config) return MakeError(config.error());
+    *steps = fresh.steps;
+    options.warm_start_from.clear();
+    options.warm_start_agent.clear();
+    trainer->reset();
+    trainer = SacTrainer::Create(*config, env, options);
+    if (!trainer) return MakeError("training failed: " + trainer.error());
+  }
+  Send(channel, WarmStartReport(*warm, *steps));
+  return trainer;
+}
+
+// After training: the evaluated policy (the best periodic evaluation's,
+// under this candidate's own reward, unless the job asks for the last one)
+// plays the recorded evaluation episodes; eval/policy.json says which.
+Status RecordEvaluation(const JobRecord& job, const CandidatePaths& paths, Env& env,
+                        const TrainResult& trained, uint64_t seed) {
+  const std::string train_dir = paths.train_dir();
+  std::string policy_file = kPolicyFile;
+  if (job.policy == "best" && FileExists(train_dir + "/" + kBestPolicyFile))
+    policy_file = kBestPolicyFile;
+  auto policy = Policy::Load(train_dir + "/" + policy_file);
+  if (!policy) return MakeError("cannot load the trained policy: " + policy.error());
+  if (Status s = RecordEpisodes(env, *policy, job.eval_episodes, seed + 100003, paths.eval_dir()); !s)
+    return MakeError("recording evaluation episodes: " + s.error());
+  EvaluatedPolicyRecord used;
+  used.policy = "train/" + policy_file;
+  used.best_eval_step = trained.best_eval_step;
+  if (std::isfinite(trained.best_eval_return)) used.best_eval_return = trained.best_eval_return;
+  used.steps = trained.steps;
+  if (Status s = WriteJsonAtomic(paths.evaluated_policy(), used.ToJson()); !s)
+    return MakeError("recording which policy was evaluated: " + s.error());
+  return Status::Ok();
+}
+
+DoneMessage DoneReport(const TrainResult& trained, int threads, const std::string& cut_reason) {
+  DoneMessage done;
+  done.steps = trained.steps;
+  done.wall_s = trained.wall_s;
+  done.threads = threads;
+  done.checkpoints = trained.checkpoints;
+  done.checkpoint_s = trained.checkpoint_s;
+  if (trained.stopped_early) done.stopped_early = EarlyStop{trained.stop_reason, trained.steps};
+  if (trained.cancelled && !cut_reason.empty()) done.stopped_early = EarlyStop{cut_reason, trained.steps};
+  done.scoring_error = trained.scoring_error;
+  return done;
+}
+
 }  // namespace
 
 Result<SacConfig> TrainConfig(const JobRecord& job) {
@@ -166,181 +385,41 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   sigaction(SIGTERM, &stop, nullptr);
   if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
   const CandidatePaths paths(dir);
-  auto job_json = ReadJson(paths.job());
-  if (!job_json) return Fail(channel, 2, job_json.error());
-  const JobRecord job = JobRecord::FromJson(*job_json);
-  auto env = Env::Create(job.robot);
-  if (!env) return Fail(channel, 2, env.error());
-  if (!job.robot_hash.empty() && RobotFileHash((*env)->spec()) != job.robot_hash)
-    return Fail(channel, 2, "the robot's MJCF file " + (*env)->spec().mjcf_path +
-                                " changed since the run started (its checksum differs)");
-  auto code = GeneratedCode::Load(job.reward_library, CodeKind::kReward);
-  if (!code) return Fail(channel, 2, "cannot load the reward library: " + code.error());
-
-  // the task's evaluation function scores every periodic evaluation
-  std::unique_ptr<GeneratedCode> eval_code;
-  std::unique_ptr<mjModel, void (*)(mjModel*)> eval_model(nullptr, mj_deleteModel);
-  if (!job.eval_library.empty()) {
-    auto loaded = GeneratedCode::Load(job.eval_library, CodeKind::kEval);
-    if (!loaded) return Fail(channel, 2, "cannot load the evaluation library: " + loaded.error());
-    eval_code = std::move(loaded).value();
-    auto model = LoadModel((*env)->spec().mjcf_path);
-    if (!model) return Fail(channel, 2, model.error());
-    eval_model.reset(*model);
-  }
-
-  auto config = TrainConfig(job);
+  auto loaded = LoadTrainingInputs(paths);
+  if (const auto* failed = std::get_if<WorkerFailure>(&loaded))
+    return Fail(channel, failed->code, failed->message);
+  TrainingInputs& in = std::get<TrainingInputs>(loaded);
+  auto config = TrainConfig(in.job);
   if (!config) return Fail(channel, 2, config.error());
-  long long steps = job.steps;  // before the overrides
+  int64_t steps = in.job.steps;  // before the overrides
 
-  // a write to the simulation ends the candidate (after the guard undid it):
-  // the recorded episodes and metrics must come from physics alone
-  auto state_written = [&channel](const char* entry) {
-    return [&channel, entry](const StateWrite& write, int step) {
-      Fail(channel, 4, DescribeStateWrite(write, "reward.cpp", entry, step));
-      _exit(4);
-    };
-  };
-  // a non-finite reward ends the candidate with a reason the LLM can use,
-  // naming the out-of-range read when there was one (it reads NaN)
-  RewardFunction generated = (*code)->AsRewardFunction(state_written("aro_reward"));
   TrainOptions options;
-  // while a warm start relabels the source's steps (and scores its policy),
-  // a non-finite reward fails the warm start, not the candidate
-  bool warm_starting = job.warm_start.has_value();
+  bool warm_starting = in.job.warm_start.has_value();
   std::string warm_nonfinite;
-  options.reward = [&channel, &warm_starting, &warm_nonfinite, generated,
-                    robot = (*env)->spec().name](const StepView& s, RewardTerms& r) {
-    generated(s, r);
-    double total = r.total();
-    if (!std::isfinite(total)) {
-      std::string terms;
-      for (int i = 0; i < r.count(); ++i)
-        terms += fmt::format("{}{}={}", i ? ", " : "", r.name(i), r.value(i));
-      std::string message =
-          fmt::format("the reward returned a non-finite value at step {} ({})", s.step(), terms);
-      if (const BadAccess* b = FirstBadAccess(s.raw().bad_access))
-        message += ": " + DescribeBadAccess(*b, "reward.cpp", robot);
-      if (warm_starting) {
-        if (warm_nonfinite.empty()) warm_nonfinite = message;
-        return;
-      }
-      Fail(channel, 4, message, true);
-      _exit(4);
-    }
-  };
-  options.termination = (*code)->AsTerminationFunction(state_written("aro_terminate"));
+  SetCandidateReward(*in.reward, in.env->spec().name, channel, &warm_starting, &warm_nonfinite,
+                     &options);
   options.out_dir = paths.train_dir();
   options.resume = FileExists(options.out_dir + "/" + kAgentFile);
-  int64_t last_progress = -1;
-  // the rate counts this process's steps only: a resumed run starts at its
-  // checkpoint, and counting from 0 would claim thousands of steps per second
-  int64_t first_step = -1;
-  auto first_time = std::chrono::steady_clock::now();
-  // the loop's requests (train/control.json), read at each log record: a cut
-  // ends training like a spent budget; spare threads speed up the rest (fp32)
-  std::string cut_reason;
-  int threads = std::max(1, config->threads);
-  auto poll_control = [&] {
-    if (!FileExists(paths.train_control())) return;
-    auto j = ReadJson(paths.train_control());
-    if (!j.ok() || !j->is_object()) return;
-    const TrainControlRecord control = TrainControlRecord::FromJson(*j);
-    if (!control.cut.empty() && cut_reason.empty()) {
-      cut_reason = control.cut;
-      g_stop_training = true;
-    }
-    // spare cores speed up fp32 products only: bf16 products on two threads
-    // ran slower than on one (docs/sac.md, "Threads")
-    if (control.threads > threads && !config->UsesBf16Matmul()) {
-      threads = control.threads;
-      SetTorchThreads(threads);
-    }
-  };
-  options.listener = [&](const TrainingRecord& record) {
-    channel.Send(RecordToJson(record));  // a WorkerMessage's JSON too
-    if (std::holds_alternative<LogRecord>(record)) poll_control();
-    int64_t step = RecordStep(record);
-    if (step == last_progress) return;
-    last_progress = step;
-    auto now = std::chrono::steady_clock::now();
-    if (first_step < 0) {
-      first_step = step;
-      first_time = now;
-    }
-    double elapsed = std::chrono::duration<double>(now - first_time).count();
-    double rate = elapsed > 1.0 ? (step - first_step) / elapsed : 0.0;
-    Send(channel, ProgressMessage{step, steps, rate});
-  };
-  (*env)->SetReward(options.reward);
-  if (options.termination) (*env)->SetTermination(options.termination);
+  ControlPoller control(paths.train_control(), std::max(1, config->threads), config->UsesBf16Matmul());
+  options.listener = ProgressSender(channel, control, &steps);
+  in.env->SetReward(options.reward);
+  if (options.termination) in.env->SetTermination(options.termination);
   options.cancel = &g_stop_training;
-  if (eval_code) options.score_episodes = TaskScorer(eval_model.get(), eval_code.get(), (*env)->spec().name);
-  options.stop_after_successes = std::max(0, job.stop_after_successes);
-  if (job.warm_start) {
-    options.warm_start_from = dir + "/" + job.warm_start->checkpoint;
-    if (!job.warm_start->agent.empty()) options.warm_start_agent = dir + "/" + job.warm_start->agent;
-  }
-  auto trainer = SacTrainer::Create(*config, **env, options);
-  if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
-  warm_starting = false;
-  if (auto warm = (*trainer)->result().warm_start) {
-    if (warm->error.empty() && !warm_nonfinite.empty())
-      warm->error = "on the source's steps " + warm_nonfinite;
-    // a failed warm start trains from scratch with the full budget (and none
-    // of what the failed one relabeled)
-    if (!warm->error.empty()) {
-      JobRecord fresh = job;
-      fresh.warm_start.reset();
-      fresh.steps = std::max(job.steps, job.warm_start->fallback_steps);
-      config = TrainConfig(fresh);
-      if (!config) return Fail(channel, 2, config.error());
-      steps = fresh.steps;
-      options.warm_start_from.clear();
-      options.warm_start_agent.clear();
-      trainer->reset();
-      trainer = SacTrainer::Create(*config, **env, options);
-      if (!trainer) return Fail(channel, 3, "training failed: " + trainer.error());
-    }
-    Send(channel, WarmStartReport(*warm, steps));
-  }
+  if (in.eval) options.score_episodes = TaskScorer(in.eval_model.get(), in.eval.get(), in.env->spec().name);
+  options.stop_after_successes = std::max(0, in.job.stop_after_successes);
+
+  auto trainer = StartTrainer(in.job, dir, *in.env, options, &warm_starting, warm_nonfinite, &steps,
+                              channel);
+  if (!trainer) return Fail(channel, 3, trainer.error());
   auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
-  const bool cut = trained->cancelled && !cut_reason.empty();
-  if (trained->cancelled && !cut) {
+  if (trained->cancelled && control.cut_reason().empty()) {
     Send(channel, StoppedMessage{trained->steps});
     return kTrainStoppedExit;
   }
-
-  // the evaluated policy: the best periodic evaluation's (under this
-  // candidate's own reward) unless the job asks for the last one
-  std::string policy_file = kPolicyFile;
-  if (job.policy == "best" &&
-      FileExists(options.out_dir + "/" + kBestPolicyFile))
-    policy_file = kBestPolicyFile;
-  auto policy = Policy::Load(options.out_dir + "/" + policy_file);
-  if (!policy) return Fail(channel, 3, "cannot load the trained policy: " + policy.error());
-  if (Status s = RecordEpisodes(**env, *policy, job.eval_episodes, config->seed + 100003,
-                                paths.eval_dir());
-      !s)
-    return Fail(channel, 3, "recording evaluation episodes: " + s.error());
-  EvaluatedPolicyRecord used;
-  used.policy = "train/" + policy_file;
-  used.best_eval_step = trained->best_eval_step;
-  if (std::isfinite(trained->best_eval_return)) used.best_eval_return = trained->best_eval_return;
-  used.steps = trained->steps;
-  if (Status s = WriteJsonAtomic(paths.evaluated_policy(), used.ToJson()); !s)
-    return Fail(channel, 3, "recording which policy was evaluated: " + s.error());
-  DoneMessage done;
-  done.steps = trained->steps;
-  done.wall_s = trained->wall_s;
-  done.threads = threads;
-  done.checkpoints = trained->checkpoints;
-  done.checkpoint_s = trained->checkpoint_s;
-  if (trained->stopped_early) done.stopped_early = EarlyStop{trained->stop_reason, trained->steps};
-  if (cut) done.stopped_early = EarlyStop{cut_reason, trained->steps};
-  done.scoring_error = trained->scoring_error;
-  Send(channel, done);
+  if (Status s = RecordEvaluation(in.job, paths, *in.env, *trained, config->seed); !s)
+    return Fail(channel, 3, s.error());
+  Send(channel, DoneReport(*trained, control.threads(), control.cut_reason()));
   return 0;
 }
 
@@ -356,11 +435,10 @@ int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
   for (const auto& file : request.value("episodes", std::vector<std::string>{})) {
     auto ep = LoadEpisode(file);
     if (!ep) return Fail(channel, 2, ep.error());
-    auto row = EpisodeMetrics(*model, **code, *ep, spec->name, file);
+    auto row = EpisodeMetrics(model->get(), **code, *ep, spec->name, file);
     if (!row) return Fail(channel, 5, row.error());
     result.episodes.push_back(std::move(row).value());
   }
-  mj_deleteModel(*model);
   result.metrics = AggregateMetrics(result.episodes);
   nlohmann::json message = result.ToJson();
   message.erase("reward_terms");  // the loop adds them from train.jsonl

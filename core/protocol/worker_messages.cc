@@ -1,26 +1,11 @@
 #include "core/protocol/worker_messages.h"
 
-#include <type_traits>
+#include "core/protocol/json_fields.h"
 
 namespace aro {
 namespace {
 
 using json = nlohmann::json;
-
-// `key` of `j` into `*out` when it is there with the right kind of value
-template <typename T>
-void Get(const json& j, const char* key, T* out) {
-  if (!j.is_object()) return;
-  auto it = j.find(key);
-  if (it == j.end() || it->is_null()) return;
-  if constexpr (std::is_same_v<T, bool>) {
-    if (it->is_boolean()) *out = it->get<bool>();
-  } else if constexpr (std::is_arithmetic_v<T>) {
-    if (it->is_number()) *out = it->get<T>();
-  } else {
-    if (it->is_string()) *out = it->get<T>();
-  }
-}
 
 template <typename... Ts>
 struct Overloaded : Ts... {

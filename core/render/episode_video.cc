@@ -36,9 +36,7 @@ Result<RenderOutputs> RenderEpisodeVideo(const RecordedEpisode& episode,
                                          const std::string& keyframes_png_path) {
   auto model = LoadModel(mjcf_path);
   if (!model.ok()) return MakeError(model.error());
-  auto outputs = RenderEpisodeVideo(episode, *model, options, mp4_path, keyframes_png_path);
-  mj_deleteModel(*model);
-  return outputs;
+  return RenderEpisodeVideo(episode, model->get(), options, mp4_path, keyframes_png_path);
 }
 
 namespace {

@@ -98,12 +98,6 @@ std::string KnownKeys() {
 
 }  // namespace
 
-std::vector<std::string> SacConfigKeys() {
-  std::vector<std::string> keys;
-  for (const auto& [name, field] : Fields()) keys.push_back(name);
-  return keys;
-}
-
 Status SacConfig::Set(const std::string& key_value) {
   auto eq = key_value.find('=');
   if (eq == std::string::npos)

@@ -87,9 +87,6 @@ struct SacConfig {
   }
 };
 
-// Names of all settable keys, in declaration order.
-std::vector<std::string> SacConfigKeys();
-
 }  // namespace aro
 
 #endif  // ARO_CORE_RL_SAC_CONFIG_H_

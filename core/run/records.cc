@@ -5,26 +5,10 @@
 
 #include <fmt/format.h>
 
+#include "core/protocol/json_fields.h"
+
 namespace aro {
 namespace {
-
-// j[key] into *out when present and of a usable type; else *out stays
-template <typename T>
-void Get(const nlohmann::json& j, const char* key, T* out) {
-  if (!j.is_object()) return;
-  auto it = j.find(key);
-  if (it == j.end() || it->is_null()) return;
-  try {
-    *out = it->get<T>();
-  } catch (const nlohmann::json::exception&) {
-  }
-}
-
-template <typename Enum>
-struct EnumName {
-  Enum value;
-  const char* name;
-};
 
 constexpr EnumName<RunStatus> kRunStatusNames[] = {
     {RunStatus::kRunning, "running"},   {RunStatus::kSatisfied, "satisfied"},
@@ -35,20 +19,6 @@ constexpr EnumName<CandidateStatus> kCandidateStatusNames[] = {
     {CandidateStatus::kPending, "pending"},     {CandidateStatus::kTraining, "training"},
     {CandidateStatus::kInterrupted, "interrupted"}, {CandidateStatus::kTrained, "trained"},
     {CandidateStatus::kEvaluated, "evaluated"}, {CandidateStatus::kFailed, "failed"}};
-
-template <typename Enum, size_t N>
-const char* NameOf(const EnumName<Enum> (&names)[N], Enum value) {
-  for (const auto& n : names)
-    if (n.value == value) return n.name;
-  return "?";
-}
-
-template <typename Enum, size_t N>
-std::optional<Enum> Parse(const EnumName<Enum> (&names)[N], std::string_view name) {
-  for (const auto& n : names)
-    if (name == n.name) return n.value;
-  return std::nullopt;
-}
 
 constexpr EnumName<CommandType> kCommandTypeNames[] = {
     {CommandType::kPause, "pause"},
@@ -63,14 +33,14 @@ constexpr EnumName<CommandType> kCommandTypeNames[] = {
 
 const char* RunStatusName(RunStatus status) { return NameOf(kRunStatusNames, status); }
 std::optional<RunStatus> ParseRunStatus(std::string_view name) {
-  return Parse(kRunStatusNames, name);
+  return ParseName(kRunStatusNames, name);
 }
 
 const char* CandidateStatusName(CandidateStatus status) {
   return NameOf(kCandidateStatusNames, status);
 }
 std::optional<CandidateStatus> ParseCandidateStatus(std::string_view name) {
-  return Parse(kCandidateStatusNames, name);
+  return ParseName(kCandidateStatusNames, name);
 }
 bool IsFinal(CandidateStatus s) {
   return s == CandidateStatus::kTrained || s == CandidateStatus::kEvaluated ||
@@ -512,7 +482,7 @@ BestRecord BestRecord::FromJson(const nlohmann::json& j) {
 
 const char* CommandTypeName(CommandType type) { return NameOf(kCommandTypeNames, type); }
 std::optional<CommandType> ParseCommandType(std::string_view name) {
-  return Parse(kCommandTypeNames, name);
+  return ParseName(kCommandTypeNames, name);
 }
 
 bool IsLoopControl(CommandType type) {

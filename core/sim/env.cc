@@ -16,7 +16,8 @@ Result<std::unique_ptr<Env>> Env::Create(const std::string& robot) {
 Result<std::unique_ptr<Env>> Env::Create(const RobotSpec& spec) {
   auto model = LoadModel(spec.mjcf_path);
   if (!model) return MakeError(model.error());
-  return std::unique_ptr<Env>(new Env(spec, *model));
+  // the Env owns it from here (its destructor frees it)
+  return std::unique_ptr<Env>(new Env(spec, model->release()));
 }
 
 Env::Env(RobotSpec spec, mjModel* model) : spec_(std::move(spec)), model_(model), view_(nullptr) {

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -124,8 +125,19 @@ Result<RobotSpec> GenericRobot(const std::string& mjcf_path);
 // What the rules provider uses for robots that are not registered.
 RulesDefaults GenericRulesDefaults();
 
+// Owners of MuJoCo's models and data: what they hold is freed however the
+// scope is left (an early error return included).
+struct ModelDeleter {
+  void operator()(mjModel* model) const { mj_deleteModel(model); }
+};
+struct DataDeleter {
+  void operator()(mjData* data) const { mj_deleteData(data); }
+};
+using ModelPtr = std::unique_ptr<mjModel, ModelDeleter>;
+using DataPtr = std::unique_ptr<mjData, DataDeleter>;
+
 // Loads the spec's model; a broken file yields MuJoCo's own message.
-Result<mjModel*> LoadModel(const std::string& mjcf_path);
+Result<ModelPtr> LoadModel(const std::string& mjcf_path);
 
 }  // namespace aro
 

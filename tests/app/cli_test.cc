@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cctype>
 #include <cmath>
@@ -403,10 +404,14 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
   EXPECT_NE(status.out.find("running (paused)"), std::string::npos) << status.out;
   EXPECT_NE(status.out.find("driven by:  pid " + std::to_string(pid)), std::string::npos)
       << status.out;
-  // paused: training makes no progress
-  const std::string train_before = TextOf(p.train_dir(0, 0) + "/train.jsonl");
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  EXPECT_EQ(TextOf(p.train_dir(0, 0) + "/train.jsonl"), train_before);
+  // paused: the run's training worker is stopped (SIGSTOP), so it makes no
+  // progress
+  EXPECT_TRUE(testing::WaitFor([&] {
+    const std::vector<pid_t> workers = testing::ChildProcesses(pid);
+    return !workers.empty() &&
+           std::all_of(workers.begin(), workers.end(),
+                       [](pid_t w) { return testing::ProcessState(w) == 'T'; });
+  })) << "the paused run's worker is not stopped";
   Ran resumed = RunCaptured(control + "resume", dir + ".c4");
   EXPECT_EQ(resumed.rc, 0) << resumed.out;
   Ran cancelled = RunCaptured(control + "cancel", dir + ".c5");

@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
@@ -268,7 +269,13 @@ TEST(LoopTest, StopWhilePausedEndsPromptly) {
   ASSERT_TRUE(wait(training));
   (*loop)->commands().Push({CommandType::kPause});
   ASSERT_TRUE(wait(paused));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the worker is stopped now
+  // the pool stops its worker (SIGSTOP) as it pauses: wait until it is
+  ASSERT_TRUE(testing::WaitFor([] {
+    const std::vector<pid_t> workers = testing::ChildProcesses(getpid());
+    return !workers.empty() &&
+           std::all_of(workers.begin(), workers.end(),
+                       [](pid_t w) { return testing::ProcessState(w) == 'T'; });
+  })) << "the paused loop's worker is not stopped";
   const auto asked = std::chrono::steady_clock::now();
   (*loop)->RequestStop();
   runner.join();
@@ -291,16 +298,22 @@ TEST(LoopTest, WallTimeIsRecordedWhileCandidatesTrain) {
   (*loop)->SetWallTimeInterval(0.2);
   const auto started = std::chrono::steady_clock::now();
   std::thread runner([&] { (*loop)->Run(); });
-  for (int i = 0; i < 1200 && !training; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  ASSERT_TRUE(training.load());
-  std::this_thread::sleep_for(std::chrono::seconds(3));
+  ASSERT_TRUE(testing::WaitFor([&] { return training.load(); }));
+  // while the one iteration still trains, run.json's wall time grows past
+  // two seconds: it was brought up to date during training, not after it
+  Result<RunRecord> run = MakeError("not read");
+  const bool kept_up = testing::WaitFor([&] {
+    run = RunStore(dir).ReadRun();
+    return run.ok() && run->wall_s >= 2.0;
+  });
   const double ran_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  auto run = RunStore(dir).ReadRun();
+  const bool judged = FileExists(RunStore(dir).paths().verdict(0));
   (*loop)->RequestStop();
   runner.join();
   ASSERT_TRUE(run.ok()) << run.error();
+  EXPECT_TRUE(kept_up) << "run.json has " << run->wall_s << " s after " << ran_s << " s";
+  EXPECT_FALSE(judged) << "the iteration ended: the wall time may have come after it";
   EXPECT_EQ(run->status, RunStatus::kRunning);
-  EXPECT_GT(run->wall_s, ran_s - 2.0) << "run.json has " << run->wall_s << " s after " << ran_s << " s";
   EXPECT_LE(run->wall_s, ran_s);
 }
 
@@ -842,42 +855,60 @@ void WriteJobAndControl(const std::string& dir, const JobRecord& job,
   ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).train_control(), control.ToJson()).ok());
 }
 
-// An out-of-range read gives NaN: the workers' non-finite errors name it.
-TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
-  std::string dir = testing::MakeTempDir("aro_cand");
-  JobRecord job;
-  job.robot = "hopper";
-  job.steps = 2000;
-  job.reward_library = CompileIn(
-      dir, "reward",
-      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
-      "aro::RewardTerms& r) {\n  r.add(\"x\", s.qpos(57));\n}\n");
-  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
-  int code = -1;
-  std::string train = WorkerError({"train", "--dir", dir}, dir, &code);
-  EXPECT_EQ(code, 4) << train;
-  EXPECT_NE(train.find("non-finite value at step 0"), std::string::npos) << train;
-  EXPECT_NE(train.find("reward.cpp reads qpos(57) at step 0 but the hopper has nq = 6 (valid 0..5)"),
-            std::string::npos)
-      << train;
-
+// A 20-step random hopper episode saved in `dir`; its path ("" on failure).
+std::string RandomHopperEpisode(const std::string& dir) {
   auto env = Env::Create("hopper");
-  ASSERT_TRUE(env.ok());
+  if (!env.ok()) return "";
   Rng rng(3);
   EpisodeRecorder recorder;
   RolloutLimits limits;
   limits.max_steps = 20;
   Rollout(**env, UniformRandomActions(**env, &rng), 3, &recorder, limits);
   const std::string episode = dir + "/episode.json";
-  ASSERT_TRUE(SaveEpisode(episode, recorder.episode()).ok());
+  return SaveEpisode(episode, recorder.episode()).ok() ? episode : "";
+}
+
+// Trains a 2000-step hopper job in `dir` whose reward is `body` (inside
+// aro_reward(s, r)) in aro_worker; the worker's error message.
+std::string TrainHopperWith(const std::string& dir, const std::string& body, int* exit_code) {
+  JobRecord job;
+  job.robot = "hopper";
+  job.steps = 2000;
+  job.reward_library = CompileIn(dir, "reward",
+                                 "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const "
+                                 "aro::StepView& s, aro::RewardTerms& r) {\n  " + body + "\n}\n");
+  EXPECT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
+  return WorkerError({"train", "--dir", dir}, dir, exit_code);
+}
+
+// Runs the evaluation function `body` (inside aro_evaluate(ep, m)) over
+// `episode` in aro_worker; its error message.
+std::string EvaluateWith(const std::string& dir, const std::string& episode,
+                         const std::string& body, int* exit_code) {
   nlohmann::json request = {
       {"robot", "hopper"},
       {"episodes", {episode}},
       {"library", CompileIn(dir, "eval",
-                            "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& "
-                            "ep, aro::Metrics& m) {\n  m.set(\"v\", ep.last().qvel(-1));\n"
-                            "  m.set(\"task_score\", 0.5);\n}\n")}};
-  std::string eval = WorkerError({"evaluate", request.dump()}, dir, &code);
+                            "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const "
+                            "aro::Episode& ep, aro::Metrics& m) {\n  " + body + "\n}\n")}};
+  return WorkerError({"evaluate", request.dump()}, dir, exit_code);
+}
+
+// An out-of-range read gives NaN: the workers' non-finite errors name it.
+TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
+  std::string dir = testing::MakeTempDir("aro_cand");
+  int code = -1;
+  std::string train = TrainHopperWith(dir, "r.add(\"x\", s.qpos(57));", &code);
+  EXPECT_EQ(code, 4) << train;
+  EXPECT_NE(train.find("non-finite value at step 0"), std::string::npos) << train;
+  EXPECT_NE(train.find("reward.cpp reads qpos(57) at step 0 but the hopper has nq = 6 (valid 0..5)"),
+            std::string::npos)
+      << train;
+
+  const std::string episode = RandomHopperEpisode(dir);
+  ASSERT_FALSE(episode.empty());
+  std::string eval = EvaluateWith(
+      dir, episode, "m.set(\"v\", ep.last().qvel(-1));\n  m.set(\"task_score\", 0.5);", &code);
   EXPECT_EQ(code, 5) << eval;
   EXPECT_NE(eval.find("metric 'v' is not finite"), std::string::npos) << eval;
   EXPECT_NE(eval.find("eval.cpp reads qvel(-1) at step"), std::string::npos) << eval;
@@ -891,40 +922,23 @@ TEST(WorkersTest, NonFiniteValuesFromAnOutOfRangeReadNameTheRead) {
 // reads fails the evaluation the same way.
 TEST(WorkersTest, GeneratedCodeThatWritesTheStateFailsNamingTheWrite) {
   std::string dir = testing::MakeTempDir("aro_cand");
-  JobRecord job;
-  job.robot = "hopper";
-  job.steps = 2000;
-  job.reward_library = CompileIn(
-      dir, "reward",
-      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
-      "aro::RewardTerms& r) {\n  double* q = const_cast<double*>(s.raw().qpos);\n  q[0] += 0.01;\n"
-      "  r.add(\"forward\", (s.qpos(0) - s.qpos_before(0)) / s.dt());\n}\n");
-  ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
   int code = -1;
-  std::string train = WorkerError({"train", "--dir", dir}, dir, &code);
+  std::string train = TrainHopperWith(
+      dir,
+      "double* q = const_cast<double*>(s.raw().qpos);\n  q[0] += 0.01;\n"
+      "  r.add(\"forward\", (s.qpos(0) - s.qpos_before(0)) / s.dt());",
+      &code);
   EXPECT_EQ(code, 4) << train;
   EXPECT_NE(train.find("reward.cpp wrote mjData.qpos[0] ("), std::string::npos) << train;
   EXPECT_NE(train.find("in aro_reward at step 0"), std::string::npos) << train;
   EXPECT_FALSE(fs::exists(CandidatePaths(dir).eval_dir() + "/episode_000.json"))
       << "episodes were recorded under a reward that writes the state";
 
-  auto env = Env::Create("hopper");
-  ASSERT_TRUE(env.ok());
-  Rng rng(3);
-  EpisodeRecorder recorder;
-  RolloutLimits limits;
-  limits.max_steps = 20;
-  Rollout(**env, UniformRandomActions(**env, &rng), 3, &recorder, limits);
-  const std::string episode = dir + "/episode.json";
-  ASSERT_TRUE(SaveEpisode(episode, recorder.episode()).ok());
-  nlohmann::json request = {
-      {"robot", "hopper"},
-      {"episodes", {episode}},
-      {"library", CompileIn(dir, "eval",
-                            "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const aro::Episode& "
-                            "ep, aro::Metrics& m) {\n  const_cast<double*>(ep.last().raw().qvel)[0] = 5;\n"
-                            "  m.set(\"task_score\", 0.5);\n}\n")}};
-  std::string eval = WorkerError({"evaluate", request.dump()}, dir, &code);
+  const std::string episode = RandomHopperEpisode(dir);
+  ASSERT_FALSE(episode.empty());
+  std::string eval = EvaluateWith(
+      dir, episode,
+      "const_cast<double*>(ep.last().raw().qvel)[0] = 5;\n  m.set(\"task_score\", 0.5);", &code);
   EXPECT_EQ(code, 5) << eval;
   EXPECT_NE(eval.find("eval.cpp wrote the episode's qvel["), std::string::npos) << eval;
   fs::remove_all(dir);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/common/paths.h"
+#include "core/sim/robot.h"
 
 namespace aro {
 namespace {
@@ -23,15 +24,6 @@ constexpr double kMassTol = 1e-4;
 constexpr double kInertiaTol = 1e-5;
 constexpr double kTight = 1e-9;
 constexpr double kDeg = M_PI / 180.0;
-
-struct ModelDeleter {
-  void operator()(mjModel *m) const { mj_deleteModel(m); }
-};
-struct DataDeleter {
-  void operator()(mjData *d) const { mj_deleteData(d); }
-};
-using ModelPtr = std::unique_ptr<mjModel, ModelDeleter>;
-using DataPtr = std::unique_ptr<mjData, DataDeleter>;
 
 ModelPtr LoadRobot(const std::string &name) {
   std::string path = AssetPath("robots/" + name + ".xml");
@@ -377,12 +369,6 @@ TEST(ModelFactsTest, HopperJointsAndActuators) {
                   /*named=*/false);
 }
 
-TEST(ModelFactsTest, HopperRandomRolloutIsClean) {
-  ModelPtr m = LoadRobot("hopper");
-  ASSERT_TRUE(m);
-  ExpectCleanRandomRollout(m.get(), /*frame_skip=*/4, /*seed=*/1);
-}
-
 // ----------------------------------------------------------- HalfCheetah-v4
 
 TEST(ModelFactsTest, CheetahOptionsAndSizes) {
@@ -504,12 +490,6 @@ TEST(ModelFactsTest, CheetahJointsAndActuators) {
                    {"fshin", 60, -1, 1},
                    {"ffoot", 30, -1, 1}},
                   /*named=*/true);
-}
-
-TEST(ModelFactsTest, CheetahRandomRolloutIsClean) {
-  ModelPtr m = LoadRobot("half_cheetah");
-  ASSERT_TRUE(m);
-  ExpectCleanRandomRollout(m.get(), /*frame_skip=*/5, /*seed=*/2);
 }
 
 // -------------------------------------------------------------- Humanoid-v4
@@ -867,11 +847,22 @@ TEST(ModelFactsTest, HumanoidTendonsAndActuators) {
   ExpectActuators(m.get(), acts, /*named=*/true);
 }
 
-TEST(ModelFactsTest, HumanoidRandomRolloutIsClean) {
-  ModelPtr m = LoadRobot("humanoid");
+// --------------------------------------------------- every registered robot
+
+// Random actions for a few episodes' worth of steps, at the robot's own
+// frame skip: finite state, no MuJoCo warning.
+class RandomRolloutTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RandomRolloutTest, IsClean) {
+  auto spec = FindRobot(GetParam());
+  ASSERT_TRUE(spec.ok()) << spec.error();
+  ModelPtr m = LoadRobot(GetParam());
   ASSERT_TRUE(m);
-  ExpectCleanRandomRollout(m.get(), /*frame_skip=*/5, /*seed=*/3);
+  ExpectCleanRandomRollout(m.get(), spec->frame_skip, /*seed=*/1);
 }
+
+INSTANTIATE_TEST_SUITE_P(Registry, RandomRolloutTest, ::testing::ValuesIn(RobotNames()),
+                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 
 }  // namespace
 }  // namespace aro

@@ -67,8 +67,7 @@ TEST(RegistryEntryTest, DescriptionCarriesTheEntrysFacts) {
     for (const std::string& label : spec->obs_labels) EXPECT_FALSE(label.empty());
     auto model = LoadModel(spec->mjcf_path);
     ASSERT_TRUE(model.ok()) << model.error();
-    std::string text = DescribeEnvironment(*spec, *model);
-    mj_deleteModel(*model);
+    std::string text = DescribeEnvironment(*spec, model->get());
     for (const std::string* fact : {&spec->gym_id, &spec->reward_text, &spec->termination_text,
                                     &spec->reset_text, &spec->obs_labels.back()})
       EXPECT_NE(text.find(*fact), std::string::npos) << *fact;

@@ -3,11 +3,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <sstream>
+#include <thread>
 #include <utility>
 
 #include "core/common/mujoco_handlers.h"
@@ -208,6 +211,52 @@ std::string MakeTempDir(const std::string& prefix) {
   std::string tmpl = (std::filesystem::temp_directory_path() / (prefix + "_XXXXXX")).string();
   char* made = mkdtemp(tmpl.data());
   return made ? std::string(made) : std::string();
+}
+
+bool WaitFor(const std::function<bool()>& done, double timeout_s) {
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() >= deadline) return done();
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return true;
+}
+
+namespace {
+
+// "pid (comm) S ppid ...": the fields after the command name, which may
+// itself hold spaces and parentheses
+std::vector<std::string> StatFields(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(in, line)) return {};
+  const size_t close = line.rfind(')');
+  if (close == std::string::npos) return {};
+  std::istringstream rest(line.substr(close + 1));
+  std::vector<std::string> fields;
+  for (std::string f; rest >> f;) fields.push_back(f);
+  return fields;
+}
+
+}  // namespace
+
+std::vector<pid_t> ChildProcesses(pid_t parent) {
+  std::vector<pid_t> children;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc", ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name.find_first_not_of("0123456789") != std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(name));
+    const std::vector<std::string> f = StatFields(pid);
+    if (f.size() > 1 && std::stol(f[1]) == parent && f[0] != "Z") children.push_back(pid);
+  }
+  return children;
+}
+
+char ProcessState(pid_t pid) {
+  const std::vector<std::string> f = StatFields(pid);
+  return f.empty() || f[0].empty() ? 0 : f[0][0];
 }
 
 std::string AroExecutable() {

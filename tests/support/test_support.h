@@ -4,6 +4,9 @@
 
 #include <mujoco/mujoco.h>
 
+#include <sys/types.h>
+
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -25,6 +28,15 @@ std::string MakeTempDir(const std::string& prefix = "aro_test");
 
 // Path of the built aro executable (for tests that spawn it).
 std::string AroExecutable();
+
+// Polls `done` every 10 ms until it holds or `timeout_s` passed; its last
+// value. Tests wait on state with a deadline this way, never on a sleep.
+bool WaitFor(const std::function<bool()>& done, double timeout_s = 60);
+// The live processes whose parent is `parent` (from /proc).
+std::vector<pid_t> ChildProcesses(pid_t parent);
+// A process's state letter in /proc/PID/stat ('R' running, 'S' sleeping,
+// 'T' stopped by a signal, ...), or 0 when there is no such process.
+char ProcessState(pid_t pid);
 
 // MuJoCo warnings and errors fail the test that is running, as in MuJoCo's
 // own test fixture. Every test main calls this once, before

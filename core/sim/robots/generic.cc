@@ -30,7 +30,7 @@ Result<RobotSpec> GenericRobot(const std::string& mjcf_path) {
   std::string path = std::filesystem::absolute(mjcf_path).string();
   auto model = LoadModel(path);
   if (!model) return MakeError(model.error());
-  const mjModel* m = *model;
+  const mjModel* m = model->get();
   RobotSpec s;
   s.name = std::filesystem::path(path).stem().string();
   s.generic = true;
@@ -51,7 +51,6 @@ Result<RobotSpec> GenericRobot(const std::string& mjcf_path) {
   s.reset_text = "no noise: qpos = qpos0, qvel = 0";
   s.rules = GenericRulesDefaults();
   s.label_observation(m, &s.obs_labels);
-  mj_deleteModel(*model);
   return s;
 }
 

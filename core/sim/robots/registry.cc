@@ -51,8 +51,7 @@ Result<RobotSpec> FindRobot(const std::string& name_or_path) {
       continue;
     // labels name the model's joints and bodies, so they need the model
     if (auto model = LoadModel(spec.mjcf_path)) {
-      spec.label_observation(*model, &spec.obs_labels);
-      mj_deleteModel(*model);
+      spec.label_observation(model->get(), &spec.obs_labels);
     }
     return std::move(spec);
   }

@@ -62,10 +62,10 @@ void UniformNoise(double* x, const double* base, int n, double scale, Rng& rng) 
   for (int i = 0; i < n; ++i) x[i] = (base ? base[i] : 0.0) + u(rng);
 }
 
-Result<mjModel*> LoadModel(const std::string& mjcf_path) {
+Result<ModelPtr> LoadModel(const std::string& mjcf_path) {
   if (!std::filesystem::exists(mjcf_path)) return MakeError("MJCF file not found: " + mjcf_path);
   char err[1000] = "";
-  mjModel* m = mj_loadXML(mjcf_path.c_str(), nullptr, err, sizeof(err));
+  ModelPtr m(mj_loadXML(mjcf_path.c_str(), nullptr, err, sizeof(err)));
   if (!m) return MakeError("MuJoCo could not load " + mjcf_path + ": " + err);
   return m;
 }
