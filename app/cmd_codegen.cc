@@ -132,6 +132,99 @@ double WorkerStartMs(bool fork_only, const std::string& dir, const std::string& 
   return ready < 0 ? -1 : 1e3 * (ready - t0);
 }
 
+// Compile (cache off) and load time of every shipped example.
+struct ExampleTimes {
+  double compile_max = 0, compile_sum = 0, load_max = 0;
+  int count = 0;
+  bool all_compiled = true;
+};
+
+ExampleTimes TimeExamples(const std::string& dir, const CompileOptions& co) {
+  ExampleTimes t;
+  std::printf("%-28s %10s %10s\n", "example", "compile_s", "load_ms");
+  for (const auto& robot : RobotNames()) {
+    for (const char* kind : {"reward", "eval"}) {
+      std::string name = robot + "_" + kind;
+      auto source = ReadFile(AssetPath("examples/" + name + ".cpp"));
+      if (!source) {
+        std::fprintf(stderr, "aro bench codegen: %s\n", source.error().c_str());
+        continue;
+      }
+      CompileResult c = CompileCandidate(*source, dir, name, co);
+      if (!c.ok) {
+        std::fprintf(stderr, "aro bench codegen: %s does not compile:\n%s", name.c_str(), c.condensed.c_str());
+        t.all_compiled = false;
+        continue;
+      }
+      CodeKind k;
+      ParseCodeKind(kind, &k);
+      double t0 = MonotonicSeconds();
+      auto code = GeneratedCode::Load(c.library_path, k, /*trusted=*/true);
+      double load_ms = 1e3 * (MonotonicSeconds() - t0);
+      std::printf("%-28s %10.3f %10.3f\n", name.c_str(), c.seconds, load_ms);
+      t.compile_max = std::max(t.compile_max, c.seconds);
+      t.compile_sum += c.seconds;
+      t.load_max = std::max(t.load_max, load_ms);
+      ++t.count;
+    }
+  }
+  return t;
+}
+
+// Microseconds per step of view construction (before-capture, fill) plus a
+// call of `fn`, on `robot`'s live data at rest; the best of three rounds.
+double RewardStepUs(const std::string& robot, const RewardFunction& fn, int calls) {
+  auto env = Env::Create(robot);
+  if (!env) return -1;
+  StepDataBuilder builder;
+  builder.Init((*env)->model(), (*env)->dt());
+  StepView view(&builder.data());
+  RewardTerms terms;
+  std::vector<double> action((*env)->act_dim(), 0.1);
+  double best = 1e30;
+  for (int rep = 0; rep < 3; ++rep) {
+    double t0 = MonotonicSeconds();
+    for (int i = 0; i < calls; ++i) {
+      builder.CaptureBefore((*env)->data());
+      builder.Fill((*env)->data(), action.data(), i);
+      terms.clear();
+      fn(view, terms);
+    }
+    best = std::min(best, (MonotonicSeconds() - t0) / calls);
+  }
+  return 1e6 * best;
+}
+
+// The reward call's cost: an empty reward in a .so, hopper's example, and
+// the empty one under the read-only guard (as training calls it).
+struct RewardCallTimes {
+  double overhead_us = -1, example_us = -1;
+  std::vector<std::pair<std::string, double>> guarded_us;
+};
+
+RewardCallTimes TimeRewardCalls(const std::string& dir, const CompileOptions& co, int calls) {
+  RewardCallTimes t;
+  auto empty = CompileCandidate(
+      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView&, aro::RewardTerms&) {}\n",
+      dir, "empty_reward", co);
+  auto hopper = ReadFile(AssetPath("examples/hopper_reward.cpp"));
+  if (!empty.ok || !hopper) return t;
+  auto code = GeneratedCode::Load(empty.library_path, CodeKind::kReward, true);
+  auto ex = CompileCandidate(*hopper, dir, "hopper_reward", co);
+  auto excode = GeneratedCode::Load(ex.library_path, CodeKind::kReward, true);
+  auto bare = [](RewardEntry fn) {
+    return RewardFunction([fn](const StepView& s, RewardTerms& r) { fn(s, r); });
+  };
+  if (code) t.overhead_us = RewardStepUs("hopper", bare((*code)->reward()), calls);
+  if (excode) t.example_us = RewardStepUs("hopper", bare((*excode)->reward()), calls);
+  if (code) {
+    RewardFunction guarded = (*code)->AsRewardFunction([](const StateWrite&, int) {});
+    for (const char* robot : {"hopper", "humanoid"})
+      t.guarded_us.push_back({robot, RewardStepUs(robot, guarded, calls)});
+  }
+  return t;
+}
+
 void SetUpBench(CLI::App& root, CommandContext& context) {
   auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
   auto* cmd = bench->add_subcommand(
@@ -144,102 +237,12 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
     co.cache_dir = "none";
     // warm-up: the compiler version probe and the page cache
     (void)CompileCandidate("#include \"aro_api.h\"\n", dir, "warmup", co);
-
-    std::printf("%-28s %10s %10s\n", "example", "compile_s", "load_ms");
-    double compile_max = 0, compile_sum = 0, load_max = 0;
-    int n = 0;
-    for (const auto& robot : RobotNames()) {
-      for (const char* kind : {"reward", "eval"}) {
-        std::string name = robot + "_" + kind;
-        auto source = ReadFile(AssetPath("examples/" + name + ".cpp"));
-        if (!source) {
-          std::fprintf(stderr, "aro bench codegen: %s\n", source.error().c_str());
-          continue;
-        }
-        CompileResult c = CompileCandidate(*source, dir, name, co);
-        if (!c.ok) {
-          std::fprintf(stderr, "aro bench codegen: %s does not compile:\n%s", name.c_str(), c.condensed.c_str());
-          context.exit_code = 1;
-          continue;
-        }
-        CodeKind k;
-        ParseCodeKind(kind, &k);
-        double t0 = MonotonicSeconds();
-        auto code = GeneratedCode::Load(c.library_path, k, /*trusted=*/true);
-        double load_ms = 1e3 * (MonotonicSeconds() - t0);
-        std::printf("%-28s %10.3f %10.3f\n", name.c_str(), c.seconds, load_ms);
-        compile_max = std::max(compile_max, c.seconds);
-        compile_sum += c.seconds;
-        load_max = std::max(load_max, load_ms);
-        ++n;
-      }
-    }
-
-    // overhead: view construction (before-capture, fill) + the call into an
-    // empty reward in a .so, per step, on hopper's live data
-    double overhead_us = -1, example_us = -1;
-    std::vector<std::pair<std::string, double>> guarded_us;
-    auto empty = CompileCandidate(
-        "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView&, aro::RewardTerms&) {}\n",
-        dir, "empty_reward", co);
-    auto env = Env::Create("hopper");
-    auto hopper = ReadFile(AssetPath("examples/hopper_reward.cpp"));
-    if (empty.ok && env && hopper) {
-      auto code = GeneratedCode::Load(empty.library_path, CodeKind::kReward, true);
-      auto ex = CompileCandidate(*hopper, dir, "hopper_reward", co);
-      auto excode = GeneratedCode::Load(ex.library_path, CodeKind::kReward, true);
-      const mjModel* m = (*env)->model();
-      const mjData* d = (*env)->data();
-      StepDataBuilder builder;
-      builder.Init(m, (*env)->dt());
-      StepView view(&builder.data());
-      RewardTerms terms;
-      std::vector<double> action(m->nu, 0.1);
-      auto measure = [&](RewardEntry fn) {
-        double best = 1e30;
-        for (int rep = 0; rep < 3; ++rep) {
-          double t0 = MonotonicSeconds();
-          for (int i = 0; i < *calls; ++i) {
-            builder.CaptureBefore(d);
-            builder.Fill(d, action.data(), i);
-            terms.clear();
-            fn(view, terms);
-          }
-          best = std::min(best, (MonotonicSeconds() - t0) / *calls);
-        }
-        return 1e6 * best;
-      };
-      if (code) overhead_us = measure((*code)->reward());
-      if (excode) example_us = measure((*excode)->reward());
-      // the same call as training makes it: under the read-only guard,
-      // which copies and compares what the reward can reach
-      if (code) {
-        RewardFunction guarded = (*code)->AsRewardFunction([](const StateWrite&, int) {});
-        for (const char* robot : {"hopper", "humanoid"}) {
-          auto robot_env = Env::Create(robot);
-          if (!robot_env) continue;
-          StepDataBuilder live;
-          live.Init((*robot_env)->model(), (*robot_env)->dt());
-          StepView live_view(&live.data());
-          std::vector<double> zero((*robot_env)->act_dim(), 0.0);
-          double best = 1e30;
-          for (int rep = 0; rep < 3; ++rep) {
-            double t0 = MonotonicSeconds();
-            for (int i = 0; i < *calls; ++i) {
-              live.CaptureBefore((*robot_env)->data());
-              live.Fill((*robot_env)->data(), zero.data(), i);
-              terms.clear();
-              guarded(live_view, terms);
-            }
-            best = std::min(best, (MonotonicSeconds() - t0) / *calls);
-          }
-          guarded_us.push_back({robot, 1e6 * best});
-        }
-      }
-    }
+    const ExampleTimes examples = TimeExamples(dir, co);
+    if (!examples.all_compiled) context.exit_code = 1;
+    const RewardCallTimes reward = TimeRewardCalls(dir, co, *calls);
     std::printf("reward step (view + empty .so call): %.4f us; with hopper's example reward: %.4f us\n",
-                overhead_us, example_us);
-    for (const auto& [robot, us] : guarded_us)
+                reward.overhead_us, reward.example_us);
+    for (const auto& [robot, us] : reward.guarded_us)
       std::printf("reward step under the read-only guard (%s, empty reward): %.4f us\n", robot.c_str(), us);
 
     // the smoke-test child (lean when built), the aro executable, a bare fork
@@ -251,12 +254,12 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
     std::error_code ec;
     fs::remove_all(dir, ec);
 
-    std::printf("compile_s=%.3f\n", compile_max);
-    std::printf("compile_mean_s=%.3f\n", n ? compile_sum / n : 0.0);
-    std::printf("load_ms=%.3f\n", load_max);
-    std::printf("reward_call_overhead_us=%.4f\n", overhead_us);
-    std::printf("example_reward_step_us=%.4f\n", example_us);
-    for (const auto& [robot, us] : guarded_us)
+    std::printf("compile_s=%.3f\n", examples.compile_max);
+    std::printf("compile_mean_s=%.3f\n", examples.count ? examples.compile_sum / examples.count : 0.0);
+    std::printf("load_ms=%.3f\n", examples.load_max);
+    std::printf("reward_call_overhead_us=%.4f\n", reward.overhead_us);
+    std::printf("example_reward_step_us=%.4f\n", reward.example_us);
+    for (const auto& [robot, us] : reward.guarded_us)
       std::printf("guarded_reward_step_us_%s=%.4f\n", robot.c_str(), us);
     std::printf("worker_start_ms=%.2f\n", Median(exec_ms));
     std::printf("worker_aro_start_ms=%.2f\n", Median(aro_ms));

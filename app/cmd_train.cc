@@ -385,6 +385,33 @@ struct BenchArgs {
   std::vector<std::string> config;
 };
 
+// Rollout latency of the policy a training in `dir` saved (NaN without one).
+double PolicyActMicroseconds(const std::string& dir, const Env& env) {
+  auto policy = Policy::Load(dir + "/" + kPolicyFile);
+  if (!policy) return std::nan("");
+  std::vector<double> obs(env.obs_dim(), 0.1), act(env.act_dim());
+  for (int i = 0; i < 200; ++i) policy->Act(obs.data(), true, act.data());
+  auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < 5000; ++i) policy->Act(obs.data(), true, act.data());
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 5000;
+}
+
+// A warm start from the checkpoint of the training in `dir`: relabeling its
+// whole buffer under another reward is what it costs (transitions per
+// second, NaN if it failed; `*relabeled` gets how many).
+double RelabelRate(const SacConfig& trained, const std::string& dir, Env& env, int64_t* relabeled) {
+  SacConfig warm = trained;
+  warm.total_steps = 1;
+  TrainOptions wo;
+  wo.out_dir = dir + "/warm";
+  wo.warm_start_from = dir + "/" + kAgentFile;
+  wo.reward = [](const StepView& s, RewardTerms& r) { r.add("forward", s.com_velocity().x); };
+  auto w = Train(warm, env, wo);
+  if (!w || !w->warm_start || !w->warm_start->error.empty()) return std::nan("");
+  *relabeled = w->warm_start->relabel.transitions;
+  return w->warm_start->relabel.per_second();
+}
+
 void SetUpBenchSac(CLI::App& root, CommandContext& context) {
   auto* a = new BenchArgs();
   auto* bench = GetOrAddGroup(root, "bench", "Benchmarks (not tests): speed and learning quality");
@@ -450,31 +477,9 @@ void SetUpBenchSac(CLI::App& root, CommandContext& context) {
     double mm_gflops = MatmulGflops(c.hidden_size, 1.0);
     double load = 0;
     std::ifstream("/proc/loadavg") >> load;
-    // rollout latency of the saved policy
-    double act_us = std::nan("");
-    if (auto policy = Policy::Load(dir + "/" + kPolicyFile)) {
-      std::vector<double> obs((*env)->obs_dim(), 0.1), act((*env)->act_dim());
-      for (int i = 0; i < 200; ++i) policy->Act(obs.data(), true, act.data());
-      auto t0 = std::chrono::steady_clock::now();
-      for (int i = 0; i < 5000; ++i) policy->Act(obs.data(), true, act.data());
-      act_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 5000;
-    }
-    // a warm start from that run's checkpoint: relabeling its whole buffer
-    // under another reward is what it costs
-    double relabel_rate = std::nan("");
+    const double act_us = PolicyActMicroseconds(dir, **env);
     int64_t relabeled = 0;
-    {
-      SacConfig warm = c;
-      warm.total_steps = 1;
-      TrainOptions wo;
-      wo.out_dir = dir + "/warm";
-      wo.warm_start_from = dir + "/" + kAgentFile;
-      wo.reward = [](const StepView& s, RewardTerms& r) { r.add("forward", s.com_velocity().x); };
-      if (auto w = Train(warm, **env, wo); w && w->warm_start && w->warm_start->error.empty()) {
-        relabel_rate = w->warm_start->relabel.per_second();
-        relabeled = w->warm_start->relabel.transitions;
-      }
-    }
+    const double relabel_rate = RelabelRate(c, dir, **env, &relabeled);
     std::error_code ec;
     std::filesystem::remove_all(dir, ec);
     // the bound times the fp32 products; with bf16 products it is what they beat

@@ -147,57 +147,111 @@ json Fail(const std::string& stage, const std::string& message) {
 
 double Now() { return MonotonicSeconds(); }
 
-json RunReward(const json& req, const GeneratedCode& code, Env& env) {
-  const int steps = req.value("steps", 300);
-  const double call_ms = req.value("reward_call_ms", 100.0);
-  const uint64_t seed = req.value("seed", uint64_t{1});
-  const mjModel* m = env.model();
-  RewardEntry reward = code.reward();
-  TerminateEntry terminate = code.terminate();
-  auto* lookup = static_cast<NameLookup*>(env.view().raw().lookup_ctx);
-  const BadAccess* bad_access = env.view().raw().bad_access;
-
-  // the env calls our wrappers; checks happen between steps
-  int step_index = 0;
-  double call_s = 0, call_max_s = 0;
-  // the first write to the simulation (undone by the guard), and by whom
-  ReadOnlyGuard guard;
-  std::optional<StateWrite> write;
-  std::string write_entry;
-  int write_step = -1;
-  auto watch = [&guard](const StepView& s) {
-    guard.Clear();
-    guard.WatchStep(s.raw());
-    guard.Snapshot();
-  };
-  auto check = [&](const char* entry, const StepView& s) {
-    auto w = guard.RestoreIfWritten();
-    if (w && !write) write = std::move(w), write_entry = entry, write_step = s.step();
-  };
-  env.SetReward([&](const StepView& s, RewardTerms& r) {
-    watch(s);
-    {
-      CallBound bound("reward", call_ms, step_index);
-      double t0 = Now();
-      reward(s, r);
-      double dt = Now() - t0;
-      call_s += dt;
-      call_max_s = std::max(call_max_s, dt);
-    }
-    check("aro_reward", s);
-  });
-  if (terminate) {
-    env.SetTermination([&](const StepView& s) {
-      watch(s);
+// The reward's and termination's calls during a smoke test: each under the
+// read-only guard (the first write is kept, by whom and when) and a CPU-time
+// bound, the reward's call times summed.
+class SmokeCalls {
+ public:
+  SmokeCalls(const GeneratedCode& code, double call_ms, const int* step_index)
+      : reward_(code.reward()), terminate_(code.terminate()), call_ms_(call_ms), step_(step_index) {}
+  // installs the wrappers; the env calls them, checks happen between steps
+  void Install(Env& env) {
+    env.SetReward([this](const StepView& s, RewardTerms& r) {
+      Watch(s);
+      {
+        CallBound bound("reward", call_ms_, *step_);
+        double t0 = Now();
+        reward_(s, r);
+        double dt = Now() - t0;
+        call_s_ += dt;
+        call_max_s_ = std::max(call_max_s_, dt);
+      }
+      Check("aro_reward", s);
+    });
+    if (terminate_ == nullptr) return;
+    env.SetTermination([this](const StepView& s) {
+      Watch(s);
       bool done;
       {
-        CallBound bound("termination", call_ms, step_index);
-        done = terminate(s);
+        CallBound bound("termination", call_ms_, *step_);
+        done = terminate_(s);
       }
-      check("aro_terminate", s);
+      Check("aro_terminate", s);
       return done;
     });
   }
+  // the first write to the simulation, described ("" when none)
+  std::string WriteProblem() const {
+    if (!write_) return "";
+    return DescribeStateWrite(*write_, SourceFile(CodeKind::kReward), write_entry_, write_step_);
+  }
+  bool has_terminate() const { return terminate_ != nullptr; }
+  double call_s() const { return call_s_; }
+  double call_max_s() const { return call_max_s_; }
+
+ private:
+  void Watch(const StepView& s) {
+    guard_.Clear();
+    guard_.WatchStep(s.raw());
+    guard_.Snapshot();
+  }
+  void Check(const char* entry, const StepView& s) {
+    auto w = guard_.RestoreIfWritten();
+    if (w && !write_) write_ = std::move(w), write_entry_ = entry, write_step_ = s.step();
+  }
+
+  RewardEntry reward_;
+  TerminateEntry terminate_;
+  double call_ms_;
+  const int* step_;
+  double call_s_ = 0, call_max_s_ = 0;
+  ReadOnlyGuard guard_;
+  std::optional<StateWrite> write_;
+  std::string write_entry_;
+  int write_step_ = -1;
+};
+
+// What is wrong with the reward's step `step_index` ("" when nothing): a
+// write to the simulation, an unknown name, an out-of-range read, too many
+// or no terms, a bad name or a non-finite value. Valid terms go to `stats`.
+std::string RewardStepProblem(const SmokeCalls& calls, const Env& env, int step_index,
+                              std::map<std::string, Stat>* stats) {
+  if (std::string write = calls.WriteProblem(); !write.empty()) return write;
+  const StepData& raw = env.view().raw();
+  const auto* lookup = static_cast<const NameLookup*>(raw.lookup_ctx);
+  if (!lookup->unknown_names().empty()) return UnknownNamesMessage(env.model(), lookup->unknown_names());
+  // before the NaN check: an out-of-range read is the likelier cause of a NaN
+  if (const BadAccess* b = FirstBadAccess(raw.bad_access))
+    return DescribeBadAccess(*b, SourceFile(CodeKind::kReward), env.spec().name);
+  const RewardTerms& t = env.last_terms();
+  if (t.overflow())
+    return "the reward adds more than " + std::to_string(RewardTerms::kMaxTerms) +
+           " distinct terms; merge terms so there are at most 16";
+  if (t.count() == 0)
+    return "the reward added no terms at step " + std::to_string(step_index) +
+           "; call r.add(\"name\", value) for each term on every step";
+  for (int i = 0; i < t.count(); ++i) {
+    std::string why;
+    if (!ValidName(t.name(i), &why))
+      return "reward term " + std::to_string(i) + " has " + why +
+             "; use short string literals such as r.add(\"forward\", v)";
+    double v = t.value(i);
+    if (!std::isfinite(v))
+      return std::string("reward term \"") + t.name(i) + "\" is " + (std::isnan(v) ? "NaN" : "infinite") +
+             " at step " + std::to_string(step_index) + " (episode step " +
+             std::to_string(env.episode_step() - 1) +
+             "); guard divisions and the arguments of sqrt, log, acos and pow";
+    (*stats)[t.name(i)].Add(v);
+  }
+  return "";
+}
+
+json RunReward(const json& req, const GeneratedCode& code, Env& env) {
+  const int steps = req.value("steps", 300);
+  const uint64_t seed = req.value("seed", uint64_t{1});
+  int step_index = 0;
+  SmokeCalls calls(code, req.value("reward_call_ms", 100.0), &step_index);
+  calls.Install(env);
   // steps, not episodes, are counted: episodes follow one another until
   // `steps` steps are done, episode k seeded with EpisodeSeed(seed, k)
   Rng rng(seed);
@@ -212,34 +266,8 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
     random(obs, action.data());
     StepOutcome out = stepper.Step(action.data());
     obs = env.observation();
-    const RewardTerms& t = env.last_terms();
-    if (write)
-      return Fail("run", DescribeStateWrite(*write, SourceFile(CodeKind::kReward), write_entry,
-                                            write_step));
-    if (!lookup->unknown_names().empty()) return Fail("run", UnknownNamesMessage(m, lookup->unknown_names()));
-    // before the NaN check: an out-of-range read is the likelier cause of a NaN
-    if (const BadAccess* b = FirstBadAccess(bad_access))
-      return Fail("run", DescribeBadAccess(*b, SourceFile(CodeKind::kReward), env.spec().name));
-    if (t.overflow())
-      return Fail("run", "the reward adds more than " + std::to_string(RewardTerms::kMaxTerms) +
-                             " distinct terms; merge terms so there are at most 16");
-    if (t.count() == 0)
-      return Fail("run", "the reward added no terms at step " + std::to_string(step_index) +
-                             "; call r.add(\"name\", value) for each term on every step");
-    for (int i = 0; i < t.count(); ++i) {
-      std::string why;
-      if (!ValidName(t.name(i), &why))
-        return Fail("run", "reward term " + std::to_string(i) + " has " + why +
-                               "; use short string literals such as r.add(\"forward\", v)");
-      double v = t.value(i);
-      if (!std::isfinite(v))
-        return Fail("run", std::string("reward term \"") + t.name(i) + "\" is " +
-                               (std::isnan(v) ? "NaN" : "infinite") + " at step " +
-                               std::to_string(step_index) + " (episode step " +
-                               std::to_string(env.episode_step() - 1) +
-                               "); guard divisions and the arguments of sqrt, log, acos and pow");
-      stats[t.name(i)].Add(v);
-    }
+    if (std::string problem = RewardStepProblem(calls, env, step_index, &stats); !problem.empty())
+      return Fail("run", problem);
     total.Add(out.reward);
     if (stepper.done()) {
       terminations += out.terminated;
@@ -255,11 +283,11 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
           {"steps", steps},
           {"episodes", episodes},
           {"terminations", terminations},
-          {"has_terminate", terminate != nullptr},
+          {"has_terminate", calls.has_terminate()},
           {"terms", terms},
           {"reward", total.ToJson()},
-          {"call_us_mean", steps > 0 ? 1e6 * call_s / steps : 0.0},
-          {"call_us_max", 1e6 * call_max_s}};
+          {"call_us_mean", steps > 0 ? 1e6 * calls.call_s() / steps : 0.0},
+          {"call_us_max", 1e6 * calls.call_max_s()}};
 }
 
 // random-action episodes of at most max_steps steps, episode k seeded with

@@ -793,11 +793,9 @@ std::string SuccessCondition(const TaskSpec& task, const TaskTargets& t) {
   return "(" + done + ")";
 }
 
-std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) {
-  const RulesDefaults p = RulesFor(robot);
-  TaskTargets t = TargetsFor(task, robot);
-  std::string out = Header("Evaluation", task, robot, "");
-  out += "constexpr int kEpisodeSteps = 1000;  // a full episode (Gymnasium's limit)\n";
+// The evaluation function's constants: the task's targets in its units.
+std::string EvaluationConstants(const TaskSpec& task, const TaskTargets& t, const RulesDefaults& p) {
+  std::string out = "constexpr int kEpisodeSteps = 1000;  // a full episode (Gymnasium's limit)\n";
   switch (task.skill) {
     case Skill::kForward:
     case Skill::kBackward:
@@ -821,6 +819,58 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
     out += StandHeightConstant(p) + HopHeightConstant(p);
     out += fmt::format("constexpr double kMinHopRate = {:g};  // hops per second\n", t.hop_rate);
   }
+  return out;
+}
+
+// The evaluation function's skill metric and task_score lines.
+std::string EvaluationScore(const TaskSpec& task, const TaskTargets& t) {
+  std::string out;
+  std::string alive_factor = t.must_not_fall ? " * alive" : "";
+  // hopping tasks score the hops too (before the alive factor)
+  const std::string hop_factor = Hops(task) ? " * aro::clamp01(hops / duration / kMinHopRate)" : "";
+  switch (task.skill) {
+    case Skill::kForward:
+    case Skill::kBackward: {
+      std::string sign = task.skill == Skill::kForward ? "" : "-";
+      out += fmt::format("  const double v = {}velocity;  // along the task's direction\n", sign);
+      out += fmt::format("  m.set(\"{}_velocity\", v);\n",
+                         task.skill == Skill::kForward ? "forward" : "backward");
+      if (t.speed_tolerance > 0) {
+        out += "  m.set(\"speed_error\", std::fabs(v - kTargetSpeed));\n";
+        out += fmt::format("  m.set(\"task_score\", std::exp(-std::fabs(v - kTargetSpeed) / "
+                           "(2.0 * kSpeedTolerance)){}{});\n", hop_factor, alive_factor);
+      } else {
+        out += fmt::format("  m.set(\"task_score\", aro::clamp01(v / kTargetSpeed){}{});\n",
+                           hop_factor, alive_factor);
+      }
+      break;
+    }
+    case Skill::kStand:
+    case Skill::kHop:
+      out += "  m.set(\"drift\", std::fabs(distance));\n";
+      out += fmt::format(
+          "  m.set(\"task_score\", std::exp(-std::fabs(distance) / kMaxDrift){}{});\n", hop_factor,
+          alive_factor);
+      break;
+    case Skill::kJump:
+      out += "  m.set(\"height_gain\", z_max - z0);\n";
+      out += fmt::format("  m.set(\"task_score\", aro::clamp01((z_max - z0) / kTargetGain){});\n",
+                         alive_factor);
+      break;
+    case Skill::kHeight:
+      out += "  m.set(\"height_error\", height_error_sum / n);\n";
+      out += fmt::format("  m.set(\"task_score\", std::exp(-height_error_sum / n / "
+                         "kHeightTolerance){});\n", alive_factor);
+      break;
+  }
+  return out;
+}
+
+std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) {
+  const RulesDefaults p = RulesFor(robot);
+  TaskTargets t = TargetsFor(task, robot);
+  std::string out = Header("Evaluation", task, robot, "");
+  out += EvaluationConstants(task, t, p);
   std::string ok = !p.healthy.empty()    ? p.healthy
                    : !p.not_fallen.empty() ? p.not_fallen
                                            : std::string("true");
@@ -868,44 +918,7 @@ std::string RulesEvaluationCode(const TaskSpec& task, const std::string& robot) 
   if (Hops(task))
     out += "  m.set(\"hops\", hops);\n"
            "  m.set(\"hop_rate\", hops / duration);\n";
-  std::string alive_factor = t.must_not_fall ? " * alive" : "";
-  // hopping tasks score the hops too (before the alive factor)
-  const std::string hop_factor = Hops(task) ? " * aro::clamp01(hops / duration / kMinHopRate)" : "";
-  switch (task.skill) {
-    case Skill::kForward:
-    case Skill::kBackward: {
-      std::string sign = task.skill == Skill::kForward ? "" : "-";
-      out += fmt::format("  const double v = {}velocity;  // along the task's direction\n", sign);
-      out += fmt::format("  m.set(\"{}_velocity\", v);\n",
-                         task.skill == Skill::kForward ? "forward" : "backward");
-      if (t.speed_tolerance > 0) {
-        out += "  m.set(\"speed_error\", std::fabs(v - kTargetSpeed));\n";
-        out += fmt::format("  m.set(\"task_score\", std::exp(-std::fabs(v - kTargetSpeed) / "
-                           "(2.0 * kSpeedTolerance)){}{});\n", hop_factor, alive_factor);
-      } else {
-        out += fmt::format("  m.set(\"task_score\", aro::clamp01(v / kTargetSpeed){}{});\n",
-                           hop_factor, alive_factor);
-      }
-      break;
-    }
-    case Skill::kStand:
-    case Skill::kHop:
-      out += "  m.set(\"drift\", std::fabs(distance));\n";
-      out += fmt::format(
-          "  m.set(\"task_score\", std::exp(-std::fabs(distance) / kMaxDrift){}{});\n", hop_factor,
-          alive_factor);
-      break;
-    case Skill::kJump:
-      out += "  m.set(\"height_gain\", z_max - z0);\n";
-      out += fmt::format("  m.set(\"task_score\", aro::clamp01((z_max - z0) / kTargetGain){});\n",
-                         alive_factor);
-      break;
-    case Skill::kHeight:
-      out += "  m.set(\"height_error\", height_error_sum / n);\n";
-      out += fmt::format("  m.set(\"task_score\", std::exp(-height_error_sum / n / "
-                         "kHeightTolerance){});\n", alive_factor);
-      break;
-  }
+  out += EvaluationScore(task, t);
   out += "  // this episode does the task: what the judge checks, per episode\n";
   out += fmt::format("  m.set(\"success\", {} ? 1.0 : 0.0);\n", SuccessCondition(task, t));
   out += "}\n";
