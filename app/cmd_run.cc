@@ -392,8 +392,10 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
                   "From the second iteration on, start candidates from the best agent so far with its "
                   "replay buffer relabeled under the new reward (best; its last agent when its best "
                   "is the one it inherited), or from scratch (none)")
-      ->check(CLI::IsMember({"best", "none"}))
-      ->capture_default_str();
+      ->transform(CLI::CheckedTransformer(
+          std::map<std::string, WarmStartMode>{{"best", WarmStartMode::kBest}, {"none", WarmStartMode::kNone}},
+          CLI::ignore_case))
+      ->default_str(WarmStartModeName(c->warm_start));
   cmd->add_option("--refine-steps", c->refine_steps,
                   "Env steps of a warm-started candidate (0: a third of --steps)")
       ->check(CLI::NonNegativeNumber)

@@ -700,7 +700,7 @@ void DrawStartButton(WorkbenchState& s) {
     a.config.candidates = f.candidates;
     a.config.jobs = f.jobs;
     a.config.eval_episodes = f.eval_episodes;
-    a.config.warm_start = f.warm_start ? "best" : "none";
+    a.config.warm_start = f.warm_start ? WarmStartMode::kBest : WarmStartMode::kNone;
     a.config.refine_steps = f.refine_steps;
     a.config.fresh_candidates = f.fresh_candidates;
     a.config.stop_after_successes = f.stop_after_successes;

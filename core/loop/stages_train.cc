@@ -77,7 +77,7 @@ void RecordWarmStart(LoopContext& ctx, int it, int c, const WarmStartMessage& m)
   // the status printer and the workbench's log show it
   nlohmann::json event = MessageToJson(m);
   event["source"] = w.source;
-  event["agent_kind"] = w.agent_kind;
+  event["agent_kind"] = AgentKindName(w.agent_kind);
   ctx.Emit(EventType::kTrainingRecord, it, c, "train", "", event);
 }
 
@@ -361,9 +361,9 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
   job.seed = config.seed + 1000ull * it + c;
   job.sac_overrides = config.sac_overrides;
   job.eval_episodes = config.eval_episodes;
-  job.policy = config.best_checkpoint ? "best" : "last";
+  job.policy = config.best_checkpoint ? JudgedPolicy::kBest : JudgedPolicy::kLast;
   job.threads = 1;
-  job.backend = WorkerBackendName(config.backend);
+  job.backend = config.backend;
   // a resumed candidate keeps the ids of its earlier jobs
   if (earlier) job.slurm_jobs = earlier->slurm_jobs;
   return job;
@@ -371,7 +371,7 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
 
 std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
   const RunConfig& config = *ctx.config;
-  if (it == 0 || config.warm_start != "best" || c < config.fresh_candidates) return std::nullopt;
+  if (it == 0 || config.warm_start != WarmStartMode::kBest || c < config.fresh_candidates) return std::nullopt;
   if (FreshStartAsked(ctx, it)) return std::nullopt;
   const int best = PickBestIteration(ctx.done);
   if (best < 0 || ctx.done[best].best_candidate < 0) return std::nullopt;
@@ -395,7 +395,7 @@ std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, i
                                  src_best->is_object() && src_best->value("step", -1LL) == 0;
   const bool use_best = !best_is_inherited && fs::exists(train / kBestAgentFile);
   if (use_best) w.agent = fs::relative(train / kBestAgentFile, job_dir).string();
-  w.agent_kind = use_best ? "best" : "last";
+  w.agent_kind = use_best ? AgentKind::kBest : AgentKind::kLast;
   return w;
 }
 

@@ -319,7 +319,7 @@ Status RecordEvaluation(const JobRecord& job, const CandidatePaths& paths, Env& 
                         const TrainResult& trained, uint64_t seed) {
   const std::string train_dir = paths.train_dir();
   std::string policy_file = kPolicyFile;
-  if (job.policy == "best" && FileExists(train_dir + "/" + kBestPolicyFile))
+  if (job.policy == JudgedPolicy::kBest && FileExists(train_dir + "/" + kBestPolicyFile))
     policy_file = kBestPolicyFile;
   auto policy = Policy::Load(train_dir + "/" + policy_file);
   if (!policy) return MakeError("cannot load the trained policy: " + policy.error());

@@ -20,6 +20,22 @@ constexpr EnumName<CandidateStatus> kCandidateStatusNames[] = {
     {CandidateStatus::kInterrupted, "interrupted"}, {CandidateStatus::kTrained, "trained"},
     {CandidateStatus::kEvaluated, "evaluated"}, {CandidateStatus::kFailed, "failed"}};
 
+constexpr EnumName<WarmStartMode> kWarmStartModeNames[] = {{WarmStartMode::kBest, "best"},
+                                                          {WarmStartMode::kNone, "none"}};
+constexpr EnumName<JudgedPolicy> kJudgedPolicyNames[] = {{JudgedPolicy::kBest, "best"},
+                                                        {JudgedPolicy::kLast, "last"}};
+constexpr EnumName<AgentKind> kAgentKindNames[] = {
+    {AgentKind::kUnknown, ""}, {AgentKind::kBest, "best"}, {AgentKind::kLast, "last"}};
+
+// an enum stored under `key` of `j` by its name; *out stays when the key is
+// missing or names no value (a newer aro's)
+template <typename Enum, size_t N>
+void GetEnum(const nlohmann::json& j, const char* key, const EnumName<Enum> (&names)[N], Enum* out) {
+  std::string name;
+  Get(j, key, &name);
+  if (auto value = ParseName(names, name)) *out = *value;
+}
+
 constexpr EnumName<CommandType> kCommandTypeNames[] = {
     {CommandType::kPause, "pause"},
     {CommandType::kResume, "resume"},
@@ -60,6 +76,17 @@ const char* WorkerBackendName(WorkerBackend backend) {
   return backend == WorkerBackend::kSlurm ? "slurm" : "local";
 }
 
+const char* WarmStartModeName(WarmStartMode mode) { return NameOf(kWarmStartModeNames, mode); }
+std::optional<WarmStartMode> ParseWarmStartMode(std::string_view name) {
+  return ParseName(kWarmStartModeNames, name);
+}
+const char* JudgedPolicyName(JudgedPolicy policy) { return NameOf(kJudgedPolicyNames, policy); }
+std::optional<JudgedPolicy> ParseJudgedPolicy(std::string_view name) {
+  return ParseName(kJudgedPolicyNames, name);
+}
+const char* AgentKindName(AgentKind kind) { return NameOf(kAgentKindNames, kind); }
+std::optional<AgentKind> ParseAgentKind(std::string_view name) { return ParseName(kAgentKindNames, name); }
+
 std::optional<WorkerBackend> ParseWorkerBackend(std::string_view name) {
   if (name == "local") return WorkerBackend::kLocal;
   if (name == "slurm") return WorkerBackend::kSlurm;
@@ -99,7 +126,7 @@ nlohmann::json RunConfig::ToJson() const {
           {"keyframes_to_pe", keyframes_to_pe},
           {"best_checkpoint", best_checkpoint},
           {"stop_after_successes", stop_after_successes},
-          {"warm_start", warm_start},
+          {"warm_start", WarmStartModeName(warm_start)},
           {"refine_steps", refine_steps},
           {"fresh_candidates", fresh_candidates},
           {"cut_patience", cut_patience},
@@ -129,8 +156,8 @@ RunConfig RunConfig::FromJson(const nlohmann::json& j) {
   Get(j, "best_checkpoint", &c.best_checkpoint);
   Get(j, "stop_after_successes", &c.stop_after_successes);
   // runs made before warm starts existed trained every candidate from scratch
-  c.warm_start = "none";
-  Get(j, "warm_start", &c.warm_start);
+  c.warm_start = WarmStartMode::kNone;
+  GetEnum(j, "warm_start", kWarmStartModeNames, &c.warm_start);
   Get(j, "refine_steps", &c.refine_steps);
   Get(j, "fresh_candidates", &c.fresh_candidates);
   // runs made before the cut rule existed trained every candidate to the end
@@ -223,7 +250,7 @@ CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
 std::string WarmStartRecord::Describe() const {
   const WarmStartOutcome& o = outcome;
   if (!o.error.empty()) return "no warm start, trains from scratch: " + o.error;
-  const std::string from = source + (agent_kind == "last" ? " (its last agent)" : "");
+  const std::string from = source + (agent_kind == AgentKind::kLast ? " (its last agent)" : "");
   if (o.transitions < 0) return "warm-starting from " + from;
   std::string line = fmt::format("warm-started from {}: {} transitions relabeled in {:.1f} s", from,
                                  o.transitions, o.relabel_s);
@@ -236,7 +263,7 @@ nlohmann::json WarmStartRecord::ToJson() const {
   nlohmann::json j = {{"source", source},
                       {"checkpoint", checkpoint},
                       {"agent", agent},
-                      {"agent_kind", agent_kind},
+                      {"agent_kind", AgentKindName(agent_kind)},
                       {"fallback_steps", fallback_steps}};
   outcome.AddTo(&j);
   return j;
@@ -247,7 +274,7 @@ WarmStartRecord WarmStartRecord::FromJson(const nlohmann::json& j) {
   Get(j, "source", &r.source);
   Get(j, "checkpoint", &r.checkpoint);
   Get(j, "agent", &r.agent);
-  Get(j, "agent_kind", &r.agent_kind);
+  GetEnum(j, "agent_kind", kAgentKindNames, &r.agent_kind);
   Get(j, "fallback_steps", &r.fallback_steps);
   r.outcome = WarmStartOutcome::FromJson(j);
   return r;
@@ -265,7 +292,7 @@ TrainControlRecord TrainControlRecord::FromJson(const nlohmann::json& j) {
 nlohmann::json JobRecord::ToJson() const {
   nlohmann::json j = {{"robot", robot},   {"robot_hash", robot_hash}, {"reward_library", reward_library}, {"steps", steps},
           {"seed", seed},     {"sac_overrides", sac_overrides},   {"eval_episodes", eval_episodes},
-          {"policy", policy}, {"threads", threads}, {"backend", backend}, {"slurm_jobs", slurm_jobs},
+          {"policy", JudgedPolicyName(policy)}, {"threads", threads}, {"backend", WorkerBackendName(backend)}, {"slurm_jobs", slurm_jobs},
           {"eval_library", eval_library}, {"stop_after_successes", stop_after_successes}};
   if (warm_start) j["warm_start"] = warm_start->ToJson();
   return j;
@@ -280,9 +307,11 @@ JobRecord JobRecord::FromJson(const nlohmann::json& j) {
   Get(j, "seed", &r.seed);
   Get(j, "sac_overrides", &r.sac_overrides);
   Get(j, "eval_episodes", &r.eval_episodes);
-  Get(j, "policy", &r.policy);
+  GetEnum(j, "policy", kJudgedPolicyNames, &r.policy);
   Get(j, "threads", &r.threads);
-  Get(j, "backend", &r.backend);
+  std::string backend;
+  Get(j, "backend", &backend);
+  if (auto b = ParseWorkerBackend(backend)) r.backend = *b;
   Get(j, "slurm_jobs", &r.slurm_jobs);
   Get(j, "eval_library", &r.eval_library);
   Get(j, "stop_after_successes", &r.stop_after_successes);

@@ -49,6 +49,25 @@ enum class WorkerBackend { kLocal, kSlurm };
 const char* WorkerBackendName(WorkerBackend backend);
 std::optional<WorkerBackend> ParseWorkerBackend(std::string_view name);
 
+// Where candidates of the second iteration on start (--warm-start): from the
+// best agent so far ("best") or from scratch ("none").
+enum class WarmStartMode { kBest, kNone };
+const char* WarmStartModeName(WarmStartMode mode);
+std::optional<WarmStartMode> ParseWarmStartMode(std::string_view name);
+
+// Which of its policies a candidate's recorded episodes use: its best
+// periodic evaluation's ("best") or its last ("last").
+enum class JudgedPolicy { kBest, kLast };
+const char* JudgedPolicyName(JudgedPolicy policy);
+std::optional<JudgedPolicy> ParseJudgedPolicy(std::string_view name);
+
+// Which of a warm start's source agents a candidate inherited: the source's
+// best-evaluation agent ("best") or its checkpoint's, the last ("last");
+// kUnknown in runs made before it was recorded ("").
+enum class AgentKind { kUnknown, kBest, kLast };
+const char* AgentKindName(AgentKind kind);
+std::optional<AgentKind> ParseAgentKind(std::string_view name);
+
 // The sbatch options of a run with the Slurm backend (run.json "config"."slurm").
 struct SlurmSettings {
   std::string partition, account, qos;  // empty: the cluster's default
@@ -82,8 +101,8 @@ struct RunConfig {
   // row did the task (the evaluation function's "success"); 0: never
   int stop_after_successes = 2;
   // From the second iteration on, candidates start from the best agent so
-  // far with its replay buffer relabeled ("best"), or from scratch ("none").
-  std::string warm_start = "best";
+  // far with its replay buffer relabeled, or from scratch.
+  WarmStartMode warm_start = WarmStartMode::kBest;
   // env steps of a warm-started candidate; 0: a third of `steps`
   long long refine_steps = 0;
   // of each iteration's K candidates, this many (the first ones) train from
@@ -152,10 +171,10 @@ struct WarmStartRecord {
   std::string source;      // "iter_00/cand_01", relative to the run folder
   std::string checkpoint;  // the source's agent checkpoint, relative to the job's folder
   std::string agent;       // the source's best-evaluation agent, if it kept one (same)
-  // which of the source's agents: "best" (agent) or "last" (the
+  // which of the source's agents: its best (`agent`) or its last (the
   // checkpoint's: the source kept no best agent, or its best was the one it
-  // inherited); "" in older runs
-  std::string agent_kind;
+  // inherited); kUnknown in older runs
+  AgentKind agent_kind = AgentKind::kUnknown;
   long long fallback_steps = 0;  // the budget should the warm start fail (--steps)
   // what the worker's relabeling did (its warm_start message); its error
   // says why the worker trained from scratch instead
@@ -179,9 +198,9 @@ struct JobRecord {
   unsigned long long seed = 0;
   std::vector<std::string> sac_overrides;
   int eval_episodes = 3;
-  std::string policy = "best";  // best | last: the policy whose episodes are recorded
+  JudgedPolicy policy = JudgedPolicy::kBest;  // the policy whose episodes are recorded
   int threads = 1;
-  std::string backend = "local";        // WorkerBackendName of where it trained
+  WorkerBackend backend = WorkerBackend::kLocal;  // where it trained
   std::vector<std::string> slurm_jobs;  // its Slurm job ids, one per submission
   std::optional<WarmStartRecord> warm_start;  // unset: trained from scratch
   nlohmann::json ToJson() const;

@@ -199,10 +199,12 @@ void ExpectNothingDoneThatWasNotWritten(const std::string& dir, const std::strin
 // A write that fails partway through a run (here a file-size limit, which
 // fails writes as a full disk does) stops it: exit 3, run.json names the
 // file and the OS error, nothing is marked done that was not written, and
-// `aro resume` after the cause is gone completes the run as an undisturbed
-// one does. The limit lands while the loop is paused at a safe point, so
-// the first write after it (the resume's acknowledgement) is the one that
-// fails; then where the limit is too low even for run.json.
+// `aro resume` after the cause is gone completes the run (with the
+// undisturbed run's result when the training had finished). During
+// training the limit lands while the loop is paused at a safe point, so the
+// first write after it (the resume's acknowledgement) is the one that
+// fails, once with room for run.json and once without; after training it
+// lands between the training and the evaluation.
 TEST(CliTest, AFailedWriteStopsTheRunAndResumeCompletesIt) {
   const std::string parent = testing::MakeTempDir("aro_full");
   const int steps = 6000;
@@ -286,8 +288,14 @@ TEST(CliTest, AFailedWriteStopsTheRunAndResumeCompletesIt) {
     }
 
     const std::string resumed_log = dir + ".resume.log";
-    EXPECT_EQ(RunCommand(Exe() + " resume " + dir + " > " + resumed_log + " 2>&1"), reference_rc)
-        << TextOf(resumed_log);
+    const int resumed_rc = RunCommand(Exe() + " resume " + dir + " > " + resumed_log + " 2>&1");
+    // a training stopped partway resumes from its checkpoint, mid-episode,
+    // which is a valid run but not the same one (docs/sac.md): its verdict
+    // may differ; a finished training is judged as the undisturbed one was
+    if (moment.at == CandidateStatus::kTrained)
+      EXPECT_EQ(resumed_rc, reference_rc) << TextOf(resumed_log);
+    else
+      EXPECT_TRUE(resumed_rc == 0 || resumed_rc == 1) << TextOf(resumed_log);
     ExpectNothingDoneThatWasNotWritten(dir, "after resume");
     RunStore store(dir);
     EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated);

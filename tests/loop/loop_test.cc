@@ -1028,7 +1028,7 @@ TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
   EXPECT_EQ(source->source, "iter_00/cand_02");
   EXPECT_EQ(source->checkpoint, "../../iter_00/cand_02/train/agent.ckpt");
   EXPECT_TRUE(source->agent.empty());  // no agent_best.bin
-  EXPECT_EQ(source->agent_kind, "last");
+  EXPECT_EQ(source->agent_kind, AgentKind::kLast);
   ASSERT_TRUE(WriteFileAtomic(store.paths().train_dir(0, 2) + "/agent_best.bin", "x").ok());
   ASSERT_TRUE(WriteJsonAtomic(store.paths().train_dir(0, 2) + "/best_eval.json",
                               {{"step", 4000}, {"task_score", 0.4}})
@@ -1036,26 +1036,26 @@ TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
   source = WarmStartSource(ctx, 1, 1);
   ASSERT_TRUE(source.has_value());
   EXPECT_EQ(source->agent, "../../iter_00/cand_02/train/agent_best.bin");
-  EXPECT_EQ(source->agent_kind, "best");
+  EXPECT_EQ(source->agent_kind, AgentKind::kBest);
   // a source that was warm-started itself and whose best is still the agent
   // it inherited (step 0): its last agent, which carries its training on
   JobRecord warm_job;
   warm_job.warm_start = WarmStartRecord{};
   ASSERT_TRUE(store.WriteJob(0, 2, warm_job).ok());
-  EXPECT_EQ(WarmStartSource(ctx, 1, 1)->agent_kind, "best");  // its best is at step 4000
+  EXPECT_EQ(WarmStartSource(ctx, 1, 1)->agent_kind, AgentKind::kBest);  // its best is at step 4000
   ASSERT_TRUE(WriteJsonAtomic(store.paths().train_dir(0, 2) + "/best_eval.json",
                               {{"step", 0}, {"task_score", 0.4}})
                   .ok());
   source = WarmStartSource(ctx, 1, 1);
   ASSERT_TRUE(source.has_value());
   EXPECT_TRUE(source->agent.empty());
-  EXPECT_EQ(source->agent_kind, "last");
+  EXPECT_EQ(source->agent_kind, AgentKind::kLast);
   EXPECT_EQ(source->checkpoint, "../../iter_00/cand_02/train/agent.ckpt");
   EXPECT_FALSE(WarmStartSource(ctx, 0, 1).has_value());  // the first iteration
   EXPECT_FALSE(WarmStartSource(ctx, 1, 0).has_value());  // a fresh candidate
-  config.warm_start = "none";
+  config.warm_start = WarmStartMode::kNone;
   EXPECT_FALSE(WarmStartSource(ctx, 1, 1).has_value());
-  config.warm_start = "best";
+  config.warm_start = WarmStartMode::kBest;
   verdict.fresh_start = true;
   ASSERT_TRUE(store.WriteVerdict(0, verdict).ok());
   EXPECT_FALSE(WarmStartSource(ctx, 1, 1).has_value());

@@ -107,7 +107,7 @@ TEST(RecordsTest, RecordsReadBackWhatWasWritten) {
   job.steps = 1234;
   job.seed = 99;
   job.sac_overrides = {"batch_size=64"};
-  job.policy = "last";
+  job.policy = JudgedPolicy::kLast;
   EXPECT_EQ(JobRecord::FromJson(job.ToJson()).ToJson(), job.ToJson());
 
   RunRecord run;
@@ -129,7 +129,7 @@ TEST(RecordsTest, AWarmStartDescribesItselfAtEachStage) {
   WarmStartRecord w;
   w.source = "iter_00/cand_01";
   EXPECT_EQ(w.Describe(), "warm-starting from iter_00/cand_01");  // not reported yet
-  w.agent_kind = "last";
+  w.agent_kind = AgentKind::kLast;
   w.outcome.transitions = 300000;
   w.outcome.relabel_s = 20.96;
   EXPECT_EQ(w.Describe(),

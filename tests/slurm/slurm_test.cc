@@ -200,7 +200,7 @@ TEST(SlurmTest, TwoCandidateRunCompletesWithTheLocalLayout) {
               RunStore(base + "/local").ReadCandidate(0, c).status);
     auto job = store.ReadJob(0, c);
     ASSERT_TRUE(job.has_value());
-    EXPECT_EQ(job->backend, "slurm");
+    EXPECT_EQ(job->backend, WorkerBackend::kSlurm);
     ASSERT_EQ(job->slurm_jobs.size(), 1u);
     // the job's own files lie in the candidate folder
     const std::string cand = store.paths().cand(0, c);
