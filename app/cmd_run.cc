@@ -388,13 +388,14 @@ void AddBudgetOptions(CLI::App* cmd, RunConfig* c) {
                   "row did the task (0: never; it trains its whole budget unless it is cut)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
-  cmd->add_option("--warm-start", c->warm_start,
-                  "From the second iteration on, start candidates from the best agent so far with its "
-                  "replay buffer relabeled under the new reward (best; its last agent when its best "
-                  "is the one it inherited), or from scratch (none)")
-      ->transform(CLI::CheckedTransformer(
-          std::map<std::string, WarmStartMode>{{"best", WarmStartMode::kBest}, {"none", WarmStartMode::kNone}},
-          CLI::ignore_case))
+  cmd->add_option_function<std::string>(
+         "--warm-start",
+         [c](const std::string& name) { c->warm_start = ParseWarmStartMode(name).value(); },
+         "From the second iteration on, start candidates from the best agent so far with its "
+         "replay buffer relabeled under the new reward (best; its last agent when its best "
+         "is the one it inherited), or from scratch (none)")
+      ->check(CLI::IsMember({WarmStartModeName(WarmStartMode::kBest),
+                             WarmStartModeName(WarmStartMode::kNone)}))
       ->default_str(WarmStartModeName(c->warm_start));
   cmd->add_option("--refine-steps", c->refine_steps,
                   "Env steps of a warm-started candidate (0: a third of --steps)")
