@@ -9,7 +9,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <utility>
 
 #include <fmt/format.h>
@@ -90,24 +89,11 @@ std::vector<std::string> JsonlTail::ReadNew() {
 
 std::vector<CodeNote> NotesFromCheck(const nlohmann::json& check) {
   std::vector<CodeNote> notes;
-  if (!check.is_object()) return notes;
-  if (check.contains("screen") && check["screen"].is_array())
-    for (auto& i : check["screen"])
-      notes.push_back(
-          {i.value("line", 0), "screen", i.value("what", "") + ": " + i.value("message", "")});
-  if (check.contains("compile") && check["compile"].is_object() &&
-      check["compile"].contains("diagnostics"))
-    for (auto& d : check["compile"]["diagnostics"])
-      notes.push_back({d.value("line", 0), d.value("severity", "error"), d.value("message", "")});
-  if (notes.empty() && !check.value("ok", true)) {
-    // the loop's short form: pick "reward.cpp:LINE:COL: error: ..." out of the message
-    std::string message = check.value("message", "");
-    static const std::regex kDiag(
-        R"(\.cpp:(\d+):(?:\d+:)? ?(fatal error|error|warning): ([^\n]*))");
-    for (std::sregex_iterator m(message.begin(), message.end(), kDiag), end; m != end; ++m)
-      notes.push_back({std::stoi((*m)[1]), (*m)[2], (*m)[3]});
-    // a message without line numbers is shown as the check's message, not as a note
-  }
+  if (!check.is_object() || !check.contains("diagnostics")) return notes;
+  // an attempt's check.json and `aro codegen check`'s result carry the same
+  // diagnostics; a check without them is shown by its message alone
+  for (const CodeDiagnostic& d : DiagnosticsFromJson(check["diagnostics"]))
+    notes.push_back({d.line, d.severity.empty() ? "error" : d.severity, d.text});
   std::stable_sort(notes.begin(), notes.end(),
                    [](const CodeNote& a, const CodeNote& b) { return a.line < b.line; });
   return notes;

@@ -15,7 +15,7 @@ add_library(aro_codegen STATIC
 )
 target_include_directories(aro_codegen PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro_codegen
-  PUBLIC aro_sim aro_common nlohmann_json::nlohmann_json mujoco::mujoco
+  PUBLIC aro_sim aro_common aro_protocol nlohmann_json::nlohmann_json mujoco::mujoco
   PRIVATE PkgConfig::SECCOMP ${CMAKE_DL_LIBS})
 target_compile_options(aro_codegen PRIVATE -Wall -Wextra)
 

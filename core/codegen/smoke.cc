@@ -457,11 +457,22 @@ std::string DefaultSmokeWorkerProgram() {
   return fs::exists(lean, ec) ? lean : self;
 }
 
+std::vector<CodeDiagnostic> CheckResult::Diagnostics() const {
+  std::vector<CodeDiagnostic> out;
+  for (const ScreenIssue& i : screen.issues)
+    out.push_back({"", i.line, 0, "screen", i.what + ": " + i.message});
+  for (const Diagnostic& d : compile.diagnostics)
+    out.push_back({d.file, d.line, d.column, d.severity, d.message});
+  return out;
+}
+
 json CheckResult::ToJson() const {
   json issues = json::array();
   for (const auto& i : screen.issues)
     issues.push_back({{"line", i.line}, {"what", i.what}, {"message", i.message}});
-  json j = {{"ok", ok}, {"stage", stage}, {"message", message}, {"screen", issues}};
+  json j = {{"ok", ok},           {"stage", stage},
+            {"message", message}, {"screen", issues},
+            {"diagnostics", DiagnosticsToJson(Diagnostics())}};
   if (!compile.key.empty() || !compile.condensed.empty()) j["compile"] = compile.ToJson();
   if (!run.is_null()) j["run"] = run;
   if (worker.exited || worker.signal || worker.timed_out) j["worker"] = worker.ToJson();

@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/codegen/compiler.h"
+#include "core/protocol/code_check.h"
 #include "core/codegen/sandbox.h"
 #include "core/codegen/screen.h"
 #include "core/codegen/worker.h"
@@ -53,6 +54,8 @@ struct CheckResult {
   CompileResult compile;
   nlohmann::json run;   // the child's result message (statistics, sandbox layers)
   WorkerExit worker;
+  // the screen's findings and the compiler's diagnostics, with their lines
+  std::vector<CodeDiagnostic> Diagnostics() const;
   nlohmann::json ToJson() const;
   // prompt text: "OK" or "FAILED at compile: ..."
   std::string Summary() const;

@@ -29,7 +29,8 @@ CheckRecord CheckGeneratedCode(const std::string& code, CodeKind kind, const std
   CheckResult r = CheckCandidate(code, kind, robot, fs::absolute(dir).string());
   CheckRecord out;
   out.ok = r.ok;
-  out.stage = r.ok ? "ok" : r.stage;
+  out.stage = r.ok ? CheckStage::kOk : ParseCheckStage(r.stage).value_or(CheckStage::kRun);
+  out.diagnostics = r.Diagnostics();
   // the stage is its own field: the message does not repeat it
   // ("failed at compile: FAILED at compile: ..." in the status line)
   out.message = r.ok ? "OK" : r.message;
@@ -99,7 +100,7 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
   attempt.dir = dir;
   CheckRecord check;
   if (!extracted) {
-    check.stage = "parse";
+    check.stage = CheckStage::kParse;
     check.message = extracted.error();
   } else {
     attempt.code = extracted->code;
@@ -125,7 +126,7 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     // a finished attempt on disk (resume): reuse its outcome
     // (a reply without usable code is finished too: its check says why)
     CodeAttempt attempt = ctx.store.ReadAttempt(dir, kind);
-    if (attempt.check && (!attempt.code.empty() || attempt.check->stage == "parse")) {
+    if (attempt.check && (!attempt.code.empty() || attempt.check->stage == CheckStage::kParse)) {
       if (attempt.check->ok && !FileExists(attempt.check->library))
         attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
     } else {
@@ -141,10 +142,10 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     }
     const CheckRecord& check = *attempt.check;
     ctx.Emit(EventType::kCodeChecked, it, cand, module, check.message,
-             {{"kind", CodeKindName(kind)}, {"attempt", a}, {"ok", check.ok}, {"stage", check.stage}});
+             {{"kind", CodeKindName(kind)}, {"attempt", a}, {"ok", check.ok}, {"stage", CheckStageName(check.stage)}});
     if (check.ok) return AcceptedCode{attempt.code, check.library};
     last_code = attempt.code;
-    errors = fmt::format("stage: {}\n{}", check.stage, check.message);
+    errors = fmt::format("stage: {}\n{}", CheckStageName(check.stage), check.message);
   }
   return MakeError(fmt::format("{} failed after {} attempts; last error: {}", module,
                                ctx.config->repair_attempts,
@@ -282,7 +283,7 @@ class RfgStage : public Stage {
       (void)ctx.Written(ctx.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code));
     } else if (reply.code() == ErrorCode::kUnusableReply) {
       CheckRecord check;
-      check.stage = "parse";
+      check.stage = CheckStage::kParse;
       check.message = reply.error();
       (void)ctx.Written(ctx.store.WriteAttemptCheck(dir, check));
     }
@@ -299,7 +300,7 @@ class RfgStage : public Stage {
     if (Status s = ctx.Written(ctx.store.WriteAttemptCheck(dir, check)); !s)
       return MakeError(s.error());
     ctx.Emit(EventType::kCodeChecked, it, c, "rfg", check.message,
-             {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", check.stage}, {"user", true}});
+             {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", CheckStageName(check.stage)}, {"user", true}});
     if (!check.ok) return MakeError("the edited reward did not pass its check: " + check.message);
     return AcceptedCode{code, check.library};
   }

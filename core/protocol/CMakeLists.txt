@@ -3,6 +3,7 @@
 # one ToJson/FromJson; JSON appears only at the pipe and the file. Torch-free
 # and below everything that speaks it (rl, run, loop, report, ui).
 add_library(aro_protocol STATIC
+  code_check.cc
   training_records.cc
   worker_messages.cc
 )

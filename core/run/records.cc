@@ -235,15 +235,20 @@ CandidateState CandidateState::FromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json CheckRecord::ToJson() const {
-  return {{"ok", ok}, {"stage", stage}, {"message", message}, {"library", library}};
+  return {{"ok", ok},           {"stage", CheckStageName(stage)}, {"message", message},
+          {"library", library}, {"diagnostics", DiagnosticsToJson(diagnostics)}};
 }
 
 CheckRecord CheckRecord::FromJson(const nlohmann::json& j) {
   CheckRecord c;
   Get(j, "ok", &c.ok);
-  Get(j, "stage", &c.stage);
+  std::string stage;
+  Get(j, "stage", &stage);
+  // a stage this aro does not know failed somewhere past the compiler
+  c.stage = ParseCheckStage(stage).value_or(c.ok ? CheckStage::kOk : CheckStage::kRun);
   Get(j, "message", &c.message);
   Get(j, "library", &c.library);
+  if (j.is_object() && j.contains("diagnostics")) c.diagnostics = DiagnosticsFromJson(j["diagnostics"]);
   return c;
 }
 

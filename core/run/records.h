@@ -15,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/protocol/code_check.h"
 #include "core/protocol/worker_messages.h"
 
 #include "core/codegen/screen.h"
@@ -151,9 +152,12 @@ struct CandidateState {
 // check.json of a code attempt (the loop's short form)
 struct CheckRecord {
   bool ok = false;
-  std::string stage;    // "screen", "compile", "load", "run", "parse" when failed
+  CheckStage stage = CheckStage::kOk;  // where it failed (kOk when it passed)
   std::string message;  // for the LLM: what failed and where
   std::string library;  // the compiled shared library when ok
+  // the screen's and the compiler's findings at their lines (none in runs
+  // made before they were kept)
+  std::vector<CodeDiagnostic> diagnostics;
   nlohmann::json ToJson() const;
   static CheckRecord FromJson(const nlohmann::json& j);
 };

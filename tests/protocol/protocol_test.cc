@@ -9,6 +9,7 @@
 #include <cmath>
 #include <string>
 
+#include "core/protocol/code_check.h"
 #include "core/protocol/training_records.h"
 
 namespace aro {
@@ -163,6 +164,24 @@ TEST(ProtocolTest, OlderLogsWithTermStatisticsStillRead) {
   ASSERT_EQ(terms.size(), 1u);
   EXPECT_EQ(terms[0].first, "forward");
   EXPECT_DOUBLE_EQ(terms[0].second, 2.5);
+}
+
+TEST(ProtocolTest, CheckStagesAndDiagnosticsRoundTrip) {
+  for (CheckStage stage : {CheckStage::kOk, CheckStage::kParse, CheckStage::kScreen,
+                           CheckStage::kCompile, CheckStage::kLoad, CheckStage::kRun})
+    EXPECT_EQ(ParseCheckStage(CheckStageName(stage)), stage);
+  EXPECT_FALSE(ParseCheckStage("linking").has_value());
+  const std::vector<CodeDiagnostic> d = {{"reward.cpp", 5, 24, "error", "expected ';'"},
+                                         {"", 2, 0, "screen", "#include <fstream>: no file access"}};
+  auto back = DiagnosticsFromJson(nlohmann::json::parse(DiagnosticsToJson(d).dump()));
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[0].file, "reward.cpp");
+  EXPECT_EQ(back[0].line, 5);
+  EXPECT_EQ(back[0].column, 24);
+  EXPECT_EQ(back[0].severity, "error");
+  EXPECT_EQ(back[0].text, "expected ';'");
+  EXPECT_EQ(back[1].severity, "screen");
+  EXPECT_TRUE(DiagnosticsFromJson(nlohmann::json::object()).empty());
 }
 
 }  // namespace

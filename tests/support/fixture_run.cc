@@ -166,7 +166,7 @@ Status SetStatus(const RunStore& store, int it, int c, CandidateStatus status,
   return store.WriteCandidate(it, c, state);
 }
 
-// an attempt folder with its code and short-form check
+// an attempt folder with its code and check, as the loop writes them
 Status WriteAttempt(const RunStore& store, CodeKind kind, int it, int c, int a,
                     const std::string& code, const CheckRecord& check) {
   const std::string dir = store.AttemptDir(kind, it, c, a);
@@ -210,7 +210,7 @@ MetricsRecord FixtureMetrics() {
 // iteration 0: evaluated candidate 0, failed candidate 1, a verdict
 Status WriteIteration0(const RunStore& store) {
   const RunPaths& paths = store.paths();
-  CheckRecord ok{true, "ok", "OK", ""};
+  CheckRecord ok{true, CheckStage::kOk, "OK", ""};
   Status s = store.WriteEnvDescription(0, "# Hopper\nA one-legged robot with 3 actuators.\n");
   if (s.ok()) s = WriteAttempt(store, CodeKind::kEval, 0, -1, 0, kFixtureEvalCode, ok);
   if (s.ok()) s = store.WriteAccepted(CodeKind::kEval, 0, -1, {kFixtureEvalCode, ""});
@@ -226,23 +226,13 @@ Status WriteIteration0(const RunStore& store) {
   if (Status t = SaveEpisode(paths.episode(0, 0, 0), *episode); !t.ok()) return t;
   if (Status t = WritePng(paths.keyframes(0, 0), Keyframes()); !t.ok()) return t;
 
-  // the failed compile, with the long-form check codegen writes
-  const std::string failed_dir = store.AttemptDir(CodeKind::kReward, 0, 1, 0);
-  s = store.WriteAttemptCode(failed_dir, CodeKind::kReward, kFixtureBrokenReward);
-  nlohmann::json check{{"ok", false},
-                       {"stage", "compile"},
-                       {"message", "reward.cpp:5:24: error: expected ';' before '}' token"},
-                       {"screen", nlohmann::json::array()},
-                       {"compile",
-                        {{"ok", false},
-                         {"diagnostics",
-                          {{{"file", "reward.cpp"},
-                            {"line", kFixtureErrorLine},
-                            {"column", 24},
-                            {"severity", "error"},
-                            {"message", "expected ';' before '}' token"},
-                            {"source_line", "  r.add(\"healthy\", 1.0)"}}}}}}};
-  if (s.ok()) s = WriteJsonAtomic(failed_dir + "/check.json", check);
+  // the failed compile, with its diagnostic, as the loop records it
+  CheckRecord check;
+  check.stage = CheckStage::kCompile;
+  check.message = "reward.cpp:5:24: error: expected ';' before '}' token";
+  check.diagnostics = {
+      {"reward.cpp", kFixtureErrorLine, 24, "error", "expected ';' before '}' token"}};
+  s = WriteAttempt(store, CodeKind::kReward, 0, 1, 0, kFixtureBrokenReward, check);
   if (s.ok())
     s = SetStatus(store, 0, 1, CandidateStatus::kFailed, "rfg failed after 1 attempt: compile");
   VerdictRecord verdict;

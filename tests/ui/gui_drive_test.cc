@@ -498,7 +498,7 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
   auto check = ReadJson(failed_dir + "/check.json");
   ASSERT_TRUE(check.ok());
   (*check)["message"] = "reward.cpp:5:24: error: " + quoted;
-  (*check)["compile"]["diagnostics"][0]["message"] = quoted;
+  (*check)["diagnostics"][0]["text"] = quoted;
   ASSERT_TRUE(WriteJsonAtomic(failed_dir + "/check.json", *check).ok());
   Event checked;
   checked.type = EventType::kCodeChecked;

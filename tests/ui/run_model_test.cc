@@ -202,22 +202,33 @@ TEST(RunModel, MissingFolderIsReportedNotFatal) {
   EXPECT_NE(view.error.find("no such folder"), std::string::npos);
 }
 
-TEST(CheckNotes, ParsesTheLoopsShortFormAndCheckResults) {
-  auto notes = NotesFromCheck(
-      {{"ok", false},
-       {"stage", "compile"},
-       {"message", "FAILED at compile: reward.cpp:7:3: error: 'x' was not declared"}});
-  ASSERT_EQ(notes.size(), 1u);
-  EXPECT_EQ(notes[0].line, 7);
-  EXPECT_EQ(notes[0].severity, "error");
-  notes = NotesFromCheck(
-      {{"ok", false},
-       {"stage", "screen"},
-       {"screen", {{{"line", 2}, {"what", "#include <fstream>"}, {"message", "no file access"}}}}});
+// An attempt's check.json and `aro codegen check`'s result give the lines
+// from their diagnostics; a check without any shows its message alone
+// (no line is guessed from the text).
+TEST(CheckNotes, ComeFromTheCheckDiagnostics) {
+  CheckRecord compile;
+  compile.stage = CheckStage::kCompile;
+  compile.message = "reward.cpp:7:3: error: 'x' was not declared";
+  compile.diagnostics = {{"reward.cpp", 7, 3, "error", "'x' was not declared"},
+                         {"reward.cpp", 2, 1, "warning", "unused variable 'y'"}};
+  auto notes = NotesFromCheck(compile.ToJson());
+  ASSERT_EQ(notes.size(), 2u);
+  EXPECT_EQ(notes[0].line, 2);  // in line order
+  EXPECT_EQ(notes[0].severity, "warning");
+  EXPECT_EQ(notes[1].line, 7);
+  EXPECT_EQ(notes[1].severity, "error");
+  EXPECT_EQ(notes[1].message, "'x' was not declared");
+  CheckResult screened;
+  screened.stage = "screen";
+  screened.screen.issues = {{2, "#include <fstream>", "no file access"}};
+  notes = NotesFromCheck(screened.ToJson());
   ASSERT_EQ(notes.size(), 1u);
   EXPECT_EQ(notes[0].line, 2);
   EXPECT_EQ(notes[0].severity, "screen");
-  EXPECT_TRUE(NotesFromCheck({{"ok", true}, {"stage", "ok"}}).empty());
+  EXPECT_EQ(notes[0].message, "#include <fstream>: no file access");
+  EXPECT_TRUE(NotesFromCheck(CheckRecord{true}.ToJson()).empty());
+  // an older run's check.json: the message stays the message
+  EXPECT_TRUE(NotesFromCheck({{"ok", false}, {"stage", "compile"}, {"message", compile.message}}).empty());
 }
 
 TEST(TextDiff, MarksChangedLinesWithBothLineNumbers) {
