@@ -9,6 +9,7 @@
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
 #include "core/loop/stages.h"
+#include "core/protocol/worker_messages.h"
 #include "core/rl/trainer.h"
 
 namespace aro {
@@ -94,11 +95,11 @@ namespace {
 Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval_library,
                                        const std::vector<std::string>& episode_files,
                                        const std::string& dir) {
-  nlohmann::json request{{"library", eval_library}, {"robot", RobotIdentity(ctx.robot)}, {"episodes", episode_files}};
+  const EvaluateRequest request{RobotIdentity(ctx.robot), eval_library, episode_files};
   WorkerLimits limits;
   limits.cpu_seconds = 120;
   limits.timeout_s = 180;
-  WorkerSpec spec = SandboxedWorkerSpec({"evaluate", request.dump()}, dir, limits);
+  WorkerSpec spec = SandboxedWorkerSpec({"evaluate", request.ToJson().dump()}, dir, limits);
   // a job may wait long in a cluster's queue: it pauses with the run and a
   // stop cancels it (a local evaluation is short and runs to its end)
   auto worker = ctx.config->backend == WorkerBackend::kSlurm
@@ -108,9 +109,17 @@ Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval
   if (!worker) return MakeError(worker.error());
   const WorkerExit& exit = (*worker)->exit();
   if (exit.killed && ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  for (const auto& m : (*worker)->messages()) {
-    if (m.value("type", "") == "result") return MetricsRecord::FromJson(m);
-    if (m.value("type", "") == "error") return MakeError(m.value("message", "evaluation failed"));
+  for (const nlohmann::json& line : (*worker)->messages()) {
+    auto m = MessageFromJson(line);
+    if (!m) continue;
+    if (const auto* result = std::get_if<EpisodeMetricsMessage>(&*m)) {
+      MetricsRecord metrics;
+      metrics.episodes = result->episodes;
+      metrics.metrics = AggregateMetrics(metrics.episodes);
+      return metrics;
+    }
+    if (const auto* error = std::get_if<ErrorMessage>(&*m))
+      return MakeError(error->message.empty() ? "evaluation failed" : error->message);
   }
   if (!exit.violation.empty()) return MakeError(exit.violation);
   return MakeError("evaluation worker " + exit.Describe());

@@ -36,11 +36,11 @@ int Evaluate(const std::vector<std::string>& args) {
   if (args.size() != 1) return Usage("evaluate needs one JSON request");
   ChildChannel channel = ChildChannel::FromEnvironment();
   auto request = nlohmann::json::parse(args[0], nullptr, /*allow_exceptions=*/false);
-  if (request.is_discarded()) {
-    channel.Send({{"type", "error"}, {"message", "bad evaluate request (not JSON)"}});
+  if (request.is_discarded() || !request.is_object()) {
+    channel.Send(MessageToJson(ErrorMessage{"bad evaluate request (not a JSON object)"}));
     return 2;
   }
-  return RunEvaluateWorker(request, channel);
+  return RunEvaluateWorker(EvaluateRequest::FromJson(request), channel);
 }
 
 int Render(const std::vector<std::string>& args) {

@@ -423,27 +423,23 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   return 0;
 }
 
-int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel) {
+int RunEvaluateWorker(const EvaluateRequest& request, ChildChannel& channel) {
   if (Status s = EnterSandboxFromEnvironment(); !s) return Fail(channel, 3, "sandbox: " + s.error());
-  auto spec = FindRobot(request.value("robot", ""));
+  auto spec = FindRobot(request.robot);
   if (!spec) return Fail(channel, 2, spec.error());
   auto model = LoadModel(spec->mjcf_path);
   if (!model) return Fail(channel, 2, model.error());
-  auto code = GeneratedCode::Load(request.value("library", ""), CodeKind::kEval);
+  auto code = GeneratedCode::Load(request.library, CodeKind::kEval);
   if (!code) return Fail(channel, 2, "cannot load the evaluation library: " + code.error());
-  MetricsRecord result;
-  for (const auto& file : request.value("episodes", std::vector<std::string>{})) {
+  EpisodeMetricsMessage result;
+  for (const std::string& file : request.episodes) {
     auto ep = LoadEpisode(file);
     if (!ep) return Fail(channel, 2, ep.error());
     auto row = EpisodeMetrics(model->get(), **code, *ep, spec->name, file);
     if (!row) return Fail(channel, 5, row.error());
     result.episodes.push_back(std::move(row).value());
   }
-  result.metrics = AggregateMetrics(result.episodes);
-  nlohmann::json message = result.ToJson();
-  message.erase("reward_terms");  // the loop adds them from train.jsonl
-  message["type"] = "result";
-  channel.Send(message);
+  Send(channel, result);
   return 0;
 }
 

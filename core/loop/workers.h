@@ -10,8 +10,8 @@
 //             failing exit). The train worker also reads train/control.json
 //             at each log record (TrainControlRecord): a cut ends training
 //             as if the budget were spent, more threads apply at once.
-//   evaluate: {"type":"result", MetricsRecord::ToJson's "episodes", "metrics"},
-//             or the protocol's error message
+//   evaluate: an EpisodeMetricsMessage (the metrics of each episode), or an
+//             error; the request is an EvaluateRequest
 #ifndef ARO_CORE_LOOP_WORKERS_H_
 #define ARO_CORE_LOOP_WORKERS_H_
 
@@ -19,6 +19,7 @@
 
 #include "core/codegen/worker.h"
 #include "core/common/result.h"
+#include "core/protocol/worker_messages.h"
 #include "core/rl/sac_config.h"
 #include "core/run/records.h"
 
@@ -30,7 +31,7 @@ namespace aro {
 // nothing).
 constexpr int kTrainStoppedExit = 6;
 int RunTrainWorker(const std::string& candidate_dir, ChildChannel& channel);
-int RunEvaluateWorker(const nlohmann::json& request, ChildChannel& channel);
+int RunEvaluateWorker(const EvaluateRequest& request, ChildChannel& channel);
 
 // The SAC settings of a candidate's training run: the job's steps and seed,
 // schedules scaled to the run's length, then the job's overrides. The loop

@@ -77,6 +77,9 @@ json MessageToJson(const WorkerMessage& message) {
             return {{"type", "error"}, {"message", m.message}, {"nan", m.nan}};
           },
           [](const TextMessage& m) -> json { return {{"type", "text"}, {"text", m.text}}; },
+          [](const EpisodeMetricsMessage& m) -> json {
+            return {{"type", "result"}, {"episodes", m.episodes}};
+          },
       },
       message);
 }
@@ -134,7 +137,24 @@ Result<WorkerMessage> MessageFromJson(const json& j) {
     Get(j, "text", &m.text);
     return WorkerMessage(m);
   }
+  if (type == "result") {
+    EpisodeMetricsMessage m;
+    Get(j, "episodes", &m.episodes);
+    return WorkerMessage(m);
+  }
   return MakeError("unknown worker message type '" + type + "'");
+}
+
+json EvaluateRequest::ToJson() const {
+  return {{"robot", robot}, {"library", library}, {"episodes", episodes}};
+}
+
+EvaluateRequest EvaluateRequest::FromJson(const json& j) {
+  EvaluateRequest r;
+  Get(j, "robot", &r.robot);
+  Get(j, "library", &r.library);
+  Get(j, "episodes", &r.episodes);
+  return r;
 }
 
 json TrainingEventToJson(const TrainingEventData& data) {

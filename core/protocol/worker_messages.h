@@ -12,13 +12,18 @@
 //                stopped_early?, scoring_error?         the last message
 //   error        message, nan                           before a failing exit
 //   text         a line that was no JSON object (a library printing)
+//
+// An evaluation worker (`aro_worker evaluate REQUEST`, an EvaluateRequest)
+// answers with one `result` (EpisodeMetricsMessage) or an error.
 #ifndef ARO_CORE_PROTOCOL_WORKER_MESSAGES_H_
 #define ARO_CORE_PROTOCOL_WORKER_MESSAGES_H_
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -87,9 +92,26 @@ struct TextMessage {
   std::string text;
 };
 
+// What an evaluation worker scores: the task's evaluation library over
+// recorded episodes of `robot` (its RobotIdentity).
+struct EvaluateRequest {
+  std::string robot;
+  std::string library;
+  std::vector<std::string> episodes;  // episode files
+  nlohmann::json ToJson() const;
+  static EvaluateRequest FromJson(const nlohmann::json& j);
+};
+
+// Its answer: the metrics of each episode in the request's order (with
+// task_score clamped to [0, 1], and the episode's return and length); the
+// loop aggregates them.
+struct EpisodeMetricsMessage {
+  std::vector<std::map<std::string, double>> episodes;
+};
+
 using WorkerMessage = std::variant<EpisodeRecord, LogRecord, EvalRecord, ProgressMessage,
                                    WarmStartMessage, StoppedMessage, DoneMessage, ErrorMessage,
-                                   TextMessage>;
+                                   TextMessage, EpisodeMetricsMessage>;
 
 nlohmann::json MessageToJson(const WorkerMessage& message);
 // The one parser of the channel's lines: an error names an unknown type.

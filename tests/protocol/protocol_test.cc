@@ -121,6 +121,18 @@ TEST(ProtocolTest, WorkerMessagesRoundTrip) {
   EXPECT_EQ(std::get<TextMessage>(RoundTrip(TextMessage{"a line"})).text, "a line");
 }
 
+TEST(ProtocolTest, EvaluationRequestsAndResultsRoundTrip) {
+  const EvaluateRequest request{"hopper", "/run/iter_00/eval.so", {"a.json", "b.json"}};
+  const EvaluateRequest back = EvaluateRequest::FromJson(nlohmann::json::parse(request.ToJson().dump()));
+  EXPECT_EQ(back.robot, "hopper");
+  EXPECT_EQ(back.library, request.library);
+  EXPECT_EQ(back.episodes, request.episodes);
+  EpisodeMetricsMessage m;
+  m.episodes = {{{"task_score", 0.5}, {"return", 100}}, {{"task_score", 1.0}, {"return", 300}}};
+  auto result = std::get<EpisodeMetricsMessage>(RoundTrip(m));
+  EXPECT_EQ(result.episodes, m.episodes);
+}
+
 // what the worker sends and job.json keeps are the same keys
 TEST(ProtocolTest, AWarmStartOutcomeWritesTheKeysJobJsonKeeps) {
   nlohmann::json j = nlohmann::json::object();
