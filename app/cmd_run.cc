@@ -229,8 +229,7 @@ class StatusPrinter {
     static const std::map<std::string, std::string> names = {
         {"ee", "EE: environment description"}, {"rfg", "RFG: reward candidates"},
         {"train", "training"}, {"efg", "EFG: evaluation function"}, {"evaluate", "evaluation"},
-        {"render", "rendering video"}, {"pe", "PE: judging"}, {"rfg_check", "checking reward"},
-        {"efg_check", "checking evaluation"}};
+        {"render", "rendering video"}, {"pe", "PE: judging"}};
     auto it = names.find(s);
     return it == names.end() ? s : it->second;
   }

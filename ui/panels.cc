@@ -42,12 +42,37 @@ const ImVec4 kWarn(0.95f, 0.80f, 0.30f, 1.0f);
 const ImVec4 kBusy(0.40f, 0.70f, 1.00f, 1.0f);
 const ImVec4 kDim(0.60f, 0.60f, 0.60f, 1.0f);
 
-ImVec4 StatusColor(const std::string& status) {
-  if (status == "evaluated" || status == "trained" || status == "satisfied") return kGood;
-  if (status == "failed" || status == "cancelled") return kBad;
-  if (status == "stopped") return kWarn;
-  if (status == "training" || status == "running") return kBusy;
-  if (status == "interrupted" || status == "not_satisfied") return kWarn;
+ImVec4 StatusColor(std::optional<RunStatus> status) {
+  if (!status) return kDim;
+  switch (*status) {
+    case RunStatus::kSatisfied:
+      return kGood;
+    case RunStatus::kFailed:
+    case RunStatus::kCancelled:
+      return kBad;
+    case RunStatus::kStopped:
+    case RunStatus::kNotSatisfied:
+      return kWarn;
+    case RunStatus::kRunning:
+      return kBusy;
+  }
+  return kDim;
+}
+
+ImVec4 StatusColor(CandidateStatus status) {
+  switch (status) {
+    case CandidateStatus::kEvaluated:
+    case CandidateStatus::kTrained:
+      return kGood;
+    case CandidateStatus::kFailed:
+      return kBad;
+    case CandidateStatus::kTraining:
+      return kBusy;
+    case CandidateStatus::kInterrupted:
+      return kWarn;
+    case CandidateStatus::kPending:
+      break;
+  }
   return kDim;
 }
 
@@ -453,12 +478,12 @@ void DrawToolbar(WorkbenchState& s) {
   if (s.run.loaded) {
     ImGui::Text("%s", RunName(s).c_str());
     ImGui::SameLine();
-    ImGui::TextColored(StatusColor(s.run.status), "%s", s.run.status.c_str());
-    if (s.run.status == "stopped" && !s.loop_running) {
+    ImGui::TextColored(StatusColor(s.run.status), "%s", s.run.status_name());
+    if (s.run.status == RunStatus::kStopped && !s.loop_running) {
       ImGui::SameLine();
       ImGui::TextDisabled("(resumable: aro resume %s, or New run > Continue here)", s.run.dir.c_str());
     }
-    if (!s.run.stage.empty() && s.run.status == "running") {
+    if (!s.run.stage.empty() && s.run.status == RunStatus::kRunning) {
       ImGui::SameLine();
       ImGui::TextColored(kBusy, "iteration %d: %s", s.run.stage_iteration, s.run.stage.c_str());
     }
@@ -780,7 +805,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
   WrappedText(run.task);
   ImGui::Text("%s", run.config.robot.c_str());
   ImGui::SameLine();
-  ImGui::TextColored(StatusColor(run.status), "%s", run.status.c_str());
+  ImGui::TextColored(StatusColor(run.status), "%s", run.status_name());
   ImGui::TextDisabled("%d iter x %d cand x %lld steps", run.config.iterations,
                       run.config.candidates, run.config.steps);
   ImGui::TextDisabled("tokens %d in / %d out", run.prompt_tokens, run.completion_tokens);
@@ -801,7 +826,7 @@ void DrawIterationsPanel(WorkbenchState& s) {
       verdict = sat ? "satisfied" : "not satisfied";
       if (it.verdict->overridden) verdict += " (overridden)";
       color = sat ? kGood : kWarn;
-    } else if (!it.stage.empty() && s.run.status == "running") {
+    } else if (!it.stage.empty() && s.run.status == RunStatus::kRunning) {
       verdict = it.stage;
       color = kBusy;
     }
@@ -835,10 +860,10 @@ void DrawIterationsPanel(WorkbenchState& s) {
           ImGui::TableNextColumn();
           // with no process driving the run, what was training when it
           // stopped is interrupted (resume trains it on from its checkpoint)
-          const CandidateStatus shown = c.status == CandidateStatus::kTraining && s.run.status != "running"
+          const CandidateStatus shown = c.status == CandidateStatus::kTraining && s.run.status != RunStatus::kRunning
                                             ? CandidateStatus::kInterrupted
                                             : c.status;
-          ImGui::TextColored(StatusColor(CandidateStatusName(shown)), "%s", CandidateStatusName(shown));
+          ImGui::TextColored(StatusColor(shown), "%s", CandidateStatusName(shown));
           if (shown == CandidateStatus::kTraining && !c.job_state.empty() && c.job_state != "RUNNING") {
             ImGui::SameLine();
             ImGui::TextColored(kWarn, "(%s)", c.job_state.c_str());
@@ -1016,7 +1041,7 @@ void WrappedMessage(const std::string& text, const ImVec4& color) {
 void DrawCodeHeader(const CandidateView& c, CodeEditorState& code) {
   ImGui::Text("Iteration %d, candidate %d", c.iteration, c.candidate);
   ImGui::SameLine();
-  ImGui::TextColored(StatusColor(CandidateStatusName(c.status)), "%s",
+  ImGui::TextColored(StatusColor(c.status), "%s",
                      CandidateStatusName(c.status));
   ImGui::SameLine();
   ImGui::TextDisabled("%d RFG attempt(s)", c.attempts);
@@ -1886,7 +1911,7 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
   return {{"panel", PanelSlug(s.tab)},
           {"notice", s.notice},
           {"run", s.run.loaded ? s.run.dir : ""},
-          {"status", s.run.status},
+          {"status", s.run.status_name()},
           {"paused", s.run.paused},
           {"loop_running", s.loop_running},
           {"selected", {{"iteration", s.sel_iteration}, {"candidate", s.sel_candidate}}},

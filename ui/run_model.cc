@@ -152,7 +152,7 @@ void RunModel::Rescan(RunView* view) {
   // a live loop's own events are fresher than the file
   // a run whose process is gone reads as stopped, not running
   std::string why;
-  if (!view->live || view->status.empty()) view->status = RunStatusName(store.LiveStatus(*run, &why));
+  if (!view->live || !view->status) view->status = store.LiveStatus(*run, &why);
   view->task = run->task;
   if (!run->message.empty()) view->message = run->message;
   else if (!why.empty() && !view->live) view->message = why;
@@ -350,7 +350,7 @@ void SetWorkerJob(const Event& e, RunView* view) {
 bool ApplyNotableEvent(const Event& e, RunView* view) {
   switch (e.type) {
     case EventType::kRunStarted:
-      view->status = "running";
+      view->status = RunStatus::kRunning;
       if (!e.text.empty()) view->task = e.text;
       return false;
     case EventType::kStageStarted:
@@ -380,7 +380,12 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
       view->paused = false;
       return false;
     case EventType::kRunFinished:
-      view->status = e.data.is_object() ? e.data.value("status", "finished") : "finished";
+      // its status is in its data (an event without one leaves the status
+      // to run.json, which the files' re-read brings)
+      if (auto status = ParseRunStatus(e.data.is_object() ? e.data.value("status", "") : ""))
+        view->status = *status;
+      else
+        view->status.reset();
       view->message = e.text;
       view->paused = false;
       view->stage.clear();

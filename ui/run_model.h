@@ -93,7 +93,10 @@ struct RunView {
   std::string error;  // why the directory could not be read
   RunRecord run;  // run.json
   RunConfig config;
-  std::string status;  // run.json status (RunStatusName), or the live one
+  // run.json's status, or the live one; none before either was read
+  std::optional<RunStatus> status;
+  // its name ("" when none), for text
+  const char* status_name() const { return status ? RunStatusName(*status) : ""; }
   std::string task;
   std::string message;
   std::vector<IterationView> iterations;

@@ -85,7 +85,7 @@ void PressSpace(WorkbenchState& s) {
     s.Push({s.run.paused ? ActionType::kResume : ActionType::kPause});
   else
     s.notice = s.run.loaded ? "Space pauses a loop this window drives or follows; " + s.run.dir +
-                                  " is " + s.run.status +
+                                  " is " + s.run.status_name() +
                                   " and read-only here (New run > Continue here drives it)"
                             : "Space pauses a running loop: open or start a run first";
 }

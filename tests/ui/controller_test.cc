@@ -77,7 +77,7 @@ TEST(LoopControllerTest, PauseFromTheGuiReachesTheLoopAtItsNextSafePoint) {
   bench.state().Push({ActionType::kPause});
   ASSERT_TRUE(TickUntil(
       bench, [&] { return Saw(log, EventType::kPaused, before); }, 60))
-      << "no kPaused; run status " << bench.state().run.status;
+      << "no kPaused; run status " << bench.state().run.status_name();
   EXPECT_TRUE(controller.paused());
   EXPECT_TRUE(controller.running()) << "the loop waits at the safe point, it does not end";
   EXPECT_TRUE(TickUntil(
