@@ -85,7 +85,7 @@ StateWrite ModelScalar(const mjModel* m, const unsigned char* copy) {
 }
 
 // what decides whether a model and data have the layout the simulation's
-// regions were built for
+// regions were built for: the model's sizes and the data's buffer
 std::vector<int> LayoutSizes(const mjModel* m, const mjData* d) {
   std::vector<int> sizes;
 #define X(name) sizes.push_back(m->name);
@@ -93,6 +93,16 @@ std::vector<int> LayoutSizes(const mjModel* m, const mjData* d) {
 #undef X
   sizes.push_back(d != nullptr ? d->nbuffer : -1);
   return sizes;
+}
+
+// the same comparison without building the list (it runs before every call)
+bool SameLayout(const mjModel* m, const mjData* d, const std::vector<int>& sizes) {
+  size_t i = 0;
+#define X(name) \
+  if (i >= sizes.size() || sizes[i++] != m->name) return false;
+  MJMODEL_INTS
+#undef X
+  return i + 1 == sizes.size() && sizes[i] == (d != nullptr ? d->nbuffer : -1);
 }
 
 }  // namespace
@@ -170,7 +180,7 @@ void ReadOnlyGuard::WatchStep(const StepData& sd) {
     simulation_.Clear();
     simulation_model_ = nullptr;
   } else if (m != simulation_model_ || d != simulation_data_ ||
-             LayoutSizes(m, d) != simulation_sizes_) {
+             !SameLayout(m, d, simulation_sizes_)) {
     simulation_.Clear();
     if (d != nullptr) AddData(m, d, &simulation_);
     AddModel(m, &simulation_);

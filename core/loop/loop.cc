@@ -260,14 +260,15 @@ RunSummary AroLoop::Run() {
   if (int stale = RemoveStaleTemporaries(store.root()); stale > 0)
     spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
   record_progress();
+  bool best_written = false;  // by this session, after an iteration it finished
   auto finish = [&](RunStatus status) {
     UsageTotals usage = impl_->usage.Total();
     summary.cost_usd = usage.cost_usd;
     summary.config = config_;
     summary.iterations = ctx.done;
-    // best.json again from every finished iteration: an earlier session's
-    // write of it may have failed after its verdict was written
-    if (!ctx.done.empty()) (void)ctx.Written(store.WriteBest(ctx.done));
+    // best.json from every finished iteration when this session wrote none:
+    // an earlier session's write of it may have failed after its verdict
+    if (!ctx.done.empty() && !best_written) (void)ctx.Written(store.WriteBest(ctx.done));
     if (!ctx.write_failure().empty()) {
       summary.message = ctx.write_failure();
       status = RunStatus::kFailed;
@@ -325,6 +326,7 @@ RunSummary AroLoop::Run() {
     IterationSummary s = store.SummarizeIteration(it, config_.candidates);
     ctx.done.push_back(s);
     if (!ctx.Written(store.WriteBest(ctx.done))) return finish(RunStatus::kFailed);
+    best_written = true;
     if (s.satisfied) return finish(RunStatus::kSatisfied);
     record_progress();
     ctx.judge_suggestions = s.suggestions;

@@ -277,13 +277,12 @@ class ProgressSender {
 // (here, or a non-finite reward on the source's steps) trains from scratch
 // with the full budget and none of what it relabeled. Reports the warm
 // start and updates `*steps` to the budget it trains.
-Result<std::unique_ptr<SacTrainer>> StartTrainer(const JobRecord& job, const std::string& dir,
-                                                 Env& env, TrainOptions& options,
-                                                 bool* warm_starting,
+Result<std::unique_ptr<SacTrainer>> StartTrainer(const JobRecord& job, const SacConfig& job_config,
+                                                 const std::string& dir, Env& env,
+                                                 TrainOptions& options, bool* warm_starting,
                                                  const std::string& warm_nonfinite,
                                                  int64_t* steps, ChildChannel& channel) {
-  auto config = TrainConfig(job);
-  if (!config) return MakeError(config.error());
+  Result<SacConfig> config = job_config;
   if (job.warm_start) {
     options.warm_start_from = dir + "/" + job.warm_start->checkpoint;
     if (!job.warm_start->agent.empty()) options.warm_start_agent = dir + "/" + job.warm_start->agent;
@@ -408,8 +407,8 @@ int RunTrainWorker(const std::string& dir, ChildChannel& channel) {
   if (in.eval) options.score_episodes = TaskScorer(in.eval_model.get(), in.eval.get(), in.env->spec().name);
   options.stop_after_successes = std::max(0, in.job.stop_after_successes);
 
-  auto trainer = StartTrainer(in.job, dir, *in.env, options, &warm_starting, warm_nonfinite, &steps,
-                              channel);
+  auto trainer = StartTrainer(in.job, *config, dir, *in.env, options, &warm_starting, warm_nonfinite,
+                              &steps, channel);
   if (!trainer) return Fail(channel, 3, trainer.error());
   auto trained = (*trainer)->Run();
   if (!trained) return Fail(channel, 3, "training failed: " + trained.error());
