@@ -382,7 +382,10 @@ bool ApplyNotableEvent(const Event& e, RunView* view) {
     case EventType::kRunFinished:
       // its status is in its data (an event without one leaves the status
       // to run.json, which the files' re-read brings)
-      if (auto status = ParseRunStatus(e.data.is_object() ? e.data.value("status", "") : ""))
+      if (auto status = ParseRunStatus(e.data.is_object() && e.data.contains("status") &&
+                                               e.data["status"].is_string()
+                                           ? e.data["status"].get<std::string>()
+                                           : std::string()))
         view->status = *status;
       else
         view->status.reset();

@@ -164,7 +164,7 @@ json TrainingEventToJson(const TrainingEventData& data) {
 }
 
 Result<TrainingEventData> TrainingEventFromJson(const json& j) {
-  if (j.is_object() && j.value("type", "") == "cut") {
+  if (j.is_object() && j.contains("type") && j["type"] == "cut") {
     CutNotice cut;
     Get(j, "reason", &cut.reason);
     Get(j, "ahead", &cut.ahead);

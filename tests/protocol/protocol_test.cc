@@ -160,6 +160,8 @@ TEST(ProtocolTest, UnknownAndMalformedMessagesAreErrorsThatSayWhy) {
   EXPECT_EQ(unknown.error(), "unknown worker message type 'telemetry'");
   EXPECT_FALSE(MessageFromJson(nlohmann::json::array()).ok());
   EXPECT_FALSE(MessageFromJson({{"step", 3}}).ok());
+  EXPECT_FALSE(MessageFromJson({{"type", 7}}).ok());
+  EXPECT_FALSE(TrainingEventFromJson({{"type", 7}}).ok()) << "a number is no type";
   EXPECT_FALSE(RecordFromJson({{"type", "progress"}}).ok()) << "a progress line is no training record";
   // wrong kinds of values keep the defaults instead of throwing
   auto odd = MessageFromJson({{"type", "done"}, {"steps", "many"}, {"stopped_early", 3}});
