@@ -128,24 +128,23 @@ void SetUpBenchEnv(CLI::App& root, CommandContext& context) {
           }
         }));
         const mjModel* m = e.model();
-        mjData* d = mj_makeData(m);
+        DataPtr d(mj_makeData(m));
         best_raw = std::min(best_raw, time_it([&] {
-          mj_resetData(m, d);
-          mj_forward(m, d);
+          mj_resetData(m, d.get());
+          mj_forward(m, d.get());
           int t = 0;
           for (int i = 0; i < n; ++i) {
             for (int k = 0; k < nu; ++k) d->ctrl[k] = actions[static_cast<size_t>(i) * nu + k];
-            for (int k = 0; k < e.spec().frame_skip; ++k) mj_step(m, d);
+            for (int k = 0; k < e.spec().frame_skip; ++k) mj_step(m, d.get());
             ++t;
-            bool unhealthy = e.spec().is_healthy && !e.spec().is_healthy(m, d);
+            bool unhealthy = e.spec().is_healthy && !e.spec().is_healthy(m, d.get());
             if (unhealthy || t >= 1000) {
-              mj_resetData(m, d);
-              mj_forward(m, d);
+              mj_resetData(m, d.get());
+              mj_forward(m, d.get());
               t = 0;
             }
           }
         }));
-        mj_deleteData(d);
       }
       double env_rate = n / best_env, raw_rate = n / best_raw;
       double ratio = raw_rate / env_rate;  // cost of our env relative to the raw loop

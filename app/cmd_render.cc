@@ -182,7 +182,7 @@ double Since(std::chrono::steady_clock::time_point t) {
 Result<RecordedEpisode> BenchEpisode(const mjModel* m, int states) {
   RecordedEpisode e;
   e.robot = "hopper";
-  mjData* d = mj_makeData(m);
+  DataPtr d(mj_makeData(m));
   const int frame_skip = 4;
   e.dt = m->opt.timestep * frame_skip;
   for (int t = 0; t < states; ++t) {
@@ -192,11 +192,10 @@ Result<RecordedEpisode> BenchEpisode(const mjModel* m, int states) {
     std::vector<double> a(m->nu);
     for (int i = 0; i < m->nu; ++i) a[i] = 0.4 * std::sin(0.05 * t + i);
     std::copy(a.begin(), a.end(), d->ctrl);
-    for (int k = 0; k < frame_skip; ++k) mj_step(m, d);
+    for (int k = 0; k < frame_skip; ++k) mj_step(m, d.get());
     e.action.push_back(a);
     e.reward.push_back(0);
   }
-  mj_deleteData(d);
   return e;
 }
 
@@ -221,15 +220,15 @@ int BenchOne(GlBackend gl, RenderQuality quality, int frames, int width, int hei
     return 1;
   }
   double setup = Since(t0);
-  mjData* d = mj_makeData(m);
+  DataPtr d(mj_makeData(m));
   std::vector<uint8_t> rgb;
   auto draw = [&](int t) {
     std::copy(episode->qpos[t].begin(), episode->qpos[t].end(), d->qpos);
     std::copy(episode->qvel[t].begin(), episode->qvel[t].end(), d->qvel);
-    mj_forward(m, d);
+    mj_forward(m, d.get());
     OverlayInfo overlay;
     overlay.step = t;
-    return (*renderer)->Render(d, &overlay, &rgb);
+    return (*renderer)->Render(d.get(), &overlay, &rgb);
   };
   (void)draw(0);  // warm-up: shader compilation, texture upload
   t0 = std::chrono::steady_clock::now();
@@ -257,7 +256,6 @@ int BenchOne(GlBackend gl, RenderQuality quality, int frames, int width, int hei
     std::fprintf(stderr, "%s\n", writer.error().c_str());
   }
   std::remove(tmp.c_str());
-  mj_deleteData(d);
   std::printf("%s_platform=%s\n", prefix.c_str(), (*renderer)->context().platform().c_str());
   std::printf("%s_gl=%s | %s\n", prefix.c_str(), (*renderer)->context().gl_version().c_str(),
               (*renderer)->context().gl_renderer().c_str());

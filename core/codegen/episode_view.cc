@@ -3,6 +3,8 @@
 #include <cstring>
 #include <string>
 
+#include "core/sim/robot.h"
+
 namespace aro {
 namespace {
 
@@ -63,7 +65,7 @@ void EpisodeView::Replay(const mjModel* m, const RecordedEpisode& ep, double dt)
   const int T = ep.length();
   const size_t S = static_cast<size_t>(T) + 1;
   const int nq = m->nq, nv = m->nv, nu = m->nu, nb = m->nbody;
-  mjData* d = mj_makeData(m);
+  DataPtr d(mj_makeData(m));
   for (size_t s = 0; s < S; ++s) {
     std::memcpy(d->qpos, ep.qpos[s].data(), sizeof(double) * nq);
     std::memcpy(d->qvel, ep.qvel[s].data(), sizeof(double) * nv);
@@ -73,8 +75,8 @@ void EpisodeView::Replay(const mjModel* m, const RecordedEpisode& ep, double dt)
       for (int i = 0; i < nu; ++i) d->ctrl[i] = a ? a[i] : 0;
     }
     d->time = static_cast<double>(s) * dt;
-    mj_forward(m, d);
-    mj_rnePostConstraint(m, d);
+    mj_forward(m, d.get());
+    mj_rnePostConstraint(m, d.get());
     std::memcpy(&qpos_[s * nq], d->qpos, sizeof(double) * nq);
     std::memcpy(&qvel_[s * nv], d->qvel, sizeof(double) * nv);
     std::memcpy(&xpos_[s * 3 * nb], d->xpos, sizeof(double) * 3 * nb);
@@ -89,7 +91,6 @@ void EpisodeView::Replay(const mjModel* m, const RecordedEpisode& ep, double dt)
     }
   }
   contact_begin_[S] = contacts_.size();
-  mj_deleteData(d);
   for (int t = 0; t < T; ++t)
     if (nu > 0)
       std::memcpy(&action_[static_cast<size_t>(t) * nu], ep.action[t].data(), sizeof(double) * nu);

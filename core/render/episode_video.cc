@@ -131,7 +131,7 @@ Status RenderFrames(const RecordedEpisode& episode, const mjModel* model,
                     Renderer* renderer, VideoWriter* writer, std::vector<Image>* keys,
                     RenderOutputs* out) {
   const int states = static_cast<int>(episode.qpos.size());
-  mjData* data = mj_makeData(model);
+  DataPtr data(mj_makeData(model));
   if (data == nullptr) return MakeError("render: cannot allocate mjData");
   std::vector<double> cumulative(states, 0.0);
   for (int t = 1; t < states; ++t) {
@@ -146,10 +146,10 @@ Status RenderFrames(const RecordedEpisode& episode, const mjModel* model,
     bool is_key = next_key < key_frames.size() && key_frames[next_key] == frame;
     if (!writer && !is_key) continue;
     int t = StateForFrame(frame, out->fps, dt, states);
-    SetRecordedState(episode, t, dt, model, data);
+    SetRecordedState(episode, t, dt, model, data.get());
     if (is_key) {
       // keyframes without the overlay: text is unreadable at thumbnail size
-      status = renderer->Render(data, nullptr, &rgb);
+      status = renderer->Render(data.get(), nullptr, &rgb);
       if (!status.ok()) break;
     }
     while (is_key && next_key < key_frames.size() && key_frames[next_key] == frame) {
@@ -160,14 +160,13 @@ Status RenderFrames(const RecordedEpisode& episode, const mjModel* model,
     }
     if (writer) {
       OverlayInfo overlay = StateOverlay(episode, cumulative, t, dt);
-      status = renderer->Render(data, &overlay, &rgb);
+      status = renderer->Render(data.get(), &overlay, &rgb);
       if (!status.ok()) break;
       auto encode_start = std::chrono::steady_clock::now();
       status = writer->AddFrame(rgb.data(), /*bottom_up=*/true);
       out->encode_s += Seconds(encode_start);
     }
   }
-  mj_deleteData(data);
   return status;
 }
 

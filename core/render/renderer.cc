@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "core/common/log.h"
+#include "core/sim/robot.h"
 
 namespace aro {
 
@@ -25,8 +26,8 @@ namespace {
 // root subtree's centre of mass at qpos0, for the camera's height
 double DefaultDistance(const mjModel* m, int root, double* com_z) {
   if (root < 1 || root >= m->nbody) return std::clamp(1.5 * m->stat.extent, 1.5, 15.0);
-  mjData* d = mj_makeData(m);
-  mj_forward(m, d);
+  DataPtr d(mj_makeData(m));
+  mj_forward(m, d.get());
   *com_z = d->subtree_com[3 * root + 2];
   double radius = 0;
   for (int g = 0; g < m->ngeom; ++g) {
@@ -41,7 +42,6 @@ double DefaultDistance(const mjModel* m, int root, double* com_z) {
     }
     radius = std::max(radius, std::sqrt(dist) + m->geom_rbound[g]);
   }
-  mj_deleteData(d);
   if (radius <= 0) radius = 0.5 * m->stat.extent;
   return std::clamp(4.0 * radius, 2.5, 15.0);
 }

@@ -117,19 +117,18 @@ std::string DescribeEnvironment(const RobotSpec& s, const mjModel* m) {
                   m->nbody, [&] { double t = 0; for (int b = 0; b < m->nbody; ++b) t += m->body_mass[b]; return t; }()));
   add("");
   add("## Bodies (name, parent, mass kg, initial position of the frame origin)");
-  mjData* d = mj_makeData(m);
-  mj_forward(m, d);
+  DataPtr d(mj_makeData(m));
+  mj_forward(m, d.get());
   for (int b = 1; b < m->nbody; ++b)
     add(fmt::format("- `{}` (parent `{}`), mass {:.4f}, pos ({:.3f}, {:.3f}, {:.3f})",
                     Name(m, mjOBJ_BODY, b, "body"), Name(m, mjOBJ_BODY, m->body_parentid[b], "body"),
                     m->body_mass[b], d->xpos[3 * b], d->xpos[3 * b + 1], d->xpos[3 * b + 2]));
-  InitialGeometry geo = MeasureInitialGeometry(m, d, FindFloorGeom(m));
+  InitialGeometry geo = MeasureInitialGeometry(m, d.get(), FindFloorGeom(m));
   add("");
   add(fmt::format("Initial whole-body centre of mass: ({:.3f}, {:.3f}, {:.3f}); the robot spans "
                   "x [{:.3f}, {:.3f}], y [{:.3f}, {:.3f}], z [{:.3f}, {:.3f}] (z up, x forward).",
                   geo.com.x(), geo.com.y(), geo.com.z(), geo.low.x(), geo.high.x(), geo.low.y(),
                   geo.high.y(), geo.low.z(), geo.high.z()));
-  mj_deleteData(d);
   add("");
   add("## Joints (qpos/qvel address, type, axis, range)");
   for (int j = 0; j < m->njnt; ++j) {
