@@ -42,9 +42,7 @@ RewardFunction GeneratedCode::AsRewardFunction(StateWriteHandler on_write) const
   if (reward_ == nullptr) return {};
   auto guard = std::make_shared<ReadOnlyGuard>();
   return [fn = reward_, guard, on_write](const StepView& s, RewardTerms& r) {
-    guard->Clear();
-    guard->WatchStep(s.raw());
-    guard->Snapshot();
+    guard->SnapshotStep(s.raw());
     fn(s, r);
     if (auto write = guard->RestoreIfWritten()) on_write(*write, s.step());
   };
@@ -54,9 +52,7 @@ TerminationFunction GeneratedCode::AsTerminationFunction(StateWriteHandler on_wr
   if (terminate_ == nullptr) return {};
   auto guard = std::make_shared<ReadOnlyGuard>();
   return [fn = terminate_, guard, on_write](const StepView& s) {
-    guard->Clear();
-    guard->WatchStep(s.raw());
-    guard->Snapshot();
+    guard->SnapshotStep(s.raw());
     bool done = fn(s);
     if (auto write = guard->RestoreIfWritten()) on_write(*write, s.step());
     return done;

@@ -68,6 +68,12 @@ class ReadOnlyGuard {
 
   // Copies every watched region; call right before the generated code.
   void Snapshot();
+  // Clear, WatchStep and Snapshot: what a call over one StepView needs.
+  void SnapshotStep(const StepData& step) {
+    Clear();
+    WatchStep(step);
+    Snapshot();
+  }
   // Compares every region with its copy. On a difference, restores every
   // region and returns the first changed value.
   std::optional<StateWrite> RestoreIfWritten();

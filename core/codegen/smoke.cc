@@ -190,11 +190,7 @@ class SmokeCalls {
   double call_max_s() const { return call_max_s_; }
 
  private:
-  void Watch(const StepView& s) {
-    guard_.Clear();
-    guard_.WatchStep(s.raw());
-    guard_.Snapshot();
-  }
+  void Watch(const StepView& s) { guard_.SnapshotStep(s.raw()); }
   void Check(const char* entry, const StepView& s) {
     auto w = guard_.RestoreIfWritten();
     if (w && !write_) write_ = std::move(w), write_entry_ = entry, write_step_ = s.step();
@@ -330,16 +326,12 @@ json RunEval(const json& req, const GeneratedCode& code, Env& env) {
     if (!view) return Fail("run", view.error());
     Metrics metrics;
     double t0 = Now();
-    ReadOnlyGuard guard;
-    (*view)->Watch(&guard);
-    guard.Snapshot();
+    Status read_only = Status::Ok();
     {
       CallBound bound("evaluation", call_ms, index);
-      code.evaluate()((*view)->episode(), metrics);
+      read_only = code.Evaluate(**view, metrics, SourceFile(CodeKind::kEval));
     }
-    if (auto write = guard.RestoreIfWritten())
-      return Fail("run", DescribeStateWrite(*write, SourceFile(CodeKind::kEval), "aro_evaluate", -1) +
-                             " (episode " + std::to_string(index) + ")");
+    if (!read_only) return Fail("run", read_only.error() + " (episode " + std::to_string(index) + ")");
     call_max_s = std::max(call_max_s, Now() - t0);
     const auto& unknown = (*view)->lookup()->unknown_names();
     if (!unknown.empty()) return Fail("run", UnknownNamesMessage(env.model(), unknown));
