@@ -29,6 +29,7 @@ struct ControlOptions {
   std::vector<std::string> args;
   double wait_s = 30;
   bool replace = false;  // suggestions in place of the judge's
+  bool clear = false;    // suggestions: drop the pending ones first
 };
 
 const char* kActions[] = {"pause", "resume",      "cancel",  "reward",
@@ -74,6 +75,7 @@ Result<Command> CommandFor(const ControlOptions& o) {
     c.type = CommandType::kEditSuggestions;
     c.lines = o.args;
     c.flag = o.replace;
+    c.clear = o.clear;
     return c;
   }
   if (o.action == "verdict") {
@@ -150,6 +152,17 @@ std::optional<CommandAck> WaitForAck(const RunStore& store, const std::string& i
   }
 }
 
+// what a suggestions command left pending for the next iteration
+void PrintPending(const PendingSuggestions& pending) {
+  if (pending.lines.empty()) {
+    std::printf("pending:    no suggestions of yours (the next iteration gets the judge's)\n");
+    return;
+  }
+  std::printf("pending:    %zu suggestion(s) for the next iteration, %s:\n", pending.lines.size(),
+              pending.replace ? "in place of the judge's" : "after the judge's");
+  for (const std::string& line : pending.lines) std::printf("  - %s\n", line.c_str());
+}
+
 // waits for the command's acknowledgement and says what it was
 int ReportOutcome(const ControlOptions& o, const RunStore& store, const std::string& id,
                   uint64_t events_from) {
@@ -158,6 +171,7 @@ int ReportOutcome(const ControlOptions& o, const RunStore& store, const std::str
   const char* what = o.action.c_str();
   if (ack && ack->taken) {
     std::printf("%s %s taken\n", what, id.c_str());
+    if (ack->pending) PrintPending(*ack->pending);
     return 0;
   }
   if (ack) {
@@ -230,10 +244,13 @@ void SetUpControl(CLI::App& root, CommandContext& context) {
       ->check(CLI::IsMember(std::vector<std::string>(std::begin(kActions), std::end(kActions))));
   cmd->add_option("args", o->args,
                   "reward: a file of reward code (- for stdin); task: the new sentence; "
-                  "suggestions: one argument per suggestion; verdict: accept "
-                  "or reject");
+                  "suggestions: one argument per suggestion, added to those pending (none: "
+                  "clear them); verdict: accept or reject");
   cmd->add_flag("--replace", o->replace,
-                "suggestions: use them in place of the judge's (default: after them)");
+                "suggestions: use the pending ones in place of the judge's (default: after "
+                "them; stays so until --clear)");
+  cmd->add_flag("--clear", o->clear,
+                "suggestions: drop the pending ones first (with no TEXT: just drop them)");
   cmd->add_option("--wait", o->wait_s,
                   "Seconds to wait for the loop to take or refuse the command (0: do not wait)")
       ->capture_default_str();

@@ -1645,6 +1645,23 @@ void DrawCandidateMetrics(WorkbenchState& s, const CandidateView& c) {
   ImGui::TreePop();
 }
 
+// A person's suggestions waiting for the next iteration, with a way to drop them.
+void DrawPendingSuggestions(WorkbenchState& s) {
+  const PendingSuggestions& pending = s.run.pending_suggestions;
+  if (pending.lines.empty()) {
+    ImGui::TextDisabled("No suggestions of yours pending.");
+    return;
+  }
+  ImGui::Text("Pending for the next iteration (%s):",
+              pending.replace ? "in place of the judge's" : "after the judge's");
+  for (const std::string& line : pending.lines) {
+    ImGui::BulletText("%s", line.c_str());
+    MarkText(s, "verdict.pending", line);
+  }
+  if (ImGui::Button("Clear pending")) s.Push(UiAction{ActionType::kEditSuggestions});
+  MarkButton(s, "verdict.clear_suggestions");
+}
+
 // overrides and edits for the next iteration (live runs only)
 void DrawSteering(WorkbenchState& s, const IterationView& it) {
   ImGui::TextUnformatted("Steer the next iteration");
@@ -1692,7 +1709,7 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
                             ImVec2(-ImGui::GetFontSize() * 8, ImGui::GetTextLineHeight() * 5));
   MarkButton(s, "verdict.suggestions");
   ImGui::SameLine();
-  if (ImGui::Button("Set suggestions")) {
+  if (ImGui::Button("Add suggestions")) {
     UiAction a{ActionType::kEditSuggestions};
     a.text = e.suggestions;
     a.flag = e.suggestions_replace;
@@ -1701,8 +1718,11 @@ void DrawSteering(WorkbenchState& s, const IterationView& it) {
   MarkButton(s, "verdict.set_suggestions");
   ImGui::Checkbox("use them instead of the judge's suggestions (else: after them)", &e.suggestions_replace);
   ImGui::SameLine();
-  HelpMarker("Suggestions go to the next iteration that starts (its EE, RFG and EFG), after the judge's "
-             "suggestions or in their place. The Verdict panel of that iteration shows what it was given.");
+  HelpMarker(
+      "Suggestions (one per line) are added to those pending and go to the next iteration that "
+      "starts (its EE, RFG and EFG), after the judge's suggestions or in their place. The Verdict "
+      "panel of that iteration shows what it was given.");
+  DrawPendingSuggestions(s);
   ImGui::EndDisabled();
 }
 

@@ -160,6 +160,7 @@ void RunModel::Rescan(RunView* view) {
   view->completion_tokens = static_cast<int>(run->completion_tokens);
 
   for (int i = 0; store.HasIteration(i); ++i) ReadIteration(i, view);
+  view->pending_suggestions = store.ReadPendingSuggestions();
   const auto best = store.ReadBest();
   view->best_iteration = best ? best->iteration : -1;
   view->best_candidate = best ? best->candidate : -1;

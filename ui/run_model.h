@@ -112,6 +112,8 @@ struct RunView {
   uint64_t generation = 0;  // bumped whenever files were re-read
   // acknowledgements of commands.jsonl lines, by command id
   std::map<std::string, CommandAck> command_acks;
+  // a person's suggestions no iteration has taken yet (pending_suggestions.json)
+  PendingSuggestions pending_suggestions;
 
   const IterationView* iteration(int i) const;
   const CandidateView* candidate(int i, int c) const;

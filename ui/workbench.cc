@@ -585,9 +585,12 @@ void Workbench::Apply(const UiAction& a) {
       Command c{CommandType::kEditSuggestions};
       c.lines = a.lines.empty() ? Lines(a.text) : a.lines;
       c.flag = a.flag;
+      const bool clearing = c.lines.empty();
       if (!Steer(std::move(c), "edit suggestions")) return;
-      state_.notice = a.flag ? "suggestions queued for the next iteration, in place of the judge's"
-                             : "suggestions queued for the next iteration, after the judge's";
+      state_.notice =
+          clearing ? "clearing the pending suggestions (the list changes once the loop takes it)"
+                   : "suggestions added to those pending for the next iteration "
+                     "(listed under the steering controls once the loop takes them)";
       return;
     }
     case ActionType::kOverrideVerdict: {

@@ -24,23 +24,22 @@ namespace aro {
 
 namespace fs = std::filesystem;
 
-struct AroLoop::Impl {
-  Impl(AroLoop* loop, RunStore store, RunLock held)
-      : ctx(std::move(store), &loop->config_), lock(std::move(held)) {
-    ctx.events = &loop->events_;
-    ctx.commands = &loop->commands_;
-    ctx.stop_requested = &loop->stop_requested_;
-    ctx.cancel_requested = &loop->cancel_requested_;
-    ctx.paused = &loop->paused_;
-  }
-
-  LoopContext ctx;
-  RunLock lock;  // this process drives the run while the loop exists
+// What the loop owns behind the services it hands the stages.
+struct LoopOwned {
   std::unique_ptr<LlmProvider> provider;
   std::unique_ptr<TranscriptWriter> transcript;
-  UsageMeter usage;
+  std::unique_ptr<UsageMeter> usage = std::make_unique<UsageMeter>();
   std::unique_ptr<RecordingProvider> recording;
   std::unique_ptr<PromptLibrary> prompts;
+};
+
+struct AroLoop::Impl {
+  Impl(LoopServices services, LoopOwned owned, RunLock held)
+      : owned(std::move(owned)), ctx(std::move(services)), lock(std::move(held)) {}
+
+  LoopOwned owned;
+  LoopContext ctx;
+  RunLock lock;  // this process drives the run while the loop exists
   std::unique_ptr<WorkerLauncher> launcher = std::make_unique<LocalLauncher>();
   bool launcher_set = false;  // by SetLauncher: the config's backend does not apply
   bool launcher_ready = false;
@@ -49,8 +48,9 @@ struct AroLoop::Impl {
   // The config's launcher, checked once per session before its first worker.
   Status PrepareLauncher() {
     if (launcher_ready) return Status::Ok();
-    if (!launcher_set && ctx.config->backend == WorkerBackend::kSlurm)
-      launcher = std::make_unique<SlurmLauncher>(ctx.config->slurm, ctx.store.root());
+    if (!launcher_set && ctx.services.config->backend == WorkerBackend::kSlurm)
+      launcher =
+          std::make_unique<SlurmLauncher>(ctx.services.config->slurm, ctx.services.store.root());
     if (Status s = launcher->Prepare(); !s) return s;
     launcher_ready = true;
     return Status::Ok();
@@ -61,9 +61,9 @@ struct AroLoop::Impl {
     IterationState state;
     state.it = it;
     state.start_s = MonotonicSeconds();
-    if (Status s = ctx.Written(MakeDirs(ctx.store.paths().iter(it))); !s) return s;
-    ctx.StartSuggestions(it);
-    WorkerPool pool(launcher.get(), ctx.config->jobs);
+    if (Status s = ctx.Written(MakeDirs(ctx.services.store.paths().iter(it))); !s) return s;
+    state.suggestions = ctx.StartSuggestions(it);
+    WorkerPool pool(launcher.get(), ctx.services.config->jobs);
     ctx.launcher = launcher.get();
     ctx.pool = &pool;
     Status status = Status::Ok();
@@ -82,13 +82,14 @@ struct AroLoop::Impl {
   // An iteration finished in an earlier session: its outcome and what it
   // hands the next one.
   void TakeFinished(int it, const VerdictRecord& verdict) {
-    IterationSummary s = ctx.store.SummarizeIteration(it, ctx.config->candidates);
-    ctx.done.push_back(s);
-    ctx.judge_suggestions = s.suggestions;
-    ctx.reward_reflection = verdict.reward_reflection;
+    IterationSummary s = ctx.services.store.SummarizeIteration(it, ctx.services.config->candidates);
+    ctx.carried.done.push_back(s);
+    ctx.carried.judge_suggestions = s.suggestions;
+    ctx.carried.reward_reflection = verdict.reward_reflection;
     if (verdict.best_candidate >= 0)
-      if (auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, verdict.best_candidate))
-        ctx.previous_reward = reward->code;
+      if (auto reward =
+              ctx.services.store.ReadAccepted(CodeKind::kReward, it, verdict.best_candidate))
+        ctx.carried.previous_reward = reward->code;
   }
 };
 
@@ -140,34 +141,43 @@ Result<std::unique_ptr<AroLoop>> AroLoop::Open(const std::string& run_dir,
   loop->run_dir_ = run_dir;
   loop->config_ = run->config;
   loop->llm_ = llm_override ? *llm_override : run->llm;
-  auto impl = std::make_unique<Impl>(loop.get(), *store, std::move(lock).value());
+  LoopServices services{*store, &loop->config_};
+  services.events = &loop->events_;
+  services.commands = &loop->commands_;
+  services.stop_requested = &loop->stop_requested_;
+  services.cancel_requested = &loop->cancel_requested_;
+  services.paused = &loop->paused_;
+  auto robot = FindRobot(loop->config_.robot);
+  if (!robot) return MakeError(robot.error());
+  services.robot = *robot;
+  auto model = LoadModel(robot->mjcf_path);
+  if (!model) return MakeError(model.error());
+  const mjModel* m = model->get();
+  services.programmatic_description = DescribeEnvironment(*robot, m);
+  services.transition_bytes = TransitionBytes(robot->obs_dim, m->nu, ReplayStateSize(m));
+  auto mjcf = ReadFile(robot->mjcf_path);
+  services.environment_code = mjcf ? *mjcf : "";
+  LoopOwned owned;
+  auto provider = MakeProvider(loop->llm_);
+  if (!provider) return MakeError(provider.error());
+  owned.provider = std::move(provider).value();
+  owned.transcript = std::make_unique<TranscriptWriter>(store->paths().transcript());
+  owned.usage->SetPrices(loop->llm_.price_input_per_mtok, loop->llm_.price_output_per_mtok);
+  owned.recording = std::make_unique<RecordingProvider>(owned.provider.get(),
+                                                        owned.transcript.get(), owned.usage.get());
+  owned.prompts = std::make_unique<PromptLibrary>(loop->llm_.prompt_dir);
+  services.llm = owned.recording.get();
+  services.prompts = owned.prompts.get();
+  auto impl =
+      std::make_unique<Impl>(std::move(services), std::move(owned), std::move(lock).value());
   LoopContext& ctx = impl->ctx;
+  ctx.carried.task = run->task;
   // commands an earlier loop acknowledged are not applied again; what was
   // sent before this process took the lock is older than this session
   ctx.command_offset = store->DrainedCommandOffset();
   ctx.session_offset = store->CommandsSize();
-  auto robot = FindRobot(loop->config_.robot);
-  if (!robot) return MakeError(robot.error());
-  ctx.robot = *robot;
-  auto model = LoadModel(robot->mjcf_path);
-  if (!model) return MakeError(model.error());
-  const mjModel* m = model->get();
-  ctx.programmatic_description = DescribeEnvironment(*robot, m);
-  ctx.transition_bytes = TransitionBytes(robot->obs_dim, m->nu, ReplayStateSize(m));
-  auto mjcf = ReadFile(robot->mjcf_path);
-  ctx.environment_code = mjcf ? *mjcf : "";
-  ctx.task = run->task;
-  auto provider = MakeProvider(loop->llm_);
-  if (!provider) return MakeError(provider.error());
-  impl->provider = std::move(provider).value();
-  impl->transcript = std::make_unique<TranscriptWriter>(store->paths().transcript());
-  impl->usage.SetPrices(loop->llm_.price_input_per_mtok, loop->llm_.price_output_per_mtok);
-  impl->recording =
-      std::make_unique<RecordingProvider>(impl->provider.get(), impl->transcript.get(), &impl->usage);
-  impl->recording->SetRecordFailureHandler([&ctx](const Status& s) { (void)ctx.Written(s); });
-  impl->prompts = std::make_unique<PromptLibrary>(loop->llm_.prompt_dir);
-  ctx.llm = impl->recording.get();
-  ctx.prompts = impl->prompts.get();
+  ctx.edits.RestoreSuggestions(store->ReadPendingSuggestions());
+  impl->owned.recording->SetRecordFailureHandler([&ctx](const Status& s) { (void)ctx.Written(s); });
   loop->impl_ = std::move(impl);
   return loop;
 }
@@ -201,7 +211,8 @@ Status AroLoop::ExtendSteps(int64_t steps) {
 }
 
 Status AroLoop::RecordConfig(const RunConfig& config) {
-  if (Status s = impl_->ctx.store.UpdateRun([&](RunRecord& r) { r.config = config; }); !s) return s;
+  if (Status s = impl_->ctx.services.store.UpdateRun([&](RunRecord& r) { r.config = config; }); !s)
+    return s;
   config_ = config;
   return Status::Ok();
 }
@@ -234,7 +245,7 @@ class SessionClock {
 
 RunSummary AroLoop::Run() {
   LoopContext& ctx = impl_->ctx;
-  const RunStore& store = ctx.store;
+  const RunStore& store = ctx.services.store;
   RunSummary summary;
   SessionClock clock(store);
   double recorded_at_s = 0;  // the session's time when run.json last got it
@@ -255,20 +266,21 @@ RunSummary AroLoop::Run() {
     if (e.type == EventType::kLlmDelta || e.type == EventType::kTrainingProgress) return;
     (void)ctx.Written(store.AppendEvent(e));
   });
-  ctx.Emit(EventType::kRunStarted, -1, -1, "", ctx.task, config_.ToJson());
+  ctx.Emit(EventType::kRunStarted, -1, -1, "", ctx.carried.task, config_.ToJson());
   // a killed run can leave half-written checkpoints of hundreds of MB
   if (int stale = RemoveStaleTemporaries(store.root()); stale > 0)
     spdlog::info("removed {} temporary file(s) of interrupted writes", stale);
   record_progress();
   bool best_written = false;  // by this session, after an iteration it finished
   auto finish = [&](RunStatus status) {
-    UsageTotals usage = impl_->usage.Total();
+    UsageTotals usage = impl_->owned.usage->Total();
     summary.cost_usd = usage.cost_usd;
     summary.config = config_;
-    summary.iterations = ctx.done;
+    summary.iterations = ctx.carried.done;
     // best.json from every finished iteration when this session wrote none:
     // an earlier session's write of it may have failed after its verdict
-    if (!ctx.done.empty() && !best_written) (void)ctx.Written(store.WriteBest(ctx.done));
+    if (!ctx.carried.done.empty() && !best_written)
+      (void)ctx.Written(store.WriteBest(ctx.carried.done));
     if (!ctx.write_failure().empty()) {
       summary.message = ctx.write_failure();
       status = RunStatus::kFailed;
@@ -278,7 +290,7 @@ RunSummary AroLoop::Run() {
     store.FillBest(&summary);
     Status recorded = store.UpdateRun([&](RunRecord& r) {
       r.status = status;
-      r.task = ctx.task;
+      r.task = ctx.carried.task;
       r.updated = NowIso();
       r.wall_s = clock.total_s();
       r.prompt_tokens += usage.prompt_tokens;
@@ -307,29 +319,33 @@ RunSummary AroLoop::Run() {
     if (auto verdict = store.ReadVerdict(it)) {
       // finished earlier (resume): take its outcome and suggestions
       impl_->TakeFinished(it, *verdict);
-      if (ctx.done.back().satisfied) return finish(RunStatus::kSatisfied);
+      if (ctx.carried.done.back().satisfied) return finish(RunStatus::kSatisfied);
       continue;
     }
     ctx.SafePoint();
-    if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
+    if (ctx.Stopping())
+      return finish(ctx.services.cancel_requested->load() ? RunStatus::kCancelled
+                                                          : RunStatus::kStopped);
     if (Status s = impl_->PrepareLauncher(); !s) {
       summary.message = s.error();
       ctx.Emit(EventType::kError, it, -1, "", summary.message);
       return finish(RunStatus::kFailed);
     }
     if (Status s = impl_->RunIteration(it); !s) {
-      if (ctx.Stopping()) return finish(ctx.cancel_requested->load() ? RunStatus::kCancelled : RunStatus::kStopped);
+      if (ctx.Stopping())
+        return finish(ctx.services.cancel_requested->load() ? RunStatus::kCancelled
+                                                            : RunStatus::kStopped);
       summary.message = s.error();
       ctx.Emit(EventType::kError, it, -1, "", summary.message);
       return finish(RunStatus::kFailed);
     }
     IterationSummary s = store.SummarizeIteration(it, config_.candidates);
-    ctx.done.push_back(s);
-    if (!ctx.Written(store.WriteBest(ctx.done))) return finish(RunStatus::kFailed);
+    ctx.carried.done.push_back(s);
+    if (!ctx.Written(store.WriteBest(ctx.carried.done))) return finish(RunStatus::kFailed);
     best_written = true;
     if (s.satisfied) return finish(RunStatus::kSatisfied);
     record_progress();
-    ctx.judge_suggestions = s.suggestions;
+    ctx.carried.judge_suggestions = s.suggestions;
   }
   return finish(RunStatus::kNotSatisfied);
 }

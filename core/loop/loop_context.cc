@@ -19,10 +19,39 @@ void LoopContext::Emit(EventType type, int iteration, int candidate, const std::
   e.stage = stage;
   e.text = text;
   e.data = std::move(data);
-  events->Publish(std::move(e));
+  services.events->Publish(std::move(e));
+}
+
+void PendingEdits::AddSuggestions(const std::vector<std::string>& lines, bool clear, bool replace) {
+  if (clear || lines.empty()) suggestions_ = PendingSuggestions();
+  suggestions_.lines.insert(suggestions_.lines.end(), lines.begin(), lines.end());
+  if (replace) suggestions_.replace = true;
+}
+
+PendingSuggestions PendingEdits::TakeSuggestions() {
+  PendingSuggestions taken = std::move(suggestions_);
+  suggestions_ = PendingSuggestions();
+  return taken;
+}
+
+std::optional<std::string> PendingEdits::TakeReward() {
+  std::optional<std::string> taken = std::move(reward_);
+  reward_.reset();
+  return taken;
+}
+
+std::optional<bool> PendingEdits::TakeVerdictOverride() {
+  std::optional<bool> taken = verdict_override_;
+  verdict_override_.reset();
+  return taken;
+}
+
+void LoopContext::PublishPendingSuggestions() const {
+  Emit(EventType::kSuggestionsPending, -1, -1, "", "", edits.suggestions().ToJson());
 }
 
 void LoopContext::Apply(const Command& c) {
+  std::atomic<bool>* paused = services.paused;
   switch (c.type) {
     case CommandType::kPause:
       if (!paused->exchange(true)) {
@@ -37,42 +66,48 @@ void LoopContext::Apply(const Command& c) {
       }
       break;
     case CommandType::kCancel:
-      cancel_requested->store(true);
-      stop_requested->store(true);
+      services.cancel_requested->store(true);
+      services.stop_requested->store(true);
       break;
     case CommandType::kReplaceReward:
-      user_reward = c.text;
+      edits.SetReward(c.text);
       spdlog::info("user-edited reward queued for the next training");
       break;
     case CommandType::kEditTask:
-      task = c.text;
-      spdlog::info("task changed to: {}", task);
+      carried.task = c.text;
+      spdlog::info("task changed to: {}", carried.task);
       break;
     case CommandType::kEditSuggestions:
-      user_suggestions = c.lines;
-      user_suggestions_replace = c.flag;
-      spdlog::info("{} suggestion(s) queued for the next iteration{}", c.lines.size(),
-                   c.flag ? ", replacing the judge's" : "");
+      edits.AddSuggestions(c.lines, c.clear, c.flag);
+      (void)Written(services.store.WritePendingSuggestions(edits.suggestions()));
+      spdlog::info("{} suggestion(s) pending for the next iteration{}",
+                   edits.suggestions().lines.size(),
+                   edits.suggestions().replace ? ", in place of the judge's" : "");
+      PublishPendingSuggestions();
       break;
     case CommandType::kOverrideVerdict:
-      verdict_override = c.flag;
+      edits.SetVerdictOverride(c.flag);
       break;
   }
 }
 
-void LoopContext::StartSuggestions(int it) {
-  if (auto recorded = store.ReadSuggestions(it)) {
-    suggestions = recorded->used;
-    return;
+std::vector<std::string> LoopContext::StartSuggestions(int it) {
+  if (auto recorded = services.store.ReadSuggestions(it)) return recorded->used;
+  const PendingSuggestions& pending = edits.suggestions();
+  SuggestionsRecord record =
+      SuggestionsRecord::Combine(carried.judge_suggestions, pending.lines, pending.replace);
+  // a failed write keeps them pending (and in pending_suggestions.json): the
+  // run stops, and the iteration a resume starts takes them
+  if (!Written(services.store.WriteSuggestions(it, record))) return record.used;
+  if (!pending.lines.empty() || pending.replace) {
+    (void)edits.TakeSuggestions();
+    (void)Written(services.store.WritePendingSuggestions(edits.suggestions()));
+    PublishPendingSuggestions();
   }
-  SuggestionsRecord record = SuggestionsRecord::Combine(
-      judge_suggestions, user_suggestions.value_or(std::vector<std::string>{}), user_suggestions_replace);
-  suggestions = record.used;
-  if (!Written(store.WriteSuggestions(it, record))) return;
-  user_suggestions.reset();
   if (!record.user.empty())
     spdlog::info("iteration {} uses {} suggestion(s) of yours{}", it, record.user.size(),
                  record.user_replaces ? " instead of the judge's" : " after the judge's");
+  return record.used;
 }
 
 std::string LoopContext::Refusal(const Command& c, bool before_this_session) const {
@@ -84,9 +119,9 @@ std::string LoopContext::Refusal(const Command& c, bool before_this_session) con
   };
   switch (c.type) {
     case CommandType::kPause:
-      return paused->load() ? "already paused" : "";
+      return services.paused->load() ? "already paused" : "";
     case CommandType::kResume:
-      return paused->load() ? "" : "not paused";
+      return services.paused->load() ? "" : "not paused";
     case CommandType::kCancel:
       return Stopping() ? "already stopping" : "";
     case CommandType::kReplaceReward:
@@ -101,6 +136,7 @@ std::string LoopContext::Refusal(const Command& c, bool before_this_session) con
 }
 
 void LoopContext::DrainCommandFile(const std::string* refuse_all) {
+  const RunStore& store = services.store;
   const uint64_t size = store.CommandsSize();
   if (size < command_offset) {
     // the file was removed or replaced: what it holds now is all new
@@ -119,6 +155,8 @@ void LoopContext::DrainCommandFile(const std::string* refuse_all) {
     ack.taken = refusal.empty();
     ack.reason = refusal;
     ack.offset = q.end;
+    if (ack.taken && q.command->type == CommandType::kEditSuggestions)
+      ack.pending = edits.suggestions();
     command_offset = q.end;
     spdlog::info("command {} {} from {}: {}", ack.command, ack.id,
                  q.command ? q.command->origin : "?", ack.taken ? "taken" : "refused: " + refusal);
@@ -130,6 +168,7 @@ void LoopContext::DrainCommandFile(const std::string* refuse_all) {
 
 std::string LoopContext::History() const {
   std::vector<HistoryRow> rows;
+  const std::vector<IterationSummary>& done = carried.done;
   for (const IterationSummary& s : done) {
     HistoryRow r;
     r.iteration = s.iteration;
@@ -139,7 +178,8 @@ std::string LoopContext::History() const {
     r.satisfied = s.satisfied;
     r.fresh_start = s.fresh_start;
     if (s.best_candidate >= 0)
-      if (auto code = store.ReadAccepted(CodeKind::kReward, s.iteration, s.best_candidate)) r.reward_code = code->code;
+      if (auto code = services.store.ReadAccepted(CodeKind::kReward, s.iteration, s.best_candidate))
+        r.reward_code = code->code;
     rows.push_back(std::move(r));
   }
   const int best = PickBestIteration(done);
@@ -148,17 +188,17 @@ std::string LoopContext::History() const {
 
 void LoopContext::SafePoint() {
   while (true) {
-    while (auto c = commands->TryPop()) Apply(*c);
+    while (auto c = services.commands->TryPop()) Apply(*c);
     DrainCommandFile();
-    if (!paused->load() || Stopping()) return;
+    if (!services.paused->load() || Stopping()) return;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
 }
 
 ModuleCall LoopContext::Call(const std::string& module, int it, int cand, int attempt) {
   ModuleCall call;
-  call.provider = llm;
-  call.prompts = prompts;
+  call.provider = services.llm;
+  call.prompts = services.prompts;
   call.tag = RequestTag{module, it, std::max(cand, 0), attempt, 0};
   call.cancel = &cancel;
   call.on_delta = [this, it, cand, module](const std::string& d) {
@@ -178,8 +218,8 @@ void LoopContext::SetStatus(int it, int cand, CandidateStatus status, const std:
   if (stopped_early)
     state.stopped_early = std::move(stopped_early);
   else if (status != CandidateStatus::kPending && status != CandidateStatus::kTraining)
-    state.stopped_early = store.ReadCandidate(it, cand).stopped_early;
-  if (!Written(store.WriteCandidate(it, cand, state))) return;
+    state.stopped_early = services.store.ReadCandidate(it, cand).stopped_early;
+  if (!Written(services.store.WriteCandidate(it, cand, state))) return;
   Emit(EventType::kCandidateStatus, it, cand, "", reason, state.ToJson());
 }
 
@@ -193,9 +233,9 @@ Status LoopContext::Written(Status written) const {
 }
 
 std::string LoopContext::ExampleCode(CodeKind kind, bool or_hopper) const {
-  return ShippedExampleCode(robot.name,
-                            kind == CodeKind::kReward ? ExampleKind::kReward : ExampleKind::kEvaluation,
-                            or_hopper);
+  return ShippedExampleCode(
+      services.robot.name,
+      kind == CodeKind::kReward ? ExampleKind::kReward : ExampleKind::kEvaluation, or_hopper);
 }
 
 }  // namespace aro

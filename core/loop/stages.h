@@ -30,6 +30,7 @@ namespace aro {
 struct IterationState {
   int it = 0;
   double start_s = 0;               // MonotonicSeconds() at its start
+  std::vector<std::string> suggestions;  // what its EE, RFG and EFG are given
   std::string description;          // EE
   std::vector<int> candidates;      // RFG: those with an accepted reward
   AcceptedCode eval;                // EFG (empty when none)
@@ -56,8 +57,8 @@ std::vector<std::unique_ptr<Stage>> MakeIterationStages();
 // disk (resume) are reused. `cand` is -1 for the evaluation function.
 // `first_reply`, when set, is the reply to attempt 0 (RFG asks for all
 // candidates' first attempts in one request).
-Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
-                                        const std::string& description,
+Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind,
+                                        const IterationState& state, int cand,
                                         const Result<CodeResult>* first_reply = nullptr);
 
 // RLIMIT_FSIZE for a training worker (MB): its largest file is the

@@ -43,16 +43,16 @@ CheckRecord CheckGeneratedCode(const std::string& code, CodeKind kind, const std
 //-----------------------------------------------------------------------------
 
 // the RFG prompt's inputs, with the last attempt's errors
-RfgInputs RewardInputs(LoopContext& ctx, const std::string& description,
-                       const std::string& last_code, const std::string& errors) {
+RfgInputs RewardInputs(LoopContext& ctx, const IterationState& state, const std::string& last_code,
+                       const std::string& errors) {
   RfgInputs in;
-  in.robot = RobotIdentity(ctx.robot);
-  in.task = ctx.task;
-  in.environment_description = description;
+  in.robot = RobotIdentity(ctx.services.robot);
+  in.task = ctx.carried.task;
+  in.environment_description = state.description;
   in.example_code = ctx.ExampleCode(CodeKind::kReward);
-  in.suggestions = ctx.suggestions;
-  in.reward_reflection = ctx.reward_reflection;
-  in.previous_code = ctx.previous_reward;
+  in.suggestions = state.suggestions;
+  in.reward_reflection = ctx.carried.reward_reflection;
+  in.previous_code = ctx.carried.previous_reward;
   in.history = ctx.History();
   in.last_code = last_code;
   in.errors = errors;
@@ -60,20 +60,21 @@ RfgInputs RewardInputs(LoopContext& ctx, const std::string& description,
 }
 
 // One request for code: the RFG or EFG prompt with the last attempt's errors.
-Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand, int attempt,
-                              const std::string& description, const std::string& last_code,
+Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, const IterationState& state,
+                              int cand, int attempt, const std::string& last_code,
                               const std::string& errors) {
   const std::string module = CodeModuleName(kind);
+  const int it = state.it;
   if (kind == CodeKind::kReward) {
-    RfgInputs in = RewardInputs(ctx, description, last_code, errors);
+    RfgInputs in = RewardInputs(ctx, state, last_code, errors);
     return ctx.Exchanged(RunRfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
   }
   EfgInputs in;
-  in.robot = RobotIdentity(ctx.robot);
-  in.task = ctx.task;
-  in.environment_description = description;
+  in.robot = RobotIdentity(ctx.services.robot);
+  in.task = ctx.carried.task;
+  in.environment_description = state.description;
   in.example_code = ctx.ExampleCode(kind);
-  in.suggestions = ctx.suggestions;
+  in.suggestions = state.suggestions;
   in.last_code = last_code;
   in.errors = errors;
   return ctx.Exchanged(RunEfg(ctx.Call(module, it, cand, attempt), in), module, it, cand, attempt);
@@ -84,16 +85,16 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, int it, int cand,
 // cannot read), which ends the repair; a reply without usable code is a
 // failed attempt that the next one repairs. `asked` is the reply when it was
 // asked for already (or the draft kept on disk).
-Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int cand, int a,
-                                const std::string& description, const std::string& last_code,
+Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const IterationState& state,
+                                int cand, int a, const std::string& last_code,
                                 const std::string& errors, const Result<CodeResult>* asked) {
   const std::string module = CodeModuleName(kind);
-  const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
+  const int it = state.it;
+  const std::string dir = ctx.services.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
   if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-  auto extracted = asked != nullptr
-                       ? *asked
-                       : AskForCode(ctx, kind, it, cand, a, description, last_code, errors);
+  auto extracted =
+      asked != nullptr ? *asked : AskForCode(ctx, kind, state, cand, a, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
     return MakeError(module + ": " + extracted.error(), extracted.code());
   CodeAttempt attempt;
@@ -104,31 +105,34 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, int it, int can
     check.message = extracted.error();
   } else {
     attempt.code = extracted->code;
-    if (auto s = ctx.store.WriteAttemptCode(dir, kind, attempt.code); !s) return MakeError(s.error());
+    if (auto s = ctx.services.store.WriteAttemptCode(dir, kind, attempt.code); !s)
+      return MakeError(s.error());
     ctx.Emit(EventType::kStageStarted, it, cand, module + "_check");
-    check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
+    check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.services.robot), dir);
   }
-  if (auto s = ctx.store.WriteAttemptCheck(dir, check); !s) return MakeError(s.error());
+  if (auto s = ctx.services.store.WriteAttemptCheck(dir, check); !s) return MakeError(s.error());
   attempt.check = check;
   return attempt;
 }
 
 }  // namespace
 
-Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it, int cand,
-                                        const std::string& description,
+Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind,
+                                        const IterationState& state, int cand,
                                         const Result<CodeResult>* first_reply) {
   const std::string module = CodeModuleName(kind);
+  const int it = state.it;
   std::string last_code, errors;
-  for (int a = 0; a < ctx.config->repair_attempts; ++a) {
+  for (int a = 0; a < ctx.services.config->repair_attempts; ++a) {
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-    const std::string dir = ctx.store.AttemptDir(kind, it, cand, a);
+    const std::string dir = ctx.services.store.AttemptDir(kind, it, cand, a);
     // a finished attempt on disk (resume): reuse its outcome
     // (a reply without usable code is finished too: its check says why)
-    CodeAttempt attempt = ctx.store.ReadAttempt(dir, kind);
+    CodeAttempt attempt = ctx.services.store.ReadAttempt(dir, kind);
     if (attempt.check && (!attempt.code.empty() || attempt.check->stage == CheckStage::kParse)) {
       if (attempt.check->ok && !FileExists(attempt.check->library))
-        attempt.check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.robot), dir);
+        attempt.check =
+            CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.services.robot), dir);
     } else {
       // a draft kept on disk before its check (a stop came between the two)
       // is checked, not asked for again
@@ -136,7 +140,7 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
       const Result<CodeResult>* asked = !attempt.code.empty() ? &kept
                                         : a == 0              ? first_reply
                                                               : nullptr;
-      auto made = MakeAttempt(ctx, kind, it, cand, a, description, last_code, errors, asked);
+      auto made = MakeAttempt(ctx, kind, state, cand, a, last_code, errors, asked);
       if (!made) return MakeError(made.error(), made.code());
       attempt = std::move(made).value();
     }
@@ -148,7 +152,7 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind, int it,
     errors = fmt::format("stage: {}\n{}", CheckStageName(check.stage), check.message);
   }
   return MakeError(fmt::format("{} failed after {} attempts; last error: {}", module,
-                               ctx.config->repair_attempts,
+                               ctx.services.config->repair_attempts,
                                errors.empty() ? std::string("no attempt made") : errors));
 }
 
@@ -162,7 +166,7 @@ class EeStage : public Stage {
  public:
   const char* name() const override { return "ee"; }
   bool Resume(LoopContext& ctx, IterationState& state) override {
-    auto text = ctx.store.ReadEnvDescription(state.it);
+    auto text = ctx.services.store.ReadEnvDescription(state.it);
     if (!text) return false;
     state.description = *text;
     return true;
@@ -170,16 +174,16 @@ class EeStage : public Stage {
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "ee");
     EeInputs in;
-    in.robot = RobotIdentity(ctx.robot);
-    in.task = ctx.task;
-    in.environment_code = ctx.environment_code;
-    in.programmatic_description = ctx.programmatic_description;
-    in.suggestions = ctx.suggestions;
+    in.robot = RobotIdentity(ctx.services.robot);
+    in.task = ctx.carried.task;
+    in.environment_code = ctx.services.environment_code;
+    in.programmatic_description = ctx.services.programmatic_description;
+    in.suggestions = state.suggestions;
     ctx.SafePoint();
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     auto description = ctx.Exchanged(RunEe(ctx.Call("ee", state.it, -1, 0), in), "ee", state.it, -1, 0);
     if (!description) return MakeError("EE: " + description.error(), description.code());
-    if (auto s = ctx.store.WriteEnvDescription(state.it, *description); !s) return s;
+    if (auto s = ctx.services.store.WriteEnvDescription(state.it, *description); !s) return s;
     state.description = *description;
     ctx.Emit(EventType::kStageFinished, state.it, -1, "ee", "", {{"ok", true}});
     return Status::Ok();
@@ -196,8 +200,9 @@ class RfgStage : public Stage {
 
   bool Resume(LoopContext& ctx, IterationState& state) override {
     state.candidates.clear();
-    for (int c = 0; c < ctx.config->candidates; ++c) {
-      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c)) state.candidates.push_back(c);
+    for (int c = 0; c < ctx.services.config->candidates; ++c) {
+      if (ctx.services.store.ReadAccepted(CodeKind::kReward, state.it, c))
+        state.candidates.push_back(c);
       else if (ctx.StatusOf(state.it, c) != CandidateStatus::kFailed) return false;
     }
     return true;
@@ -207,19 +212,19 @@ class RfgStage : public Stage {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "rfg");
     state.candidates.clear();
     const std::map<int, Result<CodeResult>> first = AskFirstAttempts(ctx, state);
-    for (int c = 0; c < ctx.config->candidates; ++c) {
+    for (int c = 0; c < ctx.services.config->candidates; ++c) {
       ctx.SafePoint();
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c)) {
+      if (ctx.services.store.ReadAccepted(CodeKind::kReward, state.it, c)) {
         state.candidates.push_back(c);
         continue;
       }
       if (ctx.StatusOf(state.it, c) == CandidateStatus::kFailed) continue;  // RFG gave up earlier
       auto asked = first.find(c);
       Result<AcceptedCode> gen =
-          c == 0 && !ctx.user_reward.empty()
+          c == 0 && ctx.edits.has_reward()
               ? CheckUserReward(ctx, state.it, c)
-              : GenerateWithRepair(ctx, CodeKind::kReward, state.it, c, state.description,
+              : GenerateWithRepair(ctx, CodeKind::kReward, state, c,
                                    asked == first.end() ? nullptr : &asked->second);
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
       // a provider error or a reward that failed every check: this candidate
@@ -228,7 +233,8 @@ class RfgStage : public Stage {
         ctx.SetStatus(state.it, c, CandidateStatus::kFailed, gen.error());
         continue;
       }
-      if (auto s = ctx.store.WriteAccepted(CodeKind::kReward, state.it, c, *gen); !s) return s;
+      if (auto s = ctx.services.store.WriteAccepted(CodeKind::kReward, state.it, c, *gen); !s)
+        return s;
       state.candidates.push_back(c);
     }
     ctx.Emit(EventType::kStageFinished, state.it, -1, "rfg", "",
@@ -245,20 +251,20 @@ class RfgStage : public Stage {
   static std::map<int, Result<CodeResult>> AskFirstAttempts(LoopContext& ctx,
                                                             const IterationState& state) {
     std::vector<int> pending;
-    for (int c = 0; c < ctx.config->candidates; ++c) {
-      if (c == 0 && !ctx.user_reward.empty()) continue;
-      if (ctx.store.ReadAccepted(CodeKind::kReward, state.it, c) ||
+    for (int c = 0; c < ctx.services.config->candidates; ++c) {
+      if (c == 0 && ctx.edits.has_reward()) continue;
+      if (ctx.services.store.ReadAccepted(CodeKind::kReward, state.it, c) ||
           ctx.StatusOf(state.it, c) == CandidateStatus::kFailed)
         continue;
-      CodeAttempt done = ctx.store.ReadAttempt(
-          ctx.store.AttemptDir(CodeKind::kReward, state.it, c, 0), CodeKind::kReward);
+      CodeAttempt done = ctx.services.store.ReadAttempt(
+          ctx.services.store.AttemptDir(CodeKind::kReward, state.it, c, 0), CodeKind::kReward);
       if (done.code.empty() && !done.check) pending.push_back(c);
     }
     std::map<int, Result<CodeResult>> out;
     if (pending.size() < 2) return out;
     ctx.SafePoint();
     if (ctx.Stopping()) return out;
-    const RfgInputs in = RewardInputs(ctx, state.description, "", "");
+    const RfgInputs in = RewardInputs(ctx, state, "", "");
     for (size_t i = 0; i < pending.size();) {
       std::vector<ModuleCall> calls;
       for (size_t j = i; j < pending.size() && pending[j] == pending[i] + int(j - i); ++j)
@@ -278,26 +284,28 @@ class RfgStage : public Stage {
   // one's turn must not lose the reply it was paid for (the resumed run
   // checks the kept code, or repairs the kept parse failure).
   static void KeepDraft(LoopContext& ctx, int it, int c, const Result<CodeResult>& reply) {
-    const std::string dir = ctx.store.AttemptDir(CodeKind::kReward, it, c, 0);
+    const std::string dir = ctx.services.store.AttemptDir(CodeKind::kReward, it, c, 0);
     if (reply) {
-      (void)ctx.Written(ctx.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code));
+      (void)ctx.Written(ctx.services.store.WriteAttemptCode(dir, CodeKind::kReward, reply->code));
     } else if (reply.code() == ErrorCode::kUnusableReply) {
       CheckRecord check;
       check.stage = CheckStage::kParse;
       check.message = reply.error();
-      (void)ctx.Written(ctx.store.WriteAttemptCheck(dir, check));
+      (void)ctx.Written(ctx.services.store.WriteAttemptCheck(dir, check));
     }
   }
 
   // the person's edited reward trains as candidate 0, checked like any other
   static Result<AcceptedCode> CheckUserReward(LoopContext& ctx, int it, int c) {
-    std::string dir = ctx.store.UserAttemptDir(it, c);
-    const std::string code = ctx.user_reward;
-    if (Status s = ctx.Written(ctx.store.WriteAttemptCode(dir, CodeKind::kReward, code)); !s)
+    std::string dir = ctx.services.store.UserAttemptDir(it, c);
+    const std::string code = *ctx.edits.reward();
+    if (Status s = ctx.Written(ctx.services.store.WriteAttemptCode(dir, CodeKind::kReward, code));
+        !s)
       return MakeError(s.error());
-    ctx.user_reward.clear();
-    CheckRecord check = CheckGeneratedCode(code, CodeKind::kReward, RobotIdentity(ctx.robot), dir);
-    if (Status s = ctx.Written(ctx.store.WriteAttemptCheck(dir, check)); !s)
+    (void)ctx.edits.TakeReward();  // taken once it is on disk
+    CheckRecord check =
+        CheckGeneratedCode(code, CodeKind::kReward, RobotIdentity(ctx.services.robot), dir);
+    if (Status s = ctx.Written(ctx.services.store.WriteAttemptCheck(dir, check)); !s)
       return MakeError(s.error());
     ctx.Emit(EventType::kCodeChecked, it, c, "rfg", check.message,
              {{"kind", "reward"}, {"attempt", 0}, {"ok", check.ok}, {"stage", CheckStageName(check.stage)}, {"user", true}});
@@ -316,7 +324,7 @@ class EfgStage : public Stage {
   const char* name() const override { return "efg"; }
   bool Resume(LoopContext& ctx, IterationState& state) override {
     state.eval = AcceptedCode();
-    if (auto eval = ctx.store.ReadAccepted(CodeKind::kEval, state.it, -1);
+    if (auto eval = ctx.services.store.ReadAccepted(CodeKind::kEval, state.it, -1);
         eval && FileExists(eval->library)) {
       state.eval = *eval;
       return true;
@@ -328,7 +336,7 @@ class EfgStage : public Stage {
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     ctx.Emit(EventType::kStageStarted, state.it, -1, "efg");
-    auto gen = GenerateWithRepair(ctx, CodeKind::kEval, state.it, -1, state.description);
+    auto gen = GenerateWithRepair(ctx, CodeKind::kEval, state, -1);
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     if (!gen) {
       // without an evaluation function nothing can be judged: no training
@@ -337,7 +345,8 @@ class EfgStage : public Stage {
           ctx.SetStatus(state.it, c, CandidateStatus::kFailed, "no evaluation function: " + gen.error());
     } else {
       state.eval = *gen;
-      if (auto s = ctx.store.WriteAccepted(CodeKind::kEval, state.it, -1, state.eval); !s) return s;
+      if (auto s = ctx.services.store.WriteAccepted(CodeKind::kEval, state.it, -1, state.eval); !s)
+        return s;
     }
     ctx.Emit(EventType::kStageFinished, state.it, -1, "efg", "", {{"ok", gen.ok()}});
     return Status::Ok();

@@ -95,17 +95,18 @@ namespace {
 Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval_library,
                                        const std::vector<std::string>& episode_files,
                                        const std::string& dir) {
-  const EvaluateRequest request{RobotIdentity(ctx.robot), eval_library, episode_files};
+  const EvaluateRequest request{RobotIdentity(ctx.services.robot), eval_library, episode_files};
   WorkerLimits limits;
   limits.cpu_seconds = 120;
   limits.timeout_s = 180;
   WorkerSpec spec = SandboxedWorkerSpec({"evaluate", request.ToJson().dump()}, dir, limits);
   // a job may wait long in a cluster's queue: it pauses with the run and a
   // stop cancels it (a local evaluation is short and runs to its end)
-  auto worker = ctx.config->backend == WorkerBackend::kSlurm
-                    ? ctx.pool->RunOne(std::move(spec), [&ctx] { ctx.SafePoint(); },
-                                       [&ctx] { return ctx.Stopping(); })
-                    : ctx.pool->RunOne(std::move(spec));
+  auto worker =
+      ctx.services.config->backend == WorkerBackend::kSlurm
+          ? ctx.pool->RunOne(
+                std::move(spec), [&ctx] { ctx.SafePoint(); }, [&ctx] { return ctx.Stopping(); })
+          : ctx.pool->RunOne(std::move(spec));
   if (!worker) return MakeError(worker.error());
   const WorkerExit& exit = (*worker)->exit();
   if (exit.killed && ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
@@ -144,20 +145,21 @@ class EvaluateStage : public Stage {
  private:
   static void EvaluateOne(LoopContext& ctx, const IterationState& state, int c) {
     const int it = state.it;
-    auto files = ctx.store.EpisodeFiles(it, c);
+    auto files = ctx.services.store.EpisodeFiles(it, c);
     if (files.empty()) {
       ctx.SetStatus(it, c, CandidateStatus::kFailed, "training finished without evaluation episodes");
       return;
     }
-    auto metrics = EvaluateEpisodes(ctx, state.eval.library, files, ctx.store.paths().cand(it, c));
+    auto metrics =
+        EvaluateEpisodes(ctx, state.eval.library, files, ctx.services.store.paths().cand(it, c));
     if (!metrics) {
       if (metrics.code() == ErrorCode::kCancelled) return;  // stopped: resume evaluates it
       ctx.SetStatus(it, c, CandidateStatus::kFailed, "evaluation function failed: " + metrics.error());
       return;
     }
-    metrics->reward_terms = ctx.store.ReadRewardTerms(it, c);
+    metrics->reward_terms = ctx.services.store.ReadRewardTerms(it, c);
     // unwritten metrics leave the candidate trained: resume evaluates it again
-    if (!ctx.Written(ctx.store.WriteMetrics(it, c, *metrics))) return;
+    if (!ctx.Written(ctx.services.store.WriteMetrics(it, c, *metrics))) return;
     ctx.Emit(EventType::kMetrics, it, c, "evaluate", "", metrics->MetricsJson());
     ctx.SetStatus(it, c, CandidateStatus::kEvaluated, "", metrics->task_score());
   }
@@ -171,17 +173,17 @@ class RenderStage : public Stage {
  public:
   const char* name() const override { return "render"; }
   bool Resume(LoopContext& ctx, IterationState& state) override {
-    return !ctx.config->render || Pending(ctx, state).empty();
+    return !ctx.services.config->render || Pending(ctx, state).empty();
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     for (int c : Pending(ctx, state)) {
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-      auto files = ctx.store.EpisodeFiles(state.it, c);
+      auto files = ctx.services.store.EpisodeFiles(state.it, c);
       if (files.empty()) continue;
       ctx.Emit(EventType::kStageStarted, state.it, c, "render");
-      const CandidatePaths cand = ctx.store.paths().candidate(state.it, c);
+      const CandidatePaths cand = ctx.services.store.paths().candidate(state.it, c);
       Status s = RenderInWorker(*ctx.launcher, files.front(), cand.video(), cand.keyframes(),
-                                ctx.config->render_quality);
+                                ctx.services.config->render_quality);
       if (!s) {
         // a failed video never fails the run
         spdlog::warn("rendering iteration {} candidate {}: {}", state.it, c, s.error());
@@ -197,7 +199,8 @@ class RenderStage : public Stage {
   static std::vector<int> Pending(const LoopContext& ctx, const IterationState& state) {
     std::vector<int> out;
     for (int c : CandidatesWithStatus(ctx, state, CandidateStatus::kEvaluated))
-      if (!FileExists(ctx.store.paths().video(state.it, c)) && !ctx.store.EpisodeFiles(state.it, c).empty())
+      if (!FileExists(ctx.services.store.paths().video(state.it, c)) &&
+          !ctx.services.store.EpisodeFiles(state.it, c).empty())
         out.push_back(c);
     return out;
   }
@@ -211,11 +214,11 @@ class PeStage : public Stage {
  public:
   const char* name() const override { return "pe"; }
   bool Resume(LoopContext& ctx, IterationState& state) override {
-    return ctx.store.ReadVerdict(state.it).has_value();
+    return ctx.services.store.ReadVerdict(state.it).has_value();
   }
   Status Run(LoopContext& ctx, IterationState& state) override {
     const int it = state.it;
-    IterationSummary s = ctx.store.SummarizeIteration(it, ctx.config->candidates);
+    IterationSummary s = ctx.services.store.SummarizeIteration(it, ctx.services.config->candidates);
     VerdictRecord verdict;
     if (s.best_candidate < 0) {
       // nothing trained: the next iteration gets the failure reasons
@@ -230,15 +233,15 @@ class PeStage : public Stage {
     }
     ctx.SafePoint();
     // an override that agrees with the PE changes nothing and is not one
-    if (ctx.verdict_override && *ctx.verdict_override != verdict.satisfied) {
+    if (std::optional<bool> accept = ctx.edits.TakeVerdictOverride();
+        accept && *accept != verdict.satisfied) {
       verdict.overridden = true;
       verdict.pe_satisfied = verdict.satisfied;
-      verdict.satisfied = *ctx.verdict_override;
+      verdict.satisfied = *accept;
     }
-    ctx.verdict_override.reset();
-    verdict.reward_reflection = ctx.reward_reflection;
+    verdict.reward_reflection = ctx.carried.reward_reflection;
     verdict.wall_s = MonotonicSeconds() - state.start_s;
-    if (auto st = ctx.store.WriteVerdict(it, verdict); !st) return st;
+    if (auto st = ctx.services.store.WriteVerdict(it, verdict); !st) return st;
     ctx.Emit(EventType::kVerdict, it, verdict.best_candidate, "pe", verdict.analysis, verdict.ToJson());
     return Status::Ok();
   }
@@ -249,11 +252,11 @@ class PeStage : public Stage {
                                      const IterationSummary& s) {
     const int it = state.it, c = s.best_candidate;
     ctx.Emit(EventType::kStageStarted, it, c, "pe");
-    MetricsRecord metrics = ctx.store.ReadMetrics(it, c).value_or(MetricsRecord());
-    auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
+    MetricsRecord metrics = ctx.services.store.ReadMetrics(it, c).value_or(MetricsRecord());
+    auto reward = ctx.services.store.ReadAccepted(CodeKind::kReward, it, c);
     PeInputs in;
-    in.robot = RobotIdentity(ctx.robot);
-    in.task = ctx.task;
+    in.robot = RobotIdentity(ctx.services.robot);
+    in.task = ctx.carried.task;
     in.environment_description = state.description;
     in.example_code = ctx.ExampleCode(CodeKind::kReward, /*or_hopper=*/false);
     in.reward_code = reward ? reward->code : "";
@@ -261,12 +264,12 @@ class PeStage : public Stage {
     in.performance = {{"episodes", metrics.episodes.size()},
                       {"metrics", metrics.MetricsJson()},
                       {"reward_terms", metrics.reward_terms.ToJson()},
-                      {"training", JudgedTraining(ctx.store, it, c)},
+                      {"training", JudgedTraining(ctx.services.store, it, c)},
                       {"candidate", c},
                       {"iteration", it}};
     in.history = ctx.History();
-    const std::string keyframes = ctx.store.paths().keyframes(it, c);
-    if (ctx.config->keyframes_to_pe && FileExists(keyframes))
+    const std::string keyframes = ctx.services.store.paths().keyframes(it, c);
+    if (ctx.services.config->keyframes_to_pe && FileExists(keyframes))
       if (auto png = ReadFile(keyframes)) in.keyframes_png.push_back(*png);
     ctx.SafePoint();
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
@@ -279,8 +282,8 @@ class PeStage : public Stage {
     v.fresh_start = parsed->fresh_start;
     v.best_candidate = c;
     v.task_score = s.best_score;
-    ctx.reward_reflection = FormatReflection(metrics.reward_terms, metrics);
-    ctx.previous_reward = in.reward_code;
+    ctx.carried.reward_reflection = FormatReflection(metrics.reward_terms, metrics);
+    ctx.carried.previous_reward = in.reward_code;
     return v;
   }
 };

@@ -42,7 +42,7 @@ int64_t BufferStepsBound(const RunConfig& config, int it) {
 // fresh start
 bool FreshStartAsked(const LoopContext& ctx, int it) {
   for (int earlier = it - 1; earlier >= 0; --earlier)
-    if (auto verdict = ctx.store.ReadVerdict(earlier)) return verdict->fresh_start;
+    if (auto verdict = ctx.services.store.ReadVerdict(earlier)) return verdict->fresh_start;
   return false;
 }
 
@@ -53,27 +53,29 @@ double TrainTimeout(const RunConfig& config) {
 }
 
 WorkerSpec TrainingSpec(const LoopContext& ctx, int it, int c) {
-  const std::string dir = fs::absolute(ctx.store.paths().cand(it, c)).string();
+  const std::string dir = fs::absolute(ctx.services.store.paths().cand(it, c)).string();
   WorkerLimits limits;
   // CPU time, not wall time: a cut candidate's threads may go to this one
-  limits.cpu_seconds = TrainTimeout(*ctx.config) * std::max(1, ctx.config->jobs);
-  limits.timeout_s = TrainTimeout(*ctx.config);
+  limits.cpu_seconds = TrainTimeout(*ctx.services.config) * std::max(1, ctx.services.config->jobs);
+  limits.timeout_s = TrainTimeout(*ctx.services.config);
   // LibTorch reserves a lot of address space, which RLIMIT_AS counts
-  limits.memory_mb = TrainingMemoryLimitMb(ctx.transition_bytes, BufferStepsBound(*ctx.config, it));
+  limits.memory_mb = TrainingMemoryLimitMb(ctx.services.transition_bytes,
+                                           BufferStepsBound(*ctx.services.config, it));
   // the checkpoint holds the replay buffer, which the default 512 MB file
   // limit cannot: a humanoid checkpoint passes it at ~170k steps
-  limits.file_size_mb = TrainingFileLimitMb(ctx.transition_bytes, BufferStepsBound(*ctx.config, it));
+  limits.file_size_mb = TrainingFileLimitMb(ctx.services.transition_bytes,
+                                            BufferStepsBound(*ctx.services.config, it));
   return SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits);
 }
 
 // job.json's warm_start gets what the worker's relabeling did
 void RecordWarmStart(LoopContext& ctx, int it, int c, const WarmStartMessage& m) {
-  auto job = ctx.store.ReadJob(it, c);
+  auto job = ctx.services.store.ReadJob(it, c);
   if (!job || !job->warm_start) return;
   WarmStartRecord& w = *job->warm_start;
   w.outcome = m.outcome;
   if (m.steps > 0) job->steps = m.steps;  // the full budget after a failed warm start
-  if (!ctx.Written(ctx.store.WriteJob(it, c, *job))) return;
+  if (!ctx.Written(ctx.services.store.WriteJob(it, c, *job))) return;
   // the status printer and the workbench's log show it
   nlohmann::json event = MessageToJson(m);
   event["source"] = w.source;
@@ -94,7 +96,9 @@ struct QueuedJob {
 class CutTracker {
  public:
   CutTracker(LoopContext& ctx, int it, const std::vector<QueuedJob>& queue)
-      : ctx_(ctx), it_(it), watcher_(Rule(*ctx.config), FreeableSlots(*ctx.config), Budgets(queue)) {}
+      : ctx_(ctx),
+        it_(it),
+        watcher_(Rule(*ctx.services.config), FreeableSlots(*ctx.services.config), Budgets(queue)) {}
   void Started(int c) {
     std::lock_guard<std::mutex> lock(mutex_);
     watcher_.Started(c);
@@ -122,10 +126,11 @@ class CutTracker {
       const bool queued = std::any_of(queue.begin(), queue.end(),
                                       [c](const QueuedJob& q) { return q.candidate == c; });
       std::error_code ec;
-      if (queued && !fs::exists(fs::path(ctx_.store.paths().train_dir(it_, c)) / kAgentFile, ec))
+      if (queued &&
+          !fs::exists(fs::path(ctx_.services.store.paths().train_dir(it_, c)) / kAgentFile, ec))
         continue;
       if (!queued && ctx_.StatusOf(it_, c) == CandidateStatus::kFailed) continue;
-      for (const TrainingRecord& record : ctx_.store.ReadTrainLog(it_, c))
+      for (const TrainingRecord& record : ctx_.services.store.ReadTrainLog(it_, c))
         if (const auto* eval = std::get_if<EvalRecord>(&record); eval && std::isfinite(eval->task_score))
           watcher_.Recorded(c, eval->step, eval->task_score);
     }
@@ -137,7 +142,8 @@ class CutTracker {
       TrainControlRecord control;
       control.cut = order.cut;
       control.threads = order.threads;
-      if (!ctx_.Written(ctx_.store.WriteTrainControl(it_, order.candidate, control))) return;
+      if (!ctx_.Written(ctx_.services.store.WriteTrainControl(it_, order.candidate, control)))
+        return;
       if (!order.cut.empty())
         ctx_.Emit(EventType::kTrainingRecord, it_, order.candidate, "train", "",
                   TrainingEventToJson(CutNotice{order.cut, order.ahead}));
@@ -212,11 +218,11 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
              {{"backend", s.backend}, {"job_id", s.job_id}, {"state", s.state},
               {"reason", s.reason}, {"submission", s.submission}, {"work", "train"}});
     // job.json lists every submission: which job trained which steps
-    if (auto record = ctx.store.ReadJob(it, c);
+    if (auto record = ctx.services.store.ReadJob(it, c);
         record && std::find(record->slurm_jobs.begin(), record->slurm_jobs.end(), s.job_id) ==
                       record->slurm_jobs.end()) {
       record->slurm_jobs.push_back(s.job_id);
-      (void)ctx.Written(ctx.store.WriteJob(it, c, *record));
+      (void)ctx.Written(ctx.services.store.WriteJob(it, c, *record));
     }
   };
   job.on_start = [&ctx, it, c, cuts](bool started, const std::string& error) {
@@ -247,7 +253,7 @@ WorkerPool::Job TrainingJob(LoopContext& ctx, int it, int c, std::shared_ptr<Cut
       for (const auto& l : exit.stderr_tail) tail += l + "\n";
       // without its output the failure is not recorded either: stopping,
       // the candidate stays as it was and resume trains it again
-      if (!ctx.Written(ctx.store.WriteWorkerStderr(it, c, tail))) return;
+      if (!ctx.Written(ctx.services.store.WriteWorkerStderr(it, c, tail))) return;
       ctx.SetStatus(it, c, CandidateStatus::kFailed, reason);
       spdlog::warn("iteration {} candidate {} failed: {}", it, c, reason);
     }
@@ -265,8 +271,8 @@ class TrainStage : public Stage {
     std::vector<QueuedJob> queue;
     for (int c : Queue(ctx, state)) {
       JobRecord job = MakeTrainingJob(ctx, state.it, c);
-      if (auto s = ctx.store.WriteJob(state.it, c, job); !s) return s;
-      if (auto s = ctx.store.ClearTrainControl(state.it, c); !s) return s;
+      if (auto s = ctx.services.store.WriteJob(state.it, c, job); !s) return s;
+      if (auto s = ctx.services.store.ClearTrainControl(state.it, c); !s) return s;
       queue.push_back({c, std::move(job)});
     }
     if (auto s = CheckSpace(ctx, state.it, queue); !s) return s;
@@ -298,18 +304,20 @@ class TrainStage : public Stage {
     std::vector<CheckpointPlan> plans;
     for (const QueuedJob& q : queue) {
       CheckpointPlan plan;
-      plan.final_bytes = CheckpointBytes(*ctx.config, it, q.job, ctx.transition_bytes);
+      plan.final_bytes =
+          CheckpointBytes(*ctx.services.config, it, q.job, ctx.services.transition_bytes);
       std::error_code ec;
-      const auto existing =
-          fs::file_size(fs::path(ctx.store.paths().train_dir(it, q.candidate)) / kAgentFile, ec);
+      const auto existing = fs::file_size(
+          fs::path(ctx.services.store.paths().train_dir(it, q.candidate)) / kAgentFile, ec);
       if (!ec) plan.existing_bytes = static_cast<int64_t>(existing);
       plans.push_back(plan);
     }
     std::error_code ec;
-    const fs::space_info space = fs::space(ctx.store.paths().root(), ec);
+    const fs::space_info space = fs::space(ctx.services.store.paths().root(), ec);
     if (ec) return Status::Ok();  // cannot tell: the writes will say
-    return CheckCheckpointSpace(CheckpointDiskNeed(plans, ctx.config->jobs),
-                                static_cast<int64_t>(space.available), ctx.store.paths().root());
+    return CheckCheckpointSpace(CheckpointDiskNeed(plans, ctx.services.config->jobs),
+                                static_cast<int64_t>(space.available),
+                                ctx.services.store.paths().root());
   }
 
   // a checkpoint's size at the end of the candidate's budget: its buffer
@@ -335,19 +343,19 @@ class TrainStage : public Stage {
 }  // namespace
 
 JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
-  const RunConfig& config = *ctx.config;
+  const RunConfig& config = *ctx.services.config;
   JobRecord job;
-  job.robot = RobotIdentity(ctx.robot);
-  job.robot_hash = RobotFileHash(ctx.robot);
-  auto reward = ctx.store.ReadAccepted(CodeKind::kReward, it, c);
+  job.robot = RobotIdentity(ctx.services.robot);
+  job.robot_hash = RobotFileHash(ctx.services.robot);
+  auto reward = ctx.services.store.ReadAccepted(CodeKind::kReward, it, c);
   job.reward_library = reward ? reward->library : "";
   // EFG ran before training: the task's score of every periodic evaluation
-  auto eval = ctx.store.ReadAccepted(CodeKind::kEval, it, -1);
+  auto eval = ctx.services.store.ReadAccepted(CodeKind::kEval, it, -1);
   job.eval_library = eval ? eval->library : "";
   job.stop_after_successes = config.stop_after_successes;
   job.steps = config.steps;
   // a resumed candidate keeps the start it had; a new one looks for a source
-  const std::optional<JobRecord> earlier = ctx.store.ReadJob(it, c);
+  const std::optional<JobRecord> earlier = ctx.services.store.ReadJob(it, c);
   if (earlier && earlier->reward_library == job.reward_library)
     job.warm_start = earlier->warm_start;
   else
@@ -370,18 +378,19 @@ JobRecord MakeTrainingJob(const LoopContext& ctx, int it, int c) {
 }
 
 std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, int c) {
-  const RunConfig& config = *ctx.config;
+  const RunConfig& config = *ctx.services.config;
   if (it == 0 || config.warm_start != WarmStartMode::kBest || c < config.fresh_candidates) return std::nullopt;
   if (FreshStartAsked(ctx, it)) return std::nullopt;
-  const int best = PickBestIteration(ctx.done);
-  if (best < 0 || ctx.done[best].best_candidate < 0) return std::nullopt;
-  const int src_it = ctx.done[best].iteration, src_c = ctx.done[best].best_candidate;
-  const fs::path job_dir = fs::absolute(ctx.store.paths().cand(it, c));
-  const fs::path train = fs::absolute(ctx.store.paths().train_dir(src_it, src_c));
+  const int best = PickBestIteration(ctx.carried.done);
+  if (best < 0 || ctx.carried.done[best].best_candidate < 0) return std::nullopt;
+  const int src_it = ctx.carried.done[best].iteration,
+            src_c = ctx.carried.done[best].best_candidate;
+  const fs::path job_dir = fs::absolute(ctx.services.store.paths().cand(it, c));
+  const fs::path train = fs::absolute(ctx.services.store.paths().train_dir(src_it, src_c));
   if (!fs::exists(train / kAgentFile)) return std::nullopt;
   WarmStartRecord w;
-  w.source = fs::relative(fs::absolute(ctx.store.paths().cand(src_it, src_c)),
-                          fs::absolute(ctx.store.paths().root()))
+  w.source = fs::relative(fs::absolute(ctx.services.store.paths().cand(src_it, src_c)),
+                          fs::absolute(ctx.services.store.paths().root()))
                  .string();
   w.checkpoint = fs::relative(train / kAgentFile, job_dir).string();
   // The source's best agent, unless that is the one it inherited (a warm
@@ -389,7 +398,7 @@ std::optional<WarmStartRecord> WarmStartSource(const LoopContext& ctx, int it, i
   // throw away all the source trained and repeat its refinement from the
   // same point. Its last agent (in the checkpoint) carries that training on,
   // so iterations build on each other; the judged policy stays the best one.
-  const auto src_job = ctx.store.ReadJob(src_it, src_c);
+  const auto src_job = ctx.services.store.ReadJob(src_it, src_c);
   const auto src_best = ReadJson((train / kBestEvalFile).string());
   const bool best_is_inherited = src_job && src_job->warm_start && src_best.ok() &&
                                  src_best->is_object() && src_best->value("step", -1LL) == 0;

@@ -22,6 +22,8 @@ const char* EventTypeName(EventType type) {
     case EventType::kRunFinished: return "run_finished";
     case EventType::kCommandTaken: return "command_taken";
     case EventType::kCommandRefused: return "command_refused";
+    case EventType::kSuggestionsPending:
+      return "suggestions_pending";
   }
   return "?";
 }
@@ -41,7 +43,7 @@ std::optional<Event> Event::FromJson(const nlohmann::json& j) {
   const std::string type = j["type"];
   Event e;
   bool found = false;
-  for (int t = 0; t <= static_cast<int>(EventType::kCommandRefused) && !found; ++t) {
+  for (int t = 0; t <= static_cast<int>(EventType::kSuggestionsPending) && !found; ++t) {
     if (type == EventTypeName(static_cast<EventType>(t))) {
       e.type = static_cast<EventType>(t);
       found = true;

@@ -14,23 +14,25 @@ namespace aro {
 
 enum class EventType {
   kRunStarted,
-  kStageStarted,    // stage: ee, rfg, train, efg, evaluate, render, pe
-  kStageFinished,   // data: {"ok": bool, ...}
-  kLlmDelta,        // text: streamed piece of a reply
-  kLlmExchange,     // data: {"module", "attempt", "ok"}
-  kCodeChecked,     // data: {"kind": "reward"|"eval", "ok", "stage", "message"}
-  kTrainingRecord,  // data: one training record (episode, log or eval)
-  kTrainingProgress,// data: {"step", "total", "steps_per_s"}
-  kCandidateStatus, // data: CandidateState::ToJson ({"status", "reason", "task_score"?, "time"})
-  kMetrics,         // data: aggregated metrics of a candidate
-  kVerdict,         // data: {"satisfied", "analysis", "suggestions"}
+  kStageStarted,      // stage: ee, rfg, train, efg, evaluate, render, pe
+  kStageFinished,     // data: {"ok": bool, ...}
+  kLlmDelta,          // text: streamed piece of a reply
+  kLlmExchange,       // data: {"module", "attempt", "ok"}
+  kCodeChecked,       // data: {"kind": "reward"|"eval", "ok", "stage", "message"}
+  kTrainingRecord,    // data: one training record (episode, log or eval)
+  kTrainingProgress,  // data: {"step", "total", "steps_per_s"}
+  kCandidateStatus,   // data: CandidateState::ToJson ({"status", "reason", "task_score"?, "time"})
+  kMetrics,           // data: aggregated metrics of a candidate
+  kVerdict,           // data: {"satisfied", "analysis", "suggestions"}
   kPaused,
   kResumed,
-  kError,           // text: message
-  kWorkerJob,       // data: {"backend", "job_id", "state", "reason", "submission", "work"}
-  kRunFinished,     // data: {"status", "best"}
-  kCommandTaken,    // data: CommandAck::ToJson (a command of commands.jsonl applied); text: its origin
-  kCommandRefused,  // data: CommandAck::ToJson, with its reason; text: reason and origin
+  kError,               // text: message
+  kWorkerJob,           // data: {"backend", "job_id", "state", "reason", "submission", "work"}
+  kRunFinished,         // data: {"status", "best"}
+  kCommandTaken,        // data: CommandAck::ToJson (a command of commands.jsonl applied); text: its
+                        // origin
+  kCommandRefused,      // data: CommandAck::ToJson, with its reason; text: reason and origin
+  kSuggestionsPending,  // data: PendingSuggestions::ToJson, after the pending ones changed
 };
 
 const char* EventTypeName(EventType type);

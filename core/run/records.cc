@@ -534,6 +534,7 @@ nlohmann::json Command::ToJson() const {
     case CommandType::kEditSuggestions:
       j["lines"] = lines;
       j["replace"] = flag;
+      if (clear) j["clear"] = true;
       break;
     case CommandType::kOverrideVerdict:
       j["accept"] = flag;
@@ -555,6 +556,7 @@ std::optional<Command> Command::FromJson(const nlohmann::json& j) {
   Get(j, "time", &c.time);
   Get(j, "text", &c.text);
   Get(j, "lines", &c.lines);
+  Get(j, "clear", &c.clear);
   Get(j, c.type == CommandType::kEditSuggestions ? "replace" : "accept", &c.flag);
   // an edit without its content is no command (a reject by mistake would be worse)
   if ((c.type == CommandType::kReplaceReward || c.type == CommandType::kEditTask) &&
@@ -568,6 +570,7 @@ std::optional<Command> Command::FromJson(const nlohmann::json& j) {
 nlohmann::json CommandAck::ToJson() const {
   nlohmann::json j{{"id", id}, {"command", command}, {"taken", taken}, {"offset", offset}};
   if (!reason.empty()) j["reason"] = reason;
+  if (pending) j["pending"] = pending->ToJson();
   return j;
 }
 
@@ -578,7 +581,20 @@ CommandAck CommandAck::FromJson(const nlohmann::json& j) {
   Get(j, "taken", &a.taken);
   Get(j, "reason", &a.reason);
   Get(j, "offset", &a.offset);
+  if (j.contains("pending") && j["pending"].is_object())
+    a.pending = PendingSuggestions::FromJson(j["pending"]);
   return a;
+}
+
+nlohmann::json PendingSuggestions::ToJson() const {
+  return {{"lines", lines}, {"replace", replace}};
+}
+
+PendingSuggestions PendingSuggestions::FromJson(const nlohmann::json& j) {
+  PendingSuggestions p;
+  Get(j, "lines", &p.lines);
+  Get(j, "replace", &p.replace);
+  return p;
 }
 
 }  // namespace aro

@@ -291,6 +291,16 @@ struct SuggestionsRecord {
                                    bool user_replaces);
 };
 
+// A person's suggestions waiting for the next iteration to start (they
+// accumulate over commands; PendingEdits): the data of a
+// suggestions_pending event and of a suggestions command's acknowledgement.
+struct PendingSuggestions {
+  std::vector<std::string> lines;
+  bool replace = false;  // in place of the judge's, else after them
+  nlohmann::json ToJson() const;
+  static PendingSuggestions FromJson(const nlohmann::json& j);
+};
+
 // A command into a running loop (pause, resume, cancel, and edits for what
 // comes next). The workbench that runs the loop queues them in process
 // (core/loop/events.h); any other process appends them to
@@ -302,7 +312,8 @@ enum class CommandType {
   kCancel,
   kReplaceReward,    // text: reward code for the next training
   kEditTask,         // text: the new task sentence
-  kEditSuggestions,  // lines: suggestions for the next iteration; flag: in place of the judge's
+  kEditSuggestions,  // lines: added to the pending suggestions (none: clear them); flag: in
+                     // place of the judge's; clear: empty the pending ones first
   kOverrideVerdict,  // flag: accept (true) or reject (false) the next verdict
 };
 // "pause", "resume", "cancel", "reward", "task", "suggestions", "verdict"
@@ -318,6 +329,7 @@ struct Command {
   std::string text;
   std::vector<std::string> lines;
   bool flag = false;
+  bool clear = false;  // suggestions: the lines replace the pending ones
   // set by RunStore::AppendCommand: the acknowledgement names the id
   std::string id;
   std::string origin;  // who sent it ("aro control, pid 12 on host")
@@ -337,6 +349,8 @@ struct CommandAck {
   bool taken = false;
   std::string reason;   // why it was refused
   uint64_t offset = 0;
+  // a suggestions command: what is pending after it was taken
+  std::optional<PendingSuggestions> pending;
   nlohmann::json ToJson() const;
   static CommandAck FromJson(const nlohmann::json& j);
 };

@@ -18,6 +18,7 @@
 //   RUN/iter_II/cand_CC/status.json   CandidateStatus (+reason)
 //   RUN/iter_II/cand_CC/video.mp4, keyframes.png
 //   RUN/iter_II/efg/attempt_AA/{eval.cpp,check.json}, RUN/iter_II/eval.cpp
+//   RUN/pending_suggestions.json      a person's, waiting for the next iteration
 //   RUN/iter_II/suggestions.json      the suggestions the iteration was given
 //   RUN/iter_II/verdict.json          PE verdict (done marker of the iteration)
 #ifndef ARO_CORE_RUN_RUN_PATHS_H_
@@ -69,6 +70,7 @@ class RunPaths {
   std::string transcript() const { return root_ + "/transcript.jsonl"; }
   std::string events() const { return root_ + "/events.jsonl"; }
   std::string commands() const { return root_ + "/commands.jsonl"; }
+  std::string pending_suggestions() const { return root_ + "/pending_suggestions.json"; }
   std::string best() const { return root_ + "/best.json"; }
   std::string iter(int i) const { return fmt::format("{}/iter_{:02d}", root_, i); }
   std::string env_description(int i) const { return iter(i) + "/env_description.md"; }

@@ -331,6 +331,21 @@ Status RunStore::WriteSuggestions(int it, const SuggestionsRecord& record) const
   return WriteJsonAtomic(paths_.suggestions(it), record.ToJson());
 }
 
+PendingSuggestions RunStore::ReadPendingSuggestions() const {
+  auto j = ReadJsonIfPresent(paths_.pending_suggestions());
+  if (!j || !j->is_object()) return PendingSuggestions();
+  return PendingSuggestions::FromJson(*j);
+}
+
+Status RunStore::WritePendingSuggestions(const PendingSuggestions& pending) const {
+  if (!pending.lines.empty() || pending.replace)
+    return WriteJsonAtomic(paths_.pending_suggestions(), pending.ToJson());
+  std::error_code ec;
+  std::filesystem::remove(paths_.pending_suggestions(), ec);
+  if (ec) return MakeError("cannot remove " + paths_.pending_suggestions() + ": " + ec.message());
+  return Status::Ok();
+}
+
 std::optional<BestRecord> RunStore::ReadBest() const {
   auto j = ReadJsonIfPresent(paths_.best());
   if (!j || !j->is_object()) return std::nullopt;

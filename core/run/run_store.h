@@ -161,6 +161,11 @@ class RunStore {
   std::optional<VerdictRecord> ReadVerdict(int it) const;
   std::optional<SuggestionsRecord> ReadSuggestions(int it) const;
   Status WriteSuggestions(int it, const SuggestionsRecord& record) const;
+  // A person's suggestions that no iteration has taken yet (kept across
+  // sessions: a taken command is not applied again); none when absent.
+  PendingSuggestions ReadPendingSuggestions() const;
+  // Writes them, or removes the file when there are none.
+  Status WritePendingSuggestions(const PendingSuggestions& pending) const;
   Status WriteVerdict(int it, const VerdictRecord& verdict) const;
   std::optional<BestRecord> ReadBest() const;
   // best.json from the best iteration of `iterations` (PickBestIteration)

@@ -412,6 +412,20 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
   EXPECT_NE(status.out.find("running (paused)"), std::string::npos) << status.out;
   EXPECT_NE(status.out.find("driven by:  pid " + std::to_string(pid)), std::string::npos)
       << status.out;
+  // suggestions sent one by one accumulate, and each answer lists them
+  Ran first = RunCaptured(control + "suggestions 'stress suggestion 1'", dir + ".s1");
+  Ran second = RunCaptured(control + "suggestions 'stress suggestion 2'", dir + ".s2");
+  EXPECT_EQ(first.rc, 0) << first.out;
+  EXPECT_EQ(second.rc, 0) << second.out;
+  EXPECT_NE(second.out.find("2 suggestion(s) for the next iteration, after the judge's:\n"
+                            "  - stress suggestion 1\n  - stress suggestion 2"),
+            std::string::npos)
+      << second.out;
+  Ran cleared = RunCaptured(control + "suggestions --clear --replace 'only this'", dir + ".s3");
+  EXPECT_NE(cleared.out.find("1 suggestion(s) for the next iteration, in place of the judge's:\n"
+                             "  - only this\n"),
+            std::string::npos)
+      << cleared.out;
   // paused: the run's training worker is stopped (SIGSTOP), so it makes no
   // progress
   EXPECT_TRUE(testing::WaitFor([&] {
@@ -428,6 +442,8 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
   waitpid(pid, &wstatus, 0);
   ASSERT_TRUE(WIFEXITED(wstatus));
   EXPECT_EQ(WEXITSTATUS(wstatus), 1) << TextOf(dir + ".log");  // stopped, resumable
+  // no iteration took the suggestions: they wait for the resume
+  EXPECT_EQ(RunStore(dir).ReadPendingSuggestions().lines, std::vector<std::string>{"only this"});
   EXPECT_NE(TextOf(dir + ".log").find("aro resume"), std::string::npos);
   EXPECT_EQ(ReadJson(p.run_json()).value()["status"], "cancelled");
   // the acknowledgements, in order, with the pause and resume they caused
@@ -441,8 +457,10 @@ TEST(CliTest, ControlPausesResumesAndCancelsABatchRun) {
     if (e.type == EventType::kPaused) seen.push_back("paused");
     if (e.type == EventType::kResumed) seen.push_back("resumed");
   }
-  EXPECT_EQ(seen, (std::vector<std::string>{"paused", "taken pause", "refused pause", "resumed",
-                                            "taken resume", "taken cancel"}));
+  EXPECT_EQ(seen,
+            (std::vector<std::string>{"paused", "taken pause", "refused pause", "taken suggestions",
+                                      "taken suggestions", "taken suggestions", "resumed",
+                                      "taken resume", "taken cancel"}));
 
   // nothing drives it now: pause is refused at once, an edit is queued
   Ran orphan = RunCaptured(control + "pause", dir + ".c6");

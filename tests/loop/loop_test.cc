@@ -26,6 +26,7 @@
 #include "core/common/paths.h"
 #include "core/llm/prompts.h"
 #include "core/llm/transcript.h"
+#include "core/loop/loop_context.h"
 #include "core/loop/progress.h"
 #include "core/loop/stages.h"
 #include "core/loop/worker_pool.h"
@@ -1009,13 +1010,13 @@ TEST(WarmStartSourceTest, TheBestFinishedCandidateUnlessAFreshStartIsAsked) {
   RunConfig config = TinyConfig("hopper", "Move forward");
   config.candidates = 3;
   config.fresh_candidates = 1;
-  LoopContext ctx(store, &config);
+  LoopContext ctx(LoopServices{store, &config});
   IterationSummary it0;
   it0.iteration = 0;
   it0.best_candidate = 2;
   it0.best_score = 0.4;
   it0.judged = true;
-  ctx.done.push_back(it0);
+  ctx.carried.done.push_back(it0);
   VerdictRecord verdict;
   verdict.best_candidate = 2;
   ASSERT_TRUE(store.WriteVerdict(0, verdict).ok());
@@ -1072,7 +1073,7 @@ TEST(HistoryTest, MarksTheVerdictsThatAskedForAFreshStart) {
   RunStore store(dir);
   RunConfig config = TinyConfig("hopper", "Move forward");
   config.candidates = 1;
-  LoopContext ctx(store, &config);
+  LoopContext ctx(LoopServices{store, &config});
   for (int it = 0; it < 2; ++it) {
     CandidateState evaluated;
     evaluated.status = CandidateStatus::kEvaluated;
@@ -1082,7 +1083,7 @@ TEST(HistoryTest, MarksTheVerdictsThatAskedForAFreshStart) {
     verdict.best_candidate = 0;
     verdict.fresh_start = it == 0;
     ASSERT_TRUE(store.WriteVerdict(it, verdict).ok());
-    ctx.done.push_back(store.SummarizeIteration(it, 1));
+    ctx.carried.done.push_back(store.SummarizeIteration(it, 1));
   }
   const std::string history = ctx.History();
   EXPECT_NE(history.find("| 0 | 0 | 0.250 | not satisfied, fresh start asked |"), std::string::npos)
@@ -1135,7 +1136,7 @@ TEST(MakeTrainingJobTest, AResumedCandidateWhoseWarmStartFailedKeepsTheFullBudge
   RunStore store(dir);
   RunConfig config = TinyConfig("hopper", "Move forward");
   config.steps = 3000;
-  LoopContext ctx(store, &config);
+  LoopContext ctx(LoopServices{store, &config});
   JobRecord earlier;
   earlier.warm_start = WarmStartRecord{};
   earlier.warm_start->source = "iter_00/cand_00";
@@ -1244,14 +1245,22 @@ TEST(TrainingProgressTest, TheStagesStartGivesEachCandidatesOwnBudget) {
 }
 
 // Queues a person's suggestions when the first training starts, as the
-// workbench's "Set suggestions" does while iteration 0 trains.
+// workbench's "Add suggestions" does while iteration 0 trains, and then
+// `separate` more, one command each, through commands.jsonl (as twenty
+// `aro control RUN suggestions TEXT` would).
 class SuggestingLauncher : public WorkerLauncher {
  public:
-  SuggestingLauncher(CommandQueue* commands, std::vector<std::string> lines)
-      : commands_(commands), lines_(std::move(lines)) {}
+  SuggestingLauncher(CommandQueue* commands, std::vector<std::string> lines,
+                     RunStore* store = nullptr, int separate = 0)
+      : commands_(commands), lines_(std::move(lines)), store_(store), separate_(separate) {}
   Result<std::unique_ptr<Worker>> Launch(WorkerSpec spec, Worker::MessageCallback cb) override {
     if (!sent_ && !spec.args.empty() && spec.args[0] == "train") {
       commands_->Push(Command{CommandType::kEditSuggestions, "", lines_, false});
+      for (int i = 0; i < separate_; ++i) {
+        Command c{CommandType::kEditSuggestions};
+        c.lines = {fmt::format("stress suggestion {}", i)};
+        EXPECT_TRUE(store_->AppendCommand(c).ok());
+      }
       sent_ = true;
     }
     return local_.Launch(std::move(spec), std::move(cb));
@@ -1260,6 +1269,8 @@ class SuggestingLauncher : public WorkerLauncher {
  private:
   CommandQueue* commands_;
   std::vector<std::string> lines_;
+  RunStore* store_;
+  int separate_;
   bool sent_ = false;
   LocalLauncher local_;
 };
@@ -1275,7 +1286,9 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
   auto loop = AroLoop::Create(dir, config, Rules());
   ASSERT_TRUE(loop.ok()) << loop.error();
   const std::string hint = "USER-HINT-7: keep the torso upright";
-  (*loop)->SetLauncher(std::make_unique<SuggestingLauncher>(&(*loop)->commands(), std::vector<std::string>{hint}));
+  RunStore store(dir);
+  (*loop)->SetLauncher(std::make_unique<SuggestingLauncher>(
+      &(*loop)->commands(), std::vector<std::string>{hint}, &store, /*separate=*/20));
   Command reject{CommandType::kOverrideVerdict};
   reject.flag = false;  // iteration 0 is not the end, whatever the PE says
   (*loop)->commands().Push(reject);
@@ -1283,15 +1296,30 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
   ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
   ASSERT_EQ(s.iterations.size(), 2u);
 
-  RunStore store(dir);
   auto first = store.ReadSuggestions(0), second = store.ReadSuggestions(1);
   ASSERT_TRUE(first && second);
   EXPECT_TRUE(first->user.empty());
-  EXPECT_EQ(second->user, std::vector<std::string>{hint});
+  // none of the separately sent ones replaced another: all, in the order sent
+  std::vector<std::string> sent{hint};
+  for (int i = 0; i < 20; ++i) sent.push_back(fmt::format("stress suggestion {}", i));
+  EXPECT_EQ(second->user, sent);
   const auto judge = store.ReadVerdict(0)->suggestions;
   EXPECT_EQ(second->judge, judge);
-  ASSERT_EQ(second->used.size(), judge.size() + 1);
-  EXPECT_EQ(second->used.back(), hint);
+  ASSERT_EQ(second->used.size(), judge.size() + sent.size());
+  EXPECT_EQ(second->used[judge.size()], hint);
+  // each acknowledgement says what was pending after it: one more each time
+  std::vector<size_t> pending_after;
+  for (const CommandAck& a : store.ReadCommandAcks())
+    if (a.pending) pending_after.push_back(a.pending->lines.size());
+  std::vector<size_t> expected;
+  for (size_t n = 2; n <= sent.size(); ++n) expected.push_back(n);
+  EXPECT_EQ(pending_after, expected);
+  // taken by iteration 1: nothing is pending any more
+  EXPECT_FALSE(FileExists(store.paths().pending_suggestions()));
+  int pending_events = 0;
+  for (const Event& e : store.ReadEvents())
+    pending_events += e.type == EventType::kSuggestionsPending;
+  EXPECT_EQ(pending_events, 22);  // 21 additions and the take
 
   auto transcript = ReadTranscript(store.paths().transcript());
   ASSERT_TRUE(transcript.ok()) << transcript.error();
@@ -1309,6 +1337,67 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
   EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
 }
 
+// Pending suggestions: each command adds; --clear starts the list again;
+// --replace puts it in place of the judge's; a command without lines
+// clears. What is pending is on disk, so a later session's iteration takes it.
+TEST(PendingSuggestionsTest, AddClearReplaceAndTakenByALaterSession) {
+  const std::string dir = testing::MakeTempDir("aro_run");
+  RunStore store(dir);
+  RunConfig config = TinyConfig("hopper", "Move forward");
+  EventBus events;
+  CommandQueue queue;
+  std::atomic<bool> stop{false}, cancel{false}, paused{false};
+  std::vector<CommandAck> acks;  // the loop's run writes them to events.jsonl
+  events.Subscribe([&](const Event& e) {
+    if (e.type == EventType::kCommandTaken) acks.push_back(CommandAck::FromJson(e.data));
+  });
+  auto context = [&] {
+    return LoopContext(LoopServices{store, &config, RobotSpec(), "", "", 0, nullptr, nullptr,
+                                    &events, &queue, &stop, &cancel, &paused});
+  };
+  auto send = [&](std::vector<std::string> lines, bool clear, bool replace) {
+    Command c{CommandType::kEditSuggestions};
+    c.lines = std::move(lines);
+    c.clear = clear;
+    c.flag = replace;
+    auto sent = store.AppendCommand(c);
+    EXPECT_TRUE(sent.ok());
+  };
+  {
+    LoopContext ctx = context();
+    send({"a"}, false, false);
+    send({"b", "c"}, false, false);
+    ctx.SafePoint();
+    EXPECT_EQ(ctx.edits.suggestions().lines, (std::vector<std::string>{"a", "b", "c"}));
+    send({}, false, false);  // no lines: clear
+    ctx.SafePoint();
+    EXPECT_TRUE(ctx.edits.suggestions().lines.empty());
+    EXPECT_FALSE(FileExists(store.paths().pending_suggestions()));
+    send({"d"}, false, true);
+    send({"e"}, true, false);  // clear first: "d" and its replace go
+    send({"f"}, false, true);
+    ctx.SafePoint();
+    EXPECT_EQ(ctx.edits.suggestions().lines, (std::vector<std::string>{"e", "f"}));
+    EXPECT_TRUE(ctx.edits.suggestions().replace);
+    ASSERT_EQ(acks.size(), 6u);
+    ASSERT_TRUE(acks.back().pending.has_value());
+    EXPECT_EQ(acks.back().pending->lines, (std::vector<std::string>{"e", "f"}));
+  }
+  // the session ended before an iteration took them: the next one's does
+  const PendingSuggestions kept = store.ReadPendingSuggestions();
+  EXPECT_EQ(kept.lines, (std::vector<std::string>{"e", "f"}));
+  EXPECT_TRUE(kept.replace);
+  LoopContext later = context();
+  later.edits.RestoreSuggestions(kept);
+  later.carried.judge_suggestions = {"judge's"};
+  EXPECT_EQ(later.StartSuggestions(0), (std::vector<std::string>{"e", "f"}));
+  EXPECT_TRUE(later.edits.suggestions().lines.empty());
+  EXPECT_FALSE(FileExists(store.paths().pending_suggestions()));
+  auto record = store.ReadSuggestions(0);
+  ASSERT_TRUE(record.has_value());
+  EXPECT_TRUE(record->user_replaces);
+  EXPECT_EQ(record->judge, std::vector<std::string>{"judge's"});
+}
 
 // Cancel (a person ends the run) and Stop (to go on later) end under their
 // own names; both stay resumable

@@ -357,8 +357,17 @@ TEST(GuiDrive, SuggestionsAVerdictOverrideAndAnEditTypedInTheWindowReachTheNextI
   gui.Xdotool("type --delay 20 'WINDOW-HINT keep the torso upright'");
   ASSERT_TRUE(gui.ClickButton("verdict.set_suggestions"));
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
-    return s.value("notice", "").find("suggestions queued for the next iteration") != std::string::npos;
+    return s["texts"].value("verdict.pending", "") == "WINDOW-HINT keep the torso upright";
   })) << gui.State().dump();
+  // a second thought is added to the first, not in its place
+  ASSERT_TRUE(gui.ClickButton("verdict.suggestions"));
+  gui.Key("ctrl+a");
+  gui.Xdotool("type --delay 20 'WINDOW-HINT-2 land softly'");
+  ASSERT_TRUE(gui.ClickButton("verdict.set_suggestions"));
+  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    return s["texts"].value("verdict.pending", "") ==
+           "WINDOW-HINT keep the torso upright\nWINDOW-HINT-2 land softly";
+  })) << gui.State()["texts"].dump(1);
   gui.Key("space");  // resume
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) { return !s.value("loop_running", true); }, 180))
       << gui.State().dump();
@@ -367,8 +376,11 @@ TEST(GuiDrive, SuggestionsAVerdictOverrideAndAnEditTypedInTheWindowReachTheNextI
   EXPECT_TRUE(store.ReadSuggestions(0)->user.empty());
   auto next = store.ReadSuggestions(1);
   ASSERT_TRUE(next.has_value()) << "iteration 1 did not start";
-  EXPECT_EQ(next->user, std::vector<std::string>{"WINDOW-HINT keep the torso upright"});
-  EXPECT_EQ(next->used.back(), "WINDOW-HINT keep the torso upright");
+  EXPECT_EQ(next->user, (std::vector<std::string>{"WINDOW-HINT keep the torso upright",
+                                                  "WINDOW-HINT-2 land softly"}));
+  EXPECT_EQ(next->used.back(), "WINDOW-HINT-2 land softly");
+  EXPECT_FALSE(gui.State()["texts"].contains("verdict.pending"))
+      << "taken, but still listed as pending";
   EXPECT_FALSE(store.ReadVerdict(0)->satisfied);
   EXPECT_EQ(gui.State().value("notice", "").find("will be overridden"), std::string::npos)
       << "the override notice outlived the override";
