@@ -640,7 +640,7 @@ void DrawRobotAndTask(WorkbenchState& s) {
   }
   ImGui::Spacing();
   ImGui::TextUnformatted("Task");
-  ImGui::InputTextMultiline("##task", &f.task, ImVec2(0, ImGui::GetTextLineHeight() * 3.5f));
+  ImGui::InputTextMultiline("##task", &f.config.task, ImVec2(0, ImGui::GetTextLineHeight() * 3.5f));
   MarkButton(s, "new_run.task");
 }
 
@@ -669,68 +669,71 @@ void DrawLlmProvider(LlmSettings& llm) {
   }
 }
 
-void DrawBudgets(NewRunForm& f) {
+// An env-step count of the config (long long), with +/- steps.
+void InputSteps(const char* label, long long* steps, long long small, long long big) {
+  static_assert(sizeof(long long) == 8);
+  ImGui::InputScalar(label, ImGuiDataType_S64, steps, &small, &big);
+}
+
+void DrawBudgets(RunConfig& c) {
   if (!ImGui::CollapsingHeader("Budgets", ImGuiTreeNodeFlags_DefaultOpen)) return;
-  ImGui::InputInt("iterations", &f.iterations);
-  ImGui::InputInt("env steps per candidate", &f.steps, 1000, 10000);
-  ImGui::InputInt("candidates per iteration", &f.candidates);
-  ImGui::InputInt("training jobs at once", &f.jobs);
-  ImGui::InputInt("evaluation episodes", &f.eval_episodes);
-  f.iterations = std::clamp(f.iterations, 1, 50);
-  f.steps = std::clamp(f.steps, 100, 100000000);
-  f.candidates = std::clamp(f.candidates, 1, 16);
-  f.jobs = std::clamp(f.jobs, 1, 16);
-  f.eval_episodes = std::clamp(f.eval_episodes, 1, 50);
+  ImGui::InputInt("iterations", &c.iterations);
+  InputSteps("env steps per candidate", &c.steps, 1000, 10000);
+  ImGui::InputInt("candidates per iteration", &c.candidates);
+  ImGui::InputInt("training jobs at once", &c.jobs);
+  ImGui::InputInt("evaluation episodes", &c.eval_episodes);
+  c.iterations = std::clamp(c.iterations, 1, 50);
+  c.steps = std::clamp(c.steps, 100LL, 100000000LL);
+  c.candidates = std::clamp(c.candidates, 1, 16);
+  c.jobs = std::clamp(c.jobs, 1, 16);
+  c.eval_episodes = std::clamp(c.eval_episodes, 1, 50);
+}
+
+// A [0, 1] share of the config (double) as a slider.
+void SliderShare(const char* label, double* value) {
+  const double lo = 0, hi = 1;
+  ImGui::SliderScalar(label, ImGuiDataType_Double, value, &lo, &hi, "%.2f");
 }
 
 // the loop's schedule: short labels, the whole meaning on hover
-void DrawSchedule(NewRunForm& f) {
+void DrawSchedule(RunConfig& c) {
   if (!ImGui::CollapsingHeader("Schedule")) return;
   auto explain = [](const char* text) {
     if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", text);
   };
-  ImGui::Checkbox("warm starts", &f.warm_start);
+  bool warm = c.warm_start == WarmStartMode::kBest;
+  if (ImGui::Checkbox("warm starts", &warm))
+    c.warm_start = warm ? WarmStartMode::kBest : WarmStartMode::kNone;
   explain("From the second iteration on, start candidates from the best agent so far with its "
           "replay buffer relabeled under their reward (aro run --warm-start best|none)");
-  ImGui::BeginDisabled(!f.warm_start);
-  ImGui::InputInt("refine steps", &f.refine_steps, 1000, 10000);
+  ImGui::BeginDisabled(!warm);
+  InputSteps("refine steps", &c.refine_steps, 1000, 10000);
   explain("Env steps of a warm-started candidate; 0: a third of the env steps (--refine-steps)");
-  ImGui::InputInt("fresh candidates", &f.fresh_candidates);
+  ImGui::InputInt("fresh candidates", &c.fresh_candidates);
   explain("Of each iteration's candidates, this many train from scratch with the full budget "
           "(--fresh-candidates)");
   ImGui::EndDisabled();
-  ImGui::InputInt("stop after successes", &f.stop_after_successes);
+  ImGui::InputInt("stop after successes", &c.stop_after_successes);
   explain("Stop a candidate once every episode of this many evaluations in a row did the task; "
           "0: never (--stop-after-successes)");
-  ImGui::SliderFloat("cut patience", &f.cut_patience, 0.0f, 1.0f, "%.2f");
+  SliderShare("cut patience", &c.cut_patience);
   explain("Cut a candidate whose task_score has not improved for this share of its budget while "
           "another leads it by the cut margin; 0: never (--cut-patience)");
-  ImGui::SliderFloat("cut margin", &f.cut_margin, 0.0f, 1.0f, "%.2f");
+  SliderShare("cut margin", &c.cut_margin);
   explain("The task_score lead that counts as clearly ahead (--cut-margin)");
-  f.refine_steps = std::clamp(f.refine_steps, 0, 100000000);
-  f.fresh_candidates = std::clamp(f.fresh_candidates, 0, f.candidates);
-  f.stop_after_successes = std::clamp(f.stop_after_successes, 0, 1000);
+  c.refine_steps = std::clamp(c.refine_steps, 0LL, 100000000LL);
+  c.fresh_candidates = std::clamp(c.fresh_candidates, 0, c.candidates);
+  c.stop_after_successes = std::clamp(c.stop_after_successes, 0, 1000);
 }
 
 void DrawStartButton(WorkbenchState& s) {
   const NewRunForm& f = s.new_run;
   bool robot_ok = f.use_file ? !f.mjcf_path.empty() : !f.robots.empty();
-  ImGui::BeginDisabled(s.loop_running || !robot_ok || f.task.empty() || f.run_dir.empty());
+  ImGui::BeginDisabled(s.loop_running || !robot_ok || f.config.task.empty() || f.run_dir.empty());
   if (ImGui::Button("Start run")) {
     UiAction a{ActionType::kStartRun};
+    a.config = f.config;
     a.config.robot = f.use_file ? f.mjcf_path : SelectedRobot(f);
-    a.config.task = f.task;
-    a.config.iterations = f.iterations;
-    a.config.steps = f.steps;
-    a.config.candidates = f.candidates;
-    a.config.jobs = f.jobs;
-    a.config.eval_episodes = f.eval_episodes;
-    a.config.warm_start = f.warm_start ? WarmStartMode::kBest : WarmStartMode::kNone;
-    a.config.refine_steps = f.refine_steps;
-    a.config.fresh_candidates = f.fresh_candidates;
-    a.config.stop_after_successes = f.stop_after_successes;
-    a.config.cut_patience = f.cut_patience;
-    a.config.cut_margin = f.cut_margin;
     a.llm = f.llm;
     a.path = f.run_dir;
     s.Push(a);
@@ -782,8 +785,8 @@ void DrawNewRunPanel(WorkbenchState& s) {
   ImGui::PushItemWidth(std::max(200.0f, ImGui::GetContentRegionAvail().x - label_w));
   DrawRobotAndTask(s);
   DrawLlmProvider(s.new_run.llm);
-  DrawBudgets(s.new_run);
-  DrawSchedule(s.new_run);
+  DrawBudgets(s.new_run.config);
+  DrawSchedule(s.new_run.config);
   ImGui::InputText("run folder", &s.new_run.run_dir);
   ImGui::PopItemWidth();
   DrawStartButton(s);
@@ -1948,9 +1951,14 @@ nlohmann::json WindowStateJson(const WorkbenchState& s) {
           {"sent", sent},
           {"texts", s.texts},
           {"glyphs_missing", missing},
-          {"new_run", {{"task", s.new_run.task}, {"steps", s.new_run.steps}, {"iterations", s.new_run.iterations}}},
-          {"window_bg_alpha", ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_WindowBg].w : 0.0f},
-          {"popup_bg_alpha", ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_PopupBg].w : 0.0f},
+          {"new_run",
+           {{"task", s.new_run.config.task},
+            {"steps", s.new_run.config.steps},
+            {"iterations", s.new_run.config.iterations}}},
+          {"window_bg_alpha",
+           ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_WindowBg].w : 0.0f},
+          {"popup_bg_alpha",
+           ImGui::GetCurrentContext() ? ImGui::GetStyle().Colors[ImGuiCol_PopupBg].w : 0.0f},
           {"buttons", s.buttons}};
 }
 

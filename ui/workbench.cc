@@ -132,13 +132,9 @@ void Workbench::SaveNewRunForm() const {
   nlohmann::json j{{"robot", f.robot_index >= 0 && f.robot_index < static_cast<int>(f.robots.size())
                                  ? f.robots[f.robot_index]
                                  : ""},
-                   {"use_file", f.use_file}, {"mjcf_path", f.mjcf_path}, {"task", f.task},
-                   {"iterations", f.iterations}, {"steps", f.steps}, {"candidates", f.candidates},
-                   {"jobs", f.jobs}, {"eval_episodes", f.eval_episodes},
-                   {"warm_start", f.warm_start}, {"refine_steps", f.refine_steps},
-                   {"fresh_candidates", f.fresh_candidates},
-                   {"stop_after_successes", f.stop_after_successes},
-                   {"cut_patience", f.cut_patience}, {"cut_margin", f.cut_margin}};
+                   {"use_file", f.use_file},
+                   {"mjcf_path", f.mjcf_path},
+                   {"config", f.config.ToJson()}};
   if (Status s = WriteJsonAtomic(options_.config_dir + "/new_run.json", j); !s)
     spdlog::warn("new_run.json: {}", s.error());
 }
@@ -152,18 +148,10 @@ void Workbench::LoadNewRunForm() {
   if (robot != f.robots.end()) f.robot_index = static_cast<int>(robot - f.robots.begin());
   f.use_file = j->value("use_file", f.use_file);
   f.mjcf_path = j->value("mjcf_path", f.mjcf_path);
-  f.task = j->value("task", f.task);
-  f.iterations = j->value("iterations", f.iterations);
-  f.steps = j->value("steps", f.steps);
-  f.candidates = j->value("candidates", f.candidates);
-  f.jobs = j->value("jobs", f.jobs);
-  f.eval_episodes = j->value("eval_episodes", f.eval_episodes);
-  f.warm_start = j->value("warm_start", f.warm_start);
-  f.refine_steps = j->value("refine_steps", f.refine_steps);
-  f.fresh_candidates = j->value("fresh_candidates", f.fresh_candidates);
-  f.stop_after_successes = j->value("stop_after_successes", f.stop_after_successes);
-  f.cut_patience = j->value("cut_patience", f.cut_patience);
-  f.cut_margin = j->value("cut_margin", f.cut_margin);
+  // a form saved before it kept a RunConfig has the same keys at the top
+  const nlohmann::json& saved = j->contains("config") ? (*j)["config"] : *j;
+  f.config = RunConfig::FromJson(saved);
+  if (f.config.task.empty()) f.config.task = NewRunForm::InitialConfig().task;
 }
 
 // a task typed and never started is kept for the next session too

@@ -79,27 +79,23 @@ struct TextureRef {
   int width = 0, height = 0;
 };
 
+// The New run form edits a RunConfig (its defaults are `aro run`'s): a new
+// run setting is a field there and, where the form offers it, one widget;
+// the form is saved through RunConfig's JSON.
 struct NewRunForm {
   std::vector<std::string> robots;  // RobotNames()
   int robot_index = 0;
   bool use_file = false;
   std::string mjcf_path;
-  std::string task = "Hop forward as fast as possible without falling.";
+  RunConfig config = InitialConfig();  // its robot is set from the choice above at Start
   LlmSettings llm;
-  int iterations = 3;
-  int steps = 30000;
-  int candidates = 2;
-  int jobs = 2;
-  int eval_episodes = 10;
-  // the loop's schedule (RunConfig's defaults; docs/sac.md)
-  bool warm_start = true;       // "best" (else "none")
-  int refine_steps = 0;         // 0: a third of steps
-  int fresh_candidates = 0;
-  int stop_after_successes = 2;
-  float cut_patience = 0.3f;    // 0: never cut
-  float cut_margin = 0.2f;
   std::string run_dir;   // where Start creates the run
   std::string open_dir;  // Open / Continue
+  static RunConfig InitialConfig() {
+    RunConfig c;
+    c.task = "Hop forward as fast as possible without falling.";
+    return c;
+  }
 };
 
 struct CodeEditorState {

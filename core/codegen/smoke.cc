@@ -19,6 +19,7 @@
 #include "core/codegen/signal_safe.h"
 #include "core/common/fs.h"
 #include "core/common/paths.h"
+#include "core/protocol/smoke_messages.h"
 #include "core/sim/env.h"
 #include "core/sim/episode.h"
 #include "core/sim/robot.h"
@@ -141,8 +142,8 @@ struct Stat {
 // the candidate's source file, as the compiler wrote it
 std::string SourceFile(CodeKind kind) { return std::string(CodeKindName(kind)) + ".cpp"; }
 
-json Fail(const std::string& stage, const std::string& message) {
-  return {{"type", "result"}, {"ok", false}, {"stage", stage}, {"message", message}};
+SmokeResultMessage Fail(const std::string& stage, const std::string& message) {
+  return {false, stage, message};
 }
 
 double Now() { return MonotonicSeconds(); }
@@ -242,11 +243,11 @@ std::string RewardStepProblem(const SmokeCalls& calls, const Env& env, int step_
   return "";
 }
 
-json RunReward(const json& req, const GeneratedCode& code, Env& env) {
-  const int steps = req.value("steps", 300);
-  const uint64_t seed = req.value("seed", uint64_t{1});
+SmokeResultMessage RunReward(const SmokeRequest& req, const GeneratedCode& code, Env& env) {
+  const int steps = req.steps;
+  const uint64_t seed = req.seed;
   int step_index = 0;
-  SmokeCalls calls(code, req.value("reward_call_ms", 100.0), &step_index);
+  SmokeCalls calls(code, req.reward_call_ms, &step_index);
   calls.Install(env);
   // steps, not episodes, are counted: episodes follow one another until
   // `steps` steps are done, episode k seeded with EpisodeSeed(seed, k)
@@ -272,18 +273,17 @@ json RunReward(const json& req, const GeneratedCode& code, Env& env) {
   }
   json terms = json::object();
   for (const auto& [name, s] : stats) terms[name] = s.ToJson();
-  return {{"type", "result"},
-          {"ok", true},
-          {"stage", "ok"},
-          {"message", "the reward ran " + std::to_string(steps) + " steps, all values finite"},
-          {"steps", steps},
-          {"episodes", episodes},
-          {"terminations", terminations},
-          {"has_terminate", calls.has_terminate()},
-          {"terms", terms},
-          {"reward", total.ToJson()},
-          {"call_us_mean", steps > 0 ? 1e6 * calls.call_s() / steps : 0.0},
-          {"call_us_max", 1e6 * calls.call_max_s()}};
+  return {true,
+          "ok",
+          "the reward ran " + std::to_string(steps) + " steps, all values finite",
+          {{"steps", steps},
+           {"episodes", episodes},
+           {"terminations", terminations},
+           {"has_terminate", calls.has_terminate()},
+           {"terms", terms},
+           {"reward", total.ToJson()},
+           {"call_us_mean", steps > 0 ? 1e6 * calls.call_s() / steps : 0.0},
+           {"call_us_max", 1e6 * calls.call_max_s()}}};
 }
 
 // random-action episodes of at most max_steps steps, episode k seeded with
@@ -303,18 +303,17 @@ std::vector<RecordedEpisode> RecordRandomEpisodes(Env& env, int episodes, int ma
   return out;
 }
 
-json RunEval(const json& req, const GeneratedCode& code, Env& env) {
-  const int steps = std::max(1, req.value("steps", 200));
-  const int episodes = std::max(1, req.value("episodes", 2));
-  const double call_ms = req.value("eval_call_ms", 2000.0);
+SmokeResultMessage RunEval(const SmokeRequest& req, const GeneratedCode& code, Env& env) {
+  const int steps = std::max(1, req.steps);
+  const int episodes = std::max(1, req.episodes);
+  const double call_ms = req.eval_call_ms;
   std::vector<RecordedEpisode> recorded;
-  for (const auto& f : req.value("episode_files", std::vector<std::string>{})) {
+  for (const auto& f : req.episode_files) {
     auto ep = LoadEpisode(f);
     if (!ep) return Fail("run", "cannot read the recorded episode " + f + ": " + ep.error());
     recorded.push_back(std::move(*ep));
   }
-  for (RecordedEpisode& ep :
-       RecordRandomEpisodes(env, episodes, steps, req.value("seed", uint64_t{1})))
+  for (RecordedEpisode& ep : RecordRandomEpisodes(env, episodes, steps, req.seed))
     recorded.push_back(std::move(ep));
 
   std::map<std::string, Stat> stats;
@@ -367,19 +366,28 @@ json RunEval(const json& req, const GeneratedCode& code, Env& env) {
   }
   json metrics = json::object();
   for (const auto& [name, s] : stats) metrics[name] = s.ToJson();
-  return {{"type", "result"},
-          {"ok", true},
-          {"stage", "ok"},
-          {"message", "the evaluation ran on " + std::to_string(index) + " episodes, all metrics finite"},
-          {"episodes", index},
-          {"metrics", metrics},
-          {"call_us_max", 1e6 * call_max_s}};
+  return {true,
+          "ok",
+          "the evaluation ran on " + std::to_string(index) + " episodes, all metrics finite",
+          {{"episodes", index}, {"metrics", metrics}, {"call_us_max", 1e6 * call_max_s}}};
 }
 
-std::string StageOfCrash(const std::vector<json>& messages) {
+// the child's messages that are smoke messages, in order
+std::vector<SmokeMessage> SmokeMessages(const std::vector<json>& lines) {
+  std::vector<SmokeMessage> out;
+  for (const json& line : lines)
+    if (auto m = SmokeMessageFromJson(line)) out.push_back(std::move(m).value());
+  return out;
+}
+
+std::string StageOfCrash(const std::vector<SmokeMessage>& messages) {
   for (const auto& m : messages)
-    if (m.value("type", "") == "loaded") return "run";
+    if (std::holds_alternative<SmokeLoadedMessage>(m)) return "run";
   return "load";
+}
+
+void Send(ChildChannel& channel, const SmokeMessage& message) {
+  channel.Send(SmokeMessageToJson(message));
 }
 
 }  // namespace
@@ -387,38 +395,38 @@ std::string StageOfCrash(const std::vector<json>& messages) {
 // ---------------------------------------------------------------------------
 // child
 
-int RunSmokeWorker(const json& req, ChildChannel& channel) {
+int RunSmokeWorker(const SmokeRequest& req, ChildChannel& channel) {
   if (!ActiveSandbox().seccomp) {
     Status s = EnterSandboxFromEnvironment();
     if (!s.ok()) {
-      channel.Send(Fail("load", "the sandbox could not be set up: " + s.error()));
+      Send(channel, Fail("load", "the sandbox could not be set up: " + s.error()));
       return 3;
     }
   }
   g_msg_fd = channel.out_fd();
   InstallCallTimer();
-  channel.Send({{"type", "sandbox"}, {"layers", ActiveSandbox().ToJson()}});
+  Send(channel, SmokeSandboxMessage{ActiveSandbox().ToJson()});
   CodeKind kind;
-  if (!ParseCodeKind(req.value("kind", ""), &kind)) {
-    channel.Send(Fail("load", "bad smoke request: kind must be reward or eval"));
+  if (!ParseCodeKind(req.kind, &kind)) {
+    Send(channel, Fail("load", "bad smoke request: kind must be reward or eval"));
     return 2;
   }
-  auto env = Env::Create(req.value("robot", ""));
+  auto env = Env::Create(req.robot);
   if (!env) {
-    channel.Send(Fail("run", "cannot create the robot: " + env.error()));
+    Send(channel, Fail("run", "cannot create the robot: " + env.error()));
     return 2;
   }
   // trusted only when no sandbox was asked for (the caller's explicit choice)
-  bool trusted = req.value("unsandboxed", false);
-  auto code = GeneratedCode::Load(req.value("library", ""), kind, trusted);
+  auto code = GeneratedCode::Load(req.library, kind, req.unsandboxed);
   if (!code) {
-    channel.Send(Fail("load", code.error()));
+    Send(channel, Fail("load", code.error()));
     return 1;
   }
-  channel.Send({{"type", "loaded"}});
-  json result = kind == CodeKind::kReward ? RunReward(req, **code, **env) : RunEval(req, **code, **env);
-  channel.Send(result);
-  return result.value("ok", false) ? 0 : 1;
+  Send(channel, SmokeLoadedMessage{});
+  SmokeResultMessage result =
+      kind == CodeKind::kReward ? RunReward(req, **code, **env) : RunEval(req, **code, **env);
+  Send(channel, result);
+  return result.ok ? 0 : 1;
 }
 
 int SmokeWorkerMain(int argc, char** argv) {
@@ -427,16 +435,16 @@ int SmokeWorkerMain(int argc, char** argv) {
   if (std::strcmp(argv[2], "ping") == 0) {
     // start-up probe: enter the sandbox and answer
     Status s = EnterSandboxFromEnvironment();
-    channel.Send({{"type", "ready"}, {"ok", s.ok()}, {"layers", ActiveSandbox().ToJson()}});
+    Send(channel, SmokeReadyMessage{s.ok(), ActiveSandbox().ToJson()});
     return s.ok() ? 0 : 3;
   }
   if (std::strcmp(argv[2], "smoke") != 0 || argc < 4) return -1;
   json req = json::parse(argv[3], nullptr, /*allow_exceptions=*/false);
   if (req.is_discarded()) {
-    channel.Send(Fail("load", "bad smoke request (not JSON)"));
+    Send(channel, Fail("load", "bad smoke request (not JSON)"));
     return 2;
   }
-  return RunSmokeWorker(req, channel);
+  return RunSmokeWorker(SmokeRequest::FromJson(req), channel);
 }
 
 // ---------------------------------------------------------------------------
@@ -482,10 +490,16 @@ CheckResult SmokeTest(const std::string& library, CodeKind kind, const std::stri
   std::error_code ec;
   std::string dir = fs::absolute(candidate_dir, ec).string();
   std::string lib = fs::absolute(library, ec).string();
-  json req = {{"kind", CodeKindName(kind)}, {"robot", robot},   {"library", lib},
-              {"steps", o.steps},           {"episodes", o.episodes}, {"seed", o.seed},
-              {"reward_call_ms", o.reward_call_ms}, {"eval_call_ms", o.eval_call_ms},
-              {"episode_files", o.episode_files}};
+  SmokeRequest req;
+  req.kind = CodeKindName(kind);
+  req.robot = robot;
+  req.library = lib;
+  req.steps = o.steps;
+  req.episodes = o.episodes;
+  req.seed = o.seed;
+  req.reward_call_ms = o.reward_call_ms;
+  req.eval_call_ms = o.eval_call_ms;
+  req.episode_files = o.episode_files;
   WorkerSpec spec;
   spec.sandbox = true;
   spec.sandbox_options = o.sandbox;
@@ -496,7 +510,7 @@ CheckResult SmokeTest(const std::string& library, CodeKind kind, const std::stri
     spec.entry = [req](ChildChannel& channel) { return RunSmokeWorker(req, channel); };
   } else {
     spec.program = o.worker_program.empty() ? DefaultSmokeWorkerProgram() : o.worker_program;
-    spec.args = {"worker", "smoke", req.dump()};
+    spec.args = {"worker", "smoke", req.ToJson().dump()};
   }
   auto worker = Worker::Start(std::move(spec));
   if (!worker) {
@@ -505,17 +519,20 @@ CheckResult SmokeTest(const std::string& library, CodeKind kind, const std::stri
     return r;
   }
   r.worker = (*worker)->Wait();
-  const auto& messages = (*worker)->messages();
-  for (const auto& m : messages)
-    if (m.value("type", "") == "result") r.run = m;
-  if (!r.run.is_null()) {
-    r.ok = r.run.value("ok", false) && r.worker.ok();
-    r.stage = r.run.value("stage", "run");
-    r.message = r.run.value("message", "");
-    if (r.ok) r.stage = "ok";
-    for (const auto& m : messages)
-      if (m.value("type", "") == "sandbox") r.run["sandbox"] = m["layers"];
-    if (!r.ok && r.run.value("ok", false)) {
+  const std::vector<SmokeMessage> messages = SmokeMessages((*worker)->messages());
+  const SmokeResultMessage* result = nullptr;
+  const SmokeSandboxMessage* sandbox = nullptr;
+  for (const SmokeMessage& m : messages) {
+    if (const auto* res = std::get_if<SmokeResultMessage>(&m)) result = res;
+    if (const auto* box = std::get_if<SmokeSandboxMessage>(&m)) sandbox = box;
+  }
+  if (result != nullptr) {
+    r.run = SmokeMessageToJson(*result);
+    if (sandbox != nullptr) r.run["sandbox"] = sandbox->layers;
+    r.ok = result->ok && r.worker.ok();
+    r.stage = r.ok ? "ok" : result->stage.empty() ? "run" : result->stage;
+    r.message = result->message;
+    if (!r.ok && result->ok) {
       r.stage = "run";
       r.message = "the worker " + r.worker.Describe();
     }

@@ -15,16 +15,16 @@
 #define ARO_CORE_CODEGEN_SMOKE_H_
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "core/codegen/compiler.h"
-#include "core/protocol/code_check.h"
 #include "core/codegen/sandbox.h"
 #include "core/codegen/screen.h"
 #include "core/codegen/worker.h"
+#include "core/protocol/code_check.h"
+#include "core/protocol/smoke_messages.h"
 
 namespace aro {
 
@@ -76,7 +76,7 @@ std::string DefaultSmokeWorkerProgram();
 
 // Child side. The request is the JSON that SmokeTest sends; the process must
 // be sandboxed (exec mode: EnterSandboxFromEnvironment is called here).
-int RunSmokeWorker(const nlohmann::json& request, ChildChannel& channel);
+int RunSmokeWorker(const SmokeRequest& request, ChildChannel& channel);
 
 // Dispatches `PROGRAM worker smoke REQUEST` and `PROGRAM worker ping`;
 // returns -1 when argv is neither, else the exit code.

@@ -1,9 +1,9 @@
 #include "core/codegen/worker.h"
 
 #include <fcntl.h>
-#include <sys/prctl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -11,11 +11,12 @@
 
 #include <cerrno>
 #include <cstdio>
-#include <exception>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
 
 #include "core/common/paths.h"
+#include "core/protocol/smoke_messages.h"
 
 extern char** environ;
 
@@ -401,7 +402,7 @@ void Worker::HandleLine(const std::string& line, bool messages) {
   if (messages) {
     nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded() || !j.is_object()) j = {{"type", "text"}, {"text", line}};
-    if (j.value("type", "") == "violation") exit_.violation = j.value("message", "");
+    if (auto violation = ParseViolation(j)) exit_.violation = violation->message;
     messages_.push_back(j);
     if (on_message_) on_message_(j);
     return;

@@ -1,8 +1,6 @@
 // The `aro` command line over the loop: exit codes, kill -9 and Ctrl-C of
 // `aro run` then `aro resume`, and `aro bench tasks` tables. Budgets are
 // tiny: these tests check the plumbing, not learning quality.
-#include "core/loop/loop.h"
-
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -10,8 +8,8 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -25,6 +23,8 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/llm/transcript.h"
+#include "core/loop/loop.h"
+#include "core/protocol/training_records.h"
 #include "core/run/run_paths.h"
 #include "core/run/run_store.h"
 #include "core/sim/episode.h"
@@ -799,14 +799,13 @@ double NumberAfter(const std::string& text, const std::string& key) {
 }
 
 // the eval records of a train.jsonl
-std::vector<nlohmann::json> EvalRecords(const std::string& train_jsonl) {
-  std::vector<nlohmann::json> out;
+std::vector<EvalRecord> EvalRecords(const std::string& train_jsonl) {
+  std::vector<EvalRecord> out;
   std::istringstream in(TextOf(train_jsonl));
   std::string line;
-  while (std::getline(in, line)) {
-    auto j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_object() && j.value("type", "") == "eval") out.push_back(j);
-  }
+  while (std::getline(in, line))
+    if (auto record = RecordFromJson(nlohmann::json::parse(line, nullptr, false)))
+      if (const auto* eval = std::get_if<EvalRecord>(&*record)) out.push_back(*eval);
   return out;
 }
 
@@ -827,13 +826,12 @@ TEST(CliTest, ShortTrainingReportsItsFinalEvaluation) {
   EXPECT_NE(progress.find("warm-up"), std::string::npos) << progress;
   auto evals = EvalRecords(dir + "/t/train.jsonl");
   ASSERT_FALSE(evals.empty());
-  EXPECT_EQ(evals.back()["step"], 2000);
-  EXPECT_NEAR(NumberAfter(out, "last eval return "), evals.back()["mean_return"].get<double>(), 0.01)
-      << out;
+  EXPECT_EQ(evals.back().step, 2000);
+  EXPECT_NEAR(NumberAfter(out, "last eval return "), evals.back().mean_return, 0.01) << out;
   auto best = ReadJson(dir + "/t/best_eval.json");
   ASSERT_TRUE(best.ok()) << best.error();
   double best_return = -1e300;
-  for (const auto& e : evals) best_return = std::max(best_return, e["mean_return"].get<double>());
+  for (const auto& e : evals) best_return = std::max(best_return, e.mean_return);
   EXPECT_DOUBLE_EQ((*best)["mean_return"].get<double>(), best_return);
 }
 
@@ -878,7 +876,7 @@ TEST(CliTest, TrainRefusesToOverwriteATraining) {
   auto config = ReadJson(u + "/config.json");
   ASSERT_TRUE(config.ok());
   EXPECT_EQ((*config)["sac"]["total_steps"], 2000);
-  EXPECT_EQ(EvalRecords(u + "/train.jsonl").back()["step"], 2000);
+  EXPECT_EQ(EvalRecords(u + "/train.jsonl").back().step, 2000);
 }
 
 // `aro train MJCF --reward FILE`: a generic robot learns from a reward file
@@ -906,8 +904,8 @@ TEST(CliTest, TrainWithARewardFile) {
   // a reward of 1 per step: every evaluation return is its length
   auto evals = EvalRecords(CandidatePaths(t).train_log());
   ASSERT_FALSE(evals.empty());
-  EXPECT_EQ(evals.back()["step"], 2000);
-  for (const auto& e : evals) EXPECT_DOUBLE_EQ(e["mean_return"], e["mean_length"]) << e.dump();
+  EXPECT_EQ(evals.back().step, 2000);
+  for (const auto& e : evals) EXPECT_DOUBLE_EQ(e.mean_return, e.mean_length) << e.step;
   EXPECT_TRUE(FileExists(CandidatePaths(t).episode(0)));
   EXPECT_NE(out.find("last eval return"), std::string::npos) << out;
   // the folder now holds a training

@@ -685,7 +685,7 @@ TEST(Sandbox, ForkIsBlockedButThreadsAreNot) {
   ASSERT_TRUE(w.ok()) << w.error();
   const WorkerExit& x = (*w)->Wait();
   ASSERT_GE((*w)->messages().size(), 1u);
-  EXPECT_EQ((*w)->messages()[0].value("type", ""), "thread_ok");
+  EXPECT_EQ((*w)->messages()[0].at("type"), "thread_ok");  // the test's own message
   EXPECT_EQ(x.signal_name, "SIGSYS") << x.Describe();
   EXPECT_NE(x.violation.find("start a new process"), std::string::npos) << x.Describe();
 }

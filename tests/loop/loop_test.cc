@@ -820,7 +820,8 @@ std::string WorkerError(std::vector<std::string> args, const std::string& dir, i
   WorkerExit exit = (*worker)->Wait();
   *exit_code = exit.exit_code;
   for (const auto& m : (*worker)->messages())
-    if (m.value("type", "") == "error") return m.value("message", "");
+    if (auto message = MessageFromJson(m))
+      if (const auto* error = std::get_if<ErrorMessage>(&*message)) return error->message;
   return "";
 }
 
@@ -947,18 +948,30 @@ TEST(WorkersTest, GeneratedCodeThatWritesTheStateFailsNamingTheWrite) {
 
 // Runs `aro_worker train` on the candidate folder `dir` (expecting a clean
 // exit); the last message of each type it sent.
-std::map<std::string, nlohmann::json> TrainWorkerMessages(const std::string& dir) {
+// what a training worker said last of each kind the tests look at
+struct TrainWorkerOutput {
+  std::optional<DoneMessage> done;
+  std::optional<WarmStartMessage> warm_start;
+};
+
+TrainWorkerOutput TrainWorkerMessages(const std::string& dir) {
   WorkerLimits limits;
   limits.timeout_s = 120;
   LocalLauncher launcher;
   auto worker = launcher.Launch(SandboxedWorkerSpec({"train", "--dir", dir}, dir, limits), nullptr);
   EXPECT_TRUE(worker.ok()) << worker.error();
-  std::map<std::string, nlohmann::json> last;
-  if (!worker.ok()) return last;
+  TrainWorkerOutput out;
+  if (!worker.ok()) return out;
   WorkerExit exit = (*worker)->Wait();
   EXPECT_TRUE(exit.ok()) << exit.Describe();
-  for (const auto& m : (*worker)->messages()) last[m.value("type", "")] = m;
-  return last;
+  for (const auto& m : (*worker)->messages()) {
+    auto message = MessageFromJson(m);
+    if (!message) continue;
+    if (const auto* done = std::get_if<DoneMessage>(&*message)) out.done = *done;
+    if (const auto* warm = std::get_if<WarmStartMessage>(&*message)) out.warm_start = *warm;
+  }
+  EXPECT_TRUE(out.done.has_value()) << "the worker sent no done message";
+  return out;
 }
 
 // The cut rule reaches a training worker through train/control.json: it
@@ -974,10 +987,10 @@ TEST(WorkersTest, ACutFromTheControlFileEndsTrainingAndTheCandidateIsStillEvalua
                                       {"learning_starts=500", "batch_size=32", "hidden_size=32",
                                        "log_interval=500"}),
                      control);
-  const nlohmann::json done = TrainWorkerMessages(dir)["done"];
-  ASSERT_TRUE(done.contains("stopped_early")) << done.dump();
-  EXPECT_EQ(done["stopped_early"].value("reason", ""), control.cut);
-  EXPECT_EQ(done["stopped_early"].value("step", 0), 500);
+  const DoneMessage done = TrainWorkerMessages(dir).done.value_or(DoneMessage());
+  ASSERT_TRUE(done.stopped_early.has_value());
+  EXPECT_EQ(done.stopped_early->reason, control.cut);
+  EXPECT_EQ(done.stopped_early->step, 500);
   EXPECT_TRUE(fs::exists(CandidatePaths(dir).episode(0)));
   fs::remove_all(dir);
 }
@@ -994,9 +1007,9 @@ TEST(WorkersTest, OfferedThreadsAreTakenOnlyWithFp32Products) {
                                         {"learning_starts=500", "batch_size=32", "hidden_size=32",
                                          "log_interval=500", "matmul=" + matmul}),
                        control);
-    const nlohmann::json done = TrainWorkerMessages(dir)["done"];
-    EXPECT_EQ(done.value("steps", 0), 1500) << matmul;
-    EXPECT_EQ(done.value("threads", 0), matmul == "fp32" ? 2 : 1) << matmul << ": " << done.dump();
+    const DoneMessage done = TrainWorkerMessages(dir).done.value_or(DoneMessage());
+    EXPECT_EQ(done.steps, 1500) << matmul;
+    EXPECT_EQ(done.threads, matmul == "fp32" ? 2 : 1) << matmul;
     fs::remove_all(dir);
   }
 }
@@ -1167,11 +1180,11 @@ TEST(WorkersTest, AFailedWarmStartTrainsFromScratchWithTheFullBudget) {
   warm.fallback_steps = 1500;
   job.warm_start = warm;
   ASSERT_TRUE(WriteJsonAtomic(CandidatePaths(dir).job(), job.ToJson()).ok());
-  auto messages = TrainWorkerMessages(dir);
-  const nlohmann::json said = messages["warm_start"], done = messages["done"];
-  EXPECT_FALSE(said.value("error", "").empty()) << said.dump();
-  EXPECT_EQ(said.value("steps", 0), 1500);
-  EXPECT_EQ(done.value("steps", 0), 1500);
+  TrainWorkerOutput messages = TrainWorkerMessages(dir);
+  ASSERT_TRUE(messages.warm_start.has_value());
+  EXPECT_FALSE(messages.warm_start->outcome.error.empty());
+  EXPECT_EQ(messages.warm_start->steps, 1500);
+  EXPECT_EQ(messages.done.value_or(DoneMessage()).steps, 1500);
   fs::remove_all(dir);
 }
 
@@ -1427,7 +1440,10 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
   int progress = 0, progress_as_record = 0;
   (*loop)->events().Subscribe([&](const Event& e) {
     progress += e.type == EventType::kTrainingProgress;
-    progress_as_record += e.type == EventType::kTrainingRecord && e.data.value("type", "") == "progress";
+    if (e.type != EventType::kTrainingRecord) return;
+    auto data = TrainingEventFromJson(e.data);
+    const auto* message = data ? std::get_if<WorkerMessage>(&*data) : nullptr;
+    progress_as_record += message != nullptr && std::holds_alternative<ProgressMessage>(*message);
   });
   RunSummary s = (*loop)->Run();
   EXPECT_GT(progress, 0);

@@ -1,8 +1,6 @@
 // The message library: every type survives its own JSON, a type a reader
 // does not know is an error that names it, and the JSON keeps the keys the
 // other side (older runs' files, the GUI following events.jsonl) reads.
-#include "core/protocol/worker_messages.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,7 +8,9 @@
 #include <string>
 
 #include "core/protocol/code_check.h"
+#include "core/protocol/smoke_messages.h"
 #include "core/protocol/training_records.h"
+#include "core/protocol/worker_messages.h"
 
 namespace aro {
 namespace {
@@ -196,6 +196,53 @@ TEST(ProtocolTest, CheckStagesAndDiagnosticsRoundTrip) {
   EXPECT_EQ(back[0].text, "expected ';'");
   EXPECT_EQ(back[1].severity, "screen");
   EXPECT_TRUE(DiagnosticsFromJson(nlohmann::json::object()).empty());
+}
+
+// The smoke test's request and each of its child's messages come back as
+// they went; a result keeps what it measured beside its outcome, and the
+// violation line the seccomp handler writes by hand (core/codegen/sandbox.cc)
+// parses as one.
+TEST(ProtocolTest, SmokeRequestsAndMessagesRoundTrip) {
+  SmokeRequest req;
+  req.kind = "eval";
+  req.robot = "/abs/cart.xml";
+  req.library = "/abs/eval.so";
+  req.steps = 50;
+  req.episodes = 3;
+  req.seed = 9;
+  req.reward_call_ms = 5;
+  req.eval_call_ms = 7;
+  req.episode_files = {"a.json", "b.json"};
+  req.unsandboxed = true;
+  const SmokeRequest back = SmokeRequest::FromJson(req.ToJson());
+  EXPECT_EQ(back.ToJson(), req.ToJson());
+  EXPECT_EQ(back.episode_files, req.episode_files);
+  EXPECT_TRUE(back.unsandboxed);
+
+  SmokeResultMessage result{false, "run", "metric \"x\" is NaN", {{"episodes", 2}}};
+  auto parsed = SmokeMessageFromJson(SmokeMessageToJson(result));
+  ASSERT_TRUE(parsed.ok()) << parsed.error();
+  const auto* r = std::get_if<SmokeResultMessage>(&*parsed);
+  ASSERT_NE(r, nullptr);
+  EXPECT_FALSE(r->ok);
+  EXPECT_EQ(r->stage, "run");
+  EXPECT_EQ(r->message, result.message);
+  EXPECT_EQ(r->measured, (nlohmann::json{{"episodes", 2}}));
+  for (const SmokeMessage& m :
+       {SmokeMessage(SmokeSandboxMessage{{{"seccomp", true}}}), SmokeMessage(SmokeLoadedMessage{}),
+        SmokeMessage(SmokeReadyMessage{true, {{"seccomp", true}}}),
+        SmokeMessage(ViolationMessage{"socket", "open a network socket"})}) {
+    auto again = SmokeMessageFromJson(SmokeMessageToJson(m));
+    ASSERT_TRUE(again.ok()) << again.error();
+    EXPECT_EQ(again->index(), m.index());
+    EXPECT_EQ(SmokeMessageToJson(*again), SmokeMessageToJson(m));
+  }
+  auto violation = ParseViolation(nlohmann::json::parse(
+      R"({"type":"violation","syscall":"socket","message":"tried to open a network socket"})"));
+  ASSERT_TRUE(violation.has_value());
+  EXPECT_EQ(violation->syscall, "socket");
+  EXPECT_FALSE(ParseViolation(nlohmann::json{{"type", "text"}}).has_value());
+  EXPECT_FALSE(SmokeMessageFromJson(nlohmann::json{{"type", "explode"}}).ok());
 }
 
 }  // namespace

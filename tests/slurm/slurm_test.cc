@@ -21,6 +21,7 @@
 #include "core/common/fs.h"
 #include "core/loop/loop.h"
 #include "core/loop/task_table.h"
+#include "core/protocol/worker_messages.h"
 #include "core/run/run_store.h"
 #include "tests/support/test_support.h"
 #include "tests/support/tiny_run.h"
@@ -126,10 +127,11 @@ std::pair<long long, long long> ProgressSteps(const std::string& out_file) {
   std::ifstream in(out_file);
   long long first = -1, last = -1;
   for (std::string line; std::getline(in, line);) {
-    auto j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded() || j.value("type", "") != "progress") continue;
-    if (first < 0) first = j.value("step", -1LL);
-    last = j.value("step", -1LL);
+    auto message = MessageFromJson(nlohmann::json::parse(line, nullptr, false));
+    const auto* progress = message ? std::get_if<ProgressMessage>(&*message) : nullptr;
+    if (progress == nullptr) continue;
+    if (first < 0) first = progress->step;
+    last = progress->step;
   }
   return {first, last};
 }

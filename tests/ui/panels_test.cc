@@ -455,17 +455,18 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
     NewRunForm& f = bench.state().new_run;
     ASSERT_GT(f.robots.size(), 1u);
     f.robot_index = 1;
-    f.task = "Walk backward slowly";
-    f.steps = 12345;
-    f.candidates = 3;
-    f.warm_start = false;
-    f.refine_steps = 4000;
-    f.fresh_candidates = 1;
-    f.cut_patience = 0.5f;
+    f.config.task = "Walk backward slowly";
+    f.config.steps = 12345;
+    f.config.candidates = 3;
+    f.config.warm_start = WarmStartMode::kNone;
+    f.config.refine_steps = 4000;
+    f.config.fresh_candidates = 1;
+    f.config.cut_patience = 0.5;
+    f.config.render_quality = "high";  // a setting the form shows no widget for
     UiAction start{ActionType::kStartRun};
     start.path = config + "/runs/r";
     start.config.robot = "no-such-robot";  // the start fails: the values are kept anyway
-    start.config.task = f.task;
+    start.config.task = f.config.task;
     bench.state().Push(start);
     bench.Tick(0);
   }
@@ -474,15 +475,21 @@ TEST(NewRunFormTest, KeepsItsValuesBetweenSessions) {
   Workbench again(o);
   const NewRunForm& f = again.state().new_run;
   EXPECT_EQ(f.robot_index, 1);
-  EXPECT_EQ(f.task, "Walk backward slowly");
-  EXPECT_EQ(f.steps, 12345);
-  EXPECT_EQ(f.candidates, 3);
-  EXPECT_FALSE(f.warm_start);
-  EXPECT_EQ(f.refine_steps, 4000);
-  EXPECT_EQ(f.fresh_candidates, 1);
-  EXPECT_FLOAT_EQ(f.cut_patience, 0.5f);
-  Workbench without;  // no config folder: the defaults
-  EXPECT_NE(without.state().new_run.task, "Walk backward slowly");
+  EXPECT_EQ(f.config.task, "Walk backward slowly");
+  EXPECT_EQ(f.config.steps, 12345);
+  EXPECT_EQ(f.config.candidates, 3);
+  EXPECT_EQ(f.config.warm_start, WarmStartMode::kNone);
+  EXPECT_EQ(f.config.refine_steps, 4000);
+  EXPECT_EQ(f.config.fresh_candidates, 1);
+  EXPECT_DOUBLE_EQ(f.config.cut_patience, 0.5);
+  EXPECT_EQ(f.config.render_quality, "high");
+  Workbench without;  // no config folder: the defaults, which are `aro run`'s
+  EXPECT_NE(without.state().new_run.config.task, "Walk backward slowly");
+  EXPECT_EQ(without.state().new_run.config.ToJson().dump(), [] {
+    RunConfig c;
+    c.task = NewRunForm::InitialConfig().task;
+    return c.ToJson().dump();
+  }());
   std::filesystem::remove_all(config);
 }
 
