@@ -281,6 +281,9 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
       for (const auto& [name, a] : metrics->metrics)
         std::printf("  %-24s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), a.mean, a.std, a.min,
                     a.max);
+      if (metrics->physics_facts)
+        std::printf("\nphysics facts (measured by aro from the same episodes):\n%s",
+                    metrics->physics_facts->Describe().c_str());
       std::printf("\n");
     }
   }

@@ -1615,9 +1615,30 @@ void DrawVerdict(WorkbenchState& s, const VerdictRecord& v, int iteration) {
   }
 }
 
+// What the product measured from the same episodes: posture, falls,
+// motion, feet. Upside down or fallen shows in the warning colour.
+void DrawPhysicsFacts(WorkbenchState& s, const PhysicsFacts& f) {
+  ImGui::TextUnformatted(
+      "Physics facts (measured by ARO from the episodes, not by generated code)");
+  ImGui::SameLine();
+  HelpMarker(
+      "The simulator's own account of the recorded episodes: no reward or evaluation code "
+      "wrote it. The judge is given it in its own section and checks the verdict against it.");
+  const bool bad = f.upside_down_fraction > 0.1 || f.fallen_fraction() > 0.2;
+  std::string text = f.Describe();
+  if (!text.empty() && text.back() == '\n') text.pop_back();
+  if (bad) ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1.0f, 0.55f, 0.3f, 1.0f));
+  ImGui::Indent();
+  WrappedText(text);
+  ImGui::Unindent();
+  if (bad) ImGui::PopStyleColor();
+  MarkText(s, "verdict.physics_facts", text);
+}
+
 void DrawCandidateMetrics(WorkbenchState& s, const CandidateView& c) {
   ImGui::Text("Metrics of candidate %d over evaluation episodes", c.candidate);
   MetricsTable("metrics", c.metrics ? c.metrics->metrics : std::map<std::string, MetricStats>());
+  if (c.metrics && c.metrics->physics_facts) DrawPhysicsFacts(s, *c.metrics->physics_facts);
   if (!c.metrics || c.metrics->reward_terms.checkpoints.empty()) return;
   const bool open = ImGui::TreeNode("reward terms during training");
   MarkButton(s, "verdict.reward_terms");

@@ -13,5 +13,5 @@ add_library(aro_llm STATIC
   modules.cc
 )
 target_include_directories(aro_llm PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_llm PUBLIC aro_common nlohmann_json::nlohmann_json PRIVATE aro_sim CURL::libcurl fmt::fmt)
+target_link_libraries(aro_llm PUBLIC aro_common aro_protocol nlohmann_json::nlohmann_json PRIVATE aro_sim CURL::libcurl fmt::fmt)
 target_compile_options(aro_llm PRIVATE -Wall -Wextra)

@@ -198,17 +198,34 @@ Result<std::vector<ChatMessage>> BuildPeMessages(const PromptLibrary& prompts,
           ? "No rollout images are attached."
           : fmt::format("{} rollout keyframes of the best policy are attached as "
                         "images, in time order.", in.keyframes_png.size());
-  return Build(prompts, "pe.md",
-               {{"robot", in.robot},
-                {"task", in.task},
-                {"environment_description", OrNone(in.environment_description)},
-                {"example_code", OrNone(in.example_code)},
-                {"reward_code", OrNone(in.reward_code)},
-                {"evaluation_code", OrNone(in.evaluation_code)},
-                {"performance", in.performance.dump(2)},
-                {"history", OrNone(in.history)},
-                {"keyframes", keyframes}},
-               in.keyframes_png);
+  const std::string facts = PhysicsFactsSection(in.physics_facts);
+  auto messages = Build(prompts, "pe.md",
+                        {{"robot", in.robot},
+                         {"task", in.task},
+                         {"environment_description", OrNone(in.environment_description)},
+                         {"example_code", OrNone(in.example_code)},
+                         {"reward_code", OrNone(in.reward_code)},
+                         {"evaluation_code", OrNone(in.evaluation_code)},
+                         {"performance", in.performance.dump(2)},
+                         {"physics_facts", facts},
+                         {"history", OrNone(in.history)},
+                         {"keyframes", keyframes}},
+                        in.keyframes_png);
+  // a prompt folder's own pe.md from before the facts still shows them
+  if (messages && messages->back().text.find(kPhysicsFactsBegin) == std::string::npos)
+    messages->back().text += "\n\n## Physics facts\n\n" + facts + "\n";
+  return messages;
+}
+
+std::string PhysicsFactsSection(const std::optional<PhysicsFacts>& facts) {
+  std::string out = std::string(kPhysicsFactsBegin) + "\n";
+  if (!facts) {
+    out += "(not measured for this candidate)\n";
+  } else {
+    out += facts->Describe();
+    out += "```json\n" + facts->ToJson().dump(2) + "\n```\n";
+  }
+  return out + kPhysicsFactsEnd;
 }
 
 }  // namespace aro

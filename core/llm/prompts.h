@@ -15,14 +15,14 @@
 #define ARO_CORE_LLM_PROMPTS_H_
 
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "core/common/result.h"
 #include "core/llm/provider.h"
+#include "core/protocol/physics_facts.h"
 
 namespace aro {
 
@@ -107,6 +107,8 @@ struct PeInputs {
   std::string example_code;
   std::string reward_code, evaluation_code;
   nlohmann::json performance = nlohmann::json::object();
+  // measured by the product from the episodes, not by generated code
+  std::optional<PhysicsFacts> physics_facts;
   std::vector<std::string> keyframes_png;  // optional rollout images
   std::string history;  // FormatHistory of the earlier iterations
 };
@@ -120,6 +122,12 @@ Result<std::vector<ChatMessage>> BuildEfgMessages(const PromptLibrary& prompts,
                                                   const EfgInputs& in);
 Result<std::vector<ChatMessage>> BuildPeMessages(const PromptLibrary& prompts,
                                                  const PeInputs& in);
+
+// The PE prompt's physics facts: readable lines and the same as JSON,
+// between these markers (the rules judge reads the JSON).
+inline constexpr const char* kPhysicsFactsBegin = "----- BEGIN PHYSICS FACTS -----";
+inline constexpr const char* kPhysicsFactsEnd = "----- END PHYSICS FACTS -----";
+std::string PhysicsFactsSection(const std::optional<PhysicsFacts>& facts);
 
 // The shipped example code for prompts' {{example_code}}:
 // assets/examples/<robot_name>_reward.cpp or _eval.cpp; the hopper's when

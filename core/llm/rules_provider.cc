@@ -345,6 +345,18 @@ bool ChooseSkill(const SentenceWords& s, const RulesDefaults& p, const std::stri
   return true;
 }
 
+// The posture words of a sentence, whatever its skill: "upright" is kept
+// (not read as plain "move backward"), and words asking to turn over mark
+// being upside down as part of the task.
+void ReadPosture(const SentenceWords& s, TaskSpec* spec) {
+  spec->inversion_asked =
+      Has(s.words, {"flip", "flips", "flipped", "flipping", "upside", "inverted", "roll", "rolls",
+                    "rolling", "somersault", "lie", "lying", "belly", "handstand"});
+  spec->upright = !spec->inversion_asked && Has(s.words, {"upright", "erect", "tall"});
+  if (spec->upright && spec->skill != Skill::kStand)
+    spec->understood += ", keeping the torso upright";
+}
+
 // Why the chosen targets are beyond the robot (RulesDefaults), or nothing.
 std::optional<std::string> Implausible(const TaskSpec& spec, const RulesDefaults& p,
                                        const std::string& robot) {
@@ -381,6 +393,7 @@ Result<TaskSpec> InterpretTask(const std::string& sentence, const std::string& r
   if (auto why = Unsupported(spec, words, p, robot)) return fail(*why);
   if (!ChooseSkill(words, p, robot, &spec)) return fail("it names no skill");
   if (auto why = Implausible(spec, p, robot)) return fail(*why);
+  ReadPosture(words, &spec);
   return spec;
 }
 
@@ -1144,6 +1157,64 @@ bool JudgeHeight(const VerdictInputs& in, Judgement* j) {
   return true;
 }
 
+// The physics facts of the PE prompt (PhysicsFactsSection), if it has them.
+std::optional<PhysicsFacts> ReadPhysicsFacts(const std::string& prompt) {
+  auto section = PromptSection(prompt, "PHYSICS FACTS");
+  if (!section) return std::nullopt;
+  auto blocks = FindCodeBlocks(*section);
+  if (blocks.empty()) return std::nullopt;
+  json j = json::parse(blocks[0].code, nullptr, false);
+  if (!j.is_object()) return std::nullopt;
+  return PhysicsFacts::FromJson(j);
+}
+
+// At most this share of the time upside down, and of the episodes fallen,
+// for a task that does not ask for either.
+constexpr double kMaxUpsideDown = 0.1;
+constexpr double kMaxFallen = 0.2;
+
+// What no generated code wrote: the posture and falls the simulator shows.
+// A task that does not ask to turn over is not done upside down or fallen,
+// whatever its metrics say; a task that names "upright" is judged on the tilt.
+void JudgePosture(const VerdictInputs& in, const PhysicsFacts& f, Judgement* j) {
+  const std::string body = f.root_body.empty() ? "the root body" : f.root_body;
+  auto upright_advice = [&](const char* why) {
+    if (in.weights.count("kUprightWeight"))
+      j->suggestions.push_back(Change(in.weights, "kUprightWeight", 0.5, 2.0, why));
+    else
+      j->suggestions.push_back(std::string("add an upright term (reward the ") + body +
+                               "'s z axis pointing up, e.g. its xmat[8]) and end or penalise "
+                               "episodes where it turns over: " +
+                               why);
+  };
+  if (!in.task.inversion_asked && f.upside_down_fraction > kMaxUpsideDown) {
+    j->satisfied = false;
+    j->findings.push_back(fmt::format(
+        "the physics facts (measured by ARO, not by the evaluation code) show the {} upside down "
+        "{:.0f}% of the time; the task does not ask for that",
+        body, 100 * f.upside_down_fraction));
+    upright_advice("the robot moves upside down");
+  }
+  if (!in.task.inversion_asked && f.fallen_fraction() > kMaxFallen) {
+    j->satisfied = false;
+    j->findings.push_back(
+        fmt::format("the physics facts show {} of {} episodes fallen (the {} lying past {:.0f} "
+                    "deg or the episode ended unhealthy)",
+                    f.fallen_episodes, f.episodes, body, PhysicsFacts::kLyingDeg));
+    if (f.upside_down_fraction <= kMaxUpsideDown) upright_advice("the robot falls");
+  }
+  if (in.task.upright) {
+    j->findings.push_back(
+        fmt::format("the {} is within {:.0f} deg of vertical {:.0f}% of the time "
+                    "(mean tilt {:.0f} deg)",
+                    body, PhysicsFacts::kUprightDeg, 100 * f.upright_fraction, f.mean_tilt_deg));
+    if (f.mean_tilt_deg > PhysicsFacts::kUprightDeg) {
+      j->satisfied = false;
+      upright_advice("the task asks for an upright posture");
+    }
+  }
+}
+
 // evaluation code of someone else's: judge by task_score alone
 Status JudgeByScore(const VerdictInputs& in, const Metric& score, Judgement* j) {
   if (!score.present)
@@ -1192,6 +1263,7 @@ Result<std::string> RulesVerdict(const TaskSpec& task, const std::string& robot,
     Status judged = JudgeByScore(in, score, &j);
     if (!judged.ok()) return MakeError(judged.error());
   }
+  if (std::optional<PhysicsFacts> facts = ReadPhysicsFacts(prompt)) JudgePosture(in, *facts, &j);
   if (score.present) j.findings.push_back(fmt::format("task_score {:.3f}", score.mean));
   // a best that two iterations did not raise: the warm start keeps the agent
   // where it is, so the next one trains from scratch

@@ -44,6 +44,11 @@ struct TaskSpec {
   // forward / backward while hopping, for robots that can hop but do not
   // move by hopping (RulesDefaults::moves_by_hopping)
   bool hop = false;
+  // a posture the sentence names ("upright"): judged on the physics facts
+  bool upright = false;
+  // the sentence asks for flipping, lying or rolling: being upside down
+  // does not count against it
+  bool inversion_asked = false;
   std::string understood;               // e.g. "move forward at 2 m/s"
   std::string note;  // for people (`aro llm interpret`), never in the code
 };

@@ -1,16 +1,19 @@
 // [SECTION] evaluate
 // [SECTION] render
 // [SECTION] PE
-#include <filesystem>
-
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+
+#include <filesystem>
 
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
 #include "core/loop/stages.h"
 #include "core/protocol/worker_messages.h"
 #include "core/rl/trainer.h"
+#include "core/sim/episode.h"
+#include "core/sim/physics_facts.h"
+#include "core/sim/robot.h"
 
 namespace aro {
 
@@ -126,6 +129,22 @@ Result<MetricsRecord> EvaluateEpisodes(LoopContext& ctx, const std::string& eval
   return MakeError("evaluation worker " + exit.Describe());
 }
 
+// The physics facts of the episodes (core/sim/physics_facts.h), measured in
+// this process: no generated code runs. None (with a warning) when they
+// cannot be measured; the metrics stand without them.
+std::optional<PhysicsFacts> MeasureFacts(const LoopContext& ctx, int it, int c,
+                                         const std::vector<std::string>& files) {
+  auto model = LoadModel(ctx.services.robot.mjcf_path);
+  std::vector<RecordedEpisode> episodes;
+  for (const std::string& f : files)
+    if (auto ep = LoadEpisode(f)) episodes.push_back(std::move(ep).value());
+  Result<PhysicsFacts> facts = model ? MeasurePhysicsFacts(model->get(), episodes)
+                                     : Result<PhysicsFacts>(MakeError(model.error()));
+  if (facts) return std::move(facts).value();
+  spdlog::warn("iteration {} candidate {}: no physics facts: {}", it, c, facts.error());
+  return std::nullopt;
+}
+
 class EvaluateStage : public Stage {
  public:
   const char* name() const override { return "evaluate"; }
@@ -158,6 +177,7 @@ class EvaluateStage : public Stage {
       return;
     }
     metrics->reward_terms = ctx.services.store.ReadRewardTerms(it, c);
+    metrics->physics_facts = MeasureFacts(ctx, it, c, files);
     // unwritten metrics leave the candidate trained: resume evaluates it again
     if (!ctx.Written(ctx.services.store.WriteMetrics(it, c, *metrics))) return;
     ctx.Emit(EventType::kMetrics, it, c, "evaluate", "", metrics->MetricsJson());
@@ -267,6 +287,7 @@ class PeStage : public Stage {
                       {"training", JudgedTraining(ctx.services.store, it, c)},
                       {"candidate", c},
                       {"iteration", it}};
+    in.physics_facts = metrics.physics_facts;
     in.history = ctx.History();
     const std::string keyframes = ctx.services.store.paths().keyframes(it, c);
     if (ctx.services.config->keyframes_to_pe && FileExists(keyframes))

@@ -4,6 +4,7 @@
 # and below everything that speaks it (rl, run, loop, report, ui).
 add_library(aro_protocol STATIC
   code_check.cc
+  physics_facts.cc
   smoke_messages.cc
   training_records.cc
   worker_messages.cc

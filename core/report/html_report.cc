@@ -161,6 +161,37 @@ std::string MetricsTable(int iteration, const std::vector<CandidateData>& cands)
          "<th>min</th><th>max</th><th>episodes</th></tr>" + rows + "</table>";
 }
 
+// What the product measured from each candidate's episodes, beside the
+// evaluation function's metrics: the facts no generated code wrote.
+std::string PhysicsFactsTable(const std::vector<CandidateData>& cands) {
+  std::string rows;
+  for (const CandidateData& c : cands) {
+    if (!c.metrics || !c.metrics->physics_facts) continue;
+    const PhysicsFacts& f = *c.metrics->physics_facts;
+    std::string feet;
+    for (const auto& [foot, fraction] : f.foot_contact_fraction)
+      feet +=
+          fmt::format("{}{} {:.0f}%", feet.empty() ? "" : ", ", HtmlEscape(foot), 100 * fraction);
+    rows += fmt::format(
+        "<tr class=\"facts\" data-cand=\"{}\"><td>{}</td><td class=\"num\">{:.0f}%</td>"
+        "<td class=\"num upside-down\">{:.0f}%</td><td class=\"num\">{:.0f}</td>"
+        "<td class=\"num\">{} of {}</td><td class=\"num\">{:+.2f}, {:+.2f}, {:+.2f}</td>"
+        "<td class=\"num\">{:.3f} ({:.3f}..{:.3f})</td><td "
+        "class=\"num\">{:+.0f}</td><td>{}</td></tr>",
+        c.summary.candidate, c.summary.candidate, 100 * f.upright_fraction,
+        100 * f.upside_down_fraction, f.mean_tilt_deg, f.fallen_episodes, f.episodes,
+        f.mean_velocity[0], f.mean_velocity[1], f.mean_velocity[2], f.root_height_mean,
+        f.root_height_min, f.root_height_max, f.heading_change_deg, feet.empty() ? "-" : feet);
+  }
+  if (rows.empty()) return "";
+  return "<h3>Physics facts</h3><p class=\"muted\">Measured by ARO from the recorded episodes with "
+         "the simulator alone; no generated code wrote them.</p><table class=\"metrics\"><tr>"
+         "<th>candidate</th><th>upright</th><th>upside down</th><th>mean tilt (deg)</th>"
+         "<th>fallen episodes</th><th>mean velocity x, y, z (m/s)</th><th>root height (m)</th>"
+         "<th>heading change (deg)</th><th>feet on the ground</th></tr>" +
+         rows + "</table>";
+}
+
 std::string PlotBox(const std::string& title, const std::vector<PlotLine>& lines) {
   SvgPlotOptions o;
   o.title = title;
@@ -237,6 +268,7 @@ std::string IterationHtml(const RunStore& store, const IterationSummary& it, con
   std::string out = fmt::format("<h2 id=\"iter{0}\">Iteration {0}</h2>", it.iteration);
   out += "<h3>Verdict</h3>" + VerdictHtml(store, it.iteration);
   out += "<h3>Metrics</h3>" + MetricsTable(it.iteration, cands);
+  out += PhysicsFactsTable(cands);
   out += "<h3>Training</h3>" + CurvesHtml(cands);
   for (const CandidateData& c : cands) {
     out += fmt::format("<h3>Candidate {}: {}{}</h3>", c.summary.candidate, CandidateStatusName(c.summary.status),

@@ -403,12 +403,17 @@ nlohmann::json MetricsRecord::MetricsJson() const {
 nlohmann::json MetricsRecord::ToJson() const {
   nlohmann::json eps = nlohmann::json::array();
   for (const auto& ep : episodes) eps.push_back(ep);
-  return {{"episodes", eps}, {"metrics", MetricsJson()}, {"reward_terms", reward_terms.ToJson()}};
+  nlohmann::json j{
+      {"episodes", eps}, {"metrics", MetricsJson()}, {"reward_terms", reward_terms.ToJson()}};
+  if (physics_facts) j["physics_facts"] = physics_facts->ToJson();
+  return j;
 }
 
 MetricsRecord MetricsRecord::FromJson(const nlohmann::json& j) {
   MetricsRecord r;
   if (!j.is_object()) return r;
+  if (j.contains("physics_facts") && j["physics_facts"].is_object())
+    r.physics_facts = PhysicsFacts::FromJson(j["physics_facts"]);
   if (j.contains("episodes") && j["episodes"].is_array())
     for (const auto& ep : j["episodes"]) {
       std::map<std::string, double> row;

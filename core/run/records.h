@@ -8,18 +8,17 @@
 
 #include <cstdint>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
-#include "core/protocol/code_check.h"
-#include "core/protocol/worker_messages.h"
-
 #include "core/codegen/screen.h"
 #include "core/llm/settings.h"
+#include "core/protocol/code_check.h"
+#include "core/protocol/physics_facts.h"
+#include "core/protocol/worker_messages.h"
 
 namespace aro {
 
@@ -251,6 +250,8 @@ struct MetricsRecord {
   std::vector<std::map<std::string, double>> episodes;
   std::map<std::string, MetricStats> metrics;
   RewardTermHistory reward_terms;
+  // measured by the loop from the same episodes (none in runs made before)
+  std::optional<PhysicsFacts> physics_facts;
   double task_score() const;  // mean task_score, 0 if absent
   nlohmann::json MetricsJson() const;  // just the "metrics" object
   nlohmann::json ToJson() const;

@@ -487,6 +487,14 @@ std::vector<Event> RunStore::ReadEvents() const {
 IterationSummary RunStore::SummarizeIteration(int it, int candidates) const {
   IterationSummary s;
   s.iteration = it;
+  // a task_score saturates (every candidate past the target speed scores 1):
+  // a tie goes to the candidate the physics facts show less upside down and
+  // less fallen (no facts: none)
+  auto posture_cost = [&](int c) {
+    auto metrics = ReadMetrics(it, c);
+    if (!metrics || !metrics->physics_facts) return 0.0;
+    return metrics->physics_facts->upside_down_fraction + metrics->physics_facts->fallen_fraction();
+  };
   for (int c = 0; c < candidates; ++c) {
     CandidateState state = ReadCandidate(it, c);
     CandidateSummary cs;
@@ -496,7 +504,9 @@ IterationSummary RunStore::SummarizeIteration(int it, int candidates) const {
     cs.status = state.status;
     cs.reason = state.reason;
     cs.task_score = state.task_score;
-    if (cs.status == CandidateStatus::kEvaluated && cs.task_score > s.best_score) {
+    const bool tie = s.best_candidate >= 0 && std::fabs(cs.task_score - s.best_score) < 1e-9;
+    if (cs.status == CandidateStatus::kEvaluated &&
+        (tie ? posture_cost(c) < posture_cost(s.best_candidate) : cs.task_score > s.best_score)) {
       s.best_score = cs.task_score;
       s.best_candidate = c;
     }

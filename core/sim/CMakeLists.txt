@@ -10,7 +10,8 @@ add_library(aro_sim STATIC
   episode.cc
   rollout.cc
   describe.cc
+  physics_facts.cc
 )
 target_include_directories(aro_sim PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(aro_sim PUBLIC aro_common mujoco::mujoco PRIVATE Eigen3::Eigen)
+target_link_libraries(aro_sim PUBLIC aro_common aro_protocol mujoco::mujoco PRIVATE Eigen3::Eigen)
 target_compile_options(aro_sim PRIVATE -Wall -Wextra)

@@ -363,6 +363,64 @@ TEST_F(RulesTest, PeForStandAndSpeedTargets) {
   EXPECT_FALSE(other->satisfied);
 }
 
+// The physics facts decide where the metrics are blind: the issue's
+// half_cheetah ran backward on its back (task_score 1, its own "fell" and
+// "upright" metrics ignored) and was judged satisfied. Upside down most of
+// the time, it is not, and the verdict names it; the same metrics with an
+// upright torso pass; a task that asks to flip is not held to it; "upright"
+// is a posture the verdict checks.
+TEST_F(RulesTest, PeChecksEveryVerdictAgainstThePhysicsFacts) {
+  PeInputs pe;
+  pe.robot = "half_cheetah";
+  pe.task = "Move backward";
+  pe.performance = Perf({{"backward_velocity", 2.5}, {"task_score", 1.0}});
+  PhysicsFacts facts;
+  facts.episodes = 10;
+  facts.root_body = "torso";
+  facts.upside_down_fraction = 0.83;
+  facts.upright_fraction = 0.1;
+  facts.mean_tilt_deg = 150;
+  facts.fallen_episodes = 10;
+  facts.mean_fall_time_s = 1.2;
+  pe.physics_facts = facts;
+  auto on_back = RunPe(call_, pe);
+  ASSERT_TRUE(on_back.ok()) << on_back.error();
+  EXPECT_FALSE(on_back->satisfied) << on_back->analysis;
+  EXPECT_NE(on_back->analysis.find("upside down 83% of the time"), std::string::npos)
+      << on_back->analysis;
+  ASSERT_FALSE(on_back->suggestions.empty());
+  EXPECT_NE(on_back->suggestions[0].find("upright"), std::string::npos) << on_back->suggestions[0];
+  // the facts reach an LLM too: their own section of the PE prompt
+  auto messages = BuildPeMessages(PromptLibrary(), pe);
+  ASSERT_TRUE(messages.ok()) << messages.error();
+  EXPECT_NE(messages->back().text.find("upside down (over 120 deg) 83%"), std::string::npos);
+  EXPECT_NE(messages->back().text.find("neither the reward code nor the evaluation code"),
+            std::string::npos);
+
+  facts.upside_down_fraction = 0;
+  facts.upright_fraction = 0.95;
+  facts.mean_tilt_deg = 12;
+  facts.fallen_episodes = 0;
+  pe.physics_facts = facts;
+  auto upright = RunPe(call_, pe);
+  ASSERT_TRUE(upright.ok()) << upright.error();
+  EXPECT_TRUE(upright->satisfied) << upright->analysis;
+
+  // the humanoid's "Walk upright backward" walked bent 54 degrees at the waist
+  pe.robot = "humanoid";
+  pe.task = "Walk upright backward";
+  pe.performance = Perf({{"backward_velocity", 1.2}, {"fell", 0}, {"task_score", 1.0}});
+  facts.root_body = "torso";
+  facts.upright_fraction = 0.05;
+  facts.mean_tilt_deg = 54;
+  pe.physics_facts = facts;
+  auto bent = RunPe(call_, pe);
+  ASSERT_TRUE(bent.ok()) << bent.error();
+  EXPECT_FALSE(bent->satisfied) << bent->analysis;
+  EXPECT_NE(bent->analysis.find("keeping the torso upright"), std::string::npos) << bent->analysis;
+  EXPECT_NE(bent->analysis.find("mean tilt 54 deg"), std::string::npos) << bent->analysis;
+}
+
 // The Humanoid benchmark swung between falling and drifting when a larger
 // alive bonus diluted the penalties on motion; they now grow with it.
 TEST_F(RulesTest, StandPenaltiesGrowWithTheAliveBonus) {

@@ -1468,6 +1468,22 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
     }
   EXPECT_GE(scored, 1);
   EXPECT_NE(store.ReadAccepted(CodeKind::kEval, 0, -1)->code.find("m.set(\"success\""), std::string::npos);
+  // beside the evaluation function's metrics, the loop's own physics facts
+  // of the same episodes, which the PE is given in their own section
+  auto metrics = store.ReadMetrics(0, 0);
+  ASSERT_TRUE(metrics.has_value());
+  ASSERT_TRUE(metrics->physics_facts.has_value());
+  EXPECT_EQ(metrics->physics_facts->episodes, static_cast<int>(metrics->episodes.size()));
+  EXPECT_EQ(metrics->physics_facts->root_body, "torso");
+  EXPECT_TRUE(metrics->physics_facts->foot_contact_fraction.count("foot"));
+  auto transcript = ReadTranscript(store.paths().transcript());
+  ASSERT_TRUE(transcript.ok()) << transcript.error();
+  bool judged_with_facts = false;
+  for (const TranscriptEntry& e : *transcript)
+    if (e.tag.module == "pe")
+      judged_with_facts |= e.messages.dump().find(metrics->physics_facts->Describe().substr(
+                               0, 40)) != std::string::npos;
+  EXPECT_TRUE(judged_with_facts) << "the PE prompt lacks the candidate's physics facts";
 }
 
 // From the second iteration on a candidate starts from the best agent so far

@@ -235,6 +235,37 @@ TEST_F(RunStoreTest, AcceptedCodeNeedsItsLibraryRecordAndBestFollowsTheRule) {
   EXPECT_EQ(best->policy, "iter_00/cand_01/train/policy.bin");
 }
 
+// Two candidates at a saturated task_score: the one the physics facts show
+// less upside down and less fallen is the best (the half_cheetah
+// tie went to the one that fell more); without facts the first stays best.
+TEST_F(RunStoreTest, ATieAtTheSameScoreGoesToTheBetterPosture) {
+  RunRecord run;
+  run.config.candidates = 3;
+  auto store = RunStore::Create(dir_, run);
+  ASSERT_TRUE(store.ok()) << store.error();
+  CandidateState evaluated;
+  evaluated.status = CandidateStatus::kEvaluated;
+  evaluated.task_score = 1.0;
+  for (int c = 0; c < 3; ++c) ASSERT_TRUE(store->WriteCandidate(0, c, evaluated).ok());
+  EXPECT_EQ(store->SummarizeIteration(0, 3).best_candidate, 0);
+  for (int c = 0; c < 3; ++c) {
+    MetricsRecord metrics;
+    PhysicsFacts facts;
+    facts.episodes = 10;
+    facts.upside_down_fraction = c == 1 ? 0.1 : 0.8;
+    facts.fallen_episodes = c == 2 ? 10 : 6;
+    metrics.physics_facts = facts;
+    ASSERT_TRUE(store->WriteMetrics(0, c, metrics).ok());
+  }
+  IterationSummary it = store->SummarizeIteration(0, 3);
+  EXPECT_EQ(it.best_candidate, 1);
+  EXPECT_DOUBLE_EQ(it.best_score, 1.0);
+  // a higher score still wins over a better posture
+  evaluated.task_score = 1.0 + 1e-6;
+  ASSERT_TRUE(store->WriteCandidate(0, 2, evaluated).ok());
+  EXPECT_EQ(store->SummarizeIteration(0, 3).best_candidate, 2);
+}
+
 // The summary (aro report, the bench table) names the candidate best.json
 // does: an iteration evaluated but not yet judged (a run stopped before its
 // verdict) does not count once an earlier one was judged.

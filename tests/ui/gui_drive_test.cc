@@ -590,7 +590,8 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
 }
 
 // The Verdict panel's reward terms during training, opened with a click: a
-// table of terms by checkpoint, not JSON.
+// table of terms by checkpoint, not JSON; the candidate's physics facts
+// beside its metrics.
 TEST(GuiDrive, RewardTermsDuringTrainingAreATable) {
   const std::string root = testing::MakeTempDir("aro_gui_terms");
   const std::string run = root + "/run";
@@ -598,12 +599,28 @@ TEST(GuiDrive, RewardTermsDuringTrainingAreATable) {
   RunStore store(run);
   MetricsRecord m = *store.ReadMetrics(0, 0);
   m.reward_terms.terms["healthy"] = {0.98765432109876543, 123456.789012345};
+  PhysicsFacts facts;
+  facts.episodes = 10;
+  facts.root_body = "torso";
+  facts.upside_down_fraction = 0.83;
+  facts.fallen_episodes = 9;
+  facts.mean_fall_time_s = 1.5;
+  facts.foot_contact_fraction["foot"] = 0.4;
+  m.physics_facts = facts;
   ASSERT_TRUE(store.WriteMetrics(0, 0, m).ok());
   GuiSession gui;
   std::string why;
   if (!gui.Start({run}, &why)) GTEST_FAIL() << why;
   ASSERT_TRUE(gui.ClickButton("tree.iter0.cand0"));
   gui.Key("ctrl+6");
+  // the physics facts beside the metrics
+  EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
+    const std::string facts = s["texts"].value("verdict.physics_facts", "");
+    return facts.find("upside down (over 120 deg) 83%") != std::string::npos &&
+           facts.find("falls: 9 of 10 episodes") != std::string::npos &&
+           facts.find("foot on the ground 40%") != std::string::npos;
+  })) << gui.State()["texts"].dump(1);
+  EXPECT_TRUE(gui.Screenshot("verdict_physics_facts"));
   ASSERT_TRUE(gui.ClickButton("verdict.reward_terms"));
   EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) {
     return s["texts"].value("verdict.reward_terms", "") == "forward | 1 | 2\nhealthy | 0.9877 | 1.235e+05";
