@@ -849,9 +849,14 @@ std::string EvaluationScore(const TaskSpec& task, const TaskTargets& t) {
       out += fmt::format("  m.set(\"{}_velocity\", v);\n",
                          task.skill == Skill::kForward ? "forward" : "backward");
       if (t.speed_tolerance > 0) {
+        // how much of the task was done: the share of the target speed
+        // reached (a robot at a seventh of it scores a seventh), falling as
+        // it overshoots; the tolerance is the success check's
         out += "  m.set(\"speed_error\", std::fabs(v - kTargetSpeed));\n";
-        out += fmt::format("  m.set(\"task_score\", std::exp(-std::fabs(v - kTargetSpeed) / "
-                           "(2.0 * kSpeedTolerance)){}{});\n", hop_factor, alive_factor);
+        out += fmt::format(
+            "  m.set(\"task_score\", aro::clamp01(1.0 - std::fabs(v - kTargetSpeed) / "
+            "std::fmax(kTargetSpeed, kSpeedTolerance)){}{});\n",
+            hop_factor, alive_factor);
       } else {
         out += fmt::format("  m.set(\"task_score\", aro::clamp01(v / kTargetSpeed){}{});\n",
                            hop_factor, alive_factor);

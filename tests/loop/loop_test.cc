@@ -25,6 +25,7 @@
 #include "core/common/fs.h"
 #include "core/common/paths.h"
 #include "core/llm/prompts.h"
+#include "core/llm/rules_provider.h"
 #include "core/llm/transcript.h"
 #include "core/loop/loop_context.h"
 #include "core/loop/progress.h"
@@ -894,6 +895,56 @@ std::string EvaluateWith(const std::string& dir, const std::string& episode,
                             "#include \"aro_api.h\"\nextern \"C\" void aro_evaluate(const "
                             "aro::Episode& ep, aro::Metrics& m) {\n  " + body + "\n}\n")}};
   return WorkerError({"evaluate", request.dump()}, dir, exit_code);
+}
+
+// A score says how much of the task was done: the rules evaluation of "walk
+// backwards slowly" on the hopper (0.15 m/s) gave 0.528 to a hopper moving
+// back at 0.022 m/s; it now scores the share of the target speed reached.
+TEST(WorkersTest, ARulesSpeedScoreIsTheShareOfTheTargetReached) {
+  const std::string dir = testing::MakeTempDir("aro_eval");
+  auto spec = FindRobot("hopper");
+  ASSERT_TRUE(spec.ok()) << spec.error();
+  auto model = LoadModel(spec->mjcf_path);
+  ASSERT_TRUE(model.ok()) << model.error();
+  const mjModel* m = model->get();
+  auto task = InterpretTask("walk backwards slowly", "hopper");
+  ASSERT_TRUE(task.ok()) << task.error();
+  ASSERT_TRUE(task->target_speed.has_value());
+  const double dt = m->opt.timestep * spec->frame_skip;
+  std::vector<std::string> episodes;
+  for (double speed : {0.022, *task->target_speed}) {
+    RecordedEpisode ep;
+    ep.robot = "hopper";
+    ep.dt = dt;
+    ep.nq = m->nq, ep.nv = m->nv, ep.nu = m->nu;
+    for (int step = 0; step <= 250; ++step) {
+      std::vector<double> q(m->qpos0, m->qpos0 + m->nq);
+      q[0] -= speed * dt * step;
+      ep.qpos.push_back(q);
+      ep.qvel.push_back(std::vector<double>(m->nv, 0.0));
+      if (step < 250) ep.action.push_back(std::vector<double>(m->nu, 0.0)), ep.reward.push_back(0);
+    }
+    episodes.push_back(fmt::format("{}/episode_{}.json", dir, episodes.size()));
+    ASSERT_TRUE(SaveEpisode(episodes.back(), ep).ok());
+  }
+  EvaluateRequest request{"hopper", CompileIn(dir, "eval", RulesEvaluationCode(*task, "hopper")),
+                          episodes};
+  WorkerLimits limits;
+  limits.timeout_s = 120;
+  LocalLauncher launcher;
+  auto worker = launcher.Launch(
+      SandboxedWorkerSpec({"evaluate", request.ToJson().dump()}, dir, limits), nullptr);
+  ASSERT_TRUE(worker.ok()) << worker.error();
+  (*worker)->Wait();
+  std::vector<double> scores;
+  for (const auto& line : (*worker)->messages())
+    if (auto message = MessageFromJson(line))
+      if (const auto* result = std::get_if<EpisodeMetricsMessage>(&*message))
+        for (const auto& metrics : result->episodes) scores.push_back(metrics.at("task_score"));
+  ASSERT_EQ(scores.size(), 2u);
+  EXPECT_NEAR(scores[0], 0.022 / *task->target_speed, 0.02);
+  EXPECT_NEAR(scores[1], 1.0, 0.02);
+  fs::remove_all(dir);
 }
 
 // An out-of-range read gives NaN: the workers' non-finite errors name it.
