@@ -45,7 +45,7 @@ void Ping(LlmCommandState& st, CommandContext& context) {
   }
   std::printf("provider: %s\n", DescribeLlmSettings(settings.value()).c_str());
   ChatOptions options;
-  options.tag.module = "ping";
+  options.tag.module = LlmModule::kPing;
   options.max_tokens = 16;
   if (st.stream) options.on_delta = [](const std::string& d) {
     std::fputs(d.c_str(), stdout);
@@ -104,24 +104,24 @@ Inputs FirstInputs(const RobotPromptFacts& robot, const std::string& task, Examp
 }
 
 // The module's messages with the inputs of the loop's first iteration
-Result<std::vector<ChatMessage>> FirstPrompt(const PromptLibrary& prompts,
-                                             const std::string& module,
+Result<std::vector<ChatMessage>> FirstPrompt(const PromptLibrary& prompts, LlmModule module,
                                              const RobotPromptFacts& robot,
                                              const std::string& task) {
-  if (module == "ee")
+  if (module == LlmModule::kEe)
     return BuildEeMessages(prompts,
                            EeInputs{robot.identity, task, robot.mjcf, robot.description, {}});
-  if (module == "rfg")
+  if (module == LlmModule::kRfg)
     return BuildRfgMessages(prompts, FirstInputs<RfgInputs>(robot, task, ExampleKind::kReward,
                                                             /*or_hopper=*/true));
-  if (module == "efg")
+  if (module == LlmModule::kEfg)
     return BuildEfgMessages(prompts, FirstInputs<EfgInputs>(robot, task, ExampleKind::kEvaluation,
                                                             /*or_hopper=*/true));
   // as the loop's PE: the robot's own example reward only
-  if (module == "pe")
+  if (module == LlmModule::kPe)
     return BuildPeMessages(prompts, FirstInputs<PeInputs>(robot, task, ExampleKind::kReward,
                                                           /*or_hopper=*/false));
-  return MakeError("unknown module '" + module + "': use ee, rfg, efg or pe");
+  return MakeError(std::string("module '") + LlmModuleName(module) +
+                   "' has no prompt: use ee, rfg, efg or pe");
 }
 
 void RenderPrompt(LlmCommandState& st, CommandContext& context) {
@@ -138,7 +138,15 @@ void RenderPrompt(LlmCommandState& st, CommandContext& context) {
     return;
   }
   PromptLibrary prompts(settings->prompt_dir);
-  auto messages = FirstPrompt(prompts, st.module, *robot, st.task);
+  // the module word is parsed once, here at the command line
+  const std::optional<LlmModule> module = ParseLlmModule(st.module);
+  if (!module) {
+    std::fprintf(stderr, "aro llm render-prompt: unknown module '%s': use ee, rfg, efg or pe\n",
+                 st.module.c_str());
+    context.exit_code = 2;
+    return;
+  }
+  auto messages = FirstPrompt(prompts, *module, *robot, st.task);
   if (!messages.ok()) {
     std::fprintf(stderr, "aro llm render-prompt: %s\n", messages.error().c_str());
     context.exit_code = 2;
@@ -154,7 +162,7 @@ void RenderPrompt(LlmCommandState& st, CommandContext& context) {
     return;
   }
   ChatOptions options;
-  options.tag.module = st.module;
+  options.tag.module = *module;
   auto reply = provider.value()->Chat(messages.value(), options);
   if (!reply.ok()) {
     std::fprintf(stderr, "aro llm render-prompt: %s\n", reply.error().c_str());

@@ -495,6 +495,10 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
   auto* steps = new long long(0);
   cmd->add_option("run", *dir, "Run directory")->required();
   cmd->add_flag("--quiet", *quiet, "No status lines");
+  auto* no_gui = new bool(false);
+  cmd->add_flag("--no-gui", *no_gui,
+                "Accepted as `aro run` takes it: resume always runs in batch mode (the "
+                "workbench's New run > Continue here drives a run in the window)");
   cmd->add_option("--iterations", *iterations,
                   "Raise the most iterations: a run that ended not satisfied goes on")
       ->check(CLI::Range(1, 1000));
@@ -512,8 +516,9 @@ void SetUpResume(CLI::App& root, CommandContext& context) {
     bool any_flag = false;
     for (const auto* opt : cmd->get_options()) {
       const std::string& name = opt->get_name();
-      if (opt->count() > 0 && name != "run" && name != "--quiet" && name != "--iterations" &&
-          name != "--steps" && worker_flags->get_option_no_throw(name) == nullptr)
+      if (opt->count() > 0 && name != "run" && name != "--quiet" && name != "--no-gui" &&
+          name != "--iterations" && name != "--steps" &&
+          worker_flags->get_option_no_throw(name) == nullptr)
         any_flag = true;
     }
     if (any_flag) {

@@ -178,6 +178,14 @@ ExistingTraining InspectTraining(const std::string& dir) {
 // already holds, unless --force; --resume continues one of the same kind
 // (with or without --reward).
 bool MayTrainInto(const TrainArgs& a) {
+  // a run's folder is the run store's alone, --force or not
+  if (FileExists(RunPaths(a.out).run_json())) {
+    std::fprintf(stderr,
+                 "aro train: %s is a run folder (run.json): its files would mix with the "
+                 "training's; choose another --out (a run's candidates train with `aro resume`)\n",
+                 a.out.c_str());
+    return false;
+  }
   const std::string own = a.reward.empty() ? a.out : CandidatePaths(a.out).train_dir();
   const std::string other = a.reward.empty() ? CandidatePaths(a.out).train_dir() : a.out;
   if (a.force) return true;
@@ -211,6 +219,35 @@ bool MayTrainInto(const TrainArgs& a) {
 
 // Every setting of `config` as key=value: the worker then trains with the
 // same settings as `aro train` without --reward, not the loop's schedule.
+// A run no longer than its random warm-up never updates the networks (5000
+// steps against the default learning_starts of 10000 "trained" and learned
+// nothing): unless the user chose learning_starts, it is scaled as `aro
+// run` scales it; a chosen one that leaves no update is warned about.
+void WarnOrScaleWarmUp(const std::vector<std::string>& settings, SacConfig* config) {
+  if (config->learning_starts < config->total_steps) return;
+  const bool chosen = std::any_of(settings.begin(), settings.end(), [](const std::string& s) {
+    return s.rfind("learning_starts=", 0) == 0;
+  });
+  if (chosen) {
+    std::fprintf(stderr,
+                 "aro train: warning: learning_starts=%lld is not below the %lld steps: the "
+                 "networks are never updated (nothing is learned)\n",
+                 static_cast<long long>(config->learning_starts),
+                 static_cast<long long>(config->total_steps));
+    return;
+  }
+  int64_t scaled = std::min<int64_t>(10000, std::max<int64_t>(1000, config->total_steps / 10));
+  if (scaled >= config->total_steps)
+    scaled = std::max<int64_t>(config->batch_size, config->total_steps / 2);
+  std::fprintf(stderr,
+               "aro train: note: %lld steps are within the default warm-up of %lld random steps; "
+               "learning_starts is %lld for this run, as `aro run` scales it (--sac "
+               "learning_starts=N to choose)\n",
+               static_cast<long long>(config->total_steps),
+               static_cast<long long>(config->learning_starts), static_cast<long long>(scaled));
+  config->learning_starts = scaled;
+}
+
 std::vector<std::string> AllSettings(const SacConfig& config) {
   std::vector<std::string> out;
   const nlohmann::json settings = config.ToJson();
@@ -346,6 +383,7 @@ void SetUpTrain(CLI::App& root, CommandContext& context) {
       return;
     }
     if (a->steps > 0) config.total_steps = a->steps;
+    WarnOrScaleWarmUp(a->config, &config);
     auto env = Env::Create(a->robot);
     if (!env) {
       context.exit_code = Failed(env.error(), 2);

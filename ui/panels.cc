@@ -925,8 +925,8 @@ void DrawPromptsPanel(WorkbenchState& s) {
   }
   for (int i : entries) {
     const TranscriptEntry& e = run.transcript[i];
-    std::string label = fmt::format("{} c{} a{} t{}##e{}", e.tag.module, e.tag.candidate,
-                                    e.tag.attempt, e.tag.turn, i);
+    std::string label = fmt::format("{} c{} a{} t{}##e{}", LlmModuleName(e.tag.module),
+                                    e.tag.candidate, e.tag.attempt, e.tag.turn, i);
     if (!e.error.empty()) ImGui::PushStyleColor(ImGuiCol_Text, kBad);
     if (ImGui::Selectable(label.c_str(), selected == i)) s.prompt_index = i;
     if (!e.error.empty()) ImGui::PopStyleColor();

@@ -573,7 +573,10 @@ CheckResult CheckCandidate(const std::string& source, CodeKind kind, const std::
     r.message = "the code does not compile:\n" + r.compile.condensed;
     return r;
   }
-  CheckResult smoke = SmokeTest(r.compile.library_path, kind, robot, candidate_dir, o.smoke);
+  // the child runs in the candidate folder: a relative MJCF path is the
+  // caller's, so it goes as the absolute one (RobotIdentity)
+  CheckResult smoke =
+      SmokeTest(r.compile.library_path, kind, RobotIdentity(*spec), candidate_dir, o.smoke);
   smoke.screen = r.screen;
   smoke.compile = r.compile;
   return smoke;

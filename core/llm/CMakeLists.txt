@@ -11,6 +11,7 @@ add_library(aro_llm STATIC
   rules_provider.cc
   settings.cc
   modules.cc
+  provider.cc
 )
 target_include_directories(aro_llm PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(aro_llm PUBLIC aro_common aro_protocol nlohmann_json::nlohmann_json PRIVATE aro_sim CURL::libcurl fmt::fmt)

@@ -5,7 +5,7 @@
 namespace aro {
 namespace {
 
-ChatOptions Options(const ModuleCall& call, const std::string& module, int turn) {
+ChatOptions Options(const ModuleCall& call, LlmModule module, int turn) {
   ChatOptions o;
   o.tag = call.tag;
   o.tag.module = module;
@@ -19,11 +19,12 @@ ChatOptions Options(const ModuleCall& call, const std::string& module, int turn)
 
 // parse the reply to turn 0, and on failure one follow-up naming the problem
 template <typename T, typename Parse, typename FollowUp>
-Result<std::pair<T, int>> ParseOrFollowUp(const ModuleCall& call, const std::string& module,
+Result<std::pair<T, int>> ParseOrFollowUp(const ModuleCall& call, LlmModule module,
                                           std::vector<ChatMessage> messages,
                                           const Result<ChatReply>& reply, Parse parse,
                                           FollowUp follow_up, std::string* reply_text) {
-  if (!reply.ok()) return MakeError(fmt::format("{}: {}", module, reply.error()), reply.code());
+  if (!reply.ok())
+    return MakeError(fmt::format("{}: {}", LlmModuleName(module), reply.error()), reply.code());
   Result<T> parsed = parse(reply->text);
   if (parsed.ok()) {
     *reply_text = reply->text;
@@ -34,11 +35,13 @@ Result<std::pair<T, int>> ParseOrFollowUp(const ModuleCall& call, const std::str
   messages.push_back({"user", follow_up(problem), {}});
   auto second = call.provider->Chat(messages, Options(call, module, 1));
   if (!second.ok())
-    return MakeError(fmt::format("{} (follow-up): {}", module, second.error()), second.code());
+    return MakeError(fmt::format("{} (follow-up): {}", LlmModuleName(module), second.error()),
+                     second.code());
   Result<T> again = parse(second->text);
   if (!again.ok())
     return MakeError(fmt::format("{}: the reply could not be used ({}), nor the reply to "
-                                 "the follow-up ({})", module, problem, again.error()),
+                                 "the follow-up ({})",
+                                 LlmModuleName(module), problem, again.error()),
                      ErrorCode::kUnusableReply);
   *reply_text = second->text;
   return std::make_pair(std::move(again.value()), 2);
@@ -46,7 +49,7 @@ Result<std::pair<T, int>> ParseOrFollowUp(const ModuleCall& call, const std::str
 
 // chat, parse, and on failure one follow-up naming the problem
 template <typename T, typename Parse, typename FollowUp>
-Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, const std::string& module,
+Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, LlmModule module,
                                      std::vector<ChatMessage> messages, Parse parse,
                                      FollowUp follow_up, std::string* reply_text) {
   if (call.provider == nullptr) return MakeError("no LLM provider configured");
@@ -64,9 +67,8 @@ Result<CodeResult> ToCodeResult(Result<std::pair<ExtractedCode, int>> result, st
   return out;
 }
 
-Result<CodeResult> RunCode(const ModuleCall& call, const std::string& module,
-                           Result<std::vector<ChatMessage>> messages,
-                           const std::string& function) {
+Result<CodeResult> RunCode(const ModuleCall& call, LlmModule module,
+                           Result<std::vector<ChatMessage>> messages, const std::string& function) {
   if (!messages.ok()) return MakeError(messages.error());
   std::string reply;
   auto result = ChatParsed<ExtractedCode>(
@@ -83,7 +85,7 @@ Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
   if (!messages.ok()) return MakeError(messages.error());
   std::string reply;
   auto result = ChatParsed<std::string>(
-      call, "ee", std::move(messages.value()), ParseDescription,
+      call, LlmModule::kEe, std::move(messages.value()), ParseDescription,
       [](const std::string& problem) {
         return "Your previous reply could not be used: " + problem +
                ". Reply with the environment description as plain text.";
@@ -94,7 +96,7 @@ Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
 }
 
 Result<CodeResult> RunRfg(const ModuleCall& call, const RfgInputs& inputs) {
-  return RunCode(call, "rfg", BuildRfgMessages(*call.prompts, inputs), kRewardFunction);
+  return RunCode(call, LlmModule::kRfg, BuildRfgMessages(*call.prompts, inputs), kRewardFunction);
 }
 
 std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& calls,
@@ -105,7 +107,8 @@ std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& cal
   if (!messages.ok() || calls[0].provider == nullptr)
     return std::vector<Result<CodeResult>>(
         n, MakeError(messages.ok() ? "no LLM provider configured" : messages.error()));
-  auto replies = calls[0].provider->ChatChoices(*messages, Options(calls[0], "rfg", 0), n);
+  auto replies =
+      calls[0].provider->ChatChoices(*messages, Options(calls[0], LlmModule::kRfg, 0), n);
   if (static_cast<int>(replies.size()) < n)
     replies.resize(n, MakeError("the LLM provider returned fewer choices than asked"));
   std::vector<Result<CodeResult>> out;
@@ -115,7 +118,7 @@ std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& cal
     if (replies[i].ok() && call.on_delta) call.on_delta(replies[i]->text);
     std::string reply;
     auto result = ParseOrFollowUp<ExtractedCode>(
-        call, "rfg", *messages, replies[i],
+        call, LlmModule::kRfg, *messages, replies[i],
         [&](const std::string& text) { return ExtractCode(text, kRewardFunction); },
         [&](const std::string& problem) { return CodeFollowUp(problem, kRewardFunction); }, &reply);
     out.push_back(ToCodeResult(std::move(result), reply));
@@ -124,14 +127,14 @@ std::vector<Result<CodeResult>> RunRfgChoices(const std::vector<ModuleCall>& cal
 }
 
 Result<CodeResult> RunEfg(const ModuleCall& call, const EfgInputs& inputs) {
-  return RunCode(call, "efg", BuildEfgMessages(*call.prompts, inputs), kEvaluateFunction);
+  return RunCode(call, LlmModule::kEfg, BuildEfgMessages(*call.prompts, inputs), kEvaluateFunction);
 }
 
 Result<Verdict> RunPe(const ModuleCall& call, const PeInputs& inputs) {
   auto messages = BuildPeMessages(*call.prompts, inputs);
   if (!messages.ok()) return MakeError(messages.error());
   std::string reply;
-  auto result = ChatParsed<Verdict>(call, "pe", std::move(messages.value()), ParseVerdict,
+  auto result = ChatParsed<Verdict>(call, LlmModule::kPe, std::move(messages.value()), ParseVerdict,
                                     VerdictFollowUp, &reply);
   if (!result.ok()) return MakeError(result.error(), result.code());
   return result->first;

@@ -14,6 +14,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/common/result.h"
@@ -31,8 +32,16 @@ struct ChatMessage {
 // the replay provider matches on (module, iteration, candidate, attempt,
 // turn). `turn` is 0 for the first request and 1 for the follow-up that asks
 // again after a reply could not be parsed.
+// The module a request is for: the four ARO modules, and a connection check.
+enum class LlmModule { kEe, kRfg, kEfg, kPe, kPing };
+// "ee", "rfg", "efg", "pe", "ping": the one spelling in transcripts,
+// events, prompts' "Module:" line and the command line
+const char* LlmModuleName(LlmModule module);
+// nullopt for any other word (callers say which ones they know)
+std::optional<LlmModule> ParseLlmModule(std::string_view name);
+
 struct RequestTag {
-  std::string module;  // "ee", "rfg", "efg", "pe" or "ping"
+  LlmModule module = LlmModule::kPing;
   int iteration = 0;
   int candidate = 0;
   int attempt = 0;

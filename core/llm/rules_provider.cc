@@ -622,8 +622,11 @@ void AddMotionTerms(const TaskSpec& task, const RulesDefaults& p, std::vector<Te
   if (alive_bonus) terms->push_back(AliveBonusTerm(p));
 }
 
-// the reward's terms from the library, in the order the code adds them
-std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p) {
+// the reward's terms from the library, in the order the code adds them; a
+// moving reward gets the upright term when the task names the posture or
+// the constants (a verdict's suggestion, the judged reward) have it
+std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p,
+                           const WeightMap& overrides) {
   std::vector<Term> terms;
   const bool alive_bonus = HasAliveBonus(p);
   switch (task.skill) {
@@ -631,6 +634,9 @@ std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p) {
     case Skill::kBackward:
       AddMotionTerms(task, p, &terms);
       if (task.hop) terms.push_back(HopTerm());
+      if (!p.upright.empty() && (task.upright || overrides.count("kUprightWeight")))
+        terms.push_back(
+            {"kUprightWeight", 1.0, "reward for an upright torso", "upright", "W * upright"});
       break;
     case Skill::kHop:
       if (alive_bonus) terms.push_back(AliveBonusTerm(p));
@@ -768,7 +774,7 @@ double SpeedCapFloor(double task_speed) { return kMinSpeedCapRatio * task_speed;
 std::string RulesRewardCode(const TaskSpec& task, const std::string& robot,
                             const WeightMap& overrides, int candidate) {
   const RulesDefaults p = RulesFor(robot);
-  const std::vector<Term> terms = TermsFor(task, p);
+  const std::vector<Term> terms = TermsFor(task, p, overrides);
   const std::string primary = PrimaryConstant(task);
   std::string out =
       Header("Reward", task, robot,
@@ -1187,10 +1193,9 @@ void JudgePosture(const VerdictInputs& in, const PhysicsFacts& f, Judgement* j) 
     if (in.weights.count("kUprightWeight"))
       j->suggestions.push_back(Change(in.weights, "kUprightWeight", 0.5, 2.0, why));
     else
-      j->suggestions.push_back(std::string("add an upright term (reward the ") + body +
-                               "'s z axis pointing up, e.g. its xmat[8]) and end or penalise "
-                               "episodes where it turns over: " +
-                               why);
+      j->suggestions.push_back(fmt::format(
+          "increase kUprightWeight from 0 to 1 (add a term rewarding an upright {}: {})", body,
+          why));
   };
   if (!in.task.inversion_asked && f.upside_down_fraction > kMaxUpsideDown) {
     j->satisfied = false;
@@ -1308,9 +1313,15 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
     }
   if (prompt == nullptr) return MakeError("the rules provider got no user message");
   const std::string& text = prompt->text;
-  std::string module = Lower(PromptHeader(text, "Module").value_or(options.tag.module));
+  const std::string module_name =
+      Lower(PromptHeader(text, "Module").value_or(LlmModuleName(options.tag.module)));
+  const std::optional<LlmModule> parsed_module = ParseLlmModule(module_name);
+  if (!parsed_module)
+    return MakeError("the rules provider does not know the module '" + module_name +
+                     "' (it answers ee, rfg, efg, pe and ping)");
+  const LlmModule module = *parsed_module;
   std::string reply;
-  if (module == "ping") {
+  if (module == LlmModule::kPing) {
     reply = "pong";
   } else {
     auto robot = PromptHeader(text, "Robot");
@@ -1318,7 +1329,7 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
     if (!robot || !sentence)
       return MakeError("the rules provider needs the \"Robot:\" and \"Task:\" header lines "
                        "of the shipped prompt templates; a custom prompt folder must keep them");
-    if (module == "ee") {
+    if (module == LlmModule::kEe) {
       auto description = PromptSection(text, "DESCRIPTION");
       reply = description && *description != "(none)"
                   ? *description
@@ -1326,7 +1337,7 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
     } else {
       auto task = InterpretTask(*sentence, *robot);
       if (!task.ok()) return MakeError(task.error());
-      if (module == "rfg") {
+      if (module == LlmModule::kRfg) {
         // after a regression: the best iteration's constants, without the
         // suggestions made about the worse reward; otherwise start from the
         // judged reward's constants, so tuning accumulates over iterations
@@ -1348,16 +1359,16 @@ Result<ChatReply> RulesProvider::Chat(const std::vector<ChatMessage>& messages,
           applied = " Applied suggestions:" + applied + ".";
         reply = fmt::format("Reward for \"{}\" (understood: {}).{}\n\n```cpp\n{}```\n", *sentence,
                             task->understood, applied, code);
-      } else if (module == "efg") {
+      } else if (module == LlmModule::kEfg) {
         reply = fmt::format("Evaluation for \"{}\" (understood: {}).\n\n```cpp\n{}```\n",
                             *sentence, task->understood,
                             RulesEvaluationCode(task.value(), *robot));
-      } else if (module == "pe") {
+      } else if (module == LlmModule::kPe) {
         auto verdict = RulesVerdict(task.value(), *robot, text);
         if (!verdict.ok()) return MakeError(verdict.error());
         reply = verdict.value();
       } else {
-        return MakeError("the rules provider does not know the module '" + module + "'");
+        return MakeError("the rules provider does not know the module '" + module_name + "'");
       }
     }
   }

@@ -55,7 +55,7 @@ std::string Difference(const json& recorded, const json& now) {
 }  // namespace
 
 std::string DescribeTag(const RequestTag& tag) {
-  return fmt::format("{} iteration {} candidate {} attempt {} turn {}", tag.module,
+  return fmt::format("{} iteration {} candidate {} attempt {} turn {}", LlmModuleName(tag.module),
                      tag.iteration, tag.candidate, tag.attempt, tag.turn);
 }
 
@@ -76,7 +76,7 @@ json MessagesToJson(const std::vector<ChatMessage>& messages) {
 
 json EntryToJson(const TranscriptEntry& e) {
   json j = {{"time", e.time},
-            {"module", e.tag.module},
+            {"module", LlmModuleName(e.tag.module)},
             {"iteration", e.tag.iteration},
             {"candidate", e.tag.candidate},
             {"attempt", e.tag.attempt},
@@ -101,7 +101,10 @@ Result<TranscriptEntry> EntryFromJson(const json& j) {
   try {
     TranscriptEntry e;
     e.time = j.value("time", "");
-    e.tag.module = j.at("module").get<std::string>();
+    const std::string module = j.at("module").get<std::string>();
+    auto parsed = ParseLlmModule(module);
+    if (!parsed) return MakeError("bad transcript entry: unknown module \"" + module + "\"");
+    e.tag.module = *parsed;
     e.tag.iteration = j.value("iteration", 0);
     e.tag.candidate = j.value("candidate", 0);
     e.tag.attempt = j.value("attempt", 0);
@@ -224,7 +227,7 @@ std::vector<Result<ChatReply>> RecordingProvider::ChatChoices(
 
 void RecordingProvider::Record(const std::vector<ChatMessage>& messages, const RequestTag& tag,
                                const Result<ChatReply>& reply) {
-  if (reply.ok() && meter_ != nullptr) meter_->Add(tag.module, reply.value());
+  if (reply.ok() && meter_ != nullptr) meter_->Add(LlmModuleName(tag.module), reply.value());
   if (transcript_ == nullptr) return;
   TranscriptEntry e;
   e.time = NowUtc();

@@ -78,7 +78,7 @@ class ReplayProvider : public LlmProvider {
   int prompt_mismatches() const { return mismatches_; }
 
  private:
-  using Key = std::tuple<std::string, int, int, int, int>;
+  using Key = std::tuple<LlmModule, int, int, int, int>;
   std::string path_;
   std::string model_ = "replay";
   std::map<Key, TranscriptEntry> entries_;

@@ -195,14 +195,14 @@ void LoopContext::SafePoint() {
   }
 }
 
-ModuleCall LoopContext::Call(const std::string& module, int it, int cand, int attempt) {
+ModuleCall LoopContext::Call(LlmModule module, int it, int cand, int attempt) {
   ModuleCall call;
   call.provider = services.llm;
   call.prompts = services.prompts;
   call.tag = RequestTag{module, it, std::max(cand, 0), attempt, 0};
   call.cancel = &cancel;
   call.on_delta = [this, it, cand, module](const std::string& d) {
-    Emit(EventType::kLlmDelta, it, cand, module, d);
+    Emit(EventType::kLlmDelta, it, cand, LlmModuleName(module), d);
   };
   return call;
 }

@@ -127,12 +127,15 @@ class LoopContext {
   // so no sender waits for a loop that is gone.
   void RefuseCommandsLeft(const std::string& reason) { DrainCommandFile(&reason); }
   // A module call through the recording provider, streaming deltas as events.
-  ModuleCall Call(const std::string& module, int it, int cand, int attempt);
+  ModuleCall Call(LlmModule module, int it, int cand, int attempt);
   // Publishes the exchange's outcome and passes the result on.
   template <typename T>
-  Result<T> Exchanged(Result<T> r, const std::string& module, int it, int cand, int attempt) const {
-    Emit(EventType::kLlmExchange, it, cand, module, "",
-         {{"module", module}, {"attempt", attempt}, {"ok", r.ok()}, {"error", r.ok() ? "" : r.error()}});
+  Result<T> Exchanged(Result<T> r, LlmModule module, int it, int cand, int attempt) const {
+    Emit(EventType::kLlmExchange, it, cand, LlmModuleName(module), "",
+         {{"module", LlmModuleName(module)},
+          {"attempt", attempt},
+          {"ok", r.ok()},
+          {"error", r.ok() ? "" : r.error()}});
     return r;
   }
   // status.json and its event (a failed write stops the run: Written)

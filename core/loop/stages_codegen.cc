@@ -63,7 +63,7 @@ RfgInputs RewardInputs(LoopContext& ctx, const IterationState& state, const std:
 Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, const IterationState& state,
                               int cand, int attempt, const std::string& last_code,
                               const std::string& errors) {
-  const std::string module = CodeModuleName(kind);
+  const LlmModule module = CodeModule(kind);
   const int it = state.it;
   if (kind == CodeKind::kReward) {
     RfgInputs in = RewardInputs(ctx, state, last_code, errors);
@@ -88,7 +88,7 @@ Result<CodeResult> AskForCode(LoopContext& ctx, CodeKind kind, const IterationSt
 Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const IterationState& state,
                                 int cand, int a, const std::string& last_code,
                                 const std::string& errors, const Result<CodeResult>* asked) {
-  const std::string module = CodeModuleName(kind);
+  const LlmModule module = CodeModule(kind);
   const int it = state.it;
   const std::string dir = ctx.services.store.AttemptDir(kind, it, cand, a);
   ctx.SafePoint();
@@ -96,7 +96,8 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const Iteration
   auto extracted =
       asked != nullptr ? *asked : AskForCode(ctx, kind, state, cand, a, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
-    return MakeError(module + ": " + extracted.error(), extracted.code());
+    return MakeError(std::string(LlmModuleName(module)) + ": " + extracted.error(),
+                     extracted.code());
   CodeAttempt attempt;
   attempt.dir = dir;
   CheckRecord check;
@@ -107,7 +108,7 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const Iteration
     attempt.code = extracted->code;
     if (auto s = ctx.services.store.WriteAttemptCode(dir, kind, attempt.code); !s)
       return MakeError(s.error());
-    ctx.Emit(EventType::kStageStarted, it, cand, module + "_check");
+    ctx.Emit(EventType::kStageStarted, it, cand, std::string(LlmModuleName(module)) + "_check");
     check = CheckGeneratedCode(attempt.code, kind, RobotIdentity(ctx.services.robot), dir);
   }
   if (auto s = ctx.services.store.WriteAttemptCheck(dir, check); !s) return MakeError(s.error());
@@ -120,7 +121,7 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const Iteration
 Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind,
                                         const IterationState& state, int cand,
                                         const Result<CodeResult>* first_reply) {
-  const std::string module = CodeModuleName(kind);
+  const LlmModule module = CodeModule(kind);
   const int it = state.it;
   std::string last_code, errors;
   for (int a = 0; a < ctx.services.config->repair_attempts; ++a) {
@@ -145,13 +146,16 @@ Result<AcceptedCode> GenerateWithRepair(LoopContext& ctx, CodeKind kind,
       attempt = std::move(made).value();
     }
     const CheckRecord& check = *attempt.check;
-    ctx.Emit(EventType::kCodeChecked, it, cand, module, check.message,
-             {{"kind", CodeKindName(kind)}, {"attempt", a}, {"ok", check.ok}, {"stage", CheckStageName(check.stage)}});
+    ctx.Emit(EventType::kCodeChecked, it, cand, LlmModuleName(module), check.message,
+             {{"kind", CodeKindName(kind)},
+              {"attempt", a},
+              {"ok", check.ok},
+              {"stage", CheckStageName(check.stage)}});
     if (check.ok) return AcceptedCode{attempt.code, check.library};
     last_code = attempt.code;
     errors = fmt::format("stage: {}\n{}", CheckStageName(check.stage), check.message);
   }
-  return MakeError(fmt::format("{} failed after {} attempts; last error: {}", module,
+  return MakeError(fmt::format("{} failed after {} attempts; last error: {}", LlmModuleName(module),
                                ctx.services.config->repair_attempts,
                                errors.empty() ? std::string("no attempt made") : errors));
 }
@@ -181,7 +185,8 @@ class EeStage : public Stage {
     in.suggestions = state.suggestions;
     ctx.SafePoint();
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-    auto description = ctx.Exchanged(RunEe(ctx.Call("ee", state.it, -1, 0), in), "ee", state.it, -1, 0);
+    auto description = ctx.Exchanged(RunEe(ctx.Call(LlmModule::kEe, state.it, -1, 0), in),
+                                     LlmModule::kEe, state.it, -1, 0);
     if (!description) return MakeError("EE: " + description.error(), description.code());
     if (auto s = ctx.services.store.WriteEnvDescription(state.it, *description); !s) return s;
     state.description = *description;
@@ -268,10 +273,10 @@ class RfgStage : public Stage {
     for (size_t i = 0; i < pending.size();) {
       std::vector<ModuleCall> calls;
       for (size_t j = i; j < pending.size() && pending[j] == pending[i] + int(j - i); ++j)
-        calls.push_back(ctx.Call("rfg", state.it, pending[j], 0));
+        calls.push_back(ctx.Call(LlmModule::kRfg, state.it, pending[j], 0));
       auto replies = RunRfgChoices(calls, in);
       for (size_t k = 0; k < replies.size(); ++k, ++i) {
-        auto reply = ctx.Exchanged(std::move(replies[k]), "rfg", state.it, pending[i], 0);
+        auto reply = ctx.Exchanged(std::move(replies[k]), LlmModule::kRfg, state.it, pending[i], 0);
         KeepDraft(ctx, state.it, pending[i], reply);
         out.emplace(pending[i], std::move(reply));
       }

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <type_traits>
 
 #include "core/codegen/worker.h"
 #include "core/common/fs.h"
@@ -41,8 +42,14 @@ std::vector<size_t> ReflectionIndices(size_t n) {
 template <typename T>
 std::string SeriesText(const std::vector<T>& values, const std::vector<size_t>& at) {
   std::string out = "[";
-  for (size_t k = 0; k < at.size(); ++k)
-    if (at[k] < values.size()) out += fmt::format("{}{:.4g}", k ? ", " : "", static_cast<double>(values[at[k]]));
+  for (size_t k = 0; k < at.size(); ++k) {
+    if (at[k] >= values.size()) continue;
+    // steps whole ("10000", not "1e+04"); values to four digits
+    if constexpr (std::is_integral_v<T>)
+      out += fmt::format("{}{}", k ? ", " : "", values[at[k]]);
+    else
+      out += fmt::format("{}{:.4g}", k ? ", " : "", static_cast<double>(values[at[k]]));
+  }
   return out + "]";
 }
 
@@ -294,7 +301,8 @@ class PeStage : public Stage {
       if (auto png = ReadFile(keyframes)) in.keyframes_png.push_back(*png);
     ctx.SafePoint();
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
-    auto parsed = ctx.Exchanged(RunPe(ctx.Call("pe", it, c, 0), in), "pe", it, c, 0);
+    auto parsed =
+        ctx.Exchanged(RunPe(ctx.Call(LlmModule::kPe, it, c, 0), in), LlmModule::kPe, it, c, 0);
     if (!parsed) return MakeError("PE: " + parsed.error(), parsed.code());
     VerdictRecord v;
     v.satisfied = parsed->satisfied;

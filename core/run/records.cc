@@ -63,7 +63,9 @@ bool IsFinal(CandidateStatus s) {
          s == CandidateStatus::kFailed;
 }
 
-const char* CodeModuleName(CodeKind kind) { return kind == CodeKind::kReward ? "rfg" : "efg"; }
+LlmModule CodeModule(CodeKind kind) {
+  return kind == CodeKind::kReward ? LlmModule::kRfg : LlmModule::kEfg;
+}
 const char* CodeFileName(CodeKind kind) {
   return kind == CodeKind::kReward ? "reward.cpp" : "eval.cpp";
 }

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/codegen/screen.h"
+#include "core/llm/provider.h"
 #include "core/llm/settings.h"
 #include "core/protocol/code_check.h"
 #include "core/protocol/physics_facts.h"
@@ -40,7 +41,7 @@ std::optional<CandidateStatus> ParseCandidateStatus(std::string_view name);
 bool IsFinal(CandidateStatus status);
 
 // Where each kind of generated code (core/codegen/screen.h) lives.
-const char* CodeModuleName(CodeKind kind);   // "rfg" | "efg"
+LlmModule CodeModule(CodeKind kind);         // RFG writes rewards, EFG evaluations
 const char* CodeFileName(CodeKind kind);     // "reward.cpp" | "eval.cpp"
 
 // Where the loop's workers run: local children, or Slurm batch jobs

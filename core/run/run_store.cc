@@ -91,6 +91,12 @@ Result<RunStore> RunStore::Create(const std::string& dir, const RunRecord& recor
   RunStore store(dir);
   if (FileExists(store.paths().run_json()))
     return MakeError("a run already exists in " + dir + ": use `aro resume " + dir + "`");
+  // an `aro train` folder (with or without --reward): the run's files would
+  // mix with the training's
+  for (const char* file : {"train.jsonl", "job.json", "train/train.jsonl"})
+    if (FileExists(dir + "/" + file))
+      return MakeError(dir + " holds an `aro train` training (" + file +
+                       "), not a run: choose another --out for the run");
   if (auto s = MakeDirs(dir); !s) return MakeError(s.error());
   RunRecord r = record;
   r.format = kRunFormatVersion;

@@ -109,7 +109,7 @@ TEST(CliTest, KillDuringTrainingThenResume) {
   auto transcript_before = ReadTranscript(p.transcript());
   ASSERT_TRUE(transcript_before.ok());
   size_t rfg_before = 0;
-  for (const auto& e : *transcript_before) rfg_before += e.tag.module == "rfg";
+  for (const auto& e : *transcript_before) rfg_before += e.tag.module == LlmModule::kRfg;
 
   // resumed in process (what `aro resume` does) to watch its progress events
   auto resumed = AroLoop::Open(dir);
@@ -155,7 +155,7 @@ TEST(CliTest, KillDuringTrainingThenResume) {
   EXPECT_EQ(ReadFile(p.reward(0, 0)).value(), *reward_before);
   auto transcript_after = ReadTranscript(p.transcript());
   size_t rfg_after = 0;
-  for (const auto& e : *transcript_after) rfg_after += e.tag.module == "rfg";
+  for (const auto& e : *transcript_after) rfg_after += e.tag.module == LlmModule::kRfg;
   EXPECT_EQ(rfg_after, rfg_before);  // RFG was not asked again
   EXPECT_TRUE(FileExists(p.verdict(0)));
   // training continued from the checkpoint rather than from step 0
@@ -507,7 +507,9 @@ TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
       << report->dump();
 
   const size_t events_before = RunStore(dir).ReadEvents().size();
-  int rc = RunCommand(Exe() + " resume --steps 5000 " + dir + " > " + dir + ".resume.log 2>&1");
+  // --no-gui as `aro run` takes it (resume is batch anyway)
+  int rc =
+      RunCommand(Exe() + " resume --no-gui --steps 5000 " + dir + " > " + dir + ".resume.log 2>&1");
   EXPECT_EQ(rc, s.status == RunStatus::kSatisfied ? 0 : 1);
   const std::string said = TextOf(dir + ".resume.log");
   EXPECT_NE(said.find("nothing left to do"), std::string::npos) << said;
@@ -593,7 +595,9 @@ TEST(CliTest, LlmInterpretTakesTheRobotAsRunDoes) {
     EXPECT_EQ(RunCommand(Exe() + " llm interpret " + args + " > " + out + " 2>&1"), exit_code);
     EXPECT_NE(TextOf(out).find(text), std::string::npos) << TextOf(out);
   };
-  expect("--robot Hopper 'Move forward'", 2, "unknown robot 'Hopper'");
+  // a registry name in another case is that robot (users type "Hopper")
+  expect("--robot Hopper 'Move forward'", 0, "understood: move forward");
+  expect("--robot Walker9 'Move forward'", 2, "unknown robot 'Walker9'");
   // an alias is the registered robot, with its own targets
   expect("--robot halfcheetah 'Move forward'", 0, "target speed: 1 m/s");
   expect("--robot hopper 'hop in place'", 0, "understood: hop in place");
@@ -811,6 +815,51 @@ std::vector<EvalRecord> EvalRecords(const std::string& train_jsonl) {
 
 std::string TinyTrain(const std::string& robot, const std::string& out, int steps = 2000) {
   return Exe() + " train " + robot + " --steps " + std::to_string(steps) + " --out " + out + kTinySac;
+}
+
+// Loose ends a new user met: a relative MJCF path for `aro codegen check`
+// (it was looked for in the temporary candidate folder), a robot name in
+// another case, a training shorter than its warm-up that learned nothing
+// without a word, and `aro run` and `aro train` writing into each other's
+// folders.
+TEST(CliTest, RelativePathsCaseWarmUpAndForeignFoldersAreHandled) {
+  const std::string dir = testing::MakeTempDir("aro_loose");
+  fs::copy_file(AssetPath("robots/hopper.xml"), dir + "/my_robot.xml");
+  ASSERT_TRUE(WriteFileAtomic(dir + "/alive.cpp",
+                              "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const "
+                              "aro::StepView& s, aro::RewardTerms& r) { r.add(\"alive\", 1.0); }\n")
+                  .ok());
+  std::string out;
+  EXPECT_EQ(RunCapture(
+                "cd " + dir + " && " + Exe() + " codegen check alive.cpp --robot my_robot.xml 2>&1",
+                &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("OK"), std::string::npos) << out;
+
+  // "Hopper" is the hopper; 3000 steps train past a scaled warm-up
+  const std::string t = dir + "/t";
+  ASSERT_EQ(RunCapture(Exe() + " train Hopper --steps 3000 --out " + t +
+                           " --sac batch_size=64 --sac hidden_size=32 -q 2>&1",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("learning_starts is 1000 for this run"), std::string::npos) << out;
+  EXPECT_EQ(out.find(" 0 updates"), std::string::npos) << out;
+
+  // a run into the training's folder, and a training into a run's
+  EXPECT_EQ(
+      RunCapture(Exe() + " run --robot hopper --task 'Stand still' --no-gui --out " + t + " 2>&1",
+                 &out),
+      2)
+      << out;
+  EXPECT_NE(out.find("holds an `aro train` training"), std::string::npos) << out;
+  const std::string run = dir + "/run";
+  ASSERT_TRUE(RunStore::Create(run, RunRecord()).ok());
+  EXPECT_EQ(RunCapture(TinyTrain("hopper", run) + " -q 2>&1", &out), 2) << out;
+  EXPECT_NE(out.find("is a run folder (run.json)"), std::string::npos) << out;
+  EXPECT_EQ(RunCapture(TinyTrain("hopper", run) + " -q --force 2>&1", &out), 2) << out;
+  fs::remove_all(dir);
 }
 
 // a short training evaluates its final policy, reports that evaluation, and

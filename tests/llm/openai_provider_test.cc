@@ -397,7 +397,7 @@ int AskedN(const testing::SeenRequest& seen) { return json::parse(seen.body).val
 
 ChatOptions RfgOptions() {
   ChatOptions o;
-  o.tag = RequestTag{"rfg", 1, 0, 0, 0};
+  o.tag = RequestTag{LlmModule::kRfg, 1, 0, 0, 0};
   return o;
 }
 
@@ -422,7 +422,7 @@ TEST_F(OpenAiTest, ChoicesAreOneRequestWithN) {
   for (int c = 0; c < 3; ++c) {
     calls[c].provider = &provider;
     calls[c].prompts = &prompts;
-    calls[c].tag = RequestTag{"rfg", 1, c, 0, 0};
+    calls[c].tag = RequestTag{LlmModule::kRfg, 1, c, 0, 0};
   }
   RfgInputs in;
   in.robot = "hopper";

@@ -389,7 +389,19 @@ TEST_F(RulesTest, PeChecksEveryVerdictAgainstThePhysicsFacts) {
   EXPECT_NE(on_back->analysis.find("upside down 83% of the time"), std::string::npos)
       << on_back->analysis;
   ASSERT_FALSE(on_back->suggestions.empty());
-  EXPECT_NE(on_back->suggestions[0].find("upright"), std::string::npos) << on_back->suggestions[0];
+  EXPECT_NE(on_back->suggestions[0].find("kUprightWeight from 0 to 1"), std::string::npos)
+      << on_back->suggestions[0];
+  // ... which the next reward follows: it gains an upright term
+  RfgInputs next;
+  next.robot = "half_cheetah";
+  next.task = "Move backward";
+  next.suggestions = on_back->suggestions;
+  auto reward = RunRfg(call_, next);
+  ASSERT_TRUE(reward.ok()) << reward.error();
+  EXPECT_NE(reward->code.find("constexpr double kUprightWeight = 1;"), std::string::npos)
+      << reward->code;
+  EXPECT_NE(reward->code.find("r.add(\"upright\", kUprightWeight * upright);"), std::string::npos)
+      << reward->code;
   // the facts reach an LLM too: their own section of the PE prompt
   auto messages = BuildPeMessages(PromptLibrary(), pe);
   ASSERT_TRUE(messages.ok()) << messages.error();

@@ -20,8 +20,8 @@ class CannedProvider : public LlmProvider {
   Result<ChatReply> Chat(const std::vector<ChatMessage>& messages,
                          const ChatOptions& options) override {
     ChatReply r;
-    r.text = "reply to " + options.tag.module + ": \"quotes\" \\ tab\t unicode \xc3\xa9 \n" +
-             messages.back().text.substr(0, 20);
+    r.text = std::string("reply to ") + LlmModuleName(options.tag.module) +
+             ": \"quotes\" \\ tab\t unicode \xc3\xa9 \n" + messages.back().text.substr(0, 20);
     r.prompt_tokens = 100 + options.tag.attempt;
     r.completion_tokens = 50;
     r.latency_s = 0.125;
@@ -41,7 +41,7 @@ TEST(Transcript, ReplayReproducesRecordedExchangesByteForByte) {
   std::vector<ChatReply> recorded;
   for (int attempt = 0; attempt < 3; ++attempt) {
     ChatOptions o;
-    o.tag = {"rfg", 2, 1, attempt, 0};
+    o.tag = {LlmModule::kRfg, 2, 1, attempt, 0};
     auto r = recorder.Chat(prompt, o);
     ASSERT_TRUE(r.ok());
     recorded.push_back(r.value());
@@ -55,7 +55,7 @@ TEST(Transcript, ReplayReproducesRecordedExchangesByteForByte) {
   RecordingProvider rerecorder(replay->get(), &replay_writer, nullptr);
   for (int attempt = 2; attempt >= 0; --attempt) {
     ChatOptions o;
-    o.tag = {"rfg", 2, 1, attempt, 0};
+    o.tag = {LlmModule::kRfg, 2, 1, attempt, 0};
     auto r = rerecorder.Chat(prompt, o);
     ASSERT_TRUE(r.ok()) << r.error();
     EXPECT_EQ(r->text, recorded[attempt].text);
@@ -78,11 +78,11 @@ TEST(Transcript, ReplayReproducesRecordedExchangesByteForByte) {
 
   // a changed prompt is served with a warning; an unknown tag is an error
   ChatOptions o;
-  o.tag = {"rfg", 2, 1, 0, 0};
+  o.tag = {LlmModule::kRfg, 2, 1, 0, 0};
   auto changed = (*replay)->Chat({{"system", "sys", {}}, {"user", "other", {"PNG"}}}, o);
   ASSERT_TRUE(changed.ok());
   EXPECT_EQ((*replay)->prompt_mismatches(), 1);
-  o.tag = {"pe", 9, 0, 0, 0};
+  o.tag = {LlmModule::kPe, 9, 0, 0, 0};
   auto missing = (*replay)->Chat(prompt, o);
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.error().find("pe iteration 9"), std::string::npos) << missing.error();
@@ -93,7 +93,7 @@ TEST(Transcript, TornLastLineIsSkippedOtherBadLinesAreErrors) {
   std::string dir = testing::MakeTempDir("aro_torn");
   std::string path = dir + "/t.jsonl";
   TranscriptEntry e;
-  e.tag.module = "ee";
+  e.tag.module = LlmModule::kEe;
   e.reply = "desc";
   ASSERT_TRUE(WriteFileAtomic(path, EntryToJson(e).dump() + "\n{\"module\": \"rf").ok());
   auto entries = ReadTranscript(path);
@@ -103,6 +103,13 @@ TEST(Transcript, TornLastLineIsSkippedOtherBadLinesAreErrors) {
   auto bad = ReadTranscript(path);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().find("line 1"), std::string::npos);
+  // a module the loop has none of is named, not read as some module
+  nlohmann::json odd = EntryToJson(e);
+  EXPECT_EQ(odd["module"], "ee");
+  odd["module"] = "judge";
+  auto unknown = EntryFromJson(odd);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.error().find("unknown module \"judge\""), std::string::npos) << unknown.error();
   std::filesystem::remove_all(dir);
 }
 

@@ -97,6 +97,9 @@ TEST(ReflectionTest, RoundsValuesAndCapsLongSeries) {
   EXPECT_EQ(text.find("558.70166"), std::string::npos) << text;
   EXPECT_NE(text.find("task_score: 0.1235"), std::string::npos) << text;
   EXPECT_NE(text.find("(env steps [1000, "), std::string::npos) << text;
+  // steps are whole numbers, not "1e+04" or "2.5e+04"
+  EXPECT_NE(text.find(", 25000]"), std::string::npos) << text;
+  EXPECT_EQ(text.find("e+0"), std::string::npos) << text;
 }
 
 TEST(AggregateTest, MeanStdMinMax) {
@@ -619,7 +622,7 @@ TEST(LoopTest, NextIterationStartsFromTheJudgedReward) {
   ASSERT_TRUE(transcript.ok());
   int checked = 0;
   for (const auto& e : *transcript) {
-    if (e.tag.module != "rfg") continue;
+    if (e.tag.module != LlmModule::kRfg) continue;
     std::string prompt = e.messages.dump();
     bool carries = prompt.find("kForwardWeight") != std::string::npos &&
                    prompt.find("BEGIN PREVIOUS REWARD -----\\n(none)") == std::string::npos;
@@ -754,7 +757,7 @@ TEST(LoopTest, OpenAiServerRepairAndCrashingCandidate) {
   ASSERT_TRUE(transcript.ok());
   int rfg_attempt1 = 0;
   for (const auto& e : *transcript)
-    if (e.tag.module == "rfg" && e.tag.candidate == 0 && e.tag.attempt == 1) {
+    if (e.tag.module == LlmModule::kRfg && e.tag.candidate == 0 && e.tag.attempt == 1) {
       ++rfg_attempt1;
       EXPECT_NE(e.messages.dump().find("expected"), std::string::npos);  // the compiler error went back
     }
@@ -1390,12 +1393,15 @@ TEST(LoopTest, SuggestionsSetDuringAnIterationGoToTheNextOne) {
   std::set<std::string> given;
   for (const TranscriptEntry& e : *transcript) {
     const bool has_hint = PromptText(e).find("USER-HINT-7") != std::string::npos;
-    if (e.tag.iteration == 0 && e.tag.module != "pe") EXPECT_FALSE(has_hint) << e.tag.module << " of iteration 0";
-    if (e.tag.iteration == 1 && has_hint) given.insert(e.tag.module);
+    if (e.tag.iteration == 0 && e.tag.module != LlmModule::kPe)
+      EXPECT_FALSE(has_hint) << LlmModuleName(e.tag.module) << " of iteration 0";
+    if (e.tag.iteration == 1 && has_hint) given.insert(LlmModuleName(e.tag.module));
     // iteration 1's RFG and PE see iteration 0 in the history table
-    if (e.tag.iteration == 1 && (e.tag.module == "rfg" || e.tag.module == "pe") && e.tag.attempt == 0)
-      EXPECT_NE(PromptText(e).find("| 0 (best so far) |"), std::string::npos) << e.tag.module;
-    if (e.tag.iteration == 0 && e.tag.module == "rfg")
+    if (e.tag.iteration == 1 &&
+        (e.tag.module == LlmModule::kRfg || e.tag.module == LlmModule::kPe) && e.tag.attempt == 0)
+      EXPECT_NE(PromptText(e).find("| 0 (best so far) |"), std::string::npos)
+          << LlmModuleName(e.tag.module);
+    if (e.tag.iteration == 0 && e.tag.module == LlmModule::kRfg)
       EXPECT_EQ(PromptText(e).find("(best so far)"), std::string::npos) << "iteration 0 has no history";
   }
   EXPECT_EQ(given, (std::set<std::string>{"ee", "rfg", "efg"}));
@@ -1531,7 +1537,7 @@ TEST(LoopTest, TheEvaluationFunctionScoresTrainingAsItGoes) {
   ASSERT_TRUE(transcript.ok()) << transcript.error();
   bool judged_with_facts = false;
   for (const TranscriptEntry& e : *transcript)
-    if (e.tag.module == "pe")
+    if (e.tag.module == LlmModule::kPe)
       judged_with_facts |= e.messages.dump().find(metrics->physics_facts->Describe().substr(
                                0, 40)) != std::string::npos;
   EXPECT_TRUE(judged_with_facts) << "the PE prompt lacks the candidate's physics facts";
@@ -1616,7 +1622,7 @@ TEST(LoopTest, TheSecondIterationWarmStartsFromTheBestAgentAndRecordsIt) {
   ASSERT_TRUE(transcript.ok()) << transcript.error();
   int pe_requests = 0;
   for (const TranscriptEntry& e : *transcript) {
-    if (e.tag.module != "pe" || e.tag.iteration != 1) continue;
+    if (e.tag.module != LlmModule::kPe || e.tag.iteration != 1) continue;
     ++pe_requests;
     EXPECT_EQ(e.tag.candidate, judged);
     const nlohmann::json performance = PerformanceSection(e.messages);

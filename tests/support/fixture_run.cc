@@ -57,7 +57,7 @@ Status WriteTranscript(const RunPaths& paths) {
                   const std::string& reply, const std::string& error) {
     TranscriptEntry e;
     e.time = "2024-05-01T12:00:00Z";
-    e.tag = RequestTag{module, it, cand, attempt, 0};
+    e.tag = RequestTag{ParseLlmModule(module).value_or(LlmModule::kPing), it, cand, attempt, 0};
     e.provider = "rules";
     e.model = "rules-v1";
     e.messages = nlohmann::json::array(

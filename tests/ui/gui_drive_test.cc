@@ -521,7 +521,7 @@ TEST(GuiDrive, CompilerQuotesLineNumbersAndWholeMessagesInTheCodePanel) {
   AppendEvents(store, {checked});
   // the repair prompt that quotes it, the iteration's latest exchange
   TranscriptEntry repair;
-  repair.tag = RequestTag{"rfg", 0, 1, 2, 0};
+  repair.tag = RequestTag{LlmModule::kRfg, 0, 1, 2, 0};
   repair.provider = "rules";
   repair.messages = nlohmann::json::array({{{"role", "user"}, {"content", "Your code failed to compile: " + quoted}}});
   repair.reply = "Fixed: the \u2018;\u2019 after r.add(\u201chealthy\u201d, 1.0) \u2014 see below.";

@@ -2,6 +2,7 @@
 // in this folder, listed here in `aro robots` order (as MuJoCo MPC lists
 // its tasks). docs/architecture.md, "Adding a robot", has the recipe.
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -44,10 +45,13 @@ Result<RobotSpec> FindRegisteredRobot(const std::string& name) {
 Result<RobotSpec> FindRobot(const std::string& name_or_path) {
   if (name_or_path.empty())
     return MakeError("no robot given: use one of " + KnownNames() + " or an MJCF .xml path");
+  // registry names in any case ("Hopper"); a path is taken as written
+  std::string lower = name_or_path;
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   for (RobotSpec& spec : RegisteredRobots()) {
     const auto& aliases = spec.aliases;
-    if (spec.name != name_or_path &&
-        std::find(aliases.begin(), aliases.end(), name_or_path) == aliases.end())
+    if (spec.name != lower && std::find(aliases.begin(), aliases.end(), lower) == aliases.end())
       continue;
     // labels name the model's joints and bodies, so they need the model
     if (auto model = LoadModel(spec.mjcf_path)) {
