@@ -26,12 +26,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string TempDir(const std::string& prefix) {
-  std::string tmpl = (fs::temp_directory_path() / (prefix + "_XXXXXX")).string();
-  char* made = mkdtemp(tmpl.data());
-  return made ? std::string(made) : std::string();
-}
-
 struct CheckArgs {
   std::string file, robot = "hopper", kind = "reward", dir, cache;
   int steps = 0, max_errors = 5;
@@ -61,7 +55,7 @@ void SetUpCheck(CLI::App& root, CommandContext& context) {
     }
     CodeKind kind;
     ParseCodeKind(a->kind, &kind);
-    std::string dir = a->dir.empty() ? TempDir("aro_candidate") : a->dir;
+    std::string dir = a->dir.empty() ? MakeUniqueTempDir("aro_candidate") : a->dir;
     CheckOptions o;
     o.compile.max_errors = a->max_errors;
     o.compile.cache_dir = a->cache;
@@ -232,7 +226,7 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
   auto* calls = new int(2000000);
   cmd->add_option("--calls", *calls, "Reward calls for the overhead measurement")->check(CLI::PositiveNumber);
   cmd->callback([&context, calls] {
-    std::string dir = TempDir("aro_bench_codegen");
+    std::string dir = MakeUniqueTempDir("aro_bench_codegen");
     CompileOptions co;
     co.cache_dir = "none";
     // warm-up: the compiler version probe and the page cache
@@ -247,7 +241,8 @@ void SetUpBench(CLI::App& root, CommandContext& context) {
 
     // the smoke-test child (lean when built), the aro executable, a bare fork
     std::vector<double> exec_ms, aro_ms, fork_ms;
-    for (int i = 0; i < 5; ++i) exec_ms.push_back(WorkerStartMs(false, dir, DefaultSmokeWorkerProgram()));
+    for (int i = 0; i < 5; ++i)
+      exec_ms.push_back(WorkerStartMs(false, dir, DefaultSmokeWorkerProgram()));
     for (int i = 0; i < 3; ++i) aro_ms.push_back(WorkerStartMs(false, dir, SelfExecutable()));
     for (int i = 0; i < 5; ++i) fork_ms.push_back(WorkerStartMs(true, dir));
     std::printf("sandbox support: %s\n", DescribeSandboxSupport().c_str());

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "app/command.h"
+#include "core/codegen/smoke.h"
 #include "core/common/fs.h"
 #include "core/run/run_lock.h"
 #include "core/run/run_store.h"
@@ -127,6 +128,22 @@ int PrintStatus(const RunStore& store, const RunRecord& run) {
   return 0;
 }
 
+// Screens, compiles and smoke-tests `code` on the run's robot; 0 when it
+// passes, else 1 with the check's diagnostics printed.
+int RefuseFailingReward(const std::string& code, const std::string& robot) {
+  const std::string dir = MakeUniqueTempDir("aro_control_check");
+  CheckResult r = CheckCandidate(code, CodeKind::kReward, robot, dir);
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
+  if (r.ok) return 0;
+  std::printf("reward refused before sending: it does not pass its check (%s)\n",
+              r.Summary().c_str());
+  for (const CodeDiagnostic& d : r.Diagnostics())
+    std::printf("  %s:%d:%d: %s: %s\n", d.file.empty() ? "reward.cpp" : d.file.c_str(), d.line,
+                d.column, d.severity.c_str(), d.text.c_str());
+  return 1;
+}
+
 // waits for the acknowledgement of `id` in events from `from` on
 std::optional<CommandAck> WaitForAck(const RunStore& store, const std::string& id, uint64_t from,
                                      double wait_s, bool* driver_gone) {
@@ -213,6 +230,12 @@ int Control(const ControlOptions& o) {
                  o.run.c_str(), RunStatusName(store->LiveStatus(*run)), o.action.c_str(),
                  o.run.c_str());
     return 2;
+  }
+  // an edited reward is checked as it is sent: one that fails never waits
+  // in the command file to fail an iteration's candidate
+  if (command->type == CommandType::kReplaceReward) {
+    if (int refused = RefuseFailingReward(command->text, run->config.robot); refused != 0)
+      return refused;
   }
   command->origin = "aro control, " + ThisProcessName();
   const uint64_t events_from = store->EventsSize();

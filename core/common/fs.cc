@@ -145,4 +145,10 @@ bool FileExists(const std::string& path) {
   return std::filesystem::exists(path, ec);
 }
 
+std::string MakeUniqueTempDir(const std::string& prefix) {
+  std::string pattern = (std::filesystem::temp_directory_path() / (prefix + "_XXXXXX")).string();
+  char* made = mkdtemp(pattern.data());
+  return made ? std::string(made) : std::string();
+}
+
 }  // namespace aro

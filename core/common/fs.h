@@ -26,6 +26,9 @@ Result<nlohmann::json> ReadJson(const std::string& path);
 // written, a power cut may lose the last lines.
 Status AppendLine(const std::string& path, const std::string& line);
 Status MakeDirs(const std::string& path);
+// A new, empty folder under the system's temporary folder, named
+// PREFIX_XXXXXX (mkdtemp); "" when it cannot be made.
+std::string MakeUniqueTempDir(const std::string& prefix);
 // Deletes, under `dir`, the temporary files that writes of processes no
 // longer alive left behind (NAME.tmp.PID[.N]); a checkpoint's can be
 // gigabytes. Files of live processes are kept. Returns how many went.

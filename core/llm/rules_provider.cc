@@ -623,8 +623,10 @@ void AddMotionTerms(const TaskSpec& task, const RulesDefaults& p, std::vector<Te
 }
 
 // the reward's terms from the library, in the order the code adds them; a
-// moving reward gets the upright term when the task names the posture or
-// the constants (a verdict's suggestion, the judged reward) have it
+// moving reward gets the upright term when the task names the posture, the
+// constants (a verdict's suggestion, the judged reward) have it, or the
+// robot's gaits can turn it over with no termination to end a flipped
+// episode (RulesDefaults::may_move_flipped), unless the task asks to turn over
 std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p,
                            const WeightMap& overrides) {
   std::vector<Term> terms;
@@ -634,7 +636,8 @@ std::vector<Term> TermsFor(const TaskSpec& task, const RulesDefaults& p,
     case Skill::kBackward:
       AddMotionTerms(task, p, &terms);
       if (task.hop) terms.push_back(HopTerm());
-      if (!p.upright.empty() && (task.upright || overrides.count("kUprightWeight")))
+      if (!p.upright.empty() && !task.inversion_asked &&
+          (task.upright || overrides.count("kUprightWeight") || p.may_move_flipped))
         terms.push_back(
             {"kUprightWeight", 1.0, "reward for an upright torso", "upright", "W * upright"});
       break;
@@ -1191,7 +1194,9 @@ void JudgePosture(const VerdictInputs& in, const PhysicsFacts& f, Judgement* j) 
   const std::string body = f.root_body.empty() ? "the root body" : f.root_body;
   auto upright_advice = [&](const char* why) {
     if (in.weights.count("kUprightWeight"))
-      j->suggestions.push_back(Change(in.weights, "kUprightWeight", 0.5, 2.0, why));
+      j->suggestions.push_back(Change(
+          in.weights, "kUprightWeight", 0.5,
+          StepFor(std::max(f.upside_down_fraction, f.fallen_fraction()) / kMaxUpsideDown), why));
     else
       j->suggestions.push_back(fmt::format(
           "increase kUprightWeight from 0 to 1 (add a term rewarding an upright {}: {})", body,

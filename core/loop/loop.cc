@@ -241,6 +241,24 @@ class SessionClock {
   double earlier_s_ = 0;
 };
 
+// run.json as the session ends: the status, the task now, every session's
+// wall time and tokens, which the summary then says as `aro report` will
+Status RecordRunEnd(const RunStore& store, const std::string& task, double wall_s,
+                    const UsageTotals& usage, RunSummary* summary) {
+  return store.UpdateRun([&](RunRecord& r) {
+    r.status = summary->status;
+    r.task = task;
+    r.updated = NowIso();
+    r.wall_s = wall_s;
+    r.prompt_tokens += usage.prompt_tokens;
+    r.completion_tokens += usage.completion_tokens;
+    if (!summary->message.empty()) r.message = summary->message;
+    summary->wall_s = r.wall_s;
+    summary->prompt_tokens = r.prompt_tokens;
+    summary->completion_tokens = r.completion_tokens;
+  });
+}
+
 }  // namespace
 
 RunSummary AroLoop::Run() {
@@ -288,19 +306,7 @@ RunSummary AroLoop::Run() {
     }
     summary.status = status;
     store.FillBest(&summary);
-    Status recorded = store.UpdateRun([&](RunRecord& r) {
-      r.status = status;
-      r.task = ctx.carried.task;
-      r.updated = NowIso();
-      r.wall_s = clock.total_s();
-      r.prompt_tokens += usage.prompt_tokens;
-      r.completion_tokens += usage.completion_tokens;
-      if (!summary.message.empty()) r.message = summary.message;
-      // what `aro report` will say: every session's wall time and tokens
-      summary.wall_s = r.wall_s;
-      summary.prompt_tokens = r.prompt_tokens;
-      summary.completion_tokens = r.completion_tokens;
-    });
+    Status recorded = RecordRunEnd(store, ctx.carried.task, clock.total_s(), usage, &summary);
     // run.json keeps saying running, which a report shows as stopped (resumable)
     if (!recorded) {
       (void)ctx.Written(recorded);

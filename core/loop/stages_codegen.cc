@@ -3,10 +3,11 @@
 // [SECTION] EE
 // [SECTION] RFG
 // [SECTION] EFG
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <filesystem>
 #include <map>
-
-#include <fmt/format.h>
 
 #include "core/codegen/smoke.h"
 #include "core/codegen/worker.h"
@@ -226,11 +227,18 @@ class RfgStage : public Stage {
       }
       if (ctx.StatusOf(state.it, c) == CandidateStatus::kFailed) continue;  // RFG gave up earlier
       auto asked = first.find(c);
+      const bool users = c == 0 && ctx.edits.has_reward();
       Result<AcceptedCode> gen =
-          c == 0 && ctx.edits.has_reward()
-              ? CheckUserReward(ctx, state.it, c)
-              : GenerateWithRepair(ctx, CodeKind::kReward, state, c,
-                                   asked == first.end() ? nullptr : &asked->second);
+          users ? CheckUserReward(ctx, state.it, c)
+                : GenerateWithRepair(ctx, CodeKind::kReward, state, c,
+                                     asked == first.end() ? nullptr : &asked->second);
+      // an edit that passed when it was sent can fail now (the robot or the
+      // API changed): RFG writes this candidate instead, so the iteration
+      // still trains one; the edit's failed check stays in its user folder
+      if (users && !gen && gen.code() != ErrorCode::kCancelled && !ctx.Stopping()) {
+        spdlog::warn("iteration {}: {}; RFG writes candidate {} instead", state.it, gen.error(), c);
+        gen = GenerateWithRepair(ctx, CodeKind::kReward, state, c);
+      }
       if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
       // a provider error or a reward that failed every check: this candidate
       // fails with the reason, the others go on

@@ -38,7 +38,10 @@ struct RulesDefaults {
   // for robots without a health rule: what evaluation counts as not fallen
   // (empty: the robot cannot fall)
   std::string not_fallen;
-  bool may_move_flipped = false;  // moving tasks do not ask it to stay upright
+  // its moving gaits can turn it over and no termination ends a flipped
+  // episode: the rules reward of a moving task adds an upright term (and
+  // its evaluation does not score falls; the physics facts judge posture)
+  bool may_move_flipped = false;
   double ctrl_weight = 0;
   double healthy_weight = 0;  // alive bonus per step (with a health rule)
   double forward_weight = 0;  // per m/s of velocity

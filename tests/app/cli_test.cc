@@ -862,6 +862,33 @@ TEST(CliTest, RelativePathsCaseWarmUpAndForeignFoldersAreHandled) {
   fs::remove_all(dir);
 }
 
+// `aro control RUN reward FILE` checks the reward before sending it: one
+// that fails is refused with its diagnostics and never reaches the command
+// file (it used to be "queued" and then fail the next iteration's candidate)
+TEST(CliTest, ControlRefusesAnEditedRewardThatFailsItsCheck) {
+  const std::string dir = testing::MakeTempDir("aro_control_reward");
+  const std::string run = dir + "/run";
+  RunRecord record;
+  record.config.robot = "hopper";
+  ASSERT_TRUE(RunStore::Create(run, record).ok());
+  const std::string head =
+      "#include \"aro_api.h\"\nextern \"C\" void aro_reward(const aro::StepView& s, "
+      "aro::RewardTerms& r) {\n";
+  ASSERT_TRUE(WriteFileAtomic(dir + "/broken.cpp", head + "  r.add(\"x\", 1.0)\n}\n").ok());
+  ASSERT_TRUE(WriteFileAtomic(dir + "/good.cpp", head + "  r.add(\"x\", 1.0);\n}\n").ok());
+  std::string out;
+  EXPECT_EQ(RunCapture(Exe() + " control " + run + " reward " + dir + "/broken.cpp 2>&1", &out), 1)
+      << out;
+  EXPECT_NE(out.find("reward refused before sending"), std::string::npos) << out;
+  EXPECT_NE(out.find("reward.cpp:3:"), std::string::npos) << out;  // the line of the error
+  EXPECT_TRUE(RunStore(run).ReadCommands(0).empty());
+  EXPECT_EQ(RunCapture(Exe() + " control " + run + " reward " + dir + "/good.cpp 2>&1", &out), 0)
+      << out;
+  EXPECT_NE(out.find("queued"), std::string::npos) << out;
+  EXPECT_EQ(RunStore(run).ReadCommands(0).size(), 1u);
+  fs::remove_all(dir);
+}
+
 // a short training evaluates its final policy, reports that evaluation, and
 // its progress line says warm-up instead of "eval nan" and a bogus ETA
 TEST(CliTest, ShortTrainingReportsItsFinalEvaluation) {

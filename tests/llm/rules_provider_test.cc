@@ -391,10 +391,15 @@ TEST_F(RulesTest, PeChecksEveryVerdictAgainstThePhysicsFacts) {
   ASSERT_FALSE(on_back->suggestions.empty());
   EXPECT_NE(on_back->suggestions[0].find("kUprightWeight from 0 to 1"), std::string::npos)
       << on_back->suggestions[0];
-  // ... which the next reward follows: it gains an upright term
+  // ... which the next hopper reward follows: it gains an upright term (the
+  // half_cheetah's moving rewards have one from the start: its gaits can
+  // turn it over and nothing ends a flipped episode)
   RfgInputs next;
-  next.robot = "half_cheetah";
+  next.robot = "hopper";
   next.task = "Move backward";
+  auto plain = RunRfg(call_, next);
+  ASSERT_TRUE(plain.ok()) << plain.error();
+  EXPECT_EQ(plain->code.find("kUprightWeight"), std::string::npos) << plain->code;
   next.suggestions = on_back->suggestions;
   auto reward = RunRfg(call_, next);
   ASSERT_TRUE(reward.ok()) << reward.error();
@@ -402,6 +407,11 @@ TEST_F(RulesTest, PeChecksEveryVerdictAgainstThePhysicsFacts) {
       << reward->code;
   EXPECT_NE(reward->code.find("r.add(\"upright\", kUprightWeight * upright);"), std::string::npos)
       << reward->code;
+  next.robot = "half_cheetah";
+  next.suggestions.clear();
+  auto cheetah = RunRfg(call_, next);
+  ASSERT_TRUE(cheetah.ok()) << cheetah.error();
+  EXPECT_NE(cheetah->code.find("r.add(\"upright\""), std::string::npos) << cheetah->code;
   // the facts reach an LLM too: their own section of the PE prompt
   auto messages = BuildPeMessages(PromptLibrary(), pe);
   ASSERT_TRUE(messages.ok()) << messages.error();

@@ -664,6 +664,35 @@ TEST(LoopTest, UserEditedRewardTrainsAsTheNextCandidate) {
   EXPECT_EQ((*run)["task"], "Stand still and keep balance");
 }
 
+// An edited reward that fails its check when its iteration comes (sent
+// while it passed, or by a sender that did not check) leaves no iteration
+// without a trained candidate: RFG writes candidate 0 instead; the edit's
+// failed check stays in its user folder.
+TEST(LoopTest, AnEditedRewardThatFailsItsCheckLeavesTheCandidateToRfg) {
+  std::string dir = testing::MakeTempDir("aro_run") + "/run";
+  auto loop = AroLoop::Create(dir, TinyConfig("hopper", "Stand still"), Rules());
+  ASSERT_TRUE(loop.ok()) << loop.error();
+  const std::string broken =
+      "#include \"aro_api.h\"\n"
+      "extern \"C\" void aro_reward(const aro::StepView& s, aro::RewardTerms& r) {\n"
+      "  r.add(\"broken\", 1.0)\n"
+      "}\n";
+  (*loop)->commands().Push(Command{CommandType::kReplaceReward, broken, {}, false});
+  RunSummary s = (*loop)->Run();
+  ASSERT_NE(s.status, RunStatus::kFailed) << s.message;
+  RunStore store(dir);
+  EXPECT_EQ(store.ReadCandidate(0, 0).status, CandidateStatus::kEvaluated)
+      << store.ReadCandidate(0, 0).reason;
+  auto accepted = store.ReadAccepted(CodeKind::kReward, 0, 0);
+  ASSERT_TRUE(accepted.has_value());
+  EXPECT_EQ(accepted->code.find("broken"), std::string::npos) << "the failed edit was trained";
+  CodeAttempt edit = store.ReadAttempt(store.UserAttemptDir(0, 0), CodeKind::kReward);
+  EXPECT_EQ(edit.code, broken);
+  ASSERT_TRUE(edit.check.has_value());
+  EXPECT_FALSE(edit.check->ok);
+  EXPECT_EQ(edit.check->stage, CheckStage::kCompile);
+}
+
 // An OpenAI-compatible server on loopback: the first reward does not
 // compile, the repair does; a second candidate's reward crashes in training.
 class ScriptedLlm {
