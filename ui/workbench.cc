@@ -394,6 +394,16 @@ void Workbench::UpdateJobs() {
       code.check_summary = "checking: screen, compile, smoke test...";
       code.check_notes.clear();
     }
+    // Train as next candidate was waiting for this check
+    if (train_after_check_ && (check == JobState::kDone || check == JobState::kFailed)) {
+      const std::string edit = *train_after_check_;
+      train_after_check_.reset();
+      if (check == JobState::kDone && edit == checked_source_)
+        SendEditedReward(edit);
+      else
+        code.notice = "not sent: the edited reward does not pass its check (" + code.check_summary +
+                      "); fix it and Train again";
+    }
   }
   RolloutState& r = state_.rollout;
   JobState exp = export_job_.state();
@@ -474,7 +484,21 @@ void Workbench::ContinueRun(const std::string& dir) {
   AttachLive(dir);
 }
 
+void Workbench::SendEditedReward(const std::string& code) {
+  Command c{CommandType::kReplaceReward};
+  c.text = code;
+  if (!Steer(std::move(c), "train edited reward")) return;
+  queued_reward_ = code;
+  queued_from_iteration_ =
+      state_.run.iterations.empty() ? 0 : state_.run.iterations.back().index + 1;
+  state_.code.notice = state_.loop_running
+                           ? "queued: the loop trains it as candidate 0 of the next iteration"
+                           : "sent to the driving process: it trains it as candidate 0 of the "
+                             "next iteration once taken (see the tool bar)";
+}
+
 void Workbench::StartRewardCheck(const std::string& source) {
+  checked_source_ = source;
   std::string robot = state_.run.config.robot;
   if (robot.empty()) {
     state_.notice = "check: open a run first (the check needs its robot)";
@@ -550,18 +574,30 @@ void Workbench::Apply(const UiAction& a) {
     case ActionType::kCheckReward:
       StartRewardCheck(a.text);
       return;
-    case ActionType::kTrainReward: {
-      Command c{CommandType::kReplaceReward};
-      c.text = a.text;
-      if (!Steer(std::move(c), "train edited reward")) return;
-      queued_reward_ = a.text;
-      queued_from_iteration_ = state_.run.iterations.empty() ? 0 : state_.run.iterations.back().index + 1;
-      state_.code.notice = state_.loop_running
-                               ? "queued: the loop trains it as candidate 0 of the next iteration"
-                               : "sent to the driving process: it trains it as candidate 0 of the "
-                                 "next iteration once taken (see the tool bar)";
+    case ActionType::kTrainReward:
+      // an edit is checked before it is sent: one that fails never reaches
+      // the loop (it would fail the next iteration's candidate there)
+      if (checked_source_ == a.text && state_.code.check_state == JobState::kDone) {
+        SendEditedReward(a.text);
+        return;
+      }
+      if (checked_source_ == a.text && state_.code.check_state == JobState::kFailed) {
+        state_.code.notice = "not sent: the edited reward does not pass its check (" +
+                             state_.code.check_summary + "); fix it and Train again";
+        return;
+      }
+      if (state_.code.check_state == JobState::kRunning) {
+        state_.code.notice = "a check is running: Train again once it passes";
+        return;
+      }
+      train_after_check_ = a.text;
+      StartRewardCheck(a.text);
+      if (!check_job_.running()) {  // no run open, or no robot: StartRewardCheck said why
+        train_after_check_.reset();
+        return;
+      }
+      state_.code.notice = "checking the edit before sending it (screen, compile, smoke test)";
       return;
-    }
     case ActionType::kEditTask: {
       Command c{CommandType::kEditTask};
       c.text = a.text;

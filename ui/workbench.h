@@ -361,6 +361,12 @@ class Workbench {
   // verdicts on disk when an override was queued (-1: none pending), so its
   // notice goes once the next verdict has used it
   int verdicts_at_override_ = -1;
+  // the source the reward check ran on, and the edit waiting for that check
+  // to pass before it is sent (Train as next candidate checks first)
+  std::string checked_source_;
+  std::optional<std::string> train_after_check_;
+  // sends an edited reward that passed its check to the loop
+  void SendEditedReward(const std::string& code);
   // the edited reward sent to the loop, until a candidate trains it
   std::string queued_reward_;
   int queued_from_iteration_ = 0;  // the first iteration that can train it

@@ -336,17 +336,38 @@ TEST(GuiDrive, SuggestionsAVerdictOverrideAndAnEditTypedInTheWindowReachTheNextI
   EXPECT_TRUE(gui.StateSays([](const nlohmann::json& s) { return s["texts"].value("training.rate", "") == "paused"; }))
       << gui.State()["texts"].dump(1);
 
-  // the reward, edited: a comment line on top, trained as the next candidate
+  // the reward, edited: first broken, which Train as next candidate checks
+  // and refuses to send; then a comment line on top, trained as the next
+  // candidate
   gui.Key("ctrl+3");
   ASSERT_TRUE(gui.ClickButton("code.edit"));
   ASSERT_TRUE(gui.ClickButton("code.editor"));
   gui.Key("ctrl+Home");
-  gui.Type("// WINDOW-EDIT");
+  gui.Type("int broken_edit = 1 +;");
   gui.Key("Return");
   ASSERT_TRUE(gui.ClickButton("code.train"));
-  ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
-    return s["texts"].value("code.notice", "").find("queued") != std::string::npos;
-  })) << gui.State()["texts"].dump(1);
+  ASSERT_TRUE(gui.StateSays(
+      [](const nlohmann::json& s) {
+        return s["texts"]
+                   .value("code.notice", "")
+                   .find(
+                       "not sent: the edited reward does not pass its "
+                       "check (FAILED at compile") != std::string::npos;
+      },
+      60))
+      << gui.State()["texts"].dump(1);
+  ASSERT_TRUE(gui.ClickButton("code.editor"));
+  gui.Key("ctrl+Home");
+  gui.Key("shift+End");
+  gui.Key("Delete");
+  gui.Type("// WINDOW-EDIT");
+  ASSERT_TRUE(gui.ClickButton("code.train"));
+  ASSERT_TRUE(gui.StateSays(
+      [](const nlohmann::json& s) {
+        return s["texts"].value("code.notice", "").find("queued") != std::string::npos;
+      },
+      60))
+      << gui.State()["texts"].dump(1);
   gui.Key("ctrl+6");  // the Verdict panel
   ASSERT_TRUE(gui.ClickButton("verdict.reject"));
   ASSERT_TRUE(gui.StateSays([](const nlohmann::json& s) {
