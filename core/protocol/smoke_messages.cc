@@ -1,18 +1,12 @@
 #include "core/protocol/smoke_messages.h"
 
+#include "core/common/overloaded.h"
 #include "core/protocol/json_fields.h"
 
 namespace aro {
 namespace {
 
 using json = nlohmann::json;
-
-template <typename... Ts>
-struct Overloaded : Ts... {
-  using Ts::operator()...;
-};
-template <typename... Ts>
-Overloaded(Ts...) -> Overloaded<Ts...>;
 
 constexpr const char* kResultKeys[] = {"type", "ok", "stage", "message"};
 

@@ -16,4 +16,5 @@ add_dependencies(aro_rl_test aro_tb_proto_py)
 target_compile_definitions(aro_rl_test PRIVATE ARO_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                            ARO_TB_PROTO_PY_DIR="${CMAKE_BINARY_DIR}/core/rl")
 # all fast: the point-mass learning test takes about 4 s
-gtest_discover_tests(aro_rl_test PROPERTIES LABELS unit)
+# a loaded machine (a build beside it) can take over the default 5 s to list the tests
+gtest_discover_tests(aro_rl_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
