@@ -267,7 +267,10 @@ void PrintSummaryTable(const RunSummary& s, const std::string& run_dir) {
     std::printf("%-5d %-40s %-10s %-14s\n", it.iteration, cands.c_str(), ScoreText(it.best_score).c_str(),
                 !it.judged ? "not judged" : it.satisfied ? "satisfied" : "not satisfied");
   }
-  std::printf("\nstatus:      %s\n", RunStatusName(s.status));
+  // for people: "not satisfied" (files and --json keep the name, not_satisfied)
+  std::string status = RunStatusName(s.status);
+  std::replace(status.begin(), status.end(), '_', ' ');
+  std::printf("\nstatus:      %s\n", status.c_str());
   if (s.status == RunStatus::kStopped) std::printf("resume:      aro resume %s\n", run_dir.c_str());
   if (s.best_iteration >= 0) {
     std::printf("best:        iteration %d candidate %d, task_score %.3f\n", s.best_iteration,
@@ -637,12 +640,23 @@ void SetUpRuns(CLI::App& root, CommandContext& context) {
       fs::file_time_type updated;
     };
     std::vector<Row> rows;
-    for (const auto& e : fs::directory_iterator(*dir, ec)) {
-      const RunStore store(e.path().string());
+    // runs in subfolders too (a bench table's rows, runs/gui/...), three
+    // levels down at most; a run's own folders hold no runs
+    constexpr int kMostDepth = 3;
+    for (auto it = fs::recursive_directory_iterator(*dir, ec);
+         !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+      if (!it->is_directory(ec)) continue;
+      const RunStore store(it->path().string());
+      if (!FileExists(store.paths().run_json())) {
+        if (it.depth() + 1 >= kMostDepth) it.disable_recursion_pending();
+        continue;
+      }
+      it.disable_recursion_pending();
       auto run = store.ReadRun();
       auto summary = store.Summarize();
-      if (!e.is_directory() || !run || !summary) continue;
-      rows.push_back({e.path().string(), *summary, run->task, fs::last_write_time(store.paths().run_json(), ec)});
+      if (!run || !summary) continue;
+      rows.push_back({it->path().string(), *summary, run->task,
+                      fs::last_write_time(store.paths().run_json(), ec)});
     }
     std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.updated < b.updated; });
     if (*json) {

@@ -23,6 +23,20 @@ bool ParseCandidateDir(const fs::path& dir, std::string* run, int* it, int* cand
   return FileExists(RunPaths(*run).run_json());
 }
 
+// A training folder's policy: its best periodic evaluation's
+// (policy_best.bin), as a run judges its candidates and as the training's
+// summary names it, else the last one; said on stderr, so nobody wonders
+// which one a number is about.
+std::string TrainingPolicy(const fs::path& train_dir, const std::string& path) {
+  const fs::path best = train_dir / kBestPolicyFile;
+  const bool has_best = FileExists(best.string());
+  const fs::path file = has_best ? best : train_dir / kPolicyFile;
+  std::fprintf(stderr, "training %s: %s (%s; name a policy file to use another)\n", path.c_str(),
+               file.string().c_str(),
+               has_best ? "the best periodic evaluation's policy" : "the last policy");
+  return file.string();
+}
+
 }  // namespace
 
 Result<PolicySource> ResolvePolicy(const std::string& path) {
@@ -50,10 +64,10 @@ Result<PolicySource> ResolvePolicy(const std::string& path) {
     source.trained_on_other_reward = true;
   } else if (FileExists(CandidatePaths(clean.string()).job())) {
     // a candidate folder outside a run: `aro train --reward`'s
-    source.file = CandidatePaths(clean.string()).train_dir() + "/" + kPolicyFile;
+    source.file = TrainingPolicy(CandidatePaths(clean.string()).train_dir(), path);
     source.trained_on_other_reward = true;
   } else {
-    source.file = (clean / kPolicyFile).string();
+    source.file = TrainingPolicy(clean, path);
   }
   auto policy = Policy::Load(source.file);
   if (!policy) return MakeError(policy.error() + " (is " + path + " a finished training?)");

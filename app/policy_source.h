@@ -1,6 +1,6 @@
 // The policy a command-line argument names, for `aro eval`, `aro rollout`
 // and `aro export`: a policy file; a training folder (`aro train --out`,
-// its policy.bin); a run folder (its best candidate's evaluated policy,
+// its policy_best.bin, else its policy.bin); a run folder (its best candidate's evaluated policy,
 // best.json); a run's candidate folder RUN/iter_II/cand_CC (its evaluated
 // policy, eval/policy.json).
 #ifndef ARO_APP_POLICY_SOURCE_H_

@@ -52,7 +52,8 @@ template <typename T, typename Parse, typename FollowUp>
 Result<std::pair<T, int>> ChatParsed(const ModuleCall& call, LlmModule module,
                                      std::vector<ChatMessage> messages, Parse parse,
                                      FollowUp follow_up, std::string* reply_text) {
-  if (call.provider == nullptr) return MakeError("no LLM provider configured");
+  if (call.provider == nullptr)
+    return MakeError(fmt::format("{}: no LLM provider configured", LlmModuleName(module)));
   auto reply = call.provider->Chat(messages, Options(call, module, 0));
   return ParseOrFollowUp<T>(call, module, std::move(messages), reply, parse, follow_up, reply_text);
 }
@@ -69,7 +70,8 @@ Result<CodeResult> ToCodeResult(Result<std::pair<ExtractedCode, int>> result, st
 
 Result<CodeResult> RunCode(const ModuleCall& call, LlmModule module,
                            Result<std::vector<ChatMessage>> messages, const std::string& function) {
-  if (!messages.ok()) return MakeError(messages.error());
+  if (!messages.ok())
+    return MakeError(fmt::format("{}: {}", LlmModuleName(module), messages.error()));
   std::string reply;
   auto result = ChatParsed<ExtractedCode>(
       call, module, std::move(messages.value()),
@@ -82,7 +84,7 @@ Result<CodeResult> RunCode(const ModuleCall& call, LlmModule module,
 
 Result<std::string> RunEe(const ModuleCall& call, const EeInputs& inputs) {
   auto messages = BuildEeMessages(*call.prompts, inputs);
-  if (!messages.ok()) return MakeError(messages.error());
+  if (!messages.ok()) return MakeError("ee: " + messages.error());
   std::string reply;
   auto result = ChatParsed<std::string>(
       call, LlmModule::kEe, std::move(messages.value()), ParseDescription,
@@ -132,7 +134,7 @@ Result<CodeResult> RunEfg(const ModuleCall& call, const EfgInputs& inputs) {
 
 Result<Verdict> RunPe(const ModuleCall& call, const PeInputs& inputs) {
   auto messages = BuildPeMessages(*call.prompts, inputs);
-  if (!messages.ok()) return MakeError(messages.error());
+  if (!messages.ok()) return MakeError("pe: " + messages.error());
   std::string reply;
   auto result = ChatParsed<Verdict>(call, LlmModule::kPe, std::move(messages.value()), ParseVerdict,
                                     VerdictFollowUp, &reply);

@@ -97,8 +97,7 @@ Result<CodeAttempt> MakeAttempt(LoopContext& ctx, CodeKind kind, const Iteration
   auto extracted =
       asked != nullptr ? *asked : AskForCode(ctx, kind, state, cand, a, last_code, errors);
   if (!extracted && extracted.code() != ErrorCode::kUnusableReply)
-    return MakeError(std::string(LlmModuleName(module)) + ": " + extracted.error(),
-                     extracted.code());
+    return MakeError(extracted.error(), extracted.code());  // it names its module
   CodeAttempt attempt;
   attempt.dir = dir;
   CheckRecord check;
@@ -188,7 +187,8 @@ class EeStage : public Stage {
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     auto description = ctx.Exchanged(RunEe(ctx.Call(LlmModule::kEe, state.it, -1, 0), in),
                                      LlmModule::kEe, state.it, -1, 0);
-    if (!description) return MakeError("EE: " + description.error(), description.code());
+    // the module's error names it ("ee: ...")
+    if (!description) return MakeError(description.error(), description.code());
     if (auto s = ctx.services.store.WriteEnvDescription(state.it, *description); !s) return s;
     state.description = *description;
     ctx.Emit(EventType::kStageFinished, state.it, -1, "ee", "", {{"ok", true}});

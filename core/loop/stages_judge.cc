@@ -303,7 +303,7 @@ class PeStage : public Stage {
     if (ctx.Stopping()) return MakeError("stopped", ErrorCode::kCancelled);
     auto parsed =
         ctx.Exchanged(RunPe(ctx.Call(LlmModule::kPe, it, c, 0), in), LlmModule::kPe, it, c, 0);
-    if (!parsed) return MakeError("PE: " + parsed.error(), parsed.code());
+    if (!parsed) return MakeError(parsed.error(), parsed.code());  // "pe: ..."
     VerdictRecord v;
     v.satisfied = parsed->satisfied;
     v.analysis = parsed->analysis;

@@ -141,6 +141,7 @@ std::string ScoresAcrossIterations(const RunSummary& s) {
   o.x_title = "iteration";
   o.x_unit = AxisUnit::kCount;
   o.markers = true;
+  o.y_unit_interval = true;
   return "<div class=\"plot-box\"><h4>task_score of every candidate, by iteration</h4>" +
          SvgLinePlot(lines, o) + "</div>";
 }

@@ -64,7 +64,8 @@ unsigned int PaletteColor(int i) {
 }
 
 std::string SvgLinePlot(const std::vector<PlotLine>& lines, const SvgPlotOptions& o) {
-  const PlotScale scale = ScaleForLines(lines, o.x_unit);
+  PlotScale scale = ScaleForLines(lines, o.x_unit);
+  if (o.y_unit_interval && scale.has_data) scale.y = NiceTicks(0.0, 1.0, 4, AxisUnit::kValue);
   // room below the tick labels for the x axis title
   const double plot_h = o.height - kLineH - 2;
   std::string svg = fmt::format(

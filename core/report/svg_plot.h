@@ -17,6 +17,9 @@ struct SvgPlotOptions {
   AxisUnit x_unit = AxisUnit::kSteps;
   int width = 560, height = 220;
   bool markers = false;  // a dot at every point (few points: iterations)
+  // the y axis spans [0, 1] whatever the values (task_score: all at 1.0
+  // would otherwise span -0.5..1.5)
+  bool y_unit_interval = false;
 };
 
 // An <svg> element; "no data" text when no line has a point.

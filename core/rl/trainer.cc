@@ -646,7 +646,9 @@ void SacTrainer::Impl::CountSuccesses(const EvalRecord& rec, int episodes) {
 }
 
 void SacTrainer::Impl::StopIfDone() {
-  if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes) {
+  // a rule met at the last step stops nothing: the budget is spent anyway
+  if (opt_.stop_after_successes > 0 && st_.successful_evals >= opt_.stop_after_successes &&
+      st_.step < config_.total_steps) {
     stopped_early_ = true;
     best_.stop_reason = fmt::format(
         "every evaluation episode did the task in {} evaluations in a row", st_.successful_evals);

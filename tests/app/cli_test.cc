@@ -525,6 +525,15 @@ TEST(CliTest, ReportResumeAndRunsOfAFinishedRun) {
   EXPECT_NE(runs.find("hopper"), std::string::npos) << runs;
   EXPECT_NE(runs.find("Stand still"), std::string::npos) << runs;
   EXPECT_NE(runs.find(RunStatusName(s.status)), std::string::npos) << runs;
+  // a run two folders down is listed too (a bench table's rows are)
+  RunRecord nested;
+  nested.config.robot = "half_cheetah";
+  nested.task = "NESTED-RUN-TASK";
+  ASSERT_TRUE(RunStore::Create(parent + "/table/row", nested).ok());
+  ASSERT_EQ(RunCommand(Exe() + " runs " + parent + " > " + dir + ".runs2 2>&1"), 0);
+  const std::string deeper = TextOf(dir + ".runs2");
+  EXPECT_NE(deeper.find("NESTED-RUN-TASK"), std::string::npos) << deeper;
+  EXPECT_NE(deeper.find(dir), std::string::npos) << deeper;
 }
 
 // help texts show defaults and no CLI11 artefacts such as `{false}`
@@ -1011,12 +1020,21 @@ TEST(CliTest, RolloutRecordsAndRendersEpisodes) {
   const std::string t = dir + "/t";
   ASSERT_EQ(RunCommand(TinyTrain("hopper", t) + " -q >/dev/null 2>&1"), 0);
   std::string rolled, evaluated;
-  ASSERT_EQ(RunCapture(Exe() + " rollout " + t + "/policy.bin --episodes 2 --seed 3 --record " + dir +
-                           "/episodes --video " + dir + "/first.mp4 2>" + dir + "/stderr.txt",
-                       &rolled),
-            0)
+  // the folder's policy is its best evaluation's, as the training's summary says
+  ASSERT_TRUE(fs::exists(t + "/policy_best.bin"));
+  ASSERT_EQ(
+      RunCapture(Exe() + " rollout " + t + "/policy_best.bin --episodes 2 --seed 3 --record " +
+                     dir + "/episodes --video " + dir + "/first.mp4 2>" + dir + "/stderr.txt",
+                 &rolled),
+      0)
       << rolled << TextOf(dir + "/stderr.txt");
-  ASSERT_EQ(RunCapture(Exe() + " eval " + t + " --episodes 2 --seed 3 2>/dev/null", &evaluated), 0);
+  ASSERT_EQ(RunCapture(Exe() + " eval " + t + " --episodes 2 --seed 3 2>" + dir + "/eval_err.txt",
+                       &evaluated),
+            0);
+  EXPECT_NE(
+      TextOf(dir + "/eval_err.txt").find("policy_best.bin (the best periodic evaluation's policy"),
+      std::string::npos)
+      << TextOf(dir + "/eval_err.txt");
   EXPECT_NE(rolled.find("episode 1 return"), std::string::npos) << rolled;
   EXPECT_DOUBLE_EQ(NumberAfter(rolled, "mean_return="), NumberAfter(evaluated, "mean_return="))
       << rolled << evaluated;

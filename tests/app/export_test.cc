@@ -70,7 +70,7 @@ TEST(ExportTest, TorchScriptActsAsThePolicyInPython) {
 
   // the observations and actions of deterministic episodes, as `aro eval`
   // runs them, plus the same observations pushed far out of distribution
-  auto policy = Policy::Load(train + "/policy.bin");
+  auto policy = Policy::Load(train + "/policy_best.bin");  // the folder's, as `aro export` takes it
   ASSERT_TRUE(policy.ok()) << policy.error();
   auto env = Env::Create("hopper");
   ASSERT_TRUE(env.ok()) << env.error();

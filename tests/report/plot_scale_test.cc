@@ -61,5 +61,21 @@ TEST(PlotScaleTest, SvgHasTicksGridAndALegendForSeveralLines) {
   EXPECT_NE(SvgLinePlot({}, o).find("no data"), std::string::npos);
 }
 
+// A task_score chart spans [0, 1]: candidates all at 1.0 drew an axis past
+// 1 (to 1.5) in the HTML report
+TEST(PlotScaleTest, AUnitIntervalAxisSpansZeroToOne) {
+  Series s;
+  s.Add(0, 1.0), s.Add(1, 1.0);
+  SvgPlotOptions o;
+  o.x_unit = AxisUnit::kCount;
+  const std::string loose = SvgLinePlot({{&s, "candidate 0", PaletteColor(0)}}, o);
+  EXPECT_NE(loose.find(">1.5</text>"), std::string::npos) << "the fit this option exists for";
+  o.y_unit_interval = true;
+  const std::string svg = SvgLinePlot({{&s, "candidate 0", PaletteColor(0)}}, o);
+  EXPECT_EQ(svg.find(">1.5</text>"), std::string::npos) << svg;
+  EXPECT_NE(svg.find(">0.0</text>"), std::string::npos) << svg;
+  EXPECT_NE(svg.find(">1.0</text>"), std::string::npos) << svg;
+}
+
 }  // namespace
 }  // namespace aro

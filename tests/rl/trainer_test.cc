@@ -452,6 +452,29 @@ TEST_F(PointMassTest, AResumedTrainingKeepsItsSuccessfulEvaluationsInARow) {
   EXPECT_TRUE(EvalReturns(third).empty());
 }
 
+// Successes that complete the stop rule only at the last evaluation end a
+// training that spent its budget: no early stop ("stopped early at step
+// 20000" of a 20000-step budget said it stopped early when it had not).
+TEST_F(PointMassTest, SuccessesAtTheLastEvaluationAreNoEarlyStop) {
+  SacConfig c = Config();  // evaluations at 500, 1000 and 1500 = the budget
+  std::vector<TrainingRecord> records;
+  TrainOptions o = Options(&records);
+  o.out_dir = dir_ + "/last";
+  o.stop_after_successes = 1;
+  int round = 0;
+  o.score_episodes = [&](const std::vector<RecordedEpisode>& eps) -> Result<TaskEvaluation> {
+    TaskEvaluation t;
+    t.task_score = 0.5;
+    t.successes = ++round >= 3 ? static_cast<int>(eps.size()) : 0;  // the last round only
+    return t;
+  };
+  auto env = MakeEnv();
+  auto r = Train(c, *env, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  EXPECT_EQ(r->steps, c.total_steps);
+  EXPECT_FALSE(r->stopped_early) << r->stop_reason;
+}
+
 // A scorer that fails turns scoring off, and training goes on to its budget.
 TEST_F(PointMassTest, AFailingScorerEndsScoringNotTraining) {
   SacConfig c = Config();
