@@ -361,14 +361,16 @@ void ReadPosture(const SentenceWords& s, TaskSpec* spec) {
 std::optional<std::string> Implausible(const TaskSpec& spec, const RulesDefaults& p,
                                        const std::string& robot) {
   if (spec.target_speed && p.max_speed > 0 && *spec.target_speed > p.max_speed)
-    return fmt::format("{} m/s is far beyond what the {} can do: the robot registry puts its "
-                       "ceiling at {} m/s (RulesDefaults::max_speed)",
-                       Fmt(*spec.target_speed), robot, Fmt(p.max_speed));
+    return fmt::format(
+        "{} m/s is far beyond what the {} can do: the robot registry puts its "
+        "ceiling at {} m/s",
+        Fmt(*spec.target_speed), robot, Fmt(p.max_speed));
   // a height is held, not jumped to: twice the standing height is out of reach
   if (spec.target_height && p.stand_height > 0 && *spec.target_height > 2 * p.stand_height)
-    return fmt::format("a height of {} m is far beyond what the {} can hold: its root stands "
-                       "at {} m (RulesDefaults::stand_height)",
-                       Fmt(*spec.target_height), robot, Fmt(p.stand_height));
+    return fmt::format(
+        "a height of {} m is far beyond what the {} can hold: its root stands "
+        "at {} m",
+        Fmt(*spec.target_height), robot, Fmt(p.stand_height));
   return std::nullopt;
 }
 

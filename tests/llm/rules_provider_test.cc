@@ -615,6 +615,8 @@ TEST(InterpretTask, RefusesWhatItWouldMisread) {
     ASSERT_FALSE(task.ok()) << sentence << " read as: " << task->understood;
     EXPECT_NE(task.error().find(why), std::string::npos) << task.error();
     EXPECT_NE(task.error().find("cannot interpret"), std::string::npos) << task.error();
+    // written for people: no names of our code ("RulesDefaults::max_speed")
+    EXPECT_EQ(task.error().find("::"), std::string::npos) << task.error();
   }
   // still read: negations of falling, fillers around "in place"
   for (const char* sentence : {"Move forward and never fall", "Don\u2019t fall and hop in place",
