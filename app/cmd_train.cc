@@ -236,7 +236,7 @@ void WarnOrScaleWarmUp(const std::vector<std::string>& settings, SacConfig* conf
                  static_cast<long long>(config->total_steps));
     return;
   }
-  int64_t scaled = std::min<int64_t>(10000, std::max<int64_t>(1000, config->total_steps / 10));
+  int64_t scaled = ShortRunLearningStarts(config->total_steps);
   if (scaled >= config->total_steps)
     scaled = std::max<int64_t>(config->batch_size, config->total_steps / 2);
   std::fprintf(stderr,

@@ -1624,7 +1624,7 @@ void DrawPhysicsFacts(WorkbenchState& s, const PhysicsFacts& f) {
   HelpMarker(
       "The simulator's own account of the recorded episodes: no reward or evaluation code "
       "wrote it. The judge is given it in its own section and checks the verdict against it.");
-  const bool bad = f.upside_down_fraction > 0.1 || f.fallen_fraction() > 0.2;
+  const bool bad = f.too_much_upside_down() || f.too_often_fallen();
   std::string text = f.Describe();
   if (!text.empty() && text.back() == '\n') text.pop_back();
   if (bad) ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1.0f, 0.55f, 0.3f, 1.0f));

@@ -994,16 +994,23 @@ std::string Change(const WeightMap& weights, const std::string& constant, double
 double StepFor(double miss) { return std::clamp(miss, 1.5, 4.0); }
 
 // the PERFORMANCE JSON of a PE prompt (bare or in a code fence)
+// The JSON object of a prompt section: its first code block, or the bare
+// section; null when it has none.
+json SectionObject(const std::string& section) {
+  std::string text = section;
+  auto blocks = FindCodeBlocks(text);
+  if (!blocks.empty()) text = blocks[0].code;
+  json j = json::parse(text, nullptr, false);
+  return j.is_object() ? j : json();
+}
+
 Result<json> ReadPerformance(const std::string& prompt) {
   auto section = PromptSection(prompt, "PERFORMANCE");
   if (!section)
     return MakeError("the rules provider needs the PERFORMANCE section of the PE prompt "
                      "(----- BEGIN PERFORMANCE ----- ... ----- END PERFORMANCE -----)");
-  std::string text = *section;
-  auto blocks = FindCodeBlocks(text);
-  if (!blocks.empty()) text = blocks[0].code;
-  json perf = json::parse(text, nullptr, false);
-  if (perf.is_discarded() || !perf.is_object())
+  json perf = SectionObject(*section);
+  if (perf.is_null())
     return MakeError("the rules provider cannot read the PERFORMANCE JSON of the PE prompt");
   return perf;
 }
@@ -1176,18 +1183,10 @@ bool JudgeHeight(const VerdictInputs& in, Judgement* j) {
 // The physics facts of the PE prompt (PhysicsFactsSection), if it has them.
 std::optional<PhysicsFacts> ReadPhysicsFacts(const std::string& prompt) {
   auto section = PromptSection(prompt, "PHYSICS FACTS");
-  if (!section) return std::nullopt;
-  auto blocks = FindCodeBlocks(*section);
-  if (blocks.empty()) return std::nullopt;
-  json j = json::parse(blocks[0].code, nullptr, false);
-  if (!j.is_object()) return std::nullopt;
+  json j = section ? SectionObject(*section) : json();
+  if (j.is_null()) return std::nullopt;
   return PhysicsFacts::FromJson(j);
 }
-
-// At most this share of the time upside down, and of the episodes fallen,
-// for a task that does not ask for either.
-constexpr double kMaxUpsideDown = 0.1;
-constexpr double kMaxFallen = 0.2;
 
 // What no generated code wrote: the posture and falls the simulator shows.
 // A task that does not ask to turn over is not done upside down or fallen,
@@ -1196,15 +1195,17 @@ void JudgePosture(const VerdictInputs& in, const PhysicsFacts& f, Judgement* j) 
   const std::string body = f.root_body.empty() ? "the root body" : f.root_body;
   auto upright_advice = [&](const char* why) {
     if (in.weights.count("kUprightWeight"))
-      j->suggestions.push_back(Change(
-          in.weights, "kUprightWeight", 0.5,
-          StepFor(std::max(f.upside_down_fraction, f.fallen_fraction()) / kMaxUpsideDown), why));
+      j->suggestions.push_back(
+          Change(in.weights, "kUprightWeight", 0.5,
+                 StepFor(std::max(f.upside_down_fraction, f.fallen_fraction()) /
+                         PhysicsFacts::kMostUpsideDown),
+                 why));
     else
       j->suggestions.push_back(fmt::format(
           "increase kUprightWeight from 0 to 1 (add a term rewarding an upright {}: {})", body,
           why));
   };
-  if (!in.task.inversion_asked && f.upside_down_fraction > kMaxUpsideDown) {
+  if (!in.task.inversion_asked && f.too_much_upside_down()) {
     j->satisfied = false;
     j->findings.push_back(fmt::format(
         "the physics facts (measured by ARO, not by the evaluation code) show the {} upside down "
@@ -1212,13 +1213,13 @@ void JudgePosture(const VerdictInputs& in, const PhysicsFacts& f, Judgement* j) 
         body, 100 * f.upside_down_fraction));
     upright_advice("the robot moves upside down");
   }
-  if (!in.task.inversion_asked && f.fallen_fraction() > kMaxFallen) {
+  if (!in.task.inversion_asked && f.too_often_fallen()) {
     j->satisfied = false;
     j->findings.push_back(
         fmt::format("the physics facts show {} of {} episodes fallen (the {} lying past {:.0f} "
                     "deg or the episode ended unhealthy)",
                     f.fallen_episodes, f.episodes, body, PhysicsFacts::kLyingDeg));
-    if (f.upside_down_fraction <= kMaxUpsideDown) upright_advice("the robot falls");
+    if (!f.too_much_upside_down()) upright_advice("the robot falls");
   }
   if (in.task.upright) {
     j->findings.push_back(

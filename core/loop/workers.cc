@@ -357,7 +357,7 @@ Result<SacConfig> TrainConfig(const JobRecord& job) {
   config.threads = job.threads;
   // short runs: fewer random warm-up steps than rl-zoo's 10000, a buffer no
   // larger than the run, evaluations at tenths of the run
-  config.learning_starts = std::min<int64_t>(10000, std::max<int64_t>(1000, steps / 10));
+  config.learning_starts = ShortRunLearningStarts(steps);
   // (a warm start's buffer grows past its budget by the source's
   // transitions: the trainer sizes it exactly)
   if (!job.warm_start)

@@ -41,8 +41,15 @@ struct PhysicsFacts {
   static constexpr double kUpsideDownDeg = 120;
   static constexpr double kLyingDeg = 90;
   static constexpr double kFallHoldS = 0.5;
+  // the most a task that does not ask to turn over allows: this share of
+  // the time upside down, and of the episodes fallen (the rules judge's
+  // limits, which the workbench marks too)
+  static constexpr double kMostUpsideDown = 0.1;
+  static constexpr double kMostFallen = 0.2;
 
   double fallen_fraction() const { return episodes > 0 ? double(fallen_episodes) / episodes : 0; }
+  bool too_much_upside_down() const { return upside_down_fraction > kMostUpsideDown; }
+  bool too_often_fallen() const { return fallen_fraction() > kMostFallen; }
   nlohmann::json ToJson() const;
   static PhysicsFacts FromJson(const nlohmann::json& j);
   // Lines for people and for the PE prompt: "upright 12% of the time, upside

@@ -5,11 +5,11 @@
 #ifndef ARO_CORE_RL_SAC_CONFIG_H_
 #define ARO_CORE_RL_SAC_CONFIG_H_
 
+#include <algorithm>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/common/result.h"
 
@@ -86,6 +86,13 @@ struct SacConfig {
     return target_entropy != 0 ? target_entropy : -static_cast<double>(act_dim);
   }
 };
+
+// The warm-up of random steps for a run of `steps`: rl-zoo's 10000, but a
+// tenth of a short run (1000 at least), as `aro run`'s candidates and a
+// short `aro train` use it.
+inline int64_t ShortRunLearningStarts(int64_t steps) {
+  return std::clamp<int64_t>(steps / 10, 1000, 10000);
+}
 
 }  // namespace aro
 
